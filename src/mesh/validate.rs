@@ -1,0 +1,222 @@
+//! `validate()`: every invariant of DESIGN.md checked on a mesh, each violation reported.
+//!
+//! Errors: an open cell surface (some edge used an odd number of times by one cell), an
+//! inconsistently oriented cell (directed edges of its outward triangles do not cancel), a cell
+//! with non-positive volume, a degenerate (zero-area) triangle, a duplicate triangle.
+//! Warnings: a non-manifold edge inside one cell (the cell uses it four or more times; CGAL
+//! leaves a few near junctions), a pinched interface edge.
+
+use super::{Label, MultiMaterialMesh};
+use serde::Serialize;
+
+/// One violated invariant.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Violation {
+    /// Cell `label` uses `edges` edges an odd number of times (an open surface); `example` is one.
+    OpenCellSurface { label: Label, edges: usize, example: [u32; 2] },
+    /// Cell `label` is closed but its outward triangles disagree in orientation along `edges` edges.
+    InconsistentOrientation { label: Label, edges: usize, example: [u32; 2] },
+    /// Cell `label` has volume ≤ 0 with outward orientation (it is inside out or flat).
+    NonPositiveVolume { label: Label, volume: f64 },
+    /// Triangle `triangle` has (near) zero area relative to its longest edge squared.
+    DegenerateTriangle { triangle: u32 },
+    /// Triangles `first` and `second` use the same three vertices.
+    DuplicateTriangle { first: u32, second: u32 },
+    /// Warning: cell `label` uses `edges` edges four or more times (non-manifold but closed).
+    NonManifoldCellEdge { label: Label, edges: usize, example: [u32; 2] },
+    /// Warning: `edges` edges carry three or more triangles of a single interface.
+    PinchedInterfaceEdge { edges: usize, example: [u32; 2] },
+}
+
+impl Violation {
+    /// Warnings do not make a mesh invalid.
+    pub fn is_warning(&self) -> bool {
+        matches!(self, Violation::NonManifoldCellEdge { .. } | Violation::PinchedInterfaceEdge { .. })
+    }
+}
+
+impl std::fmt::Display for Violation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Violation::OpenCellSurface { label, edges, example } => {
+                write!(f, "cell {label} is not closed: {edges} edges are used an odd number of times (e.g. {example:?})")
+            }
+            Violation::InconsistentOrientation { label, edges, example } => {
+                write!(f, "cell {label} is inconsistently oriented along {edges} edges (e.g. {example:?})")
+            }
+            Violation::NonPositiveVolume { label, volume } => {
+                write!(f, "cell {label} has non-positive volume {volume:e} with outward orientation")
+            }
+            Violation::DegenerateTriangle { triangle } => write!(f, "triangle {triangle} is degenerate (zero area)"),
+            Violation::DuplicateTriangle { first, second } => {
+                write!(f, "triangles {first} and {second} use the same three vertices")
+            }
+            Violation::NonManifoldCellEdge { label, edges, example } => {
+                write!(f, "warning: cell {label} uses {edges} edges four or more times (non-manifold, e.g. {example:?})")
+            }
+            Violation::PinchedInterfaceEdge { edges, example } => {
+                write!(f, "warning: {edges} edges carry three or more triangles of one interface (e.g. {example:?})")
+            }
+        }
+    }
+}
+
+/// The outcome of [`MultiMaterialMesh::validate`].
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct ValidationReport {
+    pub violations: Vec<Violation>,
+}
+
+impl ValidationReport {
+    /// True when no violation other than a warning was found.
+    pub fn is_valid(&self) -> bool {
+        self.violations.iter().all(Violation::is_warning)
+    }
+    pub fn errors(&self) -> impl Iterator<Item = &Violation> {
+        self.violations.iter().filter(|v| !v.is_warning())
+    }
+    pub fn warnings(&self) -> impl Iterator<Item = &Violation> {
+        self.violations.iter().filter(|v| v.is_warning())
+    }
+}
+
+/// Relative area below which a triangle is degenerate: |N| ≤ `DEGENERATE_RATIO` · (longest edge)².
+pub const DEGENERATE_RATIO: f64 = 1e-12;
+
+pub(super) fn validate(mesh: &MultiMaterialMesh) -> ValidationReport {
+    let topo = mesh.topology();
+    let tris = mesh.triangles();
+    let mats = mesh.materials();
+    let x = mesh.vertices();
+    let mut violations = Vec::new();
+
+    // Per cell, per edge: count of uses and signed directed-edge sum (outward orientation).
+    #[derive(Default, Clone, Copy)]
+    struct Tally {
+        odd: usize,
+        odd_example: [u32; 2],
+        unoriented: usize,
+        unoriented_example: [u32; 2],
+        nonmanifold: usize,
+        nonmanifold_example: [u32; 2],
+    }
+    let mut tallies = vec![Tally::default(); topo.cells.len()];
+    let mut per_cell: Vec<(usize, i32)> = Vec::new();
+    for (e, &[u, v]) in topo.edges.iter().enumerate() {
+        per_cell.clear();
+        for &t in topo.edge_triangles(e as u32) {
+            let tri = tris[t as usize];
+            let k = (0..3).find(|&k| topo.triangle_edges[t as usize][k] == e as u32).unwrap_or(0);
+            let forward = if tri[k] == u { 1 } else { -1 };
+            for (side, &label) in mats[t as usize].iter().enumerate() {
+                if let Some(c) = topo.cell_index(label) {
+                    // The triangle is reversed for its `b` side.
+                    per_cell.push((c, if side == 0 { forward } else { -forward }));
+                }
+            }
+        }
+        per_cell.sort_unstable();
+        let mut i = 0;
+        while i < per_cell.len() {
+            let c = per_cell[i].0;
+            let mut j = i;
+            let mut sum = 0;
+            while j < per_cell.len() && per_cell[j].0 == c {
+                sum += per_cell[j].1;
+                j += 1;
+            }
+            let count = j - i;
+            let tally = &mut tallies[c];
+            if count % 2 == 1 {
+                if tally.odd == 0 {
+                    tally.odd_example = [u, v];
+                }
+                tally.odd += 1;
+            } else if sum != 0 {
+                if tally.unoriented == 0 {
+                    tally.unoriented_example = [u, v];
+                }
+                tally.unoriented += 1;
+            }
+            if count >= 4 {
+                if tally.nonmanifold == 0 {
+                    tally.nonmanifold_example = [u, v];
+                }
+                tally.nonmanifold += 1;
+            }
+            i = j;
+        }
+    }
+    for (cell, tally) in topo.cells.iter().zip(&tallies) {
+        let label = cell.label;
+        if tally.odd > 0 {
+            violations.push(Violation::OpenCellSurface { label, edges: tally.odd, example: tally.odd_example });
+        }
+        if tally.unoriented > 0 {
+            violations.push(Violation::InconsistentOrientation {
+                label,
+                edges: tally.unoriented,
+                example: tally.unoriented_example,
+            });
+        }
+        if tally.nonmanifold > 0 {
+            violations.push(Violation::NonManifoldCellEdge {
+                label,
+                edges: tally.nonmanifold,
+                example: tally.nonmanifold_example,
+            });
+        }
+        if tally.odd == 0 && tally.unoriented == 0 {
+            let volume = crate::geometry::cell_volume(mesh, cell);
+            if !(volume > 0.0) {
+                violations.push(Violation::NonPositiveVolume { label, volume });
+            }
+        }
+    }
+    if let Some(&e) = topo.nonmanifold_interface_edges.first() {
+        violations.push(Violation::PinchedInterfaceEdge {
+            edges: topo.nonmanifold_interface_edges.len(),
+            example: topo.edges[e as usize],
+        });
+    }
+
+    for (t, tri) in tris.iter().enumerate() {
+        let [a, b, c] = tri.map(|i| x[i as usize]);
+        let e1 = sub(b, a);
+        let e2 = sub(c, a);
+        let e3 = sub(c, b);
+        let n = cross(e1, e2);
+        let longest = dot(e1, e1).max(dot(e2, e2)).max(dot(e3, e3));
+        if dot(n, n).sqrt() <= DEGENERATE_RATIO * longest {
+            violations.push(Violation::DegenerateTriangle { triangle: t as u32 });
+        }
+    }
+
+    let mut keyed: Vec<([u32; 3], u32)> = tris
+        .iter()
+        .enumerate()
+        .map(|(t, tri)| {
+            let mut k = *tri;
+            k.sort_unstable();
+            (k, t as u32)
+        })
+        .collect();
+    keyed.sort_unstable();
+    for w in keyed.windows(2) {
+        if w[0].0 == w[1].0 {
+            violations.push(Violation::DuplicateTriangle { first: w[0].1, second: w[1].1 });
+        }
+    }
+    ValidationReport { violations }
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}

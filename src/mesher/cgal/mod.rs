@@ -1,0 +1,1 @@
+//! CGAL Mesh_3 baseline (under construction)

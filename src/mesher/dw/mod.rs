@@ -1,0 +1,1 @@
+//! Delaunay-watershed mesher (under construction)
