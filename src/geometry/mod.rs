@@ -1,10 +1,52 @@
-//! Discrete geometry of a multimaterial mesh (SN §A.4): areas, volumes, lengths, contact angles,
-//! mean curvature, their vertex gradients, and the Gram blocks of SN §B.4.3.
+//! Discrete geometry of a multimaterial mesh (SN §A.4): triangle areas and normals, interface
+//! areas, cell volumes, junction-line lengths, contact angles, mean curvature, their vertex
+//! gradients, the membrane tensors of SN §D and the Gram blocks of SN §B.4.3.
+//!
+//! [`MeshGeometry`] borrows a mesh and computes each quantity once, on first request, caching it
+//! (geometry-central's "quantities as cached properties"): a caller that only needs contact
+//! angles never pays for curvature or gradients. All arithmetic is `f64`. Every parallel
+//! reduction has a fixed chunking, so results are bit-identical for any thread count.
 
+pub mod angles;
+pub mod curvature;
+pub mod gradients;
+pub mod gram;
 pub mod vector;
 
 use crate::mesh::{Cell, MultiMaterialMesh};
+use rayon::prelude::*;
+use std::sync::OnceLock;
 use vector::*;
+
+pub use angles::{EdgeAngles, LineAngles};
+pub use curvature::{InterfaceCurvature, VertexCurvature};
+pub use gradients::VertexGradients;
+pub use gram::GramBlocks;
+
+/// Non-unit normal of triangle `(a, b, c)`: `N = (b − a) × (c − a)` (SN eq. 2); `|N| = 2 A`.
+#[inline]
+pub fn triangle_normal(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> [f64; 3] {
+    cross(sub(b, a), sub(c, a))
+}
+
+/// Area of triangle `(a, b, c)`: `A = ½ |N|` (SN eq. 3).
+#[inline]
+pub fn triangle_area(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
+    0.5 * norm(triangle_normal(a, b, c))
+}
+
+/// Gradient of the area of triangle `(x_α, x_β, x_γ)` with respect to each of its vertices
+/// (SN eq. 4): `∂A/∂x_α = ½ n × (x_γ − x_β)` and cyclically, `n` the unit normal.
+/// Zero for a degenerate triangle.
+#[inline]
+pub fn triangle_area_gradient(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> [[f64; 3]; 3] {
+    let n = normalize(triangle_normal(a, b, c));
+    [
+        scale(cross(n, sub(c, b)), 0.5),
+        scale(cross(n, sub(a, c)), 0.5),
+        scale(cross(n, sub(b, a)), 0.5),
+    ]
+}
 
 /// Volume of one cell by the divergence theorem (SN eq. 6):
 /// `V = 1/6 Σ_t det(x_α − o, x_β − o, x_γ − o)` over the cell's outward triangles.
@@ -22,4 +64,191 @@ pub fn cell_volume(mesh: &MultiMaterialMesh, cell: &Cell) -> f64 {
         v += if rev { -d } else { d };
     }
     v / 6.0
+}
+
+/// Geometry of one mesh, each quantity computed on first request and cached.
+///
+/// Indices follow the mesh's [`Topology`](crate::mesh::Topology): interface `m` is
+/// `topology().interfaces[m]`, cell `k` is `topology().cells[k]`, line `l` is
+/// `topology().lines[l]`.
+pub struct MeshGeometry<'m> {
+    mesh: &'m MultiMaterialMesh,
+    triangle_normals: OnceLock<Vec<[f64; 3]>>,
+    triangle_areas: OnceLock<Vec<f64>>,
+    interface_areas: OnceLock<Vec<f64>>,
+    cell_volumes: OnceLock<Vec<f64>>,
+    line_lengths: OnceLock<Vec<f64>>,
+    edge_angles: OnceLock<Vec<EdgeAngles>>,
+    line_angles: OnceLock<Vec<LineAngles>>,
+    area_gradients: OnceLock<VertexGradients>,
+    volume_gradients: OnceLock<VertexGradients>,
+    length_gradients: OnceLock<VertexGradients>,
+    curvature: OnceLock<(Vec<VertexCurvature>, Vec<InterfaceCurvature>)>,
+    membrane_tensors: OnceLock<Vec<[[f64; 3]; 3]>>,
+    gram: OnceLock<GramBlocks>,
+}
+
+impl<'m> MeshGeometry<'m> {
+    pub fn new(mesh: &'m MultiMaterialMesh) -> Self {
+        Self {
+            mesh,
+            triangle_normals: OnceLock::new(),
+            triangle_areas: OnceLock::new(),
+            interface_areas: OnceLock::new(),
+            cell_volumes: OnceLock::new(),
+            line_lengths: OnceLock::new(),
+            edge_angles: OnceLock::new(),
+            line_angles: OnceLock::new(),
+            area_gradients: OnceLock::new(),
+            volume_gradients: OnceLock::new(),
+            length_gradients: OnceLock::new(),
+            curvature: OnceLock::new(),
+            membrane_tensors: OnceLock::new(),
+            gram: OnceLock::new(),
+        }
+    }
+
+    pub fn mesh(&self) -> &'m MultiMaterialMesh {
+        self.mesh
+    }
+
+    /// Non-unit normal `N_t` of every triangle (SN eq. 2), pointing from `a` into `b`.
+    pub fn triangle_normals(&self) -> &[[f64; 3]] {
+        self.triangle_normals.get_or_init(|| {
+            let x = self.mesh.vertices();
+            self.mesh
+                .triangles()
+                .par_iter()
+                .map(|t| {
+                    let [a, b, c] = t.map(|i| x[i as usize]);
+                    triangle_normal(a, b, c)
+                })
+                .collect()
+        })
+    }
+
+    /// Area of every triangle (SN eq. 3).
+    pub fn triangle_areas(&self) -> &[f64] {
+        self.triangle_areas
+            .get_or_init(|| self.triangle_normals().par_iter().map(|n| 0.5 * norm(*n)).collect())
+    }
+
+    /// Area of every interface, `𝒜_m = Σ_{t∈m} A_t` (SN eq. 1).
+    pub fn interface_areas(&self) -> &[f64] {
+        self.interface_areas.get_or_init(|| {
+            let areas = self.triangle_areas();
+            self.mesh
+                .topology()
+                .interfaces
+                .par_iter()
+                .map(|i| i.triangles.iter().map(|&t| areas[t as usize]).sum())
+                .collect()
+        })
+    }
+
+    /// Volume of every cell (SN eq. 6).
+    pub fn cell_volumes(&self) -> &[f64] {
+        self.cell_volumes.get_or_init(|| {
+            self.mesh.topology().cells.par_iter().map(|c| cell_volume(self.mesh, c)).collect()
+        })
+    }
+
+    /// Length of every junction line, `ℒ = Σ |x_α − x_β|` over its edges (SN eq. 8).
+    pub fn line_lengths(&self) -> &[f64] {
+        self.line_lengths.get_or_init(|| {
+            let topo = self.mesh.topology();
+            let x = self.mesh.vertices();
+            topo.lines
+                .par_iter()
+                .map(|l| {
+                    l.edges
+                        .iter()
+                        .map(|&e| {
+                            let [u, v] = topo.edges[e as usize];
+                            norm(sub(x[u as usize], x[v as usize]))
+                        })
+                        .sum()
+                })
+                .collect()
+        })
+    }
+
+    /// Region angles around every junction edge (SN eq. 10), in the order of
+    /// `topology().junction_edges`.
+    pub fn edge_angles(&self) -> &[EdgeAngles] {
+        self.edge_angles.get_or_init(|| angles::junction_edge_angles(self.mesh))
+    }
+
+    /// Per-line mean region angles (plain and length-weighted), one entry per junction line.
+    pub fn line_angles(&self) -> &[LineAngles] {
+        self.line_angles.get_or_init(|| angles::line_angles(self.mesh, self.edge_angles()))
+    }
+
+    /// `∂𝒜_m/∂x_α` for every vertex α and interface m (SN eq. 1, 4); quantity = interface index.
+    pub fn area_gradients(&self) -> &VertexGradients {
+        self.area_gradients.get_or_init(|| gradients::interface_area_gradients(self.mesh))
+    }
+
+    /// `∂𝒱_k/∂x_α` for every vertex α and cell k (SN eq. 7); quantity = cell index.
+    pub fn volume_gradients(&self) -> &VertexGradients {
+        self.volume_gradients.get_or_init(|| gradients::cell_volume_gradients(self.mesh))
+    }
+
+    /// `∂ℒ_l/∂x_α` for every vertex α and junction line l (SN eq. 9); quantity = line index.
+    pub fn length_gradients(&self) -> &VertexGradients {
+        self.length_gradients.get_or_init(|| gradients::line_length_gradients(self.mesh))
+    }
+
+    /// Mean curvature at every (vertex, interface) pair off the junctions, from the cotangent
+    /// formula (SN eq. 11) normalised by the mixed Voronoi area. See [`curvature`].
+    pub fn vertex_curvatures(&self) -> &[VertexCurvature] {
+        &self.curvature_pair().0
+    }
+
+    /// Mean curvature of every interface (SN §A.4.5: the average over its vertices that are not
+    /// on a junction), sign convention of [`curvature`].
+    pub fn interface_curvatures(&self) -> &[InterfaceCurvature] {
+        &self.curvature_pair().1
+    }
+
+    fn curvature_pair(&self) -> &(Vec<VertexCurvature>, Vec<InterfaceCurvature>) {
+        self.curvature.get_or_init(|| curvature::curvatures(self.mesh, self.area_gradients()))
+    }
+
+    /// `Σ_{t∈m} A_t (I − n_t ⊗ n_t)` for every interface m (SN eq. 52), the membrane part of the
+    /// per-cell stress (eq. 53). Independent of the normal's orientation.
+    pub fn membrane_tensors(&self) -> &[[[f64; 3]; 3]] {
+        self.membrane_tensors.get_or_init(|| {
+            let normals = self.triangle_normals();
+            self.mesh
+                .topology()
+                .interfaces
+                .par_iter()
+                .map(|i| {
+                    let mut s = [[0.0; 3]; 3];
+                    for &t in &i.triangles {
+                        let nn = normals[t as usize];
+                        let len = norm(nn);
+                        if len == 0.0 {
+                            continue;
+                        }
+                        let area = 0.5 * len;
+                        let n = scale(nn, 1.0 / len);
+                        for r in 0..3 {
+                            for c in 0..3 {
+                                let delta = if r == c { 1.0 } else { 0.0 };
+                                s[r][c] += area * (delta - n[r] * n[c]);
+                            }
+                        }
+                    }
+                    s
+                })
+                .collect()
+        })
+    }
+
+    /// The Gram blocks `G_Γ`, `B_P` (`B_Γ = B_Pᵀ`) and `G_P` of SN §B.4.3.
+    pub fn gram_blocks(&self) -> &GramBlocks {
+        self.gram.get_or_init(|| gram::gram_blocks(self.area_gradients(), self.volume_gradients(), self.mesh))
+    }
 }

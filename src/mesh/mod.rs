@@ -10,6 +10,7 @@
 //! Connectivity (interfaces, cells, junction lines) lives in [`topology`] and never looks at
 //! coordinates; it is computed once on first request and cached inside the mesh.
 
+pub mod builders;
 pub mod topology;
 pub mod validate;
 
