@@ -65,55 +65,52 @@ fn mixed_area(p: [[f64; 3]; 3], k: usize) -> f64 {
 /// Vertex and interface mean curvatures (see the module documentation).
 pub fn curvatures(
     mesh: &MultiMaterialMesh,
+    normals: &[[f64; 3]],
     area_gradients: &VertexGradients,
 ) -> (Vec<VertexCurvature>, Vec<InterfaceCurvature>) {
     let topo = mesh.topology();
     let x = mesh.vertices();
     let tris = mesh.triangles();
-    let on_junction = topo.junction_vertex_mask();
     let n = mesh.num_vertices();
+    // A vertex is left out when any edge at it is not interior to one interface: junction
+    // edges, pinched edges and open boundaries all have other than two triangles of one interface.
+    let mut excluded = vec![false; n];
+    for (e, &[u, v]) in topo.edges.iter().enumerate() {
+        let around = topo.edge_triangles(e as u32);
+        let interior = around.len() == 2
+            && topo.triangle_interface[around[0] as usize] == topo.triangle_interface[around[1] as usize];
+        if !interior {
+            excluded[u as usize] = true;
+            excluded[v as usize] = true;
+        }
+    }
     const BLOCK: usize = 4096;
     let blocks: Vec<Vec<VertexCurvature>> = (0..n.div_ceil(BLOCK))
         .into_par_iter()
         .map(|blk| {
             let mut out = Vec::new();
-            let mut acc: Vec<(u32, f64, [f64; 3], bool)> = Vec::new(); // (interface, area, ΣN, open)
             for v in blk * BLOCK..((blk + 1) * BLOCK).min(n) {
-                if on_junction[v] {
+                if excluded[v] {
                     continue;
                 }
-                acc.clear();
-                for &t in topo.vertex_triangles(v as u32) {
+                // Off the junctions every triangle at v belongs to one interface.
+                let around = topo.vertex_triangles(v as u32);
+                let Some(&first) = around.first() else { continue };
+                let m = topo.triangle_interface[first as usize];
+                let mut area = 0.0;
+                let mut nsum = [0.0; 3];
+                for &t in around {
                     let tri = tris[t as usize];
                     let k = corner_of(tri, v as u32);
-                    let p = tri.map(|i| x[i as usize]);
-                    let m = topo.triangle_interface[t as usize];
-                    // The two edges of t at v: open if the interface has only t on one of them.
-                    let te = topo.triangle_edges[t as usize];
-                    let open = [te[k], te[(k + 2) % 3]].iter().any(|&e| {
-                        topo.edge_triangles(e).iter().filter(|&&s| topo.triangle_interface[s as usize] == m).count()
-                            != 2
-                    });
-                    let nn = super::triangle_normal(p[0], p[1], p[2]);
-                    let a = mixed_area(p, k);
-                    match acc.iter_mut().find(|e| e.0 == m) {
-                        Some(e) => {
-                            e.1 += a;
-                            e.2 = add(e.2, nn);
-                            e.3 |= open;
-                        }
-                        None => acc.push((m, a, nn, open)),
-                    }
+                    area += mixed_area(tri.map(|i| x[i as usize]), k);
+                    nsum = add(nsum, normals[t as usize]);
                 }
-                acc.sort_unstable_by_key(|e| e.0);
-                for &(m, area, nsum, open) in &acc {
-                    if open || area <= 0.0 {
-                        continue;
-                    }
-                    let Some((_, g)) = area_gradients.of_vertex(v).find(|e| e.0 == m) else { continue };
-                    let h = dot(g, normalize(nsum)) / (2.0 * area);
-                    out.push(VertexCurvature { vertex: v as u32, interface: m, mean_curvature: h, area });
+                if area <= 0.0 {
+                    continue;
                 }
+                let Some((_, g)) = area_gradients.of_vertex(v).find(|e| e.0 == m) else { continue };
+                let h = dot(g, normalize(nsum)) / (2.0 * area);
+                out.push(VertexCurvature { vertex: v as u32, interface: m, mean_curvature: h, area });
             }
             out
         })

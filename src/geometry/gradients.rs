@@ -94,7 +94,8 @@ fn vertex_major(
 
 /// `∂𝒜_m/∂x_α = Σ_{t∈m, α∈t} ½ n_t × (x_γ − x_β)` (SN eq. 1 and 4), for every vertex and
 /// interface; quantity index = interface index.
-pub fn interface_area_gradients(mesh: &MultiMaterialMesh) -> VertexGradients {
+/// `normals` are the non-unit triangle normals `N_t` (SN eq. 2).
+pub fn interface_area_gradients(mesh: &MultiMaterialMesh, normals: &[[f64; 3]]) -> VertexGradients {
     let topo = mesh.topology();
     let x = mesh.vertices();
     let tris = mesh.triangles();
@@ -102,8 +103,9 @@ pub fn interface_area_gradients(mesh: &MultiMaterialMesh) -> VertexGradients {
         for &t in topo.vertex_triangles(v as u32) {
             let tri = tris[t as usize];
             let k = corner_of(tri, v as u32);
-            let [a, b, c] = tri.map(|i| x[i as usize]);
-            let g = super::triangle_area_gradient(a, b, c)[k];
+            let b = x[tri[(k + 1) % 3] as usize];
+            let c = x[tri[(k + 2) % 3] as usize];
+            let g = scale(cross(normalize(normals[t as usize]), sub(c, b)), 0.5);
             accumulate(list, topo.triangle_interface[t as usize], g);
         }
     })

@@ -186,7 +186,7 @@ impl<'m> MeshGeometry<'m> {
 
     /// `∂𝒜_m/∂x_α` for every vertex α and interface m (SN eq. 1, 4); quantity = interface index.
     pub fn area_gradients(&self) -> &VertexGradients {
-        self.area_gradients.get_or_init(|| gradients::interface_area_gradients(self.mesh))
+        self.area_gradients.get_or_init(|| gradients::interface_area_gradients(self.mesh, self.triangle_normals()))
     }
 
     /// `∂𝒱_k/∂x_α` for every vertex α and cell k (SN eq. 7); quantity = cell index.
@@ -212,7 +212,7 @@ impl<'m> MeshGeometry<'m> {
     }
 
     fn curvature_pair(&self) -> &(Vec<VertexCurvature>, Vec<InterfaceCurvature>) {
-        self.curvature.get_or_init(|| curvature::curvatures(self.mesh, self.area_gradients()))
+        self.curvature.get_or_init(|| curvature::curvatures(self.mesh, self.triangle_normals(), self.area_gradients()))
     }
 
     /// `Σ_{t∈m} A_t (I − n_t ⊗ n_t)` for every interface m (SN eq. 52), the membrane part of the

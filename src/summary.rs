@@ -1,0 +1,155 @@
+//! A summary of a multimaterial mesh — counts, cell volumes, interface areas and curvatures,
+//! junction lines with their lengths and mean contact angles, and the validation result — as
+//! plain serialisable data (the `info` command's JSON) and as text.
+
+use crate::geometry::MeshGeometry;
+use crate::mesh::{Label, MultiMaterialMesh, ValidationReport};
+use serde::Serialize;
+use std::fmt::Write;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Counts {
+    pub vertices: usize,
+    pub triangles: usize,
+    pub cells: usize,
+    pub interfaces: usize,
+    pub triple_lines: usize,
+    pub higher_order_lines: usize,
+    pub junction_points: usize,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CellSummary {
+    pub label: Label,
+    pub volume: f64,
+    pub triangles: usize,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct InterfaceSummary {
+    pub labels: [Label; 2],
+    pub area: f64,
+    pub triangles: usize,
+    /// Mean curvature (SN §A.4.5; positive when bulging into `labels[1]`), absent when the
+    /// interface has no vertex off the junctions.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_curvature: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct LineSummary {
+    pub materials: Vec<Label>,
+    pub length: f64,
+    pub edges: usize,
+    pub closed: bool,
+    /// Mean interior angle of each material along the line, degrees, same order as `materials`
+    /// (plain per-edge mean, SN §A.4.4). Empty when no edge is usable.
+    pub mean_angles_deg: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct MeshSummary {
+    pub mesh: Counts,
+    pub cells: Vec<CellSummary>,
+    pub interfaces: Vec<InterfaceSummary>,
+    pub lines: Vec<LineSummary>,
+    pub valid: bool,
+    pub validation: ValidationReport,
+}
+
+/// Summarises `mesh` (computes areas, volumes, lengths, angles and curvature).
+pub fn summarise(mesh: &MultiMaterialMesh) -> MeshSummary {
+    let topo = mesh.topology();
+    let g = MeshGeometry::new(mesh);
+    let validation = mesh.validate();
+    let curv = g.interface_curvatures();
+    MeshSummary {
+        mesh: Counts {
+            vertices: mesh.num_vertices(),
+            triangles: mesh.num_triangles(),
+            cells: topo.cells.len(),
+            interfaces: topo.interfaces.len(),
+            triple_lines: topo.lines.iter().filter(|l| l.is_triple()).count(),
+            higher_order_lines: topo.lines.iter().filter(|l| !l.is_triple()).count(),
+            junction_points: topo.points.len(),
+        },
+        cells: topo
+            .cells
+            .iter()
+            .zip(g.cell_volumes())
+            .map(|(c, &volume)| CellSummary { label: c.label, volume, triangles: c.triangles.len() })
+            .collect(),
+        interfaces: topo
+            .interfaces
+            .iter()
+            .zip(g.interface_areas())
+            .zip(curv)
+            .map(|((i, &area), c)| InterfaceSummary {
+                labels: i.labels,
+                area,
+                triangles: i.triangles.len(),
+                mean_curvature: c.mean,
+            })
+            .collect(),
+        lines: topo
+            .lines
+            .iter()
+            .zip(g.line_lengths())
+            .zip(g.line_angles())
+            .map(|((l, &length), a)| LineSummary {
+                materials: l.materials.clone(),
+                length,
+                edges: l.edges.len(),
+                closed: l.closed,
+                mean_angles_deg: a.mean.iter().map(|x| x.to_degrees()).collect(),
+            })
+            .collect(),
+        valid: validation.is_valid(),
+        validation,
+    }
+}
+
+impl MeshSummary {
+    /// A short human-readable report.
+    pub fn to_text(&self) -> String {
+        let mut s = String::new();
+        let c = &self.mesh;
+        let _ = writeln!(
+            s,
+            "{} vertices, {} triangles, {} cells, {} interfaces, {} triple lines, {} higher-order lines, {} junction points",
+            c.vertices, c.triangles, c.cells, c.interfaces, c.triple_lines, c.higher_order_lines, c.junction_points
+        );
+        let _ = writeln!(s, "cells (label: volume):");
+        for cell in &self.cells {
+            let _ = writeln!(s, "  {}: {:.6e}", cell.label, cell.volume);
+        }
+        let _ = writeln!(s, "interfaces (a-b: area, mean curvature):");
+        for i in &self.interfaces {
+            let h = i.mean_curvature.map_or("-".to_string(), |h| format!("{h:.6e}"));
+            let _ = writeln!(s, "  {}-{}: {:.6e}, {}", i.labels[0], i.labels[1], i.area, h);
+        }
+        let _ = writeln!(s, "junction lines (materials: length, edges, mean angles in degrees):");
+        for l in &self.lines {
+            let mats: Vec<String> = l.materials.iter().map(|m| m.to_string()).collect();
+            let angles: Vec<String> = l.mean_angles_deg.iter().map(|a| format!("{a:.2}")).collect();
+            let _ = writeln!(
+                s,
+                "  {}: {:.6e}, {} edges{}, [{}]",
+                mats.join("-"),
+                l.length,
+                l.edges,
+                if l.closed { ", closed" } else { "" },
+                angles.join(", ")
+            );
+        }
+        if self.validation.violations.is_empty() {
+            let _ = writeln!(s, "validation: ok");
+        } else {
+            let _ = writeln!(s, "validation: {}", if self.valid { "ok with warnings" } else { "FAILED" });
+            for v in &self.validation.violations {
+                let _ = writeln!(s, "  {v}");
+            }
+        }
+        s
+    }
+}
