@@ -146,36 +146,6 @@ impl Topology {
             }
         }
 
-        // Edges: every triangle side keyed by its sorted vertex pair.
-        let mut sides: Vec<(u32, u32, u32)> = Vec::with_capacity(3 * nt); // (u, v, 3t+k)
-        for (t, tri) in triangles.iter().enumerate() {
-            for k in 0..3 {
-                let (a, b) = (tri[k], tri[(k + 1) % 3]);
-                sides.push((a.min(b), a.max(b), (3 * t + k) as u32));
-            }
-        }
-        sides.par_sort_unstable();
-        let mut edges: Vec<[u32; 2]> = Vec::new();
-        let mut edge_offsets: Vec<u32> = vec![0];
-        let mut edge_incidence: Vec<u32> = Vec::with_capacity(sides.len());
-        let mut triangle_edges = vec![[0u32; 3]; nt];
-        for &(u, v, code) in &sides {
-            if edges.last() != Some(&[u, v]) {
-                if !edges.is_empty() {
-                    edge_offsets.push(edge_incidence.len() as u32);
-                }
-                edges.push([u, v]);
-            }
-            let e = (edges.len() - 1) as u32;
-            let (t, k) = ((code / 3) as usize, (code % 3) as usize);
-            triangle_edges[t][k] = e;
-            edge_incidence.push(t as u32);
-        }
-        edge_offsets.push(edge_incidence.len() as u32);
-        if edges.is_empty() {
-            edge_offsets = vec![0];
-        }
-
         // Vertex → triangle incidence (counting sort, ascending triangle index per vertex).
         let mut vertex_offsets = vec![0u32; num_vertices + 1];
         for tri in triangles {
@@ -192,6 +162,67 @@ impl Topology {
             for &v in tri {
                 vertex_incidence[fill[v as usize] as usize] = t as u32;
                 fill[v as usize] += 1;
+            }
+        }
+
+        // Edges, from each vertex to its larger neighbours: sorting a vertex's few sides replaces
+        // a global sort of all 3·n_t sides. Fixed blocks keep the numbering thread-independent;
+        // edges come out sorted by (u, v).
+        const BLOCK: usize = 8192;
+        let blocks: Vec<(Vec<[u32; 2]>, Vec<u32>, Vec<u32>)> = (0..num_vertices.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let mut edges = Vec::new();
+                let mut counts = Vec::new(); // triangles per edge
+                let mut codes = Vec::new(); // 3t + k per incidence, grouped by edge
+                let mut local: Vec<(u32, u32)> = Vec::new();
+                for u in b * BLOCK..((b + 1) * BLOCK).min(num_vertices) {
+                    local.clear();
+                    let around = &vertex_incidence[vertex_offsets[u] as usize..vertex_offsets[u + 1] as usize];
+                    for &t in around {
+                        let tri = triangles[t as usize];
+                        for k in 0..3 {
+                            let (a, c) = (tri[k], tri[(k + 1) % 3]);
+                            if a.min(c) as usize == u {
+                                local.push((a.max(c), 3 * t + k as u32));
+                            }
+                        }
+                    }
+                    local.sort_unstable();
+                    let mut i = 0;
+                    while i < local.len() {
+                        let w = local[i].0;
+                        let mut j = i;
+                        while j < local.len() && local[j].0 == w {
+                            codes.push(local[j].1);
+                            j += 1;
+                        }
+                        edges.push([u as u32, w]);
+                        counts.push((j - i) as u32);
+                        i = j;
+                    }
+                }
+                (edges, counts, codes)
+            })
+            .collect();
+        let total_edges: usize = blocks.iter().map(|b| b.0.len()).sum();
+        let mut edges: Vec<[u32; 2]> = Vec::with_capacity(total_edges);
+        let mut edge_offsets: Vec<u32> = Vec::with_capacity(total_edges + 1);
+        edge_offsets.push(0);
+        let mut edge_incidence: Vec<u32> = Vec::with_capacity(3 * nt);
+        let mut triangle_edges = vec![[0u32; 3]; nt];
+        for (block_edges, counts, codes) in blocks {
+            let mut c = 0;
+            for (edge, count) in block_edges.into_iter().zip(counts) {
+                let e = edges.len() as u32;
+                edges.push(edge);
+                for &code in &codes[c..c + count as usize] {
+                    let (t, k) = ((code / 3) as usize, (code % 3) as usize);
+                    triangle_edges[t][k] = e;
+                    edge_incidence.push(t as u32);
+                }
+                c += count as usize;
+                edge_offsets.push(edge_incidence.len() as u32);
             }
         }
 
