@@ -5,8 +5,21 @@
 //! with **a < b**, oriented so that the right-hand normal of the edge — the direction `d = p1 − p0`
 //! turned clockwise, `(d.y, −d.x)` — points **from a into b**. Cell `a` therefore lies to the left
 //! of its edges and is traversed counter-clockwise. Label `0` is the exterior medium.
+//!
+//! Connectivity (interfaces, cells, junction points, interface chains) lives in [`topology`] and
+//! never looks at coordinates; it is computed once on first request and cached inside the curves.
+//! Lengths, areas, angles, curvature, their vertex gradients and the Gram blocks of SN §B.4.3 are
+//! in [`geometry`]; invariants are checked by [`validate`].
 
-use crate::mesh::Label;
+pub mod geometry;
+pub mod topology;
+pub mod validate;
+
+use std::sync::OnceLock;
+
+pub use crate::mesh::{EXTERIOR, Label};
+pub use topology::{Cell, Interface, InterfaceChain, JunctionPoint, Topology};
+pub use validate::{ValidationReport, Violation};
 
 /// Errors raised while building curves from raw arrays.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -21,14 +34,41 @@ pub enum CurvesError {
     RepeatedVertex { edge: usize, vertex: u32 },
     #[error("edge {edge} has the same material on both sides ({label}); an interface separates two different labels")]
     SameMaterial { edge: usize, label: Label },
+    #[error("{given} vertices were given to replace {expected}; new positions must keep the vertex count")]
+    VertexCountChanged { expected: usize, given: usize },
 }
 
 /// Multimaterial curves in 2D (see the module documentation for conventions).
-#[derive(Debug, Clone, PartialEq)]
+///
+/// Invariants established by [`MultiMaterialCurves::new`]: every index is in range, every
+/// coordinate is finite, no edge joins a vertex to itself, and every material pair is sorted
+/// (`a < b`) with the edge direction adjusted so that the right-hand normal points from `a` into
+/// `b`. Closed cells, positive areas, no zero-length or duplicate edges are checked by
+/// [`MultiMaterialCurves::validate`].
+#[derive(Debug)]
 pub struct MultiMaterialCurves {
     vertices: Vec<[f64; 2]>,
     edges: Vec<[u32; 2]>,
     materials: Vec<[Label; 2]>,
+    topology: OnceLock<Topology>,
+}
+
+impl Clone for MultiMaterialCurves {
+    fn clone(&self) -> Self {
+        Self {
+            vertices: self.vertices.clone(),
+            edges: self.edges.clone(),
+            materials: self.materials.clone(),
+            topology: self.topology.clone(),
+        }
+    }
+}
+
+/// Equality of the data; whether the topology cache is filled does not matter.
+impl PartialEq for MultiMaterialCurves {
+    fn eq(&self, other: &Self) -> bool {
+        self.vertices == other.vertices && self.edges == other.edges && self.materials == other.materials
+    }
 }
 
 impl MultiMaterialCurves {
@@ -63,15 +103,59 @@ impl MultiMaterialCurves {
                 edge.swap(0, 1);
             }
         }
-        Ok(Self { vertices, edges, materials })
+        Ok(Self { vertices, edges, materials, topology: OnceLock::new() })
     }
+    /// Vertex positions, physical units, (x, y).
     pub fn vertices(&self) -> &[[f64; 2]] {
         &self.vertices
     }
+    /// Edges as vertex pairs, directed so the right-hand normal points from `materials[e][0]` into `materials[e][1]`.
     pub fn edges(&self) -> &[[u32; 2]] {
         &self.edges
     }
+    /// Material pair of each edge, `a < b`.
     pub fn materials(&self) -> &[[Label; 2]] {
         &self.materials
+    }
+    pub fn num_vertices(&self) -> usize {
+        self.vertices.len()
+    }
+    pub fn num_edges(&self) -> usize {
+        self.edges.len()
+    }
+
+    /// The cached connectivity (computed on first call; never looks at coordinates).
+    pub fn topology(&self) -> &Topology {
+        self.topology.get_or_init(|| Topology::build(self.vertices.len(), &self.edges, &self.materials))
+    }
+
+    /// The same connectivity with new vertex positions (a simulation step, a finite-difference
+    /// probe). The cached topology is kept, since it does not depend on coordinates.
+    pub fn with_vertices(&self, vertices: Vec<[f64; 2]>) -> Result<Self, CurvesError> {
+        if vertices.len() != self.vertices.len() {
+            return Err(CurvesError::VertexCountChanged { expected: self.vertices.len(), given: vertices.len() });
+        }
+        if let Some((vertex, coords)) =
+            vertices.iter().enumerate().find(|(_, p)| !p.iter().all(|c| c.is_finite()))
+        {
+            return Err(CurvesError::NonFiniteVertex { vertex, coords: *coords });
+        }
+        Ok(Self {
+            vertices,
+            edges: self.edges.clone(),
+            materials: self.materials.clone(),
+            topology: self.topology.clone(),
+        })
+    }
+
+    /// Decomposes the curves into their raw arrays.
+    pub fn into_parts(self) -> (Vec<[f64; 2]>, Vec<[u32; 2]>, Vec<[Label; 2]>) {
+        (self.vertices, self.edges, self.materials)
+    }
+
+    /// Checks every invariant (closed, positively oriented cells; no zero-length or duplicate
+    /// edges) and reports each violation found.
+    pub fn validate(&self) -> ValidationReport {
+        validate::validate(self)
     }
 }
