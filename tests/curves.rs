@@ -71,53 +71,64 @@ fn single_cell(n: usize, r: f64) -> MultiMaterialCurves {
     b.build()
 }
 
-/// Three cells around a centre vertex: rays at polar angles `theta0 + cumulative(angles)`, the
-/// region between ray i and ray i+1 (counter-clockwise) is cell i+1, each ray subdivided into
-/// `ray_segments` edges, the outer boundary an arc of radius `r` with steps of at most `step`.
+/// Cells around a centre vertex: rays at polar angles `theta0 + cumulative(angles)`; the region
+/// between ray i and ray i+1 (counter-clockwise) is `labels[i]`; each ray is subdivided into
+/// `ray_segments` edges; the outer boundary is an arc of radius `r`, `arc_steps` steps per region.
 /// Returns the curves, the centre vertex, the ray-end vertices and the arc step of each region.
+fn fan(
+    angles_deg: &[f64],
+    labels: &[Label],
+    theta0: f64,
+    r: f64,
+    ray_segments: usize,
+    arc_steps: usize,
+) -> (MultiMaterialCurves, u32, Vec<u32>, Vec<f64>) {
+    assert!((angles_deg.iter().sum::<f64>() - 360.0).abs() < 1e-12);
+    let n = angles_deg.len();
+    let centre = [0.7, -1.3];
+    let mut b = Builder::default();
+    let o = b.vertex(centre);
+    let mut polar = vec![theta0; n];
+    for i in 1..n {
+        polar[i] = polar[i - 1] + angles_deg[i - 1].to_radians();
+    }
+    let at = |t: f64, s: f64| [centre[0] + s * t.cos(), centre[1] + s * t.sin()];
+    let mut ends = Vec::new();
+    let mut rays: Vec<Vec<u32>> = Vec::new();
+    for &t in &polar {
+        let mut path = vec![o];
+        for k in 1..=ray_segments {
+            path.push(b.vertex(at(t, r * k as f64 / ray_segments as f64)));
+        }
+        ends.push(*path.last().expect("non-empty"));
+        rays.push(path);
+    }
+    let mut steps = vec![0.0; n];
+    for i in 0..n {
+        let (cell, previous) = (labels[i], labels[(i + n - 1) % n]);
+        // Ray i has region i on its left (counter-clockwise side) and region i−1 on its right.
+        b.polyline(&rays[i], cell, previous);
+        // Arc from the end of ray i to the end of ray i+1, the region on its left, exterior right.
+        steps[i] = angles_deg[i].to_radians() / arc_steps as f64;
+        let mut path = vec![ends[i]];
+        for k in 1..arc_steps {
+            path.push(b.vertex(at(polar[i] + steps[i] * k as f64, r)));
+        }
+        path.push(ends[(i + 1) % n]);
+        b.polyline(&path, cell, 0);
+    }
+    (b.build(), o, ends, steps)
+}
+
+/// Three cells 1, 2, 3 around a centre vertex (see [`fan`]).
 fn three_rays(
     angles_deg: [f64; 3],
     theta0: f64,
     r: f64,
     ray_segments: usize,
     arc_steps: usize,
-) -> (MultiMaterialCurves, u32, [u32; 3], [f64; 3]) {
-    assert!((angles_deg.iter().sum::<f64>() - 360.0).abs() < 1e-12);
-    let centre = [0.7, -1.3];
-    let mut b = Builder::default();
-    let o = b.vertex(centre);
-    let mut polar = [theta0; 3];
-    for i in 1..3 {
-        polar[i] = polar[i - 1] + angles_deg[i - 1].to_radians();
-    }
-    let at = |t: f64, s: f64| [centre[0] + s * t.cos(), centre[1] + s * t.sin()];
-    let mut ends = [0u32; 3];
-    let mut rays: Vec<Vec<u32>> = Vec::new();
-    for i in 0..3 {
-        let mut path = vec![o];
-        for k in 1..=ray_segments {
-            path.push(b.vertex(at(polar[i], r * k as f64 / ray_segments as f64)));
-        }
-        ends[i] = *path.last().expect("non-empty");
-        rays.push(path);
-    }
-    let mut steps = [0.0; 3];
-    for i in 0..3 {
-        let cell = (i + 1) as Label;
-        let previous = ((i + 2) % 3 + 1) as Label;
-        // Ray i has cell i+1 on its left (counter-clockwise side) and cell i on its right.
-        b.polyline(&rays[i], cell, previous);
-        // Arc from the end of ray i to the end of ray i+1, cell on its left, exterior right.
-        let sweep = angles_deg[i].to_radians();
-        steps[i] = sweep / arc_steps as f64;
-        let mut path = vec![ends[i]];
-        for k in 1..arc_steps {
-            path.push(b.vertex(at(polar[i] + steps[i] * k as f64, r)));
-        }
-        path.push(ends[(i + 1) % 3]);
-        b.polyline(&path, cell, 0);
-    }
-    (b.build(), o, ends, steps)
+) -> (MultiMaterialCurves, u32, Vec<u32>, Vec<f64>) {
+    fan(&angles_deg, &[1, 2, 3], theta0, r, ray_segments, arc_steps)
 }
 
 /// A symmetric 2D doublet: contact points at (0, ±h), a straight segment between them split in
@@ -232,6 +243,7 @@ fn three_rays_topology() {
         assert_eq!(c.edges.len(), 11);
     }
     let mut junctions: Vec<u32> = vec![o, ends[0], ends[1], ends[2]];
+    assert_eq!(ends.len(), 3);
     junctions.sort_unstable();
     assert_eq!(topo.points.iter().map(|p| p.vertex).collect::<Vec<_>>(), junctions);
     assert!(topo.points.iter().all(|p| p.is_triple() && p.edges.len() == 3));
@@ -283,6 +295,110 @@ fn topology_is_kept_when_vertices_move() {
     assert_eq!(MultiMaterialCurves::new(x, e, m).expect("valid").topology(), &before);
     assert!(curves.with_vertices(vec![[0.0; 2]]).is_err());
     assert!(curves.with_vertices(vec![[f64::NAN, 0.0]; curves.num_vertices()]).is_err());
+}
+
+#[test]
+fn quadruple_point_is_a_higher_order_junction() {
+    let (curves, o, ends, _) = fan(&[80.0, 100.0, 70.0, 110.0], &[1, 2, 3, 4], 0.2, 1.0, 2, 4);
+    assert!(curves.validate().is_valid(), "{:?}", curves.validate());
+    let topo = curves.topology();
+    let centre = &topo.points[topo.point_index(o).expect("centre")];
+    assert_eq!(centre.materials, vec![1, 2, 3, 4]);
+    assert!(!centre.is_triple());
+    assert!(ends.iter().all(|&v| topo.points[topo.point_index(v).expect("end")].is_triple()));
+    let angles = &geometry::junction_angles(&curves)[topo.point_index(o).expect("centre")];
+    for (label, deg) in [(1, 80.0f64), (2, 100.0), (3, 70.0), (4, 110.0)] {
+        assert!((angles.angle_of(label).expect("present") - deg.to_radians()).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn a_cell_meeting_itself_at_a_point_sums_its_sectors() {
+    // Cell 1 fills two opposite quadrants (a bow tie), cells 2 and 3 the other two.
+    let (curves, o, ..) = fan(&[70.0, 100.0, 80.0, 110.0], &[1, 2, 1, 3], -1.0, 1.0, 1, 3);
+    let report = curves.validate();
+    assert!(report.is_valid(), "{report:?}");
+    assert_eq!(
+        report.warnings().collect::<Vec<_>>(),
+        vec![&Violation::NonManifoldCellVertex { label: 1, vertices: 1, example: o }]
+    );
+    let topo = curves.topology();
+    let angles = &geometry::junction_angles(&curves)[topo.point_index(o).expect("centre")];
+    assert_eq!(angles.sectors.len(), 4);
+    assert!((angles.angle_of(1).expect("cell 1") - 150f64.to_radians()).abs() < 1e-9);
+    assert!((angles.angle_of(3).expect("cell 3") - 110f64.to_radians()).abs() < 1e-9);
+    assert!(angles.sectors.iter().all(|s| s.consistent));
+    // Both sectors of cell 1 are bounded by interfaces [1, 2] and [1, 3], in either order.
+    let i12 = topo.interface_index(1, 2).expect("i12") as u32;
+    let i13 = topo.interface_index(1, 3).expect("i13") as u32;
+    let first = angles.angle_between(i12, i13).expect("pair");
+    assert!([70f64, 80.0].iter().any(|d| (first - d.to_radians()).abs() < 1e-9));
+}
+
+#[test]
+fn inconsistent_labels_around_a_point_are_flagged() {
+    // Three rays, but the middle one claims the wrong cell on its left.
+    let (curves, o, ..) = three_rays([100.0, 120.0, 140.0], 0.4, 2.0, 1, 3);
+    let (x, e, mut m) = curves.into_parts();
+    let k = (0..e.len()).find(|&k| m[k] == [1, 2] && e[k].contains(&o)).expect("ray between cells 1 and 2");
+    m[k] = [1, 3];
+    let bad = MultiMaterialCurves::new(x, e, m).expect("structurally valid");
+    assert!(!bad.validate().is_valid());
+    let topo = bad.topology();
+    let angles = &geometry::junction_angles(&bad)[topo.point_index(o).expect("centre")];
+    assert!(angles.sectors.iter().any(|s| !s.consistent));
+    let sum: f64 = angles.sectors.iter().map(|s| s.angle).sum();
+    assert!((sum - TAU).abs() < 1e-12);
+}
+
+#[test]
+fn a_pinched_interface_splits_into_chains_at_the_pinch() {
+    // A figure eight: cell 1 made of two triangles touching at vertex 0, in the exterior.
+    let mut b = Builder::default();
+    let p: Vec<u32> = [[0.0, 0.0], [1.0, -0.5], [1.0, 0.5], [-1.0, 0.5], [-1.0, -0.5]].into_iter().map(|q| b.vertex(q)).collect();
+    b.polyline(&[p[0], p[1], p[2], p[0]], 1, 0);
+    b.polyline(&[p[0], p[3], p[4], p[0]], 1, 0);
+    let curves = b.build();
+    let report = curves.validate();
+    assert!(report.is_valid(), "{report:?}");
+    assert!(report.violations.contains(&Violation::PinchedInterfaceVertex { vertices: 1, example: 0 }));
+    let topo = curves.topology();
+    assert!(topo.points.is_empty(), "two materials only: not a junction point");
+    assert_eq!(topo.chains.len(), 2);
+    for chain in &topo.chains {
+        assert!(!chain.closed);
+        assert_eq!(chain.vertices.len(), 4);
+        assert_eq!((chain.vertices[0], chain.vertices[3]), (0, 0));
+        assert!(chain.reversed.iter().all(|r| !r));
+    }
+    // Curvature skips the pinch: two interior vertices per chain.
+    assert_eq!(geometry::interface_curvatures(&curves)[0].vertices, 4);
+    assert!((geometry::cell_areas(&curves)[0] - 1.0).abs() < 1e-15);
+}
+
+#[test]
+fn constructor_rejects_bad_input_with_clear_errors() {
+    use mechatlas::curves::CurvesError;
+    let x = vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
+    assert_eq!(
+        MultiMaterialCurves::new(x.clone(), vec![[0, 1]], vec![]),
+        Err(CurvesError::LengthMismatch { edges: 1, materials: 0 })
+    );
+    assert_eq!(
+        MultiMaterialCurves::new(x.clone(), vec![[0, 3]], vec![[0, 1]]),
+        Err(CurvesError::IndexOutOfRange { edge: 0, index: 3, vertices: 3 })
+    );
+    assert_eq!(
+        MultiMaterialCurves::new(x.clone(), vec![[1, 1]], vec![[0, 1]]),
+        Err(CurvesError::RepeatedVertex { edge: 0, vertex: 1 })
+    );
+    assert_eq!(
+        MultiMaterialCurves::new(x.clone(), vec![[0, 1]], vec![[2, 2]]),
+        Err(CurvesError::SameMaterial { edge: 0, label: 2 })
+    );
+    let err = MultiMaterialCurves::new(vec![[0.0, f64::INFINITY]], vec![], vec![]).expect_err("non-finite");
+    assert!(matches!(err, CurvesError::NonFiniteVertex { vertex: 0, .. }));
+    assert!(err.to_string().contains("finite"));
 }
 
 // ---------------------------------------------------------------------------------------------
