@@ -136,7 +136,12 @@ fn three_rays(
 /// through the contact points whose tangent makes the interior angle `cell_angle` with the
 /// segment, discretised in `arc_edges` equal steps. Returns the curves, the two contact vertices,
 /// the circle radius and the arc's central angle.
-fn doublet(h: f64, cell_angle: f64, segment_edges: usize, arc_edges: usize) -> (MultiMaterialCurves, [u32; 2], f64, f64) {
+fn doublet(
+    h: f64,
+    cell_angle: f64,
+    segment_edges: usize,
+    arc_edges: usize,
+) -> (MultiMaterialCurves, [u32; 2], f64, f64) {
     // Circle of cell 1 centred at (−d, 0) through (0, ±h); the radius to (0, h) has polar angle
     // φ = π − cell_angle, the arc spans Θ = 2π − 2φ counter-clockwise from (0, h) to (0, −h).
     let phi = PI - cell_angle;
@@ -206,7 +211,8 @@ fn relative_error(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
 
 fn perturbed(curves: &MultiMaterialCurves, amplitude: f64, seed: u64) -> MultiMaterialCurves {
     let mut rng = Rng(seed);
-    let moved = curves.vertices().iter().map(|p| [p[0] + amplitude * rng.signed(), p[1] + amplitude * rng.signed()]).collect();
+    let moved =
+        curves.vertices().iter().map(|p| [p[0] + amplitude * rng.signed(), p[1] + amplitude * rng.signed()]).collect();
     curves.with_vertices(moved).expect("finite")
 }
 
@@ -355,7 +361,8 @@ fn inconsistent_labels_around_a_point_are_flagged() {
 fn a_pinched_interface_splits_into_chains_at_the_pinch() {
     // A figure eight: cell 1 made of two triangles touching at vertex 0, in the exterior.
     let mut b = Builder::default();
-    let p: Vec<u32> = [[0.0, 0.0], [1.0, -0.5], [1.0, 0.5], [-1.0, 0.5], [-1.0, -0.5]].into_iter().map(|q| b.vertex(q)).collect();
+    let p: Vec<u32> =
+        [[0.0, 0.0], [1.0, -0.5], [1.0, 0.5], [-1.0, 0.5], [-1.0, -0.5]].into_iter().map(|q| b.vertex(q)).collect();
     b.polyline(&[p[0], p[1], p[2], p[0]], 1, 0);
     b.polyline(&[p[0], p[3], p[4], p[0]], 1, 0);
     let curves = b.build();
@@ -420,9 +427,15 @@ fn validation_catches_a_reversed_edge() {
     let mut b = Builder::default();
     ngon(&mut b, 8, 1.0, [0.0, 0.0], 0.0, 1, 2);
     // Surround cell 1 by cell 2, itself in the exterior, then flip one edge of the inner circle.
-    let square: Vec<u32> = [[-3.0, -3.0], [3.0, -3.0], [3.0, 3.0], [-3.0, 3.0]].into_iter().map(|p| b.vertex(p)).collect();
+    let square: Vec<u32> =
+        [[-3.0, -3.0], [3.0, -3.0], [3.0, 3.0], [-3.0, 3.0]].into_iter().map(|p| b.vertex(p)).collect();
     b.polyline(&[square[0], square[1], square[2], square[3], square[0]], 2, 0);
-    assert!(MultiMaterialCurves::new(b.vertices.clone(), b.edges.clone(), b.materials.clone()).expect("valid").validate().is_valid());
+    assert!(
+        MultiMaterialCurves::new(b.vertices.clone(), b.edges.clone(), b.materials.clone())
+            .expect("valid")
+            .validate()
+            .is_valid()
+    );
     b.edges[3].swap(0, 1);
     let report = b.build().validate();
     let errors: Vec<&Violation> = report.errors().collect();
@@ -538,7 +551,8 @@ fn curvature_sign_follows_laplace() {
     // Cell 1 inside cell 2 (pair [1, 2], cell 1 = a): the interface bulges into b, κ = +1/R.
     let mut b = Builder::default();
     ngon(&mut b, 64, 2.0, [0.0, 0.0], 0.1, 1, 2);
-    let square: Vec<u32> = [[-5.0, -5.0], [5.0, -5.0], [5.0, 5.0], [-5.0, 5.0]].into_iter().map(|p| b.vertex(p)).collect();
+    let square: Vec<u32> =
+        [[-5.0, -5.0], [5.0, -5.0], [5.0, 5.0], [-5.0, 5.0]].into_iter().map(|p| b.vertex(p)).collect();
     b.polyline(&[square[0], square[1], square[2], square[3], square[0]], 2, 0);
     let curves = b.build();
     assert!(curves.validate().is_valid(), "{:?}", curves.validate());
@@ -688,8 +702,9 @@ fn test_shapes() -> Vec<MultiMaterialCurves> {
 fn edge_length_gradients_match_finite_differences() {
     for curves in test_shapes() {
         let nv = curves.num_vertices();
+        let all = geometry::edge_length_gradients(&curves);
         for (e, &edge) in curves.edges().iter().enumerate().step_by(3) {
-            let [g0, g1] = geometry::edge_length_gradient(curves.vertices(), edge);
+            let [g0, g1] = all[e];
             let mut analytic = vec![[0.0; 2]; nv];
             analytic[edge[0] as usize] = g0;
             analytic[edge[1] as usize] = g1;
@@ -715,10 +730,13 @@ fn interface_length_and_cell_area_gradients_match_finite_differences() {
             assert!(err <= 1e-6, "interface {m}: {err}");
             // Euler's theorem: a length is homogeneous of degree 1, Σ x·∇𝓛 = 𝓛; and translation
             // invariant, Σ ∇𝓛 = 0.
-            let euler: f64 = length_grads[m].iter().map(|(v, g)| {
-                let p = curves.vertices()[*v as usize];
-                p[0] * g[0] + p[1] * g[1]
-            }).sum();
+            let euler: f64 = length_grads[m]
+                .iter()
+                .map(|(v, g)| {
+                    let p = curves.vertices()[*v as usize];
+                    p[0] * g[0] + p[1] * g[1]
+                })
+                .sum();
             assert!((euler - lengths[m]).abs() < 1e-12 * lengths[m].max(1.0));
         }
         let areas = geometry::cell_areas(&curves);
@@ -729,10 +747,13 @@ fn interface_length_and_cell_area_gradients_match_finite_differences() {
             let err = relative_error(&analytic, &fd);
             assert!(err <= 1e-6, "cell {k}: {err}");
             // An area is homogeneous of degree 2: Σ x·∇A = 2A.
-            let euler: f64 = area_grads[k].iter().map(|(v, g)| {
-                let p = curves.vertices()[*v as usize];
-                p[0] * g[0] + p[1] * g[1]
-            }).sum();
+            let euler: f64 = area_grads[k]
+                .iter()
+                .map(|(v, g)| {
+                    let p = curves.vertices()[*v as usize];
+                    p[0] * g[0] + p[1] * g[1]
+                })
+                .sum();
             assert!((euler - 2.0 * areas[k]).abs() < 1e-12 * areas[k].max(1.0));
         }
     }

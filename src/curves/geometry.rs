@@ -43,7 +43,7 @@ fn norm(a: [f64; 2]) -> f64 {
 
 /// Sorts `(vertex, value)` contributions by vertex and sums those of the same vertex.
 fn merge(mut entries: Vec<(u32, [f64; 2])>) -> VertexGradient {
-    entries.sort_by_key(|e| e.0);
+    entries.sort_unstable_by_key(|e| e.0);
     let mut out: VertexGradient = Vec::with_capacity(entries.len());
     for (v, g) in entries {
         match out.last_mut() {
@@ -80,6 +80,12 @@ pub fn edge_length_gradient(x: &[[f64; 2]], edge: [u32; 2]) -> [[f64; 2]; 2] {
     } else {
         [[0.0; 2]; 2]
     }
+}
+
+/// [`edge_length_gradient`] of every edge, in edge order: `[∂L/∂x_tail, ∂L/∂x_head]`.
+pub fn edge_length_gradients(curves: &MultiMaterialCurves) -> Vec<[[f64; 2]; 2]> {
+    let x = curves.vertices();
+    curves.edges().iter().map(|&e| edge_length_gradient(x, e)).collect()
 }
 
 /// Length of every interface (indexed like [`Topology::interfaces`](super::Topology)): the sum of
@@ -127,10 +133,7 @@ pub fn cell_area(curves: &MultiMaterialCurves, cell: &Cell) -> f64 {
     let edges = curves.edges();
     let Some(&first) = cell.edges.first() else { return 0.0 };
     let o = x[edges[first as usize][0] as usize];
-    let twice: f64 = cell
-        .oriented_edges(edges)
-        .map(|[a, b]| cross(sub(x[a as usize], o), sub(x[b as usize], o)))
-        .sum();
+    let twice: f64 = cell.oriented_edges(edges).map(|[a, b]| cross(sub(x[a as usize], o), sub(x[b as usize], o))).sum();
     0.5 * twice
 }
 
@@ -297,20 +300,18 @@ pub struct VertexCurvature {
 pub fn vertex_curvatures(curves: &MultiMaterialCurves) -> Vec<VertexCurvature> {
     let x = curves.vertices();
     let topo = curves.topology();
-    let per_chain: Vec<Vec<VertexCurvature>> = topo
-        .chains
-        .par_iter()
-        .enumerate()
-        .map(|(c, chain)| chain_curvatures(x, c as u32, chain))
-        .collect();
-    per_chain.into_iter().flatten().collect()
+    // One flat pass: the chains are many and short, so per-chain buffers would cost more in
+    // allocation than the arithmetic.
+    let mut out = Vec::with_capacity(curves.num_edges());
+    for (c, chain) in topo.chains.iter().enumerate() {
+        chain_curvatures(x, c as u32, chain, &mut out);
+    }
+    out
 }
 
-fn chain_curvatures(x: &[[f64; 2]], c: u32, chain: &InterfaceChain) -> Vec<VertexCurvature> {
+fn chain_curvatures(x: &[[f64; 2]], c: u32, chain: &InterfaceChain, out: &mut Vec<VertexCurvature>) {
     let n = chain.vertices.len();
-    let inner: Box<dyn Iterator<Item = usize>> =
-        if chain.closed { Box::new(0..n) } else { Box::new(1..n.saturating_sub(1)) };
-    let mut out = Vec::new();
+    let inner = if chain.closed { 0..n } else { 1..n.saturating_sub(1) };
     for k in inner {
         let prev = chain.vertices[(k + n - 1) % n];
         let v = chain.vertices[k];
@@ -331,7 +332,6 @@ fn chain_curvatures(x: &[[f64; 2]], c: u32, chain: &InterfaceChain) -> Vec<Verte
             curvature: turning_angle / dual_length,
         });
     }
-    out
 }
 
 /// Mean curvature of one interface over its chain-interior vertices (never its junction points).

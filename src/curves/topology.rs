@@ -238,7 +238,8 @@ impl Topology {
         for (i, interface) in self.interfaces.iter().enumerate() {
             let i = i as u32;
             // Edges of this interface at vertex v.
-            let own = |v: u32| self.vertex_edges(v).iter().copied().filter(move |&e| self.edge_interface[e as usize] == i);
+            let own =
+                |v: u32| self.vertex_edges(v).iter().copied().filter(move |&e| self.edge_interface[e as usize] == i);
             let is_break = |v: u32| is_junction[v as usize] || own(v).count() != 2;
             let start_chain = |first: u32, from: u32, chains: &mut Vec<InterfaceChain>, edge_chain: &mut [u32]| {
                 let id = chains.len() as u32;

@@ -196,11 +196,8 @@ pub(super) fn validate(curves: &MultiMaterialCurves) -> ValidationReport {
     }
 
     // Duplicate edges: the same unordered vertex pair, whatever the labels or direction.
-    let mut keyed: Vec<([u32; 2], u32)> = edges
-        .iter()
-        .enumerate()
-        .map(|(e, &[u, v])| ([u.min(v), u.max(v)], e as u32))
-        .collect();
+    let mut keyed: Vec<([u32; 2], u32)> =
+        edges.iter().enumerate().map(|(e, &[u, v])| ([u.min(v), u.max(v)], e as u32)).collect();
     keyed.sort_unstable();
     for w in keyed.windows(2) {
         if w[0].0 == w[1].0 {
