@@ -34,6 +34,10 @@ pub enum CurvesError {
     RepeatedVertex { edge: usize, vertex: u32 },
     #[error("edge {edge} has the same material on both sides ({label}); an interface separates two different labels")]
     SameMaterial { edge: usize, label: Label },
+    #[error("the curves have {0} vertices; at most 2^32 − 1 are supported")]
+    TooManyVertices(usize),
+    #[error("the curves have {0} edges; at most 2^31 − 1 are supported")]
+    TooManyEdges(usize),
     #[error("{given} vertices were given to replace {expected}; new positions must keep the vertex count")]
     VertexCountChanged { expected: usize, given: usize },
 }
@@ -74,6 +78,9 @@ impl PartialEq for MultiMaterialCurves {
 impl MultiMaterialCurves {
     /// Builds curves from raw arrays; a pair given as `[a, b]` with `a > b` is swapped and its edge
     /// reversed, so the normal keeps pointing from the first given label into the second.
+    ///
+    /// Fails with a [`CurvesError`] on any index out of range, non-finite coordinate, edge joining
+    /// a vertex to itself, identical pair of labels, or a count beyond the u32 index range.
     pub fn new(
         vertices: Vec<[f64; 2]>,
         mut edges: Vec<[u32; 2]>,
@@ -81,6 +88,13 @@ impl MultiMaterialCurves {
     ) -> Result<Self, CurvesError> {
         if edges.len() != materials.len() {
             return Err(CurvesError::LengthMismatch { edges: edges.len(), materials: materials.len() });
+        }
+        // Indices, and the vertex → edge incidence (two entries per edge), are stored as u32.
+        if vertices.len() >= u32::MAX as usize {
+            return Err(CurvesError::TooManyVertices(vertices.len()));
+        }
+        if edges.len() > (u32::MAX / 2) as usize {
+            return Err(CurvesError::TooManyEdges(edges.len()));
         }
         if let Some((vertex, coords)) =
             vertices.iter().enumerate().find(|(_, p)| !p.iter().all(|c| c.is_finite()))
