@@ -9,7 +9,8 @@
 //! Connectivity (interfaces, cells, junction points, interface chains) lives in [`topology`] and
 //! never looks at coordinates; it is computed once on first request and cached inside the curves.
 //! Lengths, areas, angles, curvature, their vertex gradients and the Gram blocks of SN §B.4.3 are
-//! in [`geometry`]; invariants are checked by [`validate`].
+//! in [`geometry`]; invariants are checked by [`validate`]. Curvature is positive when an
+//! interface bulges into its `b` side, so the 2D Laplace law reads `p_a − p_b = γ_ab κ_ab`.
 
 pub mod geometry;
 pub mod topology;
