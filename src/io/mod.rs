@@ -1,1 +1,216 @@
-//! (module under construction)
+//! Mesh I/O for [`MultiMaterialMesh`]: VTK legacy `.vtk`, VTK XML `.vtp`, PLY and the Python
+//! peers' `.rec` (binary and text), each readable and writable, with per-point and per-triangle
+//! data fields.
+//!
+//! Every format stores the material pair of a triangle as two integer cell properties named
+//! `label_a` and `label_b` (the pair is `[label_a, label_b]`, normal from `label_a` into
+//! `label_b`; [`MultiMaterialMesh::new`] normalises a reversed pair by swapping the winding).
+//! Readers also accept meshio's `label1`/`label2` and, for VTK, one 2-component label array.
+//!
+//! | format | write | read |
+//! |---|---|---|
+//! | `.vtk` ([`vtk_legacy`]) | POLYDATA, `BINARY` (big-endian), version 4.2 layout | POLYDATA / UNSTRUCTURED_GRID of triangles, ASCII or BINARY, layouts of versions 2–4 and 5.1 |
+//! | `.vtp` ([`vtp`]) | inline `format="binary"` base64 with a UInt64 header | ascii, inline binary (UInt32/UInt64 headers), appended raw or base64; no compression |
+//! | `.ply` ([`ply`]) | `binary_little_endian`, double coordinates | ascii, binary little/big endian |
+//! | `.rec` / `.arec` ([`rec`]) | binary for `.rec`, text for `.arec` or `.txt.rec` | binary or text, told apart by content |
+//!
+//! Readers never panic on malformed input and never allocate from a count before checking it
+//! against the bytes left in the file; every problem is an [`IoError`] naming it, and the
+//! path-level functions ([`read_mesh`], [`write_mesh`]) add the file's name.
+
+pub(crate) mod base64;
+pub(crate) mod bytes;
+pub mod fields;
+pub mod ply;
+pub mod rec;
+pub mod vtk_legacy;
+pub mod vtp;
+pub(crate) mod xml;
+
+pub use ply::{read_ply, write_ply};
+pub use rec::{read_rec, write_rec_binary, write_rec_text};
+pub use vtk_legacy::{read_vtk_legacy, write_vtk_legacy};
+pub use vtp::{read_vtp, write_points_vtp_to, write_vtp};
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use crate::mesh::{MeshError, MultiMaterialMesh};
+
+/// Per-point or per-triangle data attached to a mesh file: `components` values per element,
+/// flat (element-major: the values of element `i` are `values[i*components..(i+1)*components]`).
+///
+/// A field attached to `n` elements has `values.len() == n * components` and `components ≥ 1`.
+/// A 9-component field is a 3×3 tensor stored row by row (VTK's `TENSORS` convention).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Field {
+    pub name: String,
+    pub components: usize,
+    pub values: Vec<f64>,
+}
+
+impl Field {
+    /// A field from its name, number of components and flat values.
+    pub fn new(name: impl Into<String>, components: usize, values: Vec<f64>) -> Self {
+        Self { name: name.into(), components, values }
+    }
+}
+
+/// A mesh with the data fields stored next to it in a file.
+///
+/// `point_fields` have one tuple per vertex, `triangle_fields` one tuple per triangle (in the
+/// mesh's triangle order). The labels are not fields: they are the mesh's material pairs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeshData {
+    pub mesh: MultiMaterialMesh,
+    pub point_fields: Vec<Field>,
+    pub triangle_fields: Vec<Field>,
+}
+
+impl MeshData {
+    /// A mesh without data fields.
+    pub fn from_mesh(mesh: MultiMaterialMesh) -> Self {
+        Self { mesh, point_fields: Vec::new(), triangle_fields: Vec::new() }
+    }
+}
+
+/// The supported mesh file formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshFormat {
+    /// VTK legacy `.vtk`.
+    VtkLegacy,
+    /// VTK XML PolyData `.vtp`.
+    Vtp,
+    /// Stanford `.ply`.
+    Ply,
+    /// The peers' binary `.rec`: u64 N, N×3 f64, u64 M, M × {i64\[3\], i32\[2\]}, little-endian.
+    RecBinary,
+    /// The peers' text `.rec`/`.arec`: a line N, N lines `x y z`, a line M, M lines `i j k l1 l2`.
+    RecText,
+}
+
+impl MeshFormat {
+    /// The format named by a file's extension (case-insensitive): `.vtk`, `.vtp`, `.ply`,
+    /// `.rec` (binary), and `.arec` or `.txt.rec` (text; `.arec` is the peers' name for text
+    /// `.rec` files). On reading, a `.rec`/`.arec` file is binary or text by its content
+    /// (see [`rec::is_text_rec`]), whatever the extension says.
+    pub fn from_path(p: &Path) -> Result<Self, IoError> {
+        let name = p.file_name().map(|n| n.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+        let format = if name.ends_with(".vtk") {
+            MeshFormat::VtkLegacy
+        } else if name.ends_with(".vtp") {
+            MeshFormat::Vtp
+        } else if name.ends_with(".ply") {
+            MeshFormat::Ply
+        } else if name.ends_with(".txt.rec") || name.ends_with(".arec") {
+            MeshFormat::RecText
+        } else if name.ends_with(".rec") {
+            MeshFormat::RecBinary
+        } else {
+            return Err(IoError::UnknownFormat { path: p.to_path_buf() });
+        };
+        Ok(format)
+    }
+}
+
+/// Errors of mesh reading and writing.
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    /// The file could not be opened, read, created or written.
+    #[error("cannot {action} {path}: {source}")]
+    Access { action: &'static str, path: PathBuf, source: std::io::Error },
+    /// A read from or write to a stream failed.
+    #[error("stream error: {0}")]
+    Stream(#[from] std::io::Error),
+    /// The content does not follow the format.
+    #[error("malformed {format} data: {message}")]
+    Malformed { format: &'static str, message: String },
+    /// The content is valid for the format but uses a feature this reader does not support.
+    #[error("unsupported {format} content: {message}")]
+    Unsupported { format: &'static str, message: String },
+    /// The arrays read do not make a valid multimaterial mesh.
+    #[error("invalid mesh: {0}")]
+    Mesh(#[from] MeshError),
+    /// A data field cannot be written or does not match the mesh.
+    #[error("invalid field `{name}`: {message}")]
+    InvalidField { name: String, message: String },
+    /// The extension names no supported format.
+    #[error("cannot tell the mesh format of {path} from its extension; accepted: .vtk, .vtp, .ply, .rec (binary), .arec or .txt.rec (text)")]
+    UnknownFormat { path: PathBuf },
+    /// Any of the above, in a named file.
+    #[error("{path}: {source}")]
+    InFile { path: PathBuf, source: Box<IoError> },
+}
+
+impl IoError {
+    pub(crate) fn malformed(format: &'static str, message: impl Into<String>) -> Self {
+        IoError::Malformed { format, message: message.into() }
+    }
+    pub(crate) fn unsupported(format: &'static str, message: impl Into<String>) -> Self {
+        IoError::Unsupported { format, message: message.into() }
+    }
+    fn in_file(self, path: &Path) -> Self {
+        match self {
+            e @ (IoError::Access { .. } | IoError::UnknownFormat { .. } | IoError::InFile { .. }) => e,
+            e => IoError::InFile { path: path.to_path_buf(), source: Box::new(e) },
+        }
+    }
+    /// The innermost error (without the file name wrapper).
+    pub fn kind(&self) -> &IoError {
+        match self {
+            IoError::InFile { source, .. } => source.kind(),
+            e => e,
+        }
+    }
+}
+
+/// Reads a mesh file, choosing the format by [`MeshFormat::from_path`] (and, for `.rec`, by
+/// content). Errors name the file.
+pub fn read_mesh(path: &Path) -> Result<MeshData, IoError> {
+    let format = MeshFormat::from_path(path)?;
+    let bytes = std::fs::read(path).map_err(|source| IoError::Access { action: "read", path: path.to_path_buf(), source })?;
+    let result = match format {
+        MeshFormat::VtkLegacy => vtk_legacy::parse(&bytes),
+        MeshFormat::Vtp => vtp::parse(&bytes),
+        MeshFormat::Ply => ply::parse(&bytes),
+        MeshFormat::RecBinary | MeshFormat::RecText => rec::parse(&bytes),
+    };
+    result.map_err(|e| e.in_file(path))
+}
+
+/// Writes a mesh file in the format named by its extension ([`MeshFormat::from_path`]).
+pub fn write_mesh(path: &Path, data: &MeshData) -> Result<(), IoError> {
+    write_mesh_as(path, data, MeshFormat::from_path(path)?)
+}
+
+/// Writes a mesh file in an explicitly chosen format, whatever the extension.
+pub fn write_mesh_as(path: &Path, data: &MeshData, format: MeshFormat) -> Result<(), IoError> {
+    let file = File::create(path).map_err(|source| IoError::Access { action: "create", path: path.to_path_buf(), source })?;
+    let mut w = BufWriter::new(file);
+    let result = match format {
+        MeshFormat::VtkLegacy => vtk_legacy::write_vtk_legacy(&mut w, data),
+        MeshFormat::Vtp => vtp::write_vtp(&mut w, data),
+        MeshFormat::Ply => ply::write_ply(&mut w, data),
+        MeshFormat::RecBinary => rec::write_rec_binary(&mut w, data),
+        MeshFormat::RecText => rec::write_rec_text(&mut w, data),
+    };
+    result.and_then(|()| w.flush().map_err(IoError::from)).map_err(|e| match e {
+        IoError::Stream(source) => IoError::Access { action: "write", path: path.to_path_buf(), source },
+        e => e.in_file(path),
+    })
+}
+
+/// Writes a point cloud with per-point data as VTK XML PolyData (one vertex cell per point, so
+/// viewers draw it), e.g. cell centroids carrying 9-component stress tensors and 3-component
+/// principal axes. Field lengths must be `points.len() * components`.
+pub fn write_points_vtp(path: &Path, points: &[[f64; 3]], point_fields: &[Field]) -> Result<(), IoError> {
+    let file = File::create(path).map_err(|source| IoError::Access { action: "create", path: path.to_path_buf(), source })?;
+    let mut w = BufWriter::new(file);
+    vtp::write_points_vtp_to(&mut w, points, point_fields)
+        .and_then(|()| w.flush().map_err(IoError::from))
+        .map_err(|e| match e {
+            IoError::Stream(source) => IoError::Access { action: "write", path: path.to_path_buf(), source },
+            e => e.in_file(path),
+        })
+}

@@ -1,0 +1,173 @@
+//! The `.rec` mesh format of the Python peers (delaunay-watershed-3d `dw3d`, foambryo), binary
+//! and text.
+//!
+//! Layouts, as the peers' public `iorec` reader/writer (`load_rec` / `save_rec`) define them:
+//! - **binary** (little-endian, no padding): `u64 N`, `N × [f64; 3]` points, `u64 M`,
+//!   `M × {[i64; 3] triangle, [i32; 2] labels}` (32-byte records).
+//! - **text** (`save_rec(..., binary_mode=False)`, the peers' default; their readers accept the
+//!   extensions `.rec` and `.arec`): a line `N`; `N` lines `x y z` (Python `str(float)`, i.e.
+//!   shortest round-trip decimal); a line `M`; `M` lines `i j k l1 l2`. The peers parse the
+//!   numbers whitespace-separated (`numpy.fromfile(sep=...)`), so this reader does too.
+//! - Both may be followed by the peers' optional metadata appendix: ASCII lines starting with
+//!   `#` (headed `# rec-appendix 1`). It is ignored here; anything else after the last triangle
+//!   is an error (it means the counts are wrong).
+//!
+//! The peers tell binary from text by trying to decode the whole file as UTF-8. This reader
+//! decides on the first 8 bytes ([`is_text_rec`]): a binary file starts with the little-endian
+//! u64 `N`, whose high bytes are zero for any real mesh, while a text file's first bytes are
+//! digits and whitespace. The label pair is stored as written: the peers do not sort it, and
+//! [`MultiMaterialMesh::new`](crate::mesh::MultiMaterialMesh::new) normalises it, swapping the
+//! winding where `l1 > l2`. Fields are not stored in `.rec`; writing a mesh that has some
+//! drops them (the writers do not fail).
+
+use std::io::{Read, Write};
+
+use super::bytes::{Cursor, Endian, Scalar};
+use super::fields::{assemble, index_from_i64};
+use super::{IoError, MeshData};
+use crate::mesh::Label;
+
+const FORMAT: &str = ".rec";
+
+/// True when the content is a text `.rec`: the first (up to) 8 bytes are ASCII digits, signs,
+/// decimal points, exponents, whitespace or letters of `nan`/`inf`. See the module documentation.
+pub fn is_text_rec(bytes: &[u8]) -> bool {
+    !bytes.is_empty()
+        && bytes.iter().take(8).all(|&b| b.is_ascii_digit() || b.is_ascii_whitespace() || matches!(b, b'+' | b'-' | b'.' | b'e' | b'E' | b'n' | b'a' | b'i' | b'f' | b'N' | b'A' | b'I' | b'F'))
+}
+
+/// Reads a `.rec` mesh, binary or text (told apart by [`is_text_rec`]).
+pub fn read_rec(mut reader: impl Read) -> Result<MeshData, IoError> {
+    let mut bytes = Vec::new();
+    reader.read_to_end(&mut bytes)?;
+    parse(&bytes)
+}
+
+/// Parses a `.rec` mesh held in memory, binary or text.
+pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
+    if bytes.is_empty() {
+        return Err(IoError::malformed(FORMAT, "the file is empty"));
+    }
+    if is_text_rec(bytes) { parse_text(bytes) } else { parse_binary(bytes) }
+}
+
+/// Anything after the mesh must be the peers' `#` appendix (or whitespace).
+fn check_trailer(c: &Cursor, text: bool) -> Result<(), IoError> {
+    let rest = c.rest();
+    let first = rest.iter().position(|b| !b.is_ascii_whitespace() || !text);
+    match first {
+        None => Ok(()),
+        Some(i) if rest[i] == b'#' => Ok(()),
+        Some(i) => Err(c.error(format!(
+            "{} unexpected bytes after the last triangle at offset {} (expected the end of the file or a `#` appendix): the vertex or triangle count is wrong",
+            rest.len() - i,
+            c.pos() + i
+        ))),
+    }
+}
+
+fn parse_binary(bytes: &[u8]) -> Result<MeshData, IoError> {
+    let mut c = Cursor::new(bytes, "binary .rec");
+    let n = c.scalar_i64(Scalar::U64, Endian::Little, "the vertex count")? as u64;
+    let n = c.check_count(n, 24, "vertex count")?;
+    let mut vertices = Vec::with_capacity(n);
+    for _ in 0..n {
+        let b = c.take(24, "a vertex")?;
+        let f = |k: usize| Scalar::F64.decode_f64(&b[8 * k..8 * k + 8], Endian::Little);
+        vertices.push([f(0), f(1), f(2)]);
+    }
+    let m = c.scalar_i64(Scalar::U64, Endian::Little, "the triangle count (after the vertices)")? as u64;
+    let m = c.check_count(m, 32, "triangle count")?;
+    let mut triangles = Vec::with_capacity(m);
+    let mut labels = Vec::with_capacity(m);
+    for t in 0..m {
+        let b = c.take(32, "a triangle")?;
+        let i = |k: usize| Scalar::I64.decode_i64(&b[8 * k..8 * k + 8], Endian::Little);
+        let l = |k: usize| Scalar::I32.decode_i64(&b[24 + 4 * k..28 + 4 * k], Endian::Little);
+        let mut tri = [0u32; 3];
+        for k in 0..3 {
+            tri[k] = index_from_i64(i(k), t, n, "binary .rec")?;
+        }
+        triangles.push(tri);
+        labels.push([label(l(0), t)?, label(l(1), t)?]);
+    }
+    check_trailer(&c, false)?;
+    assemble(vertices, triangles, labels, Vec::new(), Vec::new(), "binary .rec")
+}
+
+fn label(v: i64, t: usize) -> Result<Label, IoError> {
+    Label::try_from(v).map_err(|_| {
+        IoError::malformed(FORMAT, format!("triangle {t} has label {v}; labels must be integers in 0..=4294967295"))
+    })
+}
+
+fn parse_text(bytes: &[u8]) -> Result<MeshData, IoError> {
+    let mut c = Cursor::new(bytes, "text .rec");
+    let n = c.int_token("the vertex count")?;
+    let n = c.check_count(u64::try_from(n).unwrap_or(u64::MAX), 6, "vertex count")?;
+    let mut vertices = Vec::with_capacity(n);
+    for v in 0..n {
+        let what = format!("coordinate of vertex {v}");
+        vertices.push([c.parse_token::<f64>(&what)?, c.parse_token::<f64>(&what)?, c.parse_token::<f64>(&what)?]);
+    }
+    let m = c.int_token("the triangle count (after the vertices)")?;
+    let m = c.check_count(u64::try_from(m).unwrap_or(u64::MAX), 10, "triangle count")?;
+    let mut triangles = Vec::with_capacity(m);
+    let mut labels = Vec::with_capacity(m);
+    for t in 0..m {
+        let what = format!("vertex index of triangle {t}");
+        let mut tri = [0u32; 3];
+        for k in &mut tri {
+            *k = index_from_i64(c.int_token(&what)?, t, n, "text .rec")?;
+        }
+        triangles.push(tri);
+        let what = format!("label of triangle {t}");
+        labels.push([label(c.int_token(&what)?, t)?, label(c.int_token(&what)?, t)?]);
+    }
+    check_trailer(&c, true)?;
+    assemble(vertices, triangles, labels, Vec::new(), Vec::new(), "text .rec")
+}
+
+/// Writes the binary `.rec` layout (fields are not stored).
+pub fn write_rec_binary(mut w: impl Write, data: &MeshData) -> Result<(), IoError> {
+    let mesh = &data.mesh;
+    let mut buf = Vec::with_capacity(16 + 24 * mesh.num_vertices() + 32 * mesh.num_triangles());
+    buf.extend_from_slice(&(mesh.num_vertices() as u64).to_le_bytes());
+    for p in mesh.vertices() {
+        for x in p {
+            buf.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    buf.extend_from_slice(&(mesh.num_triangles() as u64).to_le_bytes());
+    for (t, m) in mesh.triangles().iter().zip(mesh.materials()) {
+        for &i in t {
+            buf.extend_from_slice(&(i as i64).to_le_bytes());
+        }
+        for &l in m {
+            let l = i32::try_from(l).map_err(|_| IoError::unsupported(FORMAT, format!("label {l} does not fit the format's i32 labels")))?;
+            buf.extend_from_slice(&l.to_le_bytes());
+        }
+    }
+    w.write_all(&buf)?;
+    Ok(())
+}
+
+/// Writes the text `.rec` layout (fields are not stored). Coordinates are printed as the
+/// shortest decimal that reads back to the same f64, so the round trip is exact.
+pub fn write_rec_text(mut w: impl Write, data: &MeshData) -> Result<(), IoError> {
+    let mesh = &data.mesh;
+    let mut s = String::with_capacity(64 * mesh.num_vertices() + 32 * mesh.num_triangles() + 32);
+    use std::fmt::Write as _;
+    let _ = writeln!(s, "{}", mesh.num_vertices());
+    for p in mesh.vertices() {
+        // `{:?}` is Rust's shortest round-trip form, with an exponent for very large/small
+        // magnitudes (`1e-7`), which Python and numpy parse.
+        let _ = writeln!(s, "{:?} {:?} {:?}", p[0], p[1], p[2]);
+    }
+    let _ = writeln!(s, "{}", mesh.num_triangles());
+    for (t, m) in mesh.triangles().iter().zip(mesh.materials()) {
+        let _ = writeln!(s, "{} {} {} {} {}", t[0], t[1], t[2], m[0], m[1]);
+    }
+    w.write_all(s.as_bytes())?;
+    Ok(())
+}
