@@ -182,7 +182,10 @@ fn points_vtp_carries_tensor_and_vector_fields() {
     assert!(text.contains("NumberOfVerts=\"3\""));
     // a field of the wrong length is refused
     let bad = vec![Field::new("short", 3, vec![1.0; 8])];
-    assert!(matches!(io::write_points_vtp(&p, &pts, &bad), Err(IoError::InFile { .. }) | Err(IoError::InvalidField { .. })));
+    let e = io::write_points_vtp(&p, &pts, &bad).unwrap_err();
+    assert!(matches!(e.kind(), IoError::InvalidField { .. }) && e.to_string().contains("points.vtp"), "{e}");
+    // the refused write left the earlier file intact
+    assert_eq!(io::read_mesh(&p).unwrap().point_fields, fields);
 }
 
 #[test]

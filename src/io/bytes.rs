@@ -175,6 +175,11 @@ impl<'a> Cursor<'a> {
             .map_err(|_| self.error(format!("expected text at offset {start}, found binary bytes")))
     }
 
+    /// The 1-based line of the current position (for messages about text files).
+    pub(crate) fn line_number(&self) -> usize {
+        1 + self.data[..self.pos].iter().filter(|&&b| b == b'\n').count()
+    }
+
     /// The next token, which must exist.
     pub(crate) fn expect_token(&mut self, what: &str) -> Result<&'a str, IoError> {
         self.token()?.ok_or_else(|| self.error(format!("truncated: expected {what}, found the end of the data")))
@@ -191,7 +196,7 @@ impl<'a> Cursor<'a> {
     /// The next token parsed as a number of type `T`.
     pub(crate) fn parse_token<T: std::str::FromStr>(&mut self, what: &str) -> Result<T, IoError> {
         let t = self.expect_token(what)?;
-        t.parse::<T>().map_err(|_| self.error(format!("expected {what}, found `{}`", truncate(t))))
+        t.parse::<T>().map_err(|_| self.error(format!("expected {what} on line {}, found `{}`", self.line_number(), truncate(t))))
     }
 
     /// The next integer token; accepts a float spelling of an integer (`3.0`), as some writers
@@ -203,7 +208,7 @@ impl<'a> Cursor<'a> {
         }
         match t.parse::<f64>() {
             Ok(x) if float_to_i64(x) != i64::MIN => Ok(float_to_i64(x)),
-            _ => Err(self.error(format!("expected {what} (an integer), found `{}`", truncate(t)))),
+            _ => Err(self.error(format!("expected {what} (an integer) on line {}, found `{}`", self.line_number(), truncate(t)))),
         }
     }
 

@@ -32,8 +32,6 @@ pub use rec::{read_rec, write_rec_binary, write_rec_text};
 pub use vtk_legacy::{read_vtk_legacy, write_vtk_legacy};
 pub use vtp::{read_vtp, write_points_vtp_to, write_vtp};
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use crate::mesh::{MeshError, MultiMaterialMesh};
@@ -184,33 +182,30 @@ pub fn write_mesh(path: &Path, data: &MeshData) -> Result<(), IoError> {
     write_mesh_as(path, data, MeshFormat::from_path(path)?)
 }
 
-/// Writes a mesh file in an explicitly chosen format, whatever the extension.
+/// Writes a mesh file in an explicitly chosen format, whatever the extension. The file is
+/// assembled in memory first, so a refused mesh or field leaves no partial file behind.
 pub fn write_mesh_as(path: &Path, data: &MeshData, format: MeshFormat) -> Result<(), IoError> {
-    let file = File::create(path).map_err(|source| IoError::Access { action: "create", path: path.to_path_buf(), source })?;
-    let mut w = BufWriter::new(file);
-    let result = match format {
-        MeshFormat::VtkLegacy => vtk_legacy::write_vtk_legacy(&mut w, data),
-        MeshFormat::Vtp => vtp::write_vtp(&mut w, data),
-        MeshFormat::Ply => ply::write_ply(&mut w, data),
-        MeshFormat::RecBinary => rec::write_rec_binary(&mut w, data),
-        MeshFormat::RecText => rec::write_rec_text(&mut w, data),
-    };
-    result.and_then(|()| w.flush().map_err(IoError::from)).map_err(|e| match e {
-        IoError::Stream(source) => IoError::Access { action: "write", path: path.to_path_buf(), source },
-        e => e.in_file(path),
-    })
+    let mut buf = Vec::new();
+    match format {
+        MeshFormat::VtkLegacy => vtk_legacy::write_vtk_legacy(&mut buf, data),
+        MeshFormat::Vtp => vtp::write_vtp(&mut buf, data),
+        MeshFormat::Ply => ply::write_ply(&mut buf, data),
+        MeshFormat::RecBinary => rec::write_rec_binary(&mut buf, data),
+        MeshFormat::RecText => rec::write_rec_text(&mut buf, data),
+    }
+    .map_err(|e| e.in_file(path))?;
+    write_file(path, &buf)
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+    std::fs::write(path, bytes).map_err(|source| IoError::Access { action: "write", path: path.to_path_buf(), source })
 }
 
 /// Writes a point cloud with per-point data as VTK XML PolyData (one vertex cell per point, so
 /// viewers draw it), e.g. cell centroids carrying 9-component stress tensors and 3-component
 /// principal axes. Field lengths must be `points.len() * components`.
 pub fn write_points_vtp(path: &Path, points: &[[f64; 3]], point_fields: &[Field]) -> Result<(), IoError> {
-    let file = File::create(path).map_err(|source| IoError::Access { action: "create", path: path.to_path_buf(), source })?;
-    let mut w = BufWriter::new(file);
-    vtp::write_points_vtp_to(&mut w, points, point_fields)
-        .and_then(|()| w.flush().map_err(IoError::from))
-        .map_err(|e| match e {
-            IoError::Stream(source) => IoError::Access { action: "write", path: path.to_path_buf(), source },
-            e => e.in_file(path),
-        })
+    let mut buf = Vec::new();
+    vtp::write_points_vtp_to(&mut buf, points, point_fields).map_err(|e| e.in_file(path))?;
+    write_file(path, &buf)
 }

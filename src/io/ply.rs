@@ -224,10 +224,10 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
                 let mut columns = vec![Vec::with_capacity(count); extra.len()];
                 vertices.reserve(count);
                 let mut row = vec![0.0; el.props.len()];
-                for v in 0..count {
+                for _ in 0..count {
                     for (i, p) in el.props.iter().enumerate() {
                         match p {
-                            Property::Scalar { ty, .. } => row[i] = body.f64(*ty, &format!("a property of vertex {v}"))?,
+                            Property::Scalar { ty, .. } => row[i] = body.f64(*ty, "a vertex property")?,
                             list => body.skip(list)?,
                         }
                     }
@@ -267,14 +267,14 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
                     let mut tri = [0u32; 3];
                     for (i, p) in el.props.iter().enumerate() {
                         match p {
-                            Property::Scalar { ty, .. } => row[i] = body.f64(*ty, &format!("a property of face {t}"))?,
+                            Property::Scalar { ty, .. } => row[i] = body.f64(*ty, "a face property")?,
                             Property::List { count: cty, item, .. } if i == list => {
-                                let n = body.i64(*cty, &format!("the vertex count of face {t}"))?;
+                                let n = body.i64(*cty, "the vertex count of a face")?;
                                 if n != 3 {
                                     return Err(IoError::unsupported(FORMAT, format!("face {t} has {n} vertices; only triangle meshes are accepted")));
                                 }
                                 for k in &mut tri {
-                                    *k = index_from_i64(body.i64(*item, &format!("a vertex index of face {t}"))?, t, nv, FORMAT)?;
+                                    *k = index_from_i64(body.i64(*item, "a vertex index of a face")?, t, nv, FORMAT)?;
                                 }
                             }
                             other => body.skip(other)?,
@@ -288,6 +288,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
                 }
                 triangle_fields = to_fields(&names, &columns, count);
             }
+            _ if el.props.is_empty() => {}
             _ => {
                 for _ in 0..count {
                     for p in &el.props {

@@ -106,23 +106,23 @@ fn parse_text(bytes: &[u8]) -> Result<MeshData, IoError> {
     let n = c.int_token("the vertex count")?;
     let n = c.check_count(u64::try_from(n).unwrap_or(u64::MAX), 6, "vertex count")?;
     let mut vertices = Vec::with_capacity(n);
-    for v in 0..n {
-        let what = format!("coordinate of vertex {v}");
-        vertices.push([c.parse_token::<f64>(&what)?, c.parse_token::<f64>(&what)?, c.parse_token::<f64>(&what)?]);
+    for _ in 0..n {
+        let what = "a vertex coordinate";
+        vertices.push([c.parse_token::<f64>(what)?, c.parse_token::<f64>(what)?, c.parse_token::<f64>(what)?]);
     }
     let m = c.int_token("the triangle count (after the vertices)")?;
     let m = c.check_count(u64::try_from(m).unwrap_or(u64::MAX), 10, "triangle count")?;
     let mut triangles = Vec::with_capacity(m);
     let mut labels = Vec::with_capacity(m);
     for t in 0..m {
-        let what = format!("vertex index of triangle {t}");
+        let what = "a vertex index of a triangle";
         let mut tri = [0u32; 3];
         for k in &mut tri {
-            *k = index_from_i64(c.int_token(&what)?, t, n, "text .rec")?;
+            *k = index_from_i64(c.int_token(what)?, t, n, "text .rec")?;
         }
         triangles.push(tri);
-        let what = format!("label of triangle {t}");
-        labels.push([label(c.int_token(&what)?, t)?, label(c.int_token(&what)?, t)?]);
+        let what = "a triangle label";
+        labels.push([label(c.int_token(what)?, t)?, label(c.int_token(what)?, t)?]);
     }
     check_trailer(&c, true)?;
     assemble(vertices, triangles, labels, Vec::new(), Vec::new(), "text .rec")

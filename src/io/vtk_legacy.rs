@@ -171,8 +171,8 @@ impl<'a> Reader<'a> {
             }
             let mut tris = Vec::with_capacity(offsets.len() - 1);
             for (k, w) in offsets.windows(2).enumerate() {
-                if w[1] - w[0] != 3 {
-                    return Ok(Err((k, w[1] - w[0])));
+                if w[1].wrapping_sub(w[0]) != 3 {
+                    return Ok(Err((k, w[1].wrapping_sub(w[0]))));
                 }
                 let s = w[0] as usize;
                 tris.push([conn[s], conn[s + 1], conn[s + 2]]);
@@ -433,7 +433,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
     }
     let nt = raw.len();
     for (arrays, n, what) in [(&cell_arrays, nt, "cell"), (&point_arrays, vertices.len(), "point")] {
-        if let Some(f) = arrays.iter().find(|f| f.values.len() != n * f.components) {
+        if let Some(f) = arrays.iter().find(|f| Some(f.values.len()) != n.checked_mul(f.components)) {
             return Err(IoError::malformed(
                 FORMAT,
                 format!("{what} array `{}` has {} tuples, but the mesh has {n} {what}s", f.name, f.values.len() / f.components),

@@ -108,7 +108,8 @@ impl<'a> Ctx<'a> {
                     let head = base64::decode(data.get(..hchars).ok_or_else(|| err(format!("appended array `{name}`: truncated")))?).map_err(|e| err(format!("array `{name}`: {e}")))?;
                     let n = self.header_len(&head, name)?;
                     let dchars = n.div_ceil(3).checked_mul(4).ok_or_else(|| err("byte count overflows"))?;
-                    let body = data.get(hchars..hchars + dchars).ok_or_else(|| err(format!("appended array `{name}`: {n} bytes announced, file truncated")))?;
+                    let end = hchars.checked_add(dchars).ok_or_else(|| err("byte count overflows"))?;
+                    let body = data.get(hchars..end).ok_or_else(|| err(format!("appended array `{name}`: {n} bytes announced, file truncated")))?;
                     let mut raw = base64::decode(body).map_err(|e| err(format!("array `{name}`: {e}")))?;
                     raw.truncate(n);
                     if raw.len() < n {
@@ -145,16 +146,17 @@ impl<'a> Ctx<'a> {
         let n = count.checked_mul(components).ok_or_else(|| err("array size overflows"))?;
         match self.payload(el, &name)? {
             Payload::Binary(ty, raw) => {
-                if raw.len() != n * ty.size() {
+                if Some(raw.len()) != n.checked_mul(ty.size()) {
                     return Err(err(format!("array `{name}` holds {} bytes, expected {n} values × {} bytes", raw.len(), ty.size())));
                 }
                 Ok(raw.chunks_exact(ty.size()).map(|b| bin(ty, b, self.endian)).collect())
             }
             Payload::Text(ty, mut c) => {
                 c.check_count(n as u64, 1, &format!("array `{name}`"))?;
+                let what = format!("a value of array `{name}` (line numbers count from its start tag)");
                 let mut v = Vec::with_capacity(n);
                 for _ in 0..n {
-                    v.push(text(&mut c, ty, &name)?);
+                    v.push(text(&mut c, ty, &what)?);
                 }
                 if c.token()?.is_some() {
                     return Err(err(format!("array `{name}` holds more than {n} values")));
@@ -165,13 +167,13 @@ impl<'a> Ctx<'a> {
     }
 
     fn floats(&self, el: &Element, count: usize, components: usize) -> Result<Vec<f64>, IoError> {
-        self.array(el, count, components, |ty, b, e| ty.decode_f64(b, e), |c, ty, name| {
-            if ty.is_float() { c.parse_token::<f64>(&format!("a value of `{name}`")) } else { Ok(c.int_token(&format!("a value of `{name}`"))? as f64) }
+        self.array(el, count, components, |ty, b, e| ty.decode_f64(b, e), |c, ty, what| {
+            if ty.is_float() { c.parse_token::<f64>(what) } else { Ok(c.int_token(what)? as f64) }
         })
     }
 
     fn ints(&self, el: &Element, count: usize) -> Result<Vec<i64>, IoError> {
-        self.array(el, count, 1, |ty, b, e| ty.decode_i64(b, e), |c, _, name| c.int_token(&format!("a value of `{name}`")))
+        self.array(el, count, 1, |ty, b, e| ty.decode_i64(b, e), |c, _, what| c.int_token(what))
     }
 
     /// Every DataArray of a `PointData`/`CellData` element as a field of `count` tuples.
@@ -246,7 +248,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
     }
     let nv = count_attr(piece, "NumberOfPoints")?;
     let np = count_attr(piece, "NumberOfPolys")?;
-    let others = count_attr(piece, "NumberOfVerts")? + count_attr(piece, "NumberOfLines")? + count_attr(piece, "NumberOfStrips")?;
+    let others = count_attr(piece, "NumberOfVerts")?.saturating_add(count_attr(piece, "NumberOfLines")?).saturating_add(count_attr(piece, "NumberOfStrips")?);
     if np > 0 && others > 0 {
         return Err(IoError::unsupported(FORMAT, "Verts, Lines or Strips next to Polys; only triangle meshes are accepted"));
     }
@@ -274,8 +276,8 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
         let conn = ctx.ints(conn_el, total)?;
         let mut prev = 0i64;
         for (t, &o) in offsets.iter().enumerate() {
-            if o - prev != 3 {
-                return Err(IoError::unsupported(FORMAT, format!("polygon {t} has {} vertices; only triangle meshes are accepted", o - prev)));
+            if o.wrapping_sub(prev) != 3 {
+                return Err(IoError::unsupported(FORMAT, format!("polygon {t} has {} vertices; only triangle meshes are accepted", o.wrapping_sub(prev))));
             }
             let s = prev as usize;
             triangles.push([
