@@ -1,0 +1,119 @@
+//! Our `.vtp`, `.ply` and `.vtk` exports read by an independent reader: pyvista, through
+//! `comparisons/validate_export.py`, compared with analytic volumes and areas.
+//!
+//! The mesh is a box of two stacked cells (each `[0,1]² × [0,½]`, scaled by `s` and shifted), so
+//! the truth is exact: each cell has volume `s³/2`; the interfaces 0–1 and 0–2 have area `3s²`
+//! (a unit face plus four half faces) and 1–2 has area `s²`.
+//!
+//! The Python interpreter is `$MECHATLAS_PYTHON` or `comparisons/.venv/bin/python` (made by the
+//! setup); without one that imports pyvista the test is skipped with a message.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use mechatlas::io::{self, Field, MeshData};
+use mechatlas::mesh::MultiMaterialMesh;
+
+const S: f64 = 1.7;
+const SHIFT: [f64; 3] = [0.1, -0.2, 0.3];
+
+fn stacked_boxes() -> MeshData {
+    let mut v = Vec::new();
+    for z in [0.0, 0.5, 1.0] {
+        for y in [0.0, 1.0] {
+            for x in [0.0, 1.0] {
+                v.push([S * x + SHIFT[0], S * y + SHIFT[1], S * z + SHIFT[2]]);
+            }
+        }
+    }
+    let id = |x: usize, y: usize, z: usize| (4 * z + 2 * y + x) as u32;
+    // quads as 4 corners in cyclic order, with their pair; winding fixed below
+    let mut quads: Vec<([u32; 4], [u32; 2])> = vec![
+        ([id(0, 0, 0), id(1, 0, 0), id(1, 1, 0), id(0, 1, 0)], [0, 1]),
+        ([id(0, 0, 1), id(1, 0, 1), id(1, 1, 1), id(0, 1, 1)], [1, 2]),
+        ([id(0, 0, 2), id(1, 0, 2), id(1, 1, 2), id(0, 1, 2)], [0, 2]),
+    ];
+    for (z, cell) in [(0, 1), (1, 2)] {
+        quads.push(([id(0, 0, z), id(1, 0, z), id(1, 0, z + 1), id(0, 0, z + 1)], [0, cell]));
+        quads.push(([id(0, 1, z), id(1, 1, z), id(1, 1, z + 1), id(0, 1, z + 1)], [0, cell]));
+        quads.push(([id(0, 0, z), id(0, 1, z), id(0, 1, z + 1), id(0, 0, z + 1)], [0, cell]));
+        quads.push(([id(1, 0, z), id(1, 1, z), id(1, 1, z + 1), id(1, 0, z + 1)], [0, cell]));
+    }
+    let centre = |cell: u32| [SHIFT[0] + S * 0.5, SHIFT[1] + S * 0.5, SHIFT[2] + S * (if cell == 1 { 0.25 } else { 0.75 })];
+    let mut tris = Vec::new();
+    let mut mats = Vec::new();
+    for (q, m) in quads {
+        for mut t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+            let p = t.map(|i| v[i as usize]);
+            let e1 = [p[1][0] - p[0][0], p[1][1] - p[0][1], p[1][2] - p[0][2]];
+            let e2 = [p[2][0] - p[0][0], p[2][1] - p[0][1], p[2][2] - p[0][2]];
+            let n = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+            let c = centre(m[1]);
+            let to = [c[0] - p[0][0], c[1] - p[0][1], c[2] - p[0][2]];
+            if n[0] * to[0] + n[1] * to[1] + n[2] * to[2] < 0.0 {
+                t.swap(1, 2);
+            }
+            tris.push(t);
+            mats.push(m);
+        }
+    }
+    let mesh = MultiMaterialMesh::new(v, tris, mats).unwrap();
+    assert!(mesh.validate().is_valid());
+    let nt = mesh.num_triangles();
+    MeshData {
+        point_fields: vec![Field::new("height", 1, mesh.vertices().iter().map(|p| p[2]).collect())],
+        triangle_fields: vec![Field::new("tension", 1, (0..nt).map(|t| 1.0 + t as f64 / 10.0).collect())],
+        mesh,
+    }
+}
+
+fn info_json(volume_factor: f64) -> String {
+    let vol = S * S * S / 2.0 * volume_factor;
+    let a = S * S;
+    format!(
+        r#"{{"mesh": {{"vertices": 12, "triangles": 26}},
+ "cells": [{{"label": 1, "volume": {vol:?}}}, {{"label": 2, "volume": {vol:?}}}],
+ "interfaces": [{{"labels": [0, 1], "area": {:?}}}, {{"labels": [0, 2], "area": {:?}}}, {{"labels": [1, 2], "area": {a:?}}}]}}"#,
+        3.0 * a,
+        3.0 * a
+    )
+}
+
+fn python() -> Option<PathBuf> {
+    let candidates = std::env::var_os("MECHATLAS_PYTHON")
+        .map(PathBuf::from)
+        .into_iter()
+        .chain([Path::new(env!("CARGO_MANIFEST_DIR")).join("comparisons/.venv/bin/python")]);
+    for p in candidates {
+        let ok = Command::new(&p).args(["-c", "import pyvista, numpy"]).output().is_ok_and(|o| o.status.success());
+        if ok {
+            return Some(p);
+        }
+    }
+    eprintln!("skipping: no Python with pyvista (set MECHATLAS_PYTHON or create comparisons/.venv)");
+    None
+}
+
+#[test]
+fn pyvista_reads_our_exports_with_the_analytic_volumes_and_areas() {
+    let Some(py) = python() else { return };
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("io_pyvista");
+    std::fs::create_dir_all(&dir).unwrap();
+    let d = stacked_boxes();
+    let files: Vec<PathBuf> = ["boxes.vtp", "boxes.ply", "boxes.vtk"].iter().map(|n| dir.join(n)).collect();
+    for f in &files {
+        io::write_mesh(f, &d).unwrap();
+    }
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("comparisons/validate_export.py");
+    let run = |json: &str| {
+        let info = dir.join("info.json");
+        std::fs::write(&info, json).unwrap();
+        Command::new(&py).arg(&script).args(&files).arg(&info).output().unwrap()
+    };
+    let out = run(&info_json(1.0));
+    assert!(out.status.success(), "{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    // a volume off by 1e-6 (relative) is caught
+    let out = run(&info_json(1.0 + 1e-6));
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cell 1 volume"));
+}
