@@ -372,7 +372,7 @@ fn bad_input_in_every_format_is_a_clear_error() {
     let p2 = ply.replace("3 0 1 7 0 1", "3 0 1 2 -1 1");
     assert!(io::ply::parse(p2.as_bytes()).unwrap_err().to_string().contains("label"));
     // VTP: compressed
-    let vtp = r#"<?xml version="1.0"?><VTKFile type="PolyData" compressor="vtkZLibDataCompressor"><PolyData/></VTKFile>"#;
+    let vtp = r#"<?xml version="1.0"?><VTKFile type="PolyData" compressor="vtkZLibDataCompressor"><PolyData><Piece NumberOfPoints="1"><Points><DataArray type="Float32" NumberOfComponents="3" format="binary">AQAAAACAAAAMAAAAEQAAAA==eJxjYGCwZ2BgAAAACAAB</DataArray></Points></Piece></PolyData></VTKFile>"#;
     let msg = io::vtp::parse(vtp.as_bytes()).unwrap_err().to_string();
     assert!(msg.contains("vtkZLibDataCompressor"), "{msg}");
     // VTP: not PolyData

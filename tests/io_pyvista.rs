@@ -3,7 +3,8 @@
 //!
 //! The mesh is a box of two stacked cells (each `[0,1]² × [0,½]`, scaled by `s` and shifted), so
 //! the truth is exact: each cell has volume `s³/2`; the interfaces 0–1 and 0–2 have area `3s²`
-//! (a unit face plus four half faces) and 1–2 has area `s²`.
+//! (a unit face plus four half faces) and 1–2 has area `s²`. The second test goes the other
+//! way: pyvista writes the mesh in VTK's own layouts and our readers read them back.
 //!
 //! The Python interpreter is `$MECHATLAS_PYTHON` or `comparisons/.venv/bin/python` (made by the
 //! setup); without one that imports pyvista the test is skipped with a message.
@@ -71,7 +72,7 @@ fn info_json(volume_factor: f64) -> String {
     let vol = S * S * S / 2.0 * volume_factor;
     let a = S * S;
     format!(
-        r#"{{"mesh": {{"vertices": 12, "triangles": 26}},
+        r#"{{"mesh": {{"vertices": 12, "triangles": 22}},
  "cells": [{{"label": 1, "volume": {vol:?}}}, {{"label": 2, "volume": {vol:?}}}],
  "interfaces": [{{"labels": [0, 1], "area": {:?}}}, {{"labels": [0, 2], "area": {:?}}}, {{"labels": [1, 2], "area": {a:?}}}]}}"#,
         3.0 * a,
@@ -116,4 +117,52 @@ fn pyvista_reads_our_exports_with_the_analytic_volumes_and_areas() {
     let out = run(&info_json(1.0 + 1e-6));
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("cell 1 volume"));
+}
+
+fn assert_close(a: &MeshData, b: &MeshData, tol: f64) {
+    assert_eq!(a.mesh.triangles(), b.mesh.triangles());
+    assert_eq!(a.mesh.materials(), b.mesh.materials());
+    assert_eq!(a.mesh.num_vertices(), b.mesh.num_vertices());
+    for (p, q) in a.mesh.vertices().iter().zip(b.mesh.vertices()) {
+        for k in 0..3 {
+            assert!((p[k] - q[k]).abs() <= tol * (1.0 + q[k].abs()), "{p:?} vs {q:?}");
+        }
+    }
+    for (fa, fb) in [(&a.triangle_fields, &b.triangle_fields), (&a.point_fields, &b.point_fields)] {
+        assert_eq!(fa.len(), fb.len());
+        for (x, y) in fa.iter().zip(fb.iter()) {
+            assert_eq!((&x.name, x.components), (&y.name, y.components));
+            for (u, v) in x.values.iter().zip(&y.values) {
+                assert!((u - v).abs() <= tol * (1.0 + v.abs()), "{}: {u} vs {v}", x.name);
+            }
+        }
+    }
+}
+
+#[test]
+fn our_readers_read_what_pyvista_writes() {
+    let Some(py) = python() else { return };
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("io_pyvista_back");
+    std::fs::create_dir_all(&dir).unwrap();
+    let d = stacked_boxes();
+    let ours = dir.join("ours.vtp");
+    io::write_mesh(&ours, &d).unwrap();
+    let script = r#"
+import sys, pyvista as pv
+d = sys.argv[1]
+m = pv.read(d + "/ours.vtp")
+m.save(d + "/pv_raw.vtp", compression=None)
+m.save(d + "/pv_zlib.vtp")
+m.save(d + "/pv_ascii.vtp", binary=False)
+m.save(d + "/pv_bin.vtk")
+m.save(d + "/pv_ascii.vtk", binary=False)
+"#;
+    let out = Command::new(&py).args(["-c", script]).arg(&dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for (name, tol) in [("pv_raw.vtp", 0.0), ("pv_bin.vtk", 0.0), ("pv_ascii.vtp", 1e-15), ("pv_ascii.vtk", 1e-15)] {
+        let back = io::read_mesh(&dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_close(&back, &d, tol);
+    }
+    let e = io::read_mesh(&dir.join("pv_zlib.vtp")).unwrap_err().to_string();
+    assert!(e.contains("vtkZLibDataCompressor") && e.contains("pv_zlib.vtp"), "{e}");
 }

@@ -13,8 +13,8 @@
 //! `Verts`, such as [`write_points_vtp_to`]'s point clouds, reads as a mesh without triangles);
 //! arrays `format="ascii"`, inline `"binary"` (UInt32 or UInt64 header; the header may be
 //! base64-encoded jointly with the data or separately) or `"appended"` (raw or base64
-//! `AppendedData`); either byte order; every VTK scalar type. A file with a `compressor` is
-//! refused with an error naming it. Labels: see [`split_labels`].
+//! `AppendedData`); either byte order; every VTK scalar type. A binary array of a file with a
+//! `compressor` is refused with an error naming the compressor (ascii arrays are read). Labels: see [`split_labels`].
 
 use std::io::{Read, Write};
 
@@ -62,6 +62,8 @@ struct Ctx<'a> {
     header: Scalar,
     /// `(encoding is base64, start of the data after '_')` of the AppendedData section.
     appended: Option<(bool, usize)>,
+    /// The file's `compressor` attribute, if any.
+    compressor: Option<String>,
 }
 
 /// A decoded array: either binary values or ascii tokens.
@@ -83,7 +85,16 @@ impl<'a> Ctx<'a> {
     fn payload(&self, el: &Element, name: &str) -> Result<Payload<'a>, IoError> {
         let ty = scalar_type(el.attr("type").ok_or_else(|| err(format!("array `{name}` has no type")))?)?;
         let content = &self.bytes[el.content.0..el.content.1];
-        match el.attr("format").unwrap_or("ascii") {
+        let format = el.attr("format").unwrap_or("ascii");
+        if let Some(c) = &self.compressor
+            && format != "ascii"
+        {
+            return Err(IoError::unsupported(
+                FORMAT,
+                format!("the file is compressed with `{c}`; only uncompressed binary arrays are read (save with compression off, e.g. pyvista `mesh.save(path, compression=None)`, or use .vtk/.ply)"),
+            ));
+        }
+        match format {
             "ascii" => Ok(Payload::Text(ty, Cursor::new(content, FORMAT))),
             "binary" => {
                 let raw = base64::decode(content).map_err(|e| err(format!("array `{name}`: {e}")))?;
@@ -207,12 +218,8 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
         Some("PolyData") => {}
         other => return Err(IoError::unsupported(FORMAT, format!("VTKFile type `{}` (accepted: PolyData)", other.unwrap_or("(none)")))),
     }
-    if let Some(c) = root.attr("compressor").filter(|c| !c.trim().is_empty()) {
-        return Err(IoError::unsupported(
-            FORMAT,
-            format!("the file is compressed with `{c}`; only uncompressed files are read (save with compression off, e.g. pyvista `mesh.save(path, compression=None)`, or use .vtk/.ply)"),
-        ));
-    }
+    // A compressor only applies to binary arrays: ascii arrays of such a file are still read.
+    let compressor = root.attr("compressor").filter(|c| !c.trim().is_empty()).map(str::to_string);
     let endian = match root.attr("byte_order").unwrap_or("LittleEndian") {
         "LittleEndian" => Endian::Little,
         "BigEndian" => Endian::Big,
@@ -238,7 +245,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
             Some((base64_encoded, at + after + underscore + 1))
         }
     };
-    let ctx = Ctx { bytes, endian, header, appended };
+    let ctx = Ctx { bytes, endian, header, appended, compressor };
 
     let poly = root.child("PolyData").ok_or_else(|| err("no <PolyData> element"))?;
     let mut pieces = poly.children_named("Piece");

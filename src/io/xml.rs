@@ -13,7 +13,9 @@ pub(crate) struct Element {
     pub name: String,
     pub attrs: Vec<(String, String)>,
     pub children: Vec<Element>,
-    /// Byte range of the content between the start and end tags.
+    /// Byte range of the element's leading text: from its start tag to its end tag or to its
+    /// first child or comment, whichever comes first (VTK puts array data first and may follow
+    /// it with `<InformationKey>` children).
     pub content: (usize, usize),
 }
 
@@ -132,12 +134,13 @@ impl<'a> Parser<'a> {
         if empty {
             return Ok(el);
         }
+        let mut text_end: Option<usize> = None;
         loop {
             match self.d[self.pos..].iter().position(|&b| b == b'<') {
                 None => {
                     // end of input: close (see the module documentation)
                     self.pos = self.d.len();
-                    el.content = (start, self.pos);
+                    el.content = (start, text_end.unwrap_or(self.pos));
                     return Ok(el);
                 }
                 Some(i) => self.pos += i,
@@ -154,9 +157,10 @@ impl<'a> Parser<'a> {
                     return Err(format!("malformed end tag </{close}>"));
                 }
                 self.pos += 1;
-                el.content = (start, end);
+                el.content = (start, text_end.unwrap_or(end));
                 return Ok(el);
             }
+            text_end.get_or_insert(self.pos);
             if !self.skip_misc()? {
                 el.children.push(self.element(depth + 1)?);
             }
@@ -257,7 +261,7 @@ mod tests {
 
     #[test]
     fn parses_nested_elements_attributes_and_content() {
-        let doc = br#"<?xml version="1.0"?><!-- c --><A x="1 &amp; 2"><B/><C y='&lt;&#65;'>text</C></A>"#;
+        let doc = br#"<?xml version="1.0"?><!-- c --><A x="1 &amp; 2"><B/><C y='&lt;&#65;'>text<Info k="1">9</Info></C></A>"#;
         let (root, _) = parse_document(doc).unwrap();
         assert_eq!(root.name, "A");
         assert_eq!(root.attr("x"), Some("1 & 2"));
