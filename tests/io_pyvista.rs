@@ -156,10 +156,40 @@ m.save(d + "/pv_zlib.vtp")
 m.save(d + "/pv_ascii.vtp", binary=False)
 m.save(d + "/pv_bin.vtk")
 m.save(d + "/pv_ascii.vtk", binary=False)
+import vtk
+for name, encode, header64 in [("app_raw", False, False), ("app_b64", True, False), ("app_raw64", False, True), ("app_b6464", True, True)]:
+    w = vtk.vtkXMLPolyDataWriter()
+    w.SetInputData(m)
+    w.SetFileName(d + "/vtk_" + name + ".vtp")
+    w.SetDataModeToAppended()
+    w.SetCompressorTypeToNone()
+    w.SetEncodeAppendedData(encode)
+    if header64:
+        w.SetHeaderTypeToUInt64()
+    assert w.Write() == 1
+for name, binary in [("old_ascii", False), ("old_bin", True)]:
+    w = vtk.vtkPolyDataWriter()
+    w.SetInputData(m)
+    w.SetFileName(d + "/vtk_" + name + ".vtk")
+    w.SetFileVersion(42)
+    if binary:
+        w.SetFileTypeToBinary()
+    assert w.Write() == 1
 "#;
     let out = Command::new(&py).args(["-c", script]).arg(&dir).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    for (name, tol) in [("pv_raw.vtp", 0.0), ("pv_bin.vtk", 0.0), ("pv_ascii.vtp", 1e-15), ("pv_ascii.vtk", 1e-15)] {
+    for (name, tol) in [
+        ("pv_raw.vtp", 0.0),
+        ("pv_bin.vtk", 0.0),
+        ("pv_ascii.vtp", 1e-15),
+        ("pv_ascii.vtk", 1e-15),
+        ("vtk_app_raw.vtp", 0.0),
+        ("vtk_app_b64.vtp", 0.0),
+        ("vtk_app_raw64.vtp", 0.0),
+        ("vtk_app_b6464.vtp", 0.0),
+        ("vtk_old_ascii.vtk", 1e-15),
+        ("vtk_old_bin.vtk", 0.0),
+    ] {
         let back = io::read_mesh(&dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_close(&back, &d, tol);
     }

@@ -27,15 +27,21 @@ pub(crate) fn encode(data: &[u8]) -> String {
     s
 }
 
-fn value(c: u8) -> Option<u32> {
-    match c {
-        b'A'..=b'Z' => Some((c - b'A') as u32),
-        b'a'..=b'z' => Some((c - b'a') as u32 + 26),
-        b'0'..=b'9' => Some((c - b'0') as u32 + 52),
-        b'+' => Some(62),
-        b'/' => Some(63),
-        _ => None,
+/// Sextet value of each byte; `INVALID` for bytes outside the alphabet.
+const INVALID: u8 = 0xFF;
+const TABLE: [u8; 256] = {
+    let mut t = [INVALID; 256];
+    let mut i = 0;
+    while i < 64 {
+        t[ALPHABET[i] as usize] = i as u8;
+        i += 1;
     }
+    t
+};
+
+fn value(c: u8) -> Option<u32> {
+    let v = TABLE[c as usize];
+    if v == INVALID { None } else { Some(v as u32) }
 }
 
 /// Decodes base64 text, ignoring whitespace. Errors describe the first offending character.
@@ -44,13 +50,26 @@ pub(crate) fn decode(text: &[u8]) -> Result<Vec<u8>, String> {
     let mut acc = 0u32;
     let mut n = 0usize; // sextets in the current quantum
     let mut pad = 0usize; // '=' seen in the current quantum
-    for (i, &c) in text.iter().enumerate() {
+    let mut i = 0usize;
+    while i < text.len() {
+        // fast path: four alphabet characters at a quantum boundary
+        if n == 0 && i + 4 <= text.len() {
+            let q = [TABLE[text[i] as usize], TABLE[text[i + 1] as usize], TABLE[text[i + 2] as usize], TABLE[text[i + 3] as usize]];
+            if q.iter().all(|&v| v != INVALID) {
+                let w = ((q[0] as u32) << 18) | ((q[1] as u32) << 12) | ((q[2] as u32) << 6) | q[3] as u32;
+                out.extend_from_slice(&[(w >> 16) as u8, (w >> 8) as u8, w as u8]);
+                i += 4;
+                continue;
+            }
+        }
+        let c = text[i];
+        i += 1;
         if c.is_ascii_whitespace() {
             continue;
         }
         if c == b'=' {
             if n < 2 {
-                return Err(format!("misplaced padding `=` at character {i}"));
+                return Err(format!("misplaced padding `=` at character {}", i - 1));
             }
             pad += 1;
             if n + pad == 4 {
@@ -67,9 +86,9 @@ pub(crate) fn decode(text: &[u8]) -> Result<Vec<u8>, String> {
             continue;
         }
         if pad > 0 {
-            return Err(format!("data after incomplete padding at character {i}"));
+            return Err(format!("data after incomplete padding at character {}", i - 1));
         }
-        let v = value(c).ok_or_else(|| format!("invalid base64 character {:?} at character {i}", c as char))?;
+        let v = value(c).ok_or_else(|| format!("invalid base64 character {:?} at character {}", c as char, i - 1))?;
         acc = (acc << 6) | v;
         n += 1;
         if n == 4 {

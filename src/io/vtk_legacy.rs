@@ -17,7 +17,8 @@
 //! scalar type; attributes `SCALARS`, `VECTORS`, `NORMALS`, `TENSORS`, `TEXTURE_COORDINATES`,
 //! `COLOR_SCALARS`, `LOOKUP_TABLE` (skipped), `FIELD` arrays and `METADATA` blocks (skipped).
 //! Labels come from the cell arrays named `label_a`/`label_b`, `label1`/`label2` (meshio) or one
-//! 2-component array ([`split_labels`]); all other cell and point arrays become fields.
+//! 2-component array (in that order of preference); all other cell and point arrays become
+//! fields.
 
 use std::io::{Read, Write};
 

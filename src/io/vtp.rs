@@ -14,7 +14,10 @@
 //! arrays `format="ascii"`, inline `"binary"` (UInt32 or UInt64 header; the header may be
 //! base64-encoded jointly with the data or separately) or `"appended"` (raw or base64
 //! `AppendedData`); either byte order; every VTK scalar type. A binary array of a file with a
-//! `compressor` is refused with an error naming the compressor (ascii arrays are read). Labels: see [`split_labels`].
+//! `compressor` is refused with an error naming the compressor (ascii arrays are read).
+//! Labels: cell arrays `label_a`/`label_b`, else `label1`/`label2` (meshio), else one
+//! 2-component array; all other arrays become fields. `InformationKey` children of arrays
+//! (VTK's range metadata) are ignored.
 
 use std::io::{Read, Write};
 
@@ -115,18 +118,29 @@ impl<'a> Ctx<'a> {
                 let data = &self.bytes[at..];
                 let h = self.header.size();
                 if base64_encoded {
+                    // VTK encodes header and data as one base64 stream; some writers encode the
+                    // header separately (then its chunk ends in `=` padding). Both are read.
+                    let b64 = |chars: &[u8]| base64::decode(chars).map_err(|e| err(format!("array `{name}`: {e}")));
                     let hchars = h.div_ceil(3) * 4;
-                    let head = base64::decode(data.get(..hchars).ok_or_else(|| err(format!("appended array `{name}`: truncated")))?).map_err(|e| err(format!("array `{name}`: {e}")))?;
+                    let first = data.get(..hchars).ok_or_else(|| err(format!("appended array `{name}`: truncated")))?;
+                    let head = b64(first)?;
                     let n = self.header_len(&head, name)?;
-                    let dchars = n.div_ceil(3).checked_mul(4).ok_or_else(|| err("byte count overflows"))?;
-                    let end = hchars.checked_add(dchars).ok_or_else(|| err("byte count overflows"))?;
-                    let body = data.get(hchars..end).ok_or_else(|| err(format!("appended array `{name}`: {n} bytes announced, file truncated")))?;
-                    let mut raw = base64::decode(body).map_err(|e| err(format!("array `{name}`: {e}")))?;
-                    raw.truncate(n);
+                    let truncated = || err(format!("appended array `{name}`: {n} bytes announced, file truncated"));
+                    let raw = if head.len() >= h.saturating_add(n) {
+                        head[h..h + n].to_vec()
+                    } else if first.contains(&b'=') {
+                        let dchars = n.div_ceil(3).checked_mul(4).ok_or_else(|| err("byte count overflows"))?;
+                        let end = hchars.checked_add(dchars).ok_or_else(|| err("byte count overflows"))?;
+                        b64(data.get(hchars..end).ok_or_else(truncated)?)?
+                    } else {
+                        let total = n.checked_add(h).and_then(|t| t.div_ceil(3).checked_mul(4)).ok_or_else(|| err("byte count overflows"))?;
+                        let all = b64(data.get(..total).ok_or_else(truncated)?)?;
+                        all.get(h..h + n).ok_or_else(truncated)?.to_vec()
+                    };
                     if raw.len() < n {
-                        return Err(err(format!("appended array `{name}`: truncated")));
+                        return Err(truncated());
                     }
-                    Ok(Payload::Binary(ty, raw))
+                    Ok(Payload::Binary(ty, raw[..n].to_vec()))
                 } else {
                     let n = self.header_len(data, name)?;
                     let body = data.get(h..).and_then(|d| d.get(..n)).ok_or_else(|| err(format!("appended array `{name}`: {n} bytes announced, {} present (truncated)", data.len().saturating_sub(h))))?;
