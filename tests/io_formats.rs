@@ -142,6 +142,36 @@ fn round_trip_rec_binary_and_text_are_exact() {
 }
 
 #[test]
+fn empty_mesh_round_trips_in_every_format() {
+    let d = MeshData::from_mesh(MultiMaterialMesh::new(Vec::new(), Vec::new(), Vec::new()).unwrap());
+    type W = fn(&mut Vec<u8>, &MeshData) -> Result<(), IoError>;
+    type R = fn(&[u8]) -> Result<MeshData, IoError>;
+    let cases: [(&str, W, R); 5] = [
+        ("vtk", |w, d| io::write_vtk_legacy(w, d), io::vtk_legacy::parse),
+        ("vtp", |w, d| io::write_vtp(w, d), io::vtp::parse),
+        ("ply", |w, d| io::write_ply(w, d), io::ply::parse),
+        ("rec", |w, d| io::write_rec_binary(w, d), io::rec::parse),
+        ("arec", |w, d| io::write_rec_text(w, d), io::rec::parse),
+    ];
+    for (name, write, read) in cases {
+        let mut buf = Vec::new();
+        write(&mut buf, &d).unwrap();
+        assert_eq!(read(&buf).unwrap_or_else(|e| panic!("{name}: {e}")), d, "{name}");
+    }
+}
+
+#[test]
+fn text_rec_with_python_float_spellings() {
+    // Python's str(float): `1e-05`, `-0.0`, `2.5e+20`, `0.1`; integers as numpy prints them
+    let text = "3\n0.1 1e-05 -0.0\n2.5e+20 0.0 1.0\n-3.0 0.5 1e+16\n1\n0 1 2 4 3\n";
+    let d = io::rec::parse(text.as_bytes()).unwrap();
+    assert_eq!(d.mesh.vertices(), &[[0.1, 1e-5, -0.0], [2.5e20, 0.0, 1.0], [-3.0, 0.5, 1e16]]);
+    // the pair (4, 3) becomes (3, 4) with the winding swapped
+    assert_eq!(d.mesh.materials(), &[[3, 4]]);
+    assert_eq!(d.mesh.triangles(), &[[0, 2, 1]]);
+}
+
+#[test]
 fn path_functions_choose_the_format_by_extension_and_content() {
     let d = sample();
     for (name, format) in [
@@ -429,6 +459,87 @@ fn vtk_legacy_ascii_old_layout_and_51_layout_with_meshio_labels() {
     // pairs given as (1, 0): normalised to (0, 1) with the winding swapped
     assert_eq!(d.mesh.materials(), &[[0, 1]; 4]);
     assert_eq!(d.mesh.triangles(), &TET_TRIS.map(|t| [t[0], t[2], t[1]]));
+}
+
+/// The unit tetrahedron written by VTK 9.7's `vtkXMLPolyDataWriter` (appended data, base64,
+/// uncompressed, UInt32 headers; header and data encoded as one stream, header-only blocks for
+/// the empty Verts/Lines/Strips arrays).
+const VTK_WRITTEN_APPENDED_B64_VTP: &str = r#"<?xml version="1.0"?>
+<VTKFile type="PolyData" version="0.1" byte_order="LittleEndian" header_type="UInt32">
+  <PolyData>
+    <Piece NumberOfPoints="4"                    NumberOfVerts="0"                    NumberOfLines="0"                    NumberOfStrips="0"                    NumberOfPolys="4"                   >
+      <PointData>
+      </PointData>
+      <CellData Scalars="label_a">
+        <DataArray type="Int32" Name="label_a" format="appended" RangeMin="0"                    RangeMax="0"                    offset="0"                   />
+        <DataArray type="Int32" Name="label_b" format="appended" RangeMin="1"                    RangeMax="1"                    offset="28"                  />
+      </CellData>
+      <Points>
+        <DataArray type="Float64" Name="Points" NumberOfComponents="3" format="appended" RangeMin="0"                    RangeMax="1"                    offset="56"                  />
+      </Points>
+      <Verts>
+        <DataArray type="Int64" Name="connectivity" format="appended" RangeMin=""                     RangeMax=""                     offset="192"                 />
+        <DataArray type="Int64" Name="offsets" format="appended" RangeMin=""                     RangeMax=""                     offset="200"                 />
+      </Verts>
+      <Lines>
+        <DataArray type="Int64" Name="connectivity" format="appended" RangeMin=""                     RangeMax=""                     offset="208"                 />
+        <DataArray type="Int64" Name="offsets" format="appended" RangeMin=""                     RangeMax=""                     offset="216"                 />
+      </Lines>
+      <Strips>
+        <DataArray type="Int64" Name="connectivity" format="appended" RangeMin=""                     RangeMax=""                     offset="224"                 />
+        <DataArray type="Int64" Name="offsets" format="appended" RangeMin=""                     RangeMax=""                     offset="232"                 />
+      </Strips>
+      <Polys>
+        <DataArray type="Int64" Name="connectivity" format="appended" RangeMin=""                     RangeMax=""                     offset="240"                 />
+        <DataArray type="Int64" Name="offsets" format="appended" RangeMin=""                     RangeMax=""                     offset="376"                 />
+      </Polys>
+    </Piece>
+  </PolyData>
+  <AppendedData encoding="base64">
+   _EAAAAAAAAAAAAAAAAAAAAAAAAAA=EAAAAAEAAAABAAAAAQAAAAEAAAA=YAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAPA/AAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAA8D8AAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAADwPw==AAAAAA==AAAAAA==AAAAAA==AAAAAA==AAAAAA==AAAAAA==YAAAAAAAAAAAAAAAAQAAAAAAAAACAAAAAAAAAAAAAAAAAAAAAwAAAAAAAAABAAAAAAAAAAAAAAAAAAAAAgAAAAAAAAADAAAAAAAAAAEAAAAAAAAAAwAAAAAAAAACAAAAAAAAAA==IAAAAAMAAAAAAAAABgAAAAAAAAAJAAAAAAAAAAwAAAAAAAAA
+  </AppendedData>
+</VTKFile>
+"#;
+
+/// The unit tetrahedron written by VTK 9.7's `vtkPolyDataWriter` (legacy 5.1, ASCII, with
+/// METADATA blocks and labels split between SCALARS and FIELD).
+const VTK_WRITTEN_51_ASCII_VTK: &str = r#"# vtk DataFile Version 5.1
+vtk output
+ASCII
+DATASET POLYDATA
+POINTS 4 double
+0 0 0 1 0 0 0 1 0 
+0 0 1 
+METADATA
+INFORMATION 1
+NAME L2_NORM_RANGE LOCATION vtkDataArray
+DATA 2 0 1 
+
+POLYGONS 5 12
+OFFSETS vtktypeint64
+0 3 6 9 12 
+CONNECTIVITY vtktypeint64
+0 1 2 0 3 1 0 2 3 
+1 3 2 
+CELL_DATA 4
+SCALARS label_a int 
+LOOKUP_TABLE default
+0 0 0 0 
+METADATA
+INFORMATION 0
+
+FIELD FieldData 1
+label_b 1 4 int
+1 1 1 1 
+METADATA
+INFORMATION 0
+
+"#;
+
+#[test]
+fn files_written_by_vtk_itself() {
+    assert_unit_tet(&io::vtp::parse(VTK_WRITTEN_APPENDED_B64_VTP.as_bytes()).unwrap());
+    assert_unit_tet(&io::vtk_legacy::parse(VTK_WRITTEN_51_ASCII_VTK.as_bytes()).unwrap());
 }
 
 #[test]
