@@ -107,6 +107,12 @@ impl<'a> Cursor<'a> {
     pub(crate) fn new(data: &'a [u8], format: &'static str) -> Self {
         Self { data, pos: 0, format }
     }
+    /// A cursor over `data[..end]` starting at `start` (positions and line numbers stay those
+    /// of the whole file).
+    pub(crate) fn span(data: &'a [u8], start: usize, end: usize, format: &'static str) -> Self {
+        let end = end.min(data.len());
+        Self { data: &data[..end], pos: start.min(end), format }
+    }
     pub(crate) fn pos(&self) -> usize {
         self.pos
     }

@@ -98,7 +98,7 @@ impl<'a> Ctx<'a> {
             ));
         }
         match format {
-            "ascii" => Ok(Payload::Text(ty, Cursor::new(content, FORMAT))),
+            "ascii" => Ok(Payload::Text(ty, Cursor::span(self.bytes, el.content.0, el.content.1, FORMAT))),
             "binary" => {
                 let raw = base64::decode(content).map_err(|e| err(format!("array `{name}`: {e}")))?;
                 let h = self.header.size();
@@ -178,7 +178,7 @@ impl<'a> Ctx<'a> {
             }
             Payload::Text(ty, mut c) => {
                 c.check_count(n as u64, 1, &format!("array `{name}`"))?;
-                let what = format!("a value of array `{name}` (line numbers count from its start tag)");
+                let what = format!("a value of array `{name}`");
                 let mut v = Vec::with_capacity(n);
                 for _ in 0..n {
                     v.push(text(&mut c, ty, &what)?);
