@@ -169,6 +169,10 @@ fn text_rec_with_python_float_spellings() {
     // the pair (4, 3) becomes (3, 4) with the winding swapped
     assert_eq!(d.mesh.materials(), &[[3, 4]]);
     assert_eq!(d.mesh.triangles(), &[[0, 2, 1]]);
+    // without the final newline
+    assert_eq!(io::rec::parse(text.trim_end().as_bytes()).unwrap(), d);
+    let ply = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nproperty int label_a\nproperty int label_b\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 0 1";
+    assert_eq!(io::ply::parse(ply.as_bytes()).unwrap().mesh.num_triangles(), 1);
 }
 
 #[test]

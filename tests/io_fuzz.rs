@@ -164,6 +164,37 @@ proptest! {
     }
 }
 
+/// Numbers that stress counts, indices and labels.
+const NUMBERS: &[&str] = &["0", "1", "-1", "3", "4", "7", "2147483648", "4294967295", "4294967296", "18446744073709551615", "99999999999999999999999", "1e308", "nan", "-0", "0.5", ""];
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+
+    /// Text files with one or two tokens (counts, indices, sizes, labels) replaced.
+    #[test]
+    fn text_files_with_replaced_numbers_never_panic(picks in prop::collection::vec((any::<u32>(), any::<u8>()), 1..3)) {
+        for (name, bytes, parse) in corpus() {
+            let Ok(text) = std::str::from_utf8(&bytes) else { continue };
+            let mut tokens: Vec<&str> = text.split(' ').collect();
+            for &(at, v) in &picks {
+                let i = at as usize % tokens.len();
+                // keep the line structure: replace the token's leading number only
+                let t = tokens[i];
+                let cut = t.find(|c: char| !(c.is_ascii_alphanumeric() || c == '-' || c == '.' || c == '+')).unwrap_or(t.len());
+                tokens[i] = NUMBERS[v as usize % NUMBERS.len()];
+                if cut < t.len() {
+                    // the rest (a newline and the next line's first token) is kept by appending it
+                    tokens.insert(i + 1, &t[cut..]);
+                }
+            }
+            let joined = tokens.join(" ");
+            if let Ok(d) = parse(joined.as_bytes()) {
+                prop_assert!(d.mesh.triangles().iter().flatten().all(|&i| (i as usize) < d.mesh.num_vertices()), "{name}");
+            }
+        }
+    }
+}
+
 #[test]
 fn uncorrupted_corpus_parses() {
     for (name, bytes, parse) in corpus() {

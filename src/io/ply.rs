@@ -59,10 +59,12 @@ impl Property {
             Property::Scalar { name, .. } | Property::List { name, .. } => name,
         }
     }
-    /// The fewest bytes one instance takes (binary: a list may be empty; ascii: a token and a separator).
+    /// The fewest bytes one instance takes (binary: a list may be empty; ascii: a token of at
+    /// least one character — the separators are not counted, so the last value of a file
+    /// without a final newline still fits).
     fn min_bytes(&self, ascii: bool) -> usize {
         match (self, ascii) {
-            (_, true) => 2,
+            (_, true) => 1,
             (Property::Scalar { ty, .. }, false) => ty.size(),
             (Property::List { count, .. }, false) => count.size(),
         }

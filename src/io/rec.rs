@@ -104,6 +104,7 @@ fn label(v: i64, t: usize) -> Result<Label, IoError> {
 fn parse_text(bytes: &[u8]) -> Result<MeshData, IoError> {
     let mut c = Cursor::new(bytes, "text .rec");
     let n = c.int_token("the vertex count")?;
+    // "x y z" and a separator take at least 6 bytes (the triangle count follows)
     let n = c.check_count(u64::try_from(n).unwrap_or(u64::MAX), 6, "vertex count")?;
     let mut vertices = Vec::with_capacity(n);
     for _ in 0..n {
@@ -111,7 +112,8 @@ fn parse_text(bytes: &[u8]) -> Result<MeshData, IoError> {
         vertices.push([c.parse_token::<f64>(what)?, c.parse_token::<f64>(what)?, c.parse_token::<f64>(what)?]);
     }
     let m = c.int_token("the triangle count (after the vertices)")?;
-    let m = c.check_count(u64::try_from(m).unwrap_or(u64::MAX), 10, "triangle count")?;
+    // "i j k a b" takes at least 9 bytes (the last line may lack its newline)
+    let m = c.check_count(u64::try_from(m).unwrap_or(u64::MAX), 9, "triangle count")?;
     let mut triangles = Vec::with_capacity(m);
     let mut labels = Vec::with_capacity(m);
     for t in 0..m {
