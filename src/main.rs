@@ -1,1 +1,55 @@
-fn main() {}
+//! The `mechatlas` command line: thin wrappers over the library (clap at the edge, anyhow for
+//! errors). Every failure prints one sentence naming the file, the problem and what is accepted,
+//! and exits non-zero.
+
+mod cli;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "mechatlas", version, about = "Force atlases of embryos and cell aggregates: multimaterial meshes, tensions, pressures, stress.")]
+struct Cli {
+    /// Hide progress bars.
+    #[arg(long, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the pipeline on the bundled scene and write ./mechatlas-demo/.
+    Demo {
+        /// Output folder.
+        #[arg(long, default_value = "mechatlas-demo")]
+        out: PathBuf,
+    },
+    /// Counts, cell volumes, interface areas, junction lines, contact angles and validation of a mesh.
+    Info {
+        /// Mesh file (.vtk, .vtp, .ply, .rec).
+        mesh: PathBuf,
+        /// Print JSON on stdout instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Convert a mesh between formats (chosen by extension: .vtk, .vtp, .ply, .rec).
+    Convert { input: PathBuf, output: PathBuf },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo { out } => cli::demo::run(&out, cli.quiet),
+        Command::Info { mesh, json } => cli::info::run(&mesh, json),
+        Command::Convert { input, output } => cli::convert::run(&input, &output),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("mechatlas: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
