@@ -1,0 +1,196 @@
+//! Benchmark of the CGAL Mesh_3 baseline: time, triangles, volume error and junction-curve
+//! error against resolution and facet size, with and without junction protection.
+//!
+//! Shapes (generated in memory): `balls2`, two overlapping balls split by their bisector plane
+//! (triple circle of radius √(r² − d²)), and `sectors3`, a ball cut into three 120° sectors
+//! (triple line = the z diameter). Junction error: length over analytic length, and the mean
+//! / max distance (voxels) of the junction vertices from the analytic curve.
+//!
+//! `cargo run --release --example bench_cgal [-- --quick]`; prints a Markdown table.
+
+use mechatlas::image::LabelImage;
+use mechatlas::mesh::{Label, MultiMaterialMesh};
+use mechatlas::mesher::cgal::{cgal_version, mesh_labels, CgalParams};
+use std::collections::BTreeMap;
+use std::f64::consts::PI;
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+fn rasterise(n: usize, label: impl Fn([f64; 3]) -> Label) -> LabelImage {
+    let mut data = Vec::with_capacity(n * n * n);
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..n {
+                data.push(label([k as f64, j as f64, i as f64]));
+            }
+        }
+    }
+    LabelImage { data, shape: [n; 3], spacing: [1.0; 3], dims: 3 }
+}
+
+/// The analytic shape: its image, the materials of its triple line, the line's length and
+/// the distance of a point from it.
+struct Shape {
+    image: LabelImage,
+    materials: Vec<Label>,
+    length: f64,
+    distance: Box<dyn Fn([f64; 3]) -> f64>,
+}
+
+fn centre(n: usize) -> [f64; 3] {
+    let m = (n as f64 - 1.0) / 2.0;
+    [m + 0.17, m + 0.23, m + 0.31]
+}
+
+fn balls2(n: usize) -> Shape {
+    let c = centre(n);
+    let (r, d) = (0.3 * n as f64, 0.15 * n as f64);
+    let (a, b) = ([c[0] - d, c[1], c[2]], [c[0] + d, c[1], c[2]]);
+    let image = rasterise(n, |p| {
+        if dist(p, a) < r || dist(p, b) < r { if p[0] < c[0] { 1 } else { 2 } } else { 0 }
+    });
+    let rho = (r * r - d * d).sqrt();
+    Shape {
+        image,
+        materials: vec![0, 1, 2],
+        length: 2.0 * PI * rho,
+        distance: Box::new(move |p| {
+            let radial = ((p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt();
+            ((p[0] - c[0]).powi(2) + (radial - rho).powi(2)).sqrt()
+        }),
+    }
+}
+
+fn sectors3(n: usize) -> Shape {
+    let c = centre(n);
+    let r = 0.35 * n as f64;
+    let image = rasterise(n, |p| {
+        if dist(p, c) >= r {
+            return 0;
+        }
+        let angle = (p[1] - c[1]).atan2(p[0] - c[0]) + PI + 0.1;
+        1 + ((angle / (2.0 * PI / 3.0)) as Label % 3)
+    });
+    Shape {
+        image,
+        materials: vec![1, 2, 3],
+        length: 2.0 * r,
+        distance: Box::new(move |p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt()),
+    }
+}
+
+fn cell_volumes(mesh: &MultiMaterialMesh) -> BTreeMap<Label, f64> {
+    let mut volumes = BTreeMap::new();
+    let v = mesh.vertices();
+    for (t, m) in mesh.triangles().iter().zip(mesh.materials()) {
+        let [p0, p1, p2] = t.map(|i| v[i as usize]);
+        let cross = [p1[1] * p2[2] - p1[2] * p2[1], p1[2] * p2[0] - p1[0] * p2[2], p1[0] * p2[1] - p1[1] * p2[0]];
+        let signed = (p0[0] * cross[0] + p0[1] * cross[1] + p0[2] * cross[2]) / 6.0;
+        *volumes.entry(m[0]).or_insert(0.0) += signed;
+        *volumes.entry(m[1]).or_insert(0.0) -= signed;
+    }
+    volumes.remove(&0);
+    volumes
+}
+
+struct Row {
+    shape: &'static str,
+    n: usize,
+    fs: f64,
+    features: bool,
+    seconds: f64,
+    triangles: usize,
+    volume_error: f64,
+    length_ratio: f64,
+    mean_distance: f64,
+    max_distance: f64,
+    nonmanifold_warnings: usize,
+}
+
+fn measure(name: &'static str, shape: &Shape, n: usize, fs: f64, features: bool) -> Row {
+    let params = CgalParams { facet_size: Some(fs), features, ..CgalParams::default() };
+    let out = mesh_labels(&shape.image, &params).expect("meshing");
+    let mesh = &out.mesh;
+    let mut voxels: BTreeMap<Label, f64> = BTreeMap::new();
+    for &l in shape.image.data.iter().filter(|&&l| l != 0) {
+        *voxels.entry(l).or_insert(0.0) += 1.0;
+    }
+    let volumes = cell_volumes(mesh);
+    let volume_error = voxels
+        .iter()
+        .map(|(l, want)| volumes.get(l).map_or(1.0, |got| (got - want).abs() / want))
+        .fold(0.0, f64::max);
+    let topo = mesh.topology();
+    let v = mesh.vertices();
+    let mut length = 0.0;
+    let mut junction_vertices = Vec::new();
+    for line in topo.lines.iter().filter(|l| l.materials == shape.materials) {
+        for &e in &line.edges {
+            let [a, b] = topo.edges[e as usize];
+            length += dist(v[a as usize], v[b as usize]);
+            junction_vertices.extend([a, b]);
+        }
+    }
+    junction_vertices.sort_unstable();
+    junction_vertices.dedup();
+    let distances: Vec<f64> = junction_vertices.iter().map(|&i| (shape.distance)(v[i as usize])).collect();
+    let mean_distance = distances.iter().sum::<f64>() / distances.len().max(1) as f64;
+    let max_distance = distances.iter().copied().fold(0.0, f64::max);
+    Row {
+        shape: name,
+        n,
+        fs,
+        features: out.features_used,
+        seconds: out.timings.total,
+        triangles: mesh.num_triangles(),
+        volume_error,
+        length_ratio: length / shape.length,
+        mean_distance,
+        max_distance,
+        nonmanifold_warnings: out.warnings.iter().filter(|w| w.contains("non-manifold")).count(),
+    }
+}
+
+fn main() {
+    let quick = std::env::args().any(|a| a == "--quick");
+    let resolutions: &[usize] = if quick { &[64, 128] } else { &[64, 96, 128, 192, 256] };
+    let facet_sizes: &[f64] = if quick { &[1.0, 2.0, 4.0] } else { &[1.0, 1.5, 2.0, 3.0, 4.0, 6.0] };
+    let sweep_n = 128;
+    println!("CGAL {} (Mesh_3, Sequential, seeded image initialisation, no perturb/exude); wall seconds of one call", cgal_version());
+    println!("fs = facet_size in voxels (facet_distance 0.5 voxel, facet_angle 30); 'junction' = the triple line");
+    println!();
+    println!("| shape | N | fs | features | s | triangles | max vol err % | junction len / analytic | mean dist (vox) | max dist (vox) | non-manifold warnings |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    let shapes: [(&'static str, fn(usize) -> Shape); 2] = [("balls2", balls2), ("sectors3", sectors3)];
+    for (name, make) in shapes {
+        let mut runs: Vec<(usize, f64)> = resolutions.iter().map(|&n| (n, 2.0)).collect();
+        runs.extend(facet_sizes.iter().filter(|&&fs| fs != 2.0).map(|&fs| (sweep_n, fs)));
+        runs.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        let mut current: Option<(usize, Shape)> = None;
+        for (n, fs) in runs {
+            if current.as_ref().map(|c| c.0) != Some(n) {
+                current = Some((n, make(n)));
+            }
+            let shape = &current.as_ref().expect("just set").1;
+            for features in [true, false] {
+                let r = measure(name, shape, n, fs, features);
+                println!(
+                    "| {} | {}³ | {} | {} | {:.2} | {} | {:.2} | {:.3} | {:.2} | {:.2} | {} |",
+                    r.shape,
+                    r.n,
+                    r.fs,
+                    if r.features { "on" } else { "off" },
+                    r.seconds,
+                    r.triangles,
+                    100.0 * r.volume_error,
+                    r.length_ratio,
+                    r.mean_distance,
+                    r.max_distance,
+                    r.nonmanifold_warnings
+                );
+            }
+        }
+    }
+}
