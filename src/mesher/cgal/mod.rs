@@ -371,3 +371,46 @@ fn to_mesh(raw: &ffi::bridge::MeshOutputFfi) -> Result<MultiMaterialMesh, CgalEr
     let materials: Vec<[Label; 2]> = raw.labels.chunks_exact(2).map(|m| [m[0], m[1]]).collect();
     Ok(MultiMaterialMesh::new(vertices, triangles, materials)?)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A C++ exception (here std::invalid_argument from the bridge's own length check, which
+    /// the public API never lets through) arrives as a Rust `Err`, not an abort.
+    #[test]
+    fn cpp_exceptions_become_errors() {
+        let params = ffi::bridge::MeshParamsFfi {
+            facet_angle: 30.0,
+            facet_size: 2.0,
+            facet_distance: 0.5,
+            edge_size: 2.0,
+            relative_error_bound: 1e-6,
+            seed: 0,
+            detect_features: false,
+        };
+        let Err(err) = ffi::bridge::mesh_labeled_image(&[0, 1, 0], [2, 2, 2], [1.0; 3], &params) else {
+            panic!("a 3-label buffer for a 2×2×2 image must be rejected");
+        };
+        assert!(err.what().contains("does not match"), "{}", err.what());
+        let err = ffi::bridge::delaunay3(&[0.0, 1.0]).unwrap_err();
+        assert!(err.what().contains("multiple of 3"), "{}", err.what());
+    }
+
+    #[test]
+    fn defaults_scale_with_the_smallest_spacing() {
+        let c = resolve_criteria(&CgalParams::default(), [2.0, 0.5, 1.0]).unwrap();
+        assert_eq!((c.facet_size, c.facet_distance, c.edge_size, c.facet_angle), (1.0, 0.25, 1.0, 30.0));
+        let c = resolve_criteria(&CgalParams { facet_size: Some(3.0), ..CgalParams::default() }, [1.0; 3]).unwrap();
+        assert_eq!((c.facet_size, c.edge_size), (3.0, 3.0));
+    }
+
+    #[test]
+    fn distinct_labels_are_sorted_and_unique() {
+        let data: Vec<Label> = (0..20_000u32).map(|i| (i * 7919) % 5003).collect();
+        let mut want = data.clone();
+        want.sort_unstable();
+        want.dedup();
+        assert_eq!(distinct_labels(&data), want);
+    }
+}
