@@ -5,7 +5,7 @@
 
 use mechatlas::image::LabelImage;
 use mechatlas::mesh::{Label, MultiMaterialMesh};
-use mechatlas::mesher::cgal::{mesh_labels, CgalError, CgalMeshOutput, CgalParams};
+use mechatlas::mesher::cgal::{feature_detection_available, mesh_labels, CgalError, CgalMeshOutput, CgalParams};
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
 
@@ -181,16 +181,27 @@ fn assert_volumes(image: &LabelImage, mesh: &MultiMaterialMesh, tol: f64) {
 
 // ---------- tests ----------
 
+/// With CGAL ≥ 5.6 the triple lines are protected; with older CGAL the mesher must say so.
+fn features_expected(out: &CgalMeshOutput) -> bool {
+    if feature_detection_available() {
+        assert!(out.features_used && out.feature_polylines > 0, "features were not used: {:?}", out.warnings);
+        true
+    } else {
+        assert!(!out.features_used && out.warnings.iter().any(|w| w.contains("5.6")), "{:?}", out.warnings);
+        false
+    }
+}
+
 #[test]
-#[cfg_attr(not(cgal_features), ignore = "junction protection needs CGAL >= 5.6 (run scripts/fetch-cgal.sh)")]
 fn two_balls_128_volumes_and_junction_circle_length() {
     let (image, balls) = two_balls([128; 3], [1.0; 3], 128.0);
     let out = run(&image, &CgalParams::default());
-    assert!(out.features_used && out.feature_polylines > 0, "features were not used: {:?}", out.warnings);
     assert_volumes(&image, &out.mesh, 0.01);
-    let length = junction_length(&out.mesh, &[0, 1, 2]);
-    let want = balls.junction_length();
-    assert!((length / want - 1.0).abs() < 0.05, "junction length {length} vs analytic {want}");
+    if features_expected(&out) {
+        let length = junction_length(&out.mesh, &[0, 1, 2]);
+        let want = balls.junction_length();
+        assert!((length / want - 1.0).abs() < 0.05, "junction length {length} vs analytic {want}");
+    }
 }
 
 #[test]
@@ -198,7 +209,7 @@ fn three_sectors_128_volumes_and_axis_junction() {
     let (image, axis_length) = three_sectors(128);
     let out = run(&image, &CgalParams::default());
     assert_volumes(&image, &out.mesh, 0.01);
-    if out.features_used {
+    if features_expected(&out) {
         let length = junction_length(&out.mesh, &[1, 2, 3]);
         assert!((length / axis_length - 1.0).abs() < 0.05, "axis junction {length} vs analytic {axis_length}");
     }
@@ -257,6 +268,11 @@ fn output_is_bit_identical_across_runs() {
         let b = run(&image, &params);
         assert!(a.mesh.num_triangles() > 500);
         assert_eq!(a.mesh, b.mesh, "features = {features}");
+        if !features {
+            // The seed reaches the initial rays: another seed, another (valid) mesh.
+            let c = run(&image, &CgalParams { seed: 4, ..params });
+            assert_ne!(a.mesh, c.mesh, "the seed has no effect");
+        }
     }
 }
 
