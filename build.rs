@@ -134,8 +134,8 @@ mod cgal {
             return (Some(local), LOCAL_HEADERS.to_string());
         }
         println!(
-            "cargo:warning=CGAL 6.0.1 headers not found in {LOCAL_HEADERS} (run scripts/fetch-cgal.sh); \
-             falling back to the system CGAL"
+            "cargo:warning=CGAL 6.0.1 headers not found in {LOCAL_HEADERS}; falling back to the system CGAL. \
+             Run scripts/fetch-cgal.sh (then `touch cpp/mesh3.cpp` if .deps/ did not exist before) to get 6.0.1"
         );
         (None, "system headers".to_string())
     }

@@ -95,11 +95,21 @@ fn cell_volumes(mesh: &MultiMaterialMesh) -> BTreeMap<Label, f64> {
     volumes
 }
 
+/// CPU seconds consumed so far by the calling thread (Linux `schedstat`; the mesher is
+/// single-threaded), so that timings do not depend on the load of a shared machine.
+fn thread_cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|ns| ns.parse::<f64>().ok()))
+        .map_or(f64::NAN, |ns| ns * 1e-9)
+}
+
 struct Row {
     shape: &'static str,
     n: usize,
     fs: f64,
     features: bool,
+    cpu_seconds: f64,
     seconds: f64,
     triangles: usize,
     volume_error: f64,
@@ -111,7 +121,9 @@ struct Row {
 
 fn measure(name: &'static str, shape: &Shape, n: usize, fs: f64, features: bool) -> Row {
     let params = CgalParams { facet_size: Some(fs), features, ..CgalParams::default() };
+    let cpu0 = thread_cpu_seconds();
     let out = mesh_labels(&shape.image, &params).expect("meshing");
+    let cpu_seconds = thread_cpu_seconds() - cpu0;
     let mesh = &out.mesh;
     let mut voxels: BTreeMap<Label, f64> = BTreeMap::new();
     for &l in shape.image.data.iter().filter(|&&l| l != 0) {
@@ -143,6 +155,7 @@ fn measure(name: &'static str, shape: &Shape, n: usize, fs: f64, features: bool)
         n,
         fs,
         features: out.features_used,
+        cpu_seconds,
         seconds: out.timings.total,
         triangles: mesh.num_triangles(),
         volume_error,
@@ -155,19 +168,18 @@ fn measure(name: &'static str, shape: &Shape, n: usize, fs: f64, features: bool)
 
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
-    let resolutions: &[usize] = if quick { &[64, 128] } else { &[64, 96, 128, 192, 256] };
+    let resolutions: &[usize] = if quick { &[64, 128] } else { &[64, 128, 192, 256] };
     let facet_sizes: &[f64] = if quick { &[1.0, 2.0, 4.0] } else { &[1.0, 1.5, 2.0, 3.0, 4.0, 6.0] };
-    let sweep_n = 128;
-    println!("CGAL {} (Mesh_3, Sequential, seeded image initialisation, no perturb/exude); wall seconds of one call", cgal_version());
+    println!("CGAL {} (Mesh_3, Sequential, seeded image initialisation, no perturb/exude); CPU seconds of the calling thread and wall seconds of one call", cgal_version());
     println!("fs = facet_size in voxels (facet_distance 0.5 voxel, facet_angle 30); 'junction' = the triple line");
     println!();
-    println!("| shape | N | fs | features | s | triangles | max vol err % | junction len / analytic | mean dist (vox) | max dist (vox) | non-manifold warnings |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| shape | N | fs | features | CPU s | wall s | triangles | max vol err % | junction len / analytic | mean dist (vox) | max dist (vox) | non-manifold warnings |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     let shapes: [(&'static str, fn(usize) -> Shape); 2] = [("balls2", balls2), ("sectors3", sectors3)];
     for (name, make) in shapes {
-        let mut runs: Vec<(usize, f64)> = resolutions.iter().map(|&n| (n, 2.0)).collect();
-        runs.extend(facet_sizes.iter().filter(|&&fs| fs != 2.0).map(|&fs| (sweep_n, fs)));
-        runs.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        // The full grid: every resolution with every facet size.
+        let runs: Vec<(usize, f64)> =
+            resolutions.iter().flat_map(|&n| facet_sizes.iter().map(move |&fs| (n, fs))).collect();
         let mut current: Option<(usize, Shape)> = None;
         for (n, fs) in runs {
             if current.as_ref().map(|c| c.0) != Some(n) {
@@ -177,11 +189,12 @@ fn main() {
             for features in [true, false] {
                 let r = measure(name, shape, n, fs, features);
                 println!(
-                    "| {} | {}³ | {} | {} | {:.2} | {} | {:.2} | {:.3} | {:.2} | {:.2} | {} |",
+                    "| {} | {}³ | {} | {} | {:.2} | {:.2} | {} | {:.2} | {:.3} | {:.2} | {:.2} | {} |",
                     r.shape,
                     r.n,
                     r.fs,
                     if r.features { "on" } else { "off" },
+                    r.cpu_seconds,
                     r.seconds,
                     r.triangles,
                     100.0 * r.volume_error,

@@ -82,8 +82,11 @@ set -- -o "Dir::Etc::SourceList=$WORK/sources.list" \
        -o "APT::Sandbox::User=root"
 
 echo "fetch-cgal: apt index of $SUITE from $MIRROR (private configuration in $WORK)"
-apt-get "$@" -q update >"$WORK/update.log" 2>&1 \
-    || { tail -n 5 "$WORK/update.log" >&2; fail "apt-get update of $SUITE failed (network? see $WORK/update.log)"; }
+# --error-on=any: without it apt-get update exits 0 even when the mirror is unreachable.
+apt-get "$@" -q --error-on=any update >"$WORK/update.log" 2>&1 \
+    || { tail -n 5 "$WORK/update.log" >&2; fail "apt-get update of $SUITE from $MIRROR failed (network? see $WORK/update.log)"; }
+ls "$WORK/lists/"*_dists_"$SUITE"_main_binary-"$ARCH"_Packages* >/dev/null 2>&1 \
+    || fail "no $SUITE package index was downloaded from $MIRROR (see $WORK/update.log)"
 
 echo "fetch-cgal: downloading libcgal-dev=$PKG_VERSION"
 ( cd "$WORK/deb" && apt-get "$@" -q download "libcgal-dev=$PKG_VERSION" ) >"$WORK/download.log" 2>&1 \
@@ -98,5 +101,6 @@ dpkg-deb -x "$DEB" "$TMP" || fail "dpkg-deb -x $DEB failed"
 [ -r "$TMP/usr/include/CGAL/version.h" ] || fail "$DEB has no usr/include/CGAL/version.h"
 rm -rf "$DEST"
 mv "$TMP" "$DEST"
-rm -rf "$WORK/deb" "$WORK/cache/archives"/*.deb
+# The private index and cache are only needed for the download.
+rm -rf "$WORK"
 echo "fetch-cgal: CGAL $VERSION headers in $DEST/usr/include"
