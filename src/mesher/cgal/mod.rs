@@ -66,6 +66,36 @@ impl Default for CgalParams {
     }
 }
 
+impl CgalParams {
+    /// Sets the lengths from values in **voxel units**, each multiplied by
+    /// [`voxel_unit`]`(spacing)` (the smallest spacing); `None` keeps the current value. This is
+    /// the mapping of the CLI options, whose lengths are given in voxels.
+    pub fn with_voxel_lengths(
+        mut self,
+        spacing: [f64; 3],
+        facet_size_voxels: Option<f64>,
+        facet_distance_voxels: Option<f64>,
+        edge_size_voxels: Option<f64>,
+    ) -> Self {
+        let h = voxel_unit(spacing);
+        if let Some(v) = facet_size_voxels {
+            self.facet_size = Some(v * h);
+        }
+        if let Some(v) = facet_distance_voxels {
+            self.facet_distance = Some(v * h);
+        }
+        if let Some(v) = edge_size_voxels {
+            self.edge_size = Some(v * h);
+        }
+        self
+    }
+}
+
+/// The length unit of the voxel-unit defaults: the smallest voxel spacing, `min(sz, sy, sx)`.
+pub fn voxel_unit(spacing: [f64; 3]) -> f64 {
+    spacing.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
 /// Default facet size in voxels (multiplied by the smallest spacing).
 pub const DEFAULT_FACET_SIZE_VOXELS: f64 = 2.0;
 /// Default facet distance in voxels (multiplied by the smallest spacing).
@@ -113,9 +143,11 @@ pub struct CgalMeshOutput {
     pub warnings: Vec<String>,
     /// The CGAL version the C++ was compiled against, e.g. "6.0.1".
     pub cgal_version: String,
-    /// Whether junction lines were detected and protected.
+    /// Whether junction-line detection ran (features requested and CGAL ≥ 5.6). The lines
+    /// found, if any, are protected.
     pub features_used: bool,
-    /// Number of junction polylines detected (0 without features).
+    /// Number of junction polylines detected and protected (0 without features, or when no
+    /// three labels meet anywhere, e.g. disjoint cells).
     pub feature_polylines: usize,
     pub criteria: ResolvedCriteria,
 }
@@ -169,7 +201,7 @@ pub fn resolve_criteria(params: &CgalParams, spacing: [f64; 3]) -> Result<Resolv
     if !spacing.iter().all(|s| s.is_finite() && *s > 0.0) {
         return Err(CgalError::BadSpacing(spacing));
     }
-    let h = spacing.iter().copied().fold(f64::INFINITY, f64::min);
+    let h = voxel_unit(spacing);
     let positive = |name: &'static str, value: f64| {
         if value.is_finite() && value > 0.0 {
             Ok(value)
@@ -403,6 +435,8 @@ mod tests {
         assert_eq!((c.facet_size, c.facet_distance, c.edge_size, c.facet_angle), (1.0, 0.25, 1.0, 30.0));
         let c = resolve_criteria(&CgalParams { facet_size: Some(3.0), ..CgalParams::default() }, [1.0; 3]).unwrap();
         assert_eq!((c.facet_size, c.edge_size), (3.0, 3.0));
+        let p = CgalParams::default().with_voxel_lengths([2.0, 0.5, 1.0], Some(4.0), None, Some(1.0));
+        assert_eq!((p.facet_size, p.facet_distance, p.edge_size), (Some(2.0), None, Some(0.5)));
     }
 
     #[test]
