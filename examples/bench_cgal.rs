@@ -6,7 +6,8 @@
 //! (triple line = the z diameter). Junction error: length over analytic length, and the mean
 //! / max distance (voxels) of the junction vertices from the analytic curve.
 //!
-//! `cargo run --release --example bench_cgal [-- --quick]`; prints a Markdown table.
+//! `cargo run --release --example bench_cgal [-- --quick] [--json] [--sizes 64,128]
+//! [--facet-sizes 1,2] [--shapes balls2,sectors3]`; prints a Markdown table (or JSON lines).
 
 use mechatlas::image::LabelImage;
 use mechatlas::mesh::{Label, MultiMaterialMesh};
@@ -166,43 +167,82 @@ fn measure(name: &'static str, shape: &Shape, n: usize, fs: f64, features: bool)
     }
 }
 
+/// `--name a,b,c` parsed as a list, or `default`.
+fn list_arg<T: std::str::FromStr>(args: &[String], name: &str, default: &[T]) -> Vec<T>
+where
+    T: Clone,
+{
+    match args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)) {
+        Some(v) => v
+            .split(',')
+            .map(|x| x.trim().parse().unwrap_or_else(|_| panic!("{name}: cannot parse {x:?}")))
+            .collect(),
+        None => default.to_vec(),
+    }
+}
+
 fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
-    let resolutions: &[usize] = if quick { &[64, 128] } else { &[64, 128, 192, 256] };
-    let facet_sizes: &[f64] = if quick { &[1.0, 2.0, 4.0] } else { &[1.0, 1.5, 2.0, 3.0, 4.0, 6.0] };
-    println!("CGAL {} (Mesh_3, Sequential, seeded image initialisation, no perturb/exude); CPU seconds of the calling thread and wall seconds of one call", cgal_version());
-    println!("fs = facet_size in voxels (facet_distance 0.5 voxel, facet_angle 30); 'junction' = the triple line");
-    println!();
-    println!("| shape | N | fs | features | CPU s | wall s | triangles | max vol err % | junction len / analytic | mean dist (vox) | max dist (vox) | non-manifold warnings |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let json = args.iter().any(|a| a == "--json");
+    let resolutions: Vec<usize> =
+        list_arg(&args, "--sizes", if quick { &[64, 128] } else { &[64, 128, 192, 256] });
+    let facet_sizes: Vec<f64> =
+        list_arg(&args, "--facet-sizes", if quick { &[1.0, 2.0, 4.0] } else { &[1.0, 1.5, 2.0, 3.0, 4.0, 6.0] });
+    let shape_names: Vec<String> = list_arg(&args, "--shapes", &["balls2".to_string(), "sectors3".to_string()]);
+    if !json {
+        println!(
+            "CGAL {} (Mesh_3, Sequential, seeded image initialisation, no perturb/exude); \
+             CPU seconds of the calling thread and wall seconds of one call",
+            cgal_version()
+        );
+        println!("fs = facet_size in voxels (facet_distance 0.5 voxel, facet_angle 30); 'junction' = the triple line");
+        println!();
+        println!(
+            "| shape | N | fs | features | CPU s | wall s | triangles | max vol err % | junction len / analytic \
+             | mean dist (vox) | max dist (vox) | cells with non-manifold edges |"
+        );
+        println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    }
     let shapes: [(&'static str, fn(usize) -> Shape); 2] = [("balls2", balls2), ("sectors3", sectors3)];
-    for (name, make) in shapes {
+    for (name, make) in shapes.into_iter().filter(|(n, _)| shape_names.iter().any(|s| s == n)) {
         // The full grid: every resolution with every facet size.
-        let runs: Vec<(usize, f64)> =
-            resolutions.iter().flat_map(|&n| facet_sizes.iter().map(move |&fs| (n, fs))).collect();
-        let mut current: Option<(usize, Shape)> = None;
-        for (n, fs) in runs {
-            if current.as_ref().map(|c| c.0) != Some(n) {
-                current = Some((n, make(n)));
-            }
-            let shape = &current.as_ref().expect("just set").1;
-            for features in [true, false] {
-                let r = measure(name, shape, n, fs, features);
-                println!(
-                    "| {} | {}³ | {} | {} | {:.2} | {:.2} | {} | {:.2} | {:.3} | {:.2} | {:.2} | {} |",
-                    r.shape,
-                    r.n,
-                    r.fs,
-                    if r.features { "on" } else { "off" },
-                    r.cpu_seconds,
-                    r.seconds,
-                    r.triangles,
-                    100.0 * r.volume_error,
-                    r.length_ratio,
-                    r.mean_distance,
-                    r.max_distance,
-                    r.nonmanifold_warnings
-                );
+        for &n in &resolutions {
+            let shape = make(n);
+            for &fs in &facet_sizes {
+                for features in [true, false] {
+                    let r = measure(name, &shape, n, fs, features);
+                    if json {
+                        println!(
+                            "{}",
+                            serde_json::json!({
+                                "mesher": "cgal", "cgal_version": cgal_version(), "shape": r.shape, "n": r.n,
+                                "facet_size_voxels": r.fs, "features": r.features, "cpu_s": r.cpu_seconds,
+                                "wall_s": r.seconds, "triangles": r.triangles,
+                                "max_volume_error": r.volume_error, "junction_length_ratio": r.length_ratio,
+                                "junction_mean_distance_voxels": r.mean_distance,
+                                "junction_max_distance_voxels": r.max_distance,
+                                "cells_with_nonmanifold_edges": r.nonmanifold_warnings,
+                            })
+                        );
+                        continue;
+                    }
+                    println!(
+                        "| {} | {}³ | {} | {} | {:.2} | {:.2} | {} | {:.2} | {:.3} | {:.2} | {:.2} | {} |",
+                        r.shape,
+                        r.n,
+                        r.fs,
+                        if r.features { "on" } else { "off" },
+                        r.cpu_seconds,
+                        r.seconds,
+                        r.triangles,
+                        100.0 * r.volume_error,
+                        r.length_ratio,
+                        r.mean_distance,
+                        r.max_distance,
+                        r.nonmanifold_warnings
+                    );
+                }
             }
         }
     }
