@@ -277,6 +277,20 @@ fn output_is_bit_identical_across_runs() {
 }
 
 #[test]
+fn concurrent_calls_match_sequential_ones() {
+    // CGAL's default generator is thread-local and the stdout redirection is reference-counted:
+    // calls on several threads at once give exactly the sequential meshes.
+    let images: Vec<LabelImage> = vec![two_balls([40; 3], [1.0; 3], 40.0).0, three_sectors(40).0, octants(24)];
+    let params = CgalParams::default();
+    let sequential: Vec<MultiMaterialMesh> = images.iter().map(|im| run(im, &params).mesh).collect();
+    let parallel: Vec<MultiMaterialMesh> = std::thread::scope(|s| {
+        let handles: Vec<_> = images.iter().map(|im| s.spawn(|| run(im, &params).mesh)).collect();
+        handles.into_iter().map(|h| h.join().expect("meshing thread")).collect()
+    });
+    assert_eq!(sequential, parallel);
+}
+
+#[test]
 fn bad_inputs_are_clear_errors() {
     let (good, _) = two_balls([12; 3], [1.0; 3], 12.0);
     let p = CgalParams::default();

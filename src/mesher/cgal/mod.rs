@@ -102,7 +102,7 @@ pub const DEFAULT_FACET_SIZE_VOXELS: f64 = 2.0;
 pub const DEFAULT_FACET_DISTANCE_VOXELS: f64 = 0.5;
 
 /// The criteria actually used, in physical units (defaults resolved).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct ResolvedCriteria {
     pub facet_size: f64,
     pub facet_distance: f64,
@@ -111,7 +111,7 @@ pub struct ResolvedCriteria {
 }
 
 /// Wall-clock seconds spent in each stage of [`mesh_labels`].
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct CgalTimings {
     /// Checking the image and copying it (padded) into a CGAL image.
     pub image: f64,
