@@ -177,6 +177,8 @@ pub enum CgalError {
     Cgal(String),
     #[error("CGAL produced an unusable surface: {0}")]
     Mesh(#[from] MeshError),
+    #[error("CGAL produced no surface at all; the cells may be smaller than the facet criteria (try a smaller facet size)")]
+    EmptyMesh,
     #[error("CGAL produced an invalid mesh: {0}")]
     Invalid(String),
 }
@@ -277,12 +279,16 @@ pub fn mesh_labels(image: &LabelImage, params: &CgalParams) -> Result<CgalMeshOu
     };
     let image_checked = start.elapsed().as_secs_f64();
     // CGAL's image axes are (x, y, z) with x fastest, the same memory order as our (z, y, x)
-    // C-order array, and world = index · spacing: no copy or transpose is needed.
+    // C-order array, and world = index · spacing: no transpose is needed (the C++ side copies
+    // the labels once, into the padded CGAL image).
     let raw = ffi::bridge::mesh_labeled_image(&image.data, [nx, ny, nz], [sx, sy, sz], &ffi_params)
         .map_err(|e| CgalError::Cgal(e.what().to_string()))?;
 
     let convert_start = Instant::now();
     let mesh = to_mesh(&raw)?;
+    if mesh.num_triangles() == 0 {
+        return Err(CgalError::EmptyMesh);
+    }
     let present_in_mesh = {
         let mut labels: Vec<Label> = mesh.materials().iter().flatten().copied().collect();
         labels.sort_unstable();
