@@ -144,6 +144,8 @@ def main() -> int:
     )
     parser.add_argument("--reference-tensions", type=Path, help="file of 'a b gamma' lines to compare with")
     parser.add_argument("--reference-pressures", type=Path, help="file of 'label p' lines to compare with")
+    parser.add_argument("--max-tension-diff", type=float, help="exit 1 if the max |tension - reference| exceeds this")
+    parser.add_argument("--max-pressure-diff", type=float, help="exit 1 if the max |pressure - reference| exceeds this")
     args = parser.parse_args()
     tension_methods = parse_list(args.method, tension_members, "tension method")
     pressure_methods = parse_list(args.pressure, pressure_members, "pressure method")
@@ -237,7 +239,15 @@ def main() -> int:
     for name, entry in {**methods, **pressure_results}.items():
         if entry["error"]:
             print(f"  {name}: refused: {entry['error'].splitlines()[0]}", file=sys.stderr)
-    return 0
+    failed = False
+    for what, limit in (("tensions", args.max_tension_diff), ("pressures", args.max_pressure_diff)):
+        if limit is None:
+            continue
+        result = check.get(what)
+        if result is None or result["missing"] or result["max_abs_diff"] > limit:
+            print(f"run_foambryo: {what} do not match the reference within {limit:g}", file=sys.stderr)
+            failed = True
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
