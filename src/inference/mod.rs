@@ -1,1 +1,172 @@
-//! (module under construction)
+//! Force inference (SN §B.3, §B.4, §C, §D): surface tensions from junction angles (five
+//! angle-based methods) or from the variational Gram blocks, pressures from Laplace's law or the
+//! variational Laplace equations, and the mean stress tensor of each cell.
+//!
+//! Every function here takes **plain data** (junction angles and lengths, interface areas and
+//! curvatures, Gram matrices, per-cell area tensors) so it is independent of how the geometry is
+//! computed; an adapter from `MultiMaterialMesh` + geometry fills these structs.
+//!
+//! Conventions
+//! * Interfaces are label pairs `[a, b]`, `a < b`, label `0` the exterior medium; named `"a-b"`.
+//! * [`TripleJunction::angles`]`[r]` is the interior dihedral angle θ of region
+//!   `materials[r]` — the angle of that region between its two interfaces — so
+//!   `θ_i + θ_j + θ_k = 2π`. The SN's α_ab (eq. 10, "opposite" interface ab) is θ_c of the third
+//!   region c. Young–Dupré along interface ij (eq. 19) reads `γ_ij + γ_ik cos θ_i + γ_jk cos θ_j
+//!   = 0`, Lami (eq. 24) `γ_ij / sin θ_k = γ_ik / sin θ_j = γ_jk / sin θ_i`.
+//! * Curvature sign: `H > 0` when interface `[a, b]` bulges into `b` (centre of curvature on
+//!   `a`'s side), so Laplace reads `p_a − p_b = 2 γ H` (3D) or `γ κ` (2D).
+//! * Gauge: tensions are relative; the mean tension is 1 (SN eq. 18/36) in every connected
+//!   component of the interface graph, imposed exactly. Lami-log fixes the *geometric* mean
+//!   instead (its unknowns are log γ), and says so in its result.
+//! * Pressures are in units of (gauge tension) / (length unit of the mesh); exterior pressure 0.
+//! * 2D uses the same functions: a junction point is a [`TripleJunction`] with `length = 1`
+//!   (see [`TripleJunction::point`]), an interface curve's length plays the role of its area.
+
+pub mod lstsq;
+pub mod pressures;
+pub mod report;
+pub mod stress;
+pub mod tensions;
+
+pub use pressures::{
+    Dimension, InterfaceCurvature, LaplaceInput, PressureEstimate, PressureMethod, PressureResult,
+    laplace_pressures, variational_pressures,
+};
+pub use report::{InferenceReport, LabelledValues, TensionsReport};
+pub use stress::{CellStress, CellStressInput, InterfaceAreaTensor, cell_stresses};
+pub use tensions::{
+    GramBlocks, TensionEstimate, TensionMethod, TensionOptions, TensionResult, infer_tensions,
+    variational_tensions,
+};
+
+use serde::{Deserialize, Serialize};
+
+/// Label of a region (cell or exterior medium 0).
+pub type Label = u32;
+
+/// One triple junction line (3D) or point (2D): the three materials meeting there, each
+/// material's interior dihedral angle θ (radians, `θ_i + θ_j + θ_k = 2π`; averaged along the
+/// line, SN §A.4.4) and the line's length (the weight of its equations, SN eq. 42).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TripleJunction {
+    pub materials: [Label; 3],
+    pub angles: [f64; 3],
+    pub length: f64,
+}
+
+impl TripleJunction {
+    /// A 2D junction point: there is no line length, so each point weighs 1.
+    pub fn point(materials: [Label; 3], angles: [f64; 3]) -> Self {
+        Self { materials, angles, length: 1.0 }
+    }
+
+    /// `"i-j-k"` in the given material order.
+    pub fn name(&self) -> String {
+        let [i, j, k] = self.materials;
+        format!("{i}-{j}-{k}")
+    }
+}
+
+/// A junction line where four or more materials meet. It is reported and left out of the
+/// angle-based methods (their equations are written for three interfaces); the variational
+/// method needs no special treatment because its vertices enter through the area gradients
+/// like any other vertex.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HigherOrderJunction {
+    pub materials: Vec<Label>,
+    pub length: f64,
+}
+
+/// Inputs of the angle-based tension methods.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct JunctionData {
+    /// The unknowns: one tension per interface, in this order (pairs `a < b`, no duplicates).
+    pub interfaces: Vec<[Label; 2]>,
+    pub triple_junctions: Vec<TripleJunction>,
+    pub higher_order_junctions: Vec<HigherOrderJunction>,
+}
+
+/// `"a-b"`, the interface key used in every output.
+pub fn interface_name(pair: [Label; 2]) -> String {
+    format!("{}-{}", pair[0], pair[1])
+}
+
+/// Errors of force inference: each names the offending item and what is accepted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum InferenceError {
+    #[error("interface {a}-{b} is not an ordered pair of distinct labels; interfaces must be [a, b] with a < b")]
+    InterfaceNotOrdered { a: Label, b: Label },
+    #[error("interface {0} is listed twice; each interface must appear once")]
+    DuplicateInterface(String),
+    #[error("junction {junction}: {problem}")]
+    BadJunction { junction: String, problem: String },
+    #[error("junction {junction} needs interface {interface}, which is not in the interface list")]
+    MissingInterface { junction: String, interface: String },
+    #[error("{what} has size {found}, expected {expected}")]
+    DimensionMismatch { what: String, expected: usize, found: usize },
+    #[error("non-finite or invalid value: {what}")]
+    NonFinite { what: String },
+    #[error("tension inference impossible with {method}: {reason}")]
+    NoUsableJunction { method: String, reason: String },
+    #[error("{what} refers to label {label}, which is not among the {among}")]
+    UnknownLabel { what: String, label: Label, among: String },
+    #[error("linear solver failed: {what}")]
+    SolverFailed { what: String },
+}
+
+/// Checks an interface list (ordered pairs, no duplicates) and returns a lookup `pair → index`.
+pub(crate) fn index_interfaces(
+    interfaces: &[[Label; 2]],
+) -> Result<std::collections::HashMap<[Label; 2], usize>, InferenceError> {
+    let mut index = std::collections::HashMap::with_capacity(interfaces.len());
+    for (m, &[a, b]) in interfaces.iter().enumerate() {
+        if a >= b {
+            return Err(InferenceError::InterfaceNotOrdered { a, b });
+        }
+        if index.insert([a, b], m).is_some() {
+            return Err(InferenceError::DuplicateInterface(interface_name([a, b])));
+        }
+    }
+    Ok(index)
+}
+
+/// Union–find over `n` items (connected components of the interface graph).
+pub(crate) struct UnionFind(Vec<usize>);
+
+impl UnionFind {
+    pub(crate) fn new(n: usize) -> Self {
+        Self((0..n).collect())
+    }
+    pub(crate) fn find(&mut self, mut i: usize) -> usize {
+        while self.0[i] != i {
+            self.0[i] = self.0[self.0[i]];
+            i = self.0[i];
+        }
+        i
+    }
+    pub(crate) fn union(&mut self, a: usize, b: usize) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        // Smaller root wins: components are then labelled deterministically.
+        if ra < rb {
+            self.0[rb] = ra;
+        } else {
+            self.0[ra] = rb;
+        }
+    }
+    /// Component index (0, 1, … in order of first appearance) of each item.
+    pub(crate) fn components(&mut self) -> (Vec<usize>, usize) {
+        let n = self.0.len();
+        let mut id = vec![usize::MAX; n];
+        let mut comp = vec![0; n];
+        let mut count = 0;
+        for i in 0..n {
+            let r = self.find(i);
+            if id[r] == usize::MAX {
+                id[r] = count;
+                count += 1;
+            }
+            comp[i] = id[r];
+        }
+        (comp, count)
+    }
+}

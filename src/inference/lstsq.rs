@@ -1,0 +1,334 @@
+//! Weighted linear least squares with an exact linear equality constraint (SN §C.3–C.4,
+//! eq. 39–42), with the diagnostics every force-inference solve reports: residual, numerical
+//! rank, condition number, which unknowns the data actually fix, and the covariance needed for
+//! standard errors.
+//!
+//! Problem: minimise `‖W (A x − b)‖²` subject to `C x = d` exactly, `W = diag(w)`.
+//!
+//! Method (null-space elimination, all dense SVDs from `faer`, sequential):
+//! 1. SVD of `C`: a particular solution `x_p = C⁺ d` and an orthonormal basis `Z` of `ker C`,
+//!    so every feasible `x = x_p + Z y` (the constraint holds to rounding, never softly).
+//! 2. SVD of the reduced matrix `M = W A Z` (`m × f`, `f = n − rank C`): `y = M⁺ W (b − A x_p)`.
+//!    Its singular values give the numerical rank and the condition number *of the gauge-fixed
+//!    problem* — the quantity that says how well the data determine the answer.
+//! 3. Right singular vectors of `M` with zero singular value span the directions the equations
+//!    leave free; unknown `j` is *determined* iff row `j` of `Z·N` vanishes.
+//!
+//! Why dense SVD: after assembly these systems are small (a few hundred rows, ≤ a few hundred
+//! unknowns even for 50-cell aggregates); an SVD costs milliseconds, is the most robust option
+//! for near-degenerate junctions, and gives rank, condition number and the pseudo-inverse
+//! (hence the covariance) from one factorisation. Sparse QR would only pay for far larger
+//! systems. `Par::Seq` is used so the output does not depend on the thread count.
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::svd::{ComputeSvdVectors, svd, svd_scratch};
+use faer::{Accum, Mat, MatRef, Par};
+
+use super::InferenceError;
+
+/// Relative threshold on a row of `Z·N` below which an unknown counts as fixed by the data.
+const DETERMINED_TOLERANCE: f64 = 1e-8;
+
+/// The result of [`solve_constrained_lstsq`] for `k` right-hand sides sharing one matrix.
+#[derive(Debug, Clone)]
+pub struct LstsqSolution {
+    /// Solution, `n × k`. Undetermined unknowns hold the minimum-norm value (callers must not
+    /// report them; see [`Self::determined`]).
+    pub x: Mat<f64>,
+    /// Unweighted residuals `A x − b`, `m × k`.
+    pub residuals: Mat<f64>,
+    /// `‖W (A x − b)‖` per right-hand side: the minimised quantity.
+    pub weighted_residual_norm: Vec<f64>,
+    /// Numerical rank of the reduced matrix `W A Z` (tolerance `σ_max · max(m, f) · ε`).
+    pub rank: usize,
+    /// Unknowns left free by the constraint: `f = n − rank C`.
+    pub free_unknowns: usize,
+    /// `σ_max / σ_min` over the retained singular values of `W A Z`; `None` when the rank is 0.
+    /// When `rank < free_unknowns` the problem is rank-deficient (reported separately) and this
+    /// is the condition number of the determined part.
+    pub condition_number: Option<f64>,
+    /// Singular values of `W A Z`, non-increasing.
+    pub singular_values: Vec<f64>,
+    /// Whether each unknown is fixed by the equations and the constraint.
+    pub determined: Vec<bool>,
+    /// `Z (Mᵀ M)⁺ Zᵀ` (`n × n`): the covariance of `x` for unit residual variance.
+    pub unscaled_covariance: Mat<f64>,
+    /// `m − rank`: the redundancy available to estimate the residual variance.
+    pub degrees_of_freedom: usize,
+}
+
+impl LstsqSolution {
+    /// Residual variance estimate `s² = ‖W r‖² / (m − rank)` for right-hand side `col`, or
+    /// `None` when there is no redundancy (`m = rank`).
+    pub fn variance_factor(&self, col: usize) -> Option<f64> {
+        (self.degrees_of_freedom > 0)
+            .then(|| self.weighted_residual_norm[col].powi(2) / self.degrees_of_freedom as f64)
+    }
+
+    /// Covariance `s² Z (MᵀM)⁺ Zᵀ` of the solution for right-hand side `col` (the classical
+    /// weighted-least-squares covariance, the weights being taken as inverse standard deviations
+    /// up to the common factor `s`), or `None` without redundancy.
+    pub fn covariance(&self, col: usize) -> Option<Mat<f64>> {
+        let s2 = self.variance_factor(col)?;
+        Some(Mat::from_fn(self.x.nrows(), self.x.nrows(), |i, j| s2 * self.unscaled_covariance[(i, j)]))
+    }
+}
+
+/// Dense SVD with sequential parallelism: `(U thin, s, V full)`.
+fn svd_seq(a: MatRef<'_, f64>) -> Result<(Mat<f64>, Vec<f64>, Mat<f64>), InferenceError> {
+    let (m, n) = a.shape();
+    let size = m.min(n);
+    let mut u = Mat::<f64>::zeros(m, size);
+    let mut v = Mat::<f64>::zeros(n, n);
+    let mut s = faer::diag::Diag::<f64>::zeros(size);
+    if size > 0 {
+        let mut mem = MemBuffer::new(svd_scratch::<f64>(
+            m,
+            n,
+            ComputeSvdVectors::Thin,
+            ComputeSvdVectors::Full,
+            Par::Seq,
+            Default::default(),
+        ));
+        svd(
+            a,
+            s.as_mut(),
+            Some(u.as_mut()),
+            Some(v.as_mut()),
+            Par::Seq,
+            MemStack::new(&mut mem),
+            Default::default(),
+        )
+        .map_err(|_| InferenceError::SolverFailed {
+            what: format!("the SVD of a {m}×{n} matrix did not converge"),
+        })?;
+    } else {
+        v = Mat::identity(n, n);
+    }
+    let s = (0..size).map(|i| s[i]).collect();
+    Ok((u, s, v))
+}
+
+/// Sequential dense product `a · b`.
+pub(crate) fn mul(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+    let mut out = Mat::<f64>::zeros(a.nrows(), b.ncols());
+    if a.ncols() > 0 {
+        faer::linalg::matmul::matmul(out.as_mut(), Accum::Replace, a, b, 1.0, Par::Seq);
+    }
+    out
+}
+
+/// Numerical rank of singular values `s` of an `m × n` matrix (LAPACK/NumPy convention).
+fn numerical_rank(s: &[f64], m: usize, n: usize) -> usize {
+    let smax = s.first().copied().unwrap_or(0.0);
+    let tol = smax * (m.max(n) as f64) * f64::EPSILON;
+    s.iter().take_while(|&&x| x > tol && x > 0.0).count()
+}
+
+fn check_finite(what: &str, a: MatRef<'_, f64>) -> Result<(), InferenceError> {
+    for j in 0..a.ncols() {
+        for i in 0..a.nrows() {
+            if !a[(i, j)].is_finite() {
+                return Err(InferenceError::NonFinite { what: format!("{what} entry ({i}, {j})") });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Solves `min ‖W (A x − b)‖` subject to `C x = d` exactly (see the module docs for the method).
+///
+/// * `a`: `m × n`; `b`: `m × k` (one column per right-hand side);
+/// * `weights`: `None` for `W = I`, else `m` finite non-negative row weights (SN eq. 42/46);
+/// * `constraint`: `None`, or `(C, d)` with `C` `p × n` and `d` `p × k`.
+///
+/// Errors on mismatched shapes, non-finite entries, negative weights, an inconsistent
+/// constraint (`d` outside the range of `C`), or an SVD that does not converge.
+pub fn solve_constrained_lstsq(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    weights: Option<&[f64]>,
+    constraint: Option<(MatRef<'_, f64>, MatRef<'_, f64>)>,
+) -> Result<LstsqSolution, InferenceError> {
+    let (m, n) = a.shape();
+    let k = b.ncols();
+    let mismatch = |what: &str, expected: usize, found: usize| InferenceError::DimensionMismatch {
+        what: what.to_string(),
+        expected,
+        found,
+    };
+    if b.nrows() != m {
+        return Err(mismatch("rows of the right-hand side", m, b.nrows()));
+    }
+    check_finite("least-squares matrix", a)?;
+    check_finite("least-squares right-hand side", b)?;
+    if let Some(w) = weights {
+        if w.len() != m {
+            return Err(mismatch("least-squares weights", m, w.len()));
+        }
+        if let Some(i) = w.iter().position(|x| !x.is_finite() || *x < 0.0) {
+            return Err(InferenceError::NonFinite {
+                what: format!("least-squares weight {i} = {} (weights must be finite and ≥ 0)", w[i]),
+            });
+        }
+    }
+
+    // Step 1: eliminate the constraint.
+    let (x_p, z) = match constraint {
+        Some((c, d)) if c.nrows() > 0 => {
+            if c.ncols() != n {
+                return Err(mismatch("columns of the constraint matrix", n, c.ncols()));
+            }
+            if d.nrows() != c.nrows() || d.ncols() != k {
+                return Err(mismatch("rows of the constraint right-hand side", c.nrows(), d.nrows()));
+            }
+            check_finite("constraint matrix", c)?;
+            check_finite("constraint right-hand side", d)?;
+            let (u, s, v) = svd_seq(c)?;
+            let r = numerical_rank(&s, c.nrows(), n);
+            // x_p = V_r S_r⁻¹ U_rᵀ d
+            let utd = mul(u.as_ref().subcols(0, r).transpose(), d);
+            let scaled = Mat::from_fn(r, k, |i, j| utd[(i, j)] / s[i]);
+            let x_p = mul(v.as_ref().subcols(0, r), scaled.as_ref());
+            let check = mul(c, x_p.as_ref());
+            for j in 0..k {
+                for i in 0..c.nrows() {
+                    let scale = 1.0 + d[(i, j)].abs();
+                    if (check[(i, j)] - d[(i, j)]).abs() > 1e-9 * scale {
+                        return Err(InferenceError::SolverFailed {
+                            what: format!("the equality constraints are inconsistent (row {i})"),
+                        });
+                    }
+                }
+            }
+            (x_p, v.as_ref().subcols(r, n - r).to_owned())
+        }
+        _ => (Mat::<f64>::zeros(n, k), Mat::<f64>::identity(n, n)),
+    };
+    let f = z.ncols();
+
+    // Step 2: reduced weighted problem.
+    let w = |i: usize| weights.map_or(1.0, |w| w[i]);
+    let az = mul(a, z.as_ref());
+    let m_red = Mat::from_fn(m, f, |i, j| w(i) * az[(i, j)]);
+    let ax_p = mul(a, x_p.as_ref());
+    let rhs = Mat::from_fn(m, k, |i, j| w(i) * (b[(i, j)] - ax_p[(i, j)]));
+    let (u, s, v) = svd_seq(m_red.as_ref())?;
+    let rank = numerical_rank(&s, m, f);
+    let utr = mul(u.as_ref().subcols(0, rank).transpose(), rhs.as_ref());
+    let scaled = Mat::from_fn(rank, k, |i, j| utr[(i, j)] / s[i]);
+    let y = mul(v.as_ref().subcols(0, rank), scaled.as_ref());
+    let zy = mul(z.as_ref(), y.as_ref());
+    let x = Mat::from_fn(n, k, |i, j| x_p[(i, j)] + zy[(i, j)]);
+
+    // Step 3: diagnostics.
+    let ax = mul(a, x.as_ref());
+    let residuals = Mat::from_fn(m, k, |i, j| ax[(i, j)] - b[(i, j)]);
+    let weighted_residual_norm =
+        (0..k).map(|j| (0..m).map(|i| (w(i) * residuals[(i, j)]).powi(2)).sum::<f64>().sqrt()).collect();
+    let condition_number = (rank > 0).then(|| s[0] / s[rank - 1]);
+    let zv = mul(z.as_ref(), v.as_ref());
+    // Z (MᵀM)⁺ Zᵀ = Σ_{i<rank} (Z v_i)(Z v_i)ᵀ / s_i²
+    let zv_scaled = Mat::from_fn(n, rank, |i, j| zv[(i, j)] / s[j]);
+    let unscaled_covariance = mul(zv_scaled.as_ref(), zv_scaled.as_ref().transpose());
+    let determined = (0..n)
+        .map(|i| (rank..f).all(|j| zv[(i, j)].abs() <= DETERMINED_TOLERANCE))
+        .collect();
+    Ok(LstsqSolution {
+        x,
+        residuals,
+        weighted_residual_norm,
+        rank,
+        free_unknowns: f,
+        condition_number,
+        singular_values: s,
+        determined,
+        unscaled_covariance,
+        degrees_of_freedom: m.saturating_sub(rank),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Small deterministic generator for test matrices (no RNG dependency needed).
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+    }
+
+    /// The constrained solution must satisfy the KKT system
+    /// `[AᵀW²A  Cᵀ; C 0] [x; λ] = [AᵀW²b; d]`, solved here independently with nalgebra's LU.
+    #[test]
+    fn matches_kkt_solution_and_covariance() {
+        let (m, n) = (9, 5);
+        let mut seed = 7;
+        let a = Mat::from_fn(m, n, |_, _| lcg(&mut seed));
+        let b = Mat::from_fn(m, 1, |_, _| lcg(&mut seed));
+        let w: Vec<f64> = (0..m).map(|i| 0.5 + i as f64 * 0.3).collect();
+        let c = Mat::from_fn(2, n, |i, j| if (i == 0) == (j < 3) { 1.0 } else { 0.0 });
+        let d = Mat::from_fn(2, 1, |i, _| [3.0, 2.0][i]);
+        let sol = solve_constrained_lstsq(a.as_ref(), b.as_ref(), Some(&w), Some((c.as_ref(), d.as_ref())))
+            .unwrap();
+        let p = 2;
+        let mut kkt = nalgebra::DMatrix::<f64>::zeros(n + p, n + p);
+        let mut rhs = nalgebra::DVector::<f64>::zeros(n + p);
+        for i in 0..n {
+            for j in 0..n {
+                kkt[(i, j)] = (0..m).map(|r| w[r] * w[r] * a[(r, i)] * a[(r, j)]).sum();
+            }
+            rhs[i] = (0..m).map(|r| w[r] * w[r] * a[(r, i)] * b[(r, 0)]).sum();
+            for q in 0..p {
+                kkt[(i, n + q)] = c[(q, i)];
+                kkt[(n + q, i)] = c[(q, i)];
+            }
+        }
+        for q in 0..p {
+            rhs[n + q] = d[(q, 0)];
+        }
+        let inv = kkt.clone().try_inverse().unwrap();
+        let sol_kkt = &inv * &rhs;
+        for i in 0..n {
+            assert!((sol.x[(i, 0)] - sol_kkt[i]).abs() < 1e-10, "x[{i}]");
+        }
+        // The top-left block of the KKT inverse is Z (ZᵀHZ)⁻¹ Zᵀ, the unscaled covariance.
+        for i in 0..n {
+            for j in 0..n {
+                assert!((sol.unscaled_covariance[(i, j)] - inv[(i, j)]).abs() < 1e-9);
+            }
+        }
+        assert_eq!(sol.rank, n - p);
+        assert_eq!(sol.free_unknowns, n - p);
+        assert_eq!(sol.degrees_of_freedom, m - (n - p));
+        assert!(sol.determined.iter().all(|&d| d));
+        assert!(sol.condition_number.unwrap() >= 1.0);
+        // Constraint exact to rounding.
+        let s0: f64 = (0..3).map(|j| sol.x[(j, 0)]).sum();
+        assert!((s0 - 3.0).abs() < 1e-13);
+    }
+
+    /// Two unknowns that only ever appear as a sum are not determined; a third is.
+    #[test]
+    fn detects_undetermined_unknowns() {
+        // rows: x0 + x1 = 1, x2 = 2, 2 x2 = 4
+        let a = Mat::from_fn(3, 3, |i, j| [[1.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 2.0]][i][j]);
+        let b = Mat::from_fn(3, 1, |i, _| [1.0, 2.0, 4.0][i]);
+        let sol = solve_constrained_lstsq(a.as_ref(), b.as_ref(), None, None).unwrap();
+        assert_eq!(sol.rank, 2);
+        assert_eq!(sol.determined, vec![false, false, true]);
+        assert!((sol.x[(2, 0)] - 2.0).abs() < 1e-14);
+        assert!(sol.x.col(0).iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn rejects_inconsistent_constraint_and_bad_weights() {
+        let a = Mat::<f64>::identity(2, 2);
+        let b = Mat::<f64>::zeros(2, 1);
+        let c = Mat::from_fn(2, 2, |_, _| 1.0);
+        let d = Mat::from_fn(2, 1, |i, _| i as f64);
+        assert!(solve_constrained_lstsq(a.as_ref(), b.as_ref(), None, Some((c.as_ref(), d.as_ref()))).is_err());
+        assert!(solve_constrained_lstsq(a.as_ref(), b.as_ref(), Some(&[1.0, -1.0]), None).is_err());
+        assert!(solve_constrained_lstsq(a.as_ref(), b.as_ref(), Some(&[1.0, f64::NAN]), None).is_err());
+    }
+}

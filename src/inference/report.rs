@@ -1,0 +1,133 @@
+//! Serialisable results of force inference in the JSON shape of DESIGN.md: `"tensions"` (one
+//! method, or an object keyed by method for `--tension all`), `"pressures"`, `"stress"` keyed by
+//! cell label, and one top-level `"warnings"` list gathering every stage's warnings.
+
+use std::fmt;
+
+use serde::de::{MapAccess, Visitor};
+use serde::ser::SerializeMap;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+use super::pressures::PressureResult;
+use super::stress::CellStress;
+use super::tensions::TensionResult;
+use super::Label;
+
+/// An ordered `name → number` map (serialised as a JSON object in insertion order, so interfaces
+/// and cells appear in label order rather than string order).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LabelledValues(pub Vec<(String, f64)>);
+
+impl LabelledValues {
+    pub fn get(&self, name: &str) -> Option<f64> {
+        self.0.iter().find(|(k, _)| k == name).map(|&(_, v)| v)
+    }
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+    pub fn iter(&self) -> impl Iterator<Item = (&str, f64)> {
+        self.0.iter().map(|(k, v)| (k.as_str(), *v))
+    }
+}
+
+impl Serialize for LabelledValues {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(Some(self.0.len()))?;
+        for (k, v) in &self.0 {
+            map.serialize_entry(k, v)?;
+        }
+        map.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for LabelledValues {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = LabelledValues;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an object of numbers")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+                let mut out = Vec::new();
+                while let Some((k, v)) = map.next_entry::<String, f64>()? {
+                    out.push((k, v));
+                }
+                Ok(LabelledValues(out))
+            }
+        }
+        d.deserialize_map(V)
+    }
+}
+
+/// `"tensions"`: a single method's result, or all requested methods keyed by name.
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum TensionsReport {
+    Single(Box<TensionResult>),
+    ByMethod(#[serde(serialize_with = "ordered_results")] Vec<(String, TensionResult)>),
+}
+
+fn ordered_results<S: Serializer>(v: &[(String, TensionResult)], s: S) -> Result<S::Ok, S::Error> {
+    let mut map = s.serialize_map(Some(v.len()))?;
+    for (k, r) in v {
+        map.serialize_entry(k, r)?;
+    }
+    map.end()
+}
+
+fn ordered_stress<S: Serializer>(v: &Option<Vec<(Label, CellStress)>>, s: S) -> Result<S::Ok, S::Error> {
+    let v = v.as_deref().unwrap_or_default();
+    let mut map = s.serialize_map(Some(v.len()))?;
+    for (k, r) in v {
+        map.serialize_entry(&k.to_string(), r)?;
+    }
+    map.end()
+}
+
+/// The inference part of the `infer` JSON (the CLI adds input, mesh and timings around it).
+#[derive(Debug, Clone, Serialize)]
+pub struct InferenceReport {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tensions: Option<TensionsReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pressures: Option<PressureResult>,
+    #[serde(skip_serializing_if = "Option::is_none", serialize_with = "ordered_stress")]
+    pub stress: Option<Vec<(Label, CellStress)>>,
+    pub warnings: Vec<String>,
+}
+
+impl InferenceReport {
+    /// Gathers results and their warnings (each prefixed by its stage) into one report.
+    /// `stress_warnings` are those returned by [`super::cell_stresses`].
+    pub fn new(
+        tensions: Vec<TensionResult>,
+        pressures: Option<PressureResult>,
+        stress: Option<(Vec<(Label, CellStress)>, Vec<String>)>,
+    ) -> Self {
+        let mut warnings = Vec::new();
+        for t in &tensions {
+            warnings.extend(t.warnings.iter().map(|w| format!("tensions/{}: {w}", t.method.name())));
+        }
+        if let Some(p) = &pressures {
+            let name = serde_json::to_value(p.method).ok().and_then(|v| v.as_str().map(String::from));
+            let name = name.unwrap_or_default();
+            warnings.extend(p.warnings.iter().map(|w| format!("pressures/{name}: {w}")));
+        }
+        let stress = stress.map(|(s, w)| {
+            warnings.extend(w.into_iter().map(|w| format!("stress: {w}")));
+            s
+        });
+        let tensions = match tensions.len() {
+            0 => None,
+            1 => tensions.into_iter().next().map(|t| TensionsReport::Single(Box::new(t))),
+            _ => Some(TensionsReport::ByMethod(
+                tensions.into_iter().map(|t| (t.method.name().to_string(), t)).collect(),
+            )),
+        };
+        Self { tensions, pressures, stress, warnings }
+    }
+}

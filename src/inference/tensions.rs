@@ -1,0 +1,728 @@
+//! Surface tensions: the five angle-based variants of the Young–Dupré balance (SN §B.3,
+//! eq. 19–28) and variational Young–Dupré (SN §B.4, eq. 35–36), each solved as a weighted least
+//! squares problem with the gauge imposed exactly (SN eq. 18, §C.4).
+//!
+//! Angle-method rows for a junction `(i, j, k)` with region angles `θ_i, θ_j, θ_k` (see the
+//! module-level convention in [`super`]), `s_r = sin θ_r`, `c_r = cos θ_r`:
+//! * Young–Dupré (eq. 19–21): `γ_ij + γ_ik c_i + γ_jk c_j = 0`, `γ_ij c_i + γ_ik + γ_jk c_k = 0`,
+//!   `γ_ij c_j + γ_ik c_k + γ_jk = 0` (force balance along each of the three interfaces);
+//! * projection Young–Dupré (eq. 22–23): the first row above and `γ_ik s_i − γ_jk s_j = 0`
+//!   (balance across interface ij; "ij" is the pair of the first two listed materials);
+//! * Lami (eq. 24): `γ_ij/s_k − γ_ik/s_j = 0`, `γ_ij/s_k − γ_jk/s_i = 0`, `γ_ik/s_j − γ_jk/s_i = 0`;
+//! * inverse Lami (eq. 25–27): `γ_ij s_j − γ_ik s_k = 0`, `γ_ij s_i − γ_jk s_k = 0`,
+//!   `γ_ik s_i − γ_jk s_j = 0`;
+//! * Lami logarithm (eq. 28), unknowns `u = ln γ`: `u_ij − u_ik = ln s_k − ln s_j`,
+//!   `u_ij − u_jk = ln s_k − ln s_i`, `u_ik − u_jk = ln s_j − ln s_i`.
+//!
+//! Lami and Lami-log need every `sin θ > 0`; a junction with an angle at (or beyond) 180° is
+//! refused with a warning instead of producing ±∞.
+
+use std::collections::HashMap;
+
+use faer::Mat;
+use serde::{Deserialize, Serialize};
+
+use super::lstsq::{LstsqSolution, mul, solve_constrained_lstsq};
+use super::report::LabelledValues;
+use super::{InferenceError, JunctionData, Label, UnionFind, index_interfaces, interface_name};
+
+/// Below this sine a junction is refused by Lami and Lami-log (angle within ~1e-9 rad of 0 or
+/// 180°, or beyond): the coefficient 1/sin θ or ln sin θ would be unbounded.
+pub const MIN_SIN_LAMI: f64 = 1e-9;
+
+/// Angle sums further than this from 2π (rad) are reported: the angles are then inconsistent.
+const ANGLE_SUM_TOLERANCE: f64 = 1e-3;
+
+/// Condition numbers above this are reported as ill-conditioned.
+pub const ILL_CONDITIONED: f64 = 1e8;
+
+/// The six tension inference methods (CLI names in `serde`/[`Self::name`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum TensionMethod {
+    #[serde(rename = "yd")]
+    YoungDupre,
+    #[serde(rename = "pyd")]
+    ProjectionYoungDupre,
+    #[serde(rename = "lami")]
+    Lami,
+    #[serde(rename = "ilami")]
+    InverseLami,
+    #[serde(rename = "loglami")]
+    LamiLog,
+    #[serde(rename = "variational")]
+    Variational,
+}
+
+impl TensionMethod {
+    /// The five methods that work from junction angles.
+    pub const ANGLE_BASED: [TensionMethod; 5] = [
+        TensionMethod::YoungDupre,
+        TensionMethod::ProjectionYoungDupre,
+        TensionMethod::Lami,
+        TensionMethod::InverseLami,
+        TensionMethod::LamiLog,
+    ];
+    /// All six, in the order used for `--tension all`.
+    pub const ALL: [TensionMethod; 6] = [
+        TensionMethod::YoungDupre,
+        TensionMethod::ProjectionYoungDupre,
+        TensionMethod::Lami,
+        TensionMethod::InverseLami,
+        TensionMethod::LamiLog,
+        TensionMethod::Variational,
+    ];
+
+    /// Short name (`yd`, `pyd`, `lami`, `ilami`, `loglami`, `variational`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TensionMethod::YoungDupre => "yd",
+            TensionMethod::ProjectionYoungDupre => "pyd",
+            TensionMethod::Lami => "lami",
+            TensionMethod::InverseLami => "ilami",
+            TensionMethod::LamiLog => "loglami",
+            TensionMethod::Variational => "variational",
+        }
+    }
+
+    /// Inverse of [`Self::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
+/// Options of the angle-based methods.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TensionOptions {
+    /// Weight each junction's equations by its length (SN eq. 42). Default `true`.
+    pub length_weighting: bool,
+}
+
+impl Default for TensionOptions {
+    fn default() -> Self {
+        Self { length_weighting: true }
+    }
+}
+
+/// Tensions as numbers for downstream stages (pressures, stress): one optional value per
+/// interface (absent = undetermined) and, when it could be estimated, their covariance.
+#[derive(Debug, Clone, Default)]
+pub struct TensionEstimate {
+    pub interfaces: Vec<[Label; 2]>,
+    pub values: Vec<Option<f64>>,
+    /// `n × n` covariance over `interfaces` (rows/columns of undetermined ones are zero).
+    pub covariance: Option<Mat<f64>>,
+}
+
+impl TensionEstimate {
+    /// Known tensions without uncertainty (e.g. a ground truth).
+    pub fn exact(interfaces: Vec<[Label; 2]>, values: Vec<f64>) -> Self {
+        let n = interfaces.len();
+        Self { interfaces, values: values.into_iter().map(Some).collect(), covariance: Some(Mat::zeros(n, n)) }
+    }
+
+    /// Tension of interface `pair`, if determined.
+    pub fn get(&self, pair: [Label; 2]) -> Option<f64> {
+        self.interfaces.iter().position(|&p| p == pair).and_then(|m| self.values[m])
+    }
+}
+
+/// Residual of one junction's equations (unweighted, in tension units; log units for Lami-log).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JunctionResidual {
+    pub junction: String,
+    pub length: f64,
+    pub residual: f64,
+}
+
+/// One tension solve: values, standard errors and diagnostics (JSON shape of DESIGN.md).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TensionResult {
+    pub method: TensionMethod,
+    /// How the scale is fixed, e.g. "arithmetic mean = 1 per connected component".
+    pub gauge: String,
+    /// "junction length (SN eq. 42)" or "none".
+    pub weighting: String,
+    /// Tension per interface `"a-b"`; undetermined ones are absent.
+    pub values: LabelledValues,
+    /// Standard error per interface (see [`TensionResult`] docs of each method for the model);
+    /// absent when the system has no redundancy to estimate it.
+    pub std_errors: LabelledValues,
+    /// Norm of the minimised (weighted) residual; weights normalised to unit RMS.
+    pub residual: f64,
+    /// Numerical rank of the gauge-fixed system.
+    pub rank: usize,
+    /// Condition number of the gauge-fixed system (`null` if nothing was solved).
+    pub condition_number: Option<f64>,
+    /// Unknown tensions solved for.
+    pub unknowns: usize,
+    /// Equations (rows) used.
+    pub equations: usize,
+    /// Connected components of the interface graph (one gauge each).
+    pub components: usize,
+    /// `equations − rank`: redundancy behind the standard errors.
+    pub degrees_of_freedom: usize,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub junction_residuals: Vec<JunctionResidual>,
+    #[serde(default, skip_serializing_if = "LabelledValues::is_empty")]
+    pub interface_residuals: LabelledValues,
+    /// Interfaces whose tension could not be determined (also named in `warnings`).
+    pub undetermined: Vec<String>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub refused_junctions: Vec<String>,
+    /// Human-readable warnings; collected into the report's top-level list.
+    #[serde(skip_serializing, default)]
+    pub warnings: Vec<String>,
+    /// The numbers for downstream stages.
+    #[serde(skip)]
+    pub estimate: TensionEstimate,
+}
+
+impl TensionResult {
+    /// Tension of interface `pair`, if determined.
+    pub fn get(&self, pair: [Label; 2]) -> Option<f64> {
+        self.estimate.get(pair)
+    }
+}
+
+/// One equation: up to three `(interface index, coefficient)` terms and a right-hand side.
+struct Row {
+    terms: Vec<(usize, f64)>,
+    rhs: f64,
+}
+
+/// Rows of one junction for `method`, or the reason it is refused.
+fn junction_rows(method: TensionMethod, idx: [usize; 3], theta: [f64; 3]) -> Result<Vec<Row>, String> {
+    let [ij, ik, jk] = idx;
+    let [ti, tj, tk] = theta;
+    let (si, sj, sk) = (ti.sin(), tj.sin(), tk.sin());
+    let (ci, cj, ck) = (ti.cos(), tj.cos(), tk.cos());
+    let row = |terms: Vec<(usize, f64)>, rhs: f64| Row { terms, rhs };
+    let needs_sines = || {
+        let min = si.min(sj).min(sk);
+        if min <= MIN_SIN_LAMI {
+            Err(format!(
+                "an angle is at or beyond 180° (or at 0°): sin θ = {min:.3e} ≤ {MIN_SIN_LAMI:e}, \
+                 so {} would be unbounded",
+                if method == TensionMethod::LamiLog { "ln sin θ" } else { "1/sin θ" }
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    Ok(match method {
+        TensionMethod::YoungDupre => vec![
+            row(vec![(ij, 1.0), (ik, ci), (jk, cj)], 0.0),
+            row(vec![(ij, ci), (ik, 1.0), (jk, ck)], 0.0),
+            row(vec![(ij, cj), (ik, ck), (jk, 1.0)], 0.0),
+        ],
+        TensionMethod::ProjectionYoungDupre => vec![
+            row(vec![(ij, 1.0), (ik, ci), (jk, cj)], 0.0),
+            row(vec![(ik, si), (jk, -sj)], 0.0),
+        ],
+        TensionMethod::Lami => {
+            needs_sines()?;
+            vec![
+                row(vec![(ij, 1.0 / sk), (ik, -1.0 / sj)], 0.0),
+                row(vec![(ij, 1.0 / sk), (jk, -1.0 / si)], 0.0),
+                row(vec![(ik, 1.0 / sj), (jk, -1.0 / si)], 0.0),
+            ]
+        }
+        TensionMethod::InverseLami => vec![
+            row(vec![(ij, sj), (ik, -sk)], 0.0),
+            row(vec![(ij, si), (jk, -sk)], 0.0),
+            row(vec![(ik, si), (jk, -sj)], 0.0),
+        ],
+        TensionMethod::LamiLog => {
+            needs_sines()?;
+            let (li, lj, lk) = (si.ln(), sj.ln(), sk.ln());
+            vec![
+                row(vec![(ij, 1.0), (ik, -1.0)], lk - lj),
+                row(vec![(ij, 1.0), (jk, -1.0)], lk - li),
+                row(vec![(ik, 1.0), (jk, -1.0)], lj - li),
+            ]
+        }
+        TensionMethod::Variational => unreachable!("variational rows are not per junction"),
+    })
+}
+
+/// Tensions from junction angles with one of the five angle-based methods (SN eq. 19–28).
+///
+/// The gauge is exact: `Σ_{m ∈ c} γ_m = |c|` for each connected component `c` of the graph
+/// whose nodes are interfaces and whose edges join interfaces meeting at a used junction
+/// (Lami-log: `Σ_{m ∈ c} ln γ_m = 0`, geometric mean 1). Rows are weighted by the junction length
+/// (SN eq. 42) when `options.length_weighting`; weights are divided by their RMS, which leaves the
+/// solution unchanged and keeps the residual in tension units.
+///
+/// Standard errors: the classical weighted-least-squares covariance
+/// `s² Z (ZᵀAᵀW²AZ)⁻¹ Zᵀ`, `s² = ‖W r‖²/(n_eq − rank)`, i.e. the scatter of the junction
+/// equations about the fit is taken as the measurement error of the angles (through the
+/// weights, error ∝ 1/length). It is closed-form, consistent with the estimator and needs no
+/// resampling (a bootstrap over junction lines is unusable with the handful of junctions of a
+/// small aggregate). Lami-log's errors are carried to γ by the delta method, `se(γ) = γ se(ln γ)`.
+///
+/// Interfaces that touch no used triple junction, and interfaces left free by a rank-deficient
+/// system, are absent from `values` and named in `undetermined` and `warnings`; higher-order
+/// junctions are left out with a warning.
+pub fn infer_tensions(
+    method: TensionMethod,
+    data: &JunctionData,
+    options: &TensionOptions,
+) -> Result<TensionResult, InferenceError> {
+    if method == TensionMethod::Variational {
+        return Err(InferenceError::NoUsableJunction {
+            method: method.name().into(),
+            reason: "the variational method takes Gram blocks: call variational_tensions".into(),
+        });
+    }
+    let index = index_interfaces(&data.interfaces)?;
+    let n_all = data.interfaces.len();
+    let mut warnings = Vec::new();
+    for h in &data.higher_order_junctions {
+        let names: Vec<String> = h.materials.iter().map(|l| l.to_string()).collect();
+        warnings.push(format!(
+            "junction line {} ({} materials) left out of the angle-based methods",
+            names.join("-"),
+            h.materials.len()
+        ));
+    }
+
+    // Equations per junction.
+    let mut rows: Vec<Row> = Vec::new();
+    let mut row_junction: Vec<usize> = Vec::new();
+    let mut used_junctions: Vec<usize> = Vec::new();
+    let mut refused = Vec::new();
+    for (jn, junction) in data.triple_junctions.iter().enumerate() {
+        let name = junction.name();
+        let [i, j, k] = junction.materials;
+        if i == j || i == k || j == k {
+            return Err(InferenceError::BadJunction {
+                junction: name,
+                problem: "its three materials must be distinct".into(),
+            });
+        }
+        if let Some(t) = junction.angles.iter().find(|t| !t.is_finite() || **t < 0.0 || **t > std::f64::consts::TAU) {
+            return Err(InferenceError::BadJunction {
+                junction: name,
+                problem: format!("angle {t} is not in [0, 2π] radians"),
+            });
+        }
+        if !junction.length.is_finite() || junction.length < 0.0 {
+            return Err(InferenceError::BadJunction {
+                junction: name,
+                problem: format!("length {} must be finite and ≥ 0", junction.length),
+            });
+        }
+        let sum: f64 = junction.angles.iter().sum();
+        if (sum - std::f64::consts::TAU).abs() > ANGLE_SUM_TOLERANCE {
+            warnings.push(format!(
+                "junction {name}: angles sum to {:.4} rad, not 2π; the angles are inconsistent",
+                sum
+            ));
+        }
+        let lookup = |a: Label, b: Label| {
+            let pair = [a.min(b), a.max(b)];
+            index.get(&pair).copied().ok_or_else(|| InferenceError::MissingInterface {
+                junction: name.clone(),
+                interface: interface_name(pair),
+            })
+        };
+        let idx = [lookup(i, j)?, lookup(i, k)?, lookup(j, k)?];
+        match junction_rows(method, idx, junction.angles) {
+            Ok(r) => {
+                for row in r {
+                    rows.push(row);
+                    row_junction.push(jn);
+                }
+                used_junctions.push(jn);
+            }
+            Err(reason) => {
+                warnings.push(format!("junction {name} refused by {}: {reason}", method.name()));
+                refused.push(name);
+            }
+        }
+    }
+    if used_junctions.is_empty() {
+        let reason = if data.triple_junctions.is_empty() {
+            format!(
+                "the mesh has no triple junction line ({} higher-order lines were left out)",
+                data.higher_order_junctions.len()
+            )
+        } else {
+            format!("all {} triple junctions were refused", data.triple_junctions.len())
+        };
+        return Err(InferenceError::NoUsableJunction { method: method.name().into(), reason });
+    }
+
+    // Unknowns: interfaces that appear in a used junction, in interface order.
+    let mut touched = vec![false; n_all];
+    for row in &rows {
+        for &(m, _) in &row.terms {
+            touched[m] = true;
+        }
+    }
+    let mut undetermined = Vec::new();
+    for (m, &t) in touched.iter().enumerate() {
+        if !t {
+            let name = interface_name(data.interfaces[m]);
+            warnings.push(format!("interface {name} touches no usable triple junction: tension undetermined"));
+            undetermined.push(name);
+        }
+    }
+    let unknown_of: Vec<Option<usize>> = {
+        let mut next = 0;
+        touched.iter().map(|&t| t.then(|| { next += 1; next - 1 })).collect()
+    };
+    let unknowns: Vec<usize> = (0..n_all).filter(|&m| touched[m]).collect();
+    let n = unknowns.len();
+
+    // Components: interfaces of one used junction are connected.
+    let mut uf = UnionFind::new(n);
+    for &jn in &used_junctions {
+        let [i, j, k] = data.triple_junctions[jn].materials;
+        let col = |a: Label, b: Label| unknown_of[index[&[a.min(b), a.max(b)]]].expect("touched");
+        let (c0, c1, c2) = (col(i, j), col(i, k), col(j, k));
+        uf.union(c0, c1);
+        uf.union(c0, c2);
+    }
+    let (component, n_comp) = uf.components();
+
+    // Weights (SN eq. 42), normalised to unit RMS.
+    let weights = if options.length_weighting {
+        let lengths: Vec<f64> = row_junction.iter().map(|&jn| data.triple_junctions[jn].length).collect();
+        let rms = (lengths.iter().map(|l| l * l).sum::<f64>() / lengths.len() as f64).sqrt();
+        if rms > 0.0 {
+            Some(lengths.iter().map(|l| l / rms).collect::<Vec<f64>>())
+        } else {
+            warnings.push("all junction lengths are zero: length weighting skipped".into());
+            None
+        }
+    } else {
+        None
+    };
+    for &jn in &used_junctions {
+        if options.length_weighting && data.triple_junctions[jn].length == 0.0 {
+            warnings.push(format!(
+                "junction {} has zero length: its equations carry no weight",
+                data.triple_junctions[jn].name()
+            ));
+        }
+    }
+
+    let a = {
+        let mut a = Mat::<f64>::zeros(rows.len(), n);
+        for (r, row) in rows.iter().enumerate() {
+            for &(m, v) in &row.terms {
+                a[(r, unknown_of[m].expect("touched"))] += v;
+            }
+        }
+        a
+    };
+    let b = Mat::from_fn(rows.len(), 1, |r, _| rows[r].rhs);
+    let log = method == TensionMethod::LamiLog;
+    let c = Mat::from_fn(n_comp, n, |q, u| if component[u] == q { 1.0 } else { 0.0 });
+    let d = Mat::from_fn(n_comp, 1, |q, _| {
+        if log { 0.0 } else { component.iter().filter(|&&cq| cq == q).count() as f64 }
+    });
+    let sol = solve_constrained_lstsq(a.as_ref(), b.as_ref(), weights.as_deref(), Some((c.as_ref(), d.as_ref())))?;
+
+    // Per-junction residuals.
+    let mut junction_residuals = Vec::with_capacity(used_junctions.len());
+    let mut r = 0;
+    for &jn in &used_junctions {
+        let mut s = 0.0;
+        while r < rows.len() && row_junction[r] == jn {
+            s += sol.residuals[(r, 0)].powi(2);
+            r += 1;
+        }
+        let junction = &data.triple_junctions[jn];
+        junction_residuals.push(JunctionResidual { junction: junction.name(), length: junction.length, residual: s.sqrt() });
+    }
+
+    let gauge = if log {
+        "geometric mean = 1 per connected component (Lami-log solves for ln γ)".to_string()
+    } else {
+        "arithmetic mean = 1 per connected component (SN eq. 18)".to_string()
+    };
+    let weighting = if weights.is_some() { "junction length (SN eq. 42)" } else { "none" };
+    Ok(assemble_result(
+        method,
+        gauge,
+        weighting.into(),
+        &data.interfaces,
+        &unknowns,
+        &sol,
+        log,
+        n_comp,
+        rows.len(),
+        junction_residuals,
+        LabelledValues::default(),
+        undetermined,
+        refused,
+        warnings,
+    ))
+}
+
+/// Builds the public result from a solve over `unknowns` (indices into `interfaces`).
+#[allow(clippy::too_many_arguments)]
+fn assemble_result(
+    method: TensionMethod,
+    gauge: String,
+    weighting: String,
+    interfaces: &[[Label; 2]],
+    unknowns: &[usize],
+    sol: &LstsqSolution,
+    log: bool,
+    components: usize,
+    equations: usize,
+    junction_residuals: Vec<JunctionResidual>,
+    interface_residuals: LabelledValues,
+    mut undetermined: Vec<String>,
+    refused_junctions: Vec<String>,
+    mut warnings: Vec<String>,
+) -> TensionResult {
+    let n_all = interfaces.len();
+    let n = unknowns.len();
+    if sol.rank < sol.free_unknowns {
+        warnings.push(format!(
+            "{}: the tension system is rank-deficient (rank {} of {} after the gauge)",
+            method.name(),
+            sol.rank,
+            sol.free_unknowns
+        ));
+    }
+    if let Some(cond) = sol.condition_number.filter(|&c| c > ILL_CONDITIONED) {
+        warnings.push(format!("{}: the tension system is ill-conditioned (condition number {cond:.3e})", method.name()));
+    }
+    let cov_u = sol.covariance(0);
+    if cov_u.is_none() {
+        warnings.push(format!(
+            "{}: as many independent equations as unknowns; standard errors cannot be estimated",
+            method.name()
+        ));
+    }
+    let mut values = vec![None; n_all];
+    let mut std = vec![None; n_all];
+    for (u, &m) in unknowns.iter().enumerate() {
+        if !sol.determined[u] {
+            let name = interface_name(interfaces[m]);
+            warnings.push(format!("interface {name}: tension not fixed by the equations (undetermined)"));
+            undetermined.push(name);
+            continue;
+        }
+        let x = sol.x[(u, 0)];
+        let value = if log { x.exp() } else { x };
+        values[m] = Some(value);
+        if let Some(cov) = &cov_u {
+            let se = cov[(u, u)].max(0.0).sqrt();
+            std[m] = Some(if log { value * se } else { se });
+        }
+    }
+    // Full covariance over all interfaces (delta method for Lami-log).
+    let covariance = cov_u.map(|cov| {
+        let mut full = Mat::<f64>::zeros(n_all, n_all);
+        let jac = |u: usize| if log { sol.x[(u, 0)].exp() } else { 1.0 };
+        for u in 0..n {
+            for v in 0..n {
+                if sol.determined[u] && sol.determined[v] {
+                    full[(unknowns[u], unknowns[v])] = jac(u) * cov[(u, v)] * jac(v);
+                }
+            }
+        }
+        full
+    });
+    let labelled = |vals: &[Option<f64>]| {
+        LabelledValues(
+            interfaces
+                .iter()
+                .zip(vals)
+                .filter_map(|(&p, v)| v.map(|v| (interface_name(p), v)))
+                .collect(),
+        )
+    };
+    TensionResult {
+        method,
+        gauge,
+        weighting,
+        values: labelled(&values),
+        std_errors: labelled(&std),
+        residual: sol.weighted_residual_norm[0],
+        rank: sol.rank,
+        condition_number: sol.condition_number,
+        unknowns: n,
+        equations,
+        components,
+        degrees_of_freedom: sol.degrees_of_freedom,
+        junction_residuals,
+        interface_residuals,
+        undetermined,
+        refused_junctions,
+        warnings,
+        estimate: TensionEstimate { interfaces: interfaces.to_vec(), values, covariance },
+    }
+}
+
+/// The Gram blocks of SN §B.4.3, over `interfaces` (rows/cols of `g_gamma`, rows of `b_p`) and
+/// `cells` (cols of `b_p`, rows/cols of `g_p`, non-zero labels):
+/// `G_Γ[l][m] = Σ_i ∇_i A_l · ∇_i A_m`, `B_P[l][k] = Σ_i ∇_i A_l · ∇_i V_k` (`B_Γ = B_Pᵀ`),
+/// `G_P[n][k] = Σ_i ∇_i V_n · ∇_i V_k`.
+#[derive(Debug, Clone)]
+pub struct GramBlocks {
+    pub interfaces: Vec<[Label; 2]>,
+    pub cells: Vec<Label>,
+    pub g_gamma: Mat<f64>,
+    pub b_p: Mat<f64>,
+    pub g_p: Mat<f64>,
+}
+
+impl GramBlocks {
+    /// Checks shapes, finiteness and labels.
+    pub(crate) fn validate(&self) -> Result<(), InferenceError> {
+        let (nm, nc) = (self.interfaces.len(), self.cells.len());
+        let dims = [
+            ("G_Γ rows", self.g_gamma.nrows(), nm),
+            ("G_Γ columns", self.g_gamma.ncols(), nm),
+            ("B_P rows", self.b_p.nrows(), nm),
+            ("B_P columns", self.b_p.ncols(), nc),
+            ("G_P rows", self.g_p.nrows(), nc),
+            ("G_P columns", self.g_p.ncols(), nc),
+        ];
+        for (what, found, expected) in dims {
+            if found != expected {
+                return Err(InferenceError::DimensionMismatch { what: what.into(), expected, found });
+            }
+        }
+        index_interfaces(&self.interfaces)?;
+        let mut seen = std::collections::HashSet::new();
+        for &c in &self.cells {
+            if c == 0 || !seen.insert(c) {
+                return Err(InferenceError::UnknownLabel {
+                    what: "the Gram blocks' cell list".into(),
+                    label: c,
+                    among: "distinct non-zero cell labels (the exterior 0 has no pressure unknown)".into(),
+                });
+            }
+        }
+        for (name, m) in [("G_Γ", &self.g_gamma), ("B_P", &self.b_p), ("G_P", &self.g_p)] {
+            for j in 0..m.ncols() {
+                for i in 0..m.nrows() {
+                    if !m[(i, j)].is_finite() {
+                        return Err(InferenceError::NonFinite { what: format!("{name} entry ({i}, {j})") });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// `J = G_P⁺ B_Γ` (`n_c × n_m`): pressures as a linear function of tensions (SN eq. 33).
+    pub(crate) fn pressure_operator(&self) -> Result<LstsqSolution, InferenceError> {
+        let b_gamma = self.b_p.transpose().to_owned();
+        solve_constrained_lstsq(self.g_p.as_ref(), b_gamma.as_ref(), None, None)
+    }
+}
+
+/// Variational Young–Dupré (SN eq. 35–36): `(G_Γ − B_P G_P⁻¹ B_Γ) Γ = 0` with the mean tension
+/// 1 per connected component, pressures eliminated through `G_P` (the Schur complement of the
+/// block matrix M of eq. 34). Quadruple and higher lines need no special treatment: their
+/// vertices contribute to the Gram sums like any other.
+///
+/// Components: interfaces are linked when their area gradients overlap (`G_Γ ≠ 0`) or when
+/// they touch cells coupled through `B_P`/`G_P`. Interfaces with a zero area gradient
+/// (`G_Γ[m][m] = 0`) carry no information and are reported undetermined.
+/// Standard errors use the same residual covariance as the angle methods; the rows of
+/// `R = QᵀQ` are not independent observations, so they are a scale of the inconsistency, not a
+/// calibrated confidence interval.
+pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, InferenceError> {
+    gram.validate()?;
+    let (nm, nc) = (gram.interfaces.len(), gram.cells.len());
+    let mut warnings = Vec::new();
+    let op = gram.pressure_operator()?;
+    if op.rank < nc {
+        warnings.push(format!(
+            "variational: G_P is singular (rank {} of {nc}); its pseudo-inverse is used",
+            op.rank
+        ));
+    }
+    // K = G_Γ − B_P J, symmetrised against rounding.
+    let bj = mul(gram.b_p.as_ref(), op.x.as_ref());
+    let k_full = Mat::from_fn(nm, nm, |l, m| {
+        0.5 * ((gram.g_gamma[(l, m)] - bj[(l, m)]) + (gram.g_gamma[(m, l)] - bj[(m, l)]))
+    });
+
+    let mut undetermined = Vec::new();
+    let unknowns: Vec<usize> = (0..nm)
+        .filter(|&m| {
+            let keep = gram.g_gamma[(m, m)] > 0.0;
+            if !keep {
+                let name = interface_name(gram.interfaces[m]);
+                warnings.push(format!("interface {name} has no area gradient: tension undetermined"));
+                undetermined.push(name);
+            }
+            keep
+        })
+        .collect();
+    if unknowns.is_empty() {
+        return Err(InferenceError::NoUsableJunction {
+            method: "variational".into(),
+            reason: "no interface has a non-zero area gradient".into(),
+        });
+    }
+    let n = unknowns.len();
+    // Components over interfaces (0..nm) and cells (nm..nm+nc).
+    let mut uf = UnionFind::new(nm + nc);
+    for l in 0..nm {
+        for m in 0..nm {
+            if gram.g_gamma[(l, m)] != 0.0 {
+                uf.union(l, m);
+            }
+        }
+        for k in 0..nc {
+            if gram.b_p[(l, k)] != 0.0 {
+                uf.union(l, nm + k);
+            }
+        }
+    }
+    for a in 0..nc {
+        for b in 0..nc {
+            if gram.g_p[(a, b)] != 0.0 {
+                uf.union(nm + a, nm + b);
+            }
+        }
+    }
+    let (comp_all, _) = uf.components();
+    // Renumber the components that contain unknowns.
+    let mut comp_id: HashMap<usize, usize> = HashMap::new();
+    let component: Vec<usize> = unknowns
+        .iter()
+        .map(|&m| {
+            let next = comp_id.len();
+            *comp_id.entry(comp_all[m]).or_insert(next)
+        })
+        .collect();
+    let n_comp = comp_id.len();
+
+    let a = Mat::from_fn(n, n, |r, c| k_full[(unknowns[r], unknowns[c])]);
+    let b = Mat::<f64>::zeros(n, 1);
+    let c = Mat::from_fn(n_comp, n, |q, u| if component[u] == q { 1.0 } else { 0.0 });
+    let d = Mat::from_fn(n_comp, 1, |q, _| component.iter().filter(|&&cq| cq == q).count() as f64);
+    let sol = solve_constrained_lstsq(a.as_ref(), b.as_ref(), None, Some((c.as_ref(), d.as_ref())))?;
+    let interface_residuals = LabelledValues(
+        unknowns.iter().enumerate().map(|(u, &m)| (interface_name(gram.interfaces[m]), sol.residuals[(u, 0)])).collect(),
+    );
+    Ok(assemble_result(
+        TensionMethod::Variational,
+        "arithmetic mean = 1 per connected component (SN eq. 36)".into(),
+        "none".into(),
+        &gram.interfaces,
+        &unknowns,
+        &sol,
+        false,
+        n_comp,
+        n,
+        Vec::new(),
+        interface_residuals,
+        undetermined,
+        Vec::new(),
+        warnings,
+    ))
+}
