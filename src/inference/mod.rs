@@ -22,6 +22,7 @@
 //! * 2D uses the same functions: a junction point is a [`TripleJunction`] with `length = 1`
 //!   (see [`TripleJunction::point`]), an interface curve's length plays the role of its area.
 
+pub mod adapter;
 pub mod lstsq;
 pub mod pressures;
 pub mod report;

@@ -1,0 +1,111 @@
+//! From a [`MultiMaterialMesh`] and its cached [`MeshGeometry`] to the plain inputs of the
+//! inference functions. Each function asks the geometry only for what its method needs
+//! (junction angles and lengths; curvature and areas; gradients and Gram blocks; membrane
+//! tensors and volumes), so a request that does not use a quantity never computes it.
+//!
+//! [`MultiMaterialMesh`]: crate::mesh::MultiMaterialMesh
+
+use crate::geometry::MeshGeometry;
+
+use super::pressures::{Dimension, InterfaceCurvature, LaplaceInput};
+use super::stress::{CellStressInput, InterfaceAreaTensor};
+use super::tensions::GramBlocks;
+use super::{HigherOrderJunction, JunctionData, TripleJunction, interface_name};
+
+/// Junction lines as plain data: every triple line with its plain mean region angles
+/// (SN §A.4.4: the average over the line's edges) and its length; lines of four or more
+/// materials as [`HigherOrderJunction`]s. Also returns warnings for lines whose angles could
+/// not be measured (no well-formed edge), which are left out.
+pub fn junction_data(geometry: &MeshGeometry<'_>) -> (JunctionData, Vec<String>) {
+    let topo = geometry.mesh().topology();
+    let angles = geometry.line_angles();
+    let lengths = geometry.line_lengths();
+    let mut data = JunctionData {
+        interfaces: topo.interfaces.iter().map(|i| i.labels).collect(),
+        ..Default::default()
+    };
+    let mut warnings = Vec::new();
+    for (l, line) in topo.lines.iter().enumerate() {
+        if line.materials.len() > 3 {
+            data.higher_order_junctions
+                .push(HigherOrderJunction { materials: line.materials.clone(), length: lengths[l] });
+            continue;
+        }
+        if line.materials.len() < 3 {
+            continue; // a non-manifold edge of one interface, not a junction of regions
+        }
+        let a = &angles[l];
+        if a.mean.len() != 3 {
+            let names: Vec<String> = line.materials.iter().map(|m| m.to_string()).collect();
+            warnings.push(format!(
+                "junction line {} has no edge with a well-formed neighbourhood: left out",
+                names.join("-")
+            ));
+            continue;
+        }
+        data.triple_junctions.push(TripleJunction {
+            materials: [line.materials[0], line.materials[1], line.materials[2]],
+            angles: [a.mean[0], a.mean[1], a.mean[2]],
+            length: lengths[l],
+        });
+    }
+    (data, warnings)
+}
+
+/// Interface areas and mean curvatures for Laplace's law (3D). Interfaces without an interior
+/// vertex have no curvature: they are left out with a warning.
+pub fn laplace_input(geometry: &MeshGeometry<'_>, length_unit: &str, area_weighting: bool) -> (LaplaceInput, Vec<String>) {
+    let topo = geometry.mesh().topology();
+    let areas = geometry.interface_areas();
+    let curv = geometry.interface_curvatures();
+    let mut warnings = Vec::new();
+    let mut interfaces = Vec::with_capacity(topo.interfaces.len());
+    for (m, i) in topo.interfaces.iter().enumerate() {
+        match curv[m].mean {
+            Some(h) if h.is_finite() => {
+                interfaces.push(InterfaceCurvature { pair: i.labels, area: areas[m], curvature: h })
+            }
+            _ => warnings.push(format!(
+                "interface {} has no vertex off the junctions: no curvature, left out of Laplace's law",
+                interface_name(i.labels)
+            )),
+        }
+    }
+    let input = LaplaceInput { interfaces, dimension: Dimension::Three, length_unit: length_unit.into(), area_weighting };
+    (input, warnings)
+}
+
+/// The Gram blocks of SN §B.4.3 labelled with the topology's interfaces and cells.
+pub fn gram_blocks(geometry: &MeshGeometry<'_>) -> GramBlocks {
+    let topo = geometry.mesh().topology();
+    let g = geometry.gram_blocks();
+    GramBlocks {
+        interfaces: topo.interfaces.iter().map(|i| i.labels).collect(),
+        cells: topo.cells.iter().map(|c| c.label).collect(),
+        g_gamma: g.g_gamma.clone(),
+        b_p: g.b_p.clone(),
+        g_p: g.g_p.clone(),
+    }
+}
+
+/// Per-cell volume and `Σ_t A_t (I − n_t n_tᵀ)` of each of its interfaces (SN eq. 52).
+pub fn stress_inputs(geometry: &MeshGeometry<'_>) -> Vec<CellStressInput> {
+    let topo = geometry.mesh().topology();
+    let volumes = geometry.cell_volumes();
+    let tensors = geometry.membrane_tensors();
+    topo.cells
+        .iter()
+        .zip(volumes)
+        .map(|(cell, &volume)| CellStressInput {
+            cell: cell.label,
+            volume,
+            interfaces: topo
+                .interfaces
+                .iter()
+                .zip(tensors)
+                .filter(|(i, _)| i.labels.contains(&cell.label))
+                .map(|(i, t)| InterfaceAreaTensor { pair: i.labels, tensor: *t })
+                .collect(),
+        })
+        .collect()
+}
