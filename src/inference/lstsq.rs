@@ -109,6 +109,168 @@ fn svd_seq(a: MatRef<'_, f64>) -> Result<(Mat<f64>, Vec<f64>, Mat<f64>), Inferen
     Ok((u, s, v))
 }
 
+/// Householder QR of a tall `m × f` matrix (`m > f`), sequential: returns `R` (`f × f`, upper
+/// triangular) and the first `f` rows of `Qᵀ rhs`.
+fn qr_compress(mut a: Mat<f64>, mut rhs: Mat<f64>) -> (Mat<f64>, Mat<f64>) {
+    use faer::linalg::householder as hh;
+    use faer::linalg::qr::no_pivoting::factor as qr;
+    let (m, f) = a.shape();
+    let k = rhs.ncols();
+    let block = qr::recommended_block_size::<f64>(m, f);
+    let mut coeff = Mat::<f64>::zeros(block, f);
+    let mut mem = MemBuffer::new(qr::qr_in_place_scratch::<f64>(m, f, block, Par::Seq, Default::default()));
+    qr::qr_in_place(a.as_mut(), coeff.as_mut(), Par::Seq, MemStack::new(&mut mem), Default::default());
+    let r = Mat::from_fn(f, f, |i, j| if i <= j { a[(i, j)] } else { 0.0 });
+    // The Householder basis: strictly lower part of the factored matrix with a unit diagonal.
+    let basis = Mat::from_fn(m, f, |i, j| if i > j { a[(i, j)] } else if i == j { 1.0 } else { 0.0 });
+    let mut mem = MemBuffer::new(hh::apply_block_householder_sequence_transpose_on_the_left_in_place_scratch::<f64>(m, block, k));
+    hh::apply_block_householder_sequence_transpose_on_the_left_in_place_with_conj(
+        basis.as_ref(),
+        coeff.as_ref(),
+        faer::Conj::No,
+        rhs.as_mut(),
+        Par::Seq,
+        MemStack::new(&mut mem),
+    );
+    let top = rhs.as_ref().subrows(0, f).to_owned();
+    (r, top)
+}
+
+/// `(x, Z (MᵀM)⁺ Zᵀ, determined, rank, condition number, singular values of M)`.
+type Reduced = (Mat<f64>, Mat<f64>, Vec<bool>, usize, Option<f64>, Vec<f64>);
+
+/// Largest condition number of `M = W A Z` for which the normal equations are used: their
+/// rounding error grows like `cond² ε` (≤ 1e-8 here) and one step of refinement (corrected
+/// semi-normal equations, Björck 1996 §6.6) brings it back to about `cond · ε`.
+const NORMAL_EQUATIONS_MAX_CONDITION: f64 = 1e4;
+
+/// Fast path for well-conditioned problems: `(Zᵀ AᵀW²A Z) y = Zᵀ AᵀW² (b − A x_p)` by
+/// Cholesky, `AᵀW²A` assembled from the non-zeros of each row (junction rows have 2–3), one
+/// refinement step, condition number from the eigenvalues of `ZᵀAᵀW²AZ` (no vectors). Returns
+/// `None` when the problem is too ill-conditioned or rank-deficient for this path.
+fn normal_equations(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    w: &dyn Fn(usize) -> f64,
+    x_p: &Mat<f64>,
+    z: &Mat<f64>,
+) -> Result<Option<Reduced>, InferenceError> {
+    use faer::linalg::cholesky::llt;
+    let (m, n) = a.shape();
+    let (f, k) = (z.ncols(), b.ncols());
+    if f == 0 || m < f {
+        return Ok(None);
+    }
+    // H = Aᵀ W² A from row non-zeros when sparse, else by a dense product.
+    let rows: Vec<Vec<(usize, f64)>> =
+        (0..m).map(|i| (0..n).filter(|&j| a[(i, j)] != 0.0).map(|j| (j, w(i) * a[(i, j)])).collect()).collect();
+    let sparse_cost: usize = rows.iter().map(|r| r.len() * r.len()).sum();
+    let h = if sparse_cost < m * n * n / 8 {
+        let mut h = Mat::<f64>::zeros(n, n);
+        for r in &rows {
+            for &(p, vp) in r {
+                for &(q, vq) in r {
+                    h[(p, q)] += vp * vq;
+                }
+            }
+        }
+        h
+    } else {
+        let wa = Mat::from_fn(m, n, |i, j| w(i) * a[(i, j)]);
+        mul(wa.as_ref().transpose(), wa.as_ref())
+    };
+    let hz = mul(h.as_ref(), z.as_ref());
+    let hr = mul(z.as_ref().transpose(), hz.as_ref());
+    let hr = Mat::from_fn(f, f, |i, j| 0.5 * (hr[(i, j)] + hr[(j, i)]));
+    // Eigenvalues (ascending) for the rank/condition check.
+    let mut ev = faer::diag::Diag::<f64>::zeros(f);
+    {
+        use faer::linalg::evd;
+        let mut mem = MemBuffer::new(evd::self_adjoint_evd_scratch::<f64>(
+            f,
+            evd::ComputeEigenvectors::No,
+            Par::Seq,
+            Default::default(),
+        ));
+        if evd::self_adjoint_evd(hr.as_ref(), ev.as_mut(), None, Par::Seq, MemStack::new(&mut mem), Default::default())
+            .is_err()
+        {
+            return Ok(None);
+        }
+    }
+    let mut lam: Vec<f64> = (0..f).map(|i| ev[i]).collect();
+    lam.sort_by(|x, y| y.total_cmp(x));
+    let (lmax, lmin) = (lam[0], lam[f - 1]);
+    if !(lmin > 0.0) || lmax / lmin > NORMAL_EQUATIONS_MAX_CONDITION * NORMAL_EQUATIONS_MAX_CONDITION {
+        return Ok(None);
+    }
+    let mut l = hr.clone();
+    let mut mem = MemBuffer::new(llt::factor::cholesky_in_place_scratch::<f64>(f, Par::Seq, Default::default()));
+    if llt::factor::cholesky_in_place(l.as_mut(), Default::default(), Par::Seq, MemStack::new(&mut mem), Default::default())
+        .is_err()
+    {
+        return Ok(None);
+    }
+    let solve = |rhs: &mut Mat<f64>| {
+        llt::solve::solve_in_place_with_conj(l.as_ref(), faer::Conj::No, rhs.as_mut(), Par::Seq, MemStack::new(&mut []));
+    };
+    // Zᵀ Aᵀ W² (b − A x): the reduced gradient at x.
+    let reduced_gradient = |x: &Mat<f64>| {
+        let ax = mul(a, x.as_ref());
+        let r = Mat::from_fn(m, k, |i, j| w(i) * w(i) * (b[(i, j)] - ax[(i, j)]));
+        let atr = mul(a.transpose(), r.as_ref());
+        mul(z.as_ref().transpose(), atr.as_ref())
+    };
+    let mut y = reduced_gradient(x_p);
+    solve(&mut y);
+    let zy = mul(z.as_ref(), y.as_ref());
+    let mut x = Mat::from_fn(n, k, |i, j| x_p[(i, j)] + zy[(i, j)]);
+    // One refinement step against the rounding of the normal equations.
+    let mut dy = reduced_gradient(&x);
+    solve(&mut dy);
+    let zdy = mul(z.as_ref(), dy.as_ref());
+    x = Mat::from_fn(n, k, |i, j| x[(i, j)] + zdy[(i, j)]);
+    let mut hinv = Mat::<f64>::identity(f, f);
+    solve(&mut hinv);
+    let zf = mul(z.as_ref(), hinv.as_ref());
+    let cov = mul(zf.as_ref(), z.as_ref().transpose());
+    let s: Vec<f64> = lam.iter().map(|l| l.max(0.0).sqrt()).collect();
+    Ok(Some((x, cov, vec![true; n], f, Some((lmax / lmin).sqrt()), s)))
+}
+
+/// Robust path (any rank, any conditioning): SVD of `M = W A Z`, after a Householder QR
+/// compression when `M` is tall. Unknowns along right singular vectors of zero singular value
+/// are reported undetermined.
+fn robust_svd(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    w: &dyn Fn(usize) -> f64,
+    x_p: &Mat<f64>,
+    z: &Mat<f64>,
+) -> Result<Reduced, InferenceError> {
+    let (m, n) = a.shape();
+    let (f, k) = (z.ncols(), b.ncols());
+    let az = mul(a, z.as_ref());
+    let m_red = Mat::from_fn(m, f, |i, j| w(i) * az[(i, j)]);
+    let ax_p = mul(a, x_p.as_ref());
+    let rhs = Mat::from_fn(m, k, |i, j| w(i) * (b[(i, j)] - ax_p[(i, j)]));
+    let (red, rhs) = if m > f && f > 0 { qr_compress(m_red, rhs) } else { (m_red, rhs) };
+    let (u, s, v) = svd_seq(red.as_ref())?;
+    let rank = numerical_rank(&s, m, f);
+    let condition_number = (rank > 0).then(|| s[0] / s[rank - 1]);
+    let utr = mul(u.as_ref().subcols(0, rank).transpose(), rhs.as_ref());
+    let scaled = Mat::from_fn(rank, k, |i, j| utr[(i, j)] / s[i]);
+    let y = mul(v.as_ref().subcols(0, rank), scaled.as_ref());
+    let zy = mul(z.as_ref(), y.as_ref());
+    let x = Mat::from_fn(n, k, |i, j| x_p[(i, j)] + zy[(i, j)]);
+    let zv = mul(z.as_ref(), v.as_ref());
+    // Z (MᵀM)⁺ Zᵀ = Σ_{i<rank} (Z v_i)(Z v_i)ᵀ / s_i²
+    let zv_scaled = Mat::from_fn(n, rank, |i, j| zv[(i, j)] / s[j]);
+    let cov = mul(zv_scaled.as_ref(), zv_scaled.as_ref().transpose());
+    let determined = (0..n).map(|i| (rank..f).all(|j| zv[(i, j)].abs() <= DETERMINED_TOLERANCE)).collect();
+    Ok((x, cov, determined, rank, condition_number, s))
+}
+
 /// Sequential dense product `a · b`.
 pub(crate) fn mul(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
     let mut out = Mat::<f64>::zeros(a.nrows(), b.ncols());
@@ -205,41 +367,25 @@ pub fn solve_constrained_lstsq(
         }
         _ => (Mat::<f64>::zeros(n, k), Mat::<f64>::identity(n, n)),
     };
-    let f = z.ncols();
-
     // Step 2: reduced weighted problem.
     let w = |i: usize| weights.map_or(1.0, |w| w[i]);
-    let az = mul(a, z.as_ref());
-    let m_red = Mat::from_fn(m, f, |i, j| w(i) * az[(i, j)]);
-    let ax_p = mul(a, x_p.as_ref());
-    let rhs = Mat::from_fn(m, k, |i, j| w(i) * (b[(i, j)] - ax_p[(i, j)]));
-    let (u, s, v) = svd_seq(m_red.as_ref())?;
-    let rank = numerical_rank(&s, m, f);
-    let utr = mul(u.as_ref().subcols(0, rank).transpose(), rhs.as_ref());
-    let scaled = Mat::from_fn(rank, k, |i, j| utr[(i, j)] / s[i]);
-    let y = mul(v.as_ref().subcols(0, rank), scaled.as_ref());
-    let zy = mul(z.as_ref(), y.as_ref());
-    let x = Mat::from_fn(n, k, |i, j| x_p[(i, j)] + zy[(i, j)]);
+    let (x, unscaled_covariance, determined, rank, condition_number, s) =
+        match normal_equations(a, b, &w, &x_p, &z)? {
+            Some(fast) => fast,
+            None => robust_svd(a, b, &w, &x_p, &z)?,
+        };
 
     // Step 3: diagnostics.
     let ax = mul(a, x.as_ref());
     let residuals = Mat::from_fn(m, k, |i, j| ax[(i, j)] - b[(i, j)]);
     let weighted_residual_norm =
         (0..k).map(|j| (0..m).map(|i| (w(i) * residuals[(i, j)]).powi(2)).sum::<f64>().sqrt()).collect();
-    let condition_number = (rank > 0).then(|| s[0] / s[rank - 1]);
-    let zv = mul(z.as_ref(), v.as_ref());
-    // Z (MᵀM)⁺ Zᵀ = Σ_{i<rank} (Z v_i)(Z v_i)ᵀ / s_i²
-    let zv_scaled = Mat::from_fn(n, rank, |i, j| zv[(i, j)] / s[j]);
-    let unscaled_covariance = mul(zv_scaled.as_ref(), zv_scaled.as_ref().transpose());
-    let determined = (0..n)
-        .map(|i| (rank..f).all(|j| zv[(i, j)].abs() <= DETERMINED_TOLERANCE))
-        .collect();
     Ok(LstsqSolution {
         x,
         residuals,
         weighted_residual_norm,
         rank,
-        free_unknowns: f,
+        free_unknowns: z.ncols(),
         condition_number,
         singular_values: s,
         determined,
@@ -319,6 +465,44 @@ mod tests {
         assert_eq!(sol.determined, vec![false, false, true]);
         assert!((sol.x[(2, 0)] - 2.0).abs() < 1e-14);
         assert!(sol.x.col(0).iter().all(|v| v.is_finite()));
+    }
+
+    /// The normal-equations fast path and the QR + SVD robust path agree on a well-conditioned
+    /// sparse problem (values and covariance), and the robust path is taken when it must be.
+    #[test]
+    fn fast_and_robust_paths_agree() {
+        let (m, n) = (40, 12);
+        let mut seed = 3;
+        let a = Mat::from_fn(m, n, |i, j| if (i + 2 * j) % 5 < 2 { lcg(&mut seed) + 1.0 } else { 0.0 });
+        let b = Mat::from_fn(m, 2, |_, _| lcg(&mut seed));
+        let w: Vec<f64> = (0..m).map(|i| 1.0 + (i % 3) as f64).collect();
+        let wf = |i: usize| w[i];
+        let c = Mat::from_fn(1, n, |_, _| 1.0);
+        let d = Mat::from_fn(1, 2, |_, j| [n as f64, 0.0][j]);
+        let (u, s, v) = svd_seq(c.as_ref()).unwrap();
+        let x_p = mul(v.as_ref().subcols(0, 1), Mat::from_fn(1, 2, |_, j| u[(0, 0)] * d[(0, j)] / s[0]).as_ref());
+        let z = v.as_ref().subcols(1, n - 1).to_owned();
+        let fast = normal_equations(a.as_ref(), b.as_ref(), &wf, &x_p, &z).unwrap().expect("well conditioned");
+        let robust = robust_svd(a.as_ref(), b.as_ref(), &wf, &x_p, &z).unwrap();
+        for i in 0..n {
+            for j in 0..2 {
+                assert!((fast.0[(i, j)] - robust.0[(i, j)]).abs() < 1e-12, "x[{i},{j}]");
+            }
+            for j in 0..n {
+                assert!((fast.1[(i, j)] - robust.1[(i, j)]).abs() < 1e-10);
+            }
+        }
+        assert_eq!(fast.3, robust.3);
+        let (cf, cr) = (fast.4.unwrap(), robust.4.unwrap());
+        assert!((cf - cr).abs() < 1e-8 * cr, "{cf} vs {cr}");
+        // A rank-deficient system is refused by the fast path.
+        let mut a2 = a.clone();
+        for i in 0..m {
+            a2[(i, 1)] = a2[(i, 0)];
+        }
+        let z_full = Mat::<f64>::identity(n, n);
+        let zero = Mat::<f64>::zeros(n, 2);
+        assert!(normal_equations(a2.as_ref(), b.as_ref(), &wf, &zero, &z_full).unwrap().is_none());
     }
 
     #[test]

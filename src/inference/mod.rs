@@ -24,6 +24,7 @@
 
 pub mod adapter;
 pub mod lstsq;
+pub mod pipeline;
 pub mod pressures;
 pub mod report;
 pub mod stress;
@@ -33,6 +34,7 @@ pub use pressures::{
     Dimension, InterfaceCurvature, LaplaceInput, PressureEstimate, PressureMethod, PressureResult,
     laplace_pressures, variational_pressures,
 };
+pub use pipeline::{InferenceRequest, infer};
 pub use report::{InferenceReport, LabelledValues, TensionsReport};
 pub use stress::{CellStress, CellStressInput, InterfaceAreaTensor, cell_stresses};
 pub use tensions::{

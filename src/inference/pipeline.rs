@@ -1,0 +1,125 @@
+//! One inference request on one mesh: the requested tension methods, then pressures from the
+//! first requested tension method, then stress — computing through [`MeshGeometry`] only the
+//! quantities the request needs (angles and lengths for angle methods; Gram blocks for the
+//! variational methods; curvature only for Laplace pressures; membrane tensors only for stress),
+//! and timing each stage so that this is visible.
+
+use std::time::Instant;
+
+use crate::geometry::MeshGeometry;
+
+use super::adapter;
+use super::pressures::{PressureMethod, laplace_pressures, variational_pressures};
+use super::report::{InferenceReport, LabelledValues};
+use super::stress::cell_stresses;
+use super::tensions::{GramBlocks, TensionMethod, TensionOptions, infer_tensions, variational_tensions};
+use super::{InferenceError, JunctionData};
+
+/// What to infer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InferenceRequest {
+    /// Tension methods, in output order; pressures and stress use the first one.
+    pub tensions: Vec<TensionMethod>,
+    /// Junction-length weighting of the angle methods (SN eq. 42).
+    pub length_weighting: bool,
+    pub pressure: Option<PressureMethod>,
+    /// Area weighting of Laplace's law (SN eq. 46).
+    pub area_weighting: bool,
+    pub stress: bool,
+    /// Length unit of the mesh coordinates (e.g. "µm"), carried into pressure units.
+    pub length_unit: String,
+}
+
+impl Default for InferenceRequest {
+    fn default() -> Self {
+        Self {
+            tensions: vec![TensionMethod::YoungDupre],
+            length_weighting: true,
+            pressure: Some(PressureMethod::Laplace),
+            area_weighting: true,
+            stress: true,
+            length_unit: "µm".into(),
+        }
+    }
+}
+
+/// Runs `request` on `geometry`. Returns the report and the per-stage wall times in seconds,
+/// keyed `geometry_junctions`, `geometry_gram`, `geometry_curvature`, `geometry_stress`,
+/// `tension_<method>`, `pressure`, `stress` (only the stages that ran).
+pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<(InferenceReport, LabelledValues), InferenceError> {
+    let mut timings = LabelledValues::default();
+    let mut lap = Instant::now();
+    let mut mark = |name: &str, timings: &mut LabelledValues| {
+        timings.0.push((name.to_string(), lap.elapsed().as_secs_f64()));
+        lap = Instant::now();
+    };
+    let mut extra_warnings = Vec::new();
+
+    let needs_angles = request.tensions.iter().any(|m| *m != TensionMethod::Variational);
+    let needs_gram = request.tensions.contains(&TensionMethod::Variational)
+        || request.pressure == Some(PressureMethod::Variational);
+    let junctions: Option<JunctionData> = needs_angles.then(|| {
+        let (data, w) = adapter::junction_data(geometry);
+        extra_warnings.extend(w.into_iter().map(|w| format!("geometry: {w}")));
+        data
+    });
+    if needs_angles {
+        mark("geometry_junctions", &mut timings);
+    }
+    let gram: Option<GramBlocks> = needs_gram.then(|| adapter::gram_blocks(geometry));
+    if needs_gram {
+        mark("geometry_gram", &mut timings);
+    }
+
+    let options = TensionOptions { length_weighting: request.length_weighting };
+    let mut tensions = Vec::with_capacity(request.tensions.len());
+    for &method in &request.tensions {
+        let result = match (method, &junctions, &gram) {
+            (TensionMethod::Variational, _, Some(g)) => variational_tensions(g)?,
+            (_, Some(j), _) => infer_tensions(method, j, &options)?,
+            _ => unreachable!("inputs are built for every requested method"),
+        };
+        mark(&format!("tension_{}", method.name()), &mut timings);
+        tensions.push(result);
+    }
+
+    let pressures = match (request.pressure, tensions.first()) {
+        (None, _) => None,
+        (Some(_), None) => {
+            extra_warnings.push("pressures: no tension method requested, pressures skipped".into());
+            None
+        }
+        (Some(PressureMethod::Laplace), Some(t)) => {
+            let (input, w) = adapter::laplace_input(geometry, &request.length_unit, request.area_weighting);
+            extra_warnings.extend(w.into_iter().map(|w| format!("geometry: {w}")));
+            mark("geometry_curvature", &mut timings);
+            let p = laplace_pressures(&input, &t.estimate)?;
+            mark("pressure", &mut timings);
+            Some(p)
+        }
+        (Some(PressureMethod::Variational), Some(t)) => {
+            let g = gram.as_ref().expect("Gram blocks are built for variational pressures");
+            let p = variational_pressures(g, &t.estimate, &request.length_unit)?;
+            mark("pressure", &mut timings);
+            Some(p)
+        }
+    };
+
+    let stress = match (request.stress, &pressures, tensions.first()) {
+        (false, _, _) => None,
+        (true, Some(p), Some(t)) => {
+            let inputs = adapter::stress_inputs(geometry);
+            mark("geometry_stress", &mut timings);
+            let s = cell_stresses(&inputs, &t.estimate, &p.estimate)?;
+            mark("stress", &mut timings);
+            Some(s)
+        }
+        (true, _, _) => {
+            extra_warnings.push("stress: needs tensions and pressures; skipped".into());
+            None
+        }
+    };
+    let mut report = InferenceReport::new(tensions, pressures, stress);
+    report.warnings.extend(extra_warnings);
+    Ok((report, timings))
+}
