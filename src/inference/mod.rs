@@ -23,6 +23,7 @@
 //!   (see [`TripleJunction::point`]), an interface curve's length plays the role of its area.
 
 pub mod adapter;
+pub mod curves2d;
 pub mod lstsq;
 pub mod pipeline;
 pub mod pressures;

@@ -1,0 +1,150 @@
+//! From 2D [`MultiMaterialCurves`] to the plain inputs of the (dimension-agnostic) inference
+//! functions: junction points with their region angles, and interface curves with their length
+//! and mean curvature κ. The same tension functions then apply (a junction point weighs 1), and
+//! Laplace's law reads `p_a − p_b = γ κ` ([`Dimension::Two`]).
+//!
+//! * Region angles: at a vertex where three or more edges meet, the edge directions are sorted by
+//!   polar angle; two consecutive directions bound one region (the material their pairs share)
+//!   and its interior angle is the counter-clockwise angle between them (they sum to 2π).
+//! * Curvature at an interior vertex of an interface (two edges of that interface, consistently
+//!   oriented): `κ_v = τ / ((ℓ_in + ℓ_out)/2)`, `τ` the signed turning angle from the incoming to
+//!   the outgoing edge (positive to the left). Edges keep `a` on their left (curves convention),
+//!   so `κ > 0` when the curve bends around `a` — it bulges into `b` — matching the 3D sign
+//!   convention (a circular cell `c` in the medium has `κ = −1/R` on `[0, c]`). The interface
+//!   value is the plain mean over its interior vertices; junction vertices are left out.
+//!
+//! [`MultiMaterialCurves`]: crate::curves::MultiMaterialCurves
+
+use std::collections::BTreeMap;
+use std::f64::consts::TAU;
+
+use crate::curves::MultiMaterialCurves;
+
+use super::pressures::{Dimension, InterfaceCurvature, LaplaceInput};
+use super::{HigherOrderJunction, JunctionData, Label, TripleJunction, interface_name};
+
+fn incident_edges(curves: &MultiMaterialCurves) -> Vec<Vec<u32>> {
+    let mut inc = vec![Vec::new(); curves.vertices().len()];
+    for (e, &[p, q]) in curves.edges().iter().enumerate() {
+        inc[p as usize].push(e as u32);
+        inc[q as usize].push(e as u32);
+    }
+    inc
+}
+
+fn interfaces_of(curves: &MultiMaterialCurves) -> Vec<[Label; 2]> {
+    let mut pairs: Vec<[Label; 2]> = curves.materials().to_vec();
+    pairs.sort_unstable();
+    pairs.dedup();
+    pairs
+}
+
+/// Junction points (vertices with three or more edges) as plain data: triple points with their
+/// region angles and weight 1 ([`TripleJunction::point`]); points of four or more materials as
+/// [`HigherOrderJunction`]s; warnings for points whose neighbourhood is not a proper junction.
+pub fn junction_data_2d(curves: &MultiMaterialCurves) -> (JunctionData, Vec<String>) {
+    let x = curves.vertices();
+    let edges = curves.edges();
+    let mats = curves.materials();
+    let mut data = JunctionData { interfaces: interfaces_of(curves), ..Default::default() };
+    let mut warnings = Vec::new();
+    for (v, inc) in incident_edges(curves).iter().enumerate() {
+        if inc.len() < 3 {
+            continue;
+        }
+        let mut dirs: Vec<(f64, u32)> = inc
+            .iter()
+            .map(|&e| {
+                let [p, q] = edges[e as usize];
+                let other = if p as usize == v { q } else { p };
+                let d = [x[other as usize][0] - x[v][0], x[other as usize][1] - x[v][1]];
+                (d[1].atan2(d[0]).rem_euclid(TAU), e)
+            })
+            .collect();
+        dirs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let n = dirs.len();
+        let mut regions: Vec<(Label, f64)> = Vec::with_capacity(n);
+        let mut proper = true;
+        for i in 0..n {
+            let (phi0, e0) = dirs[i];
+            let (phi1, e1) = dirs[(i + 1) % n];
+            let theta = if i + 1 == n { TAU - phi0 + phi1 } else { phi1 - phi0 };
+            let [a0, b0] = mats[e0 as usize];
+            let [a1, b1] = mats[e1 as usize];
+            let shared: Vec<Label> = [a0, b0].into_iter().filter(|m| *m == a1 || *m == b1).collect();
+            if shared.len() != 1 {
+                proper = false;
+                break;
+            }
+            regions.push((shared[0], theta));
+        }
+        regions.sort_by_key(|r| r.0);
+        if !proper || regions.windows(2).any(|w| w[0].0 == w[1].0) {
+            warnings.push(format!("vertex {v}: {n} edges meet but do not bound {n} distinct regions; left out"));
+            continue;
+        }
+        if n == 3 {
+            data.triple_junctions.push(TripleJunction::point(
+                [regions[0].0, regions[1].0, regions[2].0],
+                [regions[0].1, regions[1].1, regions[2].1],
+            ));
+        } else {
+            data.higher_order_junctions
+                .push(HigherOrderJunction { materials: regions.iter().map(|r| r.0).collect(), length: 1.0 });
+        }
+    }
+    (data, warnings)
+}
+
+/// Interface lengths and mean curvatures for Laplace's law in 2D (see the module docs).
+/// Interfaces without an interior vertex are left out with a warning.
+pub fn laplace_input_2d(curves: &MultiMaterialCurves, length_unit: &str, area_weighting: bool) -> (LaplaceInput, Vec<String>) {
+    let x = curves.vertices();
+    let edges = curves.edges();
+    let mats = curves.materials();
+    let length = |e: u32| {
+        let [p, q] = edges[e as usize];
+        (x[q as usize][0] - x[p as usize][0]).hypot(x[q as usize][1] - x[p as usize][1])
+    };
+    let mut per_interface: BTreeMap<[Label; 2], (f64, f64, usize)> = BTreeMap::new();
+    for (e, pair) in mats.iter().enumerate() {
+        per_interface.entry(*pair).or_insert((0.0, 0.0, 0)).0 += length(e as u32);
+    }
+    for (v, inc) in incident_edges(curves).iter().enumerate() {
+        let &[e0, e1] = inc.as_slice() else { continue };
+        if mats[e0 as usize] != mats[e1 as usize] {
+            continue;
+        }
+        // Incoming edge ends at v, outgoing edge starts at v (consistent orientation only).
+        let (e_in, e_out) = match (edges[e0 as usize][1] as usize == v, edges[e1 as usize][0] as usize == v) {
+            (true, true) => (e0, e1),
+            _ if edges[e1 as usize][1] as usize == v && edges[e0 as usize][0] as usize == v => (e1, e0),
+            _ => continue,
+        };
+        let dir = |e: u32| {
+            let [p, q] = edges[e as usize];
+            [x[q as usize][0] - x[p as usize][0], x[q as usize][1] - x[p as usize][1]]
+        };
+        let (a, b) = (dir(e_in), dir(e_out));
+        let turn = (a[0] * b[1] - a[1] * b[0]).atan2(a[0] * b[0] + a[1] * b[1]);
+        let half = 0.5 * (length(e_in) + length(e_out));
+        if half > 0.0 {
+            let entry = per_interface.get_mut(&mats[e0 as usize]).expect("every pair is listed");
+            entry.1 += turn / half;
+            entry.2 += 1;
+        }
+    }
+    let mut warnings = Vec::new();
+    let mut interfaces = Vec::new();
+    for (pair, (len, ksum, count)) in per_interface {
+        if count == 0 {
+            warnings.push(format!(
+                "interface {} has no interior vertex: no curvature, left out of Laplace's law",
+                interface_name(pair)
+            ));
+            continue;
+        }
+        interfaces.push(InterfaceCurvature { pair, area: len, curvature: ksum / count as f64 });
+    }
+    (LaplaceInput { interfaces, dimension: Dimension::Two, length_unit: length_unit.into(), area_weighting }, warnings)
+}
