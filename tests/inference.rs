@@ -388,10 +388,15 @@ fn sphere_h(radius: f64) -> f64 {
 /// weighting; the flat case (equal cells, H = 0) and a cell 50× smaller in volume included.
 #[test]
 fn laplace_recovers_doublet_pressures() {
-    for (r1, r2, g12) in [(1.0, 1.0, 0.8), (1.3, 0.7, 0.6), (2.0, 2.0 / 50f64.cbrt(), 1.1)] {
-        let (g01, g02) = (1.0, 1.2);
+    // (R1, R2, γ_02, γ_12): the first is the flat case (equal cells, H_12 = 0); the last has a
+    // cell 50× smaller in volume than its neighbour.
+    for (r1, r2, g02, g12) in [(1.0, 1.0, 1.0, 0.8), (1.0, 1.0, 1.2, 0.8), (1.3, 0.7, 1.2, 0.6), (2.0, 2.0 / 50f64.cbrt(), 1.2, 1.1)] {
+        let g01 = 1.0;
         let (p1, p2) = (2.0 * g01 / r1, 2.0 * g02 / r2);
         let h12 = (p1 - p2) / (2.0 * g12);
+        if r1 == r2 && g01 == g02 {
+            assert_eq!(h12, 0.0);
+        }
         let tensions = TensionEstimate::exact(vec![[0, 1], [0, 2], [1, 2]], vec![g01, g02, g12]);
         for weighting in [true, false] {
             let input = LaplaceInput {
