@@ -87,3 +87,36 @@ fn doublet_mesh_pressures_and_stress() {
         assert!((others[0] - others[1]).abs() < 1e-2 * others[0].abs().max(1e-3), "{s:?}");
     }
 }
+
+/// The pipeline computes only what a request needs, and its timings show it: Young–Dupré alone
+/// touches junction angles only; adding variational tensions adds the Gram blocks; Laplace
+/// pressures add curvature; stress adds the membrane tensors. The JSON has the DESIGN shape.
+#[test]
+fn pipeline_computes_only_what_is_requested() {
+    let mesh = Doublet::symmetric(R, D).mesh(48);
+    let stages = |request: &InferenceRequest| {
+        let geometry = MeshGeometry::new(&mesh);
+        let (report, timings) = infer(&geometry, request).unwrap();
+        (report, timings.iter().map(|(k, _)| k.to_string()).collect::<Vec<String>>())
+    };
+    let only_yd = InferenceRequest { pressure: None, stress: false, ..Default::default() };
+    let (_, s) = stages(&only_yd);
+    assert_eq!(s, vec!["geometry_junctions", "tension_yd"]);
+    let with_var = InferenceRequest {
+        tensions: vec![TensionMethod::Variational],
+        pressure: Some(PressureMethod::Variational),
+        stress: false,
+        ..Default::default()
+    };
+    let (_, s) = stages(&with_var);
+    assert_eq!(s, vec!["geometry_gram", "tension_variational", "pressure"]);
+    let full = InferenceRequest { tensions: TensionMethod::ALL.to_vec(), ..Default::default() };
+    let (report, s) = stages(&full);
+    assert!(s.contains(&"geometry_curvature".to_string()) && s.contains(&"geometry_stress".to_string()));
+    let v = serde_json::to_value(&report).unwrap();
+    for m in TensionMethod::ALL {
+        assert!(v["tensions"][m.name()]["values"]["1-2"].is_number(), "{}", m.name());
+    }
+    assert_eq!(v["pressures"]["length_unit"], "µm");
+    assert!(v["stress"]["2"]["eigenvalues"].is_array());
+}
