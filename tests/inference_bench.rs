@@ -199,3 +199,96 @@ fn bench_solves_on_aggregate_sized_plain_data() {
     println!("solves total: {total:.4} s");
     assert!(total < 0.2, "solves took {total} s");
 }
+
+/// A connected 50-cell aggregate: a ball of radius 40 voxels cut into the Voronoi cells of 50
+/// well-separated seeds, meshed by the CGAL baseline to ≈100k triangles; all six tension
+/// methods, both pressure methods and stress through the pipeline.
+#[cfg(feature = "cgal")]
+#[test]
+#[ignore]
+fn bench_inference_on_a_cgal_meshed_50_cell_aggregate() {
+    use mechatlas::image::LabelImage;
+    use mechatlas::mesher::cgal::{CgalParams, mesh_labels};
+    let n = 96usize;
+    let c = n as f64 / 2.0;
+    let mut seed = 17;
+    let mut seeds: Vec<[f64; 3]> = Vec::new();
+    while seeds.len() < 50 {
+        let p = [c + 80.0 * lcg(&mut seed), c + 80.0 * lcg(&mut seed), c + 80.0 * lcg(&mut seed)];
+        let r = ((p[0] - c).powi(2) + (p[1] - c).powi(2) + (p[2] - c).powi(2)).sqrt();
+        if r < 36.0 && seeds.iter().all(|q| (0..3).map(|i| (p[i] - q[i]).powi(2)).sum::<f64>() > 100.0) {
+            seeds.push(p);
+        }
+    }
+    let mut data = Vec::with_capacity(n * n * n);
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..n {
+                let p = [k as f64, j as f64, i as f64];
+                let r2 = (0..3).map(|a| (p[a] - c).powi(2)).sum::<f64>();
+                let label = if r2 > 40.0 * 40.0 {
+                    0
+                } else {
+                    let d = |q: &[f64; 3]| (0..3).map(|a| (p[a] - q[a]).powi(2)).sum::<f64>();
+                    (0..50).min_by(|&x, &y| d(&seeds[x]).total_cmp(&d(&seeds[y]))).unwrap() as u32 + 1
+                };
+                data.push(label);
+            }
+        }
+    }
+    let image = LabelImage { data, shape: [n; 3], spacing: [1.0; 3], dims: 3 };
+    let facet: f64 = std::env::var("BENCH_FACET").ok().and_then(|s| s.parse().ok()).unwrap_or(1.2);
+    let t = Instant::now();
+    let out = mesh_labels(&image, &CgalParams { facet_size: Some(facet), ..Default::default() }).unwrap();
+    let mesh = out.mesh;
+    let topo = mesh.topology();
+    let triple = topo.lines.iter().filter(|l| l.is_triple()).count();
+    println!(
+        "CGAL mesh in {:.1} s: {} triangles, {} cells, {} interfaces, {} lines ({} triple)",
+        t.elapsed().as_secs_f64(),
+        mesh.num_triangles(),
+        topo.cells.len(),
+        topo.interfaces.len(),
+        topo.lines.len(),
+        triple
+    );
+    let request = InferenceRequest {
+        tensions: TensionMethod::ALL.to_vec(),
+        pressure: Some(PressureMethod::Laplace),
+        length_unit: "voxel".into(),
+        ..Default::default()
+    };
+    let geometry = MeshGeometry::new(&mesh);
+    let t = Instant::now();
+    let (report, timings) = infer(&geometry, &request).unwrap();
+    let total = t.elapsed().as_secs_f64();
+    for (stage, s) in timings.iter() {
+        println!("  {stage:<22} {s:.4} s");
+    }
+    println!("all six tension methods + Laplace + stress, cold geometry: {total:.4} s");
+    // Variational pressures on the same (now cached) geometry.
+    let tv = Instant::now();
+    let gram = gram_blocks(&geometry);
+    let yd = infer_tensions(TensionMethod::YoungDupre, &junction_data(&geometry).0, &TensionOptions::default()).unwrap();
+    let pv = variational_pressures(&gram, &yd.estimate, "voxel").unwrap();
+    println!("variational pressures (cached geometry): {:.4} s, rank {}", tv.elapsed().as_secs_f64(), pv.rank);
+    let v = serde_json::to_value(&report).unwrap();
+    for m in TensionMethod::ALL {
+        let r = &v["tensions"][m.name()];
+        println!(
+            "  {:<12} values {:>4}, rank {}, condition {:.3e}, residual {:.3e}",
+            m.name(),
+            r["values"].as_object().unwrap().len(),
+            r["rank"],
+            r["condition_number"].as_f64().unwrap_or(f64::NAN),
+            r["residual"].as_f64().unwrap()
+        );
+    }
+    println!("warnings: {}", report.warnings.len());
+    for w in report.warnings.iter().take(8) {
+        println!("  {w}");
+    }
+    let solve_time: f64 = timings.iter().filter(|(k, _)| !k.starts_with("geometry")).map(|(_, s)| s).sum();
+    println!("solves only: {solve_time:.4} s");
+    assert!(solve_time < 0.2);
+}

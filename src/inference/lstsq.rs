@@ -154,20 +154,27 @@ type Reduced = (Mat<f64>, Mat<f64>, Vec<bool>, usize, Option<f64>, Vec<f64>);
 /// semi-normal equations, Björck 1996 §6.6) brings it back to about `cond · ε`.
 const NORMAL_EQUATIONS_MAX_CONDITION: f64 = 1e4;
 
-/// Fast path for well-conditioned problems: `(Zᵀ AᵀW²A Z) y = Zᵀ AᵀW² (b − A x_p)` by
-/// Cholesky, `AᵀW²A` assembled from the non-zeros of each row (junction rows have 2–3), one
-/// refinement step, condition number from the eigenvalues of `ZᵀAᵀW²AZ` (no vectors). Returns
-/// `None` when the problem is too ill-conditioned or rank-deficient for this path.
+/// Fast path for well-conditioned problems, without forming `Z` products: with `Q₁` an
+/// orthonormal basis of `range Cᵀ` (`n × r`, `r` = rank of the constraint, 1 per gauge component)
+/// and `P = I − Q₁Q₁ᵀ` the projector on `ker C`, the reduced normal equations read
+/// `(P H P) δ = P g`, `H = AᵀW²A`, `g = AᵀW²(b − A x_p)`, `x = x_p + δ`, `δ ∈ ker C`. The matrix
+/// `G = P H P + τ Q₁Q₁ᵀ` (τ = mean eigenvalue of `PHP` on `ker C`) is positive definite when the
+/// reduced problem has full rank; it acts as `ZᵀHZ` on `ker C` and as `τ` on `range Cᵀ`, so
+/// `δ = G⁻¹ P g`, `Z (ZᵀHZ)⁻¹ Zᵀ = G⁻¹ − Q₁Q₁ᵀ/τ`, and the eigenvalues of `ZᵀHZ` are those of `G`
+/// less `r` copies of `τ`. `H` is assembled from the non-zeros of each row (junction rows have
+/// 2–3); `P H P` costs `O(n² r)`. One refinement step follows (corrected semi-normal equations).
+/// Returns `None` when the problem is too ill-conditioned or rank-deficient for this path.
 fn normal_equations(
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
     w: &dyn Fn(usize) -> f64,
     x_p: &Mat<f64>,
-    z: &Mat<f64>,
+    q1: MatRef<'_, f64>,
 ) -> Result<Option<Reduced>, InferenceError> {
     use faer::linalg::cholesky::llt;
     let (m, n) = a.shape();
-    let (f, k) = (z.ncols(), b.ncols());
+    let (r, k) = (q1.ncols(), b.ncols());
+    let f = n - r;
     if f == 0 || m < f {
         return Ok(None);
     }
@@ -189,33 +196,55 @@ fn normal_equations(
         let wa = Mat::from_fn(m, n, |i, j| w(i) * a[(i, j)]);
         mul(wa.as_ref().transpose(), wa.as_ref())
     };
-    let hz = mul(h.as_ref(), z.as_ref());
-    let hr = mul(z.as_ref().transpose(), hz.as_ref());
-    let hr = Mat::from_fn(f, f, |i, j| 0.5 * (hr[(i, j)] + hr[(j, i)]));
-    // Eigenvalues (ascending) for the rank/condition check.
-    let mut ev = faer::diag::Diag::<f64>::zeros(f);
+    // P H P = H − Q₁(HQ₁)ᵀ − (HQ₁)Q₁ᵀ + Q₁(Q₁ᵀHQ₁)Q₁ᵀ.
+    let hq = mul(h.as_ref(), q1);
+    let qhq = mul(q1.transpose(), hq.as_ref());
+    let q_qhq = mul(q1, qhq.as_ref());
+    let g = Mat::from_fn(n, n, |i, j| {
+        let mut v = h[(i, j)];
+        for c in 0..r {
+            v += -q1[(i, c)] * hq[(j, c)] - hq[(i, c)] * q1[(j, c)] + q_qhq[(i, c)] * q1[(j, c)];
+        }
+        v
+    });
+    let trace_php: f64 = (0..n).map(|i| g[(i, i)]).sum();
+    let tau = trace_php / f as f64;
+    if !(tau > 0.0 && tau.is_finite()) {
+        return Ok(None);
+    }
+    let g = Mat::from_fn(n, n, |i, j| {
+        let (lo, hi) = if i >= j { (i, j) } else { (j, i) };
+        g[(lo, hi)] + tau * (0..r).map(|c| q1[(i, c)] * q1[(j, c)]).sum::<f64>()
+    });
+    // Eigenvalues (no vectors) for the rank/condition check; drop the r copies of τ.
+    let mut ev = faer::diag::Diag::<f64>::zeros(n);
     {
         use faer::linalg::evd;
         let mut mem = MemBuffer::new(evd::self_adjoint_evd_scratch::<f64>(
-            f,
+            n,
             evd::ComputeEigenvectors::No,
             Par::Seq,
             Default::default(),
         ));
-        if evd::self_adjoint_evd(hr.as_ref(), ev.as_mut(), None, Par::Seq, MemStack::new(&mut mem), Default::default())
+        if evd::self_adjoint_evd(g.as_ref(), ev.as_mut(), None, Par::Seq, MemStack::new(&mut mem), Default::default())
             .is_err()
         {
             return Ok(None);
         }
     }
-    let mut lam: Vec<f64> = (0..f).map(|i| ev[i]).collect();
+    let mut lam: Vec<f64> = (0..n).map(|i| ev[i]).collect();
+    for _ in 0..r {
+        if let Some(i) = (0..lam.len()).min_by(|&x, &y| (lam[x] - tau).abs().total_cmp(&(lam[y] - tau).abs())) {
+            lam.remove(i);
+        }
+    }
     lam.sort_by(|x, y| y.total_cmp(x));
     let (lmax, lmin) = (lam[0], lam[f - 1]);
     if !(lmin > 0.0) || lmax / lmin > NORMAL_EQUATIONS_MAX_CONDITION * NORMAL_EQUATIONS_MAX_CONDITION {
         return Ok(None);
     }
-    let mut l = hr.clone();
-    let mut mem = MemBuffer::new(llt::factor::cholesky_in_place_scratch::<f64>(f, Par::Seq, Default::default()));
+    let mut l = g;
+    let mut mem = MemBuffer::new(llt::factor::cholesky_in_place_scratch::<f64>(n, Par::Seq, Default::default()));
     if llt::factor::cholesky_in_place(l.as_mut(), Default::default(), Par::Seq, MemStack::new(&mut mem), Default::default())
         .is_err()
     {
@@ -224,26 +253,30 @@ fn normal_equations(
     let solve = |rhs: &mut Mat<f64>| {
         llt::solve::solve_in_place_with_conj(l.as_ref(), faer::Conj::No, rhs.as_mut(), Par::Seq, MemStack::new(&mut []));
     };
-    // Zᵀ Aᵀ W² (b − A x): the reduced gradient at x.
-    let reduced_gradient = |x: &Mat<f64>| {
+    // P Aᵀ W² (b − A x): the projected gradient at x.
+    let projected_gradient = |x: &Mat<f64>| {
         let ax = mul(a, x.as_ref());
-        let r = Mat::from_fn(m, k, |i, j| w(i) * w(i) * (b[(i, j)] - ax[(i, j)]));
-        let atr = mul(a.transpose(), r.as_ref());
-        mul(z.as_ref().transpose(), atr.as_ref())
+        let res = Mat::from_fn(m, k, |i, j| w(i) * w(i) * (b[(i, j)] - ax[(i, j)]));
+        let atr = mul(a.transpose(), res.as_ref());
+        let qt = mul(q1.transpose(), atr.as_ref());
+        let qqt = mul(q1, qt.as_ref());
+        Mat::from_fn(n, k, |i, j| atr[(i, j)] - qqt[(i, j)])
     };
-    let mut y = reduced_gradient(x_p);
-    solve(&mut y);
-    let zy = mul(z.as_ref(), y.as_ref());
-    let mut x = Mat::from_fn(n, k, |i, j| x_p[(i, j)] + zy[(i, j)]);
+    let mut delta = projected_gradient(x_p);
+    solve(&mut delta);
+    let mut x = Mat::from_fn(n, k, |i, j| x_p[(i, j)] + delta[(i, j)]);
     // One refinement step against the rounding of the normal equations.
-    let mut dy = reduced_gradient(&x);
-    solve(&mut dy);
-    let zdy = mul(z.as_ref(), dy.as_ref());
-    x = Mat::from_fn(n, k, |i, j| x[(i, j)] + zdy[(i, j)]);
-    let mut hinv = Mat::<f64>::identity(f, f);
-    solve(&mut hinv);
-    let zf = mul(z.as_ref(), hinv.as_ref());
-    let cov = mul(zf.as_ref(), z.as_ref().transpose());
+    let mut correction = projected_gradient(&x);
+    solve(&mut correction);
+    x = Mat::from_fn(n, k, |i, j| x[(i, j)] + correction[(i, j)]);
+    let mut ginv = Mat::<f64>::zeros(n, n);
+    let mut mem = MemBuffer::new(llt::inverse::inverse_scratch::<f64>(n, Par::Seq));
+    llt::inverse::inverse(ginv.as_mut(), l.as_ref(), Par::Seq, MemStack::new(&mut mem));
+    // `inverse` fills the lower triangle.
+    let cov = Mat::from_fn(n, n, |i, j| {
+        let v = if i >= j { ginv[(i, j)] } else { ginv[(j, i)] };
+        v - (0..r).map(|c| q1[(i, c)] * q1[(j, c)]).sum::<f64>() / tau
+    });
     let s: Vec<f64> = lam.iter().map(|l| l.max(0.0).sqrt()).collect();
     Ok(Some((x, cov, vec![true; n], f, Some((lmax / lmin).sqrt()), s)))
 }
@@ -346,7 +379,8 @@ pub fn solve_constrained_lstsq(
     }
 
     // Step 1: eliminate the constraint.
-    let (x_p, z) = match constraint {
+    // x_p ∈ range Cᵀ; Z (n × f) spans ker C and Q₁ (n × r) spans range Cᵀ.
+    let (x_p, z, q1) = match constraint {
         Some((c, d)) if c.nrows() > 0 => {
             if c.ncols() != n {
                 return Err(mismatch("columns of the constraint matrix", n, c.ncols()));
@@ -373,14 +407,14 @@ pub fn solve_constrained_lstsq(
                     }
                 }
             }
-            (x_p, v.as_ref().subcols(r, n - r).to_owned())
+            (x_p, v.as_ref().subcols(r, n - r).to_owned(), v.as_ref().subcols(0, r).to_owned())
         }
-        _ => (Mat::<f64>::zeros(n, k), Mat::<f64>::identity(n, n)),
+        _ => (Mat::<f64>::zeros(n, k), Mat::<f64>::identity(n, n), Mat::<f64>::zeros(n, 0)),
     };
     // Step 2: reduced weighted problem.
     let w = |i: usize| weights.map_or(1.0, |w| w[i]);
     let (x, unscaled_covariance, determined, rank, condition_number, s) =
-        match normal_equations(a, b, &w, &x_p, &z)? {
+        match normal_equations(a, b, &w, &x_p, q1.as_ref())? {
             Some(fast) => fast,
             None => robust_svd(a, b, &w, &x_p, &z)?,
         };
@@ -492,7 +526,8 @@ mod tests {
         let (u, s, v) = svd_seq(c.as_ref()).unwrap();
         let x_p = mul(v.as_ref().subcols(0, 1), Mat::from_fn(1, 2, |_, j| u[(0, 0)] * d[(0, j)] / s[0]).as_ref());
         let z = v.as_ref().subcols(1, n - 1).to_owned();
-        let fast = normal_equations(a.as_ref(), b.as_ref(), &wf, &x_p, &z).unwrap().expect("well conditioned");
+        let q1 = v.as_ref().subcols(0, 1);
+        let fast = normal_equations(a.as_ref(), b.as_ref(), &wf, &x_p, q1).unwrap().expect("well conditioned");
         let robust = robust_svd(a.as_ref(), b.as_ref(), &wf, &x_p, &z).unwrap();
         for i in 0..n {
             for j in 0..2 {
@@ -510,9 +545,16 @@ mod tests {
         for i in 0..m {
             a2[(i, 1)] = a2[(i, 0)];
         }
-        let z_full = Mat::<f64>::identity(n, n);
+        let no_constraint = Mat::<f64>::zeros(n, 0);
         let zero = Mat::<f64>::zeros(n, 2);
-        assert!(normal_equations(a2.as_ref(), b.as_ref(), &wf, &zero, &z_full).unwrap().is_none());
+        assert!(normal_equations(a2.as_ref(), b.as_ref(), &wf, &zero, no_constraint.as_ref()).unwrap().is_none());
+        // Unconstrained well-conditioned: both paths agree too.
+        let fast = normal_equations(a.as_ref(), b.as_ref(), &wf, &zero, no_constraint.as_ref()).unwrap().unwrap();
+        let robust = robust_svd(a.as_ref(), b.as_ref(), &wf, &zero, &Mat::<f64>::identity(n, n)).unwrap();
+        for i in 0..n {
+            assert!((fast.0[(i, 0)] - robust.0[(i, 0)]).abs() < 1e-12);
+            assert!((fast.1[(i, i)] - robust.1[(i, i)]).abs() < 1e-10);
+        }
     }
 
     #[test]
