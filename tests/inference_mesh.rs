@@ -101,7 +101,7 @@ fn pipeline_computes_only_what_is_requested() {
     };
     let only_yd = InferenceRequest { pressure: None, stress: false, ..Default::default() };
     let (_, s) = stages(&only_yd);
-    assert_eq!(s, vec!["geometry_junctions", "tension_yd"]);
+    assert_eq!(s, vec!["geometry_junctions", "tension_yd", "tensions_wall"]);
     let with_var = InferenceRequest {
         tensions: vec![TensionMethod::Variational],
         pressure: Some(PressureMethod::Variational),
@@ -109,7 +109,7 @@ fn pipeline_computes_only_what_is_requested() {
         ..Default::default()
     };
     let (_, s) = stages(&with_var);
-    assert_eq!(s, vec!["geometry_gram", "tension_variational", "pressure"]);
+    assert_eq!(s, vec!["geometry_gram", "tension_variational", "tensions_wall", "pressure"]);
     let full = InferenceRequest { tensions: TensionMethod::ALL.to_vec(), ..Default::default() };
     let (report, s) = stages(&full);
     assert!(s.contains(&"geometry_curvature".to_string()) && s.contains(&"geometry_stress".to_string()));

@@ -6,13 +6,15 @@
 
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use crate::geometry::MeshGeometry;
 
 use super::adapter;
 use super::pressures::{PressureMethod, laplace_pressures, variational_pressures};
 use super::report::{InferenceReport, LabelledValues};
 use super::stress::cell_stresses;
-use super::tensions::{GramBlocks, TensionMethod, TensionOptions, infer_tensions, variational_tensions};
+use super::tensions::{GramBlocks, TensionMethod, TensionOptions, TensionResult, infer_tensions, variational_tensions};
 use super::{InferenceError, JunctionData};
 
 /// What to infer.
@@ -45,7 +47,8 @@ impl Default for InferenceRequest {
 
 /// Runs `request` on `geometry`. Returns the report and the per-stage wall times in seconds,
 /// keyed `geometry_junctions`, `geometry_gram`, `geometry_curvature`, `geometry_stress`,
-/// `tension_<method>`, `pressure`, `stress` (only the stages that ran).
+/// `tension_<method>` (each method's own time; they run in parallel), `tensions_wall`,
+/// `pressure`, `stress` (only the stages that ran).
 pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<(InferenceReport, LabelledValues), InferenceError> {
     let mut timings = LabelledValues::default();
     let mut lap = Instant::now();
@@ -72,15 +75,29 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
     }
 
     let options = TensionOptions { length_weighting: request.length_weighting };
-    let mut tensions = Vec::with_capacity(request.tensions.len());
-    for &method in &request.tensions {
-        let result = match (method, &junctions, &gram) {
-            (TensionMethod::Variational, _, Some(g)) => variational_tensions(g)?,
-            (_, Some(j), _) => infer_tensions(method, j, &options)?,
-            _ => unreachable!("inputs are built for every requested method"),
-        };
-        mark(&format!("tension_{}", method.name()), &mut timings);
-        tensions.push(result);
+    // The methods are independent: solved in parallel (each solve is sequential inside, so the
+    // results do not depend on the thread count); each keeps its own wall time, and
+    // `tensions_wall` is the time of the whole stage.
+    let solved: Vec<(f64, Result<TensionResult, InferenceError>)> = request
+        .tensions
+        .par_iter()
+        .map(|&method| {
+            let t = Instant::now();
+            let result = match (method, &junctions, &gram) {
+                (TensionMethod::Variational, _, Some(g)) => variational_tensions(g),
+                (_, Some(j), _) => infer_tensions(method, j, &options),
+                _ => unreachable!("inputs are built for every requested method"),
+            };
+            (t.elapsed().as_secs_f64(), result)
+        })
+        .collect();
+    let mut tensions = Vec::with_capacity(solved.len());
+    for (&method, (dt, result)) in request.tensions.iter().zip(solved) {
+        timings.0.push((format!("tension_{}", method.name()), dt));
+        tensions.push(result?);
+    }
+    if !request.tensions.is_empty() {
+        mark("tensions_wall", &mut timings);
     }
 
     let pressures = match (request.pressure, tensions.first()) {
