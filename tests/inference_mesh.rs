@@ -120,3 +120,19 @@ fn pipeline_computes_only_what_is_requested() {
     assert_eq!(v["pressures"]["length_unit"], "µm");
     assert!(v["stress"]["2"]["eigenvalues"].is_array());
 }
+
+/// Deterministic output regardless of the thread count: the whole request's JSON is identical
+/// with 1 and 2 rayon threads.
+#[test]
+fn pipeline_output_independent_of_thread_count() {
+    let mesh = Doublet::symmetric(R, D).mesh(64);
+    let request = InferenceRequest { tensions: TensionMethod::ALL.to_vec(), ..Default::default() };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let geometry = MeshGeometry::new(&mesh);
+            serde_json::to_string(&infer(&geometry, &request).unwrap().0).unwrap()
+        })
+    };
+    assert_eq!(run(1), run(2));
+}
