@@ -1,1 +1,172 @@
-//! (module under construction)
+//! 3D Delaunay tessellation of a point set, exact and deterministic on degenerate input
+//! (voxel-lattice points, massively cospherical and coplanar), for the Delaunay-watershed mesher.
+//!
+//! Algorithm: incremental Bowyer–Watson on flat arrays with a ghost vertex closing the hull
+//! ([`triangulation`]), insertion in BRIO rounds sorted along a Hilbert curve ([`order`]),
+//! point location by a remembering stochastic walk, exact predicates with a floating-point
+//! filter and symbolic perturbation of the lifting map by point index ([`predicates`]).
+//!
+//! The result is the Delaunay tessellation of the points with the in-sphere ties broken by the
+//! perturbation `|x_i|² ↦ |x_i|² + ε^(N−i)`: every tetrahedron's open circumsphere is empty of
+//! input points (exactly), no tetrahedron is flat, and among cospherical points the choice is a
+//! fixed function of the coordinates and indices — so the same input always gives the same
+//! output, whatever the thread count (only the key computation and sort of the insertion order
+//! run in parallel, on a total order).
+//!
+//! Duplicates: points with equal coordinates (`-0.0 == 0.0`) are merged. The first occurrence
+//! (smallest index) is kept, so the tetrahedra are those of the input without the later copies;
+//! the copies are listed in [`Tetrahedralization::duplicates`] as `(dropped, kept)` and appear
+//! in no tetrahedron.
+
+pub mod order;
+pub mod predicates;
+pub mod triangulation;
+
+use triangulation::{BuildFailure, Builder, GHOST};
+
+/// Neighbour sentinel: no tetrahedron on the other side (the face is on the convex hull).
+pub const HULL: u32 = u32::MAX;
+
+/// Outward-wound faces of a positively oriented tetrahedron: `TET_FACES[i]` lists the local
+/// vertices of the face opposite vertex `i`, wound so that `(x1 − x0) × (x2 − x0)` points away
+/// from vertex `i`.
+pub const TET_FACES: [[usize; 3]; 4] = [[1, 3, 2], [0, 2, 3], [0, 3, 1], [0, 1, 2]];
+
+/// Largest accepted number of input points (tetrahedron links pack a cell id in 30 bits).
+pub const MAX_POINTS: usize = 1 << 27;
+
+/// Why a point set has no 3D Delaunay tessellation.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum DelaunayError {
+    #[error("point {index} has a non-finite coordinate {point:?}; all coordinates must be finite")]
+    NonFinite { index: usize, point: [f64; 3] },
+    #[error("only {distinct} distinct points were given; a 3D Delaunay tessellation needs at least 4 that are not coplanar")]
+    TooFewPoints { distinct: usize },
+    #[error("all {distinct} distinct points are coplanar (or collinear); a 3D Delaunay tessellation needs 4 points that are not coplanar")]
+    Coplanar { distinct: usize },
+    #[error("{count} points given; at most {max} are accepted")]
+    TooManyPoints { count: usize, max: usize },
+    #[error("the tessellation would exceed 2^30 tetrahedra (the index limit); split the input")]
+    TooManyTetrahedra,
+    #[error("internal error of the Delaunay builder (broken invariant); please report this input")]
+    Internal,
+}
+
+/// A 3D Delaunay tessellation.
+///
+/// Invariants: every tetrahedron has `orient3d > 0` (the `robust` convention: vertex 3 lies on
+/// the side of face `(0, 1, 2)` opposite its normal); `neighbors[t][i]` is the tetrahedron
+/// sharing the face opposite vertex `i` of `t`, or [`HULL`]; the relation is symmetric; the
+/// tetrahedra tile the convex hull of the points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tetrahedralization {
+    /// Finite tetrahedra, positively oriented, as indices into the input points.
+    pub tets: Vec<[u32; 4]>,
+    /// `neighbors[t][i]`: the tetrahedron opposite vertex `i` of `tets[t]`, or [`HULL`].
+    pub neighbors: Vec<[u32; 4]>,
+    /// `(dropped, kept)`, sorted: input points equal to an earlier one (`kept < dropped`), merged.
+    pub duplicates: Vec<(u32, u32)>,
+    /// Number of input points.
+    pub num_points: usize,
+}
+
+impl Tetrahedralization {
+    /// Convex-hull faces as `(tet, face)`: `face` is wound with the outward normal
+    /// `(x1 − x0) × (x2 − x0)` and is the face of `tet` opposite its local vertex missing from it.
+    pub fn hull_faces(&self) -> impl Iterator<Item = (u32, [u32; 3])> + '_ {
+        self.neighbors.iter().enumerate().flat_map(move |(t, n)| {
+            (0..4).filter(move |&i| n[i] == HULL).map(move |i| (t as u32, self.face(t, i)))
+        })
+    }
+
+    /// Interior faces, each once, as `(t, u, face)` with `t < u`: `face` is shared by `tets[t]`
+    /// and `tets[u]` and wound with its normal pointing from `t` into `u`.
+    pub fn interior_faces(&self) -> impl Iterator<Item = (u32, u32, [u32; 3])> + '_ {
+        self.neighbors.iter().enumerate().flat_map(move |(t, n)| {
+            (0..4)
+                .filter(move |&i| n[i] != HULL && (t as u32) < n[i])
+                .map(move |i| (t as u32, n[i], self.face(t, i)))
+        })
+    }
+
+    /// The face of `tets[t]` opposite local vertex `i`, wound outward from `t`.
+    pub fn face(&self, t: usize, i: usize) -> [u32; 3] {
+        let v = self.tets[t];
+        let f = TET_FACES[i];
+        [v[f[0]], v[f[1]], v[f[2]]]
+    }
+}
+
+/// The Delaunay tessellation of `points` (module docs for the degenerate-case semantics).
+///
+/// Errors: a non-finite coordinate, fewer than four distinct points, all points coplanar, more
+/// than [`MAX_POINTS`] points.
+pub fn delaunay3(points: &[[f64; 3]]) -> Result<Tetrahedralization, DelaunayError> {
+    if points.len() > MAX_POINTS {
+        return Err(DelaunayError::TooManyPoints { count: points.len(), max: MAX_POINTS });
+    }
+    if let Some((index, p)) = points.iter().enumerate().find(|(_, p)| !p.iter().all(|x| x.is_finite())) {
+        return Err(DelaunayError::NonFinite { index, point: *p });
+    }
+    // -0.0 and 0.0 are the same point; normalise so coordinate equality is bitwise-consistent.
+    let pts: Vec<[f64; 3]> = points.iter().map(|p| p.map(|x| x + 0.0)).collect();
+    let order = order::insertion_order(&pts);
+    let (mut builder, seeds) = match Builder::new(&pts, &order) {
+        Ok(b) => b,
+        Err(BuildFailure::Flat { has_triangle }) => {
+            let distinct = count_distinct(&pts);
+            let _ = has_triangle;
+            return Err(if distinct >= 4 {
+                DelaunayError::Coplanar { distinct }
+            } else {
+                DelaunayError::TooFewPoints { distinct }
+            });
+        }
+        Err(_) => return Err(DelaunayError::Internal),
+    };
+    let mut duplicates = Vec::new();
+    for (k, &ip) in order.iter().enumerate() {
+        if seeds.contains(&k) {
+            continue;
+        }
+        match builder.insert(ip) {
+            Ok(Some(kept)) => duplicates.push((ip, kept)),
+            Ok(None) => {}
+            Err(BuildFailure::TooManyCells) => return Err(DelaunayError::TooManyTetrahedra),
+            Err(_) => return Err(DelaunayError::Internal),
+        }
+    }
+    duplicates.sort_unstable();
+    Ok(finish(builder, duplicates, points.len()))
+}
+
+fn count_distinct(pts: &[[f64; 3]]) -> usize {
+    let mut keys: Vec<[u64; 3]> = pts.iter().map(|p| p.map(f64::to_bits)).collect();
+    keys.sort_unstable();
+    keys.dedup();
+    keys.len()
+}
+
+/// Drops infinite and dead cells, renumbers the finite ones in slot order.
+fn finish(builder: Builder<'_>, duplicates: Vec<(u32, u32)>, num_points: usize) -> Tetrahedralization {
+    let cells = builder.cells;
+    let mut new_id = vec![HULL; cells.len()];
+    let mut count = 0u32;
+    for (c, cell) in cells.iter().enumerate() {
+        if !cell.is_dead() && !cell.is_infinite() {
+            new_id[c] = count;
+            count += 1;
+        }
+    }
+    let mut tets = Vec::with_capacity(count as usize);
+    let mut neighbors = Vec::with_capacity(count as usize);
+    for (c, cell) in cells.iter().enumerate() {
+        if new_id[c] == HULL {
+            continue;
+        }
+        debug_assert!(!cell.v.contains(&GHOST));
+        tets.push(cell.v);
+        neighbors.push(cell.n.map(|link| new_id[(link >> 2) as usize]));
+    }
+    Tetrahedralization { tets, neighbors, duplicates, num_points }
+}
