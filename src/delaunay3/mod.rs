@@ -22,6 +22,7 @@ pub mod order;
 pub mod predicates;
 pub mod triangulation;
 
+use predicates::Exact;
 use triangulation::{BuildFailure, Builder, GHOST};
 
 /// Neighbour sentinel: no tetrahedron on the other side (the face is on the convex hull).
@@ -108,13 +109,25 @@ pub fn delaunay3(points: &[[f64; 3]]) -> Result<Tetrahedralization, DelaunayErro
     if let Some((index, p)) = points.iter().enumerate().find(|(_, p)| !p.iter().all(|x| x.is_finite())) {
         return Err(DelaunayError::NonFinite { index, point: *p });
     }
-    // -0.0 and 0.0 are the same point; normalise so coordinate equality is bitwise-consistent.
-    let pts: Vec<[f64; 3]> = points.iter().map(|p| p.map(|x| x + 0.0)).collect();
-    let order = order::insertion_order(&pts);
-    let (mut builder, seeds) = match Builder::new(&pts, &order) {
+    // Integer (or dyadic, e.g. voxel-lattice) coordinates: scale exactly by a power of two to
+    // integers and settle filter failures in i128 instead of adaptive expansions. The scaling
+    // preserves every predicate sign, hence the output. `+ 0.0` maps -0.0 to 0.0 so that
+    // coordinate equality is bitwise.
+    let (exact, scale) = match predicates::integer_scale(points) {
+        Some(scale) => (Exact::Integer, scale),
+        None => (Exact::Adaptive, 1.0),
+    };
+    let pts: Vec<[f64; 3]> = points.iter().map(|p| p.map(|x| x * scale + 0.0)).collect();
+    triangulate(&pts, exact)
+}
+
+/// The tessellation of finite points (`-0.0` already mapped to `0.0`) with the given fallback.
+fn triangulate(pts: &[[f64; 3]], exact: Exact) -> Result<Tetrahedralization, DelaunayError> {
+    let order = order::insertion_order(pts);
+    let (mut builder, seeds) = match Builder::new(pts, &order, exact) {
         Ok(b) => b,
         Err(BuildFailure::Flat { has_triangle }) => {
-            let distinct = count_distinct(&pts);
+            let distinct = count_distinct(pts);
             let _ = has_triangle;
             return Err(if distinct >= 4 {
                 DelaunayError::Coplanar { distinct }
@@ -137,7 +150,7 @@ pub fn delaunay3(points: &[[f64; 3]]) -> Result<Tetrahedralization, DelaunayErro
         }
     }
     duplicates.sort_unstable();
-    Ok(finish(builder, duplicates, points.len()))
+    Ok(finish(builder, duplicates, pts.len()))
 }
 
 fn count_distinct(pts: &[[f64; 3]]) -> usize {
@@ -169,4 +182,49 @@ fn finish(builder: Builder<'_>, duplicates: Vec<(u32, u32)>, num_points: usize) 
         neighbors.push(cell.n.map(|link| new_id[(link >> 2) as usize]));
     }
     Tetrahedralization { tets, neighbors, duplicates, num_points }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn canonical(t: &Tetrahedralization) -> Vec<[u32; 4]> {
+        let mut v: Vec<[u32; 4]> = t.tets.iter().map(|x| {
+            let mut s = *x;
+            s.sort_unstable();
+            s
+        }).collect();
+        v.sort_unstable();
+        v
+    }
+
+    /// The i128 fallback and the adaptive one take identical decisions, so the tessellations of
+    /// a (fully degenerate) lattice are the same set of tetrahedra.
+    #[test]
+    fn integer_and_adaptive_fallbacks_agree_on_a_lattice() {
+        let mut pts = Vec::new();
+        for i in 0..7 {
+            for j in 0..6 {
+                for k in 0..8 {
+                    pts.push([k as f64 * 3.0, j as f64 * 2.0, i as f64 * 5.0]);
+                }
+            }
+        }
+        pts.push([1.0, 1.0, 1.0]);
+        pts.push([1.0, 1.0, 1.0]);
+        assert_eq!(predicates::integer_scale(&pts), Some(1.0));
+        let a = triangulate(&pts, Exact::Adaptive).unwrap();
+        let b = triangulate(&pts, Exact::Integer).unwrap();
+        assert_eq!(canonical(&a), canonical(&b));
+        assert_eq!(a.duplicates, b.duplicates);
+    }
+
+    #[test]
+    fn dyadic_lattice_is_scaled_exactly() {
+        let pts: Vec<[f64; 3]> = (0..64).map(|i| [(i % 4) as f64 * 0.25, ((i / 4) % 4) as f64 * 0.5, (i / 16) as f64 * 0.125]).collect();
+        assert_eq!(predicates::integer_scale(&pts), Some(8.0));
+        let scaled: Vec<[f64; 3]> = pts.iter().map(|p| p.map(|x| x * 8.0)).collect();
+        let t = delaunay3(&pts).unwrap();
+        assert_eq!(canonical(&t), canonical(&triangulate(&scaled, Exact::Adaptive).unwrap()));
+    }
 }

@@ -43,6 +43,67 @@ const ISP_ERRBOUND_A: f64 = (16.0 + 224.0 * EPSILON) * EPSILON;
 /// call; only the uncertain ones go to `robust`'s adaptive-precision evaluation.
 #[inline(always)]
 pub fn orient3d(a: &Point, b: &Point, c: &Point, d: &Point) -> f64 {
+    orient3d_k(a, b, c, d, Exact::Adaptive)
+}
+
+/// How the predicates settle the cases their floating-point filter cannot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Exact {
+    /// Shewchuk's adaptive-precision arithmetic (`robust`): any finite input.
+    Adaptive,
+    /// Fixed-width integer arithmetic (`i128`): valid only when every coordinate is an integer
+    /// and every coordinate difference is below `2^24` in magnitude (see [`integer_scale`]).
+    Integer,
+}
+
+/// Coordinate differences must stay below this for [`Exact::Integer`]: the in-sphere
+/// determinant is then below `2^(5·24+7) = 2^127`.
+pub const INTEGER_RANGE: f64 = (1u64 << 24) as f64;
+
+/// If all coordinates become integers after multiplying by one power of two `2^s` (`s ≥ 0`),
+/// with every scaled coordinate below `2^52` in magnitude and every axis range below
+/// [`INTEGER_RANGE`], returns that factor. Scaling by a power of two is exact and preserves
+/// every predicate sign, so the scaled points can use [`Exact::Integer`].
+pub fn integer_scale(points: &[Point]) -> Option<f64> {
+    // Fractional bits of x: x = m·2^e with m odd ⇒ max(0, −e).
+    let frac_bits = |x: f64| -> Option<i32> {
+        if x == 0.0 {
+            return Some(0);
+        }
+        let bits = x.to_bits();
+        let biased = ((bits >> 52) & 0x7ff) as i32;
+        if biased == 0 {
+            return None; // subnormal
+        }
+        let mantissa = (bits & ((1u64 << 52) - 1)) | (1u64 << 52);
+        let e = biased - 1075 + mantissa.trailing_zeros() as i32;
+        Some((-e).max(0))
+    };
+    let mut s = 0;
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in points {
+        for k in 0..3 {
+            s = s.max(frac_bits(p[k])?);
+            if s > 60 {
+                return None;
+            }
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let scale = (2.0f64).powi(s);
+    let fits = (0..3).all(|k| {
+        (hi[k] - lo[k]) * scale < INTEGER_RANGE
+            && (hi[k] * scale).abs() < (1u64 << 52) as f64
+            && (lo[k] * scale).abs() < (1u64 << 52) as f64
+    });
+    fits.then_some(scale)
+}
+
+/// [`orient3d`] with a choice of exact fallback.
+#[inline(always)]
+pub fn orient3d_k(a: &Point, b: &Point, c: &Point, d: &Point, exact: Exact) -> f64 {
     let adx = a[0] - d[0];
     let bdx = b[0] - d[0];
     let cdx = c[0] - d[0];
@@ -66,7 +127,20 @@ pub fn orient3d(a: &Point, b: &Point, c: &Point, d: &Point) -> f64 {
     if det > errbound || -det > errbound {
         return det;
     }
-    orient3d_slow(a, b, c, d)
+    match exact {
+        Exact::Adaptive => orient3d_slow(a, b, c, d),
+        Exact::Integer => orient3d_int(a, b, c, d),
+    }
+}
+
+/// Exact orient3d of integer points (same expression as the filter, in `i128`).
+#[inline(never)]
+fn orient3d_int(a: &Point, b: &Point, c: &Point, d: &Point) -> f64 {
+    let dif = |p: &Point| [(p[0] - d[0]) as i64 as i128, (p[1] - d[1]) as i64 as i128, (p[2] - d[2]) as i64 as i128];
+    let (a, b, c) = (dif(a), dif(b), dif(c));
+    let det = a[2] * (b[0] * c[1] - c[0] * b[1]) + b[2] * (c[0] * a[1] - a[0] * c[1])
+        + c[2] * (a[0] * b[1] - b[0] * a[1]);
+    det.signum() as f64
 }
 
 #[cold]
@@ -79,6 +153,12 @@ fn orient3d_slow(a: &Point, b: &Point, c: &Point, d: &Point) -> f64 {
 /// the positively oriented `a, b, c, d`, `< 0` outside, `0` on it.
 #[inline(always)]
 pub fn insphere(a: &Point, b: &Point, c: &Point, d: &Point, e: &Point) -> f64 {
+    insphere_k(a, b, c, d, e, Exact::Adaptive)
+}
+
+/// [`insphere`] with a choice of exact fallback.
+#[inline(always)]
+pub fn insphere_k(a: &Point, b: &Point, c: &Point, d: &Point, e: &Point, exact: Exact) -> f64 {
     let aex = a[0] - e[0];
     let bex = b[0] - e[0];
     let cex = c[0] - e[0];
@@ -153,7 +233,36 @@ pub fn insphere(a: &Point, b: &Point, c: &Point, d: &Point, e: &Point) -> f64 {
     if det > errbound || -det > errbound {
         return det;
     }
-    insphere_slow(a, b, c, d, e)
+    match exact {
+        Exact::Adaptive => insphere_slow(a, b, c, d, e),
+        Exact::Integer => insphere_int(a, b, c, d, e),
+    }
+}
+
+/// Exact insphere of integer points with differences below `2^24` (same expression as the
+/// filter): 2×2 minors `< 2^49` in `i64`, 3×3 minors `< 2^75` and the result `< 2^127` in `i128`.
+#[inline(never)]
+fn insphere_int(a: &Point, b: &Point, c: &Point, d: &Point, e: &Point) -> f64 {
+    let dif = |p: &Point| [(p[0] - e[0]) as i64, (p[1] - e[1]) as i64, (p[2] - e[2]) as i64];
+    let ([aex, aey, aez], [bex, bey, bez], [cex, cey, cez], [dex, dey, dez]) = (dif(a), dif(b), dif(c), dif(d));
+    let ab = (aex * bey - bex * aey) as i128;
+    let bc = (bex * cey - cex * bey) as i128;
+    let cd = (cex * dey - dex * cey) as i128;
+    let da = (dex * aey - aex * dey) as i128;
+    let ac = (aex * cey - cex * aey) as i128;
+    let bd = (bex * dey - dex * bey) as i128;
+    let (aez, bez, cez, dez) = (aez as i128, bez as i128, cez as i128, dez as i128);
+    let abc = aez * bc - bez * ac + cez * ab;
+    let bcd = bez * cd - cez * bd + dez * bc;
+    let cda = cez * da + dez * ac + aez * cd;
+    let dab = dez * ab + aez * bd + bez * da;
+    let lift = |x: i64, y: i64, z: i128| (x * x + y * y) as i128 + z * z;
+    let alift = lift(aex, aey, aez);
+    let blift = lift(bex, bey, bez);
+    let clift = lift(cex, cey, cez);
+    let dlift = lift(dex, dey, dez);
+    let det = (dlift * abc - clift * dab) + (blift * cda - alift * bcd);
+    det.signum() as f64
 }
 
 #[cold]
@@ -167,18 +276,24 @@ fn insphere_slow(a: &Point, b: &Point, c: &Point, d: &Point, e: &Point) -> f64 {
 /// `points`). Never undecided as long as `orient3d(tet) > 0`.
 #[inline(always)]
 pub fn insphere_perturbed(points: &[Point], tet: [u32; 4], ie: u32) -> bool {
+    insphere_perturbed_k(points, tet, ie, Exact::Adaptive)
+}
+
+/// [`insphere_perturbed`] with a choice of exact fallback.
+#[inline(always)]
+pub fn insphere_perturbed_k(points: &[Point], tet: [u32; 4], ie: u32, exact: Exact) -> bool {
     let p = |i: u32| &points[i as usize];
-    let det = insphere(p(tet[0]), p(tet[1]), p(tet[2]), p(tet[3]), p(ie));
+    let det = insphere_k(p(tet[0]), p(tet[1]), p(tet[2]), p(tet[3]), p(ie), exact);
     if det != 0.0 {
         return det > 0.0;
     }
-    perturbed_tie_break(points, tet, ie)
+    perturbed_tie_break(points, tet, ie, exact)
 }
 
 /// The sign of the leading perturbation term when the in-sphere determinant is exactly zero.
 #[cold]
 #[inline(never)]
-fn perturbed_tie_break(points: &[Point], tet: [u32; 4], ie: u32) -> bool {
+fn perturbed_tie_break(points: &[Point], tet: [u32; 4], ie: u32, exact: Exact) -> bool {
     // Rows in decreasing index order: the largest index has the dominant ε-power.
     let mut rows: [(u32, usize); 5] =
         [(tet[0], 0), (tet[1], 1), (tet[2], 2), (tet[3], 3), (ie, 4)];
@@ -190,7 +305,7 @@ fn perturbed_tie_break(points: &[Point], tet: [u32; 4], ie: u32) -> bool {
         } else {
             let mut t = tet;
             t[slot] = ie;
-            orient3d(p(points, t[0]), p(points, t[1]), p(points, t[2]), p(points, t[3]))
+            orient3d_k(p(points, t[0]), p(points, t[1]), p(points, t[2]), p(points, t[3]), exact)
         };
         if cofactor != 0.0 {
             return cofactor > 0.0;
@@ -356,6 +471,44 @@ mod tests {
             checked += 1;
         }
         assert!(checked > 5000 && ties > 500, "checked {checked}, ties {ties}");
+    }
+
+    /// The i128 fallback agrees with robust's adaptive predicates, on small degenerate integer
+    /// sets and on nearly-degenerate ones with differences close to 2^24.
+    #[test]
+    fn integer_fallback_matches_adaptive() {
+        let sign = |x: f64| if x > 0.0 { 1 } else if x < 0.0 { -1 } else { 0 };
+        for (range, offset) in [(4i64, 0i64), (1 << 23, 0), (1 << 23, (1 << 50) - (1 << 24))] {
+            let mut pts: Vec<Point> = int_points(range as u64, 20_000, range).into_iter().map(|p| {
+                [(p[0] + offset) as f64, (p[1] + offset) as f64, (p[2] + offset) as f64]
+            }).collect();
+            // Exactly cospherical/coplanar quintuples at full range: the 8 corners of a box.
+            for k in 0..8 {
+                let r = (range - 1) as f64;
+                pts.push([(k & 1) as f64 * r + offset as f64, ((k >> 1) & 1) as f64 * r + offset as f64, (k >> 2) as f64 * r + offset as f64]);
+            }
+            let (mut zeros_o, mut zeros_s) = (0, 0);
+            for q in pts.windows(5).step_by(3).chain(pts[pts.len() - 8..].windows(5)) {
+                let o_a = orient3d_k(&q[0], &q[1], &q[2], &q[3], Exact::Adaptive);
+                let o_i = orient3d_int(&q[0], &q[1], &q[2], &q[3]);
+                assert_eq!(sign(o_a), sign(o_i));
+                let s_a = insphere_k(&q[0], &q[1], &q[2], &q[3], &q[4], Exact::Adaptive);
+                let s_i = insphere_int(&q[0], &q[1], &q[2], &q[3], &q[4]);
+                assert_eq!(sign(s_a), sign(s_i));
+                zeros_o += (o_a == 0.0) as usize;
+                zeros_s += (s_a == 0.0) as usize;
+            }
+            assert!(zeros_o > 0 && zeros_s > 0);
+        }
+    }
+
+    #[test]
+    fn integer_scale_detection() {
+        assert_eq!(integer_scale(&[[0.25, -3.0, 0.0], [1.5, 2.0, -0.0]]), Some(4.0));
+        assert_eq!(integer_scale(&[[0.1, 0.0, 0.0], [1.0, 0.0, 0.0]]), None);
+        assert_eq!(integer_scale(&[[0.0, 0.0, 0.0], [INTEGER_RANGE, 0.0, 0.0]]), None);
+        assert_eq!(integer_scale(&[[0.0, 0.0, 0.0], [INTEGER_RANGE - 1.0, 0.0, 0.0]]), Some(1.0));
+        assert_eq!(integer_scale(&[[1e300, 0.0, 0.0]]), None);
     }
 
     #[test]

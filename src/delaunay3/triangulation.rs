@@ -20,7 +20,7 @@
 //! previous insertion, grow the cavity by depth-first search over conflicting neighbours, and
 //! connect every cavity boundary face to `p`.
 
-use super::predicates::{collinear, insphere_perturbed, orient3d, Point};
+use super::predicates::{collinear, insphere_perturbed_k, orient3d_k, Exact, Point};
 
 /// The ghost (infinite) vertex id.
 pub const GHOST: u32 = u32::MAX;
@@ -84,6 +84,7 @@ struct BoundaryFace {
 /// The incremental triangulation.
 pub struct Builder<'a> {
     points: &'a [Point],
+    exact: Exact,
     pub cells: Vec<Cell>,
     /// Per-cell visit stamp of the current insertion: `2·stamp` in conflict, `2·stamp+1` not.
     mark: Vec<u32>,
@@ -100,10 +101,11 @@ pub struct Builder<'a> {
 }
 
 impl<'a> Builder<'a> {
+    /// `exact` must be [`Exact::Integer`] only for points that satisfy its precondition.
     /// Starts from the first non-coplanar quadruple of `order` (taken in order: first point, first
     /// distinct point, first non-collinear point, first non-coplanar point). Returns the builder and
     /// the four used positions of `order`.
-    pub fn new(points: &'a [Point], order: &[u32]) -> Result<(Self, [usize; 4]), BuildFailure> {
+    pub fn new(points: &'a [Point], order: &[u32], exact: Exact) -> Result<(Self, [usize; 4]), BuildFailure> {
         let pt = |k: usize| &points[order[k] as usize];
         let i0 = 0usize;
         let i1 = (1..order.len()).find(|&k| pt(k) != pt(i0)).ok_or(BuildFailure::Flat { has_triangle: false })?;
@@ -111,15 +113,16 @@ impl<'a> Builder<'a> {
             .find(|&k| !collinear(pt(i0), pt(i1), pt(k)))
             .ok_or(BuildFailure::Flat { has_triangle: false })?;
         let i3 = (i2 + 1..order.len())
-            .find(|&k| orient3d(pt(i0), pt(i1), pt(i2), pt(k)) != 0.0)
+            .find(|&k| orient3d_k(pt(i0), pt(i1), pt(i2), pt(k), exact) != 0.0)
             .ok_or(BuildFailure::Flat { has_triangle: true })?;
         let (mut a, mut b, c, d) = (order[i0], order[i1], order[i2], order[i3]);
-        if orient3d(&points[a as usize], &points[b as usize], &points[c as usize], &points[d as usize]) < 0.0 {
+        if orient3d_k(&points[a as usize], &points[b as usize], &points[c as usize], &points[d as usize], exact) < 0.0 {
             std::mem::swap(&mut a, &mut b);
         }
         let n_est = points.len().saturating_mul(7).min(1 << 30);
         let mut builder = Builder {
             points,
+            exact,
             cells: Vec::with_capacity(n_est),
             mark: Vec::with_capacity(n_est),
             stamp: 0,
@@ -278,21 +281,22 @@ impl<'a> Builder<'a> {
         } else if v[3] == GHOST {
             3
         } else {
-            return insphere_perturbed(pts, v, ip);
+            return insphere_perturbed_k(pts, v, ip, self.exact);
         };
         let mut w = v;
         w[ghost_slot] = ip;
-        let o = orient3d(
+        let o = orient3d_k(
             &pts[w[0] as usize],
             &pts[w[1] as usize],
             &pts[w[2] as usize],
             &pts[w[3] as usize],
+            self.exact,
         );
         if o != 0.0 {
             return o > 0.0;
         }
         let finite = &self.cells[(cell.n[ghost_slot] >> 2) as usize];
-        insphere_perturbed(pts, finite.v, ip)
+        insphere_perturbed_k(pts, finite.v, ip, self.exact)
     }
 
     #[inline(always)]
@@ -338,7 +342,7 @@ impl<'a> Builder<'a> {
                 }
                 let mut t = q;
                 t[i] = p;
-                if orient3d(t[0], t[1], t[2], t[3]) < 0.0 {
+                if orient3d_k(t[0], t[1], t[2], t[3], self.exact) < 0.0 {
                     next = nc;
                     break;
                 }
