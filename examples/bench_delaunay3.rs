@@ -6,7 +6,11 @@
 //! Every (case, implementation) runs in its own subprocess so that its peak resident memory
 //! (`VmHWM` from /proc/self/status) is its own. Both implementations get the same points.
 //! CGAL's time is that of `delaunay3_reference`, which also sorts the points for duplicate
-//! removal and sorts the output canonically (a few % of its total).
+//! removal and sorts the output canonically (a few % of its total); ours includes building the
+//! neighbour array. Columns: wall time, CPU time (user + system, all threads), points per
+//! wall second, peak resident memory, finite tetrahedra; `wall×`/`cpu×` are ours / CGAL and
+//! `same` says whether the tetrahedron counts agree. Run it on an idle machine: wall times of
+//! the two are comparable only under the same load, CPU times somewhat more.
 
 use std::process::Command;
 use std::time::Instant;
@@ -51,10 +55,25 @@ fn peak_rss_mb() -> f64 {
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
+/// CPU time (user + system, all threads) of this process in seconds, from /proc/self/stat
+/// (clock ticks of 1/100 s). Less sensitive than wall time to other load on a shared machine.
+fn cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
+            let rest = &s[s.rfind(')')? + 2..];
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+        })
+        .unwrap_or(f64::NAN)
+}
+
 /// Child process: run one case with one implementation, print `RESULT secs tets peak_mb`.
 fn run_child(case: &str, implementation: &str) -> Result<(), String> {
     let p = points(case).ok_or_else(|| format!("unknown case {case}"))?;
     let start = Instant::now();
+    let cpu0 = cpu_seconds();
     let tets = match implementation {
         "ours" => mechatlas::delaunay3::delaunay3(&p).map_err(|e| e.to_string())?.tets.len(),
         #[cfg(feature = "cgal")]
@@ -62,12 +81,14 @@ fn run_child(case: &str, implementation: &str) -> Result<(), String> {
         other => return Err(format!("unknown implementation {other}")),
     };
     let secs = start.elapsed().as_secs_f64();
-    println!("RESULT {secs} {tets} {}", peak_rss_mb());
+    let cpu = cpu_seconds() - cpu0;
+    println!("RESULT {secs} {tets} {} {cpu}", peak_rss_mb());
     Ok(())
 }
 
 struct Measured {
     secs: f64,
+    cpu: f64,
     tets: usize,
     peak_mb: f64,
 }
@@ -85,7 +106,7 @@ fn spawn(case: &str, implementation: &str) -> Result<Measured, String> {
         .ok_or_else(|| format!("{case}/{implementation} failed: {}", String::from_utf8_lossy(&out.stderr)))?;
     let f: Vec<&str> = line.split_whitespace().collect();
     let parse = |i: usize| f.get(i).and_then(|s| s.parse::<f64>().ok()).ok_or("bad child output");
-    Ok(Measured { secs: parse(1)?, tets: parse(2)? as usize, peak_mb: parse(3)? })
+    Ok(Measured { secs: parse(1)?, tets: parse(2)? as usize, peak_mb: parse(3)?, cpu: parse(4)? })
 }
 
 fn main() -> Result<(), String> {
@@ -108,34 +129,30 @@ fn main() -> Result<(), String> {
         i += 1;
     }
     println!(
-        "{:<11} {:>9} | {:>8} {:>10} {:>9} {:>9} | {:>8} {:>9} {:>9} | {:>6}",
-        "case", "points", "ours s", "pts/s", "peak MB", "tets", "CGAL s", "peak MB", "tets", "ratio"
+        "{:<11} {:>8} | {:>7} {:>7} {:>9} {:>7} {:>8} | {:>7} {:>7} {:>7} {:>8} | {:>6} {:>6} {:>5}",
+        "case", "points", "ours s", "cpu s", "pts/s", "peak MB", "tets", "CGAL s", "cpu s", "peak MB", "tets",
+        "wall×", "cpu×", "same"
     );
     for case in &cases {
         let n = points(case).ok_or_else(|| format!("unknown case {case}; known: {ALL_CASES:?}"))?.len();
         let ours = spawn(case, "ours")?;
         let cgal = if with_cgal { Some(spawn(case, "cgal")?) } else { None };
-        let (cs, cm, ct, ratio) = match &cgal {
+        let dash = || "-".to_string();
+        let (cs, cc, cm, ct, rw, rc, same) = match &cgal {
             Some(c) => (
                 format!("{:.3}", c.secs),
+                format!("{:.2}", c.cpu),
                 format!("{:.0}", c.peak_mb),
                 c.tets.to_string(),
                 format!("{:.2}", ours.secs / c.secs),
+                format!("{:.2}", ours.cpu / c.cpu),
+                if c.tets == ours.tets { "yes" } else { "no" }.to_string(),
             ),
-            None => ("-".into(), "-".into(), "-".into(), "-".into()),
+            None => (dash(), dash(), dash(), dash(), dash(), dash(), dash()),
         };
         println!(
-            "{:<11} {:>9} | {:>8.3} {:>10.0} {:>9.0} {:>9} | {:>8} {:>9} {:>9} | {:>6}",
-            case,
-            n,
-            ours.secs,
-            n as f64 / ours.secs,
-            ours.peak_mb,
-            ours.tets,
-            cs,
-            cm,
-            ct,
-            ratio
+            "{:<11} {:>8} | {:>7.3} {:>7.2} {:>9.0} {:>7.0} {:>8} | {:>7} {:>7} {:>7} {:>8} | {:>6} {:>6} {:>5}",
+            case, n, ours.secs, ours.cpu, n as f64 / ours.secs, ours.peak_mb, ours.tets, cs, cc, cm, ct, rw, rc, same
         );
     }
     Ok(())

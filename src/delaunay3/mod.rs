@@ -110,13 +110,11 @@ pub fn delaunay3(points: &[[f64; 3]]) -> Result<Tetrahedralization, DelaunayErro
         return Err(DelaunayError::NonFinite { index, point: *p });
     }
     // Integer (or dyadic, e.g. voxel-lattice) coordinates: scale exactly by a power of two to
-    // integers and settle filter failures in i128 instead of adaptive expansions. The scaling
+    // integers and settle filter failures in i128 instead of adaptive expansions, or skip the
+    // filter altogether when plain f64 evaluation is exact (ranges below 512). The scaling
     // preserves every predicate sign, hence the output. `+ 0.0` maps -0.0 to 0.0 so that
     // coordinate equality is bitwise.
-    let (exact, scale) = match predicates::integer_scale(points) {
-        Some(scale) => (Exact::Integer, scale),
-        None => (Exact::Adaptive, 1.0),
-    };
+    let (exact, scale) = predicates::exact_mode(points);
     let pts: Vec<[f64; 3]> = points.iter().map(|p| p.map(|x| x * scale + 0.0)).collect();
     triangulate(&pts, exact)
 }
@@ -124,11 +122,12 @@ pub fn delaunay3(points: &[[f64; 3]]) -> Result<Tetrahedralization, DelaunayErro
 /// The tessellation of finite points (`-0.0` already mapped to `0.0`) with the given fallback.
 fn triangulate(pts: &[[f64; 3]], exact: Exact) -> Result<Tetrahedralization, DelaunayError> {
     let order = order::insertion_order(pts);
-    let (mut builder, seeds) = match Builder::new(pts, &order, exact) {
+    // Store the points in insertion order: consecutive insertions then touch nearby memory.
+    let sorted: Vec<[f64; 3]> = order.iter().map(|&i| pts[i as usize]).collect();
+    let (mut builder, seeds) = match Builder::new(&sorted, &order, exact) {
         Ok(b) => b,
-        Err(BuildFailure::Flat { has_triangle }) => {
+        Err(BuildFailure::Flat { .. }) => {
             let distinct = count_distinct(pts);
-            let _ = has_triangle;
             return Err(if distinct >= 4 {
                 DelaunayError::Coplanar { distinct }
             } else {
@@ -138,19 +137,21 @@ fn triangulate(pts: &[[f64; 3]], exact: Exact) -> Result<Tetrahedralization, Del
         Err(_) => return Err(DelaunayError::Internal),
     };
     let mut duplicates = Vec::new();
-    for (k, &ip) in order.iter().enumerate() {
+    for k in 0..sorted.len() as u32 {
         if seeds.contains(&k) {
             continue;
         }
-        match builder.insert(ip) {
-            Ok(Some(kept)) => duplicates.push((ip, kept)),
+        match builder.insert(k) {
+            Ok(Some(kept)) => duplicates.push((order[k as usize], order[kept as usize])),
             Ok(None) => {}
             Err(BuildFailure::TooManyCells) => return Err(DelaunayError::TooManyTetrahedra),
             Err(_) => return Err(DelaunayError::Internal),
         }
     }
     duplicates.sort_unstable();
-    Ok(finish(builder, duplicates, pts.len()))
+    let cells = std::mem::take(&mut builder.cells);
+    drop(builder);
+    Ok(finish(cells, &order, duplicates))
 }
 
 fn count_distinct(pts: &[[f64; 3]]) -> usize {
@@ -160,9 +161,9 @@ fn count_distinct(pts: &[[f64; 3]]) -> usize {
     keys.len()
 }
 
-/// Drops infinite and dead cells, renumbers the finite ones in slot order.
-fn finish(builder: Builder<'_>, duplicates: Vec<(u32, u32)>, num_points: usize) -> Tetrahedralization {
-    let cells = builder.cells;
+/// Drops infinite and dead cells, renumbers the finite ones in slot order, and names vertices
+/// by their input index (`original[i]` for stored point `i`).
+fn finish(cells: Vec<triangulation::Cell>, original: &[u32], duplicates: Vec<(u32, u32)>) -> Tetrahedralization {
     let mut new_id = vec![HULL; cells.len()];
     let mut count = 0u32;
     for (c, cell) in cells.iter().enumerate() {
@@ -178,10 +179,10 @@ fn finish(builder: Builder<'_>, duplicates: Vec<(u32, u32)>, num_points: usize) 
             continue;
         }
         debug_assert!(!cell.v.contains(&GHOST));
-        tets.push(cell.v);
+        tets.push(cell.v.map(|v| original[v as usize]));
         neighbors.push(cell.n.map(|link| new_id[(link >> 2) as usize]));
     }
-    Tetrahedralization { tets, neighbors, duplicates, num_points }
+    Tetrahedralization { tets, neighbors, duplicates, num_points: original.len() }
 }
 
 #[cfg(test)]
@@ -216,6 +217,9 @@ mod tests {
         let a = triangulate(&pts, Exact::Adaptive).unwrap();
         let b = triangulate(&pts, Exact::Integer).unwrap();
         assert_eq!(canonical(&a), canonical(&b));
+        assert_eq!(predicates::exact_mode(&pts), (Exact::SmallInteger, 1.0));
+        let c = triangulate(&pts, Exact::SmallInteger).unwrap();
+        assert_eq!(canonical(&a), canonical(&c));
         assert_eq!(a.duplicates, b.duplicates);
     }
 

@@ -54,6 +54,34 @@ pub enum Exact {
     /// Fixed-width integer arithmetic (`i128`): valid only when every coordinate is an integer
     /// and every coordinate difference is below `2^24` in magnitude (see [`integer_scale`]).
     Integer,
+    /// Plain `f64` evaluation, which is exact (every intermediate is an integer below `2^53`)
+    /// when every coordinate is an integer and every difference is below [`SMALL_RANGE`]`= 2^9`:
+    /// the in-sphere determinant is then below `2^(5·9+7) = 2^52`. No filter is needed.
+    SmallInteger,
+}
+
+/// Coordinate differences must stay below this for [`Exact::SmallInteger`].
+pub const SMALL_RANGE: f64 = 512.0;
+
+/// The exact mode for `points` and the power-of-two factor that makes them integers
+/// ([`integer_scale`]); `(Adaptive, 1)` when they are not integers after such a scaling.
+pub fn exact_mode(points: &[Point]) -> (Exact, f64) {
+    let Some(scale) = integer_scale(points) else {
+        return (Exact::Adaptive, 1.0);
+    };
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in points {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k] * scale);
+            hi[k] = hi[k].max(p[k] * scale);
+        }
+    }
+    if (0..3).all(|k| hi[k] - lo[k] < SMALL_RANGE) {
+        (Exact::SmallInteger, scale)
+    } else {
+        (Exact::Integer, scale)
+    }
 }
 
 /// Coordinate differences must stay below this for [`Exact::Integer`]: the in-sphere
@@ -120,6 +148,9 @@ pub fn orient3d_k(a: &Point, b: &Point, c: &Point, d: &Point, exact: Exact) -> f
     let adxbdy = adx * bdy;
     let bdxady = bdx * ady;
     let det = adz * (bdxcdy - cdxbdy) + bdz * (cdxady - adxcdy) + cdz * (adxbdy - bdxady);
+    if exact == Exact::SmallInteger {
+        return det;
+    }
     let permanent = (bdxcdy.abs() + cdxbdy.abs()) * adz.abs()
         + (cdxady.abs() + adxcdy.abs()) * bdz.abs()
         + (adxbdy.abs() + bdxady.abs()) * cdz.abs();
@@ -129,7 +160,7 @@ pub fn orient3d_k(a: &Point, b: &Point, c: &Point, d: &Point, exact: Exact) -> f
     }
     match exact {
         Exact::Adaptive => orient3d_slow(a, b, c, d),
-        Exact::Integer => orient3d_int(a, b, c, d),
+        Exact::Integer | Exact::SmallInteger => orient3d_int(a, b, c, d),
     }
 }
 
@@ -202,6 +233,9 @@ pub fn insphere_k(a: &Point, b: &Point, c: &Point, d: &Point, e: &Point, exact: 
     let dlift = dex * dex + dey * dey + dez * dez;
 
     let det = (dlift * abc - clift * dab) + (blift * cda - alift * bcd);
+    if exact == Exact::SmallInteger {
+        return det;
+    }
 
     let aezp = aez.abs();
     let bezp = bez.abs();
@@ -235,7 +269,7 @@ pub fn insphere_k(a: &Point, b: &Point, c: &Point, d: &Point, e: &Point, exact: 
     }
     match exact {
         Exact::Adaptive => insphere_slow(a, b, c, d, e),
-        Exact::Integer => insphere_int(a, b, c, d, e),
+        Exact::Integer | Exact::SmallInteger => insphere_int(a, b, c, d, e),
     }
 }
 
@@ -276,27 +310,29 @@ fn insphere_slow(a: &Point, b: &Point, c: &Point, d: &Point, e: &Point) -> f64 {
 /// `points`). Never undecided as long as `orient3d(tet) > 0`.
 #[inline(always)]
 pub fn insphere_perturbed(points: &[Point], tet: [u32; 4], ie: u32) -> bool {
-    insphere_perturbed_k(points, tet, ie, Exact::Adaptive)
+    insphere_perturbed_k(points, tet, ie, Exact::Adaptive, &[])
 }
 
-/// [`insphere_perturbed`] with a choice of exact fallback.
+/// [`insphere_perturbed`] with a choice of exact fallback, on points stored in another order:
+/// `original[i]` is the index that sets the perturbation of stored point `i` (empty: `i`).
 #[inline(always)]
-pub fn insphere_perturbed_k(points: &[Point], tet: [u32; 4], ie: u32, exact: Exact) -> bool {
+pub fn insphere_perturbed_k(points: &[Point], tet: [u32; 4], ie: u32, exact: Exact, original: &[u32]) -> bool {
     let p = |i: u32| &points[i as usize];
     let det = insphere_k(p(tet[0]), p(tet[1]), p(tet[2]), p(tet[3]), p(ie), exact);
     if det != 0.0 {
         return det > 0.0;
     }
-    perturbed_tie_break(points, tet, ie, exact)
+    perturbed_tie_break(points, tet, ie, exact, original)
 }
 
 /// The sign of the leading perturbation term when the in-sphere determinant is exactly zero.
 #[cold]
 #[inline(never)]
-fn perturbed_tie_break(points: &[Point], tet: [u32; 4], ie: u32, exact: Exact) -> bool {
+fn perturbed_tie_break(points: &[Point], tet: [u32; 4], ie: u32, exact: Exact, original: &[u32]) -> bool {
+    let rank = |i: u32| if original.is_empty() { i } else { original[i as usize] };
     // Rows in decreasing index order: the largest index has the dominant ε-power.
     let mut rows: [(u32, usize); 5] =
-        [(tet[0], 0), (tet[1], 1), (tet[2], 2), (tet[3], 3), (ie, 4)];
+        [(rank(tet[0]), 0), (rank(tet[1]), 1), (rank(tet[2]), 2), (rank(tet[3]), 3), (rank(ie), 4)];
     rows.sort_unstable_by(|x, y| y.0.cmp(&x.0));
     for &(_, slot) in &rows {
         let cofactor = if slot == 4 {
@@ -478,7 +514,7 @@ mod tests {
     #[test]
     fn integer_fallback_matches_adaptive() {
         let sign = |x: f64| if x > 0.0 { 1 } else if x < 0.0 { -1 } else { 0 };
-        for (range, offset) in [(4i64, 0i64), (1 << 23, 0), (1 << 23, (1 << 50) - (1 << 24))] {
+        for (range, offset) in [(4i64, 0i64), (512, -300), (1 << 23, 0), (1 << 23, (1 << 50) - (1 << 24))] {
             let mut pts: Vec<Point> = int_points(range as u64, 20_000, range).into_iter().map(|p| {
                 [(p[0] + offset) as f64, (p[1] + offset) as f64, (p[2] + offset) as f64]
             }).collect();
@@ -487,6 +523,7 @@ mod tests {
                 let r = (range - 1) as f64;
                 pts.push([(k & 1) as f64 * r + offset as f64, ((k >> 1) & 1) as f64 * r + offset as f64, (k >> 2) as f64 * r + offset as f64]);
             }
+            let small = range <= SMALL_RANGE as i64; // values in [0, range): differences < range
             let (mut zeros_o, mut zeros_s) = (0, 0);
             for q in pts.windows(5).step_by(3).chain(pts[pts.len() - 8..].windows(5)) {
                 let o_a = orient3d_k(&q[0], &q[1], &q[2], &q[3], Exact::Adaptive);
@@ -495,6 +532,11 @@ mod tests {
                 let s_a = insphere_k(&q[0], &q[1], &q[2], &q[3], &q[4], Exact::Adaptive);
                 let s_i = insphere_int(&q[0], &q[1], &q[2], &q[3], &q[4]);
                 assert_eq!(sign(s_a), sign(s_i));
+                if small {
+                    let o_s = orient3d_k(&q[0], &q[1], &q[2], &q[3], Exact::SmallInteger);
+                    let s_s = insphere_k(&q[0], &q[1], &q[2], &q[3], &q[4], Exact::SmallInteger);
+                    assert_eq!((sign(o_a), sign(s_a)), (sign(o_s), sign(s_s)));
+                }
                 zeros_o += (o_a == 0.0) as usize;
                 zeros_s += (s_a == 0.0) as usize;
             }

@@ -83,7 +83,10 @@ struct BoundaryFace {
 
 /// The incremental triangulation.
 pub struct Builder<'a> {
+    /// Points in insertion order (cache locality); `original[i]` is the input index of
+    /// point `i`, which sets its perturbation.
     points: &'a [Point],
+    original: &'a [u32],
     exact: Exact,
     pub cells: Vec<Cell>,
     /// Per-cell visit stamp of the current insertion: `2·stamp` in conflict, `2·stamp+1` not.
@@ -101,27 +104,33 @@ pub struct Builder<'a> {
 }
 
 impl<'a> Builder<'a> {
-    /// `exact` must be [`Exact::Integer`] only for points that satisfy its precondition.
-    /// Starts from the first non-coplanar quadruple of `order` (taken in order: first point, first
-    /// distinct point, first non-collinear point, first non-coplanar point). Returns the builder and
-    /// the four used positions of `order`.
-    pub fn new(points: &'a [Point], order: &[u32], exact: Exact) -> Result<(Self, [usize; 4]), BuildFailure> {
-        let pt = |k: usize| &points[order[k] as usize];
+    /// `points` are in insertion order, `original[i]` is the input index of point `i`. `exact`
+    /// must be an integer mode only for points that satisfy its precondition.
+    /// Starts from the first non-coplanar quadruple (taken in order: first point, first distinct
+    /// point, first non-collinear point, first non-coplanar point); returns them.
+    pub fn new(points: &'a [Point], original: &'a [u32], exact: Exact) -> Result<(Self, [u32; 4]), BuildFailure> {
+        let pt = |k: usize| &points[k];
+        let n = points.len();
         let i0 = 0usize;
-        let i1 = (1..order.len()).find(|&k| pt(k) != pt(i0)).ok_or(BuildFailure::Flat { has_triangle: false })?;
-        let i2 = (i1 + 1..order.len())
+        if n == 0 {
+            return Err(BuildFailure::Flat { has_triangle: false });
+        }
+        let i1 = (1..n).find(|&k| pt(k) != pt(i0)).ok_or(BuildFailure::Flat { has_triangle: false })?;
+        let i2 = (i1 + 1..n)
             .find(|&k| !collinear(pt(i0), pt(i1), pt(k)))
             .ok_or(BuildFailure::Flat { has_triangle: false })?;
-        let i3 = (i2 + 1..order.len())
+        let i3 = (i2 + 1..n)
             .find(|&k| orient3d_k(pt(i0), pt(i1), pt(i2), pt(k), exact) != 0.0)
             .ok_or(BuildFailure::Flat { has_triangle: true })?;
-        let (mut a, mut b, c, d) = (order[i0], order[i1], order[i2], order[i3]);
+        let seeds = [i0 as u32, i1 as u32, i2 as u32, i3 as u32];
+        let (mut a, mut b, c, d) = (seeds[0], seeds[1], seeds[2], seeds[3]);
         if orient3d_k(&points[a as usize], &points[b as usize], &points[c as usize], &points[d as usize], exact) < 0.0 {
             std::mem::swap(&mut a, &mut b);
         }
         let n_est = points.len().saturating_mul(7).min(1 << 30);
         let mut builder = Builder {
             points,
+            original,
             exact,
             cells: Vec::with_capacity(n_est),
             mark: Vec::with_capacity(n_est),
@@ -171,7 +180,7 @@ impl<'a> Builder<'a> {
             }
         }
         builder.mark.resize(5, 0);
-        Ok((builder, [i0, i1, i2, i3]))
+        Ok((builder, seeds))
     }
 
     /// Inserts point `ip`. Returns `Ok(Some(v))` if it coincides with the existing vertex `v`
@@ -281,7 +290,7 @@ impl<'a> Builder<'a> {
         } else if v[3] == GHOST {
             3
         } else {
-            return insphere_perturbed_k(pts, v, ip, self.exact);
+            return insphere_perturbed_k(pts, v, ip, self.exact, self.original);
         };
         let mut w = v;
         w[ghost_slot] = ip;
@@ -296,7 +305,7 @@ impl<'a> Builder<'a> {
             return o > 0.0;
         }
         let finite = &self.cells[(cell.n[ghost_slot] >> 2) as usize];
-        insphere_perturbed_k(pts, finite.v, ip, self.exact)
+        insphere_perturbed_k(pts, finite.v, ip, self.exact, self.original)
     }
 
     #[inline(always)]
