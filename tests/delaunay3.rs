@@ -444,3 +444,32 @@ proptest! {
         check_small_set(&p, false)?;
     }
 }
+
+/// Against CGAL's `Delaunay_triangulation_3` (through the bridge): on generic random points the
+/// Delaunay tessellation is unique, so both must give the same set of tetrahedra.
+#[cfg(feature = "cgal")]
+mod against_cgal {
+    use super::*;
+    use mechatlas::mesher::cgal::delaunay3_reference;
+
+    fn vertex_sets(tets: &[[u32; 4]]) -> Vec<[u32; 4]> {
+        let mut v: Vec<[u32; 4]> = tets.iter().map(|t| {
+            let mut s = *t;
+            s.sort_unstable();
+            s
+        }).collect();
+        v.sort_unstable();
+        v
+    }
+
+    #[test]
+    fn same_tetrahedra_as_cgal_on_random_points() {
+        for (n, seed) in [(10_000, 21), (100_000, 22)] {
+            let p = random_points(n, seed);
+            let ours = delaunay3(&p).unwrap();
+            let cgal = delaunay3_reference(&p).unwrap();
+            assert_eq!(ours.tets.len(), cgal.len(), "finite tetrahedra for {n} points");
+            assert_eq!(vertex_sets(&ours.tets), vertex_sets(&cgal), "tetrahedra for {n} points");
+        }
+    }
+}
