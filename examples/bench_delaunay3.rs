@@ -15,7 +15,7 @@
 use std::process::Command;
 use std::time::Instant;
 
-const ALL_CASES: [&str; 5] = ["random1e4", "random1e5", "random1e6", "lattice50", "lattice100"];
+const ALL_CASES: [&str; 6] = ["random1e4", "random1e5", "random1e6", "lattice50", "lattice100", "physlattice50"];
 
 fn points(case: &str) -> Option<Vec<[f64; 3]>> {
     if let Some(exp) = case.strip_prefix("random1e") {
@@ -28,6 +28,20 @@ fn points(case: &str) -> Option<Vec<[f64; 3]>> {
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         return Some((0..n).map(|_| [next(), next(), next()]).collect());
+    }
+    // A lattice in physical units with a non-dyadic anisotropic spacing (0.3, 0.3, 0.7): not
+    // exactly but nearly degenerate, so the adaptive predicates work hard.
+    if let Some(m) = case.strip_prefix("physlattice") {
+        let m: usize = m.parse().ok()?;
+        let mut v = Vec::with_capacity(m * m * m);
+        for i in 0..m {
+            for j in 0..m {
+                for k in 0..m {
+                    v.push([k as f64 * 0.3, j as f64 * 0.3, i as f64 * 0.7]);
+                }
+            }
+        }
+        return Some(v);
     }
     if let Some(m) = case.strip_prefix("lattice") {
         let m: usize = m.parse().ok()?;

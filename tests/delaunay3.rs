@@ -473,3 +473,31 @@ mod against_cgal {
         }
     }
 }
+
+/// The 100³ lattice (10⁶ fully degenerate points) finishes and tiles the box. Slow next to the
+/// rest of the suite (several seconds plus validation), hence ignored by default:
+/// `cargo test --release --test delaunay3 -- --ignored`.
+#[test]
+#[ignore]
+fn lattice_100_finishes_and_fills_the_box() {
+    let p = lattice(100, [1.0; 3]);
+    let t = delaunay3(&p).unwrap();
+    let mut used = vec![false; p.len()];
+    for (ti, tet) in t.tets.iter().enumerate() {
+        let q = tet.map(|v| p[v as usize]);
+        assert!(orient(&q[0], &q[1], &q[2], &q[3]) > 0.0, "flat or inverted tet {ti}");
+        tet.iter().for_each(|&v| used[v as usize] = true);
+        for i in 0..4 {
+            let n = t.neighbors[ti][i];
+            if n != HULL {
+                assert!(t.neighbors[n as usize].contains(&(ti as u32)), "asymmetric link {ti} -> {n}");
+            }
+        }
+    }
+    assert!(used.iter().all(|&u| u), "every lattice point is a vertex");
+    // Exact: 6·volume of a lattice tetrahedron is an integer, so the sum of determinants is exact.
+    let six_vol: f64 = t.tets.iter().map(|&tet| 6.0 * tet_volume(&p, tet)).map(f64::round).sum();
+    assert_eq!(six_vol, 6.0 * 99f64.powi(3));
+    // Hull: the six box faces, 2·99² triangles each.
+    assert_eq!(t.hull_faces().count(), 6 * 2 * 99 * 99);
+}
