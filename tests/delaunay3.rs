@@ -292,6 +292,46 @@ fn cospherical_points() {
     assert!(t.tets.iter().all(|tet| tet.contains(&(on_sphere as u32))));
 }
 
+/// Hull facets holding many coplanar points: a planar 15×15 grid under one apex (a pyramid), and
+/// two parallel 8×8 grid layers (a slab).
+#[test]
+fn coplanar_hull_facets() {
+    let mut p: Vec<[f64; 3]> = (0..225).map(|i| [(i % 15) as f64, (i / 15) as f64, 0.0]).collect();
+    p.push([7.0, 7.0, 5.0]);
+    let t = delaunay3(&p).unwrap();
+    let vol = validate(&p, &t, SphereCheck::BruteForce);
+    assert!((vol - 14.0 * 14.0 * 5.0 / 3.0).abs() < 1e-9, "pyramid volume {vol}");
+    assert!(t.tets.iter().all(|tet| tet.contains(&225)), "every tet is a cone from the apex");
+
+    let p: Vec<[f64; 3]> = (0..128).map(|i| [(i % 8) as f64, ((i / 8) % 8) as f64, (i / 64) as f64 * 3.0]).collect();
+    let t = delaunay3(&p).unwrap();
+    let vol = validate(&p, &t, SphereCheck::BruteForce);
+    assert!((vol - 7.0 * 7.0 * 3.0).abs() < 1e-9, "slab volume {vol}");
+}
+
+/// Nearly degenerate floating-point input: random points on a sphere (every circumsphere of four
+/// is nearly the same sphere), and a lattice far from the origin with a non-dyadic spacing
+/// (large common offsets, tiny relative differences).
+#[test]
+fn nearly_degenerate_floating_point_input() {
+    let mut r = Rng(31);
+    let sphere: Vec<[f64; 3]> = (0..400)
+        .map(|_| {
+            let (u, v) = (2.0 * r.next() - 1.0, std::f64::consts::TAU * r.next());
+            let s = (1.0 - u * u).sqrt();
+            [s * v.cos(), s * v.sin(), u]
+        })
+        .collect();
+    let t = delaunay3(&sphere).unwrap();
+    validate(&sphere, &t, SphereCheck::BruteForce);
+
+    let far: Vec<[f64; 3]> = lattice(8, [0.1, 0.3, 0.7]).into_iter().map(|q| [q[0] + 1e6, q[1] - 3e5, q[2] + 123.456]).collect();
+    let t = delaunay3(&far).unwrap();
+    let vol = validate(&far, &t, SphereCheck::BruteForce);
+    let expect = 7f64.powi(3) * 0.1 * 0.3 * 0.7;
+    assert!((vol - expect).abs() < 1e-6 * expect, "volume {vol} vs {expect}");
+}
+
 #[test]
 fn coplanar_input_is_an_error() {
     let p: Vec<[f64; 3]> = (0..50).map(|i| [(i % 7) as f64, (i / 7) as f64, 3.0]).collect();
