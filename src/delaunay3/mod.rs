@@ -18,6 +18,7 @@
 //! the copies are listed in [`Tetrahedralization::duplicates`] as `(dropped, kept)` and appear
 //! in no tetrahedron.
 
+pub mod fixed;
 pub mod order;
 pub mod predicates;
 pub mod triangulation;
@@ -111,7 +112,8 @@ pub fn delaunay3(points: &[[f64; 3]]) -> Result<Tetrahedralization, DelaunayErro
     }
     // Integer (or dyadic, e.g. voxel-lattice) coordinates: scale exactly by a power of two to
     // integers and settle filter failures in i128 instead of adaptive expansions, or skip the
-    // filter altogether when plain f64 evaluation is exact (ranges below 512). The scaling
+    // filter altogether when plain f64 evaluation is exact (ranges below 512). Other inputs with
+    // a bounded binary exponent range (e.g. lattices in physical units) use 640-bit fixed point. The scaling
     // preserves every predicate sign, hence the output. `+ 0.0` maps -0.0 to 0.0 so that
     // coordinate equality is bitwise.
     let (exact, scale) = predicates::exact_mode(points);
@@ -219,6 +221,24 @@ mod tests {
         assert_eq!(canonical(&a), canonical(&b));
         assert_eq!(predicates::exact_mode(&pts), (Exact::SmallInteger, 1.0));
         let c = triangulate(&pts, Exact::SmallInteger).unwrap();
+        assert_eq!(canonical(&a), canonical(&c));
+        let d = triangulate(&pts, Exact::FixedPoint { shift: 0, bits: 8 }).unwrap();
+        assert_eq!(canonical(&a), canonical(&d));
+        let d = triangulate(&pts, Exact::FixedPoint { shift: 0, bits: 100 }).unwrap();
+        assert_eq!(canonical(&a), canonical(&d));
+    }
+
+    /// Same for a lattice in physical units (non-dyadic spacing, nearly degenerate).
+    #[test]
+    fn fixed_point_and_adaptive_fallbacks_agree() {
+        let pts: Vec<[f64; 3]> = (0..600).map(|i| [(i % 10) as f64 * 0.3, ((i / 10) % 6) as f64 * 0.7, (i / 60) as f64 * 0.173]).collect();
+        let (mode, _) = predicates::exact_mode(&pts);
+        let Exact::FixedPoint { shift, bits } = mode else { panic!("{mode:?}") };
+        assert!(bits <= fixed::NARROW_BITS);
+        let a = triangulate(&pts, Exact::Adaptive).unwrap();
+        let b = triangulate(&pts, mode).unwrap();
+        assert_eq!(canonical(&a), canonical(&b));
+        let c = triangulate(&pts, Exact::FixedPoint { shift, bits: fixed::MAX_BITS }).unwrap();
         assert_eq!(canonical(&a), canonical(&c));
         assert_eq!(a.duplicates, b.duplicates);
     }

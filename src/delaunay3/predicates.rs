@@ -58,16 +58,23 @@ pub enum Exact {
     /// when every coordinate is an integer and every difference is below [`SMALL_RANGE`]`= 2^9`:
     /// the in-sphere determinant is then below `2^(5·9+7) = 2^52`. No filter is needed.
     SmallInteger,
+    /// 384- or 640-bit integer arithmetic on the coordinates times `2^shift`, which must all be
+    /// integers of at most `bits ≤ 125` magnitude bits ([`super::fixed::fixed_shift`]).
+    FixedPoint { shift: i32, bits: i32 },
 }
 
 /// Coordinate differences must stay below this for [`Exact::SmallInteger`].
 pub const SMALL_RANGE: f64 = 512.0;
 
 /// The exact mode for `points` and the power-of-two factor that makes them integers
-/// ([`integer_scale`]); `(Adaptive, 1)` when they are not integers after such a scaling.
+/// ([`integer_scale`]); for other points `FixedPoint` with factor 1 when their binary exponent
+/// range allows it, else `Adaptive`.
 pub fn exact_mode(points: &[Point]) -> (Exact, f64) {
     let Some(scale) = integer_scale(points) else {
-        return (Exact::Adaptive, 1.0);
+        return match super::fixed::fixed_shift(points) {
+            Some((shift, bits)) => (Exact::FixedPoint { shift, bits }, 1.0),
+            None => (Exact::Adaptive, 1.0),
+        };
     };
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
@@ -161,6 +168,7 @@ pub fn orient3d_k(a: &Point, b: &Point, c: &Point, d: &Point, exact: Exact) -> f
     match exact {
         Exact::Adaptive => orient3d_slow(a, b, c, d),
         Exact::Integer | Exact::SmallInteger => orient3d_int(a, b, c, d),
+        Exact::FixedPoint { shift, bits } => super::fixed::orient3d_fixed(a, b, c, d, shift, bits),
     }
 }
 
@@ -270,6 +278,7 @@ pub fn insphere_k(a: &Point, b: &Point, c: &Point, d: &Point, e: &Point, exact: 
     match exact {
         Exact::Adaptive => insphere_slow(a, b, c, d, e),
         Exact::Integer | Exact::SmallInteger => insphere_int(a, b, c, d, e),
+        Exact::FixedPoint { shift, bits } => super::fixed::insphere_fixed(a, b, c, d, e, shift, bits),
     }
 }
 

@@ -1,0 +1,296 @@
+//! Exact orient3d / insphere on fixed-point coordinates with 640-bit two's-complement integers:
+//! the fallback for inputs that are not integers but share a bounded binary exponent range
+//! (e.g. voxel lattices in physical units with a non-dyadic spacing, nearly degenerate
+//! everywhere), where Shewchuk's adaptive stages end in their slow exact stage.
+//!
+//! Every finite `f64` is `m·2^e` with an integer `m < 2^53`. If every coordinate, multiplied by
+//! one `2^s`, is an integer below `2^125` in magnitude ([`fixed_shift`]), the scaled coordinates
+//! are exact `i128`s, differences are below `2^126`, 2×2 minors below `2^253`, 3×3 minors below
+//! `2^381`, lifts below `2^254` and the in-sphere determinant below `2^637`: 640 bits suffice.
+//! With at most [`NARROW_BITS`] bits, 384-bit arithmetic suffices and is used (faster).
+//! The expressions are those of the floating-point filter, so the signs agree with `robust`.
+
+/// Largest number of magnitude bits of a scaled coordinate.
+pub const MAX_BITS: i32 = 125;
+
+/// Largest number of magnitude bits for the narrower 384-bit arithmetic: with `B` bits the
+/// in-sphere determinant is below `2^(5B + 7)`, and `5·74 + 7 = 377`, plus sign, fits 384.
+pub const NARROW_BITS: i32 = 74;
+
+/// A two's-complement integer of `LIMBS` 64-bit little-endian limbs.
+#[derive(Clone, Copy)]
+struct Wide<const LIMBS: usize>([u64; LIMBS]);
+
+impl<const LIMBS: usize> Wide<LIMBS> {
+    #[inline]
+    fn from_i128(x: i128) -> Self {
+        let mut l = [if x < 0 { u64::MAX } else { 0 }; LIMBS];
+        l[0] = x as u64;
+        l[1] = (x >> 64) as u64;
+        Wide(l)
+    }
+
+    #[inline]
+    fn is_negative(&self) -> bool {
+        (self.0[LIMBS - 1] as i64) < 0
+    }
+
+    #[inline]
+    fn neg(self) -> Self {
+        let mut out = [0u64; LIMBS];
+        let mut carry = 1u64;
+        for (o, &x) in out.iter_mut().zip(&self.0) {
+            let (v, c) = (!x).overflowing_add(carry);
+            *o = v;
+            carry = c as u64;
+        }
+        Wide(out)
+    }
+
+    #[inline]
+    fn add(self, other: Self) -> Self {
+        let mut out = [0u64; LIMBS];
+        let mut carry = 0u64;
+        for k in 0..LIMBS {
+            let (v1, c1) = self.0[k].overflowing_add(other.0[k]);
+            let (v2, c2) = v1.overflowing_add(carry);
+            out[k] = v2;
+            carry = (c1 | c2) as u64;
+        }
+        Wide(out)
+    }
+
+    #[inline]
+    fn sub(self, other: Self) -> Self {
+        self.add(other.neg())
+    }
+
+    /// Sign and magnitude limbs with the number of significant limbs.
+    #[inline]
+    fn magnitude(self) -> (bool, [u64; LIMBS], usize) {
+        let negative = self.is_negative();
+        let m = if negative { self.neg().0 } else { self.0 };
+        let len = m.iter().rposition(|&x| x != 0).map_or(0, |p| p + 1);
+        (negative, m, len)
+    }
+
+    /// Product, exact as long as it fits (guaranteed by the bit bounds in the module docs).
+    #[inline]
+    fn mul(self, other: Self) -> Self {
+        let (na, a, la) = self.magnitude();
+        let (nb, b, lb) = other.magnitude();
+        let mut out = [0u64; LIMBS];
+        for i in 0..la {
+            let mut carry = 0u128;
+            for j in 0..lb.min(LIMBS - i) {
+                let t = a[i] as u128 * b[j] as u128 + out[i + j] as u128 + carry;
+                out[i + j] = t as u64;
+                carry = t >> 64;
+            }
+            if i + lb < LIMBS {
+                out[i + lb] = carry as u64;
+            }
+        }
+        let w = Wide(out);
+        if na != nb { w.neg() } else { w }
+    }
+
+    #[inline]
+    fn signum(self) -> f64 {
+        if self.is_negative() {
+            -1.0
+        } else if self.0.iter().any(|&x| x != 0) {
+            1.0
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The shift `s` for which every coordinate times `2^s` is an integer of at most [`MAX_BITS`]
+/// magnitude bits, if there is one (no subnormal coordinates), and that number of bits.
+pub fn fixed_shift(points: &[[f64; 3]]) -> Option<(i32, i32)> {
+    let mut s = 0i32;
+    let mut top = i32::MIN; // largest binary exponent of a coordinate's leading bit + 1
+    for p in points {
+        for &x in p {
+            if x == 0.0 {
+                continue;
+            }
+            let bits = x.to_bits();
+            let biased = ((bits >> 52) & 0x7ff) as i32;
+            if biased == 0 {
+                return None;
+            }
+            let mantissa = (bits & ((1u64 << 52) - 1)) | (1u64 << 52);
+            let e = biased - 1075;
+            s = s.max(-(e + mantissa.trailing_zeros() as i32));
+            top = top.max(e + 53);
+            if top.saturating_add(s) > MAX_BITS {
+                return None;
+            }
+        }
+    }
+    Some((s, top.saturating_add(s).max(1)))
+}
+
+/// `x · 2^s` as an exact integer (precondition: [`fixed_shift`] returned `s` for a set holding x).
+#[inline]
+fn to_fixed(x: f64, s: i32) -> i128 {
+    if x == 0.0 {
+        return 0;
+    }
+    let bits = x.to_bits();
+    let biased = ((bits >> 52) & 0x7ff) as i32;
+    let mantissa = ((bits & ((1u64 << 52) - 1)) | (1u64 << 52)) as i128;
+    let k = biased - 1075 + s;
+    let v = if k >= 0 { mantissa << k } else { mantissa >> (-k) };
+    if bits >> 63 == 1 { -v } else { v }
+}
+
+#[inline]
+fn fix(p: &[f64; 3], s: i32) -> [i128; 3] {
+    [to_fixed(p[0], s), to_fixed(p[1], s), to_fixed(p[2], s)]
+}
+
+/// Exact sign of orient3d (same convention as `robust`) for points representable with shift
+/// `s` in `bits` magnitude bits ([`fixed_shift`]).
+#[inline(never)]
+pub fn orient3d_fixed(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], s: i32, bits: i32) -> f64 {
+    if bits <= NARROW_BITS {
+        orient3d_wide::<6>(a, b, c, d, s)
+    } else {
+        orient3d_wide::<10>(a, b, c, d, s)
+    }
+}
+
+/// Exact sign of insphere (same convention as `robust`) for points representable with shift
+/// `s` in `bits` magnitude bits ([`fixed_shift`]).
+#[inline(never)]
+pub fn insphere_fixed(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], e: &[f64; 3], s: i32, bits: i32) -> f64 {
+    if bits <= NARROW_BITS {
+        insphere_wide::<6>(a, b, c, d, e, s)
+    } else {
+        insphere_wide::<10>(a, b, c, d, e, s)
+    }
+}
+
+fn orient3d_wide<const N: usize>(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], s: i32) -> f64 {
+    let d = fix(d, s);
+    let dif = |p: &[f64; 3]| {
+        let p = fix(p, s);
+        [Wide::<N>::from_i128(p[0] - d[0]), Wide::from_i128(p[1] - d[1]), Wide::from_i128(p[2] - d[2])]
+    };
+    let ([adx, ady, adz], [bdx, bdy, bdz], [cdx, cdy, cdz]) = (dif(a), dif(b), dif(c));
+    let t1 = adz.mul(bdx.mul(cdy).sub(cdx.mul(bdy)));
+    let t2 = bdz.mul(cdx.mul(ady).sub(adx.mul(cdy)));
+    let t3 = cdz.mul(adx.mul(bdy).sub(bdx.mul(ady)));
+    t1.add(t2).add(t3).signum()
+}
+
+fn insphere_wide<const N: usize>(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], e: &[f64; 3], s: i32) -> f64 {
+    let e = fix(e, s);
+    let dif = |p: &[f64; 3]| {
+        let p = fix(p, s);
+        [Wide::<N>::from_i128(p[0] - e[0]), Wide::from_i128(p[1] - e[1]), Wide::from_i128(p[2] - e[2])]
+    };
+    let ([aex, aey, aez], [bex, bey, bez], [cex, cey, cez], [dex, dey, dez]) = (dif(a), dif(b), dif(c), dif(d));
+    let ab = aex.mul(bey).sub(bex.mul(aey));
+    let bc = bex.mul(cey).sub(cex.mul(bey));
+    let cd = cex.mul(dey).sub(dex.mul(cey));
+    let da = dex.mul(aey).sub(aex.mul(dey));
+    let ac = aex.mul(cey).sub(cex.mul(aey));
+    let bd = bex.mul(dey).sub(dex.mul(bey));
+    let abc = aez.mul(bc).sub(bez.mul(ac)).add(cez.mul(ab));
+    let bcd = bez.mul(cd).sub(cez.mul(bd)).add(dez.mul(bc));
+    let cda = cez.mul(da).add(dez.mul(ac)).add(aez.mul(cd));
+    let dab = dez.mul(ab).add(aez.mul(bd)).add(bez.mul(da));
+    let lift = |x: Wide<N>, y: Wide<N>, z: Wide<N>| x.mul(x).add(y.mul(y)).add(z.mul(z));
+    let alift = lift(aex, aey, aez);
+    let blift = lift(bex, bey, bez);
+    let clift = lift(cex, cey, cez);
+    let dlift = lift(dex, dey, dez);
+    let det = dlift.mul(abc).sub(clift.mul(dab)).add(blift.mul(cda).sub(alift.mul(bcd)));
+    det.signum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use robust::Coord3D;
+
+    fn c(p: &[f64; 3]) -> Coord3D<f64> {
+        Coord3D { x: p[0], y: p[1], z: p[2] }
+    }
+    fn sign(x: f64) -> i32 {
+        if x > 0.0 { 1 } else if x < 0.0 { -1 } else { 0 }
+    }
+
+    #[test]
+    fn wide_arithmetic() {
+        let x = Wide::<10>::from_i128(-(1i128 << 100) + 12345);
+        let y = Wide::<10>::from_i128((1i128 << 90) - 7);
+        let p = x.mul(y);
+        // Check p = x·y against i128 pieces: (x·y) mod 2^128 and the sign.
+        let expect_low = (-(1i128 << 100) + 12345).wrapping_mul((1i128 << 90) - 7);
+        assert_eq!(p.0[0], expect_low as u64);
+        assert_eq!(p.0[1], (expect_low >> 64) as u64);
+        assert_eq!(p.signum(), -1.0);
+        assert_eq!(p.sub(p).signum(), 0.0);
+        assert_eq!(p.neg().add(p).signum(), 0.0);
+        assert_eq!(x.mul(x).signum(), 1.0);
+    }
+
+    #[test]
+    fn fixed_shift_detection() {
+        assert_eq!(fixed_shift(&[[0.5, 0.25, 3.0]]), Some((2, 4)));
+        assert!(fixed_shift(&[[0.3, 34.3, 0.7]]).is_some());
+        assert_eq!(fixed_shift(&[[1e-30, 1.0, 0.0]]), None);
+        assert_eq!(fixed_shift(&[[f64::MIN_POSITIVE / 2.0, 0.0, 0.0]]), None);
+        let (s, _) = fixed_shift(&[[0.3, -34.3, 0.7]]).unwrap();
+        assert_eq!(to_fixed(-34.3, s) as f64 / 2f64.powi(s), -34.3);
+        assert_eq!(to_fixed(0.3, s) as f64 * 2f64.powi(-s), 0.3);
+    }
+
+    /// Differential test against robust on nearly and exactly degenerate configurations:
+    /// lattice points in physical units (non-dyadic spacing) and random points.
+    #[test]
+    fn fixed_matches_robust() {
+        let mut st = 12345u64;
+        let mut next = || {
+            st ^= st << 13;
+            st ^= st >> 7;
+            st ^= st << 17;
+            st
+        };
+        let mut sets: Vec<Vec<[f64; 3]>> = Vec::new();
+        for spacing in [[0.3, 0.3, 0.7], [0.173, 0.173, 0.5], [1.1, 0.1, 0.01]] {
+            let pts: Vec<[f64; 3]> = (0..20_000)
+                .map(|_| {
+                    let mut k = |m: u64| (next() % m) as f64;
+                    [k(5) * spacing[0] + 7.0, k(5) * spacing[1], k(5) * spacing[2] - 3.0]
+                })
+                .collect();
+            sets.push(pts);
+        }
+        sets.push((0..20_000).map(|_| [(next() >> 11) as f64 / 2f64.powi(53), (next() >> 11) as f64 / 2f64.powi(40), -((next() >> 11) as f64)]).collect());
+        let mut zeros = 0;
+        let mut narrow = 0;
+        for pts in &sets {
+            let (s, bits) = fixed_shift(pts).expect("representable");
+            for q in pts.windows(5).step_by(2) {
+                let o = robust::orient3d(c(&q[0]), c(&q[1]), c(&q[2]), c(&q[3]));
+                let i = robust::insphere(c(&q[0]), c(&q[1]), c(&q[2]), c(&q[3]), c(&q[4]));
+                // The wide arithmetic always; the narrow one when the bits allow it.
+                assert_eq!(sign(o), sign(orient3d_wide::<10>(&q[0], &q[1], &q[2], &q[3], s)));
+                assert_eq!(sign(i), sign(insphere_wide::<10>(&q[0], &q[1], &q[2], &q[3], &q[4], s)), "{q:?}");
+                assert_eq!(sign(o), sign(orient3d_fixed(&q[0], &q[1], &q[2], &q[3], s, bits)));
+                assert_eq!(sign(i), sign(insphere_fixed(&q[0], &q[1], &q[2], &q[3], &q[4], s, bits)), "{q:?}");
+                narrow += (bits <= NARROW_BITS) as usize;
+                zeros += (i == 0.0) as usize;
+            }
+        }
+        assert!(zeros > 100, "exact ties exercised: {zeros}");
+        assert!(narrow > 0 && narrow < 4 * 9_999, "both widths exercised: {narrow}");
+    }
+}
