@@ -330,6 +330,16 @@ fn nearly_degenerate_floating_point_input() {
     let vol = validate(&far, &t, SphereCheck::BruteForce);
     let expect = 7f64.powi(3) * 0.1 * 0.3 * 0.7;
     assert!((vol - expect).abs() < 1e-6 * expect, "volume {vol} vs {expect}");
+
+    // A point 1e-300 away from a lattice corner: no common fixed-point scale exists, so this
+    // runs on the adaptive predicates, with a near-duplicate pair.
+    let mut near: Vec<[f64; 3]> = lattice(6, [0.1, 0.3, 0.7]);
+    near.push([1e-300, 0.0, 0.0]);
+    near.push([0.2, 0.3 + 1e-15, 0.7]);
+    let t = delaunay3(&near).unwrap();
+    let vol = validate(&near, &t, SphereCheck::BruteForce);
+    let expect = 5f64.powi(3) * 0.1 * 0.3 * 0.7;
+    assert!((vol - expect).abs() < 1e-9 * expect, "volume {vol} vs {expect}");
 }
 
 #[test]
