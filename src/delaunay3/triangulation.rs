@@ -62,7 +62,7 @@ enum Located {
 /// Why the builder could not start or had to stop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BuildFailure {
-    /// Fewer than four points are not all coplanar: (found a non-collinear triple?).
+    /// No four points span 3D; `has_triangle`: three non-collinear points exist.
     Flat { has_triangle: bool },
     /// The tessellation would exceed `2^30` cells (the link packing limit).
     TooManyCells,
