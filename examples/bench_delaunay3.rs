@@ -143,7 +143,7 @@ fn main() -> Result<(), String> {
         i += 1;
     }
     println!(
-        "{:<11} {:>8} | {:>7} {:>7} {:>9} {:>7} {:>8} | {:>7} {:>7} {:>7} {:>8} | {:>6} {:>6} {:>5}",
+        "{:<13} {:>8} | {:>7} {:>7} {:>9} {:>7} {:>8} | {:>7} {:>7} {:>7} {:>8} | {:>6} {:>6} {:>5}",
         "case", "points", "ours s", "cpu s", "pts/s", "peak MB", "tets", "CGAL s", "cpu s", "peak MB", "tets",
         "wall×", "cpu×", "same"
     );
@@ -165,7 +165,7 @@ fn main() -> Result<(), String> {
             None => (dash(), dash(), dash(), dash(), dash(), dash(), dash()),
         };
         println!(
-            "{:<11} {:>8} | {:>7.3} {:>7.2} {:>9.0} {:>7.0} {:>8} | {:>7} {:>7} {:>7} {:>8} | {:>6} {:>6} {:>5}",
+            "{:<13} {:>8} | {:>7.3} {:>7.2} {:>9.0} {:>7.0} {:>8} | {:>7} {:>7} {:>7} {:>8} | {:>6} {:>6} {:>5}",
             case, n, ours.secs, ours.cpu, n as f64 / ours.secs, ours.peak_mb, ours.tets, cs, cc, cm, ct, rw, rc, same
         );
     }

@@ -2,7 +2,7 @@
 //! (voxel-lattice points, massively cospherical and coplanar), for the Delaunay-watershed mesher.
 //!
 //! Algorithm: incremental Bowyer–Watson on flat arrays with a ghost vertex closing the hull
-//! ([`triangulation`]), insertion in BRIO rounds sorted along a Hilbert curve ([`order`]),
+//! (`triangulation.rs`), insertion in BRIO rounds sorted along a Hilbert curve ([`order`]),
 //! point location by a remembering stochastic walk, exact predicates with a floating-point
 //! filter and symbolic perturbation of the lifting map by point index ([`predicates`]).
 //!

@@ -226,6 +226,7 @@ impl<'a> Builder<'a> {
         // Write the new cells into the cavity's slots first, then fresh or free ones.
         self.edge_table.reset(self.boundary.len() * 3);
         let mut last_finite = NO_LINK;
+        let mut paired = 0usize;
         let boundary = std::mem::take(&mut self.boundary);
         for (k, bf) in boundary.iter().enumerate() {
             let slot = if k < self.cavity.len() {
@@ -260,6 +261,7 @@ impl<'a> Builder<'a> {
                 if let Some(other) = self.edge_table.take_or_insert(key, pack(slot, j)) {
                     self.cells[slot as usize].n[j] = other;
                     self.cells[(other >> 2) as usize].n[(other & 3) as usize] = pack(slot, j);
+                    paired += 1;
                 }
             }
         }
@@ -267,8 +269,11 @@ impl<'a> Builder<'a> {
             self.cells[c as usize] = Cell { v: [DEAD; 4], n: [NO_LINK; 4] };
             self.free.push(c);
         }
+        // A cavity star-shaped from p is a ball: each boundary edge is shared by exactly two
+        // boundary faces, so the 3F faces through p pair up completely.
+        let complete = 2 * paired == 3 * boundary.len();
         self.boundary = boundary;
-        if last_finite == NO_LINK {
+        if last_finite == NO_LINK || !complete {
             return Err(BuildFailure::Internal);
         }
         self.last = last_finite;
