@@ -375,6 +375,12 @@ fn non_finite_is_an_error() {
     p[7][1] = 0.5;
     p[3][2] = f64::NEG_INFINITY;
     assert!(matches!(delaunay3(&p), Err(DelaunayError::NonFinite { index: 3, .. })));
+    p[3][2] = -1e300;
+    assert!(matches!(delaunay3(&p), Err(DelaunayError::CoordinateTooLarge { index: 3, .. })));
+    // Large but accepted: one point far away (a long sliver-shaped hull), still exact.
+    p[3][2] = -1e40;
+    let t = delaunay3(&p).unwrap();
+    validate(&p, &t, SphereCheck::BruteForce);
 }
 
 #[test]

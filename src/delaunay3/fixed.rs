@@ -4,25 +4,30 @@
 //! everywhere), where Shewchuk's adaptive stages end in their slow exact stage.
 //!
 //! Every finite `f64` is `m·2^e` with an integer `m < 2^53`. If every coordinate, multiplied by
-//! one `2^s`, is an integer below `2^125` in magnitude ([`fixed_shift`]), the scaled coordinates
-//! are exact `i128`s, differences are below `2^126`, 2×2 minors below `2^253`, 3×3 minors below
-//! `2^381`, lifts below `2^254` and the in-sphere determinant below `2^637`: 640 bits suffice.
-//! With at most [`NARROW_BITS`] bits, 384-bit arithmetic suffices and is used (faster).
+//! one `2^s`, is an integer below `2^B` in magnitude ([`fixed_shift`]), differences are below
+//! `2^(B+1)`, 2×2 minors below `2^(2B+3)`, 3×3 minors below `2^(3B+6)`, lifts below `2^(2B+4)`
+//! and the in-sphere determinant below `2^(5B+12)`. So 384-bit integers suffice for
+//! `B ≤ 74` ([`NARROW_BITS`]), 640-bit for `B ≤ 125` ([`MEDIUM_BITS`]) and 1280-bit for
+//! `B ≤ 253` ([`MAX_BITS`]); the narrowest that fits is used.
 //! The expressions are those of the floating-point filter, so the signs agree with `robust`.
 
-/// Largest number of magnitude bits of a scaled coordinate.
-pub const MAX_BITS: i32 = 125;
+/// Largest number of magnitude bits of a scaled coordinate (1280-bit arithmetic).
+pub const MAX_BITS: i32 = 253;
 
-/// Largest number of magnitude bits for the narrower 384-bit arithmetic: with `B` bits the
-/// in-sphere determinant is below `2^(5B + 7)`, and `5·74 + 7 = 377`, plus sign, fits 384.
+/// Largest number of magnitude bits for 384-bit arithmetic: with `B`-bit coordinates the
+/// in-sphere determinant is below `2^(5B + 12)`, which with its sign fits `64·N` bits when
+/// `5B + 13 ≤ 64·N`.
 pub const NARROW_BITS: i32 = 74;
+
+/// Largest number of magnitude bits for 640-bit arithmetic.
+pub const MEDIUM_BITS: i32 = 125;
 
 /// A two's-complement integer of `LIMBS` 64-bit little-endian limbs.
 #[derive(Clone, Copy)]
 struct Wide<const LIMBS: usize>([u64; LIMBS]);
 
 impl<const LIMBS: usize> Wide<LIMBS> {
-    #[inline]
+    #[cfg(test)]
     fn from_i128(x: i128) -> Self {
         let mut l = [if x < 0 { u64::MAX } else { 0 }; LIMBS];
         l[0] = x as u64;
@@ -134,22 +139,33 @@ pub fn fixed_shift(points: &[[f64; 3]]) -> Option<(i32, i32)> {
     Some((s, top.saturating_add(s).max(1)))
 }
 
-/// `x · 2^s` as an exact integer (precondition: [`fixed_shift`] returned `s` for a set holding x).
+/// `x · 2^s` as an exact integer (precondition: [`fixed_shift`] returned `s` for a set holding
+/// x, and the result fits `N` limbs).
 #[inline]
-fn to_fixed(x: f64, s: i32) -> i128 {
+fn to_fixed<const N: usize>(x: f64, s: i32) -> Wide<N> {
+    let mut l = [0u64; N];
     if x == 0.0 {
-        return 0;
+        return Wide(l);
     }
     let bits = x.to_bits();
     let biased = ((bits >> 52) & 0x7ff) as i32;
-    let mantissa = ((bits & ((1u64 << 52) - 1)) | (1u64 << 52)) as i128;
+    let mantissa = (bits & ((1u64 << 52) - 1)) | (1u64 << 52);
     let k = biased - 1075 + s;
-    let v = if k >= 0 { mantissa << k } else { mantissa >> (-k) };
-    if bits >> 63 == 1 { -v } else { v }
+    if k < 0 {
+        l[0] = mantissa >> (-k); // exact: the low bits are zero by the choice of s
+    } else {
+        let (limb, off) = ((k / 64) as usize, k % 64);
+        l[limb] = mantissa << off;
+        if off > 0 && limb + 1 < N {
+            l[limb + 1] = mantissa >> (64 - off);
+        }
+    }
+    let w = Wide(l);
+    if bits >> 63 == 1 { w.neg() } else { w }
 }
 
 #[inline]
-fn fix(p: &[f64; 3], s: i32) -> [i128; 3] {
+fn fix<const N: usize>(p: &[f64; 3], s: i32) -> [Wide<N>; 3] {
     [to_fixed(p[0], s), to_fixed(p[1], s), to_fixed(p[2], s)]
 }
 
@@ -159,8 +175,10 @@ fn fix(p: &[f64; 3], s: i32) -> [i128; 3] {
 pub fn orient3d_fixed(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], s: i32, bits: i32) -> f64 {
     if bits <= NARROW_BITS {
         orient3d_wide::<6>(a, b, c, d, s)
-    } else {
+    } else if bits <= MEDIUM_BITS {
         orient3d_wide::<10>(a, b, c, d, s)
+    } else {
+        orient3d_wide::<20>(a, b, c, d, s)
     }
 }
 
@@ -170,16 +188,18 @@ pub fn orient3d_fixed(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], s:
 pub fn insphere_fixed(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], e: &[f64; 3], s: i32, bits: i32) -> f64 {
     if bits <= NARROW_BITS {
         insphere_wide::<6>(a, b, c, d, e, s)
-    } else {
+    } else if bits <= MEDIUM_BITS {
         insphere_wide::<10>(a, b, c, d, e, s)
+    } else {
+        insphere_wide::<20>(a, b, c, d, e, s)
     }
 }
 
 fn orient3d_wide<const N: usize>(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], s: i32) -> f64 {
-    let d = fix(d, s);
+    let d = fix::<N>(d, s);
     let dif = |p: &[f64; 3]| {
-        let p = fix(p, s);
-        [Wide::<N>::from_i128(p[0] - d[0]), Wide::from_i128(p[1] - d[1]), Wide::from_i128(p[2] - d[2])]
+        let p = fix::<N>(p, s);
+        [p[0].sub(d[0]), p[1].sub(d[1]), p[2].sub(d[2])]
     };
     let ([adx, ady, adz], [bdx, bdy, bdz], [cdx, cdy, cdz]) = (dif(a), dif(b), dif(c));
     let t1 = adz.mul(bdx.mul(cdy).sub(cdx.mul(bdy)));
@@ -189,10 +209,10 @@ fn orient3d_wide<const N: usize>(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[
 }
 
 fn insphere_wide<const N: usize>(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], e: &[f64; 3], s: i32) -> f64 {
-    let e = fix(e, s);
+    let e = fix::<N>(e, s);
     let dif = |p: &[f64; 3]| {
-        let p = fix(p, s);
-        [Wide::<N>::from_i128(p[0] - e[0]), Wide::from_i128(p[1] - e[1]), Wide::from_i128(p[2] - e[2])]
+        let p = fix::<N>(p, s);
+        [p[0].sub(e[0]), p[1].sub(e[1]), p[2].sub(e[2])]
     };
     let ([aex, aey, aez], [bex, bey, bez], [cex, cey, cez], [dex, dey, dez]) = (dif(a), dif(b), dif(c), dif(d));
     let ab = aex.mul(bey).sub(bex.mul(aey));
@@ -245,11 +265,19 @@ mod tests {
     fn fixed_shift_detection() {
         assert_eq!(fixed_shift(&[[0.5, 0.25, 3.0]]), Some((2, 4)));
         assert!(fixed_shift(&[[0.3, 34.3, 0.7]]).is_some());
-        assert_eq!(fixed_shift(&[[1e-30, 1.0, 0.0]]), None);
+        assert_eq!(fixed_shift(&[[1e-70, 1.0, 0.0]]), None);
         assert_eq!(fixed_shift(&[[f64::MIN_POSITIVE / 2.0, 0.0, 0.0]]), None);
         let (s, _) = fixed_shift(&[[0.3, -34.3, 0.7]]).unwrap();
-        assert_eq!(to_fixed(-34.3, s) as f64 / 2f64.powi(s), -34.3);
-        assert_eq!(to_fixed(0.3, s) as f64 * 2f64.powi(-s), 0.3);
+        let back = |w: Wide<6>| {
+            let (neg, m, _) = w.magnitude();
+            let v = (m[0] as f64 + m[1] as f64 * 2f64.powi(64)) * 2f64.powi(-s);
+            if neg { -v } else { v }
+        };
+        assert_eq!(back(to_fixed(-34.3, s)), -34.3);
+        assert_eq!(back(to_fixed(0.3, s)), 0.3);
+        // A wide binary range still fits the 1280-bit arithmetic.
+        let (_, bits) = fixed_shift(&[[1e-40, 1.0, 3e10]]).unwrap();
+        assert!(bits > MEDIUM_BITS && bits <= MAX_BITS);
     }
 
     /// Differential test against robust on nearly and exactly degenerate configurations:
@@ -264,7 +292,7 @@ mod tests {
             st
         };
         let mut sets: Vec<Vec<[f64; 3]>> = Vec::new();
-        for spacing in [[0.3, 0.3, 0.7], [0.173, 0.173, 0.5], [1.1, 0.1, 0.01]] {
+        for spacing in [[0.3, 0.3, 0.7], [0.173, 0.173, 0.5], [1.1, 0.1, 0.01], [0.3e20, 1e-30, 0.7]] {
             let pts: Vec<[f64; 3]> = (0..20_000)
                 .map(|_| {
                     let mut k = |m: u64| (next() % m) as f64;
@@ -281,9 +309,13 @@ mod tests {
             for q in pts.windows(5).step_by(2) {
                 let o = robust::orient3d(c(&q[0]), c(&q[1]), c(&q[2]), c(&q[3]));
                 let i = robust::insphere(c(&q[0]), c(&q[1]), c(&q[2]), c(&q[3]), c(&q[4]));
-                // The wide arithmetic always; the narrow one when the bits allow it.
-                assert_eq!(sign(o), sign(orient3d_wide::<10>(&q[0], &q[1], &q[2], &q[3], s)));
-                assert_eq!(sign(i), sign(insphere_wide::<10>(&q[0], &q[1], &q[2], &q[3], &q[4], s)), "{q:?}");
+                // Every width the bits allow, and the dispatching entry points.
+                if bits <= MEDIUM_BITS {
+                    assert_eq!(sign(o), sign(orient3d_wide::<10>(&q[0], &q[1], &q[2], &q[3], s)));
+                    assert_eq!(sign(i), sign(insphere_wide::<10>(&q[0], &q[1], &q[2], &q[3], &q[4], s)), "{q:?}");
+                }
+                assert_eq!(sign(o), sign(orient3d_wide::<20>(&q[0], &q[1], &q[2], &q[3], s)));
+                assert_eq!(sign(i), sign(insphere_wide::<20>(&q[0], &q[1], &q[2], &q[3], &q[4], s)), "{q:?}");
                 assert_eq!(sign(o), sign(orient3d_fixed(&q[0], &q[1], &q[2], &q[3], s, bits)));
                 assert_eq!(sign(i), sign(insphere_fixed(&q[0], &q[1], &q[2], &q[3], &q[4], s, bits)), "{q:?}");
                 narrow += (bits <= NARROW_BITS) as usize;
@@ -291,6 +323,7 @@ mod tests {
             }
         }
         assert!(zeros > 100, "exact ties exercised: {zeros}");
-        assert!(narrow > 0 && narrow < 4 * 9_999, "both widths exercised: {narrow}");
+        assert!(narrow > 0 && narrow < 5 * 9_999, "several widths exercised: {narrow}");
+        assert!(fixed_shift(&sets[3]).unwrap().1 > MEDIUM_BITS);
     }
 }

@@ -46,6 +46,10 @@ pub const HULL: u32 = u32::MAX;
 /// from vertex `i`.
 pub const TET_FACES: [[usize; 3]; 4] = [[1, 3, 2], [0, 2, 3], [0, 3, 1], [0, 1, 2]];
 
+/// Largest accepted coordinate magnitude, `2^150 ≈ 1.4·10^45`: keeps every floating-point
+/// predicate evaluation (degree 5 in differences) far from overflow.
+pub const MAX_COORDINATE: f64 = 1.427_247_692_705_959_9e45;
+
 /// Largest accepted number of input points (tetrahedron links pack a cell id in 30 bits).
 pub const MAX_POINTS: usize = 1 << 27;
 
@@ -58,6 +62,8 @@ pub enum DelaunayError {
     TooFewPoints { distinct: usize },
     #[error("all {distinct} distinct points are coplanar (or collinear); a 3D Delaunay tessellation needs 4 points that are not coplanar")]
     Coplanar { distinct: usize },
+    #[error("point {index} has a coordinate of magnitude above {max:e} ({point:?}); scale the input into |x| ≤ {max:e}")]
+    CoordinateTooLarge { index: usize, point: [f64; 3], max: f64 },
     #[error("{count} points given; at most {max} are accepted")]
     TooManyPoints { count: usize, max: usize },
     #[error("the tessellation would exceed 2^30 tetrahedra (the index limit); split the input")]
@@ -113,14 +119,17 @@ impl Tetrahedralization {
 
 /// The Delaunay tessellation of `points` (module docs for the degenerate-case semantics).
 ///
-/// Errors: a non-finite coordinate, fewer than four distinct points, all points coplanar, more
-/// than [`MAX_POINTS`] points.
+/// Errors: a non-finite coordinate or one above [`MAX_COORDINATE`] in magnitude, fewer than four
+/// distinct points, all points coplanar, more than [`MAX_POINTS`] points.
 pub fn delaunay3(points: &[[f64; 3]]) -> Result<Tetrahedralization, DelaunayError> {
     if points.len() > MAX_POINTS {
         return Err(DelaunayError::TooManyPoints { count: points.len(), max: MAX_POINTS });
     }
     if let Some((index, p)) = points.iter().enumerate().find(|(_, p)| !p.iter().all(|x| x.is_finite())) {
         return Err(DelaunayError::NonFinite { index, point: *p });
+    }
+    if let Some((index, p)) = points.iter().enumerate().find(|(_, p)| p.iter().any(|x| x.abs() > MAX_COORDINATE)) {
+        return Err(DelaunayError::CoordinateTooLarge { index, point: *p, max: MAX_COORDINATE });
     }
     // Integer (or dyadic, e.g. voxel-lattice) coordinates: scale exactly by a power of two to
     // integers and settle filter failures in i128 instead of adaptive expansions, or skip the
@@ -253,6 +262,11 @@ mod tests {
         let c = triangulate(&pts, Exact::FixedPoint { shift, bits: fixed::MAX_BITS }).unwrap();
         assert_eq!(canonical(&a), canonical(&c));
         assert_eq!(a.duplicates, b.duplicates);
+    }
+
+    #[test]
+    fn max_coordinate_is_two_to_the_150() {
+        assert_eq!(MAX_COORDINATE, 2f64.powi(150));
     }
 
     #[test]

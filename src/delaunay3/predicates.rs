@@ -35,6 +35,9 @@ const EPSILON: f64 = f64::EPSILON * 0.5;
 const O3D_ERRBOUND_A: f64 = (7.0 + 56.0 * EPSILON) * EPSILON;
 /// Shewchuk's stage-A error bound for insphere: `(16 + 224ε)ε`.
 const ISP_ERRBOUND_A: f64 = (16.0 + 224.0 * EPSILON) * EPSILON;
+/// The error bounds assume no underflow; below this permanent the filter defers to the exact
+/// fallback (whose integer modes do not underflow).
+const UNDERFLOW_GUARD: f64 = 1e-250;
 
 /// Exact sign of the orientation determinant (see module docs for the convention); the value is
 /// an approximation of `det[a − d; b − d; c − d]` with the exact sign.
@@ -162,7 +165,7 @@ pub fn orient3d_k(a: &Point, b: &Point, c: &Point, d: &Point, exact: Exact) -> f
         + (cdxady.abs() + adxcdy.abs()) * bdz.abs()
         + (adxbdy.abs() + bdxady.abs()) * cdz.abs();
     let errbound = O3D_ERRBOUND_A * permanent;
-    if det > errbound || -det > errbound {
+    if (det > errbound || -det > errbound) && permanent > UNDERFLOW_GUARD {
         return det;
     }
     match exact {
@@ -272,7 +275,7 @@ pub fn insphere_k(a: &Point, b: &Point, c: &Point, d: &Point, e: &Point, exact: 
         + ((bexceyp + cexbeyp) * aezp + (cexaeyp + aexceyp) * bezp + (aexbeyp + bexaeyp) * cezp)
             * dlift;
     let errbound = ISP_ERRBOUND_A * permanent;
-    if det > errbound || -det > errbound {
+    if (det > errbound || -det > errbound) && permanent > UNDERFLOW_GUARD {
         return det;
     }
     match exact {
