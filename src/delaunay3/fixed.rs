@@ -14,6 +14,10 @@
 /// Largest number of magnitude bits of a scaled coordinate (1280-bit arithmetic).
 pub const MAX_BITS: i32 = 253;
 
+/// Largest number of magnitude bits for the specialised path: coordinate differences then fit
+/// `i64`, 2×2 minors `i128`, lifts `u128`, 3×3 minors 256 bits and the determinant 384 bits.
+pub const SMALL_BITS: i32 = 62;
+
 /// Largest number of magnitude bits for 384-bit arithmetic: with `B`-bit coordinates the
 /// in-sphere determinant is below `2^(5B + 12)`, which with its sign fits `64·N` bits when
 /// `5B + 13 ≤ 64·N`.
@@ -173,7 +177,9 @@ fn fix<const N: usize>(p: &[f64; 3], s: i32) -> [Wide<N>; 3] {
 /// `s` in `bits` magnitude bits ([`fixed_shift`]).
 #[inline(never)]
 pub fn orient3d_fixed(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], s: i32, bits: i32) -> f64 {
-    if bits <= NARROW_BITS {
+    if bits <= SMALL_BITS {
+        orient3d_small(a, b, c, d, s)
+    } else if bits <= NARROW_BITS {
         orient3d_wide::<6>(a, b, c, d, s)
     } else if bits <= MEDIUM_BITS {
         orient3d_wide::<10>(a, b, c, d, s)
@@ -186,13 +192,96 @@ pub fn orient3d_fixed(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], s:
 /// `s` in `bits` magnitude bits ([`fixed_shift`]).
 #[inline(never)]
 pub fn insphere_fixed(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], e: &[f64; 3], s: i32, bits: i32) -> f64 {
-    if bits <= NARROW_BITS {
+    if bits <= SMALL_BITS {
+        insphere_small(a, b, c, d, e, s)
+    } else if bits <= NARROW_BITS {
         insphere_wide::<6>(a, b, c, d, e, s)
     } else if bits <= MEDIUM_BITS {
         insphere_wide::<10>(a, b, c, d, e, s)
     } else {
         insphere_wide::<20>(a, b, c, d, e, s)
     }
+}
+
+/// `x · 2^s` as an `i64` (precondition: at most [`SMALL_BITS`] bits).
+#[inline(always)]
+fn to_i64(x: f64, s: i32) -> i64 {
+    let w = to_fixed::<2>(x, s);
+    w.0[0] as i64
+}
+
+/// `x · y` for `|x| < 2^63`, `|y| < 2^127`: a 192-bit product, sign-extended to 256 bits.
+#[inline(always)]
+fn mul_i64_i128(x: i64, y: i128) -> Wide<4> {
+    let negative = (x < 0) != (y < 0);
+    let xm = x.unsigned_abs() as u128;
+    let ym = y.unsigned_abs();
+    let lo = xm * (ym as u64 as u128);
+    let hi = xm * (ym >> 64);
+    let mid = (lo >> 64) + (hi as u64 as u128);
+    let w = Wide([lo as u64, mid as u64, ((hi >> 64) + (mid >> 64)) as u64, 0]);
+    if negative { w.neg() } else { w }
+}
+
+/// `x · y` for `x < 2^128`, `|y| < 2^255`, exact in 384 bits when the product fits.
+#[inline(always)]
+fn mul_u128_wide4(x: u128, y: Wide<4>) -> Wide<6> {
+    let (negative, m, len) = y.magnitude();
+    let xl = [x as u64, (x >> 64) as u64];
+    let mut out = [0u64; 6];
+    for (i, &xi) in xl.iter().enumerate() {
+        let mut carry = 0u128;
+        for j in 0..len {
+            let t = xi as u128 * m[j] as u128 + out[i + j] as u128 + carry;
+            out[i + j] = t as u64;
+            carry = t >> 64;
+        }
+        if i + len < 6 {
+            out[i + len] = carry as u64;
+        }
+    }
+    let w = Wide(out);
+    if negative { w.neg() } else { w }
+}
+
+fn orient3d_small(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], s: i32) -> f64 {
+    let dp = [to_i64(d[0], s), to_i64(d[1], s), to_i64(d[2], s)];
+    let dif = |p: &[f64; 3]| [to_i64(p[0], s) - dp[0], to_i64(p[1], s) - dp[1], to_i64(p[2], s) - dp[2]];
+    let ([adx, ady, adz], [bdx, bdy, bdz], [cdx, cdy, cdz]) = (dif(a), dif(b), dif(c));
+    let m2 = |p: i64, q: i64, r: i64, t: i64| p as i128 * q as i128 - r as i128 * t as i128;
+    let t1 = mul_i64_i128(adz, m2(bdx, cdy, cdx, bdy));
+    let t2 = mul_i64_i128(bdz, m2(cdx, ady, adx, cdy));
+    let t3 = mul_i64_i128(cdz, m2(adx, bdy, bdx, ady));
+    t1.add(t2).add(t3).signum()
+}
+
+fn insphere_small(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], e: &[f64; 3], s: i32) -> f64 {
+    let ep = [to_i64(e[0], s), to_i64(e[1], s), to_i64(e[2], s)];
+    let dif = |p: &[f64; 3]| [to_i64(p[0], s) - ep[0], to_i64(p[1], s) - ep[1], to_i64(p[2], s) - ep[2]];
+    let ([aex, aey, aez], [bex, bey, bez], [cex, cey, cez], [dex, dey, dez]) = (dif(a), dif(b), dif(c), dif(d));
+    let m2 = |p: i64, q: i64, r: i64, t: i64| p as i128 * q as i128 - r as i128 * t as i128;
+    let ab = m2(aex, bey, bex, aey);
+    let bc = m2(bex, cey, cex, bey);
+    let cd = m2(cex, dey, dex, cey);
+    let da = m2(dex, aey, aex, dey);
+    let ac = m2(aex, cey, cex, aey);
+    let bd = m2(bex, dey, dex, bey);
+    let abc = mul_i64_i128(aez, bc).sub(mul_i64_i128(bez, ac)).add(mul_i64_i128(cez, ab));
+    let bcd = mul_i64_i128(bez, cd).sub(mul_i64_i128(cez, bd)).add(mul_i64_i128(dez, bc));
+    let cda = mul_i64_i128(cez, da).add(mul_i64_i128(dez, ac)).add(mul_i64_i128(aez, cd));
+    let dab = mul_i64_i128(dez, ab).add(mul_i64_i128(aez, bd)).add(mul_i64_i128(bez, da));
+    let lift = |x: i64, y: i64, z: i64| {
+        let sq = |v: i64| (v.unsigned_abs() as u128) * (v.unsigned_abs() as u128);
+        sq(x) + sq(y) + sq(z) // < 3·2^126 < 2^128
+    };
+    let alift = lift(aex, aey, aez);
+    let blift = lift(bex, bey, bez);
+    let clift = lift(cex, cey, cez);
+    let dlift = lift(dex, dey, dez);
+    let det = mul_u128_wide4(dlift, abc)
+        .sub(mul_u128_wide4(clift, dab))
+        .add(mul_u128_wide4(blift, cda).sub(mul_u128_wide4(alift, bcd)));
+    det.signum()
 }
 
 fn orient3d_wide<const N: usize>(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3], d: &[f64; 3], s: i32) -> f64 {
@@ -304,6 +393,7 @@ mod tests {
         sets.push((0..20_000).map(|_| [(next() >> 11) as f64 / 2f64.powi(53), (next() >> 11) as f64 / 2f64.powi(40), -((next() >> 11) as f64)]).collect());
         let mut zeros = 0;
         let mut narrow = 0;
+        let mut small = 0;
         for pts in &sets {
             let (s, bits) = fixed_shift(pts).expect("representable");
             for q in pts.windows(5).step_by(2) {
@@ -313,6 +403,11 @@ mod tests {
                 if bits <= MEDIUM_BITS {
                     assert_eq!(sign(o), sign(orient3d_wide::<10>(&q[0], &q[1], &q[2], &q[3], s)));
                     assert_eq!(sign(i), sign(insphere_wide::<10>(&q[0], &q[1], &q[2], &q[3], &q[4], s)), "{q:?}");
+                }
+                if bits <= SMALL_BITS {
+                    assert_eq!(sign(o), sign(orient3d_small(&q[0], &q[1], &q[2], &q[3], s)));
+                    assert_eq!(sign(i), sign(insphere_small(&q[0], &q[1], &q[2], &q[3], &q[4], s)), "{q:?}");
+                    small += 1;
                 }
                 assert_eq!(sign(o), sign(orient3d_wide::<20>(&q[0], &q[1], &q[2], &q[3], s)));
                 assert_eq!(sign(i), sign(insphere_wide::<20>(&q[0], &q[1], &q[2], &q[3], &q[4], s)), "{q:?}");
@@ -325,5 +420,6 @@ mod tests {
         assert!(zeros > 100, "exact ties exercised: {zeros}");
         assert!(narrow > 0 && narrow < 5 * 9_999, "several widths exercised: {narrow}");
         assert!(fixed_shift(&sets[3]).unwrap().1 > MEDIUM_BITS);
+        assert!(small > 9_999, "specialised path exercised: {small}");
     }
 }
