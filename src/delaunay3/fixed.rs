@@ -1,4 +1,4 @@
-//! Exact orient3d / insphere on fixed-point coordinates with 640-bit two's-complement integers:
+//! Exact orient3d / insphere on fixed-point coordinates with wide two's-complement integers:
 //! the fallback for inputs that are not integers but share a bounded binary exponent range
 //! (e.g. voxel lattices in physical units with a non-dyadic spacing, nearly degenerate
 //! everywhere), where Shewchuk's adaptive stages end in their slow exact stage.
@@ -8,7 +8,9 @@
 //! `2^(B+1)`, 2×2 minors below `2^(2B+3)`, 3×3 minors below `2^(3B+6)`, lifts below `2^(2B+4)`
 //! and the in-sphere determinant below `2^(5B+12)`. So 384-bit integers suffice for
 //! `B ≤ 74` ([`NARROW_BITS`]), 640-bit for `B ≤ 125` ([`MEDIUM_BITS`]) and 1280-bit for
-//! `B ≤ 253` ([`MAX_BITS`]); the narrowest that fits is used.
+//! `B ≤ 253` ([`MAX_BITS`]); the narrowest that fits is used, and for `B ≤ 62`
+//! ([`SMALL_BITS`]) a specialised path on `i64`/`i128` with 256/384-bit products only at the
+//! last two levels.
 //! The expressions are those of the floating-point filter, so the signs agree with `robust`.
 
 /// Largest number of magnitude bits of a scaled coordinate (1280-bit arithmetic).

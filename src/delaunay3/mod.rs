@@ -17,9 +17,11 @@
 //! the cases it cannot decide go to exact arithmetic chosen once per input
 //! ([`predicates::exact_mode`]): `i128` for integer coordinates (after an exact power-of-two
 //! scaling, so dyadic voxel spacings qualify) spanning less than `2^24`, no filter at all when
-//! they span less than 512 (plain `f64` is then exact), 384/640-bit fixed point ([`fixed`]) for
-//! other coordinates sharing a binary range of at most 125 bits (e.g. lattices in physical units
-//! with a non-dyadic spacing), and `robust`'s adaptive arithmetic otherwise.
+//! they span less than 512 (plain `f64` is then exact), exact fixed-point integers ([`fixed`]:
+//! 64/128-bit up to 62 bits, then 384/640/1280-bit) for other coordinates sharing a binary range
+//! of at most 253 bits (e.g. lattices in physical units with a non-dyadic spacing), and
+//! `robust`'s adaptive arithmetic otherwise (exact barring underflow, which only such extreme
+//! ranges can cause). Coordinates must not exceed [`MAX_COORDINATE`] in magnitude.
 //!
 //! Speed (2-core machine, `cargo run --release --example bench_delaunay3`): about 4.5 s CPU for
 //! 10⁶ random points and for the 100³ lattice, 0.6–0.7× CGAL's `Delaunay_triangulation_3` time
@@ -134,9 +136,9 @@ pub fn delaunay3(points: &[[f64; 3]]) -> Result<Tetrahedralization, DelaunayErro
     // Integer (or dyadic, e.g. voxel-lattice) coordinates: scale exactly by a power of two to
     // integers and settle filter failures in i128 instead of adaptive expansions, or skip the
     // filter altogether when plain f64 evaluation is exact (ranges below 512). Other inputs with
-    // a bounded binary exponent range (e.g. lattices in physical units) use 640-bit fixed point. The scaling
-    // preserves every predicate sign, hence the output. `+ 0.0` maps -0.0 to 0.0 so that
-    // coordinate equality is bitwise.
+    // a bounded binary exponent range (e.g. lattices in physical units) use fixed point. The
+    // scaling preserves every predicate sign, hence the output. `+ 0.0` maps -0.0 to 0.0 so
+    // that coordinate equality is bitwise.
     let (exact, scale) = predicates::exact_mode(points);
     let pts: Vec<[f64; 3]> = points.iter().map(|p| p.map(|x| x * scale + 0.0)).collect();
     triangulate(&pts, exact)

@@ -61,8 +61,9 @@ pub enum Exact {
     /// when every coordinate is an integer and every difference is below [`SMALL_RANGE`]`= 2^9`:
     /// the in-sphere determinant is then below `2^(5·9+7) = 2^52`. No filter is needed.
     SmallInteger,
-    /// 384- or 640-bit integer arithmetic on the coordinates times `2^shift`, which must all be
-    /// integers of at most `bits ≤ 125` magnitude bits ([`super::fixed::fixed_shift`]).
+    /// Fixed-width integer arithmetic (64/128-bit up to 62 bits, else 384/640/1280-bit) on the
+    /// coordinates times `2^shift`, which must all be integers of at most `bits ≤ 253`
+    /// magnitude bits ([`super::fixed::fixed_shift`]).
     FixedPoint { shift: i32, bits: i32 },
 }
 
