@@ -1,6 +1,7 @@
-//! Exact orientation and in-sphere predicates, with a floating-point filter in front of
-//! Shewchuk's adaptive predicates (`robust`), and the symbolic perturbation that turns the
-//! in-sphere test into a strict decision on cospherical input.
+//! Exact orientation and in-sphere predicates — a floating-point filter (Shewchuk's stage-A
+//! error bound) in front of an exact fallback chosen per input ([`Exact`]: integer, fixed-point
+//! or `robust`'s adaptive arithmetic) — and the symbolic perturbation that turns the in-sphere
+//! test into a strict decision on cospherical input.
 //!
 //! Sign conventions (those of `robust`):
 //! - [`orient3d`]`(a, b, c, d) > 0` when `d` lies below the plane `abc`, i.e. on the side opposite
