@@ -93,8 +93,8 @@ pub struct Tetrahedralization {
 }
 
 impl Tetrahedralization {
-    /// Convex-hull faces as `(tet, face)`: `face` is wound with the outward normal
-    /// `(x1 − x0) × (x2 − x0)` and is the face of `tet` opposite its local vertex missing from it.
+    /// Convex-hull faces as `(tet, face)`: `face` is the face of `tets[tet]` that lies on the
+    /// hull, wound so that its normal `(x1 − x0) × (x2 − x0)` points out of the hull.
     pub fn hull_faces(&self) -> impl Iterator<Item = (u32, [u32; 3])> + '_ {
         self.neighbors.iter().enumerate().flat_map(move |(t, n)| {
             (0..4).filter(move |&i| n[i] == HULL).map(move |i| (t as u32, self.face(t, i)))
