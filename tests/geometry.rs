@@ -262,3 +262,32 @@ fn constructor_rejects_bad_arrays() {
     bad[1][2] = f64::NAN;
     assert!(matches!(MultiMaterialMesh::new(bad, vec![[0, 1, 2]], vec![[0, 1]]), Err(MeshError::NonFiniteVertex { .. })));
 }
+
+#[test]
+fn extrapolated_angles_converge_at_second_order() {
+    use mechatlas::geometry::AngleEstimator;
+    let doublet = Doublet { r: 1.0, outer_1: Cap { sagitta: -1.6 }, outer_2: Cap { sagitta: 0.9 }, interface: Cap { sagitta: 0.3 } };
+    let (t0, t1, t2) = doublet.angles();
+    let mut errors = Vec::new();
+    for segments in [32, 64, 128] {
+        let mesh = doublet.mesh(segments);
+        let g = MeshGeometry::new(&mesh);
+        let la = &g.line_angles()[0];
+        let first = la.means(AngleEstimator::FirstRing);
+        let extra = la.means(AngleEstimator::Extrapolated);
+        let err = |m: &[f64]| (m[0] - t0).abs().max((m[1] - t1).abs()).max((m[2] - t2).abs());
+        errors.push((err(first), err(extra)));
+    }
+    // First ring: first order (halves per doubling). Extrapolated: at least 20× smaller from 64
+    // segments on, below 2e-4 rad (0.01°) at 128, and never worse than the first ring.
+    for w in errors.windows(2) {
+        assert!(w[0].0 / w[1].0 > 1.8, "{errors:?}");
+    }
+    for (i, e) in errors.iter().enumerate() {
+        assert!(e.1 < e.0, "{errors:?}");
+        if i >= 1 {
+            assert!(e.1 < e.0 / 20.0, "{errors:?}");
+        }
+    }
+    assert!(errors[2].1 < 2e-4, "{errors:?}");
+}

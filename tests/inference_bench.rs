@@ -55,7 +55,7 @@ fn bench_inference_on_a_100k_triangle_50_cell_mesh() {
     );
     let geometry = MeshGeometry::new(&mesh);
     let t = Instant::now();
-    let (data, _) = junction_data(&geometry);
+    let (data, _) = junction_data(&geometry, mechatlas::geometry::AngleEstimator::FirstRing);
     let t_junctions = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let gram = gram_blocks(&geometry);
@@ -269,7 +269,7 @@ fn bench_inference_on_a_cgal_meshed_50_cell_aggregate() {
     // Variational pressures on the same (now cached) geometry.
     let tv = Instant::now();
     let gram = gram_blocks(&geometry);
-    let yd = infer_tensions(TensionMethod::YoungDupre, &junction_data(&geometry).0, &TensionOptions::default()).unwrap();
+    let yd = infer_tensions(TensionMethod::YoungDupre, &junction_data(&geometry, mechatlas::geometry::AngleEstimator::FirstRing).0, &TensionOptions::default()).unwrap();
     let pv = variational_pressures(&gram, &yd.estimate, "voxel").unwrap();
     println!("variational pressures (cached geometry): {:.4} s, rank {}", tv.elapsed().as_secs_f64(), pv.rank);
     let v = serde_json::to_value(&report).unwrap();

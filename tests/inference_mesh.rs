@@ -4,7 +4,7 @@
 //! γ_12 = 2 cos(θ_0/2) = 2d/R (θ_0 = 2π − 2θ_1); both pressures are 2γ_01/R, the flat interface
 //! has H = 0.
 
-use mechatlas::geometry::MeshGeometry;
+use mechatlas::geometry::{AngleEstimator, MeshGeometry};
 use mechatlas::inference::adapter::{gram_blocks, junction_data, laplace_input, stress_inputs};
 use mechatlas::inference::*;
 use mechatlas::mesh::builders::Doublet;
@@ -12,10 +12,10 @@ use mechatlas::mesh::builders::Doublet;
 const R: f64 = 1.0;
 const D: f64 = 0.3;
 
-fn relative_errors(segments: usize) -> Vec<(String, f64, Option<f64>)> {
+fn relative_errors(segments: usize, estimator: AngleEstimator) -> Vec<(String, f64, Option<f64>)> {
     let mesh = Doublet::symmetric(R, D).mesh(segments);
     let geometry = MeshGeometry::new(&mesh);
-    let (data, warnings) = junction_data(&geometry);
+    let (data, warnings) = junction_data(&geometry, estimator);
     assert!(warnings.is_empty(), "{warnings:?}");
     assert_eq!(data.triple_junctions.len(), 1);
     let (t0, t1, _) = Doublet::symmetric(R, D).angles();
@@ -36,8 +36,8 @@ fn relative_errors(segments: usize) -> Vec<(String, f64, Option<f64>)> {
 
 #[test]
 fn symmetric_doublet_mesh_every_method_converges() {
-    let coarse = relative_errors(48);
-    let fine = relative_errors(192);
+    let coarse = relative_errors(48, AngleEstimator::FirstRing);
+    let fine = relative_errors(192, AngleEstimator::FirstRing);
     for ((name, ec, cc), (_, ef, cf)) in coarse.iter().zip(&fine) {
         println!("{name:<12} rel. error {ec:.3e} (48 segments) → {ef:.3e} (192), condition {cc:?} → {cf:?}");
     }
@@ -55,10 +55,22 @@ fn symmetric_doublet_mesh_every_method_converges() {
 }
 
 #[test]
+fn extrapolated_angles_give_every_angle_method_1e3_on_a_fine_mesh() {
+    // The second-order angle estimator (geometry::angles) removes the chord error: the issue's
+    // bound, relative error ≤ 1e-3 on a fine mesh, decreasing with refinement.
+    let coarse = relative_errors(48, AngleEstimator::Extrapolated);
+    let fine = relative_errors(192, AngleEstimator::Extrapolated);
+    for ((name, ec, _), (_, ef, _)) in coarse.iter().zip(&fine) {
+        println!("{name:<12} extrapolated angles: rel. error {ec:.3e} (48) → {ef:.3e} (192)");
+        assert!(*ef <= 1e-3 && ef <= ec, "{name}: {ec} → {ef}");
+    }
+}
+
+#[test]
 fn doublet_mesh_pressures_and_stress() {
     let mesh = Doublet::symmetric(R, D).mesh(160);
     let geometry = MeshGeometry::new(&mesh);
-    let (data, _) = junction_data(&geometry);
+    let (data, _) = junction_data(&geometry, AngleEstimator::FirstRing);
     let t = infer_tensions(TensionMethod::YoungDupre, &data, &TensionOptions::default()).unwrap();
     let g01 = t.get([0, 1]).unwrap();
     let (input, w) = laplace_input(&geometry, "µm", true);

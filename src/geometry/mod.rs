@@ -18,7 +18,7 @@ use rayon::prelude::*;
 use std::sync::OnceLock;
 use vector::*;
 
-pub use angles::{EdgeAngles, LineAngles};
+pub use angles::{AngleEstimator, EdgeAngles, LineAngles};
 pub use curvature::{InterfaceCurvature, VertexCurvature};
 pub use gradients::VertexGradients;
 pub use gram::GramBlocks;

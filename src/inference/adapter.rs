@@ -5,7 +5,7 @@
 //!
 //! [`MultiMaterialMesh`]: crate::mesh::MultiMaterialMesh
 
-use crate::geometry::MeshGeometry;
+use crate::geometry::{AngleEstimator, MeshGeometry};
 
 use super::pressures::{Dimension, InterfaceCurvature, LaplaceInput};
 use super::stress::{CellStressInput, InterfaceAreaTensor};
@@ -13,10 +13,12 @@ use super::tensions::GramBlocks;
 use super::{HigherOrderJunction, JunctionData, TripleJunction, interface_name};
 
 /// Junction lines as plain data: every triple line with its plain mean region angles
-/// (SN §A.4.4: the average over the line's edges) and its length; lines of four or more
+/// (SN §A.4.4: the average over the line's edges) from the chosen estimator
+/// ([`AngleEstimator::FirstRing`] is SN eq. 10 as printed; [`AngleEstimator::Extrapolated`]
+/// removes its first-order chord error) and its length; lines of four or more
 /// materials as [`HigherOrderJunction`]s. Also returns warnings for lines whose angles could
 /// not be measured (no well-formed edge), which are left out.
-pub fn junction_data(geometry: &MeshGeometry<'_>) -> (JunctionData, Vec<String>) {
+pub fn junction_data(geometry: &MeshGeometry<'_>, estimator: AngleEstimator) -> (JunctionData, Vec<String>) {
     let topo = geometry.mesh().topology();
     let angles = geometry.line_angles();
     let lengths = geometry.line_lengths();
@@ -34,8 +36,8 @@ pub fn junction_data(geometry: &MeshGeometry<'_>) -> (JunctionData, Vec<String>)
         if line.materials.len() < 3 {
             continue; // a non-manifold edge of one interface, not a junction of regions
         }
-        let a = &angles[l];
-        if a.mean.len() != 3 {
+        let a = angles[l].means(estimator);
+        if a.len() != 3 {
             let names: Vec<String> = line.materials.iter().map(|m| m.to_string()).collect();
             warnings.push(format!(
                 "junction line {} has no edge with a well-formed neighbourhood: left out",
@@ -45,7 +47,7 @@ pub fn junction_data(geometry: &MeshGeometry<'_>) -> (JunctionData, Vec<String>)
         }
         data.triple_junctions.push(TripleJunction {
             materials: [line.materials[0], line.materials[1], line.materials[2]],
-            angles: [a.mean[0], a.mean[1], a.mean[2]],
+            angles: [a[0], a[1], a[2]],
             length: lengths[l],
         });
     }

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::geometry::MeshGeometry;
+use crate::geometry::{AngleEstimator, MeshGeometry};
 
 use super::adapter;
 use super::pressures::{PressureMethod, laplace_pressures, variational_pressures};
@@ -24,6 +24,8 @@ pub struct InferenceRequest {
     pub tensions: Vec<TensionMethod>,
     /// Junction-length weighting of the angle methods (SN eq. 42).
     pub length_weighting: bool,
+    /// How junction angles are measured (see [`AngleEstimator`]).
+    pub angle_estimator: AngleEstimator,
     pub pressure: Option<PressureMethod>,
     /// Area weighting of Laplace's law (SN eq. 46).
     pub area_weighting: bool,
@@ -37,6 +39,7 @@ impl Default for InferenceRequest {
         Self {
             tensions: vec![TensionMethod::YoungDupre],
             length_weighting: true,
+            angle_estimator: AngleEstimator::default(),
             pressure: Some(PressureMethod::Laplace),
             area_weighting: true,
             stress: true,
@@ -62,7 +65,7 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
     let needs_gram = request.tensions.contains(&TensionMethod::Variational)
         || request.pressure == Some(PressureMethod::Variational);
     let junctions: Option<JunctionData> = needs_angles.then(|| {
-        let (data, w) = adapter::junction_data(geometry);
+        let (data, w) = adapter::junction_data(geometry, request.angle_estimator);
         extra_warnings.extend(w.into_iter().map(|w| format!("geometry: {w}")));
         data
     });
