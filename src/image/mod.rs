@@ -5,8 +5,69 @@
 //! stack or a NumPy array; spacing is given in the same `(z, y, x)` order. The voxel of index
 //! `(i, j, k)` has its centre at physical `(x, y, z) = (k·sx, j·sy, i·sz)`. A 2D image has
 //! `shape[0] == 1` and `dims == 2`.
+//!
+//! Submodules: [`npy`] and [`tiff_io`] (file formats), [`boundary`] (which voxels lie on a label
+//! boundary), [`edt`] (exact anisotropic Euclidean distance transform), [`control_points`]
+//! (SN §A.3.2 sampling), [`phantoms`] (analytic test scenes with their truth).
+
+pub mod boundary;
+pub mod control_points;
+pub mod edt;
+pub mod npy;
+pub mod phantoms;
+pub mod tiff_io;
+
+use std::path::{Path, PathBuf};
 
 use crate::mesh::Label;
+
+pub use boundary::boundaries;
+pub use control_points::{ControlPointKind, ControlPoints, LabelMaximum, control_points, label_maxima};
+pub use edt::distance_to_boundaries;
+
+/// Everything that can go wrong when reading or building a label image. Each variant names the
+/// problem and what would be accepted.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageError {
+    #[error("cannot read {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("cannot write {path}: {source}")]
+    Write { path: PathBuf, source: std::io::Error },
+    #[error("{path} is not a readable TIFF ({message}); a multipage greyscale TIFF stack is accepted")]
+    Tiff { path: PathBuf, message: String },
+    #[error("{path} is not a valid .npy file ({message}); NumPy format versions 1–3 are accepted")]
+    Npy { path: PathBuf, message: String },
+    #[error("{path} is truncated: {expected} bytes of pixel data expected, {found} present")]
+    Truncated { path: PathBuf, expected: u64, found: u64 },
+    #[error("{path}: unknown file extension; .tif, .tiff and .npy are accepted")]
+    UnsupportedExtension { path: PathBuf },
+    #[error("{path}: pixels are floating point ({found}); label images must hold integers (u8, u16, u32, or signed/64-bit integers with values in 0..=4294967295)")]
+    FloatPixels { path: PathBuf, found: String },
+    #[error("{path}: unsupported pixel type {found}; greyscale integers (u8, u16, u32, i8–i64 with values in 0..=4294967295) are accepted")]
+    UnsupportedPixelType { path: PathBuf, found: String },
+    #[error("{path}: the image has {dims} dimensions (shape {shape:?}); only 2D (y, x) and 3D (z, y, x) label images are accepted")]
+    WrongDimensionality { path: PathBuf, dims: usize, shape: Vec<usize> },
+    #[error("{path} declares {count} {what}: the stack is 4D or more; only 2D (y, x) and 3D (z, y, x) label images are accepted (save a single channel and time point)")]
+    ExtraDimensions { path: PathBuf, what: &'static str, count: usize },
+    #[error("{path}: negative label {value} at voxel {index}; labels must be ≥ 0 (0 = exterior)")]
+    NegativeLabel { path: PathBuf, value: i64, index: usize },
+    #[error("{path}: label {value} at voxel {index} exceeds 4294967295; labels must fit in u32")]
+    LabelTooLarge { path: PathBuf, value: u64, index: usize },
+    #[error("the image is empty (shape {shape:?}); at least one voxel along every axis is required")]
+    Empty { shape: [usize; 3] },
+    #[error("the image holds a single label ({label}); at least two labels (e.g. a cell and the exterior 0) are required")]
+    SingleLabel { label: Label },
+    #[error("voxel spacing {spacing:?} (z, y, x) is invalid; every spacing must be a finite number > 0")]
+    InvalidSpacing { spacing: [f64; 3] },
+    #[error("{len} labels do not fill shape {shape:?} ({expected} voxels)")]
+    ShapeMismatch { len: usize, shape: [usize; 3], expected: usize },
+    #[error("{path}: page {page} is {found:?} (width, height) but page 0 is {expected:?}; all pages of a stack must have the same size")]
+    InconsistentPages { path: PathBuf, page: usize, found: (u32, u32), expected: (u32, u32) },
+    #[error("invalid phantom geometry: {reason}")]
+    InvalidPhantom { reason: String },
+    #[error("cannot write labels up to {max} as {format}; use a wider pixel type (u32 holds every label)")]
+    LabelsTooWideForFormat { max: Label, format: &'static str },
+}
 
 /// A validated label image: one `u32` label per voxel (`0` = exterior medium).
 #[derive(Debug, Clone, PartialEq)]
@@ -22,10 +83,49 @@ pub struct LabelImage {
 }
 
 impl LabelImage {
+    /// Builds and validates a label image: `data.len() == nz·ny·nx`, no axis empty, spacing finite
+    /// and > 0, at least two distinct labels. `dims` is 2 when `nz == 1`, else 3.
+    pub fn new(data: Vec<Label>, shape: [usize; 3], spacing: [f64; 3]) -> Result<Self, ImageError> {
+        if shape.contains(&0) {
+            return Err(ImageError::Empty { shape });
+        }
+        let expected = shape.iter().try_fold(1usize, |acc, &n| acc.checked_mul(n));
+        if expected != Some(data.len()) {
+            return Err(ImageError::ShapeMismatch {
+                len: data.len(),
+                shape,
+                expected: expected.unwrap_or(usize::MAX),
+            });
+        }
+        validate_spacing(spacing)?;
+        let first = data[0];
+        if data.iter().all(|&l| l == first) {
+            return Err(ImageError::SingleLabel { label: first });
+        }
+        let dims = if shape[0] == 1 { 2 } else { 3 };
+        Ok(Self { data, shape, spacing, dims })
+    }
+
     /// Linear index of voxel `(i, j, k)` = `(z, y, x)`.
     #[inline]
     pub fn index(&self, i: usize, j: usize, k: usize) -> usize {
         (i * self.shape[1] + j) * self.shape[2] + k
+    }
+    /// Voxel `(i, j, k)` of a linear index (inverse of [`LabelImage::index`]).
+    #[inline]
+    pub fn voxel(&self, index: usize) -> [usize; 3] {
+        let k = index % self.shape[2];
+        let rest = index / self.shape[2];
+        [rest / self.shape[1], rest % self.shape[1], k]
+    }
+    /// Physical centre `(x, y, z) = (k·sx, j·sy, i·sz)` of voxel `(i, j, k)`.
+    #[inline]
+    pub fn position(&self, voxel: [usize; 3]) -> [f64; 3] {
+        [
+            voxel[2] as f64 * self.spacing[2],
+            voxel[1] as f64 * self.spacing[1],
+            voxel[0] as f64 * self.spacing[0],
+        ]
     }
     /// Number of voxels.
     pub fn len(&self) -> usize {
@@ -33,5 +133,89 @@ impl LabelImage {
     }
     pub fn is_empty(&self) -> bool {
         self.data.is_empty()
+    }
+    /// Volume (area in 2D) of one voxel: `sz·sy·sx` (`sy·sx` in 2D).
+    pub fn voxel_volume(&self) -> f64 {
+        let [sz, sy, sx] = self.spacing;
+        if self.dims == 2 { sy * sx } else { sz * sy * sx }
+    }
+    /// Distinct labels present, ascending, with their voxel counts.
+    pub fn label_counts(&self) -> Vec<(Label, usize)> {
+        let mut sorted = self.data.clone();
+        sorted.sort_unstable();
+        let mut out: Vec<(Label, usize)> = Vec::new();
+        for l in sorted {
+            match out.last_mut() {
+                Some((last, n)) if *last == l => *n += 1,
+                _ => out.push((l, 1)),
+            }
+        }
+        out
+    }
+}
+
+/// Checks that every spacing is finite and > 0.
+pub fn validate_spacing(spacing: [f64; 3]) -> Result<(), ImageError> {
+    if spacing.iter().all(|s| s.is_finite() && *s > 0.0) {
+        Ok(())
+    } else {
+        Err(ImageError::InvalidSpacing { spacing })
+    }
+}
+
+/// Reads a label image from a `.tif`/`.tiff` stack or a `.npy` array, chosen by extension
+/// (case-insensitive). Spacing comes from the file's metadata when present (see
+/// [`tiff_io::read_tiff`]; `.npy` carries none and defaults to 1), and `spacing_override`
+/// `(sz, sy, sx)` replaces it when given. The result is validated by [`LabelImage::new`].
+pub fn read_labels(path: &Path, spacing_override: Option<[f64; 3]>) -> Result<LabelImage, ImageError> {
+    if let Some(s) = spacing_override {
+        validate_spacing(s)?;
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    let raw = match ext.as_str() {
+        "tif" | "tiff" => tiff_io::read_tiff(path)?,
+        "npy" => npy::read_npy(path)?,
+        _ => return Err(ImageError::UnsupportedExtension { path: path.to_path_buf() }),
+    };
+    let spacing = spacing_override.unwrap_or(raw.spacing);
+    LabelImage::new(raw.data, raw.shape, spacing)
+}
+
+/// Labels read from a file before validation of their content (label count, spacing).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawLabels {
+    pub data: Vec<Label>,
+    /// `(nz, ny, nx)`, `nz == 1` for 2D.
+    pub shape: [usize; 3],
+    /// `(sz, sy, sx)` from metadata, 1 where absent.
+    pub spacing: [f64; 3],
+}
+
+/// Writes `image` to `path`, the format chosen by extension: `.npy` (`<u4`, or `<u2` when
+/// `narrow` and every label ≤ 65535) or `.tif`/`.tiff` (u32 or, when `narrow`, u16 pages with
+/// ImageJ spacing metadata).
+pub fn write_labels(path: &Path, image: &LabelImage, narrow: bool) -> Result<(), ImageError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    match ext.as_str() {
+        "tif" | "tiff" => {
+            if narrow {
+                tiff_io::write_tiff_u16(path, image)
+            } else {
+                tiff_io::write_tiff_u32(path, image)
+            }
+        }
+        "npy" => {
+            let dtype = if narrow { npy::NpyWriteType::U2 } else { npy::NpyWriteType::U4 };
+            npy::write_npy(path, image, dtype)
+        }
+        _ => Err(ImageError::UnsupportedExtension { path: path.to_path_buf() }),
     }
 }

@@ -1,0 +1,94 @@
+//! Label boundaries (SN §A.3.1): which voxels touch another label.
+//!
+//! A voxel is a **boundary voxel** when at least one of its face neighbours — 6-connectivity in
+//! 3D (±x, ±y, ±z), 4-connectivity in 2D (±x, ±y) — holds a different label. Both sides of an
+//! interface are therefore marked (a "thick" boundary, two voxels wide), as with scikit-image's
+//! `find_boundaries(mode="thick")` restricted to face neighbours. The image border does **not**
+//! count as a boundary: outside the image is unknown, not exterior, so a cell cut by the image
+//! box gets no boundary voxels (and no control points) on its cut face; the mesher closes it with
+//! the tessellation's hull instead.
+
+use rayon::prelude::*;
+
+use super::LabelImage;
+
+/// The face-neighbour offsets used everywhere in the crate: `(di, dj, dk)`; the z offsets are
+/// only used when `dims == 3`.
+pub const FACE_NEIGHBOURS: [[isize; 3]; 6] =
+    [[0, 0, -1], [0, 0, 1], [0, -1, 0], [0, 1, 0], [-1, 0, 0], [1, 0, 0]];
+
+/// Calls `f(neighbour_index)` for each face neighbour of voxel `(i, j, k)` inside the image
+/// (4 in 2D, 6 in 3D).
+#[inline]
+pub fn for_each_face_neighbour(image: &LabelImage, [i, j, k]: [usize; 3], mut f: impl FnMut(usize)) {
+    let [nz, ny, nx] = image.shape;
+    let idx = image.index(i, j, k);
+    if k > 0 {
+        f(idx - 1);
+    }
+    if k + 1 < nx {
+        f(idx + 1);
+    }
+    if j > 0 {
+        f(idx - nx);
+    }
+    if j + 1 < ny {
+        f(idx + nx);
+    }
+    if image.dims == 3 {
+        if i > 0 {
+            f(idx - nx * ny);
+        }
+        if i + 1 < nz {
+            f(idx + nx * ny);
+        }
+    }
+}
+
+/// Boundary mask, C-order like `image.data`: `true` where a face neighbour has another label
+/// (see the module documentation). Parallel over z slices.
+pub fn boundaries(image: &LabelImage) -> Vec<bool> {
+    let [_, ny, nx] = image.shape;
+    let mut mask = vec![false; image.len()];
+    mask.par_chunks_mut(ny * nx).enumerate().for_each(|(i, slice)| {
+        for j in 0..ny {
+            for k in 0..nx {
+                let idx = image.index(i, j, k);
+                let l = image.data[idx];
+                let mut differs = false;
+                for_each_face_neighbour(image, [i, j, k], |n| differs |= image.data[n] != l);
+                slice[j * nx + k] = differs;
+            }
+        }
+    });
+    mask
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn two_halves_give_a_two_voxel_band() {
+        // 2D 4×6 image, left half 1, right half 2: columns 2 and 3 are the boundary.
+        let data: Vec<u32> = (0..24).map(|i| if i % 6 < 3 { 1 } else { 2 }).collect();
+        let image = LabelImage::new(data, [1, 4, 6], [1.0; 3]).unwrap();
+        let mask = boundaries(&image);
+        for (i, &m) in mask.iter().enumerate() {
+            assert_eq!(m, i % 6 == 2 || i % 6 == 3, "voxel {i}");
+        }
+    }
+
+    #[test]
+    fn diagonal_contact_is_not_a_boundary() {
+        // 3D 3×3×3 of label 1 with one corner voxel of label 2: only the corner and its three
+        // face neighbours are marked; edge and vertex neighbours are not.
+        let mut data = vec![1u32; 27];
+        data[0] = 2; // corner (0,0,0)
+        let image = LabelImage::new(data, [3, 3, 3], [1.0; 3]).unwrap();
+        let mask = boundaries(&image);
+        let marked: Vec<usize> = (0..27).filter(|&i| mask[i]).collect();
+        // the corner and its three face neighbours (0,0,1), (0,1,0), (1,0,0)
+        assert_eq!(marked, vec![0, 1, 3, 9]);
+    }
+}

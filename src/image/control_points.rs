@@ -1,0 +1,263 @@
+//! Control points of the Delaunay-watershed tessellation (SN §A.3.2), deterministic.
+//!
+//! The resolution knob is `min_distance = d` (voxels along the finest axis). Per axis a it gives
+//! a physical-isotropic size `b_a = max(1, round(d·s_min/s_a))` voxels (s = spacing, s_min the
+//! finest spacing of the image's axes; the z axis of a 2D image has size 1), so that a coarse
+//! z axis is not over-sampled in physical terms.
+//!
+//! Points, all at voxel centres, returned in physical `(x, y, z)` (see [`super`]):
+//! 1. **Boundary points** — the EDT minima. Every boundary voxel has EDT 0, so the minima form
+//!    plateaus and the local-minimum test of a min-pool (the peer's `maxpool3d`) keeps all of
+//!    them; the peer then thins them with a random dither. Here the plateau is thinned
+//!    deterministically: the grid is cut into blocks of `b_z × b_y × b_x` voxels aligned at the
+//!    origin, and each block that holds boundary voxels contributes exactly one, the smallest by
+//!    the key (−score, squared physical distance to the block centre, linear index), where
+//!    score = number of distinct labels among the voxel and its face neighbours, plus one when
+//!    the voxel lies on the image border. Junction voxels (3+ labels) and the points where an
+//!    interface meets the image box are therefore preferred, and points spread evenly over the
+//!    interfaces.
+//! 2. **Interior points** — local maxima of the EDT over the window of half-widths
+//!    `h_a = max(1, round(((d−1)/2)·s_min/s_a))` (a `d³` window for odd d and isotropic
+//!    spacing), comparing only voxels of the same label: voxel p (EDT > 0) is kept when every
+//!    other same-label voxel q in its window has `EDT(q) < EDT(p)`, or `EDT(q) = EDT(p)` and
+//!    `index(q) > index(p)` (ties broken by index). They regularise the tessellation inside cells.
+//! 3. **Box corners** — the 4 (2D) or 8 (3D) corner voxels, so the tessellation covers the whole
+//!    image box. Nothing else is placed on the box: the point budget goes to real interfaces.
+//!
+//! No randomness; the result is independent of the thread count (per-slab results are
+//! concatenated in slab order, then sorted by voxel index).
+
+use std::collections::HashMap;
+
+use rayon::prelude::*;
+
+use super::LabelImage;
+use super::boundary::for_each_face_neighbour;
+use crate::mesh::Label;
+
+/// Why a control point was chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ControlPointKind {
+    /// A boundary voxel (EDT minimum).
+    Boundary,
+    /// A local EDT maximum inside a label region.
+    Interior,
+    /// A corner of the image box (that is neither of the above).
+    Corner,
+}
+
+/// Control points sorted by voxel index; the three vectors run in parallel.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ControlPoints {
+    /// Physical `(x, y, z)` of the voxel centre (`z = 0` in 2D).
+    pub points: Vec<[f64; 3]>,
+    /// Linear voxel index (C order).
+    pub voxels: Vec<usize>,
+    pub kinds: Vec<ControlPointKind>,
+}
+
+impl ControlPoints {
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+}
+
+/// Block sizes `b` and window half-widths `h` (z, y, x) for `min_distance` (see module docs).
+pub fn resolution_sizes(image: &LabelImage, min_distance: usize) -> ([usize; 3], [usize; 3]) {
+    let d = min_distance.max(1) as f64;
+    let active = |a: usize| image.dims == 3 || a > 0;
+    let s_min = (0..3).filter(|&a| active(a)).map(|a| image.spacing[a]).fold(f64::INFINITY, f64::min);
+    let mut block = [1; 3];
+    let mut half = [0; 3];
+    for a in (0..3).filter(|&a| active(a)) {
+        let ratio = s_min / image.spacing[a];
+        block[a] = ((d * ratio).round() as usize).max(1);
+        half[a] = ((((d - 1.0) / 2.0) * ratio).round() as usize).max(1);
+    }
+    (block, half)
+}
+
+/// Number of distinct labels among voxel `v` and its face neighbours, plus one on the border.
+fn junction_score(image: &LabelImage, v: [usize; 3]) -> usize {
+    let mut labels: [Label; 7] = [0; 7];
+    labels[0] = image.data[image.index(v[0], v[1], v[2])];
+    let mut n = 1;
+    for_each_face_neighbour(image, v, |q| {
+        let l = image.data[q];
+        if !labels[..n].contains(&l) {
+            labels[n] = l;
+            n += 1;
+        }
+    });
+    let [nz, ny, nx] = image.shape;
+    let on_border = v[1] == 0 || v[1] + 1 == ny || v[2] == 0 || v[2] + 1 == nx
+        || (image.dims == 3 && (v[0] == 0 || v[0] + 1 == nz));
+    n + on_border as usize
+}
+
+/// Boundary points: one per block (see the module documentation).
+fn boundary_points(image: &LabelImage, boundary: &[bool], block: [usize; 3]) -> Vec<usize> {
+    let [nz, ny, nx] = image.shape;
+    let [sz, sy, sx] = image.spacing;
+    let slabs = nz.div_ceil(block[0]);
+    let per_slab: Vec<Vec<usize>> = (0..slabs)
+        .into_par_iter()
+        .map(|bi| {
+            let mut out = Vec::new();
+            let (i0, i1) = (bi * block[0], ((bi + 1) * block[0]).min(nz));
+            for j0 in (0..ny).step_by(block[1]) {
+                let j1 = (j0 + block[1]).min(ny);
+                for k0 in (0..nx).step_by(block[2]) {
+                    let k1 = (k0 + block[2]).min(nx);
+                    let centre = [(i0 + i1 - 1) as f64 / 2.0, (j0 + j1 - 1) as f64 / 2.0, (k0 + k1 - 1) as f64 / 2.0];
+                    let mut best: Option<(std::cmp::Reverse<usize>, f64, usize)> = None;
+                    for i in i0..i1 {
+                        for j in j0..j1 {
+                            for k in k0..k1 {
+                                let idx = image.index(i, j, k);
+                                if !boundary[idx] {
+                                    continue;
+                                }
+                                let score = junction_score(image, [i, j, k]);
+                                let d2 = ((i as f64 - centre[0]) * sz).powi(2)
+                                    + ((j as f64 - centre[1]) * sy).powi(2)
+                                    + ((k as f64 - centre[2]) * sx).powi(2);
+                                let key = (std::cmp::Reverse(score), d2, idx);
+                                if best.is_none_or(|b| key.partial_cmp(&b) == Some(std::cmp::Ordering::Less)) {
+                                    best = Some(key);
+                                }
+                            }
+                        }
+                    }
+                    if let Some((_, _, idx)) = best {
+                        out.push(idx);
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    per_slab.concat()
+}
+
+/// Interior points: same-label local EDT maxima over the half-width window `half`.
+fn interior_points(image: &LabelImage, edt: &[f32], half: [usize; 3]) -> Vec<usize> {
+    let [nz, ny, nx] = image.shape;
+    let beats = |q: usize, p: usize| edt[q] > edt[p] || (edt[q] == edt[p] && q < p);
+    let per_slice: Vec<Vec<usize>> = (0..nz)
+        .into_par_iter()
+        .map(|i| {
+            let mut out = Vec::new();
+            for j in 0..ny {
+                for k in 0..nx {
+                    let p = image.index(i, j, k);
+                    if edt[p] <= 0.0 {
+                        continue;
+                    }
+                    let label = image.data[p];
+                    // Cheap rejection by the face neighbours first.
+                    let mut beaten = false;
+                    for_each_face_neighbour(image, [i, j, k], |q| beaten |= image.data[q] == label && beats(q, p));
+                    if beaten {
+                        continue;
+                    }
+                    let range = |c: usize, h: usize, n: usize| c.saturating_sub(h)..(c + h + 1).min(n);
+                    let zr = if image.dims == 3 { range(i, half[0], nz) } else { i..i + 1 };
+                    'window: for qi in zr {
+                        for qj in range(j, half[1], ny) {
+                            for qk in range(k, half[2], nx) {
+                                let q = image.index(qi, qj, qk);
+                                if q != p && image.data[q] == label && beats(q, p) {
+                                    beaten = true;
+                                    break 'window;
+                                }
+                            }
+                        }
+                    }
+                    if !beaten {
+                        out.push(p);
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    per_slice.concat()
+}
+
+/// Control points of `image` for resolution `min_distance` (see the module documentation), from
+/// its boundary mask and EDT.
+pub fn control_points(image: &LabelImage, boundary: &[bool], edt: &[f32], min_distance: usize) -> ControlPoints {
+    let (block, half) = resolution_sizes(image, min_distance);
+    let mut chosen: Vec<(usize, ControlPointKind)> = boundary_points(image, boundary, block)
+        .into_iter()
+        .map(|v| (v, ControlPointKind::Boundary))
+        .chain(interior_points(image, edt, half).into_iter().map(|v| (v, ControlPointKind::Interior)))
+        .collect();
+    let [nz, ny, nx] = image.shape;
+    let zs: &[usize] = if image.dims == 3 { &[0, nz - 1] } else { &[0] };
+    for &i in zs {
+        for j in [0, ny - 1] {
+            for k in [0, nx - 1] {
+                chosen.push((image.index(i, j, k), ControlPointKind::Corner));
+            }
+        }
+    }
+    // Sort by voxel, keeping the first kind (boundary before interior before corner).
+    chosen.sort_by_key(|&(v, kind)| (v, kind as u8));
+    chosen.dedup_by_key(|&mut (v, _)| v);
+    let mut out = ControlPoints::default();
+    for (v, kind) in chosen {
+        out.points.push(image.position(image.voxel(v)));
+        out.voxels.push(v);
+        out.kinds.push(kind);
+    }
+    out
+}
+
+/// The EDT maximum of one label region: the seed target of the watershed (SN §A.3.5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LabelMaximum {
+    pub label: Label,
+    /// Linear index of the voxel (largest EDT of the label; ties → smallest index).
+    pub voxel: usize,
+    /// Its EDT value.
+    pub distance: f32,
+    /// Physical `(x, y, z)` of the voxel centre.
+    pub position: [f64; 3],
+}
+
+/// For each label present (ascending), the voxel of largest EDT, ties broken by smallest index.
+pub fn label_maxima(image: &LabelImage, edt: &[f32]) -> Vec<LabelMaximum> {
+    let better = |a: (f32, usize), b: (f32, usize)| a.0 > b.0 || (a.0 == b.0 && a.1 < b.1);
+    let chunk = 1 << 16;
+    let partial: Vec<HashMap<Label, (f32, usize)>> = image
+        .data
+        .par_chunks(chunk)
+        .enumerate()
+        .map(|(c, labels)| {
+            let mut best: HashMap<Label, (f32, usize)> = HashMap::new();
+            for (o, &l) in labels.iter().enumerate() {
+                let idx = c * chunk + o;
+                let cand = (edt[idx], idx);
+                best.entry(l).and_modify(|b| if better(cand, *b) { *b = cand }).or_insert(cand);
+            }
+            best
+        })
+        .collect();
+    let mut merged: HashMap<Label, (f32, usize)> = HashMap::new();
+    for map in partial {
+        for (l, cand) in map {
+            merged.entry(l).and_modify(|b| if better(cand, *b) { *b = cand }).or_insert(cand);
+        }
+    }
+    let mut out: Vec<LabelMaximum> = merged
+        .into_iter()
+        .map(|(label, (distance, voxel))| LabelMaximum { label, voxel, distance, position: image.position(image.voxel(voxel)) })
+        .collect();
+    out.sort_by_key(|m| m.label);
+    out
+}

@@ -1,0 +1,319 @@
+//! Hand-written NumPy `.npy` reader and writer for label arrays (no dependency).
+//!
+//! Read: format versions 1.0, 2.0 and 3.0; `descr` one of `u1 u2 u4 u8 i1 i2 i4 i8` in little
+//! (`<`), big (`>`) or not-applicable (`|`) byte order; C or Fortran order; 2D `(y, x)` or 3D
+//! `(z, y, x)` shapes. Values are range-checked into `u32` labels ≥ 0. Floats, booleans and other
+//! types are rejected with a clear error. The header's shape is checked against the file size
+//! before anything is allocated, so a corrupt count cannot trigger a huge allocation.
+//! Write: version 1.0, C order, `<u2` or `<u4`.
+
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Write};
+use std::path::Path;
+
+use super::{ImageError, LabelImage, RawLabels};
+use crate::mesh::Label;
+
+const MAGIC: &[u8; 6] = b"\x93NUMPY";
+
+/// Element type accepted in a `.npy` file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Dtype {
+    signed: bool,
+    bytes: usize,
+    big_endian: bool,
+}
+
+/// Parsed `.npy` header.
+#[derive(Debug, Clone, PartialEq)]
+struct Header {
+    dtype: Dtype,
+    fortran_order: bool,
+    shape: Vec<usize>,
+}
+
+fn npy_err(path: &Path, message: impl Into<String>) -> ImageError {
+    ImageError::Npy { path: path.to_path_buf(), message: message.into() }
+}
+
+/// Value of `key` in the header dictionary text, up to the next top-level `,` or `}`
+/// (parentheses are kept together so tuples survive).
+fn dict_value<'a>(text: &'a str, key: &str) -> Option<&'a str> {
+    let pattern_single = format!("'{key}'");
+    let pattern_double = format!("\"{key}\"");
+    let start = text.find(&pattern_single).map(|p| p + pattern_single.len())
+        .or_else(|| text.find(&pattern_double).map(|p| p + pattern_double.len()))?;
+    let rest = text[start..].trim_start();
+    let rest = rest.strip_prefix(':')?.trim_start();
+    let mut depth = 0usize;
+    for (i, c) in rest.char_indices() {
+        match c {
+            '(' | '[' => depth += 1,
+            ')' | ']' => {
+                if depth == 0 {
+                    return Some(rest[..i].trim());
+                }
+                depth -= 1;
+                if depth == 0 {
+                    return Some(rest[..=i].trim());
+                }
+            }
+            ',' | '}' if depth == 0 => return Some(rest[..i].trim()),
+            _ => {}
+        }
+    }
+    None
+}
+
+fn parse_header(path: &Path, text: &str) -> Result<Header, ImageError> {
+    let descr = dict_value(text, "descr").ok_or_else(|| npy_err(path, "header has no 'descr'"))?;
+    let descr = descr.trim_matches(|c| c == '\'' || c == '"');
+    let (order, code) = match descr.chars().next() {
+        Some(c @ ('<' | '>' | '|' | '=')) => (c, &descr[1..]),
+        _ => ('|', descr),
+    };
+    let kind = code.chars().next().unwrap_or('?');
+    let bytes: usize = code.get(1..).and_then(|s| s.parse().ok()).unwrap_or(0);
+    match kind {
+        'f' | 'c' => {
+            return Err(ImageError::FloatPixels { path: path.to_path_buf(), found: descr.to_string() });
+        }
+        'u' | 'i' if matches!(bytes, 1 | 2 | 4 | 8) => {}
+        _ => {
+            return Err(ImageError::UnsupportedPixelType {
+                path: path.to_path_buf(),
+                found: format!("numpy dtype '{descr}'"),
+            });
+        }
+    }
+    let big_endian = order == '>' || (order == '=' && cfg!(target_endian = "big"));
+    let dtype = Dtype { signed: kind == 'i', bytes, big_endian };
+    let fortran = dict_value(text, "fortran_order")
+        .ok_or_else(|| npy_err(path, "header has no 'fortran_order'"))?;
+    let fortran_order = match fortran {
+        "True" => true,
+        "False" => false,
+        other => return Err(npy_err(path, format!("fortran_order is '{other}', expected True or False"))),
+    };
+    let shape_text = dict_value(text, "shape").ok_or_else(|| npy_err(path, "header has no 'shape'"))?;
+    let inner = shape_text
+        .strip_prefix('(')
+        .and_then(|s| s.strip_suffix(')'))
+        .ok_or_else(|| npy_err(path, format!("shape '{shape_text}' is not a tuple")))?;
+    let mut shape = Vec::new();
+    for part in inner.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let n = part
+            .trim_end_matches('L')
+            .parse::<usize>()
+            .map_err(|_| npy_err(path, format!("shape entry '{part}' is not a non-negative integer")))?;
+        shape.push(n);
+    }
+    Ok(Header { dtype, fortran_order, shape })
+}
+
+/// Decodes one element of `dtype` from `bytes` into an `i128` (wide enough for u8..i64).
+#[inline]
+fn decode(dtype: Dtype, b: &[u8]) -> i128 {
+    let mut buf = [0u8; 8];
+    if dtype.big_endian {
+        for (dst, src) in buf.iter_mut().zip(b.iter().rev()) {
+            *dst = *src;
+        }
+    } else {
+        buf[..dtype.bytes].copy_from_slice(b);
+    }
+    let raw = u64::from_le_bytes(buf);
+    if dtype.signed {
+        let shift = 64 - 8 * dtype.bytes as u32;
+        (((raw << shift) as i64) >> shift) as i128
+    } else {
+        raw as i128
+    }
+}
+
+/// Reads a `.npy` label array (see the module documentation for what is accepted). Spacing is
+/// `(1, 1, 1)`: the format carries none.
+pub fn read_npy(path: &Path) -> Result<RawLabels, ImageError> {
+    let io_err = |source| ImageError::Io { path: path.to_path_buf(), source };
+    let file = File::open(path).map_err(io_err)?;
+    let file_len = file.metadata().map_err(io_err)?.len();
+    let mut r = BufReader::with_capacity(1 << 20, file);
+    let mut preamble = [0u8; 8];
+    r.read_exact(&mut preamble).map_err(|_| npy_err(path, "file shorter than the .npy preamble"))?;
+    if &preamble[..6] != MAGIC {
+        return Err(npy_err(path, "missing the \\x93NUMPY magic string"));
+    }
+    let major = preamble[6];
+    let header_len = match major {
+        1 => {
+            let mut b = [0u8; 2];
+            r.read_exact(&mut b).map_err(|_| npy_err(path, "truncated header length"))?;
+            u16::from_le_bytes(b) as u64
+        }
+        2 | 3 => {
+            let mut b = [0u8; 4];
+            r.read_exact(&mut b).map_err(|_| npy_err(path, "truncated header length"))?;
+            u32::from_le_bytes(b) as u64
+        }
+        v => return Err(npy_err(path, format!("format version {v} is unknown"))),
+    };
+    let data_start = 8 + if major == 1 { 2 } else { 4 } + header_len;
+    if data_start > file_len {
+        return Err(npy_err(path, "header length runs past the end of the file"));
+    }
+    let mut header_bytes = vec![0u8; header_len as usize];
+    r.read_exact(&mut header_bytes).map_err(|_| npy_err(path, "truncated header"))?;
+    let text = String::from_utf8_lossy(&header_bytes);
+    let header = parse_header(path, &text)?;
+    let ndim = header.shape.len();
+    if ndim != 2 && ndim != 3 {
+        return Err(ImageError::WrongDimensionality { path: path.to_path_buf(), dims: ndim, shape: header.shape });
+    }
+    let shape = if ndim == 2 {
+        [1, header.shape[0], header.shape[1]]
+    } else {
+        [header.shape[0], header.shape[1], header.shape[2]]
+    };
+    if shape.contains(&0) {
+        return Err(ImageError::Empty { shape });
+    }
+    let count = shape.iter().try_fold(1u64, |acc, &n| acc.checked_mul(n as u64));
+    let expected = count.and_then(|c| c.checked_mul(header.dtype.bytes as u64));
+    let found = file_len - data_start;
+    match expected {
+        Some(e) if e <= found => {}
+        _ => {
+            return Err(ImageError::Truncated {
+                path: path.to_path_buf(),
+                expected: expected.unwrap_or(u64::MAX),
+                found,
+            });
+        }
+    }
+    let count = count.unwrap_or(0) as usize;
+    let mut values: Vec<Label> = Vec::with_capacity(count);
+    let item = header.dtype.bytes;
+    let mut chunk = vec![0u8; item * 65536];
+    let mut remaining = count;
+    while remaining > 0 {
+        let n = remaining.min(65536);
+        let bytes = &mut chunk[..n * item];
+        r.read_exact(bytes).map_err(io_err)?;
+        for b in bytes.chunks_exact(item) {
+            let v = decode(header.dtype, b);
+            let index = values.len();
+            if v < 0 {
+                // A Fortran-ordered file reports the file position; convert to the C index.
+                let index = if header.fortran_order { fortran_to_c(index, shape) } else { index };
+                return Err(ImageError::NegativeLabel { path: path.to_path_buf(), value: v as i64, index });
+            }
+            if v > Label::MAX as i128 {
+                let index = if header.fortran_order { fortran_to_c(index, shape) } else { index };
+                return Err(ImageError::LabelTooLarge { path: path.to_path_buf(), value: v as u64, index });
+            }
+            values.push(v as Label);
+        }
+        remaining -= n;
+    }
+    let data = if header.fortran_order && ndim >= 2 { transpose_fortran(&values, shape, ndim) } else { values };
+    Ok(RawLabels { data, shape, spacing: [1.0; 3] })
+}
+
+/// The C-order index of the element stored at Fortran position `pos` of a `shape` array.
+fn fortran_to_c(pos: usize, shape: [usize; 3]) -> usize {
+    // Fortran order: first axis fastest.
+    let [nz, ny, _] = shape;
+    let i = pos % nz;
+    let j = (pos / nz) % ny;
+    let k = pos / (nz * ny);
+    (i * ny + j) * shape[2] + k
+}
+
+/// Reorders Fortran-order values (first axis fastest) into C order.
+fn transpose_fortran(values: &[Label], shape: [usize; 3], ndim: usize) -> Vec<Label> {
+    let [nz, ny, nx] = shape;
+    let mut out = vec![0; values.len()];
+    if ndim == 2 {
+        // 2D array (ny, nx) in Fortran order: y fastest.
+        for k in 0..nx {
+            for j in 0..ny {
+                out[j * nx + k] = values[k * ny + j];
+            }
+        }
+    } else {
+        for k in 0..nx {
+            for j in 0..ny {
+                for i in 0..nz {
+                    out[(i * ny + j) * nx + k] = values[(k * ny + j) * nz + i];
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Element type written by [`write_npy`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NpyWriteType {
+    /// `<u2`: every label must be ≤ 65535.
+    U2,
+    /// `<u4`.
+    U4,
+}
+
+/// Writes `image` as a version-1.0, C-order `.npy` array of shape `(ny, nx)` (2D) or
+/// `(nz, ny, nx)` (3D).
+pub fn write_npy(path: &Path, image: &LabelImage, dtype: NpyWriteType) -> Result<(), ImageError> {
+    let max = image.data.iter().copied().max().unwrap_or(0);
+    if dtype == NpyWriteType::U2 && max > u16::MAX as Label {
+        return Err(ImageError::LabelsTooWideForFormat { max, format: "npy <u2" });
+    }
+    let [nz, ny, nx] = image.shape;
+    let shape = if image.dims == 2 { format!("({ny}, {nx})") } else { format!("({nz}, {ny}, {nx})") };
+    let descr = match dtype {
+        NpyWriteType::U2 => "<u2",
+        NpyWriteType::U4 => "<u4",
+    };
+    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
+    // Pad so that magic + version + length + header (+ newline) is a multiple of 64 bytes.
+    let unpadded = 10 + header.len() + 1;
+    header.push_str(&" ".repeat((64 - unpadded % 64) % 64));
+    header.push('\n');
+    let werr = |source| ImageError::Write { path: path.to_path_buf(), source };
+    let mut w = BufWriter::new(File::create(path).map_err(werr)?);
+    w.write_all(MAGIC).map_err(werr)?;
+    w.write_all(&[1, 0]).map_err(werr)?;
+    w.write_all(&(header.len() as u16).to_le_bytes()).map_err(werr)?;
+    w.write_all(header.as_bytes()).map_err(werr)?;
+    for &l in &image.data {
+        match dtype {
+            NpyWriteType::U2 => w.write_all(&(l as u16).to_le_bytes()),
+            NpyWriteType::U4 => w.write_all(&l.to_le_bytes()),
+        }
+        .map_err(werr)?;
+    }
+    w.flush().map_err(werr)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dict_values_are_extracted() {
+        let h = "{'descr': '<u2', 'fortran_order': False, 'shape': (3, 4, 5), }";
+        assert_eq!(dict_value(h, "descr"), Some("'<u2'"));
+        assert_eq!(dict_value(h, "fortran_order"), Some("False"));
+        assert_eq!(dict_value(h, "shape"), Some("(3, 4, 5)"));
+    }
+
+    #[test]
+    fn decode_signed_and_big_endian() {
+        let d = Dtype { signed: true, bytes: 2, big_endian: true };
+        assert_eq!(decode(d, &[0xff, 0xfe]), -2);
+        let d = Dtype { signed: false, bytes: 4, big_endian: false };
+        assert_eq!(decode(d, &[1, 0, 0, 0x80]), 0x8000_0001);
+        let d = Dtype { signed: true, bytes: 8, big_endian: false };
+        assert_eq!(decode(d, &(-5i64).to_le_bytes()), -5);
+    }
+}
