@@ -163,7 +163,9 @@ pub fn symmetric_doublet(shape: [usize; 3], spacing: [f64; 3], radius: f64, sepa
 /// `V1 = B1 − cap(r1, r1 − x0) − cap(r3, r3 − (c3 − x0))`, `V2 = B2 − cap(r2, r2 − (D − x0)) +
 /// cap(r3, r3 − (c3 − x0))`. Angles at the junction point `P = (x0, ρ)` of the meridian plane,
 /// from the arc tangents leaving P — exterior arc of B1 `(−ρ, x0)/r1`, exterior arc of B2
-/// `(ρ, D − x0)/r2`, interface `(−ρ, x0 − c3)/r3` — as differences of their polar angles.
+/// `(ρ, D − x0)/r2`, interface `(−ρ, x0 − c3)/r3` — as differences of their polar angles
+/// (counter-clockwise: exterior from B's tangent to A's, cell 1 from A's to the interface's,
+/// cell 2 from the interface's to B's).
 pub fn asymmetric_doublet_general(shape: [usize; 3], spacing: [f64; 3], r1: f64, r2: f64, separation: f64, r3: f64) -> Result<Phantom, ImageError> {
     let d = separation;
     if !(r1 > r2 && r2 > 0.0 && d > r1 - r2 && d < r1 + r2) {
@@ -198,9 +200,10 @@ pub fn asymmetric_doublet_general(shape: [usize; 3], spacing: [f64; 3], r1: f64,
     let phi_a = polar([-rho, x0]);
     let phi_b = polar([rho, d - x0]);
     let phi_c = polar([-rho, x0 - c3]);
-    let theta_e = phi_a - phi_b;
-    let theta_1 = phi_c - phi_a;
-    let theta_2 = 2.0 * std::f64::consts::PI - (phi_c - phi_b);
+    let tau = 2.0 * std::f64::consts::PI;
+    let theta_e = (phi_a - phi_b).rem_euclid(tau);
+    let theta_1 = (phi_c - phi_a).rem_euclid(tau);
+    let theta_2 = (phi_b - phi_c).rem_euclid(tau);
     let truth = PhantomTruth {
         volumes: vec![(1, v1), (2, v2)],
         junctions: vec![JunctionTruth {
