@@ -1,1 +1,58 @@
-//! Delaunay-watershed mesher (under construction)
+//! Native Delaunay-watershed mesher (SN §A.3): label image → multimaterial mesh (3D) or
+//! multimaterial curves (2D).
+//!
+//! Shared pieces: [`graph`] (dual graph of a tessellation as plain arrays, facet sample
+//! patterns) and [`watershed`] (seed placement without collisions, maximum-spanning-forest
+//! flood). [`dw2d`] is the 2D mesher over spade's triangulation; the 3D mesher reuses the same
+//! graph and watershed over the crate's own tetrahedralisation.
+
+pub mod dw2d;
+pub mod graph;
+pub mod watershed;
+
+pub use dw2d::{Dw2dMesh, mesh_2d};
+
+use crate::curves::CurvesError;
+
+/// Options of the Delaunay-watershed mesher.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DwOptions {
+    /// Resolution knob `d` (voxels along the finest axis): the size of the blocks that thin the
+    /// boundary points and of the window of the interior EDT maxima; see
+    /// [`crate::image::control_points`]. Smaller is finer. Default 3 (the peer's `min_distance`).
+    pub min_distance: usize,
+}
+
+impl Default for DwOptions {
+    fn default() -> Self {
+        Self { min_distance: 3 }
+    }
+}
+
+/// Wall time of each stage, in order, in seconds.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StageTimings(pub Vec<(&'static str, f64)>);
+
+impl StageTimings {
+    pub fn push(&mut self, stage: &'static str, seconds: f64) {
+        self.0.push((stage, seconds));
+    }
+    pub fn total(&self) -> f64 {
+        self.0.iter().map(|s| s.1).sum()
+    }
+}
+
+/// Errors of the Delaunay-watershed mesher.
+#[derive(Debug, thiserror::Error)]
+pub enum DwError {
+    #[error("the 2D mesher needs a 2D image (nz = 1), got shape {shape:?}")]
+    NotTwoDimensional { shape: [usize; 3] },
+    #[error("the triangulation failed: {message}")]
+    Triangulation { message: String },
+    #[error("the {points} control points are collinear (image one voxel thick?); a 2D image needs at least 2 voxels along x and y")]
+    Degenerate { points: usize },
+    #[error("{labels} labels but only {simplices} simplices: lower --min-distance so that every label can get its own seed")]
+    TooFewSimplices { simplices: usize, labels: usize },
+    #[error("the extracted curves are inconsistent: {0}")]
+    Curves(CurvesError),
+}

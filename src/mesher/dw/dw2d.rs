@@ -1,0 +1,171 @@
+//! The 2D Delaunay-watershed mesher: label image `(y, x)` → [`MultiMaterialCurves`].
+//!
+//! Stages (SN §A.3): boundaries and EDT → control points → Delaunay triangulation (spade
+//! `bulk_load`) → dual graph of triangles weighted by the mean EDT on their shared edge
+//! ([`super::graph::edge_samples`]) → seeded watershed ([`super::watershed`]) → extraction of the
+//! edges between differently labelled triangles, plus the hull edges of non-exterior triangles
+//! (closing cells cut by the image box), oriented per the [`MultiMaterialCurves`] convention.
+
+use std::time::Instant;
+
+use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
+
+use super::graph::{DualGraph, compute_weights, edge_samples, facet_weight};
+use super::watershed::{place_seeds, seeded_msf};
+use super::{DwError, DwOptions, StageTimings};
+use crate::curves::MultiMaterialCurves;
+use crate::image::{self, LabelImage};
+use crate::mesh::Label;
+
+/// A control point in the triangulation, remembering its index in the control-point list.
+#[derive(Debug, Clone, Copy)]
+struct Site {
+    position: Point2<f64>,
+    id: u32,
+}
+
+impl HasPosition for Site {
+    type Scalar = f64;
+    fn position(&self) -> Point2<f64> {
+        self.position
+    }
+}
+
+/// Result of [`mesh_2d`]: the curves and what was built on the way.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dw2dMesh {
+    pub curves: MultiMaterialCurves,
+    /// Number of control points triangulated.
+    pub control_points: usize,
+    /// Number of triangles (dual-graph nodes).
+    pub triangles: usize,
+    /// Seed triangle of each label, `(label, triangle)`, labels ascending.
+    pub seeds: Vec<(Label, u32)>,
+    pub timings: StageTimings,
+}
+
+/// Nearest voxel's label to a physical point (clamped into the image).
+fn label_at(image: &LabelImage, p: [f64; 3]) -> Label {
+    let [_, ny, nx] = image.shape;
+    let k = ((p[0] / image.spacing[2]).round().max(0.0) as usize).min(nx - 1);
+    let j = ((p[1] / image.spacing[1]).round().max(0.0) as usize).min(ny - 1);
+    image.data[image.index(0, j, k)]
+}
+
+/// Meshes a 2D label image (see the module documentation). Vertices of the result are control
+/// points (voxel centres, physical `(x, y)`); unused ones are dropped, the rest keep the control
+/// points' order (by voxel index). Deterministic regardless of the thread count.
+pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwError> {
+    if image.dims != 2 {
+        return Err(DwError::NotTwoDimensional { shape: image.shape });
+    }
+    let mut timings = StageTimings::default();
+    let clock = Instant::now();
+    let mask = image::boundaries(image);
+    let edt = image::distance_to_boundaries(image, &mask);
+    timings.push("edt", clock.elapsed().as_secs_f64());
+
+    let clock = Instant::now();
+    let cp = image::control_points(image, &mask, &edt, options.min_distance);
+    drop(mask);
+    let maxima = image::label_maxima(image, &edt);
+    timings.push("control_points", clock.elapsed().as_secs_f64());
+
+    let clock = Instant::now();
+    let sites: Vec<Site> = cp
+        .points
+        .iter()
+        .enumerate()
+        .map(|(n, p)| Site { position: Point2::new(p[0], p[1]), id: n as u32 })
+        .collect();
+    let tri = DelaunayTriangulation::<Site>::bulk_load(sites)
+        .map_err(|e| DwError::Triangulation { message: format!("{e:?}") })?;
+    if tri.num_inner_faces() == 0 {
+        return Err(DwError::Degenerate { points: cp.len() });
+    }
+    timings.push("triangulation", clock.elapsed().as_secs_f64());
+
+    // Dual graph: node = inner face index − 1 (spade's face 0 is the outer face).
+    let clock = Instant::now();
+    let num_nodes = tri.num_inner_faces();
+    let mut centroids = vec![[0.0; 3]; num_nodes];
+    for face in tri.inner_faces() {
+        let [a, b, c] = face.positions();
+        centroids[face.fix().index() - 1] = [(a.x + b.x + c.x) / 3.0, (a.y + b.y + c.y) / 3.0, 0.0];
+    }
+    let mut links: Vec<[u32; 2]> = Vec::new();
+    let mut link_ends: Vec<[[f64; 3]; 2]> = Vec::new();
+    for edge in tri.undirected_edges() {
+        let d = edge.as_directed();
+        if let (Some(l), Some(r)) = (d.face().as_inner(), d.rev().face().as_inner()) {
+            let [p0, p1] = edge.positions();
+            links.push([(l.fix().index() - 1) as u32, (r.fix().index() - 1) as u32]);
+            link_ends.push([[p0.x, p0.y, 0.0], [p1.x, p1.y, 0.0]]);
+        }
+    }
+    let pattern = edge_samples();
+    let weights = compute_weights(links.len(), |e| facet_weight(&edt, image, &link_ends[e], &pattern));
+    let graph = DualGraph { num_nodes, links, weights };
+    drop(link_ends);
+    timings.push("dual_graph", clock.elapsed().as_secs_f64());
+
+    let clock = Instant::now();
+    let centroid_labels: Vec<Label> = centroids.iter().map(|&c| label_at(image, c)).collect();
+    let targets: Vec<(Label, [f64; 3])> = maxima.iter().map(|m| (m.label, m.position)).collect();
+    let seeds = place_seeds(&centroids, &centroid_labels, &targets)
+        .ok_or(DwError::TooFewSimplices { simplices: num_nodes, labels: targets.len() })?;
+    let node_labels = seeded_msf(graph.num_nodes, &graph.links, &graph.weights, &seeds, 0);
+    timings.push("watershed", clock.elapsed().as_secs_f64());
+
+    // Extraction.
+    let clock = Instant::now();
+    let mut edges: Vec<[u32; 2]> = Vec::new();
+    let mut materials: Vec<[Label; 2]> = Vec::new();
+    let node_label = |f: Option<spade::handles::FaceHandle<'_, spade::handles::InnerTag, Site, (), (), ()>>| {
+        f.map(|f| node_labels[f.fix().index() - 1])
+    };
+    for edge in tri.undirected_edges() {
+        let d = edge.as_directed();
+        let left = node_label(d.face().as_inner());
+        let right = node_label(d.rev().face().as_inner());
+        let (from, to) = (d.from().data().id, d.to().data().id);
+        match (left, right) {
+            (Some(a), Some(b)) if a != b => {
+                edges.push([from, to]);
+                materials.push([a, b]);
+            }
+            (Some(a), None) if a != 0 => {
+                edges.push([from, to]);
+                materials.push([a, 0]);
+            }
+            (None, Some(b)) if b != 0 => {
+                edges.push([to, from]);
+                materials.push([b, 0]);
+            }
+            _ => {}
+        }
+    }
+    // Drop unused vertices, keeping the control-point order.
+    let mut new_index = vec![u32::MAX; cp.len()];
+    for e in &edges {
+        for &v in e {
+            new_index[v as usize] = 0;
+        }
+    }
+    let mut vertices = Vec::new();
+    for (old, slot) in new_index.iter_mut().enumerate() {
+        if *slot == 0 {
+            *slot = vertices.len() as u32;
+            vertices.push([cp.points[old][0], cp.points[old][1]]);
+        }
+    }
+    for e in &mut edges {
+        *e = [new_index[e[0] as usize], new_index[e[1] as usize]];
+    }
+    let curves = MultiMaterialCurves::new(vertices, edges, materials).map_err(DwError::Curves)?;
+    timings.push("extraction", clock.elapsed().as_secs_f64());
+
+    let mut seed_list: Vec<(Label, u32)> = seeds.iter().map(|&(n, l)| (l, n)).collect();
+    seed_list.sort();
+    Ok(Dw2dMesh { curves, control_points: cp.len(), triangles: num_nodes, seeds: seed_list, timings })
+}

@@ -1,0 +1,114 @@
+//! Seeded watershed on a weighted dual graph (SN §A.3.5): seed placement and a
+//! maximum-spanning-forest flood, shared by the 2D and 3D meshers. Plain arrays in, one label per
+//! node out; deterministic whatever the thread count.
+
+use rayon::prelude::*;
+
+use crate::mesh::Label;
+
+/// Chooses one seed node per target `(label, point)`: the node whose centroid is nearest to the
+/// label's EDT maximum (SN §A.3.5), with **no collision**: labels are served in the order given,
+/// and each takes the best node not already taken by an earlier label, by the key
+/// (centroid voxel not of this label, squared distance to the point, node index). A label thus
+/// gets the nearest free simplex whose centroid lies in its own region, and only when none is
+/// free, the nearest free simplex at all — so no cell can vanish because two seeds fall in the
+/// same simplex. Returns `(node, label)` pairs in target order, or `None` when there are fewer
+/// nodes than labels.
+pub fn place_seeds(centroids: &[[f64; 3]], centroid_labels: &[Label], targets: &[(Label, [f64; 3])]) -> Option<Vec<(u32, Label)>> {
+    let mut taken = vec![false; centroids.len()];
+    let mut seeds = Vec::with_capacity(targets.len());
+    for &(label, p) in targets {
+        let best = centroids
+            .par_iter()
+            .enumerate()
+            .filter(|(n, _)| !taken[*n])
+            .map(|(n, c)| {
+                let d2 = (c[0] - p[0]).powi(2) + (c[1] - p[1]).powi(2) + (c[2] - p[2]).powi(2);
+                (centroid_labels[n] != label, d2, n)
+            })
+            .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)))?;
+        taken[best.2] = true;
+        seeds.push((best.2 as u32, label));
+    }
+    Some(seeds)
+}
+
+/// Union–find over nodes with the seed label of each root.
+struct Forest {
+    parent: Vec<u32>,
+    label: Vec<Option<Label>>,
+}
+
+impl Forest {
+    fn root(&mut self, mut a: u32) -> u32 {
+        while self.parent[a as usize] != a {
+            let grand = self.parent[self.parent[a as usize] as usize];
+            self.parent[a as usize] = grand;
+            a = grand;
+        }
+        a
+    }
+}
+
+/// Seeded watershed by a maximum spanning forest (Kruskal): links are visited by decreasing
+/// weight (ties by increasing link index); a link joins its two trees unless both already carry
+/// different seed labels, and a merged tree keeps the seed label it had. Every tree ends up rooted
+/// at exactly one seed when the graph is connected; a node in a component without any seed gets
+/// `unreached`. Links that join a node to itself are ignored.
+pub fn seeded_msf(num_nodes: usize, links: &[[u32; 2]], weights: &[f64], seeds: &[(u32, Label)], unreached: Label) -> Vec<Label> {
+    let mut order: Vec<u32> = (0..links.len() as u32).collect();
+    order.par_sort_unstable_by(|&a, &b| weights[b as usize].total_cmp(&weights[a as usize]).then(a.cmp(&b)));
+    let mut forest = Forest { parent: (0..num_nodes as u32).collect(), label: vec![None; num_nodes] };
+    for &(node, label) in seeds {
+        forest.label[node as usize] = Some(label);
+    }
+    for e in order {
+        let [a, b] = links[e as usize];
+        let (ra, rb) = (forest.root(a), forest.root(b));
+        if ra == rb {
+            continue;
+        }
+        let (la, lb) = (forest.label[ra as usize], forest.label[rb as usize]);
+        if la.is_some() && lb.is_some() {
+            continue;
+        }
+        // Attach the unseeded tree under the other root (deterministic: no rank heuristic needed
+        // for correctness; path halving keeps it fast).
+        let (child, parent) = if la.is_some() { (rb, ra) } else { (ra, rb) };
+        forest.parent[child as usize] = parent;
+        forest.label[parent as usize] = la.or(lb);
+    }
+    (0..num_nodes as u32)
+        .map(|n| {
+            let r = forest.root(n);
+            forest.label[r as usize].unwrap_or(unreached)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flood_cuts_the_weakest_link_between_seeds() {
+        // Path 0 - 1 - 2 - 3 - 4 with weights 5, 1, 4, 3; seeds at 0 (label 7) and 4 (label 9):
+        // the cut is the weakest link (1–2).
+        let links = [[0, 1], [1, 2], [2, 3], [3, 4]];
+        let labels = seeded_msf(5, &links, &[5.0, 1.0, 4.0, 3.0], &[(0, 7), (4, 9)], 0);
+        assert_eq!(labels, vec![7, 7, 9, 9, 9]);
+    }
+
+    #[test]
+    fn seeds_never_collide() {
+        let centroids = [[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [20.0, 0.0, 0.0]];
+        let labels = [1, 1, 2];
+        // Both targets nearest to node 0; label 2's own region is node 2.
+        let seeds = place_seeds(&centroids, &labels, &[(1, [0.0; 3]), (2, [0.0; 3])]).unwrap();
+        assert_eq!(seeds, vec![(0, 1), (2, 2)]);
+        // A label with no node of its own takes the nearest free one.
+        let seeds = place_seeds(&centroids, &labels, &[(1, [0.0; 3]), (5, [0.0; 3])]).unwrap();
+        assert_eq!(seeds, vec![(0, 1), (1, 5)]);
+        assert!(place_seeds(&centroids[..1], &labels[..1], &[(1, [0.0; 3]), (2, [0.0; 3])]).is_none());
+    }
+}
