@@ -83,3 +83,97 @@ fn phantoms_at_128_squared() {
         check(name, &ph.image, 0.02);
     }
 }
+
+#[test]
+fn resolution_knob_and_anisotropy() {
+    let ph = phantoms::disks_2d([1, 128, 128], [1.0; 3], &[([40.3, 40.6], 25.0), ([90.2, 85.7], 28.0)]).unwrap();
+    let mut points = Vec::new();
+    for d in [1, 2, 3, 5, 8] {
+        let mesh = mesh_2d(&ph.image, &DwOptions { min_distance: d }).unwrap();
+        assert_closed(&mesh.curves);
+        let areas = cell_areas(&mesh.curves);
+        for (label, count) in ph.image.label_counts().into_iter().filter(|c| c.0 != 0) {
+            let err = (areas[&label] - count as f64) / count as f64;
+            assert!(err.abs() < 0.03, "d = {d}: cell {label} area error {err:+.4}");
+        }
+        points.push(mesh.curves.vertices().len());
+    }
+    // coarser knob, fewer curve vertices
+    assert!(points.windows(2).all(|w| w[0] > w[1]), "{points:?}");
+    // z spacing is irrelevant in 2D; y spacing 2× with half the rows describes the same disks
+    let ph = phantoms::disks_2d([1, 64, 128], [7.0, 2.0, 1.0], &[([40.3, 40.6], 25.0), ([90.2, 85.7], 28.0)]).unwrap();
+    check("anisotropic disks", &ph.image, 0.02);
+}
+
+fn image_2d(rows: &[&[u32]]) -> LabelImage {
+    let ny = rows.len();
+    let nx = rows[0].len();
+    LabelImage::new(rows.concat(), [1, ny, nx], [1.0; 3]).unwrap()
+}
+
+#[test]
+fn degenerate_inputs_keep_every_cell() {
+    let big = u32::MAX;
+    let mut cases: Vec<(&str, LabelImage)> = Vec::new();
+    // a single-pixel cell inside a larger one
+    let mut rows = vec![vec![0u32; 20]; 20];
+    for j in 4..16 {
+        for k in 4..16 {
+            rows[j][k] = 1;
+        }
+    }
+    rows[9][9] = 2;
+    let refs: Vec<&[u32]> = rows.iter().map(|r| r.as_slice()).collect();
+    cases.push(("single pixel", image_2d(&refs)));
+    // two cells touching at one corner only, with labels up to 2³²−1
+    let mut rows = vec![vec![0u32; 16]; 16];
+    for j in 2..8 {
+        for k in 2..8 {
+            rows[j][k] = 7;
+            rows[j + 6][k + 6] = big;
+        }
+    }
+    let refs: Vec<&[u32]> = rows.iter().map(|r| r.as_slice()).collect();
+    cases.push(("corner contact", image_2d(&refs)));
+    // every pixel a control point (d = 1 on a checkerboard-ish image) and tiny images
+    let rows: Vec<Vec<u32>> = (0..9).map(|j| (0..9).map(|k| ((j / 3 + k / 3) % 3) as u32).collect()).collect();
+    let refs: Vec<&[u32]> = rows.iter().map(|r| r.as_slice()).collect();
+    cases.push(("lattice", image_2d(&refs)));
+    cases.push(("2×2", image_2d(&[&[0, 1], &[2, 3]])));
+    cases.push(("1 row of 2", image_2d(&[&[0], &[5]])));
+    for (name, image) in cases {
+        for d in [1, 3] {
+            let result = mesh_2d(&image, &DwOptions { min_distance: d });
+            let cells: Vec<u32> = image.label_counts().into_iter().map(|c| c.0).filter(|&l| l != 0).collect();
+            match result {
+                Ok(mesh) => {
+                    assert_closed(&mesh.curves);
+                    let areas = cell_areas(&mesh.curves);
+                    assert_eq!(areas.keys().copied().collect::<Vec<_>>(), cells, "{name}, d = {d}: cells present");
+                    assert!(areas.values().all(|&a| a > 0.0), "{name}, d = {d}: {areas:?}");
+                    let seeds: Vec<u32> = mesh.seeds.iter().map(|s| s.1).collect();
+                    let mut unique = seeds.clone();
+                    unique.sort();
+                    unique.dedup();
+                    assert_eq!(unique.len(), seeds.len(), "{name}: two labels share a seed");
+                }
+                Err(e) => {
+                    // Only impossible inputs may fail, and they must say why: a collinear point
+                    // set, or 4 labels on 4 points (2 triangles).
+                    match name {
+                        "1 row of 2" => assert!(e.to_string().contains("collinear"), "{e}"),
+                        "2×2" => assert!(e.to_string().contains("4 labels (exterior included) but only 2 simplices"), "{e}"),
+                        _ => panic!("{name}, d = {d}: {e}"),
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn three_dimensional_input_is_refused() {
+    let ph = phantoms::symmetric_doublet([8, 8, 8], [1.0; 3], 3.0, 3.0).unwrap();
+    let err = mesh_2d(&ph.image, &DwOptions::default()).unwrap_err();
+    assert!(err.to_string().contains("2D"), "{err}");
+}

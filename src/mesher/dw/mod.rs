@@ -51,7 +51,7 @@ pub enum DwError {
     Triangulation { message: String },
     #[error("the {points} control points are collinear (image one voxel thick?); a 2D image needs at least 2 voxels along x and y")]
     Degenerate { points: usize },
-    #[error("{labels} labels but only {simplices} simplices: lower --min-distance so that every label can get its own seed")]
+    #[error("{labels} labels (exterior included) but only {simplices} simplices: every label needs a simplex of its own; lower --min-distance, or the image is too small for this many labels")]
     TooFewSimplices { simplices: usize, labels: usize },
     #[error("the extracted curves are inconsistent: {0}")]
     Curves(CurvesError),
