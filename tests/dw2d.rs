@@ -1,5 +1,7 @@
 //! The 2D Delaunay-watershed mesher on analytic phantoms at 128²: every cell present and closed,
-//! cell areas within 2 % of pixel count × pixel area, deterministic across runs and thread counts.
+//! `validate()` passes, cell areas within 2 % (lattice vertices) / 1 % (sub-voxel vertices) of
+//! pixel count × pixel area, deterministic across runs and thread counts (in-process rayon pools
+//! of 1 and 2 threads).
 
 use std::collections::BTreeMap;
 
@@ -41,10 +43,23 @@ fn assert_closed(curves: &MultiMaterialCurves) {
     }
 }
 
+/// Lattice vertices: areas within `tolerance`; sub-voxel vertices (the default): within half of
+/// it (1 % for the 2 % of the brief, the target for the sub-voxel pass).
 fn check(name: &str, image: &LabelImage, tolerance: f64) {
-    let mesh = mesh_2d(image, &DwOptions::default()).unwrap();
+    check_with(name, image, tolerance, &DwOptions::lattice());
+    check_with(&format!("{name} (sub-voxel)"), image, tolerance / 2.0, &DwOptions::default());
+}
+
+fn check_with(name: &str, image: &LabelImage, tolerance: f64, options: &DwOptions) {
+    let mesh = mesh_2d(image, options).unwrap();
     let curves = &mesh.curves;
     assert_closed(curves);
+    let report = curves.validate();
+    assert!(report.is_valid(), "{name}: {:?}", report.errors().collect::<Vec<_>>());
+    if let Some(sub) = &mesh.subvoxel {
+        assert!(!sub.reverted, "{name}: sub-voxel pass reverted");
+        eprintln!("{name}: {sub:?}");
+    }
     let areas = cell_areas(curves);
     let pixel = image.voxel_volume();
     let cells: Vec<(u32, usize)> = image.label_counts().into_iter().filter(|c| c.0 != 0).collect();
@@ -56,10 +71,10 @@ fn check(name: &str, image: &LabelImage, tolerance: f64) {
         assert!(err.abs() < tolerance, "{name}: cell {label} area {} vs {expected} ({:+.2} %)", areas[&label], 100.0 * err);
     }
     // Deterministic: a second run and runs on 1 and 2 threads give identical curves.
-    assert_eq!(mesh_2d(image, &DwOptions::default()).unwrap().curves, *curves, "{name}: second run differs");
+    assert_eq!(mesh_2d(image, options).unwrap().curves, *curves, "{name}: second run differs");
     for threads in [1, 2] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        let again = pool.install(|| mesh_2d(image, &DwOptions::default()).unwrap());
+        let again = pool.install(|| mesh_2d(image, options).unwrap());
         assert_eq!(again.curves, *curves, "{name}: {threads} thread(s) differ");
     }
 }
@@ -89,7 +104,7 @@ fn resolution_knob_and_anisotropy() {
     let ph = phantoms::disks_2d([1, 128, 128], [1.0; 3], &[([40.3, 40.6], 25.0), ([90.2, 85.7], 28.0)]).unwrap();
     let mut points = Vec::new();
     for d in [1, 2, 3, 5, 8] {
-        let mesh = mesh_2d(&ph.image, &DwOptions { min_distance: d }).unwrap();
+        let mesh = mesh_2d(&ph.image, &DwOptions { min_distance: d, ..DwOptions::default() }).unwrap();
         assert_closed(&mesh.curves);
         let areas = cell_areas(&mesh.curves);
         for (label, count) in ph.image.label_counts().into_iter().filter(|c| c.0 != 0) {
@@ -143,7 +158,7 @@ fn degenerate_inputs_keep_every_cell() {
     cases.push(("1 row of 2", image_2d(&[&[0], &[5]])));
     for (name, image) in cases {
         for d in [1, 3] {
-            let result = mesh_2d(&image, &DwOptions { min_distance: d });
+            let result = mesh_2d(&image, &DwOptions { min_distance: d, ..DwOptions::default() });
             let cells: Vec<u32> = image.label_counts().into_iter().map(|c| c.0).filter(|&l| l != 0).collect();
             match result {
                 Ok(mesh) => {

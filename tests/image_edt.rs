@@ -296,3 +296,27 @@ fn label_maxima_match_brute_force() {
         assert_eq!(m.distance, edt[best]);
     }
 }
+
+/// Timing of the image stages at 256³ (run with `--ignored --nocapture`; not part of the suite).
+#[test]
+#[ignore]
+fn timing_256_cubed() {
+    use std::time::Instant;
+    let t = Instant::now();
+    let ph = mechatlas::image::phantoms::four_sectors([256, 256, 256], [1.0; 3], 110.0, 0.3).unwrap();
+    eprintln!("phantom {:.3} s", t.elapsed().as_secs_f64());
+    let t = Instant::now();
+    let mask = boundaries(&ph.image);
+    eprintln!("boundaries {:.3} s", t.elapsed().as_secs_f64());
+    let t = Instant::now();
+    let edt = distance_to_boundaries(&ph.image, &mask);
+    eprintln!("edt {:.3} s", t.elapsed().as_secs_f64());
+    for d in [3, 5] {
+        let t = Instant::now();
+        let cp = control_points(&ph.image, &mask, &edt, d);
+        eprintln!("control points d={d}: {} points in {:.3} s", cp.len(), t.elapsed().as_secs_f64());
+    }
+    let t = Instant::now();
+    let m = label_maxima(&ph.image, &edt);
+    eprintln!("label maxima {:.3} s ({} labels)", t.elapsed().as_secs_f64(), m.len());
+}

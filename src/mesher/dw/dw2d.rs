@@ -4,13 +4,16 @@
 //! `bulk_load`) → dual graph of triangles weighted by the mean EDT on their shared edge
 //! ([`super::graph::edge_samples`]) → seeded watershed ([`super::watershed`]) → extraction of the
 //! edges between differently labelled triangles, plus the hull edges of non-exterior triangles
-//! (closing cells cut by the image box), oriented per the [`MultiMaterialCurves`] convention.
+//! (closing cells cut by the image box), oriented per the [`MultiMaterialCurves`] convention →
+//! optionally ([`DwOptions::subvoxel`], on by default) sub-pixel vertex placement
+//! ([`super::subvoxel2d`]).
 
 use std::time::Instant;
 
 use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
 
 use super::graph::{DualGraph, compute_weights, edge_samples, facet_weight};
+use super::subvoxel2d::{SubvoxelReport, refine_2d};
 use super::watershed::{place_seeds, seeded_msf};
 use super::{DwError, DwOptions, StageTimings};
 use crate::curves::MultiMaterialCurves;
@@ -41,6 +44,8 @@ pub struct Dw2dMesh {
     pub triangles: usize,
     /// Seed triangle of each label, `(label, triangle)`, labels ascending.
     pub seeds: Vec<(Label, u32)>,
+    /// What the sub-voxel pass did (`None` when it was off).
+    pub subvoxel: Option<SubvoxelReport>,
     pub timings: StageTimings,
 }
 
@@ -53,8 +58,9 @@ fn label_at(image: &LabelImage, p: [f64; 3]) -> Label {
 }
 
 /// Meshes a 2D label image (see the module documentation). Vertices of the result are control
-/// points (voxel centres, physical `(x, y)`); unused ones are dropped, the rest keep the control
-/// points' order (by voxel index). Deterministic regardless of the thread count.
+/// points (voxel centres, physical `(x, y)`, moved off the lattice by the sub-voxel pass when it
+/// is on); unused ones are dropped, the rest keep the control points' order (by voxel index).
+/// Deterministic regardless of the thread count.
 pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwError> {
     if image.dims != 2 {
         return Err(DwError::NotTwoDimensional { shape: image.shape });
@@ -165,7 +171,17 @@ pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwEr
     let curves = MultiMaterialCurves::new(vertices, edges, materials).map_err(DwError::Curves)?;
     timings.push("extraction", clock.elapsed().as_secs_f64());
 
+    let (curves, subvoxel) = match &options.subvoxel {
+        Some(sub) => {
+            let clock = Instant::now();
+            let (refined, report) = refine_2d(&curves, image, sub);
+            timings.push("subvoxel", clock.elapsed().as_secs_f64());
+            (refined, Some(report))
+        }
+        None => (curves, None),
+    };
+
     let mut seed_list: Vec<(Label, u32)> = seeds.iter().map(|&(n, l)| (l, n)).collect();
     seed_list.sort();
-    Ok(Dw2dMesh { curves, control_points: cp.len(), triangles: num_nodes, seeds: seed_list, timings })
+    Ok(Dw2dMesh { curves, control_points: cp.len(), triangles: num_nodes, seeds: seed_list, subvoxel, timings })
 }

@@ -8,24 +8,36 @@
 
 pub mod dw2d;
 pub mod graph;
+pub mod subvoxel2d;
 pub mod watershed;
 
 pub use dw2d::{Dw2dMesh, mesh_2d};
+pub use subvoxel2d::{SubvoxelOptions, SubvoxelReport};
 
 use crate::curves::CurvesError;
 
 /// Options of the Delaunay-watershed mesher.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DwOptions {
     /// Resolution knob `d` (voxels along the finest axis): the size of the blocks that thin the
     /// boundary points and of the window of the interior EDT maxima; see
     /// [`crate::image::control_points`]. Smaller is finer. Default 3 (the peer's `min_distance`).
     pub min_distance: usize,
+    /// Sub-voxel vertex placement (on by default; `None` keeps the vertices on voxel centres,
+    /// as the peer does). See [`subvoxel2d`].
+    pub subvoxel: Option<SubvoxelOptions>,
 }
 
 impl Default for DwOptions {
     fn default() -> Self {
-        Self { min_distance: 3 }
+        Self { min_distance: 3, subvoxel: Some(SubvoxelOptions::default()) }
+    }
+}
+
+impl DwOptions {
+    /// Default options with vertices left on the voxel lattice.
+    pub fn lattice() -> Self {
+        Self { subvoxel: None, ..Self::default() }
     }
 }
 
