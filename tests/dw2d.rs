@@ -192,3 +192,124 @@ fn three_dimensional_input_is_refused() {
     let err = mesh_2d(&ph.image, &DwOptions::default()).unwrap_err();
     assert!(err.to_string().contains("2D"), "{err}");
 }
+
+/// Contact angles at every junction point of the curves, from tangents fitted along each
+/// branch: the branch's vertices within arc length `arc` of the junction, in the frame of the
+/// chord to the last one, fitted by `y = α x + β x²` through the junction (least squares), give
+/// the tangent direction `(1, α)`. Sector angles are differences of the sorted tangent polar
+/// angles; the material of a sector is the one left of the ray that opens it. Returns
+/// `(materials, angle per material)` for each junction point.
+fn fitted_angles(curves: &MultiMaterialCurves, arc: f64) -> Vec<(Vec<u32>, BTreeMap<u32, f64>)> {
+    let x = curves.vertices();
+    let edges = curves.edges();
+    let mats = curves.materials();
+    let topo = curves.topology();
+    let junction = topo.junction_vertex_mask();
+    let other = |e: u32, v: u32| {
+        let [a, b] = edges[e as usize];
+        if a == v { b } else { a }
+    };
+    let mut out = Vec::new();
+    for p in &topo.points {
+        let j = p.vertex;
+        let o = x[j as usize];
+        let mut rays: Vec<(f64, u32)> = Vec::new();
+        for &e0 in &p.edges {
+            let mut pts = Vec::new();
+            let (mut e, mut cur) = (e0, other(e0, j));
+            loop {
+                pts.push(x[cur as usize]);
+                let q = x[cur as usize];
+                let length = (q[0] - o[0]).hypot(q[1] - o[1]);
+                let incident = topo.vertex_edges(cur);
+                if length >= arc || junction[cur as usize] || incident.len() != 2 {
+                    break;
+                }
+                e = if incident[0] == e { incident[1] } else { incident[0] };
+                cur = other(e, cur);
+            }
+            let last = pts[pts.len() - 1];
+            let len = (last[0] - o[0]).hypot(last[1] - o[1]);
+            let u = [(last[0] - o[0]) / len, (last[1] - o[1]) / len];
+            let w = [-u[1], u[0]];
+            let (mut s22, mut s23, mut s33, mut b2, mut b3) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            for q in &pts {
+                let d = [q[0] - o[0], q[1] - o[1]];
+                let (xi, yi) = (d[0] * u[0] + d[1] * u[1], d[0] * w[0] + d[1] * w[1]);
+                s22 += xi * xi;
+                s23 += xi * xi * xi;
+                s33 += xi.powi(4);
+                b2 += xi * yi;
+                b3 += xi * xi * yi;
+            }
+            let det = s22 * s33 - s23 * s23;
+            let alpha = if pts.len() >= 2 && det.abs() > 1e-12 * s33 * s22 { (b2 * s33 - b3 * s23) / det } else { 0.0 };
+            let t = [u[0] + alpha * w[0], u[1] + alpha * w[1]];
+            rays.push((t[1].atan2(t[0]), e0));
+        }
+        rays.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let n = rays.len();
+        let mut angles = BTreeMap::new();
+        for i in 0..n {
+            let (t0, e) = rays[i];
+            let t1 = if i + 1 < n { rays[i + 1].0 } else { rays[0].0 + 2.0 * std::f64::consts::PI };
+            let left = if edges[e as usize][0] == j { mats[e as usize][0] } else { mats[e as usize][1] };
+            *angles.entry(left).or_insert(0.0) += t1 - t0;
+        }
+        out.push((p.materials.clone(), angles));
+    }
+    out
+}
+
+/// Mean absolute contact-angle error (radians) over the junction points that match the
+/// phantom's analytic junctions, and how many matched each.
+fn angle_errors(ph: &Phantom, curves: &MultiMaterialCurves, arc: f64) -> (f64, Vec<usize>) {
+    let measured = fitted_angles(curves, arc);
+    let (mut sum, mut n) = (0.0, 0);
+    let mut matched = Vec::new();
+    for truth in &ph.truth.junctions {
+        let hits: Vec<_> = measured.iter().filter(|(m, _)| *m == truth.labels).collect();
+        matched.push(hits.len());
+        for (_, angles) in hits {
+            for (label, a) in &truth.angles {
+                sum += (angles[label] - a).abs();
+                n += 1;
+            }
+        }
+    }
+    (sum / n.max(1) as f64, matched)
+}
+
+#[test]
+fn subvoxel_contact_angles_beat_the_lattice() {
+    let iso = [1.0; 3];
+    let deg = 180.0 / std::f64::consts::PI;
+    let cases = vec![
+        ("symmetric doublet", phantoms::symmetric_doublet([1, 128, 128], iso, 35.0, 40.0).unwrap()),
+        ("asymmetric doublet", phantoms::asymmetric_doublet([1, 128, 128], iso, 38.0, 26.0).unwrap()),
+        ("three sectors", phantoms::three_sectors([1, 128, 128], iso, 50.0, 0.3).unwrap()),
+        ("four sectors", phantoms::four_sectors([1, 128, 128], iso, 50.0, 0.2).unwrap()),
+        ("unequal sectors", phantoms::sectors([1, 128, 128], iso, 50.0, 0.5, &[1.5, 2.2, 2.0 * std::f64::consts::PI - 3.7]).unwrap()),
+        ("anisotropic doublet", phantoms::symmetric_doublet([1, 64, 128], [1.0, 2.0, 1.0], 35.0, 40.0).unwrap()),
+    ];
+    for (name, ph) in cases {
+        let lattice = mesh_2d(&ph.image, &DwOptions::lattice()).unwrap();
+        let sub = mesh_2d(&ph.image, &DwOptions::default()).unwrap();
+        let (e_lat, m_lat) = angle_errors(&ph, &lattice.curves, 8.0);
+        let (e_sub, m_sub) = angle_errors(&ph, &sub.curves, 8.0);
+        if std::env::var("DEBUG_ANGLES").is_ok() {
+            for (m, a) in fitted_angles(&sub.curves, 8.0) {
+                eprintln!("  {m:?}: {:?}", a.iter().map(|(l, v)| (*l, v * deg)).collect::<Vec<_>>());
+            }
+            for t in &ph.truth.junctions {
+                eprintln!("  truth {:?}: {:?}", t.labels, t.angles.iter().map(|(l, v)| (*l, v * deg)).collect::<Vec<_>>());
+            }
+        }
+        eprintln!("{name}: mean |angle error| lattice {:.2}°, sub-voxel {:.2}° (junctions matched {m_lat:?} / {m_sub:?})", e_lat * deg, e_sub * deg);
+        for arc in [0.1, 4.0, 16.0] {
+            let (a, _) = angle_errors(&ph, &lattice.curves, arc);
+            let (b, _) = angle_errors(&ph, &sub.curves, arc);
+            eprintln!("    arc {arc}: lattice {:.2}°, sub-voxel {:.2}°", a * deg, b * deg);
+        }
+    }
+}

@@ -36,7 +36,8 @@ use crate::mesh::Label;
 /// Options of the sub-voxel pass.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SubvoxelOptions {
-    /// Search radius, in pixels of the coarsest axis (default 2).
+    /// Search radius R, in pixels of the coarsest axis (default 3); junction branches are fitted
+    /// within 2R.
     pub search_radius: f64,
     /// Tangential smoothing iterations (default 4; 0 disables smoothing).
     pub smoothing_iterations: usize,
@@ -44,7 +45,7 @@ pub struct SubvoxelOptions {
 
 impl Default for SubvoxelOptions {
     fn default() -> Self {
-        Self { search_radius: 2.0, smoothing_iterations: 4 }
+        Self { search_radius: 3.0, smoothing_iterations: 4 }
     }
 }
 
@@ -55,6 +56,8 @@ pub struct SubvoxelReport {
     pub interface_vertices_moved: usize,
     /// Junction vertices moved onto their junction.
     pub junction_vertices_moved: usize,
+    /// Junction neighbours placed on their branch's fitted direction.
+    pub branch_vertices_pinned: usize,
     /// Vertices put back on the lattice because an edge had collapsed.
     pub vertices_put_back: usize,
     /// Largest displacement from the lattice position (physical units).
@@ -80,12 +83,13 @@ impl<T> SiteGrid<T> {
         let key = self.key(p);
         self.buckets.entry(key).or_default().push((p, value));
     }
-    /// Sites within distance `r ≤ cell` of `p`, in a deterministic order (bucket by bucket, each in
+    /// Sites within distance `r` of `p`, in a deterministic order (bucket by bucket, each in
     /// insertion order).
     fn near<'a>(&'a self, p: [f64; 2], r: f64) -> impl Iterator<Item = &'a ([f64; 2], T)> + 'a {
         let (kx, ky) = self.key(p);
-        (-1..=1)
-            .flat_map(move |dy| (-1..=1).map(move |dx| (kx + dx, ky + dy)))
+        let reach = (r / self.cell).ceil() as i64;
+        (-reach..=reach)
+            .flat_map(move |dy| (-reach..=reach).map(move |dx| (kx + dx, ky + dy)))
             .filter_map(move |k| self.buckets.get(&k))
             .flatten()
             .filter(move |(q, _)| (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) <= r * r)
@@ -245,6 +249,70 @@ fn cross_side(curve: &LocalCurve, side: u8, outer: &OuterBox) -> Option<[f64; 2]
     ((q[axis] - value).abs() < 1e-9 * (1.0 + value.abs())).then_some(q)
 }
 
+/// How far (in units of R) the branches of a junction are fitted.
+const BRANCH_REACH: f64 = 2.0;
+
+/// Places an interior junction from its branches: for each incident edge's pair `{a, b}`, the
+/// `{a, b}` interface sites within `BRANCH_REACH`·R of `estimate` but farther than one pixel from
+/// it (the digitised junction corrupts the nearest ones) are fitted by a total-least-squares
+/// line (a quadratic extrapolated to the branch end proved too noisy); the junction is the
+/// least-squares intersection of these lines, `Σ nᵢnᵢᵀ p = Σ nᵢnᵢᵀ cᵢ` (nᵢ the line normals,
+/// cᵢ points on them), kept when it lies within R of `estimate` and the system is well
+/// conditioned (else `estimate`). Returns the point and, per fitted branch, the edge and the unit
+/// branch direction at the junction, pointing away from it.
+fn junction_from_branches(
+    sites: &SiteGrid<[Label; 2]>,
+    estimate: [f64; 2],
+    incident: &[u32],
+    mats: &[[Label; 2]],
+    r: f64,
+    min_spacing: f64,
+) -> ([f64; 2], Vec<(u32, [f64; 2])>) {
+    // (edge, centroid, unit direction) of each fitted branch line.
+    let mut lines: Vec<(u32, [f64; 2], [f64; 2])> = Vec::new();
+    for &e in incident {
+        let pair = mats[e as usize];
+        let near: Vec<[f64; 2]> = sites
+            .near(estimate, BRANCH_REACH * r)
+            .filter(|(q, m)| *m == pair && (q[0] - estimate[0]).hypot(q[1] - estimate[1]) > min_spacing)
+            .map(|(q, _)| *q)
+            .collect();
+        if let Some(fit) = fit_curve(&near) {
+            lines.push((e, fit.centre, fit.u));
+        }
+    }
+    let mut a = [[0.0; 2]; 2];
+    let mut b = [0.0; 2];
+    for (_, c, t) in &lines {
+        let n = [-t[1], t[0]];
+        for i in 0..2 {
+            for j in 0..2 {
+                a[i][j] += n[i] * n[j];
+            }
+            b[i] += n[i] * (n[0] * c[0] + n[1] * c[1]);
+        }
+    }
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    let trace = a[0][0] + a[1][1];
+    let mut point = estimate;
+    if lines.len() >= 2 && det > 0.05 * trace * trace {
+        let q = [(b[0] * a[1][1] - b[1] * a[0][1]) / det, (a[0][0] * b[1] - a[1][0] * b[0]) / det];
+        if (q[0] - estimate[0]).hypot(q[1] - estimate[1]) <= r {
+            point = q;
+        }
+    }
+    // Branch directions, pointing away from the junction (towards the fitted sites).
+    let branches = lines
+        .into_iter()
+        .map(|(e, c, t)| {
+            let towards = [c[0] - point[0], c[1] - point[1]];
+            let sign = if towards[0] * t[0] + towards[1] * t[1] >= 0.0 { 1.0 } else { -1.0 };
+            (e, [sign * t[0], sign * t[1]])
+        })
+        .collect();
+    (point, branches)
+}
+
 /// Moves the vertices of lattice curves from [`super::mesh_2d`] onto the sub-pixel boundary (see
 /// the module documentation). Deterministic and single-threaded (the work is O(vertices · R²)).
 pub fn refine_2d(curves: &MultiMaterialCurves, image: &LabelImage, options: &SubvoxelOptions) -> (MultiMaterialCurves, SubvoxelReport) {
@@ -291,6 +359,10 @@ pub fn refine_2d(curves: &MultiMaterialCurves, image: &LabelImage, options: &Sub
     // Where a vertex goes when its move is undone: box vertices straight out onto the outer box,
     // the others back to the lattice.
     let mut fallback = x0.clone();
+    let min_spacing = sx.min(sy);
+    // (neighbour vertex, junction point, unit branch direction) for the junctions' branches.
+    let mut pins: Vec<(usize, [f64; 2], [f64; 2])> = Vec::new();
+    let is_junction: Vec<bool> = topo.junction_vertex_mask();
     for v in 0..x.len() {
         let p = x0[v];
         let incident = topo.vertex_edges(v as u32);
@@ -320,12 +392,23 @@ pub fn refine_2d(curves: &MultiMaterialCurves, image: &LabelImage, options: &Sub
         } else {
             let near: Vec<[f64; 2]> =
                 junction_sites.near(p, r).filter(|(_, m)| *m == materials).map(|(q, _)| *q).collect();
-            if near.is_empty() {
-                continue;
+            let estimate = if near.is_empty() {
+                p
+            } else {
+                let n = near.len() as f64;
+                [near.iter().map(|q| q[0]).sum::<f64>() / n, near.iter().map(|q| q[1]).sum::<f64>() / n]
+            };
+            if sides != 0 {
+                (!near.is_empty()).then(|| outer.onto(estimate, sides))
+            } else {
+                let (point, branches) = junction_from_branches(&interface_sites, estimate, incident, mats, r, min_spacing);
+                for (e, direction) in branches {
+                    let [a, b] = edges[e as usize];
+                    let neighbour = if a as usize == v { b } else { a } as usize;
+                    pins.push((neighbour, point, direction));
+                }
+                (point != p || !near.is_empty()).then_some(point)
             }
-            let n = near.len() as f64;
-            let mean = [near.iter().map(|q| q[0]).sum::<f64>() / n, near.iter().map(|q| q[1]).sum::<f64>() / n];
-            Some(outer.onto(mean, sides))
         };
         let Some(q) = target else { continue };
         let d = (q[0] - p[0]).hypot(q[1] - p[1]);
@@ -338,6 +421,27 @@ pub fn refine_2d(curves: &MultiMaterialCurves, image: &LabelImage, options: &Sub
             report.interface_vertices_moved += 1;
         } else {
             report.junction_vertices_moved += 1;
+        }
+    }
+
+    // The neighbours of each junction go onto the rays of its fitted branches, so that the first
+    // edge of every branch leaves the junction along the interface's direction there (what a
+    // contact angle measures). A vertex next to two junctions, or itself a junction or on the box,
+    // is not pinned.
+    let mut pin_count = vec![0u32; x.len()];
+    for &(n, _, _) in &pins {
+        pin_count[n] += 1;
+    }
+    for &(n, point, d) in &pins {
+        if pin_count[n] != 1 || is_junction[n] || box_sides(x0[n], extent, eps) != 0 {
+            continue;
+        }
+        let reach = ((x[n][0] - point[0]) * d[0] + (x[n][1] - point[1]) * d[1]).max(0.5 * min_spacing);
+        let q = [point[0] + reach * d[0], point[1] + reach * d[1]];
+        if (q[0] - x0[n][0]).hypot(q[1] - x0[n][1]) <= r {
+            x[n] = q;
+            slide[n] = None;
+            report.branch_vertices_pinned += 1;
         }
     }
 
