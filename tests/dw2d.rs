@@ -6,6 +6,7 @@
 use std::collections::BTreeMap;
 
 use mechatlas::curves::MultiMaterialCurves;
+use mechatlas::curves::geometry::junction_angles;
 use mechatlas::image::LabelImage;
 use mechatlas::image::phantoms::{self, Phantom};
 use mechatlas::mesher::dw::{DwOptions, mesh_2d};
@@ -193,93 +194,35 @@ fn three_dimensional_input_is_refused() {
     assert!(err.to_string().contains("2D"), "{err}");
 }
 
-/// Contact angles at every junction point of the curves, from tangents fitted along each
-/// branch: the branch's vertices within arc length `arc` of the junction, in the frame of the
-/// chord to the last one, fitted by `y = α x + β x²` through the junction (least squares), give
-/// the tangent direction `(1, α)`. Sector angles are differences of the sorted tangent polar
-/// angles; the material of a sector is the one left of the ray that opens it. Returns
-/// `(materials, angle per material)` for each junction point.
-fn fitted_angles(curves: &MultiMaterialCurves, arc: f64) -> Vec<(Vec<u32>, BTreeMap<u32, f64>)> {
-    let x = curves.vertices();
-    let edges = curves.edges();
-    let mats = curves.materials();
+/// Mean absolute contact-angle error (radians) over the junction points of the curves that
+/// match the phantom's analytic junctions (same material set), with the angles the crate's
+/// geometry measures (`curves::geometry::junction_angles`: the first edge of each branch, what
+/// tension inference uses), and how many points matched each analytic junction.
+fn angle_errors(ph: &Phantom, curves: &MultiMaterialCurves) -> (f64, Vec<usize>) {
     let topo = curves.topology();
-    let junction = topo.junction_vertex_mask();
-    let other = |e: u32, v: u32| {
-        let [a, b] = edges[e as usize];
-        if a == v { b } else { a }
-    };
-    let mut out = Vec::new();
-    for p in &topo.points {
-        let j = p.vertex;
-        let o = x[j as usize];
-        let mut rays: Vec<(f64, u32)> = Vec::new();
-        for &e0 in &p.edges {
-            let mut pts = Vec::new();
-            let (mut e, mut cur) = (e0, other(e0, j));
-            loop {
-                pts.push(x[cur as usize]);
-                let q = x[cur as usize];
-                let length = (q[0] - o[0]).hypot(q[1] - o[1]);
-                let incident = topo.vertex_edges(cur);
-                if length >= arc || junction[cur as usize] || incident.len() != 2 {
-                    break;
-                }
-                e = if incident[0] == e { incident[1] } else { incident[0] };
-                cur = other(e, cur);
-            }
-            let last = pts[pts.len() - 1];
-            let len = (last[0] - o[0]).hypot(last[1] - o[1]);
-            let u = [(last[0] - o[0]) / len, (last[1] - o[1]) / len];
-            let w = [-u[1], u[0]];
-            let (mut s22, mut s23, mut s33, mut b2, mut b3) = (0.0, 0.0, 0.0, 0.0, 0.0);
-            for q in &pts {
-                let d = [q[0] - o[0], q[1] - o[1]];
-                let (xi, yi) = (d[0] * u[0] + d[1] * u[1], d[0] * w[0] + d[1] * w[1]);
-                s22 += xi * xi;
-                s23 += xi * xi * xi;
-                s33 += xi.powi(4);
-                b2 += xi * yi;
-                b3 += xi * xi * yi;
-            }
-            let det = s22 * s33 - s23 * s23;
-            let alpha = if pts.len() >= 2 && det.abs() > 1e-12 * s33 * s22 { (b2 * s33 - b3 * s23) / det } else { 0.0 };
-            let t = [u[0] + alpha * w[0], u[1] + alpha * w[1]];
-            rays.push((t[1].atan2(t[0]), e0));
-        }
-        rays.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let n = rays.len();
-        let mut angles = BTreeMap::new();
-        for i in 0..n {
-            let (t0, e) = rays[i];
-            let t1 = if i + 1 < n { rays[i + 1].0 } else { rays[0].0 + 2.0 * std::f64::consts::PI };
-            let left = if edges[e as usize][0] == j { mats[e as usize][0] } else { mats[e as usize][1] };
-            *angles.entry(left).or_insert(0.0) += t1 - t0;
-        }
-        out.push((p.materials.clone(), angles));
-    }
-    out
-}
-
-/// Mean absolute contact-angle error (radians) over the junction points that match the
-/// phantom's analytic junctions, and how many matched each.
-fn angle_errors(ph: &Phantom, curves: &MultiMaterialCurves, arc: f64) -> (f64, Vec<usize>) {
-    let measured = fitted_angles(curves, arc);
+    let measured = junction_angles(curves);
     let (mut sum, mut n) = (0.0, 0);
     let mut matched = Vec::new();
     for truth in &ph.truth.junctions {
-        let hits: Vec<_> = measured.iter().filter(|(m, _)| *m == truth.labels).collect();
-        matched.push(hits.len());
-        for (_, angles) in hits {
+        let mut hits = 0;
+        for (point, angles) in topo.points.iter().zip(&measured) {
+            if point.materials != truth.labels {
+                continue;
+            }
+            hits += 1;
             for (label, a) in &truth.angles {
-                sum += (angles[label] - a).abs();
+                sum += (angles.angle_of(*label).unwrap_or(0.0) - a).abs();
                 n += 1;
             }
         }
+        matched.push(hits);
     }
     (sum / n.max(1) as f64, matched)
 }
 
+/// Sub-voxel placement against lattice vertices, on the contact angles at 128² (d = 3). Stated
+/// tolerance: the mean error of the sub-voxel curves is below 15° on every phantom and below
+/// 0.7 × that of the lattice curves (measured: lattice 18–54°, sub-voxel 2–13°).
 #[test]
 fn subvoxel_contact_angles_beat_the_lattice() {
     let iso = [1.0; 3];
@@ -295,21 +238,13 @@ fn subvoxel_contact_angles_beat_the_lattice() {
     for (name, ph) in cases {
         let lattice = mesh_2d(&ph.image, &DwOptions::lattice()).unwrap();
         let sub = mesh_2d(&ph.image, &DwOptions::default()).unwrap();
-        let (e_lat, m_lat) = angle_errors(&ph, &lattice.curves, 8.0);
-        let (e_sub, m_sub) = angle_errors(&ph, &sub.curves, 8.0);
-        if std::env::var("DEBUG_ANGLES").is_ok() {
-            for (m, a) in fitted_angles(&sub.curves, 8.0) {
-                eprintln!("  {m:?}: {:?}", a.iter().map(|(l, v)| (*l, v * deg)).collect::<Vec<_>>());
-            }
-            for t in &ph.truth.junctions {
-                eprintln!("  truth {:?}: {:?}", t.labels, t.angles.iter().map(|(l, v)| (*l, v * deg)).collect::<Vec<_>>());
-            }
-        }
-        eprintln!("{name}: mean |angle error| lattice {:.2}°, sub-voxel {:.2}° (junctions matched {m_lat:?} / {m_sub:?})", e_lat * deg, e_sub * deg);
-        for arc in [0.1, 4.0, 16.0] {
-            let (a, _) = angle_errors(&ph, &lattice.curves, arc);
-            let (b, _) = angle_errors(&ph, &sub.curves, arc);
-            eprintln!("    arc {arc}: lattice {:.2}°, sub-voxel {:.2}°", a * deg, b * deg);
-        }
+        let (e_lat, m_lat) = angle_errors(&ph, &lattice.curves);
+        let (e_sub, m_sub) = angle_errors(&ph, &sub.curves);
+        eprintln!("{name}: mean |angle error| lattice {:.2}°, sub-voxel {:.2}°", e_lat * deg, e_sub * deg);
+        let expected: Vec<usize> = ph.truth.junctions.iter().map(|j| j.count).collect();
+        assert_eq!(m_lat, expected, "{name}: lattice junction points");
+        assert_eq!(m_sub, expected, "{name}: sub-voxel junction points");
+        assert!(e_sub * deg < 15.0, "{name}: sub-voxel angle error {:.2}°", e_sub * deg);
+        assert!(e_sub < 0.7 * e_lat, "{name}: sub-voxel {:.2}° vs lattice {:.2}°", e_sub * deg, e_lat * deg);
     }
 }
