@@ -64,12 +64,21 @@ fn check_with(name: &str, image: &LabelImage, tolerance: f64, options: &DwOption
     let areas = cell_areas(curves);
     let pixel = image.voxel_volume();
     let cells: Vec<(u32, usize)> = image.label_counts().into_iter().filter(|c| c.0 != 0).collect();
-    assert_eq!(areas.keys().copied().collect::<Vec<_>>(), cells.iter().map(|c| c.0).collect::<Vec<_>>(), "{name}: cells present");
+    assert_eq!(
+        areas.keys().copied().collect::<Vec<_>>(),
+        cells.iter().map(|c| c.0).collect::<Vec<_>>(),
+        "{name}: cells present"
+    );
     for (label, count) in cells {
         let expected = count as f64 * pixel;
         let err = (areas[&label] - expected) / expected;
         eprintln!("{name}: cell {label} area {:.1} vs {expected:.1} ({:+.2} %)", areas[&label], 100.0 * err);
-        assert!(err.abs() < tolerance, "{name}: cell {label} area {} vs {expected} ({:+.2} %)", areas[&label], 100.0 * err);
+        assert!(
+            err.abs() < tolerance,
+            "{name}: cell {label} area {} vs {expected} ({:+.2} %)",
+            areas[&label],
+            100.0 * err
+        );
     }
     // Deterministic: a second run and runs on 1 and 2 threads give identical curves.
     assert_eq!(mesh_2d(image, options).unwrap().curves, *curves, "{name}: second run differs");
@@ -83,7 +92,15 @@ fn check_with(name: &str, image: &LabelImage, tolerance: f64, options: &DwOption
 fn phantom_cases() -> Vec<(&'static str, Phantom)> {
     let iso = [1.0; 3];
     vec![
-        ("disks", phantoms::disks_2d([1, 128, 128], iso, &[([35.3, 40.6], 25.0), ([90.2, 80.7], 30.0), ([30.45, 100.1], 15.0)]).unwrap()),
+        (
+            "disks",
+            phantoms::disks_2d(
+                [1, 128, 128],
+                iso,
+                &[([35.3, 40.6], 25.0), ([90.2, 80.7], 30.0), ([30.45, 100.1], 15.0)],
+            )
+            .unwrap(),
+        ),
         ("symmetric doublet", phantoms::symmetric_doublet([1, 128, 128], iso, 35.0, 40.0).unwrap()),
         ("asymmetric doublet", phantoms::asymmetric_doublet([1, 128, 128], iso, 38.0, 26.0).unwrap()),
         ("three sectors", phantoms::three_sectors([1, 128, 128], iso, 50.0, 0.3).unwrap()),
@@ -178,7 +195,9 @@ fn degenerate_inputs_keep_every_cell() {
                     // set, or 4 labels on 4 points (2 triangles).
                     match name {
                         "1 row of 2" => assert!(e.to_string().contains("collinear"), "{e}"),
-                        "2×2" => assert!(e.to_string().contains("4 labels (exterior included) but only 2 simplices"), "{e}"),
+                        "2×2" => {
+                            assert!(e.to_string().contains("4 labels (exterior included) but only 2 simplices"), "{e}")
+                        }
                         _ => panic!("{name}, d = {d}: {e}"),
                     }
                 }
@@ -232,7 +251,10 @@ fn subvoxel_contact_angles_beat_the_lattice() {
         ("asymmetric doublet", phantoms::asymmetric_doublet([1, 128, 128], iso, 38.0, 26.0).unwrap()),
         ("three sectors", phantoms::three_sectors([1, 128, 128], iso, 50.0, 0.3).unwrap()),
         ("four sectors", phantoms::four_sectors([1, 128, 128], iso, 50.0, 0.2).unwrap()),
-        ("unequal sectors", phantoms::sectors([1, 128, 128], iso, 50.0, 0.5, &[1.5, 2.2, 2.0 * std::f64::consts::PI - 3.7]).unwrap()),
+        (
+            "unequal sectors",
+            phantoms::sectors([1, 128, 128], iso, 50.0, 0.5, &[1.5, 2.2, 2.0 * std::f64::consts::PI - 3.7]).unwrap(),
+        ),
         ("anisotropic doublet", phantoms::symmetric_doublet([1, 64, 128], [1.0, 2.0, 1.0], 35.0, 40.0).unwrap()),
     ];
     for (name, ph) in cases {

@@ -1,7 +1,9 @@
 //! Boundaries, EDT and control points against brute force on small random images.
 
 use mechatlas::image::control_points::resolution_sizes;
-use mechatlas::image::{ControlPointKind, LabelImage, boundaries, control_points, distance_to_boundaries, label_maxima};
+use mechatlas::image::{
+    ControlPointKind, LabelImage, boundaries, control_points, distance_to_boundaries, label_maxima,
+};
 
 /// Deterministic pseudo-random generator (xorshift64*), independent of the code under test.
 struct Rng(u64);
@@ -21,7 +23,9 @@ impl Rng {
 /// regions are connected blobs) with a little salt noise.
 fn random_image(rng: &mut Rng, shape: [usize; 3], spacing: [f64; 3], labels: u32) -> LabelImage {
     let centres: Vec<[f64; 3]> = (0..labels)
-        .map(|_| [rng.below(shape[0] as u64) as f64, rng.below(shape[1] as u64) as f64, rng.below(shape[2] as u64) as f64])
+        .map(|_| {
+            [rng.below(shape[0] as u64) as f64, rng.below(shape[1] as u64) as f64, rng.below(shape[2] as u64) as f64]
+        })
         .collect();
     let mut data = Vec::new();
     for i in 0..shape[0] {
@@ -103,7 +107,12 @@ fn boundaries_and_edt_match_brute_force() {
             for v in 0..image.len() {
                 let err = (edt[v] as f64 - truth[v]).abs();
                 // exact up to f32 rounding (relative 2⁻²⁴ per stored value, a few roundings).
-                assert!(err <= 4e-7 * truth[v].max(1e-30), "voxel {v} of {shape:?} {spacing:?}: {} vs {}", edt[v], truth[v]);
+                assert!(
+                    err <= 4e-7 * truth[v].max(1e-30),
+                    "voxel {v} of {shape:?} {spacing:?}: {} vs {}",
+                    edt[v],
+                    truth[v]
+                );
                 assert_eq!(edt[v] == 0.0, mask[v]);
             }
         }
@@ -168,7 +177,13 @@ fn check_control_points(image: &LabelImage, d: usize) {
         }
         let [i, j, k] = image.voxel(p);
         let mut is_max = true;
-        for qi in i.saturating_sub(if image.dims == 3 { half[0] } else { 0 })..=(i + if image.dims == 3 { half[0] } else { 0 }).min(nz - 1) {
+        for qi in i.saturating_sub(if image.dims == 3 { half[0] } else { 0 })..=(i + if image.dims == 3 {
+            half[0]
+        } else {
+            0
+        })
+        .min(nz - 1)
+        {
             for qj in j.saturating_sub(half[1])..=(j + half[1]).min(ny - 1) {
                 for qk in k.saturating_sub(half[2])..=(k + half[2]).min(nx - 1) {
                     let q = image.index(qi, qj, qk);
@@ -229,7 +244,13 @@ fn junctions_and_interface_box_crossings_are_preferred() {
     let mut data = vec![0; ny * nx];
     for j in 0..ny {
         for k in 0..nx {
-            data[j * nx + k] = if k < 10 { 1 } else if k < 20 { if j < 15 { 2 } else { 4 } } else { 3 };
+            data[j * nx + k] = if k < 10 {
+                1
+            } else if k < 20 {
+                if j < 15 { 2 } else { 4 }
+            } else {
+                3
+            };
         }
     }
     let image = LabelImage::new(data, [1, ny, nx], [1.0; 3]).unwrap();

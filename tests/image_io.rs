@@ -99,7 +99,11 @@ fn expect_err(path: &Path, spacing: Option<[f64; 3]>, check: impl Fn(&ImageError
 #[test]
 fn npy_bad_inputs_give_one_clear_error_each() {
     let p = tmp("neg.npy");
-    write_raw_npy(&p, "{'descr': '<i4', 'fortran_order': False, 'shape': (2, 2), }", &[1i32, 0, -3, 2].iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>());
+    write_raw_npy(
+        &p,
+        "{'descr': '<i4', 'fortran_order': False, 'shape': (2, 2), }",
+        &[1i32, 0, -3, 2].iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>(),
+    );
     expect_err(&p, None, |e| matches!(e, ImageError::NegativeLabel { value: -3, index: 2, .. }));
 
     let p = tmp("float.npy");
@@ -132,7 +136,11 @@ fn npy_bad_inputs_give_one_clear_error_each() {
     expect_err(&p, None, |e| matches!(e, ImageError::SingleLabel { label: 7 }));
 
     let p = tmp("wide.npy");
-    write_raw_npy(&p, "{'descr': '<i8', 'fortran_order': False, 'shape': (1, 2), }", &[1i64 << 33, 0].iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>());
+    write_raw_npy(
+        &p,
+        "{'descr': '<i8', 'fortran_order': False, 'shape': (1, 2), }",
+        &[1i64 << 33, 0].iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>(),
+    );
     expect_err(&p, None, |e| matches!(e, ImageError::LabelTooLarge { value: 8589934592, index: 0, .. }));
 
     let p = tmp("bool.npy");
@@ -184,8 +192,13 @@ fn tiff_round_trip_with_anisotropic_spacing() {
 }
 
 /// Writes pages with the tiff crate directly, to build inputs our writer never produces.
-fn write_pages<C: tiff::encoder::colortype::ColorType>(path: &Path, pages: &[Vec<C::Inner>], w: u32, h: u32, description: Option<&str>)
-where
+fn write_pages<C: tiff::encoder::colortype::ColorType>(
+    path: &Path,
+    pages: &[Vec<C::Inner>],
+    w: u32,
+    h: u32,
+    description: Option<&str>,
+) where
     [C::Inner]: tiff::encoder::TiffValue,
 {
     let file = std::fs::File::create(path).unwrap();
@@ -241,7 +254,9 @@ fn tiff_metadata_and_bad_inputs() {
     let bytes = std::fs::read(&full).unwrap();
     let p = tmp("truncated.tif");
     std::fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
-    expect_err(&p, None, |e| matches!(e, ImageError::Tiff { .. } | ImageError::Io { .. } | ImageError::Truncated { .. }));
+    expect_err(&p, None, |e| {
+        matches!(e, ImageError::Tiff { .. } | ImageError::Io { .. } | ImageError::Truncated { .. })
+    });
 
     let p = tmp("garbage.tif");
     std::fs::write(&p, b"this is not a tiff").unwrap();
@@ -252,8 +267,14 @@ fn tiff_metadata_and_bad_inputs() {
 fn constructor_validates() {
     assert!(matches!(LabelImage::new(vec![], [0, 2, 2], [1.0; 3]), Err(ImageError::Empty { .. })));
     assert!(matches!(LabelImage::new(vec![1, 2, 3], [1, 2, 2], [1.0; 3]), Err(ImageError::ShapeMismatch { .. })));
-    assert!(matches!(LabelImage::new(vec![1, 1, 1, 1], [1, 2, 2], [1.0; 3]), Err(ImageError::SingleLabel { label: 1 })));
-    assert!(matches!(LabelImage::new(vec![1, 2, 1, 1], [1, 2, 2], [1.0, 0.0, 1.0]), Err(ImageError::InvalidSpacing { .. })));
+    assert!(matches!(
+        LabelImage::new(vec![1, 1, 1, 1], [1, 2, 2], [1.0; 3]),
+        Err(ImageError::SingleLabel { label: 1 })
+    ));
+    assert!(matches!(
+        LabelImage::new(vec![1, 2, 1, 1], [1, 2, 2], [1.0, 0.0, 1.0]),
+        Err(ImageError::InvalidSpacing { .. })
+    ));
     let ok = LabelImage::new(vec![1, 2, 1, u32::MAX], [1, 2, 2], [1.0; 3]).unwrap();
     assert_eq!(ok.dims, 2);
     assert_eq!(ok.label_counts(), vec![(1, 2), (2, 1), (u32::MAX, 1)]);

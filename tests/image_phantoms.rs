@@ -42,7 +42,8 @@ fn voxel_counts_approach_the_analytic_volumes() {
     assert_volumes(&phantoms::three_sectors([1, 128, 128], [1.0, 0.5, 1.0], 30.0, 0.1).unwrap(), 0.01, "2D sectors");
     assert_volumes(&phantoms::border_cell([1, 100, 100], iso, 30.0, -10.0).unwrap(), 0.01, "2D border");
     assert_volumes(
-        &phantoms::disks_2d([1, 128, 128], iso, &[([35.3, 40.6], 25.0), ([90.2, 80.7], 30.0), ([30.45, 100.1], 15.0)]).unwrap(),
+        &phantoms::disks_2d([1, 128, 128], iso, &[([35.3, 40.6], 25.0), ([90.2, 80.7], 30.0), ([30.45, 100.1], 15.0)])
+            .unwrap(),
         0.01,
         "disks",
     );

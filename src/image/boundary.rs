@@ -14,8 +14,7 @@ use super::LabelImage;
 
 /// The face-neighbour offsets used everywhere in the crate: `(di, dj, dk)`; the z offsets are
 /// only used when `dims == 3`.
-pub const FACE_NEIGHBOURS: [[isize; 3]; 6] =
-    [[0, 0, -1], [0, 0, 1], [0, -1, 0], [0, 1, 0], [-1, 0, 0], [1, 0, 0]];
+pub const FACE_NEIGHBOURS: [[isize; 3]; 6] = [[0, 0, -1], [0, 0, 1], [0, -1, 0], [0, 1, 0], [-1, 0, 0], [1, 0, 0]];
 
 /// Calls `f(neighbour_index)` for each face neighbour of voxel `(i, j, k)` inside the image
 /// (4 in 2D, 6 in 3D).

@@ -93,7 +93,10 @@ fn junction_score(image: &LabelImage, v: [usize; 3]) -> usize {
         }
     });
     let [nz, ny, nx] = image.shape;
-    let on_border = v[1] == 0 || v[1] + 1 == ny || v[2] == 0 || v[2] + 1 == nx
+    let on_border = v[1] == 0
+        || v[1] + 1 == ny
+        || v[2] == 0
+        || v[2] + 1 == nx
         || (image.dims == 3 && (v[0] == 0 || v[0] + 1 == nz));
     n + on_border as usize
 }
@@ -243,7 +246,13 @@ pub fn label_maxima(image: &LabelImage, edt: &[f32]) -> Vec<LabelMaximum> {
             for (o, &l) in labels.iter().enumerate() {
                 let idx = c * chunk + o;
                 let cand = (edt[idx], idx);
-                best.entry(l).and_modify(|b| if better(cand, *b) { *b = cand }).or_insert(cand);
+                best.entry(l)
+                    .and_modify(|b| {
+                        if better(cand, *b) {
+                            *b = cand
+                        }
+                    })
+                    .or_insert(cand);
             }
             best
         })
@@ -251,12 +260,24 @@ pub fn label_maxima(image: &LabelImage, edt: &[f32]) -> Vec<LabelMaximum> {
     let mut merged: HashMap<Label, (f32, usize)> = HashMap::new();
     for map in partial {
         for (l, cand) in map {
-            merged.entry(l).and_modify(|b| if better(cand, *b) { *b = cand }).or_insert(cand);
+            merged
+                .entry(l)
+                .and_modify(|b| {
+                    if better(cand, *b) {
+                        *b = cand
+                    }
+                })
+                .or_insert(cand);
         }
     }
     let mut out: Vec<LabelMaximum> = merged
         .into_iter()
-        .map(|(label, (distance, voxel))| LabelMaximum { label, voxel, distance, position: image.position(image.voxel(voxel)) })
+        .map(|(label, (distance, voxel))| LabelMaximum {
+            label,
+            voxel,
+            distance,
+            position: image.position(image.voxel(voxel)),
+        })
         .collect();
     out.sort_by_key(|m| m.label);
     out

@@ -41,13 +41,21 @@ pub enum ImageError {
     Truncated { path: PathBuf, expected: u64, found: u64 },
     #[error("{path}: unknown file extension; .tif, .tiff and .npy are accepted")]
     UnsupportedExtension { path: PathBuf },
-    #[error("{path}: pixels are floating point ({found}); label images must hold integers (u8, u16, u32, or signed/64-bit integers with values in 0..=4294967295)")]
+    #[error(
+        "{path}: pixels are floating point ({found}); label images must hold integers (u8, u16, u32, or signed/64-bit integers with values in 0..=4294967295)"
+    )]
     FloatPixels { path: PathBuf, found: String },
-    #[error("{path}: unsupported pixel type {found}; greyscale integers (u8, u16, u32, i8–i64 with values in 0..=4294967295) are accepted")]
+    #[error(
+        "{path}: unsupported pixel type {found}; greyscale integers (u8, u16, u32, i8–i64 with values in 0..=4294967295) are accepted"
+    )]
     UnsupportedPixelType { path: PathBuf, found: String },
-    #[error("{path}: the image has {dims} dimensions (shape {shape:?}); only 2D (y, x) and 3D (z, y, x) label images are accepted")]
+    #[error(
+        "{path}: the image has {dims} dimensions (shape {shape:?}); only 2D (y, x) and 3D (z, y, x) label images are accepted"
+    )]
     WrongDimensionality { path: PathBuf, dims: usize, shape: Vec<usize> },
-    #[error("{path} declares {count} {what}: the stack is 4D or more; only 2D (y, x) and 3D (z, y, x) label images are accepted (save a single channel and time point)")]
+    #[error(
+        "{path} declares {count} {what}: the stack is 4D or more; only 2D (y, x) and 3D (z, y, x) label images are accepted (save a single channel and time point)"
+    )]
     ExtraDimensions { path: PathBuf, what: &'static str, count: usize },
     #[error("{path}: negative label {value} at voxel {index}; labels must be ≥ 0 (0 = exterior)")]
     NegativeLabel { path: PathBuf, value: i64, index: usize },
@@ -55,13 +63,17 @@ pub enum ImageError {
     LabelTooLarge { path: PathBuf, value: u64, index: usize },
     #[error("the image is empty (shape {shape:?}); at least one voxel along every axis is required")]
     Empty { shape: [usize; 3] },
-    #[error("the image holds a single label ({label}); at least two labels (e.g. a cell and the exterior 0) are required")]
+    #[error(
+        "the image holds a single label ({label}); at least two labels (e.g. a cell and the exterior 0) are required"
+    )]
     SingleLabel { label: Label },
     #[error("voxel spacing {spacing:?} (z, y, x) is invalid; every spacing must be a finite number > 0")]
     InvalidSpacing { spacing: [f64; 3] },
     #[error("{len} labels do not fill shape {shape:?} ({expected} voxels)")]
     ShapeMismatch { len: usize, shape: [usize; 3], expected: usize },
-    #[error("{path}: page {page} is {found:?} (width, height) but page 0 is {expected:?}; all pages of a stack must have the same size")]
+    #[error(
+        "{path}: page {page} is {found:?} (width, height) but page 0 is {expected:?}; all pages of a stack must have the same size"
+    )]
     InconsistentPages { path: PathBuf, page: usize, found: (u32, u32), expected: (u32, u32) },
     #[error("invalid phantom geometry: {reason}")]
     InvalidPhantom { reason: String },
@@ -91,11 +103,7 @@ impl LabelImage {
         }
         let expected = shape.iter().try_fold(1usize, |acc, &n| acc.checked_mul(n));
         if expected != Some(data.len()) {
-            return Err(ImageError::ShapeMismatch {
-                len: data.len(),
-                shape,
-                expected: expected.unwrap_or(usize::MAX),
-            });
+            return Err(ImageError::ShapeMismatch { len: data.len(), shape, expected: expected.unwrap_or(usize::MAX) });
         }
         validate_spacing(spacing)?;
         let first = data[0];
@@ -121,11 +129,16 @@ impl LabelImage {
     /// Physical centre `(x, y, z) = (k·sx, j·sy, i·sz)` of voxel `(i, j, k)`.
     #[inline]
     pub fn position(&self, voxel: [usize; 3]) -> [f64; 3] {
-        [
-            voxel[2] as f64 * self.spacing[2],
-            voxel[1] as f64 * self.spacing[1],
-            voxel[0] as f64 * self.spacing[0],
-        ]
+        [voxel[2] as f64 * self.spacing[2], voxel[1] as f64 * self.spacing[1], voxel[0] as f64 * self.spacing[0]]
+    }
+    /// Label of the voxel whose centre is nearest to physical point `(x, y, z)` (z ignored in 2D),
+    /// clamped into the image.
+    pub fn label_at(&self, point: [f64; 3]) -> Label {
+        let index = |p: f64, s: f64, n: usize| ((p / s).round().max(0.0) as usize).min(n - 1);
+        let k = index(point[0], self.spacing[2], self.shape[2]);
+        let j = index(point[1], self.spacing[1], self.shape[1]);
+        let i = if self.dims == 2 { 0 } else { index(point[2], self.spacing[0], self.shape[0]) };
+        self.data[self.index(i, j, k)]
     }
     /// Number of voxels.
     pub fn len(&self) -> usize {
@@ -156,11 +169,7 @@ impl LabelImage {
 
 /// Checks that every spacing is finite and > 0.
 pub fn validate_spacing(spacing: [f64; 3]) -> Result<(), ImageError> {
-    if spacing.iter().all(|s| s.is_finite() && *s > 0.0) {
-        Ok(())
-    } else {
-        Err(ImageError::InvalidSpacing { spacing })
-    }
+    if spacing.iter().all(|s| s.is_finite() && *s > 0.0) { Ok(()) } else { Err(ImageError::InvalidSpacing { spacing }) }
 }
 
 /// Reads a label image from a `.tif`/`.tiff` stack or a `.npy` array, chosen by extension
@@ -171,11 +180,7 @@ pub fn read_labels(path: &Path, spacing_override: Option<[f64; 3]>) -> Result<La
     if let Some(s) = spacing_override {
         validate_spacing(s)?;
     }
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .unwrap_or_default();
+    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
     let raw = match ext.as_str() {
         "tif" | "tiff" => tiff_io::read_tiff(path)?,
         "npy" => npy::read_npy(path)?,
@@ -199,11 +204,7 @@ pub struct RawLabels {
 /// `narrow` and every label ≤ 65535) or `.tif`/`.tiff` (u32 or, when `narrow`, u16 pages with
 /// ImageJ spacing metadata).
 pub fn write_labels(path: &Path, image: &LabelImage, narrow: bool) -> Result<(), ImageError> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .unwrap_or_default();
+    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
     match ext.as_str() {
         "tif" | "tiff" => {
             if narrow {

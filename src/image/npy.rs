@@ -41,7 +41,9 @@ fn npy_err(path: &Path, message: impl Into<String>) -> ImageError {
 fn dict_value<'a>(text: &'a str, key: &str) -> Option<&'a str> {
     let pattern_single = format!("'{key}'");
     let pattern_double = format!("\"{key}\"");
-    let start = text.find(&pattern_single).map(|p| p + pattern_single.len())
+    let start = text
+        .find(&pattern_single)
+        .map(|p| p + pattern_single.len())
         .or_else(|| text.find(&pattern_double).map(|p| p + pattern_double.len()))?;
     let rest = text[start..].trim_start();
     let rest = rest.strip_prefix(':')?.trim_start();
@@ -88,8 +90,7 @@ fn parse_header(path: &Path, text: &str) -> Result<Header, ImageError> {
     }
     let big_endian = order == '>' || (order == '=' && cfg!(target_endian = "big"));
     let dtype = Dtype { signed: kind == 'i', bytes, big_endian };
-    let fortran = dict_value(text, "fortran_order")
-        .ok_or_else(|| npy_err(path, "header has no 'fortran_order'"))?;
+    let fortran = dict_value(text, "fortran_order").ok_or_else(|| npy_err(path, "header has no 'fortran_order'"))?;
     let fortran_order = match fortran {
         "True" => true,
         "False" => false,

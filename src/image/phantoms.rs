@@ -81,7 +81,11 @@ pub fn box_centre(shape: [usize; 3], spacing: [f64; 3]) -> [f64; 3] {
 }
 
 /// Labels every voxel centre `(x, y, z)` with `label_at`; parallel over z slices.
-pub fn rasterise(shape: [usize; 3], spacing: [f64; 3], label_at: impl Fn([f64; 3]) -> Label + Sync) -> Result<LabelImage, ImageError> {
+pub fn rasterise(
+    shape: [usize; 3],
+    spacing: [f64; 3],
+    label_at: impl Fn([f64; 3]) -> Label + Sync,
+) -> Result<LabelImage, ImageError> {
     if shape.contains(&0) {
         return Err(ImageError::Empty { shape });
     }
@@ -121,7 +125,12 @@ fn normalised(mut t: Vec<([Label; 2], f64)>) -> Vec<([Label; 2], f64)> {
 /// Truth: each cell `ball − cap(h = r − D/2)`; at the triple line (circle of radius
 /// `ρ = √(r² − D²/4)`; in 2D two points) each cell's angle is `θ_c = acos(−D/(2r))` and the
 /// exterior's `2π − 2θ_c`; force balance gives `γ_12/γ_01 = D/r`.
-pub fn symmetric_doublet(shape: [usize; 3], spacing: [f64; 3], radius: f64, separation: f64) -> Result<Phantom, ImageError> {
+pub fn symmetric_doublet(
+    shape: [usize; 3],
+    spacing: [f64; 3],
+    radius: f64,
+    separation: f64,
+) -> Result<Phantom, ImageError> {
     if !(radius > 0.0 && separation > 0.0 && separation < 2.0 * radius) {
         return Err(invalid(format!("a doublet needs 0 < separation ({separation}) < 2·radius ({radius})")));
     }
@@ -131,11 +140,7 @@ pub fn symmetric_doublet(shape: [usize; 3], spacing: [f64; 3], radius: f64, sepa
     let c2 = [c[0] + separation / 2.0, c[1], c[2]];
     let r2 = radius * radius;
     let image = rasterise(shape, spacing, |p| {
-        if dist2(p, c1, dims) < r2 || dist2(p, c2, dims) < r2 {
-            if p[0] < c[0] { 1 } else { 2 }
-        } else {
-            0
-        }
+        if dist2(p, c1, dims) < r2 || dist2(p, c2, dims) < r2 { if p[0] < c[0] { 1 } else { 2 } } else { 0 }
     })?;
     let v = ball_measure(radius, dims) - cap_measure(radius, radius - separation / 2.0, dims);
     let theta_c = (-separation / (2.0 * radius)).acos();
@@ -166,7 +171,14 @@ pub fn symmetric_doublet(shape: [usize; 3], spacing: [f64; 3], radius: f64, sepa
 /// `(ρ, D − x0)/r2`, interface `(−ρ, x0 − c3)/r3` — as differences of their polar angles
 /// (counter-clockwise: exterior from B's tangent to A's, cell 1 from A's to the interface's,
 /// cell 2 from the interface's to B's).
-pub fn asymmetric_doublet_general(shape: [usize; 3], spacing: [f64; 3], r1: f64, r2: f64, separation: f64, r3: f64) -> Result<Phantom, ImageError> {
+pub fn asymmetric_doublet_general(
+    shape: [usize; 3],
+    spacing: [f64; 3],
+    r1: f64,
+    r2: f64,
+    separation: f64,
+    r3: f64,
+) -> Result<Phantom, ImageError> {
     let d = separation;
     if !(r1 > r2 && r2 > 0.0 && d > r1 - r2 && d < r1 + r2) {
         return Err(invalid(format!("need r1 ({r1}) > r2 ({r2}) > 0 and r1 − r2 < separation ({d}) < r1 + r2")));
@@ -174,7 +186,9 @@ pub fn asymmetric_doublet_general(shape: [usize; 3], spacing: [f64; 3], r1: f64,
     let x0 = (d * d + r1 * r1 - r2 * r2) / (2.0 * d);
     let rho = (r1 * r1 - x0 * x0).sqrt();
     if !(r3 > r2 && r3 > rho) {
-        return Err(invalid(format!("the interface radius r3 ({r3}) must exceed r2 ({r2}) and the junction radius {rho}")));
+        return Err(invalid(format!(
+            "the interface radius r3 ({r3}) must exceed r2 ({r2}) and the junction radius {rho}"
+        )));
     }
     let c3 = x0 + (r3 * r3 - rho * rho).sqrt();
     let dims = dims_of(shape);
@@ -235,10 +249,20 @@ pub fn asymmetric_doublet(shape: [usize; 3], spacing: [f64; 3], r1: f64, r2: f64
 /// Truth: volumes `ball · θ_n/2π`; the central junction (line or point) with angles θ_n; where
 /// each dividing half-plane meets the sphere, a junction of the two neighbouring cells and the
 /// exterior with angles π (exterior) and π/2 (each cell).
-pub fn sectors(shape: [usize; 3], spacing: [f64; 3], radius: f64, start_angle: f64, sector_angles: &[f64]) -> Result<Phantom, ImageError> {
+pub fn sectors(
+    shape: [usize; 3],
+    spacing: [f64; 3],
+    radius: f64,
+    start_angle: f64,
+    sector_angles: &[f64],
+) -> Result<Phantom, ImageError> {
     let tau = 2.0 * std::f64::consts::PI;
     let total: f64 = sector_angles.iter().sum();
-    if sector_angles.len() < 2 || sector_angles.iter().any(|&a| !(a > 0.0)) || (total - tau).abs() > 1e-9 || !(radius > 0.0) {
+    if sector_angles.len() < 2
+        || sector_angles.iter().any(|&a| !(a > 0.0))
+        || (total - tau).abs() > 1e-9
+        || !(radius > 0.0)
+    {
         return Err(invalid("sectors need ≥ 2 positive angles summing to 2π and a positive radius"));
     }
     let dims = dims_of(shape);
@@ -290,13 +314,23 @@ pub fn sectors(shape: [usize; 3], spacing: [f64; 3], radius: f64, start_angle: f
 }
 
 /// Three equal sectors (120° each) of a ball or disk, the first boundary at `start_angle`.
-pub fn three_sectors(shape: [usize; 3], spacing: [f64; 3], radius: f64, start_angle: f64) -> Result<Phantom, ImageError> {
+pub fn three_sectors(
+    shape: [usize; 3],
+    spacing: [f64; 3],
+    radius: f64,
+    start_angle: f64,
+) -> Result<Phantom, ImageError> {
     let a = 2.0 * std::f64::consts::PI / 3.0;
     sectors(shape, spacing, radius, start_angle, &[a, a, a])
 }
 
 /// Four equal sectors (90° each) of a ball or disk.
-pub fn four_sectors(shape: [usize; 3], spacing: [f64; 3], radius: f64, start_angle: f64) -> Result<Phantom, ImageError> {
+pub fn four_sectors(
+    shape: [usize; 3],
+    spacing: [f64; 3],
+    radius: f64,
+    start_angle: f64,
+) -> Result<Phantom, ImageError> {
     let a = std::f64::consts::FRAC_PI_2;
     sectors(shape, spacing, radius, start_angle, &[a, a, a, a])
 }
@@ -311,7 +345,10 @@ pub fn border_cell(shape: [usize; 3], spacing: [f64; 3], radius: f64, offset: f6
     let c = box_centre(shape, spacing);
     let a = offset + spacing[2] / 2.0;
     if !(radius > 0.0 && a.abs() < radius) {
-        return Err(invalid(format!("the box face must cut the ball: |offset + sx/2| ({}) < radius ({radius})", a.abs())));
+        return Err(invalid(format!(
+            "the box face must cut the ball: |offset + sx/2| ({}) < radius ({radius})",
+            a.abs()
+        )));
     }
     let centre = [offset, c[1], c[2]];
     let image = rasterise(shape, spacing, |p| if dist2(p, centre, dims) < radius * radius { 1 } else { 0 })?;

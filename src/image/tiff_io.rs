@@ -32,11 +32,7 @@ fn tiff_err(path: &Path, e: impl std::fmt::Display) -> ImageError {
 
 /// Value of `key=` on its own line of an ImageJ description.
 fn imagej_value<'a>(description: &'a str, key: &str) -> Option<&'a str> {
-    description
-        .lines()
-        .filter_map(|l| l.trim().split_once('='))
-        .find(|(k, _)| k.trim() == key)
-        .map(|(_, v)| v.trim())
+    description.lines().filter_map(|l| l.trim().split_once('=')).find(|(k, _)| k.trim() == key).map(|(_, v)| v.trim())
 }
 
 /// Value of XML attribute `name="…"` (first occurrence) in an OME-XML description.
@@ -81,12 +77,8 @@ struct StackMetadata {
 }
 
 fn read_metadata<R: std::io::Read + std::io::Seek>(decoder: &mut Decoder<R>) -> StackMetadata {
-    let description = decoder
-        .find_tag(Tag::ImageDescription)
-        .ok()
-        .flatten()
-        .and_then(|v| v.into_string().ok())
-        .unwrap_or_default();
+    let description =
+        decoder.find_tag(Tag::ImageDescription).ok().flatten().and_then(|v| v.into_string().ok()).unwrap_or_default();
     let x_res = positive(rational(decoder.find_tag(Tag::XResolution).ok().flatten()));
     let y_res = positive(rational(decoder.find_tag(Tag::YResolution).ok().flatten()));
     let unit = decoder.find_tag_unsigned::<u16>(Tag::ResolutionUnit).ok().flatten();
@@ -115,15 +107,19 @@ fn read_metadata<R: std::io::Read + std::io::Seek>(decoder: &mut Decoder<R>) -> 
 /// Appends a decoded page to `out`, range-checking signed and 64-bit values into `u32` labels.
 fn append_page(path: &Path, page: DecodingResult, out: &mut Vec<Label>) -> Result<(), ImageError> {
     let base = out.len();
-    let negative = |value: i64, i: usize| ImageError::NegativeLabel { path: path.to_path_buf(), value, index: base + i };
+    let negative =
+        |value: i64, i: usize| ImageError::NegativeLabel { path: path.to_path_buf(), value, index: base + i };
     match page {
         DecodingResult::U8(v) => out.extend(v.into_iter().map(Label::from)),
         DecodingResult::U16(v) => out.extend(v.into_iter().map(Label::from)),
         DecodingResult::U32(v) => out.extend(v),
         DecodingResult::U64(v) => {
             for (i, x) in v.into_iter().enumerate() {
-                let l = Label::try_from(x)
-                    .map_err(|_| ImageError::LabelTooLarge { path: path.to_path_buf(), value: x, index: base + i })?;
+                let l = Label::try_from(x).map_err(|_| ImageError::LabelTooLarge {
+                    path: path.to_path_buf(),
+                    value: x,
+                    index: base + i,
+                })?;
                 out.push(l);
             }
         }
@@ -147,15 +143,22 @@ fn append_page(path: &Path, page: DecodingResult, out: &mut Vec<Label>) -> Resul
                 if x < 0 {
                     return Err(negative(x, i));
                 }
-                out.push(
-                    Label::try_from(x)
-                        .map_err(|_| ImageError::LabelTooLarge { path: path.to_path_buf(), value: x as u64, index: base + i })?,
-                );
+                out.push(Label::try_from(x).map_err(|_| ImageError::LabelTooLarge {
+                    path: path.to_path_buf(),
+                    value: x as u64,
+                    index: base + i,
+                })?);
             }
         }
-        DecodingResult::F16(_) => return Err(ImageError::FloatPixels { path: path.to_path_buf(), found: "f16".into() }),
-        DecodingResult::F32(_) => return Err(ImageError::FloatPixels { path: path.to_path_buf(), found: "f32".into() }),
-        DecodingResult::F64(_) => return Err(ImageError::FloatPixels { path: path.to_path_buf(), found: "f64".into() }),
+        DecodingResult::F16(_) => {
+            return Err(ImageError::FloatPixels { path: path.to_path_buf(), found: "f16".into() });
+        }
+        DecodingResult::F32(_) => {
+            return Err(ImageError::FloatPixels { path: path.to_path_buf(), found: "f32".into() });
+        }
+        DecodingResult::F64(_) => {
+            return Err(ImageError::FloatPixels { path: path.to_path_buf(), found: "f64".into() });
+        }
     }
     Ok(())
 }
@@ -175,12 +178,20 @@ pub fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
     loop {
         let dims = decoder.dimensions().map_err(|e| tiff_err(path, e))?;
         if dims != (width, height) {
-            return Err(ImageError::InconsistentPages { path: path.to_path_buf(), page: pages, found: dims, expected: (width, height) });
+            return Err(ImageError::InconsistentPages {
+                path: path.to_path_buf(),
+                page: pages,
+                found: dims,
+                expected: (width, height),
+            });
         }
         match decoder.colortype().map_err(|e| tiff_err(path, e))? {
             ColorType::Gray(_) => {}
             other => {
-                return Err(ImageError::UnsupportedPixelType { path: path.to_path_buf(), found: format!("{other:?} pixels") });
+                return Err(ImageError::UnsupportedPixelType {
+                    path: path.to_path_buf(),
+                    found: format!("{other:?} pixels"),
+                });
             }
         }
         let page = decoder.read_image().map_err(|e| tiff_err(path, e))?;
@@ -231,7 +242,8 @@ where
     C: colortype::ColorType,
     [C::Inner]: tiff::encoder::TiffValue,
 {
-    let werr = |e: tiff::TiffError| ImageError::Tiff { path: path.to_path_buf(), message: format!("writing failed: {e}") };
+    let werr =
+        |e: tiff::TiffError| ImageError::Tiff { path: path.to_path_buf(), message: format!("writing failed: {e}") };
     let file = File::create(path).map_err(|source| ImageError::Write { path: path.to_path_buf(), source })?;
     let mut encoder = TiffEncoder::new(BufWriter::new(file)).map_err(werr)?;
     let [nz, ny, nx] = image.shape;

@@ -49,14 +49,6 @@ pub struct Dw2dMesh {
     pub timings: StageTimings,
 }
 
-/// Nearest voxel's label to a physical point (clamped into the image).
-fn label_at(image: &LabelImage, p: [f64; 3]) -> Label {
-    let [_, ny, nx] = image.shape;
-    let k = ((p[0] / image.spacing[2]).round().max(0.0) as usize).min(nx - 1);
-    let j = ((p[1] / image.spacing[1]).round().max(0.0) as usize).min(ny - 1);
-    image.data[image.index(0, j, k)]
-}
-
 /// Meshes a 2D label image (see the module documentation). Vertices of the result are control
 /// points (voxel centres, physical `(x, y)`, moved off the lattice by the sub-voxel pass when it
 /// is on); unused ones are dropped, the rest keep the control points' order (by voxel index).
@@ -78,12 +70,8 @@ pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwEr
     timings.push("control_points", clock.elapsed().as_secs_f64());
 
     let clock = Instant::now();
-    let sites: Vec<Site> = cp
-        .points
-        .iter()
-        .enumerate()
-        .map(|(n, p)| Site { position: Point2::new(p[0], p[1]), id: n as u32 })
-        .collect();
+    let sites: Vec<Site> =
+        cp.points.iter().enumerate().map(|(n, p)| Site { position: Point2::new(p[0], p[1]), id: n as u32 }).collect();
     let tri = DelaunayTriangulation::<Site>::bulk_load(sites)
         .map_err(|e| DwError::Triangulation { message: format!("{e:?}") })?;
     if tri.num_inner_faces() == 0 {
@@ -116,7 +104,7 @@ pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwEr
     timings.push("dual_graph", clock.elapsed().as_secs_f64());
 
     let clock = Instant::now();
-    let centroid_labels: Vec<Label> = centroids.iter().map(|&c| label_at(image, c)).collect();
+    let centroid_labels: Vec<Label> = centroids.iter().map(|&c| image.label_at(c)).collect();
     let targets: Vec<(Label, [f64; 3])> = maxima.iter().map(|m| (m.label, m.position)).collect();
     let seeds = place_seeds(&centroids, &centroid_labels, &targets)
         .ok_or(DwError::TooFewSimplices { simplices: num_nodes, labels: targets.len() })?;

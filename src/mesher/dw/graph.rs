@@ -57,7 +57,12 @@ pub fn triangle_samples() -> [[f64; 3]; 9] {
 
 /// Mean of `field` (multilinear interpolation, see [`interpolate`]) over the points
 /// `Σ_v w_v · corners[v]` for each weight row `w` of `pattern`.
-pub fn facet_weight<const N: usize>(field: &[f32], image: &LabelImage, corners: &[[f64; 3]; N], pattern: &[[f64; N]]) -> f64 {
+pub fn facet_weight<const N: usize>(
+    field: &[f32],
+    image: &LabelImage,
+    corners: &[[f64; 3]; N],
+    pattern: &[[f64; N]],
+) -> f64 {
     let mut sum = 0.0;
     for w in pattern {
         let mut p = [0.0; 3];

@@ -61,9 +61,13 @@ pub enum DwError {
     NotTwoDimensional { shape: [usize; 3] },
     #[error("the triangulation failed: {message}")]
     Triangulation { message: String },
-    #[error("the {points} control points are collinear (image one voxel thick?); a 2D image needs at least 2 voxels along x and y")]
+    #[error(
+        "the {points} control points are collinear (image one voxel thick?); a 2D image needs at least 2 voxels along x and y"
+    )]
     Degenerate { points: usize },
-    #[error("{labels} labels (exterior included) but only {simplices} simplices: every label needs a simplex of its own; lower --min-distance, or the image is too small for this many labels")]
+    #[error(
+        "{labels} labels (exterior included) but only {simplices} simplices: every label needs a simplex of its own; lower --min-distance, or the image is too small for this many labels"
+    )]
     TooFewSimplices { simplices: usize, labels: usize },
     #[error("the extracted curves are inconsistent: {0}")]
     Curves(CurvesError),

@@ -194,7 +194,10 @@ fn fit_curve(points: &[[f64; 2]]) -> Option<LocalCurve> {
 /// Which sides of the image box (of pixel centres) a point lies on: bit 0 x = 0, bit 1 x = max,
 /// bit 2 y = 0, bit 3 y = max.
 fn box_sides(p: [f64; 2], extent: [f64; 2], eps: f64) -> u8 {
-    (p[0] <= eps) as u8 | ((p[0] >= extent[0] - eps) as u8) << 1 | ((p[1] <= eps) as u8) << 2 | ((p[1] >= extent[1] - eps) as u8) << 3
+    (p[0] <= eps) as u8
+        | ((p[0] >= extent[0] - eps) as u8) << 1
+        | ((p[1] <= eps) as u8) << 2
+        | ((p[1] >= extent[1] - eps) as u8) << 3
 }
 
 /// The outer image box: the pixel-centre box `[0, extent]` grown by half a pixel on every side,
@@ -315,7 +318,11 @@ fn junction_from_branches(
 
 /// Moves the vertices of lattice curves from [`super::mesh_2d`] onto the sub-pixel boundary (see
 /// the module documentation). Deterministic and single-threaded (the work is O(vertices · R²)).
-pub fn refine_2d(curves: &MultiMaterialCurves, image: &LabelImage, options: &SubvoxelOptions) -> (MultiMaterialCurves, SubvoxelReport) {
+pub fn refine_2d(
+    curves: &MultiMaterialCurves,
+    image: &LabelImage,
+    options: &SubvoxelOptions,
+) -> (MultiMaterialCurves, SubvoxelReport) {
     let [_, ny, nx] = image.shape;
     let (sy, sx) = (image.spacing[1], image.spacing[2]);
     let r = options.search_radius.max(0.5) * sx.max(sy);
@@ -401,7 +408,8 @@ pub fn refine_2d(curves: &MultiMaterialCurves, image: &LabelImage, options: &Sub
             if sides != 0 {
                 (!near.is_empty()).then(|| outer.onto(estimate, sides))
             } else {
-                let (point, branches) = junction_from_branches(&interface_sites, estimate, incident, mats, r, min_spacing);
+                let (point, branches) =
+                    junction_from_branches(&interface_sites, estimate, incident, mats, r, min_spacing);
                 for (e, direction) in branches {
                     let [a, b] = edges[e as usize];
                     let neighbour = if a as usize == v { b } else { a } as usize;

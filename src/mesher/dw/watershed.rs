@@ -14,7 +14,11 @@ use crate::mesh::Label;
 /// free, the nearest free simplex at all — so no cell can vanish because two seeds fall in the
 /// same simplex. Returns `(node, label)` pairs in target order, or `None` when there are fewer
 /// nodes than labels.
-pub fn place_seeds(centroids: &[[f64; 3]], centroid_labels: &[Label], targets: &[(Label, [f64; 3])]) -> Option<Vec<(u32, Label)>> {
+pub fn place_seeds(
+    centroids: &[[f64; 3]],
+    centroid_labels: &[Label],
+    targets: &[(Label, [f64; 3])],
+) -> Option<Vec<(u32, Label)>> {
     let mut taken = vec![false; centroids.len()];
     let mut seeds = Vec::with_capacity(targets.len());
     for &(label, p) in targets {
@@ -55,7 +59,13 @@ impl Forest {
 /// different seed labels, and a merged tree keeps the seed label it had. Every tree ends up rooted
 /// at exactly one seed when the graph is connected; a node in a component without any seed gets
 /// `unreached`. Links that join a node to itself are ignored.
-pub fn seeded_msf(num_nodes: usize, links: &[[u32; 2]], weights: &[f64], seeds: &[(u32, Label)], unreached: Label) -> Vec<Label> {
+pub fn seeded_msf(
+    num_nodes: usize,
+    links: &[[u32; 2]],
+    weights: &[f64],
+    seeds: &[(u32, Label)],
+    unreached: Label,
+) -> Vec<Label> {
     let mut order: Vec<u32> = (0..links.len() as u32).collect();
     order.par_sort_unstable_by(|&a, &b| weights[b as usize].total_cmp(&weights[a as usize]).then(a.cmp(&b)));
     let mut forest = Forest { parent: (0..num_nodes as u32).collect(), label: vec![None; num_nodes] };
