@@ -86,13 +86,27 @@ pub fn distance_transform(shape: [usize; 3], spacing: [f64; 3], dims: usize, sit
     let [nz, ny, nx] = shape;
     assert_eq!(sites.len(), nz * ny * nx, "site mask must match the shape");
     let mut field = vec![0f32; sites.len()];
-    // Pass x: from the site indicator (0 on sites, +∞ elsewhere).
-    field.par_chunks_mut(nx).zip(sites.par_chunks(nx)).for_each_init(Envelope::default, |env, (line, s)| {
-        env.input.clear();
-        env.input.extend(s.iter().map(|&b| if b { 0.0 } else { f64::INFINITY }));
-        env.run(spacing[2]);
-        for (o, v) in line.iter_mut().zip(&env.output) {
-            *o = *v as f32;
+    // Pass x: from the site indicator, the 1D distance to the nearest site of the line by two
+    // sweeps (the lower envelope of zero-height parabolas is just the nearest site).
+    field.par_chunks_mut(nx).zip(sites.par_chunks(nx)).for_each(|(line, s)| {
+        let mut last: Option<usize> = None;
+        for (k, (o, &site)) in line.iter_mut().zip(s).enumerate() {
+            if site {
+                last = Some(k);
+            }
+            *o = last.map_or(f32::INFINITY, |l| (((k - l) as f64 * spacing[2]).powi(2)) as f32);
+        }
+        let mut next: Option<usize> = None;
+        for k in (0..nx).rev() {
+            if s[k] {
+                next = Some(k);
+            }
+            if let Some(n) = next {
+                let d = (((n - k) as f64 * spacing[2]).powi(2)) as f32;
+                if d < line[k] {
+                    line[k] = d;
+                }
+            }
         }
     });
     // Pass y: columns within each z slice.
