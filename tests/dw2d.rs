@@ -270,3 +270,23 @@ fn subvoxel_contact_angles_beat_the_lattice() {
         assert!(e_sub < 0.7 * e_lat, "{name}: sub-voxel {:.2}° vs lattice {:.2}°", e_sub * deg, e_lat * deg);
     }
 }
+
+/// Per-stage timings of the 2D mesher (run with `--ignored --nocapture`; not part of the suite).
+#[test]
+#[ignore]
+fn timing_2d() {
+    for n in [512usize, 2048] {
+        let s = n as f64 / 128.0;
+        let ph = phantoms::sectors([1, n, n], [1.0; 3], 50.0 * s, 0.3, &[1.5, 2.2, 2.0 * std::f64::consts::PI - 3.7]).unwrap();
+        let t = std::time::Instant::now();
+        let mesh = mesh_2d(&ph.image, &DwOptions::default()).unwrap();
+        eprintln!(
+            "{n}²: {:.3} s total, {} control points, {} triangles, {} curve vertices; {:?}",
+            t.elapsed().as_secs_f64(),
+            mesh.control_points,
+            mesh.triangles,
+            mesh.curves.vertices().len(),
+            mesh.timings.0.iter().map(|(k, v)| format!("{k} {v:.3}")).collect::<Vec<_>>()
+        );
+    }
+}
