@@ -158,6 +158,14 @@ fn degenerate_inputs_keep_every_cell() {
     rows[9][9] = 2;
     let refs: Vec<&[u32]> = rows.iter().map(|r| r.as_slice()).collect();
     cases.push(("single pixel", image_2d(&refs)));
+    // two single-pixel cells side by side: their EDT maxima are neighbours, so their nearest
+    // triangles coincide; both must still get a seed of their own
+    let mut rows = vec![vec![0u32; 24]; 24];
+    rows[11][11] = 3;
+    rows[11][12] = 4;
+    rows[12][11] = 5;
+    let refs: Vec<&[u32]> = rows.iter().map(|r| r.as_slice()).collect();
+    cases.push(("adjacent pixels", image_2d(&refs)));
     // two cells touching at one corner only, with labels up to 2³²−1
     let mut rows = vec![vec![0u32; 16]; 16];
     for j in 2..8 {

@@ -236,6 +236,11 @@ fn tiff_metadata_and_bad_inputs() {
     write_pages::<Gray8>(&p, &[page(1), page(2)], 3, 2, Some("ImageJ=1.53t\nimages=2\nchannels=2\nhyperstack=true\n"));
     expect_err(&p, None, |e| matches!(e, ImageError::ExtraDimensions { count: 2, .. }));
 
+    // ImageJ says 5 planes, the file holds 2 pages (ImageJ's raw layout of huge stacks).
+    let p = tmp("raw-layout.tif");
+    write_pages::<Gray8>(&p, &[page(1), page(2)], 3, 2, Some("ImageJ=1.53t\nimages=5\nslices=5\n"));
+    expect_err(&p, None, |e| matches!(e, ImageError::PageCountMismatch { declared: 5, found: 2, .. }));
+
     let p = tmp("float.tif");
     write_pages::<Gray32Float>(&p, &[vec![0.0f32, 1.0, 2.0, 0.0, 1.0, 2.0]], 3, 2, None);
     expect_err(&p, None, |e| matches!(e, ImageError::FloatPixels { .. }));

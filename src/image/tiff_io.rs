@@ -74,6 +74,8 @@ struct StackMetadata {
     spacing: [f64; 3],
     /// Number of channels × frames declared (> 1 means 4D or more).
     extra_dims: Vec<(&'static str, usize)>,
+    /// ImageJ `images=`: the number of planes the file declares.
+    imagej_images: Option<usize>,
 }
 
 fn read_metadata<R: std::io::Read + std::io::Seek>(decoder: &mut Decoder<R>) -> StackMetadata {
@@ -84,6 +86,7 @@ fn read_metadata<R: std::io::Read + std::io::Seek>(decoder: &mut Decoder<R>) -> 
     let unit = decoder.find_tag_unsigned::<u16>(Tag::ResolutionUnit).ok().flatten();
     let mut spacing = [None, None, None];
     let mut extra_dims = Vec::new();
+    let mut imagej_images = None;
     let count = |s: Option<&str>| s.and_then(|v| v.parse::<usize>().ok()).unwrap_or(1);
     if description.contains("<OME") || description.contains("PhysicalSize") || description.contains("<Pixels") {
         let size = |name| positive(xml_attribute(&description, name).and_then(|v| v.parse().ok()));
@@ -96,12 +99,13 @@ fn read_metadata<R: std::io::Read + std::io::Seek>(decoder: &mut Decoder<R>) -> 
         spacing[2] = x_res.map(|r| 1.0 / r);
         extra_dims.push(("channels (ImageJ channels=)", count(imagej_value(&description, "channels"))));
         extra_dims.push(("time frames (ImageJ frames=)", count(imagej_value(&description, "frames"))));
+        imagej_images = imagej_value(&description, "images").and_then(|v| v.parse().ok());
     }
     if unit == Some(ResolutionUnit::Centimeter.to_u16()) {
         spacing[1] = spacing[1].or(y_res.map(|r| 1e4 / r));
         spacing[2] = spacing[2].or(x_res.map(|r| 1e4 / r));
     }
-    StackMetadata { spacing: spacing.map(|s| positive(s).unwrap_or(1.0)), extra_dims }
+    StackMetadata { spacing: spacing.map(|s| positive(s).unwrap_or(1.0)), extra_dims, imagej_images }
 }
 
 /// Appends a decoded page to `out`, range-checking signed and 64-bit values into `u32` labels.
@@ -201,6 +205,12 @@ pub fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
             break;
         }
         decoder.next_image().map_err(|e| tiff_err(path, e))?;
+    }
+    if let Some(declared) = meta.imagej_images
+        && declared != pages
+    {
+        // ImageJ writes stacks over 4 GiB as one IFD followed by raw planes: not read here.
+        return Err(ImageError::PageCountMismatch { path: path.to_path_buf(), declared, found: pages });
     }
     let shape = [pages, height as usize, width as usize];
     if shape.contains(&0) {
