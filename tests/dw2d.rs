@@ -285,7 +285,8 @@ fn subvoxel_contact_angles_beat_the_lattice() {
 fn timing_2d() {
     for n in [512usize, 2048] {
         let s = n as f64 / 128.0;
-        let ph = phantoms::sectors([1, n, n], [1.0; 3], 50.0 * s, 0.3, &[1.5, 2.2, 2.0 * std::f64::consts::PI - 3.7]).unwrap();
+        let ph = phantoms::sectors([1, n, n], [1.0; 3], 50.0 * s, 0.3, &[1.5, 2.2, 2.0 * std::f64::consts::PI - 3.7])
+            .unwrap();
         let t = std::time::Instant::now();
         let mesh = mesh_2d(&ph.image, &DwOptions::default()).unwrap();
         eprintln!(
@@ -297,4 +298,45 @@ fn timing_2d() {
             mesh.timings.0.iter().map(|(k, v)| format!("{k} {v:.3}")).collect::<Vec<_>>()
         );
     }
+}
+
+/// Byte-identical output across processes run with `RAYON_NUM_THREADS=1` and `=2`: the test
+/// re-runs itself as a child process that writes its curves (vertex coordinates as exact bit
+/// patterns, edges, materials) to a file.
+#[test]
+fn deterministic_across_rayon_num_threads() {
+    let ph =
+        phantoms::sectors([1, 128, 128], [1.0, 0.7, 1.0], 50.0, 0.5, &[1.5, 2.2, 2.0 * std::f64::consts::PI - 3.7])
+            .unwrap();
+    if let Ok(path) = std::env::var("MECHATLAS_DW2D_DUMP") {
+        let mesh = mesh_2d(&ph.image, &DwOptions::default()).unwrap();
+        let c = &mesh.curves;
+        let mut text = String::new();
+        for v in c.vertices() {
+            text += &format!("{:016x} {:016x}\n", v[0].to_bits(), v[1].to_bits());
+        }
+        for (e, m) in c.edges().iter().zip(c.materials()) {
+            text += &format!("{} {} {} {}\n", e[0], e[1], m[0], m[1]);
+        }
+        std::fs::write(path, text).unwrap();
+        return;
+    }
+    let exe = std::env::current_exe().unwrap();
+    let dir = std::env::temp_dir().join(format!("mechatlas-dw2d-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut outputs = Vec::new();
+    for threads in ["1", "2"] {
+        let path = dir.join(format!("curves-{threads}.txt"));
+        let status = std::process::Command::new(&exe)
+            .args(["--exact", "deterministic_across_rayon_num_threads", "--test-threads", "1"])
+            .env("MECHATLAS_DW2D_DUMP", &path)
+            .env("RAYON_NUM_THREADS", threads)
+            .stdout(std::process::Stdio::null())
+            .status()
+            .unwrap();
+        assert!(status.success());
+        outputs.push(std::fs::read(&path).unwrap());
+    }
+    assert!(!outputs[0].is_empty());
+    assert_eq!(outputs[0], outputs[1], "RAYON_NUM_THREADS=1 and =2 give different curves");
 }

@@ -75,7 +75,9 @@ pub enum ImageError {
         "{path}: page {page} is {found:?} (width, height) but page 0 is {expected:?}; all pages of a stack must have the same size"
     )]
     InconsistentPages { path: PathBuf, page: usize, found: (u32, u32), expected: (u32, u32) },
-    #[error("{path}: the ImageJ metadata declares {declared} planes but the file has {found} pages (ImageJ's raw layout for stacks over 4 GiB is not supported); save the stack as a standard multipage TIFF or .npy")]
+    #[error(
+        "{path}: the ImageJ metadata declares {declared} planes but the file has {found} pages (ImageJ's raw layout for stacks over 4 GiB is not supported); save the stack as a standard multipage TIFF or .npy"
+    )]
     PageCountMismatch { path: PathBuf, declared: usize, found: usize },
     #[error("invalid phantom geometry: {reason}")]
     InvalidPhantom { reason: String },

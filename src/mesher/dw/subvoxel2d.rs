@@ -367,8 +367,8 @@ pub fn refine_2d(
     // the others back to the lattice.
     let mut fallback = x0.clone();
     let min_spacing = sx.min(sy);
-    // (neighbour vertex, junction point, unit branch direction) for the junctions' branches.
-    let mut pins: Vec<(usize, [f64; 2], [f64; 2])> = Vec::new();
+    // (neighbour vertex, junction vertex, unit branch direction) for the junctions' branches.
+    let mut pins: Vec<(usize, usize, [f64; 2])> = Vec::new();
     let is_junction: Vec<bool> = topo.junction_vertex_mask();
     for v in 0..x.len() {
         let p = x0[v];
@@ -413,7 +413,7 @@ pub fn refine_2d(
                 for (e, direction) in branches {
                     let [a, b] = edges[e as usize];
                     let neighbour = if a as usize == v { b } else { a } as usize;
-                    pins.push((neighbour, point, direction));
+                    pins.push((neighbour, v, direction));
                 }
                 (point != p || !near.is_empty()).then_some(point)
             }
@@ -440,10 +440,12 @@ pub fn refine_2d(
     for &(n, _, _) in &pins {
         pin_count[n] += 1;
     }
-    for &(n, point, d) in &pins {
+    for &(n, junction, d) in &pins {
         if pin_count[n] != 1 || is_junction[n] || box_sides(x0[n], extent, eps) != 0 {
             continue;
         }
+        // Where the junction ended up (its own move may have been refused).
+        let point = x[junction];
         let reach = ((x[n][0] - point[0]) * d[0] + (x[n][1] - point[1]) * d[1]).max(0.5 * min_spacing);
         let q = [point[0] + reach * d[0], point[1] + reach * d[1]];
         if (q[0] - x0[n][0]).hypot(q[1] - x0[n][1]) <= r {
