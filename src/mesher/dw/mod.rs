@@ -2,9 +2,11 @@
 //! multimaterial curves (2D).
 //!
 //! Shared pieces: [`graph`] (dual graph of a tessellation as plain arrays, facet sample
-//! patterns) and [`watershed`] (seed placement without collisions, maximum-spanning-forest
-//! flood). [`dw2d`] is the 2D mesher over spade's triangulation; the 3D mesher reuses the same
-//! graph and watershed over the crate's own tetrahedralisation.
+//! patterns for 2D edges and 3D triangles) and [`watershed`] (seed placement without
+//! collisions, maximum-spanning-forest flood), both dimension-agnostic (nodes are indices,
+//! centroids are `[f64; 3]`). [`dw2d`] is the 2D mesher over spade's triangulation and
+//! [`subvoxel2d`] its sub-voxel vertex placement (on by default); the 3D mesher is meant to reuse
+//! the same graph and watershed over the crate's own tetrahedralisation.
 
 pub mod dw2d;
 pub mod graph;
