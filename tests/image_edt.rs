@@ -102,7 +102,7 @@ fn boundaries_and_edt_match_brute_force() {
             let image = random_image(&mut rng, shape, spacing, labels);
             let mask = boundaries(&image);
             assert_eq!(mask, brute_boundaries(&image), "boundaries of {shape:?}");
-            let edt = distance_to_boundaries(&image, &mask);
+            let edt = distance_to_boundaries(&image);
             let truth = brute_edt(&image, &mask);
             for v in 0..image.len() {
                 let err = (edt[v] as f64 - truth[v]).abs();
@@ -137,8 +137,8 @@ fn edt_of_a_plane_is_the_distance_to_it() {
 
 fn check_control_points(image: &LabelImage, d: usize) {
     let mask = boundaries(image);
-    let edt = distance_to_boundaries(image, &mask);
-    let cp = control_points(image, &mask, &edt, d);
+    let edt = distance_to_boundaries(image);
+    let cp = control_points(image, &edt, d);
     let (block, half) = resolution_sizes(image, d);
     let [nz, ny, nx] = image.shape;
     // sorted, unique, positions are the voxel centres
@@ -213,9 +213,8 @@ fn check_control_points(image: &LabelImage, d: usize) {
     for threads in [1, 2] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         let again = pool.install(|| {
-            let m = boundaries(image);
-            let e = distance_to_boundaries(image, &m);
-            (e.clone(), control_points(image, &m, &e, d))
+            let e = distance_to_boundaries(image);
+            (e.clone(), control_points(image, &e, d))
         });
         assert_eq!(again.0, edt);
         assert_eq!(again.1, cp);
@@ -254,9 +253,8 @@ fn junctions_and_interface_box_crossings_are_preferred() {
         }
     }
     let image = LabelImage::new(data, [1, ny, nx], [1.0; 3]).unwrap();
-    let mask = boundaries(&image);
-    let edt = distance_to_boundaries(&image, &mask);
-    let cp = control_points(&image, &mask, &edt, 5);
+    let edt = distance_to_boundaries(&image);
+    let cp = control_points(&image, &edt, 5);
     // The block (j 15..20, k 10..15) contains the 3-label voxels (15, 10) and (14, 10) etc.:
     // the chosen point must touch three labels.
     let in_block: Vec<usize> = cp
@@ -300,8 +298,7 @@ fn junctions_and_interface_box_crossings_are_preferred() {
 fn label_maxima_match_brute_force() {
     let mut rng = Rng(777);
     let image = random_image(&mut rng, [9, 11, 13], [1.5, 1.0, 0.8], 5);
-    let mask = boundaries(&image);
-    let edt = distance_to_boundaries(&image, &mask);
+    let edt = distance_to_boundaries(&image);
     let maxima = label_maxima(&image, &edt);
     let labels: Vec<u32> = image.label_counts().into_iter().map(|(l, _)| l).collect();
     assert_eq!(maxima.iter().map(|m| m.label).collect::<Vec<_>>(), labels);
@@ -328,13 +325,17 @@ fn timing_256_cubed() {
     eprintln!("phantom {:.3} s", t.elapsed().as_secs_f64());
     let t = Instant::now();
     let mask = boundaries(&ph.image);
-    eprintln!("boundaries {:.3} s", t.elapsed().as_secs_f64());
+    eprintln!(
+        "boundaries (mask, for reference; not used by the meshers) {:.3} s, {} boundary voxels",
+        t.elapsed().as_secs_f64(),
+        mask.iter().filter(|&&b| b).count()
+    );
     let t = Instant::now();
-    let edt = distance_to_boundaries(&ph.image, &mask);
+    let edt = distance_to_boundaries(&ph.image);
     eprintln!("edt {:.3} s", t.elapsed().as_secs_f64());
     for d in [3, 5] {
         let t = Instant::now();
-        let cp = control_points(&ph.image, &mask, &edt, d);
+        let cp = control_points(&ph.image, &edt, d);
         eprintln!("control points d={d}: {} points in {:.3} s", cp.len(), t.elapsed().as_secs_f64());
     }
     let t = Instant::now();

@@ -44,19 +44,25 @@ pub fn for_each_face_neighbour(image: &LabelImage, [i, j, k]: [usize; 3], mut f:
     }
 }
 
+/// Whether voxel `(i, j, k)` is a boundary voxel (a face neighbour has another label).
+#[inline]
+pub fn is_boundary(image: &LabelImage, voxel: [usize; 3]) -> bool {
+    let l = image.data[image.index(voxel[0], voxel[1], voxel[2])];
+    let mut differs = false;
+    for_each_face_neighbour(image, voxel, |n| differs |= image.data[n] != l);
+    differs
+}
+
 /// Boundary mask, C-order like `image.data`: `true` where a face neighbour has another label
-/// (see the module documentation). Parallel over z slices.
+/// (see the module documentation). Parallel over z slices. The meshers do not keep this mask:
+/// the boundary set is the zero set of [`super::distance_to_boundaries`].
 pub fn boundaries(image: &LabelImage) -> Vec<bool> {
     let [_, ny, nx] = image.shape;
     let mut mask = vec![false; image.len()];
     mask.par_chunks_mut(ny * nx).enumerate().for_each(|(i, slice)| {
         for j in 0..ny {
             for k in 0..nx {
-                let idx = image.index(i, j, k);
-                let l = image.data[idx];
-                let mut differs = false;
-                for_each_face_neighbour(image, [i, j, k], |n| differs |= image.data[n] != l);
-                slice[j * nx + k] = differs;
+                slice[j * nx + k] = is_boundary(image, [i, j, k]);
             }
         }
     });

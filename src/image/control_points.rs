@@ -102,7 +102,7 @@ fn junction_score(image: &LabelImage, v: [usize; 3]) -> usize {
 }
 
 /// Boundary points: one per block (see the module documentation).
-fn boundary_points(image: &LabelImage, boundary: &[bool], block: [usize; 3]) -> Vec<usize> {
+fn boundary_points(image: &LabelImage, edt: &[f32], block: [usize; 3]) -> Vec<usize> {
     let [nz, ny, nx] = image.shape;
     let [sz, sy, sx] = image.spacing;
     let slabs = nz.div_ceil(block[0]);
@@ -121,7 +121,7 @@ fn boundary_points(image: &LabelImage, boundary: &[bool], block: [usize; 3]) -> 
                         for j in j0..j1 {
                             for k in k0..k1 {
                                 let idx = image.index(i, j, k);
-                                if !boundary[idx] {
+                                if edt[idx] != 0.0 {
                                     continue;
                                 }
                                 let score = junction_score(image, [i, j, k]);
@@ -161,7 +161,12 @@ fn interior_points(image: &LabelImage, edt: &[f32], half: [usize; 3]) -> Vec<usi
                         continue;
                     }
                     let label = image.data[p];
-                    // Cheap rejection by the face neighbours first.
+                    // Cheap rejection by the x neighbours (contiguous), then all face neighbours.
+                    let x_beaten = (k > 0 && image.data[p - 1] == label && beats(p - 1, p))
+                        || (k + 1 < nx && image.data[p + 1] == label && beats(p + 1, p));
+                    if x_beaten {
+                        continue;
+                    }
                     let mut beaten = false;
                     for_each_face_neighbour(image, [i, j, k], |q| beaten |= image.data[q] == label && beats(q, p));
                     if beaten {
@@ -192,10 +197,10 @@ fn interior_points(image: &LabelImage, edt: &[f32], half: [usize; 3]) -> Vec<usi
 }
 
 /// Control points of `image` for resolution `min_distance` (see the module documentation), from
-/// its boundary mask and EDT.
-pub fn control_points(image: &LabelImage, boundary: &[bool], edt: &[f32], min_distance: usize) -> ControlPoints {
+/// its EDT ([`super::distance_to_boundaries`]), whose zero set is the boundary.
+pub fn control_points(image: &LabelImage, edt: &[f32], min_distance: usize) -> ControlPoints {
     let (block, half) = resolution_sizes(image, min_distance);
-    let mut chosen: Vec<(usize, ControlPointKind)> = boundary_points(image, boundary, block)
+    let mut chosen: Vec<(usize, ControlPointKind)> = boundary_points(image, edt, block)
         .into_iter()
         .map(|v| (v, ControlPointKind::Boundary))
         .chain(interior_points(image, edt, half).into_iter().map(|v| (v, ControlPointKind::Interior)))
@@ -243,9 +248,19 @@ pub fn label_maxima(image: &LabelImage, edt: &[f32]) -> Vec<LabelMaximum> {
         .enumerate()
         .map(|(c, labels)| {
             let mut best: HashMap<Label, (f32, usize)> = HashMap::new();
-            for (o, &l) in labels.iter().enumerate() {
-                let idx = c * chunk + o;
-                let cand = (edt[idx], idx);
+            // One map update per run of equal labels (runs are long in a label image).
+            let mut start = 0;
+            while start < labels.len() {
+                let l = labels[start];
+                let mut end = start;
+                let mut cand = (edt[c * chunk + start], c * chunk + start);
+                while end < labels.len() && labels[end] == l {
+                    let here = (edt[c * chunk + end], c * chunk + end);
+                    if better(here, cand) {
+                        cand = here;
+                    }
+                    end += 1;
+                }
                 best.entry(l)
                     .and_modify(|b| {
                         if better(cand, *b) {
@@ -253,6 +268,7 @@ pub fn label_maxima(image: &LabelImage, edt: &[f32]) -> Vec<LabelMaximum> {
                         }
                     })
                     .or_insert(cand);
+                start = end;
             }
             best
         })

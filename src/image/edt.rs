@@ -14,6 +14,7 @@
 use rayon::prelude::*;
 
 use super::LabelImage;
+use super::boundary::is_boundary;
 
 /// Per-thread scratch of the 1D lower-envelope algorithm.
 #[derive(Default)]
@@ -83,14 +84,29 @@ unsafe impl Sync for SharedField {}
 /// line; the squared distances are stored in f32 between passes, so the result is exact to f32
 /// rounding). A grid without any site gives +∞ everywhere.
 pub fn distance_transform(shape: [usize; 3], spacing: [f64; 3], dims: usize, sites: &[bool]) -> Vec<f32> {
+    assert_eq!(sites.len(), shape.iter().product::<usize>(), "site mask must match the shape");
+    let nx = shape[2];
+    distance_transform_of_rows(shape, spacing, dims, |row, out| out.copy_from_slice(&sites[row * nx..(row + 1) * nx]))
+}
+
+/// As [`distance_transform`], with the sites given row by row: `row_sites(r, out)` fills
+/// `out[k]` (length nx) for the row `r = i·ny + j`, so no full-volume mask is needed.
+pub fn distance_transform_of_rows(
+    shape: [usize; 3],
+    spacing: [f64; 3],
+    dims: usize,
+    row_sites: impl Fn(usize, &mut [bool]) + Sync,
+) -> Vec<f32> {
     let [nz, ny, nx] = shape;
-    assert_eq!(sites.len(), nz * ny * nx, "site mask must match the shape");
-    let mut field = vec![0f32; sites.len()];
+    let mut field = vec![0f32; nz * ny * nx];
     // Pass x: from the site indicator, the 1D distance to the nearest site of the line by two
     // sweeps (the lower envelope of zero-height parabolas is just the nearest site).
-    field.par_chunks_mut(nx).zip(sites.par_chunks(nx)).for_each(|(line, s)| {
+    field.par_chunks_mut(nx).enumerate().for_each_init(Vec::new, |s, (row, line)| {
+        s.clear();
+        s.resize(nx, false);
+        row_sites(row, s);
         let mut last: Option<usize> = None;
-        for (k, (o, &site)) in line.iter_mut().zip(s).enumerate() {
+        for (k, (o, &site)) in line.iter_mut().zip(s.iter()).enumerate() {
             if site {
                 last = Some(k);
             }
@@ -163,10 +179,19 @@ fn pass_z(field: &mut [f32], [nz, ny, nx]: [usize; 3], h: f64) {
     );
 }
 
-/// Distance of every voxel to the nearest boundary voxel (`boundary` from
-/// [`super::boundaries`]), in physical units; 0 on boundary voxels.
-pub fn distance_to_boundaries(image: &LabelImage, boundary: &[bool]) -> Vec<f32> {
-    distance_transform(image.shape, image.spacing, image.dims, boundary)
+/// Distance of every voxel to the nearest boundary voxel (the set of
+/// [`super::boundary`]: a face neighbour has another label), in physical units. It is 0 exactly
+/// on the boundary voxels (any other voxel is at least the finest spacing away from one), so the
+/// boundary set is the zero set of the result and no mask is kept: peak memory is the labels
+/// plus this f32 field.
+pub fn distance_to_boundaries(image: &LabelImage) -> Vec<f32> {
+    let ny = image.shape[1];
+    distance_transform_of_rows(image.shape, image.spacing, image.dims, |row, out| {
+        let (i, j) = (row / ny, row % ny);
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = is_boundary(image, [i, j, k]);
+        }
+    })
 }
 
 /// Multilinear interpolation of a voxel field at physical point `(x, y, z)`: bilinear in 2D

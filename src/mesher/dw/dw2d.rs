@@ -59,13 +59,11 @@ pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwEr
     }
     let mut timings = StageTimings::default();
     let clock = Instant::now();
-    let mask = image::boundaries(image);
-    let edt = image::distance_to_boundaries(image, &mask);
+    let edt = image::distance_to_boundaries(image);
     timings.push("edt", clock.elapsed().as_secs_f64());
 
     let clock = Instant::now();
-    let cp = image::control_points(image, &mask, &edt, options.min_distance);
-    drop(mask);
+    let cp = image::control_points(image, &edt, options.min_distance);
     let maxima = image::label_maxima(image, &edt);
     timings.push("control_points", clock.elapsed().as_secs_f64());
 
