@@ -22,7 +22,9 @@
 //!    other same-label voxel q in its window has `EDT(q) < EDT(p)`, or `EDT(q) = EDT(p)` and
 //!    `index(q) > index(p)` (ties broken by index). They regularise the tessellation inside cells.
 //! 3. **Box corners** — the 4 (2D) or 8 (3D) corner voxels, so the tessellation covers the whole
-//!    image box. Nothing else is placed on the box: the point budget goes to real interfaces.
+//!    image box. Nothing is sampled on the box faces for its own sake (the peer spends most of
+//!    its points there): the box holds its corners plus the boundary points where an interface
+//!    meets it and any interior maximum that happens to lie on it.
 //!
 //! No randomness; the result is independent of the thread count (per-slab results are
 //! concatenated in slab order, then sorted by voxel index).

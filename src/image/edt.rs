@@ -82,7 +82,8 @@ unsafe impl Sync for SharedField {}
 /// Exact anisotropic EDT of `sites` on a `(nz, ny, nx)` grid with spacing `(sz, sy, sx)`; the z
 /// pass is skipped when `dims == 2`. Returns physical distances in f32 (rounded from f64 per
 /// line; the squared distances are stored in f32 between passes, so the result is exact to f32
-/// rounding). A grid without any site gives +∞ everywhere.
+/// rounding). A grid without any site gives +∞ everywhere. Panics if `sites` does not have
+/// `nz·ny·nx` entries (a caller bug, not bad input data).
 pub fn distance_transform(shape: [usize; 3], spacing: [f64; 3], dims: usize, sites: &[bool]) -> Vec<f32> {
     assert_eq!(sites.len(), shape.iter().product::<usize>(), "site mask must match the shape");
     let nx = shape[2];
