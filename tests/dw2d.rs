@@ -181,6 +181,10 @@ fn degenerate_inputs_keep_every_cell() {
     let refs: Vec<&[u32]> = rows.iter().map(|r| r.as_slice()).collect();
     cases.push(("lattice", image_2d(&refs)));
     cases.push(("2×2", image_2d(&[&[0, 1], &[2, 3]])));
+    // no exterior label at all: both cells are closed by the image box
+    let rows: Vec<Vec<u32>> = (0..12).map(|j| (0..15).map(|k| if k + j < 13 { 1 } else { 2 }).collect()).collect();
+    let refs: Vec<&[u32]> = rows.iter().map(|r| r.as_slice()).collect();
+    cases.push(("no exterior", image_2d(&refs)));
     cases.push(("1 row of 2", image_2d(&[&[0], &[5]])));
     for (name, image) in cases {
         for d in [1, 3] {
@@ -339,4 +343,35 @@ fn deterministic_across_rayon_num_threads() {
     }
     assert!(!outputs[0].is_empty());
     assert_eq!(outputs[0], outputs[1], "RAYON_NUM_THREADS=1 and =2 give different curves");
+}
+
+/// Without an exterior label the cells tile the box: their areas add up to the box of pixel
+/// centres `(nx−1)(ny−1)·sx·sy` with lattice vertices, and to the whole pixel extent
+/// `nx·ny·sx·sy` with sub-voxel vertices (box vertices moved out onto the image boundary).
+#[test]
+fn cells_tile_the_box_without_exterior() {
+    let (ny, nx) = (40, 50);
+    let spacing = [1.0, 0.8, 1.3];
+    let data: Vec<u32> = (0..ny * nx)
+        .map(|v| {
+            let (j, k) = (v / nx, v % nx);
+            if 2 * k + 3 * j < 90 {
+                4
+            } else if k < 30 {
+                9
+            } else {
+                11
+            }
+        })
+        .collect();
+    let image = LabelImage::new(data, [1, ny, nx], spacing).unwrap();
+    for (options, expected) in [
+        (DwOptions::lattice(), ((nx - 1) * (ny - 1)) as f64 * spacing[1] * spacing[2]),
+        (DwOptions::default(), (nx * ny) as f64 * spacing[1] * spacing[2]),
+    ] {
+        let mesh = mesh_2d(&image, &options).unwrap();
+        assert!(mesh.curves.validate().is_valid());
+        let total: f64 = cell_areas(&mesh.curves).values().sum();
+        assert!((total - expected).abs() < 1e-9 * expected, "{total} vs {expected}");
+    }
 }
