@@ -1,6 +1,7 @@
-//! Exact orientation and in-sphere predicates, with a floating-point filter in front of
-//! Shewchuk's adaptive predicates (`robust`), and the symbolic perturbation that turns the
-//! in-sphere test into a strict decision on cospherical input.
+//! Exact orientation and in-sphere predicates — a floating-point filter (Shewchuk's stage-A
+//! error bound) in front of an exact fallback chosen per input ([`Exact`]: integer, fixed-point
+//! or `robust`'s adaptive arithmetic) — and the symbolic perturbation that turns the in-sphere
+//! test into a strict decision on cospherical input.
 //!
 //! Sign conventions (those of `robust`):
 //! - [`orient3d`]`(a, b, c, d) > 0` when `d` lies below the plane `abc`, i.e. on the side opposite
@@ -61,8 +62,9 @@ pub enum Exact {
     /// when every coordinate is an integer and every difference is below [`SMALL_RANGE`]`= 2^9`:
     /// the in-sphere determinant is then below `2^(5·9+7) = 2^52`. No filter is needed.
     SmallInteger,
-    /// 384- or 640-bit integer arithmetic on the coordinates times `2^shift`, which must all be
-    /// integers of at most `bits ≤ 125` magnitude bits ([`super::fixed::fixed_shift`]).
+    /// Fixed-width integer arithmetic (64/128-bit up to 62 bits, else 384/640/1280-bit) on the
+    /// coordinates times `2^shift`, which must all be integers of at most `bits ≤ 253`
+    /// magnitude bits ([`super::fixed::fixed_shift`]).
     FixedPoint { shift: i32, bits: i32 },
 }
 
