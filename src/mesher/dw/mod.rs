@@ -5,18 +5,38 @@
 //! patterns for 2D edges and 3D triangles) and [`watershed`] (seed placement without
 //! collisions, maximum-spanning-forest flood), both dimension-agnostic (nodes are indices,
 //! centroids are `[f64; 3]`). [`dw2d`] is the 2D mesher over spade's triangulation and
-//! [`subvoxel2d`] its sub-voxel vertex placement (on by default); the 3D mesher is meant to reuse
-//! the same graph and watershed over the crate's own tetrahedralisation.
+//! [`subvoxel2d`] its sub-voxel vertex placement (on by default); [`dw3d`] is the 3D mesher over
+//! the crate's own tetrahedralisation ([`crate::delaunay3`]) with the same graph and watershed,
+//! and [`subvoxel3d`] its sub-voxel vertex placement. [`mesh`] dispatches on the image dimension.
 
 pub mod dw2d;
+pub mod dw3d;
 pub mod graph;
 pub mod subvoxel2d;
+pub mod subvoxel3d;
 pub mod watershed;
 
 pub use dw2d::{Dw2dMesh, mesh_2d};
+pub use dw3d::{Dw3dMesh, mesh_3d};
 pub use subvoxel2d::{SubvoxelOptions, SubvoxelReport};
 
 use crate::curves::CurvesError;
+use crate::delaunay3::DelaunayError;
+use crate::image::LabelImage;
+use crate::mesh::MeshError;
+
+/// Output of [`mesh`]: curves for a 2D image, a surface mesh for a 3D one.
+#[derive(Debug, Clone)]
+pub enum DwOutput {
+    TwoD(Dw2dMesh),
+    ThreeD(Dw3dMesh),
+}
+
+/// Meshes a label image with the Delaunay-watershed mesher of its dimension: [`mesh_2d`] when
+/// `image.dims == 2`, else [`mesh_3d`].
+pub fn mesh(image: &LabelImage, options: &DwOptions) -> Result<DwOutput, DwError> {
+    if image.dims == 2 { mesh_2d(image, options).map(DwOutput::TwoD) } else { mesh_3d(image, options).map(DwOutput::ThreeD) }
+}
 
 /// Options of the Delaunay-watershed mesher.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,6 +81,12 @@ impl StageTimings {
 pub enum DwError {
     #[error("the 2D mesher needs a 2D image (nz = 1), got shape {shape:?}")]
     NotTwoDimensional { shape: [usize; 3] },
+    #[error("the 3D mesher needs a 3D image (nz > 1), got shape {shape:?}")]
+    NotThreeDimensional { shape: [usize; 3] },
+    #[error("the tetrahedralisation of the control points failed: {0}")]
+    Tetrahedralization(DelaunayError),
+    #[error("the extracted mesh is inconsistent: {0}")]
+    Mesh(MeshError),
     #[error("the triangulation failed: {message}")]
     Triangulation { message: String },
     #[error(

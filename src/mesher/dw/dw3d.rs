@@ -1,0 +1,212 @@
+//! The 3D Delaunay-watershed mesher: label image `(z, y, x)` → [`MultiMaterialMesh`].
+//!
+//! Stages (SN §A.3), each timed in [`Dw3dMesh::timings`]:
+//! 1. `edt` — distance to the label boundaries ([`image::distance_to_boundaries`], anisotropic).
+//! 2. `control_points` — EDT minima on boundaries, maxima inside cells, the 8 box corners
+//!    ([`image::control_points`], deterministic), and the EDT maximum of every label (seeds).
+//! 3. `tetrahedralization` — [`delaunay3`] of the control points. With isotropic spacing the
+//!    points are passed in integer voxel units `(k, j, i)` (the Delaunay tessellation is invariant
+//!    under a uniform scaling, and integer input takes the fast exact path); otherwise in physical
+//!    units (exact too, dyadic spacings still on the integer path).
+//! 4. `dual_graph` — nodes are tetrahedra, links the interior faces, each weighted by the mean
+//!    trilinear EDT at the 9 barycentric points of [`triangle_samples`] (centroids of the 9
+//!    sub-triangles of the face's regular 3-subdivision), in parallel, order kept.
+//! 5. `watershed` — one seed per label present (exterior 0 included) at the tetrahedron nearest to
+//!    the label's EDT maximum, without collisions ([`place_seeds`]); maximum-spanning-forest flood
+//!    ([`seeded_msf`], ties by link index). Every tetrahedron gets a label.
+//! 6. `extraction` — every interior face between differently labelled tetrahedra, and every hull
+//!    face of a tetrahedron not labelled 0: **the outside of the convex hull (the box of voxel
+//!    centres, spanned by the 8 corner points) counts as exterior 0**, so a cell cut by the image
+//!    box gets a closing face there. Faces are given as `[label behind, label in front]` with the
+//!    winding of [`Tetrahedralization::interior_faces`] / [`Tetrahedralization::hull_faces`]
+//!    (normal from the first tetrahedron into the second / out of the hull); the mesh constructor
+//!    normalises the pair. Unused control points are dropped (vertex order = control-point order,
+//!    i.e. by voxel index).
+//! 7. `subvoxel` (on by default, [`DwOptions::subvoxel`]) — [`super::subvoxel3d::refine_3d`].
+//!
+//! Deterministic: the output is a function of the image and the options only, whatever the
+//! thread count (every parallel step is an order-preserving map or a sort on a total order).
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::graph::{facet_weight, triangle_samples};
+use super::subvoxel3d::refine_3d;
+use super::watershed::{place_seeds, seeded_msf};
+use super::{DwError, DwOptions, StageTimings, SubvoxelReport};
+use crate::delaunay3::delaunay3;
+use crate::image::{self, LabelImage};
+use crate::mesh::{Label, MultiMaterialMesh};
+
+/// Result of [`mesh_3d`]: the mesh and what was built on the way.
+#[derive(Debug, Clone)]
+pub struct Dw3dMesh {
+    pub mesh: MultiMaterialMesh,
+    /// Number of control points tessellated.
+    pub control_points: usize,
+    /// Number of tetrahedra (dual-graph nodes).
+    pub tetrahedra: usize,
+    /// Number of interior faces (dual-graph links).
+    pub links: usize,
+    /// Seed tetrahedron of each label, `(label, tet)`, labels ascending.
+    pub seeds: Vec<(Label, u32)>,
+    /// What the sub-voxel pass did (`None` when it was off).
+    pub subvoxel: Option<SubvoxelReport>,
+    /// Wall time per stage.
+    pub timings: StageTimings,
+    /// Non-fatal findings (a cell whose seed had to leave its own region, a reverted sub-voxel
+    /// pass, validation warnings), in the order found.
+    pub warnings: Vec<String>,
+}
+
+/// Meshes a 3D label image (see the module documentation). Vertices are physical
+/// `(x, y, z) = (k·sx, j·sy, i·sz)`, on voxel centres unless the sub-voxel pass moves them.
+pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwError> {
+    if image.dims != 3 {
+        return Err(DwError::NotThreeDimensional { shape: image.shape });
+    }
+    let mut timings = StageTimings::default();
+    let mut warnings = Vec::new();
+
+    let clock = Instant::now();
+    let edt = image::distance_to_boundaries(image);
+    timings.push("edt", clock.elapsed().as_secs_f64());
+
+    let clock = Instant::now();
+    let cp = image::control_points(image, &edt, options.min_distance);
+    let maxima = image::label_maxima(image, &edt);
+    timings.push("control_points", clock.elapsed().as_secs_f64());
+
+    let clock = Instant::now();
+    let [sz, sy, sx] = image.spacing;
+    let isotropic = sz == sy && sy == sx;
+    let tess = if isotropic {
+        let voxel_units: Vec<[f64; 3]> = cp
+            .voxels
+            .iter()
+            .map(|&v| {
+                let [i, j, k] = image.voxel(v);
+                [k as f64, j as f64, i as f64]
+            })
+            .collect();
+        delaunay3(&voxel_units)
+    } else {
+        delaunay3(&cp.points)
+    }
+    .map_err(|e| DwError::Tetrahedralization(e))?;
+    timings.push("tetrahedralization", clock.elapsed().as_secs_f64());
+
+    // Dual graph.
+    let clock = Instant::now();
+    let x = &cp.points;
+    let num_nodes = tess.tets.len();
+    let faces: Vec<(u32, u32, [u32; 3])> = tess.interior_faces().collect();
+    let pattern = triangle_samples();
+    let links: Vec<[u32; 2]> = faces.iter().map(|&(t, u, _)| [t, u]).collect();
+    let weights: Vec<f64> = faces
+        .par_iter()
+        .map(|&(_, _, f)| {
+            let corners = [x[f[0] as usize], x[f[1] as usize], x[f[2] as usize]];
+            facet_weight(&edt, image, &corners, &pattern)
+        })
+        .collect();
+    timings.push("dual_graph", clock.elapsed().as_secs_f64());
+
+    let clock = Instant::now();
+    let centroids: Vec<[f64; 3]> = tess
+        .tets
+        .par_iter()
+        .map(|t| {
+            let mut c = [0.0; 3];
+            for &v in t {
+                for a in 0..3 {
+                    c[a] += 0.25 * x[v as usize][a];
+                }
+            }
+            c
+        })
+        .collect();
+    let centroid_labels: Vec<Label> = centroids.par_iter().map(|&c| image.label_at(c)).collect();
+    let targets: Vec<(Label, [f64; 3])> = maxima.iter().map(|m| (m.label, m.position)).collect();
+    let seeds = place_seeds(&centroids, &centroid_labels, &targets)
+        .ok_or(DwError::TooFewSimplices { simplices: num_nodes, labels: targets.len() })?;
+    for &(node, label) in &seeds {
+        if centroid_labels[node as usize] != label {
+            warnings.push(format!(
+                "label {label}: no free tetrahedron has its centroid inside the label, seeded at the nearest free one ({node}); lower --min-distance for small cells"
+            ));
+        }
+    }
+    drop(centroids);
+    drop(centroid_labels);
+    let node_labels = seeded_msf(num_nodes, &links, &weights, &seeds, 0);
+    drop(links);
+    drop(weights);
+    timings.push("watershed", clock.elapsed().as_secs_f64());
+
+    // Extraction.
+    let clock = Instant::now();
+    let mut triangles: Vec<[u32; 3]> = Vec::new();
+    let mut materials: Vec<[Label; 2]> = Vec::new();
+    for &(t, u, f) in &faces {
+        let (a, b) = (node_labels[t as usize], node_labels[u as usize]);
+        if a != b {
+            triangles.push(f);
+            materials.push([a, b]);
+        }
+    }
+    drop(faces);
+    for (t, f) in tess.hull_faces() {
+        let a = node_labels[t as usize];
+        if a != 0 {
+            triangles.push(f);
+            materials.push([a, 0]);
+        }
+    }
+    let mut new_index = vec![u32::MAX; cp.len()];
+    for tri in &triangles {
+        for &v in tri {
+            new_index[v as usize] = 0;
+        }
+    }
+    let mut vertices = Vec::new();
+    for (old, slot) in new_index.iter_mut().enumerate() {
+        if *slot == 0 {
+            *slot = vertices.len() as u32;
+            vertices.push(cp.points[old]);
+        }
+    }
+    for tri in &mut triangles {
+        *tri = tri.map(|v| new_index[v as usize]);
+    }
+    let mesh = MultiMaterialMesh::new(vertices, triangles, materials).map_err(DwError::Mesh)?;
+    timings.push("extraction", clock.elapsed().as_secs_f64());
+
+    let (mesh, subvoxel) = match &options.subvoxel {
+        Some(sub) => {
+            let clock = Instant::now();
+            let (refined, report) = refine_3d(&mesh, image, sub);
+            if report.reverted {
+                warnings.push("sub-voxel placement reverted: the moved mesh failed validation; vertices left on voxel centres".into());
+            }
+            timings.push("subvoxel", clock.elapsed().as_secs_f64());
+            (refined, Some(report))
+        }
+        None => (mesh, None),
+    };
+
+    let mut seed_list: Vec<(Label, u32)> = seeds.iter().map(|&(n, l)| (l, n)).collect();
+    seed_list.sort();
+    let num_links = tess.neighbors.iter().flatten().filter(|&&n| n != crate::delaunay3::HULL).count() / 2;
+    Ok(Dw3dMesh {
+        mesh,
+        control_points: cp.len(),
+        tetrahedra: num_nodes,
+        links: num_links,
+        seeds: seed_list,
+        subvoxel,
+        timings,
+        warnings,
+    })
+}

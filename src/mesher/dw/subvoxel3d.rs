@@ -1,0 +1,568 @@
+//! Sub-voxel vertex placement for the 3D mesher (issue 4, item 8). The Delaunay-watershed vertices
+//! are voxel centres of the two-voxel-thick boundary band, so every surface zig-zags by ±½ voxel
+//! around the true interface and contact angles carry a resolution-dependent bias. This pass moves
+//! the vertices onto the label boundary itself, keeping the connectivity:
+//!
+//! - **Sites** (found on demand in a voxel window around each vertex): the midpoint of every
+//!   pair of face-adjacent voxels with labels `{a, b}`, a ≠ b — an unbiased sample of where the
+//!   continuous interface crosses between them; and the centre of every 2×2 voxel square (a
+//!   voxel-grid edge) holding three or more labels — a sample of a junction line.
+//! - An **interface vertex** (all its triangles between the same `{a, b}`) is projected onto a
+//!   local fit of the `{a, b}` sites within R: principal plane of the sites (total least squares)
+//!   and over it a least-squares quadratic height `h(u, v)` (see `LocalSurface`), so curved
+//!   interfaces are not flattened.
+//! - A **junction-line vertex** (three materials, on a junction line) goes to the least-squares
+//!   intersection of its branches: each pair of the line's materials is fitted (plane + quadratic)
+//!   from its sites within 2R farther than one voxel from the estimate (the digitised junction
+//!   corrupts the nearest ones); Gauss–Newton on `Σ_i dist(p, surface_i)² + (t·(p − p₀))²`, with
+//!   `t` the line direction (principal axis of the junction sites), so the vertex moves only
+//!   across its line. Kept when it stays within R of its lattice position.
+//! - **Junction points** (four or more materials, or where lines meet) stay fixed.
+//! - **Box vertices** (on the box of voxel centres, where the closing faces of cut cells lie) are
+//!   moved out by half a voxel onto the true image box (the outer faces of the border voxels), so a
+//!   cut cell encloses its whole border voxels; a box vertex on the rim of a cut face is first
+//!   projected like an interface vertex, then snapped.
+//! - **Smoothing** (junction-preserving, Jacobi, factor ½): interface vertices move towards the
+//!   mean of their neighbours and are re-projected onto their own fitted surface (so they stay in
+//!   their interface); junction-line vertices move towards the mean of their two line neighbours
+//!   and are re-projected onto their fitted line (they slide along it); junction points and box
+//!   vertices stay fixed.
+//!
+//! R = `search_radius` × the coarsest voxel spacing. No vertex moves farther than R from its
+//! lattice position. A triangle whose normal would flip or whose area would collapse (below 1 %
+//! of its lattice area) sends its vertices back to their lattice (box: snapped) positions, until
+//! none is left; if the result still fails `validate()`, the lattice mesh is returned unchanged
+//! and the report says so. Parallel over vertices, deterministic (each vertex's result depends on
+//! the previous iterate only).
+
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use rayon::prelude::*;
+
+use super::{SubvoxelOptions, SubvoxelReport};
+use crate::image::LabelImage;
+use crate::mesh::{Label, MultiMaterialMesh};
+
+type V3 = [f64; 3];
+
+fn sub(a: V3, b: V3) -> V3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn dot(a: V3, b: V3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn cross(a: V3, b: V3) -> V3 {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+fn axpy(a: f64, x: V3, y: V3) -> V3 {
+    [a * x[0] + y[0], a * x[1] + y[1], a * x[2] + y[2]]
+}
+fn dist(a: V3, b: V3) -> f64 {
+    dot(sub(a, b), sub(a, b)).sqrt()
+}
+
+/// A local fit of an interface: in the frame of the sites' principal plane (origin at their
+/// centroid `centre`, `e1`, `e2` in the plane, `n` its normal), the quadratic height
+/// `h(u, v) = c₀ + c₁u + c₂v + c₃u² + c₄uv + c₅v²`; surface points are
+/// `centre + u·e1 + v·e2 + h(u, v)·n`. The quadratic terms remove the bias a plane fit would have
+/// on a curved interface (the sag of a cap of radius R on a sphere of radius ρ is R²/(2ρ)).
+#[derive(Debug, Clone, Copy)]
+struct LocalSurface {
+    centre: V3,
+    e1: V3,
+    e2: V3,
+    n: V3,
+    c: [f64; 6],
+}
+
+impl LocalSurface {
+    fn at(&self, u: f64, v: f64) -> V3 {
+        let h = self.c[0] + self.c[1] * u + self.c[2] * v + self.c[3] * u * u + self.c[4] * u * v + self.c[5] * v * v;
+        axpy(h, self.n, axpy(v, self.e2, axpy(u, self.e1, self.centre)))
+    }
+    /// Partial derivatives of [`LocalSurface::at`] with respect to u and v.
+    fn tangents(&self, u: f64, v: f64) -> (V3, V3) {
+        let hu = self.c[1] + 2.0 * self.c[3] * u + self.c[4] * v;
+        let hv = self.c[2] + self.c[4] * u + 2.0 * self.c[5] * v;
+        (axpy(hu, self.n, self.e1), axpy(hv, self.n, self.e2))
+    }
+    /// Nearest surface point to `p` (Gauss–Newton on the parameters from the in-plane coordinates
+    /// of `p`), with the unit normal there.
+    fn project(&self, p: V3) -> (V3, V3) {
+        let d = sub(p, self.centre);
+        let (mut u, mut v) = (dot(d, self.e1), dot(d, self.e2));
+        for _ in 0..6 {
+            let q = self.at(u, v);
+            let (tu, tv) = self.tangents(u, v);
+            let r = sub(p, q);
+            let (a11, a12, a22) = (dot(tu, tu), dot(tu, tv), dot(tv, tv));
+            let (b1, b2) = (dot(tu, r), dot(tv, r));
+            let det = a11 * a22 - a12 * a12;
+            if !(det > 1e-12) {
+                break;
+            }
+            u += (a22 * b1 - a12 * b2) / det;
+            v += (a11 * b2 - a12 * b1) / det;
+        }
+        let (tu, tv) = self.tangents(u, v);
+        let n = cross(tu, tv);
+        let len = dot(n, n).sqrt();
+        (self.at(u, v), [n[0] / len, n[1] / len, n[2] / len])
+    }
+}
+
+/// Principal frame of points: centroid and the eigenvectors of their covariance by increasing
+/// eigenvalue (`axes[0]` the normal of the best plane, `axes[2]` the best line direction), with
+/// the eigenvalues.
+fn principal_frame(points: &[V3]) -> Option<(V3, [V3; 3], [f64; 3])> {
+    if points.len() < 3 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mut c = [0.0; 3];
+    for p in points {
+        for a in 0..3 {
+            c[a] += p[a] / n;
+        }
+    }
+    let mut cov = Matrix3::zeros();
+    for p in points {
+        let d = Vector3::from(sub(*p, c));
+        cov += d * d.transpose();
+    }
+    let eig = cov.symmetric_eigen();
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    let axis = |i: usize| {
+        let col = eig.eigenvectors.column(order[i]);
+        // Deterministic sign: largest component positive.
+        let v = [col[0], col[1], col[2]];
+        let big = (0..3).max_by(|&a, &b| v[a].abs().total_cmp(&v[b].abs()).then(b.cmp(&a))).unwrap_or(0);
+        if v[big] < 0.0 { [-v[0], -v[1], -v[2]] } else { v }
+    };
+    let vals = [eig.eigenvalues[order[0]], eig.eigenvalues[order[1]], eig.eigenvalues[order[2]]];
+    Some((c, [axis(0), axis(1), axis(2)], vals))
+}
+
+/// Fits a [`LocalSurface`] to at least 3 sites spread over a plane; the quadratic height when
+/// there are at least 12 sites (else the plane).
+fn fit_surface(points: &[V3]) -> Option<LocalSurface> {
+    let (centre, axes, vals) = principal_frame(points)?;
+    if !(vals[1] > 1e-9 * vals[2].max(1e-300)) {
+        return None; // collinear sites: no plane
+    }
+    let [n, e1, _] = axes;
+    let e2 = cross(n, e1);
+    let mut surface = LocalSurface { centre, e1, e2, n, c: [0.0; 6] };
+    if points.len() >= 12 {
+        let mut a = SMatrix::<f64, 6, 6>::zeros();
+        let mut b = SVector::<f64, 6>::zeros();
+        for p in points {
+            let d = sub(*p, centre);
+            let (u, v, h) = (dot(d, e1), dot(d, e2), dot(d, n));
+            let basis = SVector::<f64, 6>::from([1.0, u, v, u * u, u * v, v * v]);
+            a += basis * basis.transpose();
+            b += basis * h;
+        }
+        if let Some(x) = a.cholesky().map(|ch| ch.solve(&b)) {
+            if x.iter().all(|c| c.is_finite()) {
+                surface.c = [x[0], x[1], x[2], x[3], x[4], x[5]];
+            }
+        }
+    }
+    Some(surface)
+}
+
+/// Voxel-grid geometry used to collect sites.
+struct Grid<'a> {
+    image: &'a LabelImage,
+    /// Spacing `(sx, sy, sz)` in point order.
+    s: V3,
+    /// `(nx, ny, nz)`.
+    n: [usize; 3],
+}
+
+impl Grid<'_> {
+    fn label(&self, k: usize, j: usize, i: usize) -> Label {
+        self.image.data[(i * self.n[1] + j) * self.n[0] + k]
+    }
+    /// Voxel range (x, y, z) within `r` of `p` (clamped to the image).
+    fn window(&self, p: V3, r: f64) -> [(usize, usize); 3] {
+        std::array::from_fn(|a| {
+            let lo = ((p[a] - r) / self.s[a]).floor().max(0.0) as usize;
+            let hi = (((p[a] + r) / self.s[a]).ceil().max(0.0) as usize).min(self.n[a] - 1);
+            (lo.min(self.n[a] - 1), hi)
+        })
+    }
+    /// Interface sites of the pair `pair` (a < b) within `r` of `p`, farther than `exclude` from
+    /// it, in voxel order.
+    fn interface_sites(&self, p: V3, r: f64, exclude: f64, pair: [Label; 2], out: &mut Vec<V3>) {
+        out.clear();
+        let [(k0, k1), (j0, j1), (i0, i1)] = self.window(p, r);
+        for i in i0..=i1 {
+            for j in j0..=j1 {
+                for k in k0..=k1 {
+                    let l = self.label(k, j, i);
+                    if l != pair[0] && l != pair[1] {
+                        continue;
+                    }
+                    let other = if l == pair[0] { pair[1] } else { pair[0] };
+                    let c = [k as f64 * self.s[0], j as f64 * self.s[1], i as f64 * self.s[2]];
+                    // Forward neighbours only, so each pair is seen once.
+                    let mut push = |q: V3| {
+                        let d = dist(q, p);
+                        if d <= r && d > exclude {
+                            out.push(q);
+                        }
+                    };
+                    if k < k1 && self.label(k + 1, j, i) == other {
+                        push([c[0] + 0.5 * self.s[0], c[1], c[2]]);
+                    }
+                    if j < j1 && self.label(k, j + 1, i) == other {
+                        push([c[0], c[1] + 0.5 * self.s[1], c[2]]);
+                    }
+                    if i < i1 && self.label(k, j, i + 1) == other {
+                        push([c[0], c[1], c[2] + 0.5 * self.s[2]]);
+                    }
+                }
+            }
+        }
+    }
+    /// Junction-line sites within `r` of `p`: centres of 2×2 voxel squares whose label set is
+    /// exactly `materials` (sorted).
+    fn junction_sites(&self, p: V3, r: f64, materials: &[Label], out: &mut Vec<V3>) {
+        out.clear();
+        let [(k0, k1), (j0, j1), (i0, i1)] = self.window(p, r);
+        let mut set: Vec<Label> = Vec::with_capacity(4);
+        for i in i0..=i1 {
+            for j in j0..=j1 {
+                for k in k0..=k1 {
+                    let c = [k as f64 * self.s[0], j as f64 * self.s[1], i as f64 * self.s[2]];
+                    // Squares spanned by the voxel and its forward neighbours along two axes,
+                    // around the grid edge parallel to the third axis.
+                    for axis in 0..3 {
+                        let (da, db) = match axis {
+                            0 => ([0, 1, 0], [0, 0, 1]),
+                            1 => ([1, 0, 0], [0, 0, 1]),
+                            _ => ([1, 0, 0], [0, 1, 0]),
+                        };
+                        let (ka, ja, ia) = (k + da[0], j + da[1], i + da[2]);
+                        let (kb, jb, ib) = (k + db[0], j + db[1], i + db[2]);
+                        if ka > k1 || ja > j1 || ia > i1 || kb > k1 || jb > j1 || ib > i1 {
+                            continue;
+                        }
+                        set.clear();
+                        set.extend([
+                            self.label(k, j, i),
+                            self.label(ka, ja, ia),
+                            self.label(kb, jb, ib),
+                            self.label(k + da[0] + db[0], j + da[1] + db[1], i + da[2] + db[2]),
+                        ]);
+                        set.sort_unstable();
+                        set.dedup();
+                        if set.as_slice() != materials {
+                            continue;
+                        }
+                        let mut q = c;
+                        for a in 0..3 {
+                            q[a] += 0.5 * (da[a] + db[a]) as f64 * self.s[a];
+                        }
+                        if dist(q, p) <= r {
+                            out.push(q);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// What a vertex is, for placement and smoothing.
+#[derive(Debug, Clone, Copy)]
+enum Role {
+    /// Left where it is (junction point, or nothing to fit).
+    Fixed,
+    /// On one interface, with its fitted surface.
+    Interface(LocalSurface),
+    /// On a junction line: a point on it and its unit direction.
+    Line(V3, V3),
+}
+
+/// How far (in units of R) the branches of a junction line are fitted.
+const BRANCH_REACH: f64 = 2.0;
+
+/// Moves the vertices of a lattice mesh from [`super::mesh_3d`] onto the sub-voxel boundary (see
+/// the module documentation).
+pub fn refine_3d(
+    mesh: &MultiMaterialMesh,
+    image: &LabelImage,
+    options: &SubvoxelOptions,
+) -> (MultiMaterialMesh, SubvoxelReport) {
+    let [sz, sy, sx] = image.spacing;
+    let [nz, ny, nx] = image.shape;
+    let grid = Grid { image, s: [sx, sy, sz], n: [nx, ny, nz] };
+    let s_max = sx.max(sy).max(sz);
+    let s_min = sx.min(sy).min(sz);
+    let r = options.search_radius.max(0.5) * s_max;
+    let extent = [(nx - 1) as f64 * sx, (ny - 1) as f64 * sy, (nz - 1) as f64 * sz];
+    let eps = 1e-9 * s_min;
+    let box_sides = |p: V3| -> [i8; 3] {
+        std::array::from_fn(|a| {
+            if p[a] <= eps {
+                -1
+            } else if p[a] >= extent[a] - eps {
+                1
+            } else {
+                0
+            }
+        })
+    };
+    let snap = |mut q: V3, sides: [i8; 3]| -> V3 {
+        for a in 0..3 {
+            match sides[a] {
+                -1 => q[a] = -0.5 * grid.s[a],
+                1 => q[a] = extent[a] + 0.5 * grid.s[a],
+                _ => {}
+            }
+        }
+        q
+    };
+
+    let x0 = mesh.vertices().to_vec();
+    let tris = mesh.triangles();
+    let mats = mesh.materials();
+    let topo = mesh.topology();
+    let nv = x0.len();
+
+    // Vertex → materials of its triangles, neighbours, and line membership.
+    let mut vertex_materials: Vec<Vec<Label>> = vec![Vec::new(); nv];
+    for (t, tri) in tris.iter().enumerate() {
+        for &v in tri {
+            vertex_materials[v as usize].extend(mats[t]);
+        }
+    }
+    for m in &mut vertex_materials {
+        m.sort_unstable();
+        m.dedup();
+    }
+    let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); nv];
+    for &[a, b] in &topo.edges {
+        neighbours[a as usize].push(b);
+        neighbours[b as usize].push(a);
+    }
+    let mut is_point = vec![false; nv];
+    for p in &topo.points {
+        is_point[p.vertex as usize] = true;
+    }
+    // Per vertex: the junction line it lies on and its neighbours along it.
+    let mut line_of: Vec<Option<u32>> = vec![None; nv];
+    let mut line_neighbours: Vec<Vec<u32>> = vec![Vec::new(); nv];
+    for &e in &topo.junction_edges {
+        let l = topo.edge_line[e as usize];
+        let [a, b] = topo.edges[e as usize];
+        for (v, w) in [(a, b), (b, a)] {
+            match line_of[v as usize] {
+                None => line_of[v as usize] = Some(l),
+                Some(m) if m != l => is_point[v as usize] = true,
+                _ => {}
+            }
+            line_neighbours[v as usize].push(w);
+        }
+    }
+    // A vertex whose triangles all lie in one box plane is inside a closing face.
+    let mut in_box_plane = vec![true; nv];
+    for tri in tris {
+        let sides: Vec<[i8; 3]> = tri.iter().map(|&v| box_sides(x0[v as usize])).collect();
+        let shared = (0..3).any(|a| sides[0][a] != 0 && sides.iter().all(|s| s[a] == sides[0][a]));
+        if !shared {
+            for &v in tri {
+                in_box_plane[v as usize] = false;
+            }
+        }
+    }
+
+    // Placement, in parallel: (position, role, moved kind) per vertex.
+    let placed: Vec<(V3, Role, u8)> = (0..nv)
+        .into_par_iter()
+        .map_init(Vec::new, |buf, v| {
+            let p = x0[v];
+            let sides = box_sides(p);
+            let on_box = sides.iter().any(|&s| s != 0);
+            let materials = &vertex_materials[v];
+            if on_box && (in_box_plane[v] || sides.iter().filter(|&&s| s != 0).count() >= 2) {
+                return (snap(p, sides), Role::Fixed, 0);
+            }
+            if is_point[v] || materials.len() > 3 || (materials.len() == 3 && line_of[v].is_none()) {
+                return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0);
+            }
+            if materials.len() == 2 {
+                let pair = [materials[0], materials[1]];
+                grid.interface_sites(p, r, -1.0, pair, buf);
+                let Some(surface) = fit_surface(buf) else {
+                    return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0);
+                };
+                let (q, _) = surface.project(p);
+                if !(dist(q, p) <= r) {
+                    return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0);
+                }
+                if on_box {
+                    return (snap(q, sides), Role::Fixed, 1);
+                }
+                return (q, Role::Interface(surface), 1);
+            }
+            // Junction line: direction from the junction sites, position from the branches.
+            grid.junction_sites(p, BRANCH_REACH * r, materials, buf);
+            let direction = match principal_frame(buf) {
+                Some((_, axes, _)) => axes[2],
+                None => {
+                    let nb = &line_neighbours[v];
+                    if nb.len() >= 2 {
+                        let d = sub(x0[nb[1] as usize], x0[nb[0] as usize]);
+                        let len = dot(d, d).sqrt();
+                        [d[0] / len, d[1] / len, d[2] / len]
+                    } else {
+                        return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0);
+                    }
+                }
+            };
+            let estimate = if buf.is_empty() {
+                p
+            } else {
+                // Nearest junction sites' mean, moved along the line back to p's level.
+                let n = buf.len() as f64;
+                let mut m = [0.0; 3];
+                for q in buf.iter() {
+                    for a in 0..3 {
+                        m[a] += q[a] / n;
+                    }
+                }
+                axpy(dot(sub(p, m), direction), direction, m)
+            };
+            let mut branches: Vec<LocalSurface> = Vec::new();
+            for i in 0..materials.len() {
+                for j in i + 1..materials.len() {
+                    grid.interface_sites(estimate, BRANCH_REACH * r, s_min, [materials[i], materials[j]], buf);
+                    if let Some(s) = fit_surface(buf) {
+                        branches.push(s);
+                    }
+                }
+            }
+            let mut q = estimate;
+            if branches.len() >= 2 {
+                for _ in 0..4 {
+                    let mut a = Matrix3::zeros();
+                    let mut b = Vector3::zeros();
+                    for s in &branches {
+                        let (foot, n) = s.project(q);
+                        let n = Vector3::from(n);
+                        a += n * n.transpose();
+                        b += n * n.dot(&Vector3::from(foot));
+                    }
+                    let t = Vector3::from(direction);
+                    a += t * t.transpose();
+                    b += t * t.dot(&Vector3::from(p));
+                    let Some(sol) = a.try_inverse().map(|inv| inv * b) else { break };
+                    q = [sol[0], sol[1], sol[2]];
+                }
+            }
+            if !(dist(q, p) <= r) || !q.iter().all(|c| c.is_finite()) {
+                q = p;
+            }
+            if on_box {
+                return (snap(q, sides), Role::Fixed, 2);
+            }
+            (q, Role::Line(q, direction), 2)
+        })
+        .collect();
+
+    let mut report = SubvoxelReport::default();
+    let mut x: Vec<V3> = placed.iter().map(|p| p.0).collect();
+    let roles: Vec<Role> = placed.iter().map(|p| p.1).collect();
+    for (v, p) in placed.iter().enumerate() {
+        if p.0 != x0[v] {
+            match p.2 {
+                1 => report.interface_vertices_moved += 1,
+                2 => report.junction_vertices_moved += 1,
+                _ => {}
+            }
+        }
+    }
+    // Where a vertex goes back to when a triangle breaks: the lattice, snapped on the box.
+    let fallback: Vec<V3> = x0.iter().map(|&p| snap(p, box_sides(p))).collect();
+    drop(placed);
+
+    for _ in 0..options.smoothing_iterations {
+        let previous = x.clone();
+        x = (0..nv)
+            .into_par_iter()
+            .map(|v| {
+                let mean = |nb: &[u32]| {
+                    let mut m = [0.0; 3];
+                    for &w in nb {
+                        for a in 0..3 {
+                            m[a] += previous[w as usize][a] / nb.len() as f64;
+                        }
+                    }
+                    m
+                };
+                let target = match roles[v] {
+                    Role::Fixed => return previous[v],
+                    Role::Interface(surface) => {
+                        let m = mean(&neighbours[v]);
+                        surface.project(axpy(0.5, sub(m, previous[v]), previous[v])).0
+                    }
+                    Role::Line(point, t) => {
+                        let nb = &line_neighbours[v];
+                        if nb.len() != 2 {
+                            return previous[v];
+                        }
+                        let m = mean(nb);
+                        let goal = axpy(0.5, sub(m, previous[v]), previous[v]);
+                        axpy(dot(sub(goal, point), t), t, point)
+                    }
+                };
+                if dist(target, x0[v]) <= r { target } else { previous[v] }
+            })
+            .collect();
+    }
+
+    // Undo moves that flip or collapse a triangle.
+    let lattice_normals: Vec<V3> = tris
+        .par_iter()
+        .map(|t| {
+            let p = |i: usize| fallback[t[i] as usize];
+            cross(sub(p(1), p(0)), sub(p(2), p(0)))
+        })
+        .collect();
+    loop {
+        let bad: Vec<u32> = tris
+            .par_iter()
+            .zip(&lattice_normals)
+            .filter_map(|(t, n0)| {
+                let p = |i: usize| x[t[i] as usize];
+                let n = cross(sub(p(1), p(0)), sub(p(2), p(0)));
+                (dot(n, *n0) <= 0.01 * dot(*n0, *n0)).then_some(*t)
+            })
+            .flatten()
+            .collect();
+        let mut reverted_any = false;
+        for v in bad {
+            if x[v as usize] != fallback[v as usize] {
+                x[v as usize] = fallback[v as usize];
+                report.vertices_put_back += 1;
+                reverted_any = true;
+            }
+        }
+        if !reverted_any {
+            break;
+        }
+    }
+
+    report.max_displacement = x.iter().zip(&x0).map(|(a, b)| dist(*a, *b)).fold(0.0, f64::max);
+    match mesh.with_vertices(x) {
+        Ok(moved) if moved.validate().is_valid() => (moved, report),
+        _ => {
+            report.reverted = true;
+            (mesh.clone(), report)
+        }
+    }
+}
