@@ -78,6 +78,10 @@ fn run(label: &str, image: &LabelImage, truth: Option<&phantoms::PhantomTruth>, 
         out.mesh.num_triangles(),
         out.warnings.len()
     );
+    if std::env::var_os("DW3D_LINES").is_some() {
+        print_lines(&out.mesh);
+        eprintln!("{:?}", out.subvoxel);
+    }
     println!("{json}");
     json
 }
@@ -99,6 +103,27 @@ fn main() {
             .and_then(|rest| rest.split_once('_'))
             .and_then(|(c, n)| Some((c.parse::<usize>().ok()?, n.parse::<usize>().ok()?)))
             .map(|(c, n)| scene(c, n).truth);
+        if let Some(peer) = get("--peer-mesh") {
+            // dw3d's mesh: columns (z, y, x) in voxel units, swapped to (x, y, z) and scaled; the
+            // swap is a reflection, so the winding is reversed too (comparisons/peers/CONVENTIONS.md).
+            let data = mechatlas::io::read_mesh(&PathBuf::from(&peer)).expect("read peer mesh");
+            let [sz, sy, sx] = image.spacing;
+            let (v, t, m) = data.mesh.into_parts();
+            let v = v.into_iter().map(|p| [p[2] * sx, p[1] * sy, p[0] * sz]).collect();
+            let t = t.into_iter().map(|t| [t[0], t[2], t[1]]).collect();
+            let mesh = MultiMaterialMesh::new(v, t, m).expect("peer mesh");
+            let (mean_err, max_err, n) = truth.as_ref().map_or((f64::NAN, f64::NAN, 0), |t| angle_errors(&mesh, t));
+            let json = format!(
+                "{{\"scene\": \"{stem}\", \"peer\": \"dw3d\", \"vertices\": {}, \"triangles\": {}, \"angle_err_mean_deg\": {mean_err:.3}, \"angle_err_max_deg\": {max_err:.3}, \"angles\": {n}}}",
+                mesh.num_vertices(),
+                mesh.num_triangles()
+            );
+            println!("{json}");
+            if let Some(path) = get("--json") {
+                std::fs::write(path, json + "\n").expect("write json");
+            }
+            return;
+        }
         let json = run(&stem, &image, truth.as_ref(), &options);
         if let Some(path) = get("--json") {
             std::fs::write(path, json + "\n").expect("write json");
@@ -121,5 +146,16 @@ fn main() {
             }
             run(&format!("scene{c}_{n}"), &p.image, Some(&p.truth), &options);
         }
+    }
+}
+
+/// Prints every junction line's mean angles (debugging aid for `--lines`).
+#[allow(dead_code)]
+fn print_lines(mesh: &MultiMaterialMesh) {
+    let geometry = MeshGeometry::new(mesh);
+    for l in geometry.line_angles() {
+        let deg: Vec<String> = l.mean.iter().map(|a| format!("{:.1}", a.to_degrees())).collect();
+        let lw: Vec<String> = l.length_weighted.iter().map(|a| format!("{:.1}", a.to_degrees())).collect();
+        eprintln!("line {:?} edges {} mean {:?} lw {:?}", l.materials, l.edges_used, deg, lw);
     }
 }

@@ -29,8 +29,8 @@
 //!   vertices stay fixed.
 //!
 //! R = `search_radius` × the coarsest voxel spacing. No vertex moves farther than R from its
-//! lattice position. A triangle whose normal would flip or whose area would collapse (below 1 %
-//! of its lattice area) sends its vertices back to their lattice (box: snapped) positions, until
+//! lattice position. A triangle whose normal would turn by more than 120° or whose area would
+//! collapse (below 1 % of its lattice area) sends its vertices back to their lattice (box: snapped) positions, until
 //! none is left; if the result still fails `validate()`, the lattice mesh is returned unchanged
 //! and the report says so. Parallel over vertices, deterministic (each vertex's result depends on
 //! the previous iterate only).
@@ -540,7 +540,9 @@ pub fn refine_3d(
             .filter_map(|(t, n0)| {
                 let p = |i: usize| x[t[i] as usize];
                 let n = cross(sub(p(1), p(0)), sub(p(2), p(0)));
-                (dot(n, *n0) <= 0.01 * dot(*n0, *n0)).then_some(*t)
+                // Collapsed (area below 1 % of the lattice area) or turned by more than 120°.
+                let (len, len0) = (dot(n, n).sqrt(), dot(*n0, *n0).sqrt());
+                (len <= 0.01 * len0 || dot(n, *n0) < -0.5 * len * len0).then_some(*t)
             })
             .flatten()
             .collect();

@@ -1,0 +1,226 @@
+//! The 3D Delaunay-watershed mesher on analytic phantoms (truth from `image::phantoms`, derived
+//! from the continuous shapes, not from the mesher): validity, every cell present, cell volumes
+//! against voxel counts, contact angles against the analytic angles, determinism across thread
+//! counts, degenerate inputs.
+
+use mechatlas::geometry::MeshGeometry;
+use mechatlas::image::LabelImage;
+use mechatlas::image::phantoms::{self, PhantomTruth};
+use mechatlas::mesh::{Label, MultiMaterialMesh};
+use mechatlas::mesher::dw::{DwError, DwOptions, DwOutput, mesh, mesh_3d};
+
+fn check_valid(m: &MultiMaterialMesh) {
+    let report = m.validate();
+    assert!(report.is_valid(), "invalid mesh: {:?}", report.errors().collect::<Vec<_>>());
+}
+
+/// Every label of the image (but 0) is a closed cell of the mesh.
+fn check_cells(m: &MultiMaterialMesh, image: &LabelImage) {
+    let want: Vec<Label> = image.label_counts().into_iter().map(|(l, _)| l).filter(|&l| l != 0).collect();
+    let got: Vec<Label> = m.topology().cells.iter().map(|c| c.label).collect();
+    assert_eq!(got, want, "cells of the mesh vs labels of the image");
+}
+
+/// Largest relative deviation of a cell volume from its voxel count × voxel volume.
+fn worst_volume_error(m: &MultiMaterialMesh, image: &LabelImage) -> f64 {
+    let g = MeshGeometry::new(m);
+    let counts = image.label_counts();
+    m.topology()
+        .cells
+        .iter()
+        .zip(g.cell_volumes())
+        .map(|(c, v)| {
+            let n = counts.iter().find(|x| x.0 == c.label).map_or(0, |x| x.1) as f64;
+            (v / (n * image.voxel_volume()) - 1.0).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Largest |mean angle − analytic angle| (radians) over the matched triple lines' materials, and
+/// the number of lines matched.
+fn worst_angle_error(m: &MultiMaterialMesh, truth: &PhantomTruth, only: &[Label]) -> (f64, usize) {
+    let g = MeshGeometry::new(m);
+    let mut worst = 0.0f64;
+    let mut lines = 0;
+    for j in truth.junctions.iter().filter(|j| j.labels == only) {
+        for line in g.line_angles().iter().filter(|l| l.materials == j.labels && !l.mean.is_empty()) {
+            lines += 1;
+            eprintln!("  line {:?}: mean {:?} length-weighted {:?} truth {:?}", line.materials,
+                line.mean.iter().map(|a| a.to_degrees()).collect::<Vec<_>>(),
+                line.length_weighted.iter().map(|a| a.to_degrees()).collect::<Vec<_>>(),
+                j.angles.iter().map(|a| a.1.to_degrees()).collect::<Vec<_>>());
+            for ((_, want), got) in j.angles.iter().zip(&line.mean) {
+                worst = worst.max((got - want).abs());
+            }
+        }
+    }
+    (worst, lines)
+}
+
+fn cube(n: usize) -> [usize; 3] {
+    [n, n, n]
+}
+
+#[test]
+fn symmetric_doublet_angles_beat_the_lattice() {
+    let p = phantoms::symmetric_doublet(cube(64), [1.0; 3], 19.0, 19.0).unwrap();
+    let sub = mesh_3d(&p.image, &DwOptions::default()).unwrap();
+    let lat = mesh_3d(&p.image, &DwOptions::lattice()).unwrap();
+    for m in [&sub.mesh, &lat.mesh] {
+        check_valid(m);
+        check_cells(m, &p.image);
+    }
+    let (e_sub, n) = worst_angle_error(&sub.mesh, &p.truth, &[0, 1, 2]);
+    let (e_lat, _) = worst_angle_error(&lat.mesh, &p.truth, &[0, 1, 2]);
+    eprintln!("symmetric doublet 64³: worst angle error sub-voxel {:.2}°, lattice {:.2}°", e_sub.to_degrees(), e_lat.to_degrees());
+    assert_eq!(n, 1, "one triple line");
+    // Tolerance 4° (≈ 4 % on the tension ratio γ_12/γ_01 here); the lattice mesh is off by ~8–12°.
+    assert!(e_sub.to_degrees() < 4.0, "sub-voxel angle error {:.2}°", e_sub.to_degrees());
+    assert!(e_sub < e_lat);
+    assert!(worst_volume_error(&sub.mesh, &p.image) < 0.02);
+}
+
+#[test]
+fn asymmetric_doublet_angles() {
+    let p = phantoms::asymmetric_doublet(cube(64), [1.0; 3], 20.0, 14.0).unwrap();
+    let sub = mesh_3d(&p.image, &DwOptions::default()).unwrap();
+    check_valid(&sub.mesh);
+    check_cells(&sub.mesh, &p.image);
+    let lat = mesh_3d(&p.image, &DwOptions::lattice()).unwrap();
+    let (e_sub, n) = worst_angle_error(&sub.mesh, &p.truth, &[0, 1, 2]);
+    let (e_lat, _) = worst_angle_error(&lat.mesh, &p.truth, &[0, 1, 2]);
+    eprintln!("asymmetric doublet 64³: worst angle error sub-voxel {:.2}°, lattice {:.2}°", e_sub.to_degrees(), e_lat.to_degrees());
+    assert_eq!(n, 1);
+    assert!(e_sub.to_degrees() < 8.0, "sub-voxel angle error {:.2}°", e_sub.to_degrees());
+    assert!(e_sub < e_lat);
+}
+
+#[test]
+fn volumes_at_128() {
+    let p = phantoms::symmetric_doublet(cube(128), [1.0; 3], 38.0, 38.0).unwrap();
+    let sub = mesh_3d(&p.image, &DwOptions::default()).unwrap();
+    check_valid(&sub.mesh);
+    check_cells(&sub.mesh, &p.image);
+    let e = worst_volume_error(&sub.mesh, &p.image);
+    let (a, _) = worst_angle_error(&sub.mesh, &p.truth, &[0, 1, 2]);
+    eprintln!("symmetric doublet 128³: worst volume error {:.3} %, angle {:.2}°", 100.0 * e, a.to_degrees());
+    // Issue 4: within 2 % of voxel count × voxel volume at 128³; the sub-voxel pass must keep it
+    // within 1 %.
+    assert!(e < 0.01, "volume error {e}");
+    assert!(a.to_degrees() < 4.0);
+}
+
+#[test]
+fn three_and_four_cells() {
+    for p in [
+        phantoms::three_sectors(cube(64), [1.0; 3], 23.0, 0.3).unwrap(),
+        phantoms::four_sectors(cube(64), [1.0; 3], 23.0, 0.3).unwrap(),
+    ] {
+        for options in [DwOptions::default(), DwOptions::lattice()] {
+            let out = mesh_3d(&p.image, &options).unwrap();
+            check_valid(&out.mesh);
+            check_cells(&out.mesh, &p.image);
+            let e = worst_volume_error(&out.mesh, &p.image);
+            assert!(e < 0.03, "volume error {e}");
+        }
+    }
+}
+
+fn bytes(m: &MultiMaterialMesh) -> (Vec<u64>, Vec<[u32; 3]>, Vec<[u32; 2]>) {
+    (
+        m.vertices().iter().flat_map(|p| p.map(f64::to_bits)).collect(),
+        m.triangles().to_vec(),
+        m.materials().to_vec(),
+    )
+}
+
+#[test]
+fn deterministic_across_runs_and_thread_counts() {
+    let p = phantoms::three_sectors(cube(48), [1.0; 3], 17.0, 0.3).unwrap();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| mesh_3d(&p.image, &DwOptions::default()).unwrap())
+    };
+    let a = run(1);
+    let b = run(2);
+    let c = run(2);
+    assert_eq!(bytes(&a.mesh), bytes(&b.mesh));
+    assert_eq!(bytes(&b.mesh), bytes(&c.mesh));
+}
+
+#[test]
+fn cell_touching_the_border_is_closed() {
+    let p = phantoms::border_cell(cube(48), [1.0; 3], 16.0, 4.0).unwrap();
+    for options in [DwOptions::default(), DwOptions::lattice()] {
+        let out = mesh_3d(&p.image, &options).unwrap();
+        check_valid(&out.mesh);
+        check_cells(&out.mesh, &p.image);
+        if options.subvoxel.is_some() {
+            // The closing face moves out onto the image box, so the whole border voxels count.
+            let e = worst_volume_error(&out.mesh, &p.image);
+            assert!(e < 0.02, "border cell volume error {e}");
+        }
+    }
+}
+
+#[test]
+fn anisotropic_spacing() {
+    // z voxels twice as thick: the same physical doublet on half as many slices.
+    let p = phantoms::symmetric_doublet([32, 64, 64], [2.0, 1.0, 1.0], 19.0, 19.0).unwrap();
+    let out = mesh_3d(&p.image, &DwOptions::default()).unwrap();
+    check_valid(&out.mesh);
+    check_cells(&out.mesh, &p.image);
+    let e = worst_volume_error(&out.mesh, &p.image);
+    assert!(e < 0.03, "volume error {e}");
+    // Physical coordinates: z spans the physical box.
+    let zmax = out.mesh.vertices().iter().map(|v| v[2]).fold(0.0, f64::max);
+    assert!(zmax > 31.0 * 2.0 / 2.0, "z in physical units");
+}
+
+#[test]
+fn degenerate_inputs() {
+    let n = 16;
+    let make = |cells: &[([usize; 3], Label)], fill: Option<Label>| {
+        let mut data = vec![0; n * n * n];
+        if let Some(l) = fill {
+            for i in 4..12 {
+                for j in 4..12 {
+                    for k in 4..12 {
+                        data[(i * n + j) * n + k] = l;
+                    }
+                }
+            }
+        }
+        for &([i, j, k], l) in cells {
+            data[(i * n + j) * n + k] = l;
+        }
+        LabelImage::new(data, [n, n, n], [1.0; 3]).unwrap()
+    };
+    let cases = [
+        // A single-voxel cell in the exterior.
+        make(&[([8, 8, 8], 1)], None),
+        // A single-voxel cell inside a cube cell.
+        make(&[([8, 8, 8], 2)], Some(1)),
+        // Two cells touching at one voxel corner.
+        make(&[([7, 7, 7], 1), ([8, 8, 8], 2)], None),
+        // Labels up to 2³² − 1.
+        make(&[([8, 8, 8], u32::MAX)], Some(u32::MAX - 1)),
+    ];
+    for image in &cases {
+        for options in [DwOptions::default(), DwOptions::lattice(), DwOptions { min_distance: 1, ..DwOptions::default() }]
+        {
+            let out = mesh_3d(image, &options).unwrap();
+            check_valid(&out.mesh);
+            check_cells(&out.mesh, image);
+        }
+    }
+}
+
+#[test]
+fn dispatch_and_errors() {
+    let p2 = phantoms::disks_2d([1, 32, 32], [1.0; 3], &[([15.5, 15.5], 8.0)]).unwrap();
+    assert!(matches!(mesh(&p2.image, &DwOptions::default()), Ok(DwOutput::TwoD(_))));
+    assert!(matches!(mesh_3d(&p2.image, &DwOptions::default()), Err(DwError::NotThreeDimensional { .. })));
+    let p3 = phantoms::border_cell(cube(16), [1.0; 3], 6.0, 2.0).unwrap();
+    assert!(matches!(mesh(&p3.image, &DwOptions::default()), Ok(DwOutput::ThreeD(_))));
+}
