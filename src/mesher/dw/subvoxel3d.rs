@@ -287,6 +287,14 @@ enum Role {
     Line(V3, V3),
 }
 
+/// The tangent plane of one branch of a junction line at the junction: `pair` its materials.
+#[derive(Debug, Clone, Copy)]
+struct Branch {
+    pair: [Label; 2],
+    foot: V3,
+    normal: V3,
+}
+
 /// How far (in units of R) the branches of a junction line are fitted.
 const BRANCH_REACH: f64 = 2.0;
 
@@ -381,7 +389,7 @@ pub fn refine_3d(
     }
 
     // Placement, in parallel: (position, role, moved kind) per vertex.
-    let placed: Vec<(V3, Role, u8)> = (0..nv)
+    let placed: Vec<(V3, Role, u8, Vec<Branch>)> = (0..nv)
         .into_par_iter()
         .map_init(Vec::new, |buf, v| {
             let p = x0[v];
@@ -389,25 +397,25 @@ pub fn refine_3d(
             let on_box = sides.iter().any(|&s| s != 0);
             let materials = &vertex_materials[v];
             if on_box && (in_box_plane[v] || sides.iter().filter(|&&s| s != 0).count() >= 2) {
-                return (snap(p, sides), Role::Fixed, 0);
+                return (snap(p, sides), Role::Fixed, 0, Vec::new());
             }
             if is_point[v] || materials.len() > 3 || (materials.len() == 3 && line_of[v].is_none()) {
-                return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0);
+                return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
             }
             if materials.len() == 2 {
                 let pair = [materials[0], materials[1]];
                 grid.interface_sites(p, r, -1.0, pair, buf);
                 let Some(surface) = fit_surface(buf) else {
-                    return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0);
+                    return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
                 };
                 let (q, _) = surface.project(p);
                 if !(dist(q, p) <= r) {
-                    return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0);
+                    return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
                 }
                 if on_box {
-                    return (snap(q, sides), Role::Fixed, 1);
+                    return (snap(q, sides), Role::Fixed, 1, Vec::new());
                 }
-                return (q, Role::Interface(surface), 1);
+                return (q, Role::Interface(surface), 1, Vec::new());
             }
             // Junction line: direction from the junction sites, position from the branches.
             grid.junction_sites(p, BRANCH_REACH * r, materials, buf);
@@ -420,7 +428,7 @@ pub fn refine_3d(
                         let len = dot(d, d).sqrt();
                         [d[0] / len, d[1] / len, d[2] / len]
                     } else {
-                        return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0);
+                        return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
                     }
                 }
             };
@@ -438,11 +446,13 @@ pub fn refine_3d(
                 axpy(dot(sub(p, m), direction), direction, m)
             };
             let mut branches: Vec<LocalSurface> = Vec::new();
+            let mut pairs: Vec<[Label; 2]> = Vec::new();
             for i in 0..materials.len() {
                 for j in i + 1..materials.len() {
                     grid.interface_sites(estimate, BRANCH_REACH * r, s_min, [materials[i], materials[j]], buf);
                     if let Some(s) = fit_surface(buf) {
                         branches.push(s);
+                        pairs.push([materials[i], materials[j]]);
                     }
                 }
             }
@@ -468,15 +478,61 @@ pub fn refine_3d(
                 q = p;
             }
             if on_box {
-                return (snap(q, sides), Role::Fixed, 2);
+                return (snap(q, sides), Role::Fixed, 2, Vec::new());
             }
-            (q, Role::Line(q, direction), 2)
+            // Tangent planes of the branches where they meet the junction.
+            let tangents: Vec<Branch> =
+                branches.iter().zip(&pairs).map(|(s, &pair)| { let (f, n) = s.project(q); Branch { pair, foot: f, normal: n } }).collect();
+            (q, Role::Line(q, direction), 2, tangents)
         })
         .collect();
 
     let mut report = SubvoxelReport::default();
     let mut x: Vec<V3> = placed.iter().map(|p| p.0).collect();
-    let roles: Vec<Role> = placed.iter().map(|p| p.1).collect();
+    let mut roles: Vec<Role> = placed.iter().map(|p| p.1).collect();
+    // Pinning: the third vertex of every triangle on a junction edge goes onto the tangent plane
+    // of its branch at the junction (the mean of the planes fitted at the edge's two ends), so the
+    // triangle leaves the junction line along the interface's direction there — what a contact
+    // angle measures — instead of along a chord of the curved interface. A vertex pinned by
+    // several triangles takes the mean of its pins; pinned vertices are not smoothed.
+    let mut pin_sum: Vec<(V3, u32)> = vec![([0.0; 3], 0); nv];
+    for (t, tri) in tris.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b, w) = (tri[k] as usize, tri[(k + 1) % 3] as usize, tri[(k + 2) % 3] as usize);
+            if !matches!(roles[w], Role::Interface(_)) {
+                continue;
+            }
+            let plane = |v: usize| placed[v].3.iter().find(|br| br.pair == mats[t]).copied();
+            let (Some(pa), Some(pb)) = (plane(a), plane(b)) else { continue };
+            if !(matches!(roles[a], Role::Line(..)) && matches!(roles[b], Role::Line(..))) {
+                continue;
+            }
+            let sign = if dot(pa.normal, pb.normal) < 0.0 { -1.0 } else { 1.0 };
+            let n = axpy(sign, pb.normal, pa.normal);
+            let len = dot(n, n).sqrt();
+            if !(len > 1e-6) {
+                continue;
+            }
+            let n = [n[0] / len, n[1] / len, n[2] / len];
+            let foot = axpy(0.5, sub(pb.foot, pa.foot), pa.foot);
+            let q = axpy(-dot(sub(x[w], foot), n), n, x[w]);
+            let entry = &mut pin_sum[w];
+            entry.0 = axpy(1.0, q, entry.0);
+            entry.1 += 1;
+        }
+    }
+    for v in 0..nv {
+        let (sum, count) = pin_sum[v];
+        if count == 0 {
+            continue;
+        }
+        let q = [sum[0] / count as f64, sum[1] / count as f64, sum[2] / count as f64];
+        if dist(q, x0[v]) <= r {
+            x[v] = q;
+            roles[v] = Role::Fixed;
+            report.branch_vertices_pinned += 1;
+        }
+    }
     for (v, p) in placed.iter().enumerate() {
         if p.0 != x0[v] {
             match p.2 {
