@@ -36,6 +36,28 @@ enum Command {
     },
     /// Convert a mesh between formats (chosen by extension: .vtk, .vtp, .ply, .rec).
     Convert { input: PathBuf, output: PathBuf },
+    /// Mesh a 3D label image (.tif/.tiff stack or .npy) into a multimaterial surface mesh.
+    Mesh {
+        /// Label image: TIFF stack or .npy, u8/u16/u32 (or non-negative integer .npy), axes (z, y, x).
+        labels: PathBuf,
+        /// Output mesh (.vtp, .vtk, .ply, .rec).
+        #[arg(short = 'o', long = "output")]
+        output: PathBuf,
+        #[command(flatten)]
+        mesh: cli::args::MeshArgs,
+        /// Write counts and per-stage timings as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// Infer tensions, pressures and stress from a label image or a mesh.
+    Infer {
+        /// Label image (.tif/.tiff/.npy, meshed first) or mesh (.vtp, .vtk, .ply, .rec).
+        input: PathBuf,
+        #[command(flatten)]
+        mesh: cli::args::MeshArgs,
+        #[command(flatten)]
+        infer: cli::infer::InferArgs,
+    },
 }
 
 fn main() -> ExitCode {
@@ -44,6 +66,8 @@ fn main() -> ExitCode {
         Command::Demo { out } => cli::demo::run(&out, cli.quiet),
         Command::Info { mesh, json } => cli::info::run(&mesh, json),
         Command::Convert { input, output } => cli::convert::run(&input, &output),
+        Command::Mesh { labels, output, mesh, json } => cli::mesh::run(&labels, &output, &mesh, json.as_deref(), cli.quiet),
+        Command::Infer { input, mesh, infer } => cli::infer::run(&input, &mesh, &infer, cli.quiet),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -24,32 +24,46 @@ fn python() -> Option<PathBuf> {
 }
 
 #[test]
-fn demo_writes_the_atlas_and_info_matches_the_analytic_scene() {
+fn demo_runs_the_pipeline_and_writes_every_output() {
     let dir = scratch("demo");
     let out = mechatlas(&["demo", "--out", dir.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let info = mechatlas(&["info", dir.join("scene.vtp").to_str().unwrap(), "--json"]);
+    for f in ["labels.tif", "atlas.vtp", "atlas_stress.vtp", "result.json", "tensions.csv", "pressures.csv", "stress.csv"] {
+        assert!(dir.join(f).is_file(), "demo did not write {f}");
+    }
+    let info = mechatlas(&["info", dir.join("atlas.vtp").to_str().unwrap(), "--json"]);
     assert!(info.status.success());
     let json: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
     assert_eq!(json["mesh"]["cells"], 2);
     assert_eq!(json["mesh"]["interfaces"], 3);
     assert_eq!(json["mesh"]["triple_lines"], 1);
     assert_eq!(json["valid"], true);
-    // The demo doublet's exact cap volumes (Doublet::volumes), meshed with 64 segments.
-    use mechatlas::mesh::builders::{Cap, Doublet};
-    let d = Doublet { r: 1.0, outer_1: Cap { sagitta: -1.4 }, outer_2: Cap { sagitta: 1.0 }, interface: Cap { sagitta: 0.25 } };
-    let (v1, v2) = d.volumes();
-    let got1 = json["cells"][0]["volume"].as_f64().unwrap();
-    let got2 = json["cells"][1]["volume"].as_f64().unwrap();
-    assert!((got1 - v1).abs() / v1 < 0.01 && (got2 - v2).abs() / v2 < 0.01, "{got1} {got2} vs {v1} {v2}");
+    // The bundled scene's analytic cell volumes (the phantom's truth, from sphere caps).
+    let phantom = mechatlas::image::phantoms::asymmetric_doublet_general([96, 96, 96], [1.0; 3], 30.0, 22.0, 36.0, 55.0).unwrap();
+    for (i, (label, v)) in phantom.truth.volumes.iter().enumerate() {
+        assert_eq!(json["cells"][i]["label"], *label);
+        let got = json["cells"][i]["volume"].as_f64().unwrap();
+        assert!((got - v).abs() / v < 0.02, "cell {label}: volume {got} vs analytic {v}");
+    }
+    // The JSON of DESIGN.md: all six methods keyed by name, interface keys "a-b", finite numbers.
+    let text = std::fs::read_to_string(dir.join("result.json")).unwrap();
+    assert!(!text.contains("NaN") && !text.contains("Infinity"), "non-finite number in result.json");
+    let result: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for method in ["yd", "pyd", "lami", "ilami", "loglami", "variational"] {
+        let values = &result["tensions"][method]["values"];
+        for key in ["0-1", "0-2", "1-2"] {
+            assert!(values[key].as_f64().is_some_and(f64::is_finite), "{method} {key}: {values}");
+        }
+    }
+    assert!(result["pressures"]["values"]["1"].is_number() && result["stress"]["1"]["eigenvalues"].is_array());
 }
 
 #[test]
 fn convert_round_trips_and_pyvista_agrees_with_info() {
     let dir = scratch("convert");
     assert!(mechatlas(&["demo", "--out", dir.to_str().unwrap()]).status.success());
-    let vtp = dir.join("scene.vtp");
-    let (ply, rec, vtk) = (dir.join("scene.ply"), dir.join("scene.rec"), dir.join("scene.vtk"));
+    let vtp = dir.join("atlas.vtp");
+    let (ply, rec, vtk) = (dir.join("atlas.ply"), dir.join("atlas.rec"), dir.join("atlas.vtk"));
     for target in [&ply, &rec, &vtk] {
         let o = mechatlas(&["convert", vtp.to_str().unwrap(), target.to_str().unwrap()]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -98,4 +112,43 @@ fn bad_input_gives_one_clear_error() {
     let o = mechatlas(&["convert", unknown.to_str().unwrap(), dir.join("x.vtp").to_str().unwrap()]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("mesh.obj"));
+}
+
+#[test]
+fn mesh_and_infer_on_a_label_image_with_both_meshers() {
+    let dir = scratch("mesh");
+    let phantom = mechatlas::image::phantoms::symmetric_doublet([48, 48, 64], [1.0; 3], 14.0, 16.0);
+    let Ok(phantom) = phantom else { panic!("phantom: {phantom:?}") };
+    let labels = dir.join("doublet.npy");
+    mechatlas::image::write_labels(&labels, &phantom.image, true).unwrap();
+    let meshers: &[&str] = if cfg!(feature = "cgal") { &["dw", "cgal"] } else { &["dw"] };
+    for mesher in meshers {
+        let out = dir.join(format!("{mesher}.vtp"));
+        let json = dir.join(format!("{mesher}.json"));
+        let o = mechatlas(&["mesh", labels.to_str().unwrap(), "-o", out.to_str().unwrap(), "--mesher", mesher, "--json", json.to_str().unwrap()]);
+        assert!(o.status.success(), "{mesher}: {}", String::from_utf8_lossy(&o.stderr));
+        let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+        assert_eq!(j["mesh"]["cells"], 2, "{mesher}");
+        assert!(j["timings_s"]["mesh"].as_f64().unwrap() > 0.0);
+        let o = mechatlas(&["infer", out.to_str().unwrap(), "--tension", "yd,variational", "--pressure", "laplace", "--stress"]);
+        assert!(o.status.success(), "{mesher}: {}", String::from_utf8_lossy(&o.stderr));
+        let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        // Mesh accuracy is the meshers' tests' business; here: every value present and positive.
+        for method in ["yd", "variational"] {
+            for key in ["0-1", "0-2", "1-2"] {
+                let v = r["tensions"][method]["values"][key].as_f64();
+                assert!(v.is_some_and(|v| v.is_finite() && v > 0.0), "{mesher} {method} {key}: {v:?}");
+            }
+        }
+        assert!(r["stress"]["1"]["tensor"].is_array(), "{mesher}");
+    }
+    // Bad arguments: one clear error each.
+    let o = mechatlas(&["infer", labels.to_str().unwrap(), "--tension", "nope"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("accepted"));
+    let o = mechatlas(&["mesh", labels.to_str().unwrap(), "-o", dir.join("x.vtp").to_str().unwrap(), "--spacing", "1,0,1"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("> 0"));
+    let flat = dir.join("flat.npy");
+    std::fs::write(&flat, b"not an npy file").unwrap();
+    let o = mechatlas(&["mesh", flat.to_str().unwrap(), "-o", dir.join("y.vtp").to_str().unwrap()]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("flat.npy"));
 }

@@ -1,5 +1,9 @@
-//! One module per subcommand of the binary.
+//! One module per subcommand of the binary, plus the options and progress display they share.
 
+pub mod args;
 pub mod convert;
 pub mod demo;
+pub mod infer;
 pub mod info;
+pub mod mesh;
+pub mod progress;

@@ -252,3 +252,28 @@ impl<'m> MeshGeometry<'m> {
         self.gram.get_or_init(|| gram::gram_blocks(self.area_gradients(), self.volume_gradients(), self.mesh))
     }
 }
+
+/// Centroid of one closed cell: `Σ_t V_t (o + x_α + x_β + x_γ)/4 / Σ_t V_t` over the tetrahedra
+/// `(o, x_α, x_β, x_γ)` of the divergence-theorem fan (SN eq. 6), `o` the cell's first vertex.
+/// Falls back to the mean of the cell's vertices when its volume is zero.
+pub fn cell_centroid(mesh: &MultiMaterialMesh, cell: &Cell) -> [f64; 3] {
+    let x = mesh.vertices();
+    let tris = mesh.triangles();
+    let Some(&first) = cell.triangles.first() else { return [0.0; 3] };
+    let o = x[tris[first as usize][0] as usize];
+    let mut weighted = [0.0; 3];
+    let mut total = 0.0;
+    let mut plain = [0.0; 3];
+    for (&t, &rev) in cell.triangles.iter().zip(&cell.reversed) {
+        let [a, b, c] = tris[t as usize].map(|i| sub(x[i as usize], o));
+        let d = det3(a, b, c) * if rev { -1.0 } else { 1.0 };
+        weighted = add(weighted, scale(add(add(a, b), c), d / 4.0));
+        total += d;
+        plain = add(plain, scale(add(add(a, b), c), 1.0 / 3.0));
+    }
+    if total.abs() > 0.0 {
+        add(o, scale(weighted, 1.0 / total))
+    } else {
+        add(o, scale(plain, 1.0 / cell.triangles.len() as f64))
+    }
+}

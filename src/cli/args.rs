@@ -1,0 +1,94 @@
+//! Options shared by the subcommands that mesh a label image (`mesh`, `infer`).
+
+use anyhow::{Result, bail};
+use clap::{Args, ValueEnum};
+use mechatlas::mesher::{Mesher, dw::DwOptions};
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum MesherName {
+    /// Native Delaunay-watershed (SN §A.3).
+    Dw,
+    /// CGAL Mesh_3 baseline (SN §A.2; feature `cgal`).
+    Cgal,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct MeshArgs {
+    /// Mesher for label images.
+    #[arg(long, value_enum, default_value_t = MesherName::Dw)]
+    pub mesher: MesherName,
+    /// Voxel spacing Z,Y,X in physical units (overrides the file's metadata).
+    #[arg(long, value_parser = parse_triple)]
+    pub spacing: Option<[f64; 3]>,
+    /// DW: resolution knob d in voxels (block size of boundary points, window of interior maxima).
+    #[arg(long, default_value_t = 3)]
+    pub min_distance: usize,
+    /// DW: keep vertices on voxel centres (no sub-voxel placement), as the Python peer does.
+    #[arg(long)]
+    pub no_subvoxel: bool,
+    /// CGAL: facet size (radius of the surface Delaunay balls) in voxels [default: 2].
+    #[arg(long)]
+    pub facet_size: Option<f64>,
+    /// CGAL: facet distance (surface approximation error) in voxels [default: 0.5].
+    #[arg(long)]
+    pub facet_distance: Option<f64>,
+    /// CGAL: lower bound of the facet angles, degrees, 0–30.
+    #[arg(long, default_value_t = 30.0)]
+    pub facet_angle: f64,
+    /// CGAL: do not detect and protect junction lines (needs CGAL ≥ 5.6 to protect them).
+    #[arg(long)]
+    pub no_features: bool,
+    /// CGAL: random seed (output is bit-identical for a seed).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u32,
+}
+
+/// Parses `Z,Y,X` into three finite positive numbers.
+pub fn parse_triple(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!("expected three comma-separated numbers Z,Y,X, got `{s}`"));
+    }
+    let mut out = [0.0; 3];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p.parse::<f64>().map_err(|_| format!("`{p}` is not a number (expected Z,Y,X)"))?;
+        if !(o.is_finite() && *o > 0.0) {
+            return Err(format!("`{p}`: each of Z,Y,X must be a finite number > 0"));
+        }
+    }
+    Ok(out)
+}
+
+impl MeshArgs {
+    /// The mesher with its options, lengths in voxel units scaled by `spacing`.
+    pub fn mesher(&self, spacing: [f64; 3]) -> Result<Mesher> {
+        Ok(match self.mesher {
+            MesherName::Dw => {
+                if self.min_distance == 0 {
+                    bail!("--min-distance must be at least 1 voxel");
+                }
+                let mut o = if self.no_subvoxel { DwOptions::lattice() } else { DwOptions::default() };
+                o.min_distance = self.min_distance;
+                Mesher::Dw(o)
+            }
+            #[cfg(feature = "cgal")]
+            MesherName::Cgal => {
+                use mechatlas::mesher::cgal::CgalParams;
+                let p = CgalParams {
+                    facet_angle: self.facet_angle,
+                    features: !self.no_features,
+                    seed: self.seed,
+                    ..CgalParams::default()
+                };
+                Mesher::Cgal(p.with_voxel_lengths(spacing, self.facet_size, self.facet_distance, None))
+            }
+            #[cfg(not(feature = "cgal"))]
+            MesherName::Cgal => bail!("this binary was built without the `cgal` feature; use --mesher dw"),
+        })
+    }
+}
+
+/// True when the path names a mesh file rather than a label image.
+pub fn is_mesh_path(path: &std::path::Path) -> bool {
+    mechatlas::io::MeshFormat::from_path(path).is_ok()
+}

@@ -1,0 +1,70 @@
+//! `mechatlas mesh LABELS -o OUT [--mesher dw|cgal] ...`: label image → multimaterial mesh.
+
+use super::args::MeshArgs;
+use super::progress::Stage;
+use anyhow::{Context, Result};
+use mechatlas::image::read_labels;
+use mechatlas::io::{MeshData, write_mesh};
+use mechatlas::mesher::{MeshedImage, mesh_image};
+use std::path::Path;
+use std::time::Instant;
+
+/// Reads a label image and meshes it; returns the image spacing, the mesh and the read time.
+pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<([f64; 3], MeshedImage, f64)> {
+    let stage = Stage::start("reading labels", quiet);
+    let t = Instant::now();
+    let image = read_labels(path, args.spacing).with_context(|| format!("cannot read label image {}", path.display()))?;
+    let t_read = t.elapsed().as_secs_f64();
+    stage.finish();
+    let mesher = args.mesher(image.spacing)?;
+    let stage = Stage::start(&format!("meshing ({})", mesher.name()), quiet);
+    let meshed = mesh_image(&image, &mesher).with_context(|| format!("cannot mesh {}", path.display()))?;
+    stage.finish();
+    Ok((image.spacing, meshed, t_read))
+}
+
+pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, quiet: bool) -> Result<()> {
+    mechatlas::io::MeshFormat::from_path(output).with_context(|| format!("cannot write {}", output.display()))?;
+    let (spacing, meshed, t_read) = mesh_labels(labels, args, quiet)?;
+    for w in &meshed.warnings {
+        eprintln!("warning: {w}");
+    }
+    let t = Instant::now();
+    let data = MeshData { mesh: meshed.mesh, point_fields: Vec::new(), triangle_fields: Vec::new() };
+    write_mesh(output, &data).with_context(|| format!("cannot write mesh {}", output.display()))?;
+    let t_write = t.elapsed().as_secs_f64();
+    if let Some(json) = json {
+        let topo = data.mesh.topology();
+        let mut timings = serde_json::Map::new();
+        timings.insert("read".into(), t_read.into());
+        for (k, v) in &meshed.timings {
+            timings.insert(format!("mesh_{k}"), (*v).into());
+        }
+        timings.insert("mesh".into(), meshed.timings.iter().map(|x| x.1).sum::<f64>().into());
+        timings.insert("write".into(), t_write.into());
+        let value = serde_json::json!({
+            "input": labels.display().to_string(),
+            "output": output.display().to_string(),
+            "mesher": args.mesher.name(),
+            "spacing": spacing,
+            "mesh": {
+                "vertices": data.mesh.num_vertices(), "triangles": data.mesh.num_triangles(),
+                "cells": topo.cells.len(), "interfaces": topo.interfaces.len(),
+                "triple_lines": topo.lines.iter().filter(|l| l.is_triple()).count(),
+            },
+            "timings_s": timings,
+            "warnings": meshed.warnings,
+        });
+        std::fs::write(json, serde_json::to_string_pretty(&value)?).with_context(|| format!("cannot write {}", json.display()))?;
+    }
+    Ok(())
+}
+
+impl super::args::MesherName {
+    pub fn name(self) -> &'static str {
+        match self {
+            super::args::MesherName::Dw => "dw",
+            super::args::MesherName::Cgal => "cgal",
+        }
+    }
+}
