@@ -12,4 +12,5 @@ pub mod inference;
 pub mod io;
 pub mod mesh;
 pub mod mesher;
+pub mod sim;
 pub mod summary;

@@ -1,0 +1,731 @@
+//! Constrained minimisation of the surface energy (SN §B.2.1, eq. 12–14; shell eq. 16–17).
+//!
+//! Energy `E = Σ_m γ_m 𝒜_m (+ κ/2 Σ_{α outside} |x_α − x_S|²)` under `𝒱_k = 𝒱_k⁰` for every
+//! cell. At each iterate the pressures are the projection of the SN: `G_P P = B_Γ Γ`, i.e.
+//! `p = G_P⁻¹ b` with `b_k = Σ_α ∇_α𝒱_k · ∇_α E` (for tensions alone `b = B_Γ Γ`), which makes
+//! the vertex force `F_α = ∇_α E − Σ_k p_k ∇_α𝒱_k` (eq. 14) orthogonal to every volume gradient.
+//! The descent direction is built from these projected forces and projected on the tangent space
+//! of the constraints; after each trial step the volumes are restored by Newton's method on
+//! `𝒱(x + Σ_k λ_k ∇𝒱_k) = 𝒱⁰` (`G_P λ = 𝒱⁰ − 𝒱`, repeated until the relative error is at
+//! rounding level, ≤ 1e-12), so every accepted iterate satisfies the constraints.
+//!
+//! Descent: L-BFGS by default, Polak–Ribière+ conjugate gradient (the SN's choice) on request.
+//! L-BFGS is the default because on these ill-conditioned area functionals (condition number
+//! ∝ (R/h)²) it needs several times fewer iterations and energy evaluations than PR+ CG for
+//! the same Armijo line search (measured by `examples/bench_sim.rs`, see the report), at the
+//! cost of a few stored vector pairs.
+//!
+//! Convergence (both must hold): the **force residual** `max_α |F_α| / (γ̄ h̄)` — the largest
+//! vertex force relative to the force a mean tension γ̄ exerts across one mean edge length
+//! h̄ — is below `force_tolerance` (default 1e-6), and the **volume error**
+//! `max_k |𝒱_k − 𝒱_k⁰| / 𝒱_k⁰` is below `volume_tolerance` (default 1e-8).
+
+use super::remesh::{self, RemeshOptions};
+use super::shell::Shell;
+use super::{SimError, Tensions, Volumes};
+use crate::geometry::vector::*;
+use crate::mesh::{EXTERIOR, Label, MultiMaterialMesh};
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+use std::collections::{BTreeMap, VecDeque};
+use std::time::Instant;
+
+/// Vertices per parallel block; fixed, so every reduction is identical for any thread count.
+const BLOCK: usize = 2048;
+
+/// The descent method.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Descent {
+    /// Limited-memory BFGS keeping `memory` vector pairs (default 8).
+    Lbfgs { memory: usize },
+    /// Nonlinear conjugate gradient, Polak–Ribière+ with restarts (SN §B.2.1).
+    ConjugateGradient,
+}
+
+/// Options of [`relax`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RelaxOptions {
+    /// Stop when `max_α |F_α| / (γ̄ h̄)` is below this (default 1e-6).
+    pub force_tolerance: f64,
+    /// Required `max_k |𝒱_k − 𝒱_k⁰| / 𝒱_k⁰` (default 1e-8).
+    pub volume_tolerance: f64,
+    /// Total descent iterations allowed (default 20 000).
+    pub max_iterations: usize,
+    pub descent: Descent,
+    /// Mesh maintenance during the motion; `None` keeps the input connectivity throughout.
+    pub remesh: Option<RemeshOptions>,
+    /// Descent iterations between two remeshing passes (default 40).
+    pub remesh_interval: usize,
+    /// Remeshing stops once the force residual is below this (default 1e-3); the descent then
+    /// converges on a fixed connectivity, so the final state is an equilibrium of the final mesh.
+    pub remesh_until: f64,
+    /// At most this many remeshing passes (default 100).
+    pub max_remesh_passes: usize,
+    /// Optional rigid shell (SN §B.2.2).
+    pub shell: Option<Shell>,
+}
+
+impl Default for RelaxOptions {
+    fn default() -> Self {
+        Self {
+            force_tolerance: 1e-6,
+            volume_tolerance: 1e-8,
+            max_iterations: 20_000,
+            descent: Descent::Lbfgs { memory: 8 },
+            remesh: Some(RemeshOptions::default()),
+            remesh_interval: 40,
+            remesh_until: 1e-3,
+            max_remesh_passes: 100,
+            shell: None,
+        }
+    }
+}
+
+/// The outcome of [`relax`].
+#[derive(Debug, Clone)]
+pub struct Relaxed {
+    /// The final mesh (connectivity may differ from the input when remeshing was on).
+    pub mesh: MultiMaterialMesh,
+    /// Pressure of every cell (the Lagrange multipliers; exterior 0 is not listed).
+    pub pressures: BTreeMap<Label, f64>,
+    /// Final volume of every cell.
+    pub volumes: Volumes,
+    /// Final energy `Σ γ_m 𝒜_m` (plus the shell penalty, if any).
+    pub energy: f64,
+    /// Final shell penalty energy (0 without a shell).
+    pub shell_energy: f64,
+    /// Final `max_α |F_α| / (γ̄ h̄)`.
+    pub force_residual: f64,
+    /// Final `max_k |𝒱_k − 𝒱_k⁰| / 𝒱_k⁰`.
+    pub volume_error: f64,
+    /// Mean edge length `h̄` of the final mesh (the residual's length scale).
+    pub mean_edge_length: f64,
+    /// Descent iterations over the whole run.
+    pub iterations: usize,
+    /// Remeshing passes performed.
+    pub remesh_passes: usize,
+    /// Whether both convergence criteria hold.
+    pub converged: bool,
+    /// Wall-clock time of the run.
+    pub seconds: f64,
+    /// Largest distance of a vertex outside the shell (0 without a shell).
+    pub max_shell_distance: f64,
+}
+
+/// Checks the inputs of a relaxation: a valid mesh, a positive tension for every interface and a
+/// positive target volume for every cell.
+pub fn check_inputs(mesh: &MultiMaterialMesh, tensions: &Tensions, volumes: &Volumes) -> Result<(), SimError> {
+    let report = mesh.validate();
+    if !report.is_valid() {
+        let first = report.violations.iter().find(|v| !v.is_warning()).map(|v| v.to_string()).unwrap_or_default();
+        return Err(SimError::InvalidMesh(first));
+    }
+    let topo = mesh.topology();
+    for i in &topo.interfaces {
+        let [a, b] = i.labels;
+        match tensions.get(&[a, b]) {
+            None => return Err(SimError::MissingTension { a, b }),
+            Some(&value) if !(value.is_finite() && value > 0.0) => return Err(SimError::BadTension { a, b, value }),
+            _ => {}
+        }
+    }
+    for c in &topo.cells {
+        match volumes.get(&c.label) {
+            None => return Err(SimError::MissingVolume { label: c.label }),
+            Some(&value) if !(value.is_finite() && value > 0.0) => {
+                return Err(SimError::BadVolume { label: c.label, value });
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// Relaxes `mesh` to the equilibrium of `E = Σ γ_m 𝒜_m` (eq. 12) under the volume constraints
+/// `𝒱_k = target_volumes[k]` (eq. 13), with the optional shell of `options` (eq. 16–17).
+///
+/// Schedule: descent phases of `remesh_interval` iterations separated by remeshing passes while
+/// the force residual is above `remesh_until`; then descent on the final connectivity until the
+/// residual is below `force_tolerance` or `max_iterations` is reached. The returned
+/// [`Relaxed::converged`] says whether both criteria of the module documentation hold.
+/// Fails on invalid input, on a junction line shrinking to zero (a topological transition would
+/// be needed) and when the volume constraints cannot be restored.
+pub fn relax(
+    mesh: &MultiMaterialMesh,
+    tensions: &Tensions,
+    target_volumes: &Volumes,
+    options: &RelaxOptions,
+) -> Result<Relaxed, SimError> {
+    let start = Instant::now();
+    check_inputs(mesh, tensions, target_volumes)?;
+    if let Some(shell) = &options.shell {
+        shell.check()?;
+    }
+    let mut mesh = mesh.clone();
+    let target_edge = options
+        .remesh
+        .as_ref()
+        .and_then(|r| r.target_edge_length)
+        .unwrap_or_else(|| mean_edge_length(&mesh, mesh.vertices()));
+    let mut iterations = 0usize;
+    let mut remesh_passes = 0usize;
+    let mut remeshing = options.remesh.is_some();
+    loop {
+        let problem = Problem::new(&mesh, tensions, target_volumes, options.shell)?;
+        let (phase_iterations, goal) = if remeshing {
+            (options.remesh_interval.min(options.max_iterations - iterations), options.remesh_until)
+        } else {
+            (options.max_iterations - iterations, options.force_tolerance)
+        };
+        let outcome = problem.descend(mesh.vertices().to_vec(), phase_iterations, goal, options.descent)?;
+        iterations += outcome.iterations;
+        mesh = mesh.with_vertices(outcome.x)?;
+        if !remeshing {
+            let line_limit = options.remesh.as_ref().map(|r| r.min_line_length * target_edge);
+            if let Some(limit) = line_limit {
+                remesh::check_line_lengths(&mesh, limit)?;
+            }
+            break;
+        }
+        let remesh_options = options.remesh.clone().unwrap_or_default();
+        let ro = RemeshOptions { target_edge_length: Some(target_edge), ..remesh_options };
+        let (next, _) = remesh::remesh(&mesh, &ro)?;
+        mesh = next;
+        remesh_passes += 1;
+        if outcome.residual <= options.remesh_until
+            || remesh_passes >= options.max_remesh_passes
+            || iterations >= options.max_iterations
+        {
+            remeshing = false;
+        }
+    }
+    let problem = Problem::new(&mesh, tensions, target_volumes, options.shell)?;
+    let mut x = mesh.vertices().to_vec();
+    problem.restore_volumes(&mut x)?;
+    let mesh = mesh.with_vertices(x)?;
+    let problem = Problem::new(&mesh, tensions, target_volumes, options.shell)?;
+    let eval = problem.evaluate(mesh.vertices().to_vec())?;
+    let h = mean_edge_length(&mesh, mesh.vertices());
+    let residual = problem.residual(&eval, h);
+    let topo = mesh.topology();
+    let pressures = topo.cells.iter().zip(&eval.pressures).map(|(c, &p)| (c.label, p)).collect();
+    let volumes: Volumes = topo.cells.iter().zip(&eval.volumes).map(|(c, &v)| (c.label, v)).collect();
+    let volume_error = problem.volume_error(&eval.volumes);
+    let max_shell_distance = match &options.shell {
+        Some(s) => mesh.vertices().iter().map(|&p| s.ellipsoid.outside_distance(p)).fold(0.0, f64::max),
+        None => 0.0,
+    };
+    Ok(Relaxed {
+        converged: residual <= options.force_tolerance && volume_error <= options.volume_tolerance,
+        pressures,
+        volumes,
+        energy: eval.energy,
+        shell_energy: eval.shell_energy,
+        force_residual: residual,
+        volume_error,
+        mean_edge_length: h,
+        iterations,
+        remesh_passes,
+        seconds: start.elapsed().as_secs_f64(),
+        max_shell_distance,
+        mesh,
+    })
+}
+
+/// Mean length of the mesh's edges at positions `x`.
+pub fn mean_edge_length(mesh: &MultiMaterialMesh, x: &[[f64; 3]]) -> f64 {
+    let edges = &mesh.topology().edges;
+    if edges.is_empty() {
+        return 0.0;
+    }
+    let s: f64 = edges.iter().map(|[u, v]| norm(sub(x[*u as usize], x[*v as usize]))).sum();
+    s / edges.len() as f64
+}
+
+/// One iterate: positions and everything the descent needs there.
+pub(crate) struct Eval {
+    pub x: Vec<[f64; 3]>,
+    pub energy: f64,
+    pub shell_energy: f64,
+    pub volumes: Vec<f64>,
+    /// Volume gradients in the vertex → cell layout of [`Problem`].
+    pub grad_volume: Vec<[f64; 3]>,
+    pub gram: DMatrix<f64>,
+    pub pressures: Vec<f64>,
+    /// Projected vertex forces `∇_α E − Σ_k p_k ∇_α𝒱_k` (eq. 14).
+    pub force: Vec<[f64; 3]>,
+}
+
+struct DescentOutcome {
+    x: Vec<[f64; 3]>,
+    iterations: usize,
+    residual: f64,
+}
+
+/// The constrained problem on one fixed connectivity.
+pub(crate) struct Problem<'a> {
+    mesh: &'a MultiMaterialMesh,
+    triangle_tension: Vec<f64>,
+    /// Cell index of each triangle's `a` and `b` side (`u32::MAX` for the exterior).
+    triangle_cells: Vec<[u32; 2]>,
+    targets: Vec<f64>,
+    /// Vertex → cells layout (CSR) of the volume gradients.
+    cell_offsets: Vec<u32>,
+    cell_slots: Vec<u32>,
+    mean_tension: f64,
+    shell: Option<Shell>,
+}
+
+impl<'a> Problem<'a> {
+    pub fn new(
+        mesh: &'a MultiMaterialMesh,
+        tensions: &Tensions,
+        volumes: &Volumes,
+        shell: Option<Shell>,
+    ) -> Result<Self, SimError> {
+        let topo = mesh.topology();
+        let mut triangle_tension = vec![0.0; mesh.num_triangles()];
+        let mut sum = 0.0;
+        for i in &topo.interfaces {
+            let [a, b] = i.labels;
+            let g = *tensions.get(&[a, b]).ok_or(SimError::MissingTension { a, b })?;
+            sum += g;
+            for &t in &i.triangles {
+                triangle_tension[t as usize] = g;
+            }
+        }
+        let cell_of = |l: Label| if l == EXTERIOR { u32::MAX } else { topo.cell_index(l).map_or(u32::MAX, |c| c as u32) };
+        let triangle_cells = mesh.materials().iter().map(|[a, b]| [cell_of(*a), cell_of(*b)]).collect::<Vec<_>>();
+        let mut targets = Vec::with_capacity(topo.cells.len());
+        for c in &topo.cells {
+            targets.push(*volumes.get(&c.label).ok_or(SimError::MissingVolume { label: c.label })?);
+        }
+        let mut cell_offsets = vec![0u32];
+        let mut cell_slots = Vec::new();
+        let mut list: Vec<u32> = Vec::new();
+        for v in 0..mesh.num_vertices() {
+            list.clear();
+            for &t in topo.vertex_triangles(v as u32) {
+                list.extend(triangle_cells[t as usize].iter().filter(|&&c| c != u32::MAX));
+            }
+            list.sort_unstable();
+            list.dedup();
+            cell_slots.extend_from_slice(&list);
+            cell_offsets.push(cell_slots.len() as u32);
+        }
+        let mean_tension = if topo.interfaces.is_empty() { 1.0 } else { sum / topo.interfaces.len() as f64 };
+        Ok(Self { mesh, triangle_tension, triangle_cells, targets, cell_offsets, cell_slots, mean_tension, shell })
+    }
+
+    fn num_cells(&self) -> usize {
+        self.targets.len()
+    }
+
+    fn slots(&self, v: usize) -> std::ops::Range<usize> {
+        self.cell_offsets[v] as usize..self.cell_offsets[v + 1] as usize
+    }
+
+    fn normals(&self, x: &[[f64; 3]]) -> Vec<[f64; 3]> {
+        self.mesh
+            .triangles()
+            .par_iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| x[i as usize]);
+                cross(sub(b, a), sub(c, a))
+            })
+            .collect()
+    }
+
+    /// Cell volumes (SN eq. 6), each relative to the cell's first vertex.
+    fn volumes(&self, x: &[[f64; 3]]) -> Vec<f64> {
+        let tris = self.mesh.triangles();
+        self.mesh
+            .topology()
+            .cells
+            .par_iter()
+            .map(|cell| {
+                let Some(&first) = cell.triangles.first() else { return 0.0 };
+                let o = x[tris[first as usize][0] as usize];
+                let mut v = 0.0;
+                for (&t, &rev) in cell.triangles.iter().zip(&cell.reversed) {
+                    let [a, b, c] = tris[t as usize].map(|i| sub(x[i as usize], o));
+                    let d = det3(a, b, c);
+                    v += if rev { -d } else { d };
+                }
+                v / 6.0
+            })
+            .collect()
+    }
+
+    /// `∂𝒱_k/∂x_α = 1/6 Σ_{t∋α} ±N_t` (SN eq. 7 with the origin at `x_α`, exact for closed
+    /// cells), in the vertex → cell layout.
+    fn volume_gradients(&self, normals: &[[f64; 3]]) -> Vec<[f64; 3]> {
+        let topo = self.mesh.topology();
+        let n = self.mesh.num_vertices();
+        let blocks: Vec<Vec<[f64; 3]>> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let lo = b * BLOCK;
+                let hi = ((b + 1) * BLOCK).min(n);
+                let mut out = vec![[0.0; 3]; self.cell_offsets[hi] as usize - self.cell_offsets[lo] as usize];
+                let base = self.cell_offsets[lo] as usize;
+                for v in lo..hi {
+                    let r = self.slots(v);
+                    let cells = &self.cell_slots[r.clone()];
+                    for &t in topo.vertex_triangles(v as u32) {
+                        let g = scale(normals[t as usize], 1.0 / 6.0);
+                        let [ca, cb] = self.triangle_cells[t as usize];
+                        for (c, sign) in [(ca, 1.0), (cb, -1.0)] {
+                            if c == u32::MAX {
+                                continue;
+                            }
+                            let k = cells.iter().position(|&q| q == c).unwrap_or(0);
+                            let slot = &mut out[r.start - base + k];
+                            *slot = add(*slot, scale(g, sign));
+                        }
+                    }
+                }
+                out
+            })
+            .collect();
+        blocks.concat()
+    }
+
+    /// Energy (eq. 12, 16) and its gradient `Σ_m γ_m ∇𝒜_m` (eq. 4) plus the shell penalty's.
+    fn energy_gradient(&self, x: &[[f64; 3]], normals: &[[f64; 3]]) -> (f64, f64, Vec<[f64; 3]>) {
+        let topo = self.mesh.topology();
+        let tris = self.mesh.triangles();
+        let n = self.mesh.num_vertices();
+        let nt = tris.len();
+        let area_energy: f64 = (0..nt.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                (b * BLOCK..((b + 1) * BLOCK).min(nt)).map(|t| 0.5 * self.triangle_tension[t] * norm(normals[t])).sum::<f64>()
+            })
+            .collect::<Vec<f64>>()
+            .iter()
+            .sum();
+        let parts: Vec<(f64, Vec<[f64; 3]>)> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let mut shell_energy = 0.0;
+                let grads = (b * BLOCK..((b + 1) * BLOCK).min(n))
+                    .map(|v| {
+                        let mut g = [0.0; 3];
+                        for &t in topo.vertex_triangles(v as u32) {
+                            let tri = tris[t as usize];
+                            let k = tri.iter().position(|&p| p as usize == v).unwrap_or(0);
+                            let pb = x[tri[(k + 1) % 3] as usize];
+                            let pc = x[tri[(k + 2) % 3] as usize];
+                            let nn = normalize(normals[t as usize]);
+                            g = add(g, scale(cross(nn, sub(pc, pb)), 0.5 * self.triangle_tension[t as usize]));
+                        }
+                        if let Some(shell) = &self.shell {
+                            let (e, gs) = shell.penalty(x[v]);
+                            shell_energy += e;
+                            g = add(g, gs);
+                        }
+                        g
+                    })
+                    .collect();
+                (shell_energy, grads)
+            })
+            .collect();
+        let shell_energy: f64 = parts.iter().map(|p| p.0).sum();
+        let grad = parts.into_iter().flat_map(|p| p.1).collect();
+        (area_energy + shell_energy, shell_energy, grad)
+    }
+
+    /// `G_P[k][q] = Σ_α ∇_α𝒱_k · ∇_α𝒱_q` (SN §B.2.1).
+    fn gram(&self, gv: &[[f64; 3]]) -> DMatrix<f64> {
+        let nc = self.num_cells();
+        let n = self.mesh.num_vertices();
+        let parts: Vec<Vec<f64>> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let mut g = vec![0.0; nc * nc];
+                for v in b * BLOCK..((b + 1) * BLOCK).min(n) {
+                    let r = self.slots(v);
+                    for i in r.clone() {
+                        for j in r.clone() {
+                            g[self.cell_slots[i] as usize * nc + self.cell_slots[j] as usize] += dot(gv[i], gv[j]);
+                        }
+                    }
+                }
+                g
+            })
+            .collect();
+        let mut g = vec![0.0; nc * nc];
+        for p in parts {
+            g.iter_mut().zip(p).for_each(|(a, b)| *a += b);
+        }
+        DMatrix::from_row_slice(nc, nc, &g)
+    }
+
+    /// `c_k = Σ_α ∇_α𝒱_k · w_α`.
+    fn project_coefficients(&self, gv: &[[f64; 3]], w: &[[f64; 3]]) -> DVector<f64> {
+        let nc = self.num_cells();
+        let n = self.mesh.num_vertices();
+        let parts: Vec<Vec<f64>> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let mut c = vec![0.0; nc];
+                for v in b * BLOCK..((b + 1) * BLOCK).min(n) {
+                    for i in self.slots(v) {
+                        c[self.cell_slots[i] as usize] += dot(gv[i], w[v]);
+                    }
+                }
+                c
+            })
+            .collect();
+        let mut c = vec![0.0; nc];
+        for p in parts {
+            c.iter_mut().zip(p).for_each(|(a, b)| *a += b);
+        }
+        DVector::from_vec(c)
+    }
+
+    /// `w_α ← w_α + Σ_k λ_k ∇_α𝒱_k`.
+    fn add_volume_combination(&self, gv: &[[f64; 3]], lambda: &DVector<f64>, w: &mut [[f64; 3]]) {
+        w.par_chunks_mut(BLOCK).enumerate().for_each(|(b, chunk)| {
+            for (i, wv) in chunk.iter_mut().enumerate() {
+                let v = b * BLOCK + i;
+                for s in self.slots(v) {
+                    *wv = add(*wv, scale(gv[s], lambda[self.cell_slots[s] as usize]));
+                }
+            }
+        });
+    }
+
+    fn solve(gram: &DMatrix<f64>, rhs: DVector<f64>) -> Result<DVector<f64>, SimError> {
+        let sol = match gram.clone().cholesky() {
+            Some(ch) => ch.solve(&rhs),
+            None => gram.clone().lu().solve(&rhs).ok_or(SimError::SingularVolumeGram)?,
+        };
+        if sol.iter().all(|v| v.is_finite()) { Ok(sol) } else { Err(SimError::SingularVolumeGram) }
+    }
+
+    /// `max_k |𝒱_k − 𝒱_k⁰| / 𝒱_k⁰`.
+    pub fn volume_error(&self, volumes: &[f64]) -> f64 {
+        volumes.iter().zip(&self.targets).map(|(v, t)| (v - t).abs() / t).fold(0.0, f64::max)
+    }
+
+    /// Newton's method on the volume constraints along the volume gradients:
+    /// `x ← x + Σ_k λ_k ∇𝒱_k(x)`, `G_P(x) λ = 𝒱⁰ − 𝒱(x)`, until the relative error stops
+    /// decreasing below 1e-12 (rounding level). Returns the final relative error.
+    pub fn restore_volumes(&self, x: &mut [[f64; 3]]) -> Result<f64, SimError> {
+        let mut previous = f64::INFINITY;
+        for it in 0..30 {
+            let vols = self.volumes(x);
+            let err = self.volume_error(&vols);
+            if !err.is_finite() {
+                return Err(SimError::NonFinite);
+            }
+            if err <= 1e-14 || (err <= 1e-12 && err >= 0.5 * previous) {
+                return Ok(err);
+            }
+            if it >= 8 && err > 0.5 * previous {
+                if err <= 1e-10 {
+                    return Ok(err);
+                }
+                return Err(SimError::VolumeRestore { error: err, iterations: it });
+            }
+            previous = err;
+            let normals = self.normals(x);
+            let gv = self.volume_gradients(&normals);
+            let gram = self.gram(&gv);
+            let rhs = DVector::from_iterator(self.num_cells(), self.targets.iter().zip(&vols).map(|(t, v)| t - v));
+            let lambda = Self::solve(&gram, rhs)?;
+            self.add_volume_combination(&gv, &lambda, x);
+        }
+        let err = self.volume_error(&self.volumes(x));
+        if err <= 1e-10 { Ok(err) } else { Err(SimError::VolumeRestore { error: err, iterations: 30 }) }
+    }
+
+    /// Energy, volumes, pressures (projection `G_P P = b`) and projected forces at `x`.
+    pub fn evaluate(&self, x: Vec<[f64; 3]>) -> Result<Eval, SimError> {
+        if !x.iter().all(|p| p.iter().all(|c| c.is_finite())) {
+            return Err(SimError::NonFinite);
+        }
+        let normals = self.normals(&x);
+        let (energy, shell_energy, mut force) = self.energy_gradient(&x, &normals);
+        let volumes = self.volumes(&x);
+        let grad_volume = self.volume_gradients(&normals);
+        let gram = self.gram(&grad_volume);
+        let b = self.project_coefficients(&grad_volume, &force);
+        let p = Self::solve(&gram, b)?;
+        self.add_volume_combination(&grad_volume, &(-&p), &mut force);
+        Ok(Eval { x, energy, shell_energy, volumes, grad_volume, gram, pressures: p.iter().copied().collect(), force })
+    }
+
+    /// Removes from `d` its components along the volume gradients at `eval`.
+    fn project_tangent(&self, eval: &Eval, d: &mut [[f64; 3]]) -> Result<(), SimError> {
+        let c = self.project_coefficients(&eval.grad_volume, d);
+        let mu = Self::solve(&eval.gram, c)?;
+        self.add_volume_combination(&eval.grad_volume, &(-mu), d);
+        Ok(())
+    }
+
+    /// `max_α |F_α| / (γ̄ h̄)`.
+    pub fn residual(&self, eval: &Eval, mean_edge: f64) -> f64 {
+        let m = eval.force.par_iter().map(|f| norm(*f)).reduce(|| 0.0, f64::max);
+        m / (self.mean_tension * mean_edge.max(f64::MIN_POSITIVE))
+    }
+
+    /// Armijo backtracking along `d` from `cur`, each trial restored onto the constraints.
+    /// Energy differences below the rounding level of `E` are treated as ties (accepted), so
+    /// the descent can keep reducing the force below the precision floor of the energy.
+    fn line_search(&self, cur: &Eval, d: &[[f64; 3]], t0: f64, max_move: f64) -> Result<Option<(Eval, f64)>, SimError> {
+        let slope = dot_all(&cur.force, d);
+        if !(slope < 0.0) {
+            return Ok(None);
+        }
+        let dmax = d.par_iter().map(|v| norm(*v)).reduce(|| 0.0, f64::max);
+        let mut t = t0.min(max_move / dmax.max(f64::MIN_POSITIVE));
+        let noise = 1e-13 * cur.energy.abs();
+        for _ in 0..40 {
+            let mut x: Vec<[f64; 3]> = cur.x.par_iter().zip(d.par_iter()).map(|(p, q)| add(*p, scale(*q, t))).collect();
+            let accepted = match self.restore_volumes(&mut x) {
+                Ok(_) => {
+                    let ev = self.evaluate(x)?;
+                    if ev.energy <= cur.energy + 1e-4 * t * slope + noise {
+                        return Ok(Some((ev, t)));
+                    }
+                    Some(ev.energy)
+                }
+                Err(SimError::VolumeRestore { .. }) | Err(SimError::NonFinite) => None,
+                Err(e) => return Err(e),
+            };
+            t = match accepted {
+                Some(e) => {
+                    let curvature = e - cur.energy - slope * t;
+                    let quad = if curvature > 0.0 { -slope * t * t / (2.0 * curvature) } else { 0.5 * t };
+                    quad.clamp(0.1 * t, 0.5 * t)
+                }
+                None => 0.25 * t,
+            };
+        }
+        Ok(None)
+    }
+
+    /// Descent from `x` for at most `max_iterations`, stopping once the residual is ≤ `goal`.
+    fn descend(&self, mut x: Vec<[f64; 3]>, max_iterations: usize, goal: f64, descent: Descent) -> Result<DescentOutcome, SimError> {
+        self.restore_volumes(&mut x)?;
+        let h = mean_edge_length(self.mesh, &x);
+        let max_move = 0.25 * h;
+        let mut cur = self.evaluate(x)?;
+        let mut residual = self.residual(&cur, h);
+        let mut memory: VecDeque<(Vec<[f64; 3]>, Vec<[f64; 3]>, f64)> = VecDeque::new();
+        let mut previous_direction: Option<Vec<[f64; 3]>> = None;
+        let mut previous_force: Option<Vec<[f64; 3]>> = None;
+        let mut previous_step = f64::NAN;
+        let mut previous_slope = f64::NAN;
+        let mut failures = 0;
+        let mut iterations = 0;
+        while iterations < max_iterations && residual > goal {
+            let g = &cur.force;
+            let mut d: Vec<[f64; 3]> = match descent {
+                Descent::Lbfgs { .. } => lbfgs_direction(g, &memory),
+                Descent::ConjugateGradient => match (&previous_direction, &previous_force) {
+                    (Some(dp), Some(gp)) => {
+                        // Polak–Ribière+: β = max(0, g·(g − g_prev) / |g_prev|²).
+                        let gg = dot_all(gp, gp);
+                        let beta = if gg > 0.0 { ((dot_all(g, g) - dot_all(g, gp)) / gg).max(0.0) } else { 0.0 };
+                        g.par_iter().zip(dp.par_iter()).map(|(a, b)| sub(scale(*b, beta), *a)).collect()
+                    }
+                    _ => g.par_iter().map(|a| scale(*a, -1.0)).collect(),
+                },
+            };
+            self.project_tangent(&cur, &mut d)?;
+            let mut slope = dot_all(g, &d);
+            if !(slope < 0.0) {
+                memory.clear();
+                d = g.par_iter().map(|a| scale(*a, -1.0)).collect();
+                self.project_tangent(&cur, &mut d)?;
+                slope = dot_all(g, &d);
+            }
+            let t0 = match descent {
+                Descent::Lbfgs { .. } if !memory.is_empty() => 1.0,
+                Descent::ConjugateGradient if previous_step.is_finite() => {
+                    (previous_step * previous_slope / slope).clamp(1e-3 * previous_step, 10.0 * previous_step).max(f64::MIN_POSITIVE)
+                }
+                _ => f64::INFINITY, // capped by `max_move`
+            };
+            match self.line_search(&cur, &d, t0, max_move)? {
+                Some((next, t)) => {
+                    failures = 0;
+                    let s = sub_all(&next.x, &cur.x);
+                    let y = sub_all(&next.force, &cur.force);
+                    let sy = dot_all(&s, &y);
+                    match descent {
+                        Descent::Lbfgs { memory: m } => {
+                            if sy > 1e-12 * dot_all(&s, &s).sqrt() * dot_all(&y, &y).sqrt() {
+                                memory.push_back((s, y, 1.0 / sy));
+                                while memory.len() > m.max(1) {
+                                    memory.pop_front();
+                                }
+                            }
+                        }
+                        Descent::ConjugateGradient => {}
+                    }
+                    previous_step = t;
+                    previous_slope = slope;
+                    previous_direction = Some(d);
+                    previous_force = Some(std::mem::replace(&mut cur, next).force);
+                    residual = self.residual(&cur, h);
+                    iterations += 1;
+                }
+                None => {
+                    failures += 1;
+                    memory.clear();
+                    previous_direction = None;
+                    previous_force = None;
+                    previous_step = f64::NAN;
+                    if failures >= 2 {
+                        break; // the precision floor: no descent step can be found
+                    }
+                }
+            }
+        }
+        Ok(DescentOutcome { x: cur.x, iterations, residual })
+    }
+}
+
+/// The L-BFGS two-loop recursion: `d = −H g` with `H₀ = (s·y)/(y·y)` of the newest pair.
+fn lbfgs_direction(g: &[[f64; 3]], memory: &VecDeque<(Vec<[f64; 3]>, Vec<[f64; 3]>, f64)>) -> Vec<[f64; 3]> {
+    let mut q = g.to_vec();
+    let mut alphas = Vec::with_capacity(memory.len());
+    for (s, y, rho) in memory.iter().rev() {
+        let a = rho * dot_all(s, &q);
+        axpy_all(&mut q, -a, y);
+        alphas.push(a);
+    }
+    if let Some((s, y, _)) = memory.back() {
+        let gamma = dot_all(s, y) / dot_all(y, y);
+        q.par_iter_mut().for_each(|v| *v = scale(*v, gamma));
+    }
+    for ((s, y, rho), a) in memory.iter().zip(alphas.iter().rev()) {
+        let b = rho * dot_all(y, &q);
+        axpy_all(&mut q, a - b, s);
+    }
+    q.par_iter_mut().for_each(|v| *v = scale(*v, -1.0));
+    q
+}
+
+/// `Σ_α a_α · b_α`, summed in fixed blocks (thread-count independent).
+pub(crate) fn dot_all(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
+    a.par_chunks(BLOCK)
+        .zip(b.par_chunks(BLOCK))
+        .map(|(x, y)| x.iter().zip(y).map(|(p, q)| dot(*p, *q)).sum::<f64>())
+        .collect::<Vec<f64>>()
+        .iter()
+        .sum()
+}
+
+fn sub_all(a: &[[f64; 3]], b: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    a.par_iter().zip(b.par_iter()).map(|(p, q)| sub(*p, *q)).collect()
+}
+
+fn axpy_all(y: &mut [[f64; 3]], a: f64, x: &[[f64; 3]]) {
+    y.par_iter_mut().zip(x.par_iter()).for_each(|(p, q)| *p = add(*p, scale(*q, a)));
+}

@@ -1,0 +1,66 @@
+//! Foam simulator (SN §B.1–B.2, eq. 12–17): equilibrium shapes of cell clusters for given surface
+//! tensions and cell volumes — the ground truth every accuracy claim of inference rests on.
+//!
+//! - [`minimise`]: the surface energy `E = Σ γ_m 𝒜_m` (eq. 12) minimised under one volume
+//!   constraint per cell (eq. 13); pressures are the Lagrange multipliers re-projected at each
+//!   iteration from `B_Γ Γ − G_P P = 0`, volumes restored by Newton steps along `∇𝒱`.
+//! - [`remesh`]: mesh quality during the motion without topology change.
+//! - [`shell`]: an optional rigid ellipsoidal shell with stiffness κ (eq. 15–17).
+//! - [`scene`]: deterministic initial clusters of N cells and random tensions.
+//! - [`truth`]: the truth file written next to the simulated mesh.
+//!
+//! Entry points: [`relax`] (a given mesh, tensions and volumes) and [`simulate`] (a scene).
+
+pub mod minimise;
+pub mod remesh;
+pub mod rng;
+pub mod scene;
+pub mod shell;
+pub mod truth;
+
+use crate::mesh::{Label, MeshError};
+use std::collections::BTreeMap;
+
+pub use minimise::{Descent, RelaxOptions, Relaxed, relax};
+pub use remesh::{RemeshOptions, RemeshReport, triangle_quality};
+pub use scene::{SceneSpec, SimulationResult, simulate};
+pub use shell::{Ellipsoid, Shell};
+pub use truth::Truth;
+
+/// Surface tension of every interface, keyed by its sorted label pair `[a, b]`, `a < b`.
+pub type Tensions = BTreeMap<[Label; 2], f64>;
+
+/// Target volume of every cell, keyed by its label (the exterior `0` has none).
+pub type Volumes = BTreeMap<Label, f64>;
+
+/// Errors of the simulator. Each names the problem and what is accepted.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SimError {
+    #[error("interface {a}-{b} has no tension; every interface of the mesh needs a finite γ > 0")]
+    MissingTension { a: Label, b: Label },
+    #[error("interface {a}-{b} has tension {value}; tensions must be finite and strictly positive")]
+    BadTension { a: Label, b: Label, value: f64 },
+    #[error("cell {label} has no target volume; every cell of the mesh needs a finite volume > 0")]
+    MissingVolume { label: Label },
+    #[error("cell {label} has target volume {value}; volumes must be finite and strictly positive")]
+    BadVolume { label: Label, value: f64 },
+    #[error("the input mesh is invalid ({0}); the simulator needs closed, consistently oriented cells")]
+    InvalidMesh(String),
+    #[error("mesh construction failed: {0}")]
+    Mesh(#[from] MeshError),
+    #[error(
+        "junction line {materials:?} shrank to length {length:.3e} (below {limit:.3e}, a fraction of the target edge length): \
+         a topological transition (T1) would be needed, which this simulator does not perform"
+    )]
+    JunctionCollapse { materials: Vec<Label>, length: f64, limit: f64 },
+    #[error("the volume constraints could not be restored (relative error {error:.3e} after {iterations} Newton steps)")]
+    VolumeRestore { error: f64, iterations: usize },
+    #[error("the Gram matrix of the volume gradients G_P is singular (a cell with no area?)")]
+    SingularVolumeGram,
+    #[error("a vertex became non-finite during the descent (step too large for the mesh)")]
+    NonFinite,
+    #[error("invalid scene: {0}")]
+    Scene(String),
+    #[error("invalid shell: {0}")]
+    Shell(String),
+}

@@ -1,0 +1,116 @@
+//! The truth file of a simulated foam (DESIGN.md key conventions): γ per interface keyed `"a-b"`
+//! (a < b), p per cell keyed by label with the exterior `"0"` at 0, target and final volumes,
+//! the final residuals against their tolerances, iterations and time.
+
+use super::minimise::{RelaxOptions, Relaxed};
+use super::remesh::min_quality;
+use super::shell::Shell;
+use super::{Tensions, Volumes};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Final residuals of the run and the tolerances they were held to (see [`super::minimise`]).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Residuals {
+    /// `max_α |F_α| / (γ̄ h̄)`.
+    pub force: f64,
+    pub force_tolerance: f64,
+    /// `max_k |𝒱_k − 𝒱_k⁰| / 𝒱_k⁰`.
+    pub volume: f64,
+    pub volume_tolerance: f64,
+    pub converged: bool,
+}
+
+/// Mesh size summary.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct MeshSummary {
+    pub vertices: usize,
+    pub triangles: usize,
+    pub cells: usize,
+    pub interfaces: usize,
+    pub junction_lines: usize,
+    pub mean_edge_length: f64,
+    /// Smallest `4√3 A / Σℓ²` over the triangles.
+    pub min_triangle_quality: f64,
+}
+
+/// The shell of the run and how far the worst vertex ended outside it.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ShellSummary {
+    pub centre: [f64; 3],
+    pub semi_axes: [f64; 3],
+    pub stiffness: f64,
+    pub max_outside_distance: f64,
+    pub penalty_energy: f64,
+}
+
+/// Ground truth of one simulated foam.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Truth {
+    /// Scene seed and the attempt that succeeded (None for a plain relaxation).
+    pub seed: Option<u64>,
+    pub attempt: Option<usize>,
+    pub tensions: BTreeMap<String, f64>,
+    /// Pressures with the exterior `"0"` at 0.
+    pub pressures: BTreeMap<String, f64>,
+    pub target_volumes: BTreeMap<String, f64>,
+    pub volumes: BTreeMap<String, f64>,
+    pub energy: f64,
+    pub residuals: Residuals,
+    pub iterations: usize,
+    pub remesh_passes: usize,
+    pub seconds: f64,
+    pub mesh: MeshSummary,
+    pub shell: Option<ShellSummary>,
+}
+
+impl Truth {
+    /// Builds the truth of a relaxation from its inputs and result.
+    pub fn new(relaxed: &Relaxed, tensions: &Tensions, targets: &Volumes, options: &RelaxOptions) -> Self {
+        let key = |[a, b]: [u32; 2]| format!("{}-{}", a.min(b), a.max(b));
+        let topo = relaxed.mesh.topology();
+        let present: Vec<[u32; 2]> = topo.interfaces.iter().map(|i| i.labels).collect();
+        let mut pressures: BTreeMap<String, f64> = relaxed.pressures.iter().map(|(k, p)| (k.to_string(), *p)).collect();
+        pressures.insert("0".to_string(), 0.0);
+        Truth {
+            seed: None,
+            attempt: None,
+            tensions: tensions.iter().filter(|(k, _)| present.contains(k)).map(|(k, g)| (key(*k), *g)).collect(),
+            pressures,
+            target_volumes: targets.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+            volumes: relaxed.volumes.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+            energy: relaxed.energy,
+            residuals: Residuals {
+                force: relaxed.force_residual,
+                force_tolerance: options.force_tolerance,
+                volume: relaxed.volume_error,
+                volume_tolerance: options.volume_tolerance,
+                converged: relaxed.converged,
+            },
+            iterations: relaxed.iterations,
+            remesh_passes: relaxed.remesh_passes,
+            seconds: relaxed.seconds,
+            mesh: MeshSummary {
+                vertices: relaxed.mesh.num_vertices(),
+                triangles: relaxed.mesh.num_triangles(),
+                cells: topo.cells.len(),
+                interfaces: topo.interfaces.len(),
+                junction_lines: topo.lines.len(),
+                mean_edge_length: relaxed.mean_edge_length,
+                min_triangle_quality: min_quality(&relaxed.mesh),
+            },
+            shell: options.shell.map(|s: Shell| ShellSummary {
+                centre: s.ellipsoid.centre,
+                semi_axes: s.ellipsoid.semi_axes,
+                stiffness: s.stiffness,
+                max_outside_distance: relaxed.max_shell_distance,
+                penalty_energy: relaxed.shell_energy,
+            }),
+        }
+    }
+
+    /// Pretty JSON text of the truth.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    }
+}
