@@ -61,8 +61,27 @@ pub struct RelaxOptions {
     pub remesh_until: f64,
     /// At most this many remeshing passes (default 100).
     pub max_remesh_passes: usize,
+    /// Which vertex motions the descent uses (default [`Motion::Normal`]).
+    pub motion: Motion,
     /// Optional rigid shell (SN §B.2.2).
     pub shell: Option<Shell>,
+}
+
+/// The degrees of freedom of the descent.
+///
+/// `Normal` (default): an interface vertex moves along its vertex normal, a junction-line vertex
+/// in the plane orthogonal to its line, a junction point freely. The motions left out are
+/// re-parametrisations of the same shape: the physical force balance lives in the remaining
+/// components, and the remesher owns the tangential placement, so the descent does not spend
+/// its iterations on the nearly singular tangential modes of the discrete area (measured: they
+/// make full-motion convergence orders of magnitude slower and degrade triangles near junction
+/// points). Pressures are then the projection of SN §B.2.1 restricted to these motions
+/// (`G_P`, `B_Γ Γ` built from the projected gradients). `Full`: every vertex moves freely
+/// (the plain eq. 14 on all components).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Motion {
+    Normal,
+    Full,
 }
 
 impl Default for RelaxOptions {
@@ -76,6 +95,7 @@ impl Default for RelaxOptions {
             remesh_interval: 40,
             remesh_until: 1e-3,
             max_remesh_passes: 100,
+            motion: Motion::Normal,
             shell: None,
         }
     }
@@ -94,8 +114,12 @@ pub struct Relaxed {
     pub energy: f64,
     /// Final shell penalty energy (0 without a shell).
     pub shell_energy: f64,
-    /// Final `max_α |F_α| / (γ̄ h̄)`.
+    /// Final `max_α |F_α| / (γ̄ h̄)` over the motions of [`RelaxOptions::motion`] (the
+    /// convergence criterion).
     pub force_residual: f64,
+    /// Final `max_α |F_α| / (γ̄ h̄)` over all components, with the pressures of the full
+    /// projection (equal to `force_residual` for [`Motion::Full`]).
+    pub full_force_residual: f64,
     /// Final `max_k |𝒱_k − 𝒱_k⁰| / 𝒱_k⁰`.
     pub volume_error: f64,
     /// Mean edge length `h̄` of the final mesh (the residual's length scale).
@@ -171,7 +195,7 @@ pub fn relax(
     let mut remesh_passes = 0usize;
     let mut remeshing = options.remesh.is_some();
     loop {
-        let problem = Problem::new(&mesh, tensions, target_volumes, options.shell)?;
+        let problem = Problem::new(&mesh, tensions, target_volumes, options.shell, options.motion)?;
         let (phase_iterations, goal) = if remeshing {
             (options.remesh_interval.min(options.max_iterations - iterations), options.remesh_until)
         } else {
@@ -189,7 +213,10 @@ pub fn relax(
         }
         let remesh_options = options.remesh.clone().unwrap_or_default();
         let ro = RemeshOptions { target_edge_length: Some(target_edge), ..remesh_options };
-        let (next, _) = remesh::remesh(&mesh, &ro)?;
+        let (next, report) = remesh::remesh(&mesh, &ro)?;
+        if std::env::var_os("SIM_TRACE").is_some() {
+            eprintln!("remesh {report:?} residual {:.3e}", outcome.residual);
+        }
         mesh = next;
         remesh_passes += 1;
         if outcome.residual <= options.remesh_until
@@ -199,14 +226,20 @@ pub fn relax(
             remeshing = false;
         }
     }
-    let problem = Problem::new(&mesh, tensions, target_volumes, options.shell)?;
+    let problem = Problem::new(&mesh, tensions, target_volumes, options.shell, options.motion)?;
     let mut x = mesh.vertices().to_vec();
     problem.restore_volumes(&mut x)?;
     let mesh = mesh.with_vertices(x)?;
-    let problem = Problem::new(&mesh, tensions, target_volumes, options.shell)?;
+    let problem = Problem::new(&mesh, tensions, target_volumes, options.shell, options.motion)?;
     let eval = problem.evaluate(mesh.vertices().to_vec())?;
     let h = mean_edge_length(&mesh, mesh.vertices());
     let residual = problem.residual(&eval, h);
+    let full_force_residual = if options.motion == Motion::Full {
+        residual
+    } else {
+        let full = Problem::new(&mesh, tensions, target_volumes, options.shell, Motion::Full)?;
+        full.residual(&full.evaluate(mesh.vertices().to_vec())?, h)
+    };
     let topo = mesh.topology();
     let pressures = topo.cells.iter().zip(&eval.pressures).map(|(c, &p)| (c.label, p)).collect();
     let volumes: Volumes = topo.cells.iter().zip(&eval.volumes).map(|(c, &v)| (c.label, v)).collect();
@@ -222,6 +255,7 @@ pub fn relax(
         energy: eval.energy,
         shell_energy: eval.shell_energy,
         force_residual: residual,
+        full_force_residual,
         volume_error,
         mean_edge_length: h,
         iterations,
@@ -254,6 +288,7 @@ pub(crate) struct Eval {
     pub pressures: Vec<f64>,
     /// Projected vertex forces `∇_α E − Σ_k p_k ∇_α𝒱_k` (eq. 14).
     pub force: Vec<[f64; 3]>,
+    proj: Vec<Projector>,
 }
 
 struct DescentOutcome {
@@ -274,6 +309,37 @@ pub(crate) struct Problem<'a> {
     cell_slots: Vec<u32>,
     mean_tension: f64,
     shell: Option<Shell>,
+    motion: Vec<VertexMotion>,
+}
+
+/// Allowed motion of one vertex (see [`Motion`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum VertexMotion {
+    Free,
+    Normal,
+    /// Orthogonal to the line through these two neighbours.
+    AcrossLine(u32, u32),
+}
+
+/// The per-vertex projector at one iterate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Projector {
+    Identity,
+    /// `n nᵀ`.
+    Onto([f64; 3]),
+    /// `I − t tᵀ`.
+    Remove([f64; 3]),
+}
+
+impl Projector {
+    #[inline]
+    fn apply(&self, w: [f64; 3]) -> [f64; 3] {
+        match self {
+            Projector::Identity => w,
+            Projector::Onto(n) => scale(*n, dot(*n, w)),
+            Projector::Remove(t) => sub(w, scale(*t, dot(*t, w))),
+        }
+    }
 }
 
 impl<'a> Problem<'a> {
@@ -282,6 +348,7 @@ impl<'a> Problem<'a> {
         tensions: &Tensions,
         volumes: &Volumes,
         shell: Option<Shell>,
+        motion: Motion,
     ) -> Result<Self, SimError> {
         let topo = mesh.topology();
         let mut triangle_tension = vec![0.0; mesh.num_triangles()];
@@ -314,7 +381,23 @@ impl<'a> Problem<'a> {
             cell_offsets.push(cell_slots.len() as u32);
         }
         let mean_tension = if topo.interfaces.is_empty() { 1.0 } else { sum / topo.interfaces.len() as f64 };
-        Ok(Self { mesh, triangle_tension, triangle_cells, targets, cell_offsets, cell_slots, mean_tension, shell })
+        let motion = match motion {
+            Motion::Full => vec![VertexMotion::Free; mesh.num_vertices()],
+            Motion::Normal => {
+                let strata = remesh::strata(mesh);
+                let line_nb = remesh::line_neighbours(mesh);
+                strata
+                    .iter()
+                    .zip(&line_nb)
+                    .map(|(s, nb)| match s {
+                        remesh::Stratum::Surface(_) => VertexMotion::Normal,
+                        remesh::Stratum::Line(_) if nb[0] != u32::MAX => VertexMotion::AcrossLine(nb[0], nb[1]),
+                        _ => VertexMotion::Free,
+                    })
+                    .collect()
+            }
+        };
+        Ok(Self { mesh, triangle_tension, triangle_cells, targets, cell_offsets, cell_slots, mean_tension, shell, motion })
     }
 
     fn num_cells(&self) -> usize {
@@ -505,6 +588,41 @@ impl<'a> Problem<'a> {
         if sol.iter().all(|v| v.is_finite()) { Ok(sol) } else { Err(SimError::SingularVolumeGram) }
     }
 
+    /// The projector of every vertex at `x` (identity everywhere for [`Motion::Full`]).
+    fn projectors(&self, x: &[[f64; 3]], normals: &[[f64; 3]]) -> Vec<Projector> {
+        let topo = self.mesh.topology();
+        self.motion
+            .par_iter()
+            .enumerate()
+            .map(|(v, m)| match *m {
+                VertexMotion::Free => Projector::Identity,
+                VertexMotion::Normal => {
+                    let mut n = [0.0; 3];
+                    for &t in topo.vertex_triangles(v as u32) {
+                        n = add(n, normals[t as usize]);
+                    }
+                    Projector::Onto(normalize(n))
+                }
+                VertexMotion::AcrossLine(a, b) => Projector::Remove(normalize(sub(x[b as usize], x[a as usize]))),
+            })
+            .collect()
+    }
+
+    /// Applies the projectors to a vertex field and to the volume gradients.
+    fn project_fields(&self, proj: &[Projector], w: &mut [[f64; 3]], gv: &mut [[f64; 3]]) {
+        if self.motion.iter().all(|m| *m == VertexMotion::Free) {
+            return;
+        }
+        w.par_iter_mut().zip(proj.par_iter()).for_each(|(x, p)| *x = p.apply(*x));
+        for (v, p) in proj.iter().enumerate() {
+            if *p != Projector::Identity {
+                for s in self.slots(v) {
+                    gv[s] = p.apply(gv[s]);
+                }
+            }
+        }
+    }
+
     /// `max_k |𝒱_k − 𝒱_k⁰| / 𝒱_k⁰`.
     pub fn volume_error(&self, volumes: &[f64]) -> f64 {
         volumes.iter().zip(&self.targets).map(|(v, t)| (v - t).abs() / t).fold(0.0, f64::max)
@@ -532,7 +650,9 @@ impl<'a> Problem<'a> {
             }
             previous = err;
             let normals = self.normals(x);
-            let gv = self.volume_gradients(&normals);
+            let mut gv = self.volume_gradients(&normals);
+            let proj = self.projectors(x, &normals);
+            self.project_fields(&proj, &mut [], &mut gv);
             let gram = self.gram(&gv);
             let rhs = DVector::from_iterator(self.num_cells(), self.targets.iter().zip(&vols).map(|(t, v)| t - v));
             let lambda = Self::solve(&gram, rhs)?;
@@ -550,16 +670,19 @@ impl<'a> Problem<'a> {
         let normals = self.normals(&x);
         let (energy, shell_energy, mut force) = self.energy_gradient(&x, &normals);
         let volumes = self.volumes(&x);
-        let grad_volume = self.volume_gradients(&normals);
+        let mut grad_volume = self.volume_gradients(&normals);
+        let proj = self.projectors(&x, &normals);
+        self.project_fields(&proj, &mut force, &mut grad_volume);
         let gram = self.gram(&grad_volume);
         let b = self.project_coefficients(&grad_volume, &force);
         let p = Self::solve(&gram, b)?;
         self.add_volume_combination(&grad_volume, &(-&p), &mut force);
-        Ok(Eval { x, energy, shell_energy, volumes, grad_volume, gram, pressures: p.iter().copied().collect(), force })
+        Ok(Eval { x, energy, shell_energy, volumes, grad_volume, gram, pressures: p.iter().copied().collect(), force, proj })
     }
 
     /// Removes from `d` its components along the volume gradients at `eval`.
     fn project_tangent(&self, eval: &Eval, d: &mut [[f64; 3]]) -> Result<(), SimError> {
+        d.par_iter_mut().zip(eval.proj.par_iter()).for_each(|(x, p)| *x = p.apply(*x));
         let c = self.project_coefficients(&eval.grad_volume, d);
         let mu = Self::solve(&eval.gram, c)?;
         self.add_volume_combination(&eval.grad_volume, &(-mu), d);
@@ -674,6 +797,17 @@ impl<'a> Problem<'a> {
                     previous_force = Some(std::mem::replace(&mut cur, next).force);
                     residual = self.residual(&cur, h);
                     iterations += 1;
+                    if std::env::var_os("SIM_TRACE").is_some() && iterations % 200 == 0 {
+                        let (mut fn_, mut ft) = (0.0f64, 0.0f64);
+                        let normals = self.normals(&cur.x);
+                        let topo = self.mesh.topology();
+                        for v in 0..cur.x.len() { let mut n=[0.0;3]; for &t in topo.vertex_triangles(v as u32){ n=add(n,normals[t as usize]);} let n=normalize(n); let f=cur.force[v]; let a=dot(f,n); fn_=fn_.max(a.abs()); ft=ft.max(norm(sub(f,scale(n,a)))); }
+                        let mask = topo.junction_vertex_mask();
+                        let (mut jm, mut om) = (0.0f64, 0.0f64);
+                        for v in 0..cur.x.len() { let f = norm(cur.force[v]); if mask[v] { jm = jm.max(f) } else { om = om.max(f) } }
+                        eprintln!("junction {:.3e} other {:.3e}", jm/(self.mean_tension*h), om/(self.mean_tension*h));
+                        eprintln!("it {iterations} res {residual:.3e} normal {:.3e} tangential {:.3e} t {t:.3e} E {:.12}", fn_/(self.mean_tension*h), ft/(self.mean_tension*h), cur.energy);
+                    }
                 }
                 None => {
                     failures += 1;

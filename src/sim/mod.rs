@@ -21,7 +21,7 @@ pub mod truth;
 use crate::mesh::{Label, MeshError};
 use std::collections::BTreeMap;
 
-pub use minimise::{Descent, RelaxOptions, Relaxed, relax};
+pub use minimise::{Descent, Motion, RelaxOptions, Relaxed, relax};
 pub use remesh::{RemeshOptions, RemeshReport, triangle_quality};
 pub use scene::{SceneSpec, SimulationResult, simulate};
 pub use shell::{Ellipsoid, Shell};

@@ -68,6 +68,8 @@ pub struct RemeshReport {
     pub flips: usize,
     /// Smallest triangle quality after the pass (see [`triangle_quality`]).
     pub min_quality: f64,
+    /// True when the pass produced an invalid mesh and was discarded.
+    pub discarded: bool,
 }
 
 /// Triangle quality `q = 4√3 A / (ℓ₁² + ℓ₂² + ℓ₃²)`: 1 for an equilateral triangle, 0 for a
@@ -89,13 +91,13 @@ pub fn min_quality(mesh: &MultiMaterialMesh) -> f64 {
 
 /// The stratum of a vertex.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Stratum {
+pub(crate) enum Stratum {
     Surface(u32),
     Line(u32),
     Fixed,
 }
 
-fn strata(mesh: &MultiMaterialMesh) -> Vec<Stratum> {
+pub(crate) fn strata(mesh: &MultiMaterialMesh) -> Vec<Stratum> {
     let topo = mesh.topology();
     let n = mesh.num_vertices();
     let mut s: Vec<Option<Stratum>> = vec![None; n];
@@ -185,7 +187,7 @@ pub fn remesh(mesh: &MultiMaterialMesh, options: &RemeshOptions) -> Result<(Mult
     }
     current = smooth_tangentially(&current, options.smoothing_sweeps, options.smoothing_step)?;
     if !current.validate().is_valid() {
-        return Ok((mesh.clone(), RemeshReport { min_quality: min_quality(mesh), ..RemeshReport::default() }));
+        return Ok((mesh.clone(), RemeshReport { min_quality: min_quality(mesh), discarded: true, ..RemeshReport::default() }));
     }
     report.min_quality = min_quality(&current);
     Ok((current, report))
@@ -196,12 +198,28 @@ pub fn remesh(mesh: &MultiMaterialMesh, options: &RemeshOptions) -> Result<(Mult
 fn split_long_edges(mesh: &MultiMaterialMesh, limit: f64) -> Result<(MultiMaterialMesh, usize), SimError> {
     let topo = mesh.topology();
     let x = mesh.vertices();
+    // Bridges: interface edges joining two junction vertices. A triangle with three junction
+    // vertices flattens as its lines straighten, so every bridge is split, giving the triangle
+    // an interface vertex that can move. Bridges are ranked after the long edges.
+    let on_junction = topo.junction_vertex_mask();
     let mut candidates: Vec<(f64, u32)> = topo
         .edges
         .iter()
         .enumerate()
-        .map(|(e, &uv)| (edge_length(x, uv), e as u32))
-        .filter(|c| c.0 > limit)
+        .filter_map(|(e, &uv)| {
+            let len = edge_length(x, uv);
+            let bridge = topo.edge_line[e] == u32::MAX
+                && on_junction[uv[0] as usize]
+                && on_junction[uv[1] as usize]
+                && len > 1e-3 * limit;
+            if len > limit {
+                Some((len, e as u32))
+            } else if bridge {
+                Some((len - limit, e as u32))
+            } else {
+                None
+            }
+        })
         .collect();
     if candidates.is_empty() {
         return Ok((mesh.clone(), 0));
@@ -288,7 +306,7 @@ fn collapse_short_edges(
         for (u, v) in [(a, b), (b, a)] {
             let allowed = match strata[u as usize] {
                 Stratum::Surface(_) => true,
-                Stratum::Line(l) => line_of_edge == l && topo.lines[l as usize].edges.len() > 3,
+                Stratum::Line(l) => line_of_edge == l && topo.lines[l as usize].edges.len() > 2,
                 Stratum::Fixed => false,
             };
             if !allowed {
@@ -308,17 +326,23 @@ fn collapse_short_edges(
                 continue;
             }
             let xv = x[v as usize];
+            let v_junction = !matches!(strata[v as usize], Stratum::Surface(_));
             let ok = topo.vertex_triangles(u).iter().all(|&t| {
                 let tri = tris[t as usize];
                 if tri.contains(&v) {
                     return true;
                 }
+                // No triangle with three junction vertices (see the bridges of the splits).
+                if v_junction && tri.iter().all(|&w| w == u || !matches!(strata[w as usize], Stratum::Surface(_))) {
+                    return false;
+                }
                 let old = tri.map(|i| x[i as usize]);
                 let new = tri.map(|i| if i == u { xv } else { x[i as usize] });
                 let n_old = cross(sub(old[1], old[0]), sub(old[2], old[0]));
                 let n_new = cross(sub(new[1], new[0]), sub(new[2], new[0]));
+                let q_new = triangle_quality(new[0], new[1], new[2]);
                 dot(n_old, n_new) > 0.0
-                    && triangle_quality(new[0], new[1], new[2]) > 0.1
+                    && (q_new > 0.1 || q_new >= triangle_quality(old[0], old[1], old[2]))
                     && tri.iter().all(|&w| w == u || norm(sub(x[w as usize], xv)) < max_new_edge)
             });
             if !ok {
@@ -357,6 +381,7 @@ fn flip_edges(mesh: &MultiMaterialMesh) -> Result<(MultiMaterialMesh, usize), Si
     let mut triangles = mesh.triangles().to_vec();
     let mut touched = vec![false; triangles.len()];
     let mut created: HashSet<[u32; 2]> = HashSet::new();
+    let on_junction = topo.junction_vertex_mask();
     let mut count = 0;
     let angle = |p: [f64; 3], q: [f64; 3], r: [f64; 3]| {
         // angle at p in triangle (p, q, r)
@@ -387,6 +412,9 @@ fn flip_edges(mesh: &MultiMaterialMesh) -> Result<(MultiMaterialMesh, usize), Si
             continue;
         }
         let key = [a.min(b), a.max(b)];
+        if on_junction[a as usize] && on_junction[b as usize] {
+            continue; // would create a bridge
+        }
         if created.contains(&key) || neighbours(mesh, a).binary_search(&b).is_ok() {
             continue;
         }
@@ -429,22 +457,7 @@ fn smooth_tangentially(mesh: &MultiMaterialMesh, sweeps: usize, step: f64) -> Re
     let topo = mesh.topology();
     let strata = strata(mesh);
     let tris = mesh.triangles();
-    // Line neighbours of each line vertex.
-    let mut line_nb = vec![[u32::MAX; 2]; mesh.num_vertices()];
-    for line in &topo.lines {
-        if !line.is_simple() {
-            continue;
-        }
-        let vs = &line.vertices;
-        let n = vs.len();
-        for i in 0..n {
-            let prev = if i > 0 { Some(vs[i - 1]) } else if line.closed { Some(vs[n - 1]) } else { None };
-            let next = if i + 1 < n { Some(vs[i + 1]) } else if line.closed { Some(vs[0]) } else { None };
-            if let (Some(a), Some(b)) = (prev, next) {
-                line_nb[vs[i] as usize] = [a, b];
-            }
-        }
-    }
+    let line_nb = line_neighbours(mesh);
     let nbs: Vec<Vec<u32>> = (0..mesh.num_vertices() as u32).into_par_iter().map(|v| neighbours(mesh, v)).collect();
     let mut x = mesh.vertices().to_vec();
     for _ in 0..sweeps {
@@ -539,4 +552,26 @@ pub fn smooth_laplacian(mesh: &MultiMaterialMesh, sweeps: usize, step: f64) -> R
         x = next;
     }
     Ok(mesh.with_vertices(x)?)
+}
+
+/// The two neighbours along its junction line of every inner vertex of a simple line
+/// (`[u32::MAX; 2]` elsewhere).
+pub(crate) fn line_neighbours(mesh: &MultiMaterialMesh) -> Vec<[u32; 2]> {
+    let topo = mesh.topology();
+    let mut line_nb = vec![[u32::MAX; 2]; mesh.num_vertices()];
+    for line in &topo.lines {
+        if !line.is_simple() {
+            continue;
+        }
+        let vs = &line.vertices;
+        let n = vs.len();
+        for i in 0..n {
+            let prev = if i > 0 { Some(vs[i - 1]) } else if line.closed { Some(vs[n - 1]) } else { None };
+            let next = if i + 1 < n { Some(vs[i + 1]) } else if line.closed { Some(vs[0]) } else { None };
+            if let (Some(a), Some(b)) = (prev, next) {
+                line_nb[vs[i] as usize] = [a, b];
+            }
+        }
+    }
+    line_nb
 }
