@@ -19,8 +19,11 @@ fn explore_doublet() {
 
 #[test]
 fn explore_cluster() {
-    for cells in [3usize, 4, 10] {
-        let spec = SceneSpec { cells, seed: 1, triangles: 5000, options: RelaxOptions { max_iterations: 3000, force_tolerance: 1e-5, ..Default::default() }, ..Default::default() };
+    let interval: usize = std::env::var("INTERVAL").map(|s| s.parse().unwrap()).unwrap_or(40);
+    let cl: Vec<usize> = std::env::var("CELLS").map(|s| s.split(',').map(|x| x.parse().unwrap()).collect()).unwrap_or(vec![3, 4, 10]);
+    for cells in cl {
+        let seed: u64 = std::env::var("SEED").map(|s| s.parse().unwrap()).unwrap_or(1);
+        let spec = SceneSpec { cells, seed, triangles: 5000, options: RelaxOptions { max_iterations: 3000, remesh_interval: interval, force_tolerance: 1e-5, ..Default::default() }, ..Default::default() };
         let t = std::time::Instant::now();
         match simulate(&spec) {
             Ok(r) => println!("cells {cells} conv {} res {:e} verr {:e} it {} rp {} t {:.2} attempt {} tris {} q {} lines {} p {:?}", r.relaxed.converged, r.relaxed.force_residual, r.relaxed.volume_error, r.relaxed.iterations, r.relaxed.remesh_passes, t.elapsed().as_secs_f64(), r.attempt, r.relaxed.mesh.num_triangles(), remesh::min_quality(&r.relaxed.mesh), r.relaxed.mesh.topology().lines.len(), r.relaxed.pressures),
@@ -31,7 +34,7 @@ fn explore_cluster() {
 
 #[test]
 fn explore_quality() {
-    let spec = SceneSpec { cells: 4, seed: 1, triangles: 5000, options: RelaxOptions { max_iterations: 400, force_tolerance: 1e-5, ..Default::default() }, ..Default::default() };
+    let spec = SceneSpec { cells: 4, seed: 1, triangles: 5000, options: RelaxOptions { max_iterations: 800, remesh_interval: 20, force_tolerance: 1e-5, ..Default::default() }, ..Default::default() };
     let r = simulate(&spec).unwrap();
     let m = &r.relaxed.mesh;
     let topo = m.topology();
@@ -82,4 +85,17 @@ fn explore_edges() {
         }
     }
     for l in &topo.lines { println!("line {:?} edges {} closed {}", l.materials, l.edges.len(), l.closed); }
+}
+
+#[test]
+fn explore_remesh_only() {
+    let mut rng = mechatlas::sim::rng::SplitMix64::new(1);
+    let c = scene::place_centres(4, 1.0, &mut rng);
+    let mut m = scene::cluster_mesh(&c, 1.0, 5000).unwrap();
+    let opts = RemeshOptions { target_edge_length: Some(0.2021), ..Default::default() };
+    for pass in 0..15 {
+        let (n, rep) = remesh::remesh(&m, &opts).unwrap();
+        m = n;
+        println!("pass {pass} {rep:?} tris {}", m.num_triangles());
+    }
 }

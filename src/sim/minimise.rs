@@ -215,7 +215,7 @@ pub fn relax(
         let ro = RemeshOptions { target_edge_length: Some(target_edge), ..remesh_options };
         let (next, report) = remesh::remesh(&mesh, &ro)?;
         if std::env::var_os("SIM_TRACE").is_some() {
-            eprintln!("remesh {report:?} residual {:.3e}", outcome.residual);
+            eprintln!("remesh {report:?} residual {:.3e} q_before {:.3e} iters {}", outcome.residual, remesh::min_quality(&mesh), outcome.iterations);
         }
         mesh = next;
         remesh_passes += 1;

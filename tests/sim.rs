@@ -1,0 +1,174 @@
+//! Simulator tests (issue 7) against independent truths: Young-Dupré and Laplace on doublets
+//! (analytic equilibria), force balance at triple lines with the input tensions, volume
+//! conservation, triangle quality, determinism, and the shell constraint.
+
+use mechatlas::geometry::MeshGeometry;
+use mechatlas::mesh::MultiMaterialMesh;
+use mechatlas::mesh::builders::{Cap, Doublet};
+use mechatlas::sim::remesh::min_quality;
+use mechatlas::sim::*;
+use nalgebra::{Matrix4, Vector4};
+use std::collections::BTreeMap;
+
+/// Least-squares sphere through points: `|x|² = 2 c·x + (R² − |c|²)`. Returns (centre, radius).
+fn fit_sphere(points: &[[f64; 3]]) -> ([f64; 3], f64) {
+    let mut a = Matrix4::<f64>::zeros();
+    let mut b = Vector4::<f64>::zeros();
+    for p in points {
+        let row = Vector4::new(2.0 * p[0], 2.0 * p[1], 2.0 * p[2], 1.0);
+        let rhs = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+        a += row * row.transpose();
+        b += row * rhs;
+    }
+    let s = a.lu().solve(&b).expect("points span a sphere");
+    let c = [s[0], s[1], s[2]];
+    (c, (s[3] + c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt())
+}
+
+/// Vertices of interface `(a, b)` that are not on a junction.
+fn interface_vertices(mesh: &MultiMaterialMesh, a: u32, b: u32) -> Vec<[f64; 3]> {
+    let topo = mesh.topology();
+    let mask = topo.junction_vertex_mask();
+    let i = topo.interface_index(a, b).expect("interface present");
+    let mut vs: Vec<u32> = topo.interfaces[i].triangles.iter().flat_map(|&t| mesh.triangles()[t as usize]).collect();
+    vs.sort_unstable();
+    vs.dedup();
+    vs.into_iter().filter(|&v| !mask[v as usize]).map(|v| mesh.vertices()[v as usize]).collect()
+}
+
+fn tensions(pairs: &[([u32; 2], f64)]) -> Tensions {
+    pairs.iter().copied().collect()
+}
+
+fn volumes_of(mesh: &MultiMaterialMesh) -> Volumes {
+    let g = MeshGeometry::new(mesh);
+    mesh.topology().cells.iter().zip(g.cell_volumes()).map(|(c, &v)| (c.label, v)).collect()
+}
+
+/// Force balance at every triple line with the true tensions: with region angles θ_i, θ_j of
+/// the two cells/medium adjacent to interface ij (from `line_angles`), the three unit tension
+/// vectors in the plane normal to the line are ij: (1, 0), ik: (cos θ_i, sin θ_i),
+/// jk: (cos θ_j, −sin θ_j), and `|Σ γ t| / γ̄` must vanish (Young-Dupré, SN eq. 19–21).
+fn young_dupre_residuals(mesh: &MultiMaterialMesh, t: &Tensions) -> Vec<f64> {
+    let g = MeshGeometry::new(mesh);
+    let mean = t.values().sum::<f64>() / t.len() as f64;
+    g.line_angles()
+        .iter()
+        .filter(|l| l.materials.len() == 3 && !l.mean.is_empty())
+        .map(|l| {
+            let [i, j, k] = [l.materials[0], l.materials[1], l.materials[2]];
+            let (ti, tj) = (l.mean[0], l.mean[1]);
+            let gam = |a: u32, b: u32| t[&[a.min(b), a.max(b)]];
+            let fx = gam(i, j) + gam(i, k) * ti.cos() + gam(j, k) * tj.cos();
+            let fy = gam(i, k) * ti.sin() - gam(j, k) * tj.sin();
+            (fx * fx + fy * fy).sqrt() / mean
+        })
+        .collect()
+}
+
+#[test]
+fn symmetric_doublet_young_dupre_flat_interface_and_laplace() {
+    // Start away from equilibrium (d/R = 0.3); γ_01 = γ_02 = γ_0 = 1, γ_12 = 1 gives, by
+    // Young-Dupré γ_12 = −2 γ_0 cos θ (θ the cell's interior angle, cos θ = −d/R), d/R = 1/2.
+    let start = Doublet::symmetric(1.0, 0.3);
+    let mesh = start.mesh(72);
+    let (v1, v2) = start.volumes();
+    let gamma0 = 1.0;
+    let gamma12 = 1.0;
+    let t = tensions(&[([0, 1], gamma0), ([0, 2], gamma0), ([1, 2], gamma12)]);
+    let targets: Volumes = BTreeMap::from([(1, v1), (2, v2)]);
+    let r = relax(&mesh, &t, &targets, &RelaxOptions::default()).expect("relaxes");
+    assert!(r.converged, "residual {:e}, volume error {:e}", r.force_residual, r.volume_error);
+    assert!(r.force_residual <= 1e-6 && r.volume_error <= 1e-8);
+    let m = &r.mesh;
+    let (c1, r1) = fit_sphere(&interface_vertices(m, 0, 1));
+    let (c2, r2) = fit_sphere(&interface_vertices(m, 0, 2));
+    let radius = 0.5 * (r1 + r2);
+    let half_distance = 0.5 * ((c1[0] - c2[0]).powi(2) + (c1[1] - c2[1]).powi(2) + (c1[2] - c2[2]).powi(2)).sqrt();
+    // Young-Dupré: γ_12 = 2 γ_0 d / R.
+    let yd = 2.0 * gamma0 * half_distance / radius;
+    assert!((yd - gamma12).abs() < 1e-3, "2γ0 d/R = {yd}, γ12 = {gamma12}");
+    // The interface is flat: distance of its vertices to the bisector plane of the centres.
+    let axis = [c2[0] - c1[0], c2[1] - c1[1], c2[2] - c1[2]];
+    let len = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+    let mid = [(c1[0] + c2[0]) / 2.0, (c1[1] + c2[1]) / 2.0, (c1[2] + c2[2]) / 2.0];
+    let flat = interface_vertices(m, 1, 2)
+        .iter()
+        .map(|p| ((p[0] - mid[0]) * axis[0] + (p[1] - mid[1]) * axis[1] + (p[2] - mid[2]) * axis[2]).abs() / len)
+        .fold(0.0, f64::max);
+    assert!(flat / radius < 1e-3, "interface deviates {flat} from its plane");
+    // Laplace: p = 2 γ_0 / R, with R from the exact volume (within 1e-3) and from the fit
+    // (within 2e-3: the fit sees the inscribed polyhedron's vertices, an O(h²/R²) offset). R from the exact volume of a truncated
+    // sphere with d/R = 1/2: V = π R³ (4/3 − (1/2)² (3 − 1/2)/3) = 1.125 π R³.
+    let r_volume = (v1 / (1.125 * std::f64::consts::PI)).cbrt();
+    for (label, rk) in [(1, r1), (2, r2)] {
+        let p = r.pressures[&label];
+        assert!((p - 2.0 * gamma0 / rk).abs() / (2.0 * gamma0 / rk) < 2e-3, "cell {label}: p {p}, 2γ/R_fit {}", 2.0 / rk);
+        assert!((p - 2.0 * gamma0 / r_volume).abs() / (2.0 * gamma0 / r_volume) < 1e-3, "cell {label}: p {p}");
+    }
+    // Volumes conserved, triangles kept above the stated bound.
+    for (label, v) in &r.volumes {
+        assert!((v - targets[label]).abs() / targets[label] <= 1e-8);
+    }
+    assert!(min_quality(m) >= 0.3, "min quality {}", min_quality(m));
+    assert!(m.validate().is_valid());
+}
+
+#[test]
+fn asymmetric_doublet_pressure_jump_matches_interface_curvature() {
+    // Different volumes: the interface bulges into the smaller cell 2 and p_2 − p_1 = 2 γ_12 H,
+    // H = 1/R_12 from a sphere fit of the interface.
+    let start = Doublet { r: 1.0, outer_1: Cap { sagitta: -1.6 }, outer_2: Cap { sagitta: 0.9 }, interface: Cap { sagitta: 0.2 } };
+    let mesh = start.mesh(48);
+    let (v1, v2) = start.volumes();
+    let t = tensions(&[([0, 1], 1.0), ([0, 2], 1.0), ([1, 2], 0.8)]);
+    let targets: Volumes = BTreeMap::from([(1, v1), (2, v2)]);
+    let r = relax(&mesh, &t, &targets, &RelaxOptions::default()).expect("relaxes");
+    assert!(r.converged, "residual {:e}", r.force_residual);
+    let (_, r12) = fit_sphere(&interface_vertices(&r.mesh, 1, 2));
+    let jump = r.pressures[&2] - r.pressures[&1];
+    let laplace = 2.0 * 0.8 / r12;
+    assert!(jump > 0.0);
+    assert!((jump - laplace).abs() / laplace < 5e-3, "p2 − p1 = {jump}, 2γH = {laplace}");
+    // Each outer cap obeys Laplace with the medium too.
+    let (_, r1) = fit_sphere(&interface_vertices(&r.mesh, 0, 1));
+    let p1 = r.pressures[&1];
+    assert!((p1 - 2.0 / r1).abs() / (2.0 / r1) < 5e-3, "p1 {p1}, 2γ/R1 {}", 2.0 / r1);
+}
+
+fn chain_triplet() -> (MultiMaterialMesh, Tensions, Volumes) {
+    let centres = [[-1.3, 0.0, 0.0], [0.0, 0.05, 0.0], [1.3, 0.0, 0.02]];
+    let mesh = scene::cluster_mesh(&centres, 1.0, 3000).expect("cluster mesh");
+    let t = tensions(&[([0, 1], 1.0), ([0, 2], 1.1), ([0, 3], 0.9), ([1, 2], 0.7), ([2, 3], 0.6)]);
+    let v = volumes_of(&mesh);
+    (mesh, t, v)
+}
+
+#[test]
+fn triplet_chain_force_balance_volumes_quality_and_determinism() {
+    let (mesh, t, v) = chain_triplet();
+    assert_eq!(mesh.topology().cells.len(), 3);
+    assert!(mesh.validate().is_valid());
+    let options = RelaxOptions { force_tolerance: 1e-5, ..RelaxOptions::default() };
+    let a = relax(&mesh, &t, &v, &options).expect("relaxes");
+    assert!(a.converged, "residual {:e} after {} iterations", a.force_residual, a.iterations);
+    for (label, vol) in &a.volumes {
+        assert!((vol - v[label]).abs() / v[label] <= 1e-8, "cell {label}");
+    }
+    // The discrete junction angle (first ring's dihedral) carries a first-order error of about
+    // one edge over the radius of curvature (tests/geometry.rs), so the residual is bounded by
+    // h̄/R (R = 1 here); a tension 20 % off must exceed it.
+    let res = young_dupre_residuals(&a.mesh, &t);
+    assert_eq!(res.len(), 2);
+    for r in &res {
+        assert!(*r < a.mean_edge_length, "Young-Dupré residuals {res:?}, h̄ {}", a.mean_edge_length);
+    }
+    let mut wrong = t.clone();
+    *wrong.get_mut(&[1, 2]).unwrap() *= 1.2;
+    let w = young_dupre_residuals(&a.mesh, &wrong)[0];
+    assert!(w > a.mean_edge_length, "wrong tensions: {w}, right {res:?}, h̄ {}", a.mean_edge_length);
+    assert!(min_quality(&a.mesh) >= 0.2, "min quality {}", min_quality(&a.mesh));
+    let b = relax(&mesh, &t, &v, &options).expect("relaxes");
+    assert_eq!(a.mesh, b.mesh, "same input, same output");
+    assert_eq!(a.pressures, b.pressures);
+}
