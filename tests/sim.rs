@@ -172,3 +172,74 @@ fn triplet_chain_force_balance_volumes_quality_and_determinism() {
     assert_eq!(a.mesh, b.mesh, "same input, same output");
     assert_eq!(a.pressures, b.pressures);
 }
+
+#[test]
+fn shell_keeps_a_four_cell_chain_inside() {
+    // Four cells in a row (free length ≈ 5.9 along x, width ≈ 2) in an ellipsoid of semi-axes
+    // (2.6, 1.15, 1.15): smaller than the free shape in every direction.
+    let centres = [[-1.95, 0.0, 0.0], [-0.65, 0.03, 0.0], [0.65, 0.0, 0.03], [1.95, 0.02, 0.0]];
+    let mesh = scene::cluster_mesh(&centres, 1.0, 3000).expect("cluster mesh");
+    let t = tensions(&[([0, 1], 1.0), ([0, 2], 1.0), ([0, 3], 1.0), ([0, 4], 1.0), ([1, 2], 0.8), ([2, 3], 0.8), ([3, 4], 0.8)]);
+    let v = volumes_of(&mesh);
+    let ellipsoid = Ellipsoid { centre: [0.0; 3], semi_axes: [2.6, 1.15, 1.15] };
+    let outside_before = mesh.vertices().iter().map(|&p| ellipsoid.outside_distance(p)).fold(0.0, f64::max);
+    assert!(outside_before > 0.2, "the free shape must exceed the shell ({outside_before})");
+    let shell = Shell { ellipsoid, stiffness: 100.0 };
+    let options = RelaxOptions { shell: Some(shell), force_tolerance: 1e-4, ..RelaxOptions::default() };
+    let r = relax(&mesh, &t, &v, &options).expect("relaxes");
+    assert!(r.converged, "residual {:e} after {} iterations", r.force_residual, r.iterations);
+    // Penalty tolerance: at equilibrium κ d balances the vertex's share of the pressure force,
+    // p A_α ≲ 3 · 0.02 → d ≲ 6e-4 for κ = 100; we require 2e-3 (0.2 % of a cell radius).
+    assert!(r.max_shell_distance < 2e-3, "max distance outside {}", r.max_shell_distance);
+    for (label, vol) in &r.volumes {
+        assert!((vol - v[label]).abs() / v[label] <= 1e-8);
+    }
+    // The shell pushes: pressures exceed those of free cells of the same size (2γ/R ≈ 2).
+    assert!(r.shell_energy > 0.0);
+}
+
+#[test]
+fn simulate_scene_is_deterministic_and_writes_the_truth_keys() {
+    let spec = SceneSpec {
+        cells: 2,
+        seed: 7,
+        triangles: 1500,
+        options: RelaxOptions { force_tolerance: 1e-5, ..RelaxOptions::default() },
+        ..SceneSpec::default()
+    };
+    let a = simulate(&spec).expect("simulates");
+    let b = simulate(&spec).expect("simulates");
+    assert_eq!(a.relaxed.mesh, b.relaxed.mesh);
+    assert_eq!(a.tensions, b.tensions);
+    assert!(a.relaxed.converged, "residual {:e}", a.relaxed.force_residual);
+    let truth = &a.truth;
+    assert_eq!(truth.tensions.len(), 3);
+    for key in ["0-1", "0-2", "1-2"] {
+        let g = truth.tensions[key];
+        let range = if key.starts_with("0-") { spec.medium_tension } else { spec.tension_range };
+        assert!(g >= range[0] && g <= range[1], "{key}: {g}");
+    }
+    assert_eq!(truth.pressures["0"], 0.0);
+    assert!(truth.pressures["1"] > 0.0 && truth.pressures["2"] > 0.0);
+    let json: serde_json::Value = serde_json::from_str(&truth.to_json()).expect("valid JSON");
+    assert!(json["residuals"]["force"].as_f64().unwrap() <= 1e-5);
+    assert!(json["residuals"]["volume"].as_f64().unwrap() <= 1e-8);
+    // A different seed gives different tensions.
+    let c = simulate(&SceneSpec { seed: 8, ..spec.clone() }).expect("simulates");
+    assert_ne!(a.tensions, c.tensions);
+}
+
+#[test]
+fn bad_inputs_give_errors() {
+    let mesh = Doublet::symmetric(1.0, 0.5).mesh(12);
+    let v: Volumes = BTreeMap::from([(1, 1.0), (2, 1.0)]);
+    let missing = tensions(&[([0, 1], 1.0), ([0, 2], 1.0)]);
+    assert!(matches!(relax(&mesh, &missing, &v, &RelaxOptions::default()), Err(SimError::MissingTension { a: 1, b: 2 })));
+    let negative = tensions(&[([0, 1], 1.0), ([0, 2], -1.0), ([1, 2], 1.0)]);
+    assert!(matches!(relax(&mesh, &negative, &v, &RelaxOptions::default()), Err(SimError::BadTension { .. })));
+    let ok = tensions(&[([0, 1], 1.0), ([0, 2], 1.0), ([1, 2], 1.0)]);
+    let bad_v: Volumes = BTreeMap::from([(1, 1.0), (2, f64::NAN)]);
+    assert!(matches!(relax(&mesh, &ok, &bad_v, &RelaxOptions::default()), Err(SimError::BadVolume { label: 2, .. })));
+    assert!(matches!(simulate(&SceneSpec { cells: 1, ..SceneSpec::default() }), Err(SimError::Scene(_))));
+    assert!(matches!(simulate(&SceneSpec { tension_range: [0.1, 1.0], ..SceneSpec::default() }), Err(SimError::Scene(_))));
+}

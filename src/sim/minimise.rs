@@ -213,10 +213,7 @@ pub fn relax(
         }
         let remesh_options = options.remesh.clone().unwrap_or_default();
         let ro = RemeshOptions { target_edge_length: Some(target_edge), ..remesh_options };
-        let (next, report) = remesh::remesh(&mesh, &ro)?;
-        if std::env::var_os("SIM_TRACE").is_some() {
-            eprintln!("remesh {report:?} residual {:.3e} q_before {:.3e} iters {}", outcome.residual, remesh::min_quality(&mesh), outcome.iterations);
-        }
+        let (next, _) = remesh::remesh(&mesh, &ro)?;
         mesh = next;
         remesh_passes += 1;
         if outcome.residual <= options.remesh_until
@@ -797,17 +794,6 @@ impl<'a> Problem<'a> {
                     previous_force = Some(std::mem::replace(&mut cur, next).force);
                     residual = self.residual(&cur, h);
                     iterations += 1;
-                    if std::env::var_os("SIM_TRACE").is_some() && iterations % 200 == 0 {
-                        let (mut fn_, mut ft) = (0.0f64, 0.0f64);
-                        let normals = self.normals(&cur.x);
-                        let topo = self.mesh.topology();
-                        for v in 0..cur.x.len() { let mut n=[0.0;3]; for &t in topo.vertex_triangles(v as u32){ n=add(n,normals[t as usize]);} let n=normalize(n); let f=cur.force[v]; let a=dot(f,n); fn_=fn_.max(a.abs()); ft=ft.max(norm(sub(f,scale(n,a)))); }
-                        let mask = topo.junction_vertex_mask();
-                        let (mut jm, mut om) = (0.0f64, 0.0f64);
-                        for v in 0..cur.x.len() { let f = norm(cur.force[v]); if mask[v] { jm = jm.max(f) } else { om = om.max(f) } }
-                        eprintln!("junction {:.3e} other {:.3e}", jm/(self.mean_tension*h), om/(self.mean_tension*h));
-                        eprintln!("it {iterations} res {residual:.3e} normal {:.3e} tangential {:.3e} t {t:.3e} E {:.12}", fn_/(self.mean_tension*h), ft/(self.mean_tension*h), cur.energy);
-                    }
                 }
                 None => {
                     failures += 1;
