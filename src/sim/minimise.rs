@@ -11,13 +11,18 @@
 //!
 //! Descent: L-BFGS by default, Polak–Ribière+ conjugate gradient (the SN's choice) on request.
 //! L-BFGS is the default because on these ill-conditioned area functionals (condition number
-//! ∝ (R/h)²) it needs several times fewer iterations and energy evaluations than PR+ CG for
-//! the same Armijo line search (measured by `examples/bench_sim.rs`, see the report), at the
-//! cost of a few stored vector pairs.
+//! ∝ (R/h)²) it needs far fewer iterations for the same Armijo line search: on the symmetric
+//! doublet of `examples/bench_sim.rs` (3.2 k triangles) L-BFGS reaches a residual of 1e-6 in
+//! 507 iterations (2.7 s), PR+ CG stalls at 2e-6 after 20 000 (18 s). Memory: 8 vector pairs.
+//!
+//! Degrees of freedom: see [`Motion`] — by default the descent moves interface vertices along
+//! their normals and junction-line vertices across their lines (the remesher places vertices
+//! tangentially), junction points freely.
 //!
 //! Convergence (both must hold): the **force residual** `max_α |F_α| / (γ̄ h̄)` — the largest
-//! vertex force relative to the force a mean tension γ̄ exerts across one mean edge length
-//! h̄ — is below `force_tolerance` (default 1e-6), and the **volume error**
+//! vertex force (its components along the allowed motions) relative to the force a mean
+//! tension γ̄ exerts across one mean edge length h̄ — is below `force_tolerance` (default 1e-6;
+//! the all-component value is reported as [`Relaxed::full_force_residual`]), and the **volume error**
 //! `max_k |𝒱_k − 𝒱_k⁰| / 𝒱_k⁰` is below `volume_tolerance` (default 1e-8).
 
 use super::remesh::{self, RemeshOptions};
@@ -848,4 +853,59 @@ fn sub_all(a: &[[f64; 3]], b: &[[f64; 3]]) -> Vec<[f64; 3]> {
 
 fn axpy_all(y: &mut [[f64; 3]], a: f64, x: &[[f64; 3]]) {
     y.par_iter_mut().zip(x.par_iter()).for_each(|(p, q)| *p = add(*p, scale(*q, a)));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::builders::Doublet;
+
+    /// The energy gradient and the volume gradients against central finite differences.
+    #[test]
+    fn gradients_match_finite_differences() {
+        let mesh = Doublet::symmetric(1.0, 0.4).mesh(10);
+        let t: Tensions = BTreeMap::from([([0, 1], 1.0), ([0, 2], 1.3), ([1, 2], 0.7)]);
+        let v: Volumes = BTreeMap::from([(1, 1.0), (2, 1.0)]);
+        let p = Problem::new(&mesh, &t, &v, None, Motion::Full).expect("problem");
+        let x = mesh.vertices().to_vec();
+        let normals = p.normals(&x);
+        let (_, _, ge) = p.energy_gradient(&x, &normals);
+        let gv = p.volume_gradients(&normals);
+        let h = 1e-6;
+        for vtx in [0usize, 3, 17, x.len() - 1] {
+            for d in 0..3 {
+                let mut xp = x.clone();
+                let mut xm = x.clone();
+                xp[vtx][d] += h;
+                xm[vtx][d] -= h;
+                let (ep, _, _) = p.energy_gradient(&xp, &p.normals(&xp));
+                let (em, _, _) = p.energy_gradient(&xm, &p.normals(&xm));
+                assert!(((ep - em) / (2.0 * h) - ge[vtx][d]).abs() < 1e-6, "energy, vertex {vtx} axis {d}");
+                let (vp, vm) = (p.volumes(&xp), p.volumes(&xm));
+                for (slot, &cell) in p.cell_slots[p.slots(vtx)].iter().enumerate() {
+                    let fd = (vp[cell as usize] - vm[cell as usize]) / (2.0 * h);
+                    assert!((fd - gv[p.cell_offsets[vtx] as usize + slot][d]).abs() < 1e-6, "volume, vertex {vtx}");
+                }
+            }
+        }
+    }
+
+    /// Restored volumes hit their targets; projected forces are orthogonal to the (projected)
+    /// volume gradients, as the pressure projection requires.
+    #[test]
+    fn volume_restoration_and_force_orthogonality() {
+        let mesh = Doublet::symmetric(1.0, 0.4).mesh(16);
+        let t: Tensions = BTreeMap::from([([0, 1], 1.0), ([0, 2], 1.0), ([1, 2], 1.0)]);
+        let v: Volumes = BTreeMap::from([(1, 2.0), (2, 1.5)]);
+        for motion in [Motion::Full, Motion::Normal] {
+            let p = Problem::new(&mesh, &t, &v, None, motion).expect("problem");
+            let mut x = mesh.vertices().to_vec();
+            let err = p.restore_volumes(&mut x).expect("restores");
+            assert!(err <= 1e-12, "{err}");
+            let e = p.evaluate(x).expect("evaluates");
+            let c = p.project_coefficients(&e.grad_volume, &e.force);
+            let scale = dot_all(&e.force, &e.force).sqrt();
+            assert!(c.iter().all(|ck| ck.abs() < 1e-10 * scale.max(1.0)), "{c:?}");
+        }
+    }
 }

@@ -22,6 +22,14 @@
 //! (γ_a < 0.95 (γ_b + γ_c)), otherwise no equilibrium angle exists: the draw is repeated
 //! (deterministically) until they do.
 //!
+//! **Known limitation.** Clusters whose junction lines meet at quadruple points (any cluster
+//! where four regions, the medium included, meet at a point: a triangle of three cells and
+//! beyond) do not reach the default tolerance: the junction points slide along their lines and
+//! the triangles next to them degrade faster than the remesher repairs them (measured in
+//! `examples/bench_sim.rs`). Chains of cells (no quadruple point) and doublets converge. The
+//! result's `converged` flag and the truth's `residuals` say which case a run is in; callers
+//! must check them.
+//!
 //! A relaxation that ends in a junction-line collapse (a T1 transition would be needed) is
 //! retried with the next attempt's seed (`seed`, attempt k: `SplitMix64(seed ⊕ k·φ)`), up to
 //! `attempts` times; the truth file records which attempt succeeded.

@@ -102,3 +102,25 @@ impl Shell {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The projection lies on the ellipsoid and `x − x_S` is along the surface normal there.
+    #[test]
+    fn projection_is_orthogonal() {
+        let e = Ellipsoid { centre: [0.5, -1.0, 2.0], semi_axes: [3.0, 1.0, 2.0] };
+        for x in [[5.0, 0.3, 2.2], [0.5, 3.0, 2.0], [-4.0, -3.0, 6.0], [0.6, -1.0, 4.5]] {
+            let y = e.project_outside(x);
+            assert!(e.level(y).abs() < 1e-12);
+            let n = [0, 1, 2].map(|i| (y[i] - e.centre[i]) / (e.semi_axes[i] * e.semi_axes[i]));
+            let d = sub(x, y);
+            assert!(norm(cross(normalize(n), normalize(d))) < 1e-9);
+            assert!(dot(n, d) > 0.0);
+        }
+        let inside = [0.5, -1.0, 2.5];
+        assert_eq!(e.project_outside(inside), inside);
+        assert_eq!(Shell { ellipsoid: e, stiffness: 10.0 }.penalty(inside).0, 0.0);
+    }
+}
