@@ -100,18 +100,16 @@ pub(crate) enum Stratum {
 pub(crate) fn strata(mesh: &MultiMaterialMesh) -> Vec<Stratum> {
     let topo = mesh.topology();
     let n = mesh.num_vertices();
+    // Interface vertices first; a vertex touching several interfaces is decided by the lines
+    // (or ends up fixed when no simple triple line claims it).
     let mut s: Vec<Option<Stratum>> = vec![None; n];
     for (v, slot) in s.iter_mut().enumerate() {
         let tris = topo.vertex_triangles(v as u32);
         if let Some(&t0) = tris.first() {
             let m = topo.triangle_interface[t0 as usize];
-            let same = tris.iter().all(|&t| topo.triangle_interface[t as usize] == m);
-            *slot = Some(if same { Stratum::Surface(m) } else { Stratum::Fixed });
-        }
-    }
-    for &e in &topo.nonmanifold_interface_edges {
-        for v in topo.edges[e as usize] {
-            s[v as usize] = Some(Stratum::Fixed);
+            if tris.iter().all(|&t| topo.triangle_interface[t as usize] == m) {
+                *slot = Some(Stratum::Surface(m));
+            }
         }
     }
     for (l, line) in topo.lines.iter().enumerate() {
@@ -125,6 +123,11 @@ pub(crate) fn strata(mesh: &MultiMaterialMesh) -> Vec<Stratum> {
                     _ => Stratum::Line(l as u32),
                 });
             }
+        }
+    }
+    for &e in &topo.nonmanifold_interface_edges {
+        for v in topo.edges[e as usize] {
+            s[v as usize] = Some(Stratum::Fixed);
         }
     }
     for p in &topo.points {
@@ -574,4 +577,63 @@ pub(crate) fn line_neighbours(mesh: &MultiMaterialMesh) -> Vec<[u32; 2]> {
         }
     }
     line_nb
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::builders::Doublet;
+
+    /// On a doublet, junction-circle vertices are line vertices, all others interface vertices.
+    #[test]
+    fn strata_of_a_doublet() {
+        let mesh = Doublet::symmetric(1.0, 0.5).mesh(12);
+        let mask = mesh.topology().junction_vertex_mask();
+        for (v, s) in strata(&mesh).iter().enumerate() {
+            if mask[v] {
+                assert_eq!(*s, Stratum::Line(0), "vertex {v}");
+            } else {
+                assert!(matches!(s, Stratum::Surface(_)), "vertex {v}");
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod debug_tests {
+    use super::*;
+    use crate::sim::*;
+
+    #[test]
+    #[ignore]
+    fn debug_point_edges() {
+        let spec = SceneSpec { cells: 4, seed: 1, triangles: 5000, options: RelaxOptions { max_iterations: 800, remesh_interval: 20, force_tolerance: 1e-5, ..Default::default() }, ..Default::default() };
+        let r = simulate(&spec).unwrap();
+        let m = &r.relaxed.mesh;
+        let topo = m.topology();
+        let x = m.vertices();
+        let st = strata(m);
+        let tris = m.triangles();
+        for (e, &[a, b]) in topo.edges.iter().enumerate() {
+            let len = edge_length(x, [a, b]);
+            if len > 1e-3 { continue; }
+            println!("edge {a}-{b} len {len:.2e} strata {:?} {:?} line {} ntri {}", st[a as usize], st[b as usize], topo.edge_line[e] as i64, topo.edge_triangles(e as u32).len());
+            for (u, v) in [(a, b), (b, a)] {
+                let nu = neighbours(m, u);
+                let nv = neighbours(m, v);
+                let mut apexes: Vec<u32> = topo.edge_triangles(e as u32).iter().filter_map(|&t| tris[t as usize].into_iter().find(|&w| w != u && w != v)).collect();
+                apexes.sort_unstable(); apexes.dedup();
+                let common: Vec<u32> = nu.iter().copied().filter(|w| nv.binary_search(w).is_ok()).collect();
+                println!("  {u}->{v}: common {common:?} apexes {apexes:?}");
+                for &t in topo.vertex_triangles(u) {
+                    let tri = tris[t as usize];
+                    if tri.contains(&v) { continue; }
+                    let old = tri.map(|i| x[i as usize]);
+                    let new = tri.map(|i| if i == u { x[v as usize] } else { x[i as usize] });
+                    println!("    tri {:?} strata {:?} q_old {:.3} q_new {:.3} dot {:.3e}", tri, tri.map(|w| st[w as usize]), triangle_quality(old[0], old[1], old[2]), triangle_quality(new[0], new[1], new[2]),
+                        dot(cross(sub(old[1], old[0]), sub(old[2], old[0])), cross(sub(new[1], new[0]), sub(new[2], new[0]))));
+                }
+            }
+        }
+    }
 }
