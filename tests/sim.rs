@@ -174,28 +174,59 @@ fn triplet_chain_force_balance_volumes_quality_and_determinism() {
 }
 
 #[test]
-fn shell_keeps_a_four_cell_chain_inside() {
-    // Four cells in a row (free length ≈ 5.9 along x, width ≈ 2) in an ellipsoid of semi-axes
-    // (2.6, 1.15, 1.15): smaller than the free shape in every direction.
-    let centres = [[-1.95, 0.0, 0.0], [-0.65, 0.03, 0.0], [0.65, 0.0, 0.03], [1.95, 0.02, 0.0]];
-    let mesh = scene::cluster_mesh(&centres, 1.0, 3000).expect("cluster mesh");
-    let t = tensions(&[([0, 1], 1.0), ([0, 2], 1.0), ([0, 3], 1.0), ([0, 4], 1.0), ([1, 2], 0.8), ([2, 3], 0.8), ([3, 4], 0.8)]);
-    let v = volumes_of(&mesh);
-    let ellipsoid = Ellipsoid { centre: [0.0; 3], semi_axes: [2.6, 1.15, 1.15] };
-    let outside_before = mesh.vertices().iter().map(|&p| ellipsoid.outside_distance(p)).fold(0.0, f64::max);
-    assert!(outside_before > 0.2, "the free shape must exceed the shell ({outside_before})");
-    let shell = Shell { ellipsoid, stiffness: 100.0 };
-    let options = RelaxOptions { shell: Some(shell), force_tolerance: 1e-4, ..RelaxOptions::default() };
-    let r = relax(&mesh, &t, &v, &options).expect("relaxes");
+fn clusters_of_three_and_four_cells_balance_forces_at_every_triple_line() {
+    for cells in [3, 4] {
+        let spec = SceneSpec { cells, seed: 1, triangles: 4000, ..SceneSpec::default() };
+        let r = simulate(&spec).expect("simulates");
+        let relaxed = &r.relaxed;
+        assert!(relaxed.converged, "{cells} cells: residual {:e}", relaxed.force_residual);
+        let topo = relaxed.mesh.topology();
+        assert!(topo.points.len() >= 2, "{cells} cells: quadruple points expected");
+        let res = young_dupre_residuals(&relaxed.mesh, &r.tensions);
+        assert!(res.len() >= 4);
+        for x in &res {
+            assert!(*x < relaxed.mean_edge_length, "{cells} cells: Young-Dupré residuals {res:?}, h̄ {}", relaxed.mean_edge_length);
+        }
+        for (label, v) in &relaxed.volumes {
+            assert!((v - r.target_volumes[label]).abs() / r.target_volumes[label] <= 1e-8);
+        }
+        assert!(min_quality(&relaxed.mesh) >= 0.3, "min quality {}", min_quality(&relaxed.mesh));
+        assert!(relaxed.mesh.validate().is_valid());
+    }
+}
+
+#[test]
+fn shell_keeps_four_cells_inside() {
+    // Free equilibrium of a 4-cell cluster, then an ellipsoid at 92 % of its extent per axis
+    // (a stronger squeeze would need cells to rearrange, a T1 transition).
+    let free = simulate(&SceneSpec { cells: 4, seed: 1, triangles: 3000, ..SceneSpec::default() }).expect("simulates");
+    let m = &free.relaxed.mesh;
+    let n = m.num_vertices() as f64;
+    let c = m.vertices().iter().fold([0.0; 3], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n, a[2] + p[2] / n]);
+    let extent = [0, 1, 2].map(|d| m.vertices().iter().map(|p| (p[d] - c[d]).abs()).fold(0.0, f64::max));
+    let ellipsoid = Ellipsoid { centre: c, semi_axes: extent.map(|e| 0.92 * e) };
+    let outside_before = m.vertices().iter().map(|&p| ellipsoid.outside_distance(p)).fold(0.0, f64::max);
+    assert!(outside_before > 0.05, "the free shape must exceed the shell ({outside_before})");
+    let kappa = 30.0;
+    let shell = Shell { ellipsoid, stiffness: kappa };
+    let options = RelaxOptions { shell: Some(shell), force_tolerance: 1e-5, ..RelaxOptions::default() };
+    let r = relax(m, &free.tensions, &free.target_volumes, &options).expect("relaxes");
     assert!(r.converged, "residual {:e} after {} iterations", r.force_residual, r.iterations);
     // Penalty tolerance: at equilibrium κ d balances the vertex's share of the pressure force,
-    // p A_α ≲ 3 · 0.02 → d ≲ 6e-4 for κ = 100; we require 2e-3 (0.2 % of a cell radius).
-    assert!(r.max_shell_distance < 2e-3, "max distance outside {}", r.max_shell_distance);
+    // p_max A_α with A_α ≈ 2 Ā_t (two triangles per vertex); we allow twice that.
+    let areas = MeshGeometry::new(&r.mesh).triangle_areas().to_vec();
+    let mean_area = areas.iter().sum::<f64>() / areas.len() as f64;
+    let p_max = r.pressures.values().copied().fold(0.0, f64::max);
+    let tolerance = 2.0 * p_max * 2.0 * mean_area / kappa;
+    assert!(r.max_shell_distance < tolerance, "max distance outside {} > {tolerance}", r.max_shell_distance);
+    assert!(min_quality(&r.mesh) >= 0.3);
+    assert!(r.shell_energy > 0.0, "the shell must be pressing");
     for (label, vol) in &r.volumes {
-        assert!((vol - v[label]).abs() / v[label] <= 1e-8);
+        assert!((vol - free.target_volumes[label]).abs() / free.target_volumes[label] <= 1e-8);
     }
-    // The shell pushes: pressures exceed those of free cells of the same size (2γ/R ≈ 2).
-    assert!(r.shell_energy > 0.0);
+    // Squeezed cells are under higher pressure than free ones.
+    let mean = |p: &BTreeMap<u32, f64>| p.values().sum::<f64>() / p.len() as f64;
+    assert!(mean(&r.pressures) > mean(&free.relaxed.pressures));
 }
 
 #[test]

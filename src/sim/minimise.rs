@@ -199,9 +199,25 @@ pub fn relax(
     let mut iterations = 0usize;
     let mut remesh_passes = 0usize;
     let mut remeshing = options.remesh.is_some();
+    // Shell continuation: a shape far outside its shell would meet penalty forces hundreds of
+    // times the tension forces and fold its triangles; the shell starts scaled up to contain
+    // the input and shrinks by 3 % per descent phase down to its true size.
+    let mut shell_scale = options.shell.map_or(1.0, |s| {
+        mesh.vertices().iter().map(|&p| (s.ellipsoid.level(p) + 1.0).max(0.0).sqrt()).fold(1.0, f64::max)
+    });
     loop {
-        let problem = Problem::new(&mesh, tensions, target_volumes, options.shell, options.motion)?;
-        let (phase_iterations, goal) = if remeshing {
+        let phase_shell = options.shell.map(|s| Shell {
+            ellipsoid: super::shell::Ellipsoid {
+                centre: s.ellipsoid.centre,
+                semi_axes: s.ellipsoid.semi_axes.map(|a| a * shell_scale),
+            },
+            ..s
+        });
+        let shrinking = shell_scale > 1.0;
+        shell_scale = (shell_scale * 0.97).max(1.0);
+        let problem = Problem::new(&mesh, tensions, target_volumes, phase_shell, options.motion)?;
+        let staged = remeshing || shrinking;
+        let (phase_iterations, goal) = if staged {
             (options.remesh_interval.min(options.max_iterations - iterations), options.remesh_until)
         } else {
             (options.max_iterations - iterations, options.force_tolerance)
@@ -209,23 +225,22 @@ pub fn relax(
         let outcome = problem.descend(mesh.vertices().to_vec(), phase_iterations, goal, options.descent)?;
         iterations += outcome.iterations;
         mesh = mesh.with_vertices(outcome.x)?;
-        if !remeshing {
+        if !staged || iterations >= options.max_iterations {
             let line_limit = options.remesh.as_ref().map(|r| r.min_line_length * target_edge);
             if let Some(limit) = line_limit {
                 remesh::check_line_lengths(&mesh, limit)?;
             }
             break;
         }
-        let remesh_options = options.remesh.clone().unwrap_or_default();
-        let ro = RemeshOptions { target_edge_length: Some(target_edge), ..remesh_options };
-        let (next, _) = remesh::remesh(&mesh, &ro)?;
-        mesh = next;
-        remesh_passes += 1;
-        if outcome.residual <= options.remesh_until
-            || remesh_passes >= options.max_remesh_passes
-            || iterations >= options.max_iterations
-        {
-            remeshing = false;
+        if remeshing {
+            let remesh_options = options.remesh.clone().unwrap_or_default();
+            let ro = RemeshOptions { target_edge_length: Some(target_edge), ..remesh_options };
+            let (next, _) = remesh::remesh(&mesh, &ro)?;
+            mesh = next;
+            remesh_passes += 1;
+            if (outcome.residual <= options.remesh_until && !shrinking) || remesh_passes >= options.max_remesh_passes {
+                remeshing = false;
+            }
         }
     }
     let problem = Problem::new(&mesh, tensions, target_volumes, options.shell, options.motion)?;
