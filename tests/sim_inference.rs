@@ -1,0 +1,48 @@
+//! Cross-check of the simulator and the inference together (issue 7): on converged simulated
+//! clusters, tension inference must recover the input tensions (normalised to the gauge of
+//! SN eq. 18, mean tension 1).
+
+use mechatlas::geometry::MeshGeometry;
+use mechatlas::inference::adapter;
+use mechatlas::inference::{TensionMethod, TensionOptions, infer_tensions, variational_tensions};
+use mechatlas::sim::*;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+/// Relative errors of inferred tensions against the truth rescaled to mean 1.
+fn errors(values: &mechatlas::inference::report::LabelledValues, truth: &Tensions) -> Vec<f64> {
+    let mean = truth.values().sum::<f64>() / truth.len() as f64;
+    truth
+        .iter()
+        .map(|([a, b], g)| {
+            let inferred = values.get(&format!("{a}-{b}")).expect("every interface inferred");
+            (inferred - g / mean).abs() / (g / mean)
+        })
+        .collect()
+}
+
+#[test]
+fn inference_recovers_simulated_tensions() {
+    for cells in [3, 4] {
+        let r = simulate(&SceneSpec { cells, seed: 1, triangles: 4000, ..SceneSpec::default() }).expect("simulates");
+        assert!(r.relaxed.converged);
+        let geometry = MeshGeometry::new(&r.relaxed.mesh);
+        let variational = variational_tensions(&adapter::gram_blocks(&geometry)).expect("variational");
+        let ev = errors(&variational.values, &r.tensions);
+        let (junctions, _) = adapter::junction_data(&geometry);
+        let yd = infer_tensions(TensionMethod::YoungDupre, &junctions, &TensionOptions::default()).expect("yd");
+        let ey = errors(&yd.values, &r.tensions);
+        println!("{cells} cells: variational median {:.2e} max {:.2e}; YD median {:.2e} max {:.2e}",
+            median(ev.clone()), ev.iter().copied().fold(0.0, f64::max), median(ey.clone()), ey.iter().copied().fold(0.0, f64::max));
+        // The variational equations use the vertex force balance the simulator converged:
+        // median error < 1 %.
+        assert!(median(ev) < 0.01, "{cells} cells: variational errors {:?}", errors(&variational.values, &r.tensions));
+        // Young-Dupré uses the discrete junction angles, whose first-order error (≈ h̄/R)
+        // dominates at this resolution: a looser bound.
+        assert!(median(ey) < 0.1, "{cells} cells: YD errors {:?}", errors(&yd.values, &r.tensions));
+    }
+}
