@@ -42,7 +42,7 @@ pub struct RemeshOptions {
     /// Tangential relaxation sweeps per pass (default 3) and their step (default 0.5).
     pub smoothing_sweeps: usize,
     pub smoothing_step: f64,
-    /// Error out when a junction line is shorter than this multiple of `L` (default 1.0).
+    /// Error out when a junction line is shorter than this multiple of `L` (default 0.3).
     pub min_line_length: f64,
 }
 
@@ -55,7 +55,7 @@ impl Default for RemeshOptions {
             rounds: 3,
             smoothing_sweeps: 3,
             smoothing_step: 0.5,
-            min_line_length: 1.0,
+            min_line_length: 0.3,
         }
     }
 }

@@ -64,7 +64,7 @@ pub struct SceneSpec {
     pub shell: Option<Shell>,
     /// Relaxation options (the shell above overrides `options.shell`).
     pub options: RelaxOptions,
-    /// Attempts with derived seeds after a junction-line collapse (default 6).
+    /// Attempts with derived seeds after a junction-line collapse (default 10).
     pub attempts: usize,
 }
 
@@ -79,7 +79,7 @@ impl Default for SceneSpec {
             cell_radius: 1.0,
             shell: None,
             options: RelaxOptions::default(),
-            attempts: 6,
+            attempts: 10,
         }
     }
 }
@@ -153,8 +153,7 @@ pub fn simulate(scene: &SceneSpec) -> Result<SimulationResult, SimError> {
         }
         if let Some(r) = options.remesh.as_mut() {
             if r.target_edge_length.is_none() {
-                let area: f64 = geometry.interface_areas().iter().sum();
-                r.target_edge_length = Some((4.0 * area / (3f64.sqrt() * scene.triangles as f64)).sqrt());
+                r.target_edge_length = Some(target_edge_length(&mesh, scene.triangles));
             }
         }
         match relax(&mesh, &tensions, &volumes, &options) {
@@ -169,6 +168,13 @@ pub fn simulate(scene: &SceneSpec) -> Result<SimulationResult, SimError> {
         }
     }
     Err(last.unwrap_or_else(|| SimError::Scene("no attempt was made".into())))
+}
+
+/// Edge length of equilateral triangles tiling the mesh's area with `triangles` triangles:
+/// `L = √(4 A / (√3 T))`.
+fn target_edge_length(mesh: &MultiMaterialMesh, triangles: usize) -> f64 {
+    let area: f64 = MeshGeometry::new(mesh).interface_areas().iter().sum();
+    (4.0 * area / (3f64.sqrt() * triangles as f64)).sqrt()
 }
 
 /// Seeded random aggregation of `n` cell centres (module docs), centred on their centroid.
@@ -250,14 +256,61 @@ fn dual_lattice_mesh(centres: &[[f64; 3]], r: f64, h: f64) -> Result<MultiMateri
     if total > 200_000_000 {
         return Err(SimError::Scene(format!("lattice of {total} vertices is too large; request fewer triangles")));
     }
-    let index = |i: usize, j: usize, k: usize| (i * dims[1] + j) * dims[2] + k;
     let position = |g: usize| {
         let k = g % dims[2];
         let j = (g / dims[2]) % dims[1];
         let i = g / (dims[1] * dims[2]);
         [origin[0] + i as f64 * h, origin[1] + j as f64 * h, origin[2] + k as f64 * h]
     };
-    let labels: Vec<Label> = (0..total).map(|g| label_at(position(g), centres, r)).collect();
+    let mut labels: Vec<Label> = (0..total).map(|g| label_at(position(g), centres, r)).collect();
+    // Lattice artefact: two face-adjacent tetrahedra with the same four labels make two
+    // quadruple points with the same materials joined by a tiny triple line through their
+    // common face, around which the fourth cell forms a tunnel. Such a pair is dissolved by
+    // giving one vertex of the common face the fourth label; repeated until none is left.
+    for _ in 0..50 {
+        let (mesh, face_of_vertex) = lattice_surface(&labels, dims, &position)?;
+        let topo = mesh.topology();
+        let point_materials: HashMap<u32, &Vec<Label>> = topo.points.iter().map(|p| (p.vertex, &p.materials)).collect();
+        let mut changed = false;
+        for line in &topo.lines {
+            // A tunnel's line crosses one lattice face: two edges. (Longer lines joining two
+            // points of the same materials are real, e.g. the axis of a triangle of cells.)
+            if !line.is_simple() || line.closed || !line.is_triple() || line.edges.len() > 2 {
+                continue;
+            }
+            let (first, last) = (line.vertices[0], line.vertices[line.vertices.len() - 1]);
+            let (Some(ma), Some(mb)) = (point_materials.get(&first), point_materials.get(&last)) else { continue };
+            if ma != mb || ma.len() != 4 {
+                continue;
+            }
+            let Some(&fourth) = ma.iter().find(|m| !line.materials.contains(m)) else { continue };
+            for v in &line.vertices {
+                if let Some(face) = face_of_vertex.get(v) {
+                    let g = face[0];
+                    if labels[g] != fourth {
+                        labels[g] = fourth;
+                        changed = true;
+                    }
+                    break;
+                }
+            }
+        }
+        if !changed {
+            return Ok(mesh);
+        }
+    }
+    Ok(lattice_surface(&labels, dims, &position)?.0)
+}
+
+/// The dual surface of a labelled Kuhn lattice (module docs), with the lattice face behind
+/// every face-centroid vertex.
+#[allow(clippy::type_complexity)]
+fn lattice_surface(
+    labels: &[Label],
+    dims: [usize; 3],
+    position: &dyn Fn(usize) -> [f64; 3],
+) -> Result<(MultiMaterialMesh, HashMap<u32, [usize; 3]>), SimError> {
+    let index = |i: usize, j: usize, k: usize| (i * dims[1] + j) * dims[2] + k;
     let mut vertices: Vec<[f64; 3]> = Vec::new();
     let mut edge_mid: HashMap<(usize, usize), u32> = HashMap::new();
     let mut face_mid: HashMap<[usize; 3], u32> = HashMap::new();
@@ -326,7 +379,9 @@ fn dual_lattice_mesh(centres: &[[f64; 3]], r: f64, h: f64) -> Result<MultiMateri
     if triangles.is_empty() {
         return Err(SimError::Scene("the cluster produced no surface (lattice too coarse)".into()));
     }
-    Ok(MultiMaterialMesh::new(vertices, triangles, materials)?.without_unused_vertices())
+    let face_of_vertex = face_mid.into_iter().map(|(k, v)| (v, k)).collect();
+    // Every created vertex is used by some triangle, so no renumbering is needed.
+    Ok((MultiMaterialMesh::new(vertices, triangles, materials)?, face_of_vertex))
 }
 
 /// Draws the tensions of every interface of `mesh` (module docs).
