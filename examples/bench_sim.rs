@@ -4,7 +4,9 @@
 //!  [iterations N] [doublet 48,96,...] [descent]`
 //! - `cells`/`triangles`: simulated scenes (`mechatlas::sim::simulate`), every combination;
 //! - `doublet`: symmetric doublets relaxed from d/R = 0.3 with that many junction segments;
-//! - `descent`: compares L-BFGS and PR+ conjugate gradient on the 48-segment doublet.
+//! - `descent`: compares L-BFGS and PR+ conjugate gradient on the 48-segment doublet;
+//! - `chain N,...`: N cells in a row (no quadruple point, so no T1 transition is needed) with
+//!   tensions drawn as in `simulate`, for every `triangles` value.
 //! Prints one line per run: converged, residual, iterations, remeshing passes, seconds.
 
 use mechatlas::mesh::builders::Doublet;
@@ -34,6 +36,33 @@ fn doublet_run(segments: usize, descent: Descent) {
     }
 }
 
+fn chain_run(n: usize, triangles: usize, seed: u64) {
+    let mut rng = rng::SplitMix64::new(seed);
+    let centres: Vec<[f64; 3]> = (0..n)
+        .map(|i| [1.3 * i as f64, rng.range(-0.05, 0.05), rng.range(-0.05, 0.05)])
+        .collect();
+    let clock = Instant::now();
+    let mesh = scene::cluster_mesh(&centres, 1.0, triangles).expect("chain mesh");
+    let t = scene::draw_tensions(&mesh, [0.5, 0.9], [0.9, 1.1], &mut rng).expect("tensions");
+    let g = mechatlas::geometry::MeshGeometry::new(&mesh);
+    let v: Volumes = mesh.topology().cells.iter().zip(g.cell_volumes()).map(|(c, &x)| (c.label, x)).collect();
+    let area: f64 = g.interface_areas().iter().sum();
+    let edge = (4.0 * area / (3f64.sqrt() * triangles as f64)).sqrt();
+    let options = RelaxOptions {
+        remesh: Some(RemeshOptions { target_edge_length: Some(edge), ..RemeshOptions::default() }),
+        ..RelaxOptions::default()
+    };
+    let built = clock.elapsed().as_secs_f64();
+    match relax(&mesh, &t, &v, &options) {
+        Ok(r) => println!(
+            "chain {n:2} triangles {triangles:6}: final triangles {:6} converged {} residual {:.2e} (full {:.2e}) volume {:.1e} iterations {:6} remesh {:3} min quality {:.3} build {built:.2} s relax {:.2} s",
+            r.mesh.num_triangles(), r.converged, r.force_residual, r.full_force_residual, r.volume_error, r.iterations, r.remesh_passes,
+            remesh::min_quality(&r.mesh), r.seconds
+        ),
+        Err(e) => println!("chain {n:2} triangles {triangles:6}: error {e}"),
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let seed = list(&args, "seed").and_then(|v| v.first().copied()).unwrap_or(1) as u64;
@@ -46,6 +75,11 @@ fn main() {
     if let Some(segments) = list(&args, "doublet") {
         for s in segments {
             doublet_run(s, Descent::Lbfgs { memory: 8 });
+        }
+    }
+    for n in list(&args, "chain").unwrap_or_default() {
+        for &tri in &list(&args, "triangles").unwrap_or(vec![5000]) {
+            chain_run(n, tri, seed);
         }
     }
     let cells = list(&args, "cells").unwrap_or_default();
