@@ -24,7 +24,7 @@ use std::collections::BTreeMap;
 pub use minimise::{Descent, Motion, RelaxOptions, Relaxed, relax};
 pub use remesh::{RemeshOptions, RemeshReport, triangle_quality};
 pub use scene::{SceneSpec, SimulationResult, simulate};
-pub use shell::{Ellipsoid, Shell};
+pub use shell::{DEFAULT_SHELL_STIFFNESS, Ellipsoid, Shell};
 pub use truth::Truth;
 
 /// Surface tension of every interface, keyed by its sorted label pair `[a, b]`, `a < b`.

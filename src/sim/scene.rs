@@ -22,13 +22,11 @@
 //! (γ_a < 0.95 (γ_b + γ_c)), otherwise no equilibrium angle exists: the draw is repeated
 //! (deterministically) until they do.
 //!
-//! **Known limitation.** Clusters whose junction lines meet at quadruple points (any cluster
-//! where four regions, the medium included, meet at a point: a triangle of three cells and
-//! beyond) do not reach the default tolerance: the junction points slide along their lines and
-//! the triangles next to them degrade faster than the remesher repairs them (measured in
-//! `examples/bench_sim.rs`). Chains of cells (no quadruple point) and doublets converge. The
-//! result's `converged` flag and the truth's `residuals` say which case a run is in; callers
-//! must check them.
+//! **Known limitation.** The simulator keeps the topology of the initial packing; random
+//! packings of more than about 7 cells usually contain a junction line that the equilibrium
+//! wants to shrink to zero (a T1 transition). Such runs stop with
+//! [`SimError::JunctionCollapse`] and are retried with another seed; for 8–11 cells all 10
+//! attempts failed in our runs (see the report of issue 7). Chains of any length converge.
 //!
 //! A relaxation that ends in a junction-line collapse (a T1 transition would be needed) is
 //! retried with the next attempt's seed (`seed`, attempt k: `SplitMix64(seed ⊕ k·φ)`), up to
@@ -46,6 +44,16 @@ use crate::mesh::{Label, MultiMaterialMesh};
 use std::collections::HashMap;
 
 /// A scene to simulate.
+///
+/// CLI mapping (`mechatlas simulate`): `--cells N` → [`cells`](Self::cells) (2–1000);
+/// `--seed S` → [`seed`](Self::seed); `--tension-range lo,hi` →
+/// [`tension_range`](Self::tension_range) (cell–cell γ, log-uniform; the largest tension must
+/// stay below 1.9× the smallest, medium tensions included); `--shell a,b,c` →
+/// `shell: Some(Shell { ellipsoid: Ellipsoid { centre: [0.0; 3], semi_axes: [a, b, c] },
+/// stiffness: DEFAULT_SHELL_STIFFNESS })` (the cluster is centred on the origin, lengths in
+/// cell radii); `-o FOAM.vtp` writes [`SimulationResult::relaxed`]`.mesh`; `--truth
+/// TRUTH.json` writes [`SimulationResult::truth`]`.to_json()`. A run whose
+/// `truth.residuals.converged` is false should make the CLI exit non-zero.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SceneSpec {
     /// Number of cells (≥ 2).
@@ -253,7 +261,7 @@ fn dual_lattice_mesh(centres: &[[f64; 3]], r: f64, h: f64) -> Result<MultiMateri
     let origin = [0, 1, 2].map(|d| lo[d] - 2.0 * h - 0.318_309_886 * h * (d as f64 + 1.0) / 3.0);
     let dims = [0, 1, 2].map(|d| ((hi[d] - origin[d]) / h).ceil() as usize + 3);
     let total = dims[0] * dims[1] * dims[2];
-    if total > 200_000_000 {
+    if total > 20_000_000 {
         return Err(SimError::Scene(format!("lattice of {total} vertices is too large; request fewer triangles")));
     }
     let position = |g: usize| {

@@ -14,6 +14,11 @@ pub struct Ellipsoid {
     pub semi_axes: [f64; 3],
 }
 
+/// Default κ for scenes, in units of the mean tension: at equilibrium a vertex sits outside
+/// by about `p A_α / κ` (its share of the pressure force over κ), ≈ 1e-3 cell radii at the
+/// default resolution; stiffer shells slow the descent (condition number ∝ κ).
+pub const DEFAULT_SHELL_STIFFNESS: f64 = 30.0;
+
 /// A rigid shell: the ellipsoid and its stiffness κ (energy per squared length per vertex).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Shell {

@@ -15,6 +15,8 @@ pub struct Residuals {
     /// `max_α |F_α| / (γ̄ h̄)`.
     pub force: f64,
     pub force_tolerance: f64,
+    /// The same over all three components of every vertex (see `Motion`).
+    pub force_all_components: f64,
     /// `max_k |𝒱_k − 𝒱_k⁰| / 𝒱_k⁰`.
     pub volume: f64,
     pub volume_tolerance: f64,
@@ -83,6 +85,7 @@ impl Truth {
             residuals: Residuals {
                 force: relaxed.force_residual,
                 force_tolerance: options.force_tolerance,
+                force_all_components: relaxed.full_force_residual,
                 volume: relaxed.volume_error,
                 volume_tolerance: options.volume_tolerance,
                 converged: relaxed.converged,
