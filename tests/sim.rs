@@ -171,6 +171,11 @@ fn triplet_chain_force_balance_volumes_quality_and_determinism() {
     let b = relax(&mesh, &t, &v, &options).expect("relaxes");
     assert_eq!(a.mesh, b.mesh, "same input, same output");
     assert_eq!(a.pressures, b.pressures);
+    // Independent of the thread count (fixed-block reductions).
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
+    let c = pool.install(|| relax(&mesh, &t, &v, &options)).expect("relaxes");
+    assert_eq!(a.mesh, c.mesh, "one thread, same output");
+    assert_eq!(a.pressures, c.pressures);
 }
 
 #[test]
