@@ -13,3 +13,4 @@ pub mod io;
 pub mod mesh;
 pub mod mesher;
 pub mod summary;
+pub mod synth;

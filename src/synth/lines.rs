@@ -1,0 +1,96 @@
+//! One-dimensional passes over every line of a 3D `f32` volume along one axis, in parallel: the
+//! building block of the separable Gaussian blur ([`super::optics`]) and of the exact distance
+//! transform ([`super::segment`]). Each line is copied into an `f64` buffer, transformed by the
+//! caller's function, and written back; lines are independent, so the result does not depend on
+//! the thread count.
+
+use rayon::prelude::*;
+
+/// Number of neighbouring lines gathered together along the strided axes (z and y): reading
+/// `BLOCK` consecutive values per plane keeps the gathers cache friendly.
+const BLOCK: usize = 32;
+
+/// Applies `f(state, line)` to every line of `data` (C-order over `shape = (nz, ny, nx)`) along
+/// `axis` (0 = z, 1 = y, 2 = x). `line` has length `shape[axis]` and is transformed in place;
+/// `init` makes one scratch state per worker.
+pub fn map_lines<S, I, F>(data: &mut [f32], shape: [usize; 3], axis: usize, init: I, f: F)
+where
+    I: Fn() -> S + Sync + Send,
+    F: Fn(&mut S, &mut [f64]) + Sync + Send,
+{
+    let [nz, ny, nx] = shape;
+    debug_assert_eq!(data.len(), nz * ny * nx);
+    if data.is_empty() {
+        return;
+    }
+    match axis {
+        2 => data.par_chunks_mut(nx).for_each_init(
+            || (init(), vec![0.0f64; nx]),
+            |(state, buf), row| {
+                for (b, &v) in buf.iter_mut().zip(row.iter()) {
+                    *b = v as f64;
+                }
+                f(state, buf);
+                for (v, &b) in row.iter_mut().zip(buf.iter()) {
+                    *v = b as f32;
+                }
+            },
+        ),
+        1 => data.par_chunks_mut(ny * nx).for_each_init(
+            || (init(), vec![0.0f64; ny * BLOCK]),
+            |(state, buf), slice| {
+                for k0 in (0..nx).step_by(BLOCK) {
+                    let width = BLOCK.min(nx - k0);
+                    gather(slice, ny, nx, k0, width, buf);
+                    for q in 0..width {
+                        f(state, &mut buf[q * ny..(q + 1) * ny]);
+                    }
+                    scatter(slice, ny, nx, k0, width, buf);
+                }
+            },
+        ),
+        _ => {
+            // z is the outermost axis: no disjoint mutable chunks exist, so blocks of columns
+            // are transformed from a shared view and written back afterwards.
+            let plane = ny * nx;
+            let view: &[f32] = data;
+            let blocks: Vec<(usize, Vec<f64>)> = (0..plane.div_ceil(BLOCK))
+                .into_par_iter()
+                .map_init(init, |state, b| {
+                    let p0 = b * BLOCK;
+                    let width = BLOCK.min(plane - p0);
+                    let mut buf = vec![0.0f64; nz * width];
+                    gather(view, nz, plane, p0, width, &mut buf);
+                    for q in 0..width {
+                        f(state, &mut buf[q * nz..(q + 1) * nz]);
+                    }
+                    (p0, buf)
+                })
+                .collect();
+            for (p0, buf) in blocks {
+                let width = buf.len() / nz;
+                scatter(data, nz, plane, p0, width, &buf);
+            }
+        }
+    }
+}
+
+/// Copies lines `p0..p0+width` of a block with `n` samples of stride `stride` into `buf`
+/// (line `q` at `buf[q·n..(q+1)·n]`).
+fn gather(src: &[f32], n: usize, stride: usize, p0: usize, width: usize, buf: &mut [f64]) {
+    for a in 0..n {
+        let row = &src[a * stride + p0..a * stride + p0 + width];
+        for (q, &v) in row.iter().enumerate() {
+            buf[q * n + a] = v as f64;
+        }
+    }
+}
+
+fn scatter(dst: &mut [f32], n: usize, stride: usize, p0: usize, width: usize, buf: &[f64]) {
+    for a in 0..n {
+        let row = &mut dst[a * stride + p0..a * stride + p0 + width];
+        for (q, v) in row.iter_mut().enumerate() {
+            *v = buf[q * n + a] as f32;
+        }
+    }
+}

@@ -1,0 +1,232 @@
+//! Synthetic microscopy from multimaterial meshes and segmentation back to label images
+//! (SN §C.2, in silico validation): a mesh is rasterised on a voxel grid ([`rasterise`]: the
+//! exact label image and a membrane signal image), blurred by a Gaussian point-spread function in
+//! Fourier space and degraded by shot and read noise ([`optics`]), then segmented by threshold and
+//! seeded watershed back to a label image ([`segment`]). The road is the same as for real data,
+//! so the mesher and the inference see realistic segmentation errors.
+//!
+//! Frames. A [`Grid`] is fitted around a mesh: voxel `(i, j, k)` (z, y, x) has its centre at the
+//! mesh's physical point `origin + (k·sx, j·sy, i·sz)`. The images produced follow the
+//! [`LabelImage`](crate::image::LabelImage) convention, whose voxel `(i, j, k)` sits at
+//! `(k·sx, j·sy, i·sz)`: a mesh built from them is the input mesh translated by `−origin`.
+//! `origin` is a multiple of the spacing on each axis, so voxel centres of grids fitted to
+//! different meshes with the same spacing lie on one common lattice.
+//!
+//! Typical use (what `mechatlas synth` / `mechatlas segment` run):
+//! ```no_run
+//! # use mechatlas::synth::*;
+//! # fn f(mesh: &mechatlas::mesh::MultiMaterialMesh) -> Result<(), SynthError> {
+//! let grid = Grid::fit(mesh, &GridSpec::default())?;
+//! let truth = rasterise_labels(mesh, &grid)?;
+//! let mut image = membrane_image(mesh, &grid, &MembraneSpec::for_spacing(grid.spacing))?;
+//! apply_optics(&mut image, &OpticsSpec::default())?;
+//! let stack = to_u16(&image); // 16-bit camera counts, spacing kept
+//! let labels = segment(&stack, &SegmentSpec::default())?;
+//! # Ok(()) }
+//! ```
+
+pub mod lines;
+pub mod optics;
+pub mod rasterise;
+pub mod rng;
+pub mod segment;
+
+use crate::mesh::MultiMaterialMesh;
+
+pub use optics::{OpticsSpec, add_noise, apply_optics, gaussian_blur, to_u16};
+pub use rasterise::{MembraneSpec, RasterReport, membrane_image, rasterise_labels, rasterise_labels_with_report};
+pub use segment::{SeedRule, SegmentSpec, Threshold, segment};
+
+/// Default memory ceiling of one stage: 8 GiB. A grid whose buffers would need more is refused
+/// before anything is allocated.
+pub const DEFAULT_MEMORY_LIMIT: u64 = 8 << 30;
+
+/// Everything that can go wrong in this module. Each variant names the problem and what would be
+/// accepted.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SynthError {
+    #[error("the mesh is not a closed, consistently oriented multimaterial surface ({count} problem(s), first: {first}); rasterisation needs every cell closed and oriented outward (see MultiMaterialMesh::validate)")]
+    InvalidMesh { count: usize, first: String },
+    #[error("the mesh has no triangles; at least one closed cell is required")]
+    EmptyMesh,
+    #[error("voxel spacing {spacing:?} (z, y, x) is invalid; every spacing must be a finite number > 0")]
+    InvalidSpacing { spacing: [f64; 3] },
+    #[error("PSF sigma {sigma:?} (z, y, x) is invalid; every sigma must be a finite number > 0 (physical units)")]
+    InvalidPsfSigma { sigma: [f64; 3] },
+    #[error("{name} = {value} is invalid; {accepted}")]
+    InvalidParameter { name: &'static str, value: f64, accepted: &'static str },
+    #[error("the {what} of shape {shape:?} (z, y, x) would need {bytes} bytes ({gib:.2} GiB), more than the limit of {limit} bytes; use a coarser spacing, a smaller margin, or raise memory_limit")]
+    TooLarge { what: &'static str, shape: [u128; 3], bytes: u128, gib: f64, limit: u64 },
+    #[error("image data hold {len} values but shape {shape:?} needs {expected}")]
+    ShapeMismatch { len: usize, shape: [usize; 3], expected: u128 },
+    #[error("the image is empty (shape {shape:?}); at least one voxel along every axis is required")]
+    EmptyImage { shape: [usize; 3] },
+    #[error("the image holds a non-finite value at voxel {index}; intensities must be finite numbers")]
+    NonFiniteIntensity { index: usize },
+    #[error("seed {index} at {position:?} lies outside the image (physical extent {extent:?}, x, y, z); seed points must lie inside the image")]
+    SeedOutsideImage { index: usize, position: [f64; 3], extent: [f64; 3] },
+    #[error("seed {index} has label {label}; seed labels must be ≥ 1 (0 is the exterior) and distinct")]
+    InvalidSeedLabel { index: usize, label: u32 },
+    #[error("no cell was found: the threshold {threshold} leaves no interior region with a distance-transform peak ≥ {min_radius} (min_seed_radius); lower min_seed_radius or choose another threshold")]
+    NoCells { threshold: f64, min_radius: f64 },
+}
+
+/// A 3D image of values of type `T`, C-order over `shape = (nz, ny, nx)` (x fastest), voxel size
+/// `spacing = (sz, sy, sx)`; voxel `(i, j, k)` has its centre at physical `(k·sx, j·sy, i·sz)`,
+/// the [`LabelImage`](crate::image::LabelImage) convention.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image3<T> {
+    pub data: Vec<T>,
+    pub shape: [usize; 3],
+    pub spacing: [f64; 3],
+}
+
+impl<T> Image3<T> {
+    /// Checks that `data` fills `shape`, no axis is empty and the spacing is finite and > 0.
+    pub fn new(data: Vec<T>, shape: [usize; 3], spacing: [f64; 3]) -> Result<Self, SynthError> {
+        if shape.contains(&0) {
+            return Err(SynthError::EmptyImage { shape });
+        }
+        let expected = shape.iter().map(|&n| n as u128).product::<u128>();
+        if expected != data.len() as u128 {
+            return Err(SynthError::ShapeMismatch { len: data.len(), shape, expected });
+        }
+        check_spacing(spacing)?;
+        Ok(Self { data, shape, spacing })
+    }
+    /// Linear index of voxel `(i, j, k)` = `(z, y, x)`.
+    #[inline]
+    pub fn index(&self, i: usize, j: usize, k: usize) -> usize {
+        (i * self.shape[1] + j) * self.shape[2] + k
+    }
+    pub fn len(&self) -> usize {
+        self.data.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.data.is_empty()
+    }
+}
+
+/// How to lay a voxel grid around a mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridSpec {
+    /// Voxel size `(sz, sy, sx)`, physical units, each finite and > 0 (anisotropic allowed).
+    /// Default `(1, 1, 1)`.
+    pub spacing: [f64; 3],
+    /// Empty space kept around the mesh's bounding box on every side, physical units, ≥ 0.
+    /// Default 10: enough for the default membrane and PSF (4σ_z = 8) to fade to background
+    /// before the border, which the segmentation needs to find the exterior.
+    pub margin: f64,
+    /// Largest number of bytes one stage may allocate for its buffers (default
+    /// [`DEFAULT_MEMORY_LIMIT`]). Carried into the [`Grid`].
+    pub memory_limit: u64,
+}
+
+impl Default for GridSpec {
+    fn default() -> Self {
+        Self { spacing: [1.0; 3], margin: 10.0, memory_limit: DEFAULT_MEMORY_LIMIT }
+    }
+}
+
+/// A voxel grid in the mesh's physical frame: voxel `(i, j, k)` has its centre at
+/// `origin + (k·sx, j·sy, i·sz)` (`origin` in (x, y, z) order, `spacing` and `shape` in
+/// (z, y, x) order).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    pub shape: [usize; 3],
+    pub spacing: [f64; 3],
+    /// Physical (x, y, z) centre of voxel (0, 0, 0).
+    pub origin: [f64; 3],
+    pub memory_limit: u64,
+}
+
+impl Grid {
+    /// The grid covering the mesh's bounding box grown by `spec.margin` on every side, with
+    /// `origin` rounded down to a multiple of the spacing (so every voxel centre is at an integer
+    /// multiple of the spacing): `origin_x = ⌊(x_min − margin)/sx⌋·sx`,
+    /// `nx = ⌊(x_max + margin − origin_x)/sx⌋ + 1`, and likewise in y and z.
+    /// Fails on an empty mesh, an invalid spacing or margin, or a grid whose label image alone
+    /// would exceed `spec.memory_limit` (reported with the size it would need).
+    pub fn fit(mesh: &MultiMaterialMesh, spec: &GridSpec) -> Result<Self, SynthError> {
+        check_spacing(spec.spacing)?;
+        if !(spec.margin.is_finite() && spec.margin >= 0.0) {
+            return Err(SynthError::InvalidParameter {
+                name: "margin",
+                value: spec.margin,
+                accepted: "the margin must be a finite number ≥ 0 (physical units)",
+            });
+        }
+        if mesh.num_triangles() == 0 {
+            return Err(SynthError::EmptyMesh);
+        }
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for tri in mesh.triangles() {
+            for &v in tri {
+                let p = mesh.vertices()[v as usize];
+                for a in 0..3 {
+                    lo[a] = lo[a].min(p[a]);
+                    hi[a] = hi[a].max(p[a]);
+                }
+            }
+        }
+        let mut origin = [0.0; 3];
+        let mut counts = [0u128; 3];
+        for a in 0..3 {
+            // Axis a of (x, y, z) is axis 2 − a of (z, y, x).
+            let s = spec.spacing[2 - a];
+            let first = ((lo[a] - spec.margin) / s).floor();
+            let last = ((hi[a] + spec.margin) / s).floor();
+            origin[a] = first * s;
+            let n = last - first + 1.0;
+            counts[a] = if n.is_finite() && n < 1e30 { n as u128 } else { u128::MAX / 8 };
+        }
+        let shape128 = [counts[2], counts[1], counts[0]];
+        check_memory("label image", shape128, 4, spec.memory_limit)?;
+        let shape = shape128.map(|n| n as usize);
+        Ok(Self { shape, spacing: spec.spacing, origin, memory_limit: spec.memory_limit })
+    }
+
+    /// Physical (x, y, z) centre of voxel `(i, j, k)`.
+    #[inline]
+    pub fn centre(&self, i: usize, j: usize, k: usize) -> [f64; 3] {
+        [
+            self.origin[0] + k as f64 * self.spacing[2],
+            self.origin[1] + j as f64 * self.spacing[1],
+            self.origin[2] + i as f64 * self.spacing[0],
+        ]
+    }
+
+    /// Number of voxels.
+    pub fn voxels(&self) -> usize {
+        self.shape.iter().product()
+    }
+
+    /// Refuses, before allocation, a stage whose buffers need `bytes_per_voxel` bytes per voxel
+    /// beyond `memory_limit`.
+    pub fn check_memory(&self, what: &'static str, bytes_per_voxel: u64) -> Result<(), SynthError> {
+        check_memory(what, self.shape.map(|n| n as u128), bytes_per_voxel, self.memory_limit)
+    }
+}
+
+/// Fails with [`SynthError::TooLarge`] when `shape` voxels of `bytes_per_voxel` bytes exceed `limit`.
+pub(crate) fn check_memory(what: &'static str, shape: [u128; 3], bytes_per_voxel: u64, limit: u64) -> Result<(), SynthError> {
+    let bytes = shape
+        .iter()
+        .try_fold(bytes_per_voxel as u128, |acc, &n| acc.checked_mul(n))
+        .unwrap_or(u128::MAX);
+    // A usize must also be able to count the voxels.
+    let voxels = shape.iter().try_fold(1u128, |acc, &n| acc.checked_mul(n)).unwrap_or(u128::MAX);
+    if bytes > limit as u128 || voxels > usize::MAX as u128 / 8 {
+        return Err(SynthError::TooLarge { what, shape, bytes, gib: bytes as f64 / (1u64 << 30) as f64, limit });
+    }
+    Ok(())
+}
+
+pub(crate) fn check_spacing(spacing: [f64; 3]) -> Result<(), SynthError> {
+    if spacing.iter().all(|s| s.is_finite() && *s > 0.0) {
+        Ok(())
+    } else {
+        Err(SynthError::InvalidSpacing { spacing })
+    }
+}

@@ -1,0 +1,588 @@
+//! Segmentation of a membrane image back to a label image (SN §C.2): threshold, seeds, seeded
+//! watershed, with masks grown until they touch so the aggregate has no holes and the exterior
+//! kept as 0. Works on synthetic images and on real membrane stacks alike.
+//!
+//! Steps (all deterministic; parallel steps are per line or per chunk with fixed reductions):
+//! 1. **Smoothing**: optional Gaussian pre-smoothing of σ = `smoothing` voxels per axis
+//!    ([`super::optics::gaussian_blur`]), which tames shot noise before thresholding.
+//! 2. **Threshold** ([`Threshold`], default Otsu): voxels brighter than `t` are membrane. Otsu's
+//!    `t` maximises the between-class variance `ω₀ω₁(μ₀ − μ₁)²` of a 1024-bin histogram over
+//!    `[min, max]`; voxels in bins above the chosen one are membrane.
+//! 3. **Exterior**: non-membrane voxels connected (6-neighbourhood) to the image border are the
+//!    exterior medium, label 0. The rest of the non-membrane voxels is the *cell interior mask*.
+//! 4. **Seeds** ([`SeedRule`]). Default: from the exact anisotropic Euclidean distance transform
+//!    `D` of the interior mask (distance from each interior voxel centre to the nearest
+//!    non-interior voxel centre, physical units; Felzenszwalb–Huttenlocher lower envelopes per
+//!    axis). Interior voxels are flooded in decreasing `D` (ties by index); basins of `D` are
+//!    merged where they meet when the lower one's peak exceeds the meeting level by less than
+//!    `min_dynamic` (h-maxima / dynamics criterion), and a final basin whose peak is below
+//!    `min_radius` seeds nothing. Each surviving basin — all its interior voxels — is one seed,
+//!    numbered 1, 2, … in raster order of its first voxel. Alternatively, known cell centres
+//!    ([`SeedRule::Points`], the controlled experiment) each seed one voxel with a given label.
+//! 5. **Seeded watershed** on the (smoothed) intensity: a priority flood from every labelled
+//!    voxel (seeds and exterior) in increasing intensity, ties first-in first-out; an unlabelled
+//!    voxel takes the label of the neighbour that reaches it first. Every voxel ends labelled,
+//!    so cells are expanded until they touch each other or the exterior, and the boundary lies on
+//!    the membrane's intensity ridge — where the interface was.
+
+use super::lines::map_lines;
+use super::optics::gaussian_blur;
+use super::{Image3, SynthError, check_spacing};
+use crate::image::LabelImage;
+use crate::mesh::Label;
+use rayon::prelude::*;
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, VecDeque};
+
+/// Histogram bins of Otsu's threshold.
+pub const OTSU_BINS: usize = 1024;
+
+const UNSET: Label = Label::MAX;
+
+/// How membrane voxels are told from the rest.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Threshold {
+    /// Otsu's between-class-variance threshold (default).
+    Otsu,
+    /// `t = min + f·(max − min)` of the (smoothed) image, `0 < f < 1`.
+    FractionOfMax(f64),
+    /// A fixed intensity `t`, in the image's units.
+    Absolute(f64),
+}
+
+/// Where the watershed seeds come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SeedRule {
+    /// Basins of the interior mask's distance transform (see the module documentation).
+    /// `min_dynamic` (default 2 × the largest spacing) and `min_radius` (default 2 × the largest
+    /// spacing) are physical lengths, finite and ≥ 0.
+    DistanceMaxima { min_dynamic: Option<f64>, min_radius: Option<f64> },
+    /// One seed per known cell: `(label ≥ 1, distinct; physical (x, y, z) position in the image
+    /// frame, i.e. voxel (i, j, k) at (k·sx, j·sy, i·sz))`; the nearest voxel is seeded.
+    Points(Vec<(Label, [f64; 3])>),
+}
+
+impl Default for SeedRule {
+    fn default() -> Self {
+        SeedRule::DistanceMaxima { min_dynamic: None, min_radius: None }
+    }
+}
+
+/// Parameters of [`segment`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct SegmentSpec {
+    /// σ of the Gaussian pre-smoothing in voxels along every axis (finite, ≥ 0; 0 = none).
+    /// Default 1.
+    pub smoothing: f64,
+    /// Default [`Threshold::Otsu`].
+    pub threshold: Threshold,
+    /// Default [`SeedRule::DistanceMaxima`] with default lengths.
+    pub seeds: SeedRule,
+    /// Largest number of bytes the segmentation may allocate (default
+    /// [`super::DEFAULT_MEMORY_LIMIT`]); about 40 bytes per voxel are needed.
+    pub memory_limit: u64,
+}
+
+impl Default for SegmentSpec {
+    fn default() -> Self {
+        Self { smoothing: 1.0, threshold: Threshold::Otsu, seeds: SeedRule::default(), memory_limit: super::DEFAULT_MEMORY_LIMIT }
+    }
+}
+
+/// Bytes per voxel budgeted by [`segment`]: intensity copy (4), mask (1), labels (4), distance
+/// (4), basins (4), flood order (8), watershed queue (up to 24 per queued voxel, budgeted at 16).
+const SEGMENT_BYTES_PER_VOXEL: u64 = 41;
+
+/// Segments a membrane image (any pixel type convertible to `f64`: `u16` camera stacks, `f32`)
+/// into a label image with the same shape and spacing: 0 = exterior, cells 1, 2, …, every voxel
+/// labelled. See the module documentation for the method. Fails on invalid parameters, an image
+/// with a non-finite value, seeds outside the image, or when no cell is found.
+pub fn segment<T>(image: &Image3<T>, spec: &SegmentSpec) -> Result<LabelImage, SynthError>
+where
+    T: Copy + Into<f64> + Sync,
+{
+    let shape = image.shape;
+    if shape.contains(&0) {
+        return Err(SynthError::EmptyImage { shape });
+    }
+    let expected = shape.iter().map(|&n| n as u128).product::<u128>();
+    if expected != image.data.len() as u128 {
+        return Err(SynthError::ShapeMismatch { len: image.data.len(), shape, expected });
+    }
+    check_spacing(image.spacing)?;
+    super::check_memory("segmentation buffers", shape.map(|n| n as u128), SEGMENT_BYTES_PER_VOXEL, spec.memory_limit)?;
+    if !(spec.smoothing.is_finite() && spec.smoothing >= 0.0) {
+        return Err(SynthError::InvalidParameter {
+            name: "smoothing",
+            value: spec.smoothing,
+            accepted: "the smoothing must be a finite number ≥ 0 (voxels; 0 = none)",
+        });
+    }
+    let max_spacing = image.spacing.iter().cloned().fold(0.0, f64::max);
+    let (min_dynamic, min_radius) = match &spec.seeds {
+        SeedRule::DistanceMaxima { min_dynamic, min_radius } => {
+            let h = min_dynamic.unwrap_or(2.0 * max_spacing);
+            let r = min_radius.unwrap_or(2.0 * max_spacing);
+            for (name, value) in [("min_dynamic", h), ("min_radius", r)] {
+                if !(value.is_finite() && value >= 0.0) {
+                    return Err(SynthError::InvalidParameter {
+                        name,
+                        value,
+                        accepted: "seed lengths must be finite numbers ≥ 0 (physical units)",
+                    });
+                }
+            }
+            (h, r)
+        }
+        SeedRule::Points(points) => {
+            check_points(points, shape, image.spacing)?;
+            (0.0, 0.0)
+        }
+    };
+
+    let mut value: Vec<f32> = image.data.par_iter().map(|&v| v.into() as f32).collect();
+    if let Some(index) = value.iter().position(|v| !v.is_finite()) {
+        return Err(SynthError::NonFiniteIntensity { index });
+    }
+    let mut smoothed = Image3 { data: std::mem::take(&mut value), shape, spacing: image.spacing };
+    if spec.smoothing > 0.0 {
+        let sigma = image.spacing.map(|s| s * spec.smoothing);
+        gaussian_blur(&mut smoothed, sigma, spec.memory_limit)?;
+    }
+    let value = smoothed.data;
+    let t = threshold(&value, &spec.threshold)?;
+    let membrane: Vec<bool> = value.par_iter().map(|&v| v as f64 > t).collect();
+
+    let mut labels = vec![UNSET; value.len()];
+    flood_exterior(&membrane, shape, &mut labels);
+
+    match &spec.seeds {
+        SeedRule::DistanceMaxima { .. } => {
+            let seeds = distance_seeds(&membrane, &mut labels, shape, image.spacing, min_dynamic, min_radius);
+            if seeds == 0 {
+                return Err(SynthError::NoCells { threshold: t, min_radius });
+            }
+        }
+        SeedRule::Points(points) => {
+            for &(label, p) in points {
+                let v = nearest_voxel(p, shape, image.spacing);
+                labels[v] = label;
+            }
+        }
+    }
+    watershed(&value, shape, &mut labels);
+    let dims = if shape[0] == 1 { 2 } else { 3 };
+    Ok(LabelImage { data: labels, shape, spacing: image.spacing, dims })
+}
+
+fn check_points(points: &[(Label, [f64; 3])], shape: [usize; 3], spacing: [f64; 3]) -> Result<(), SynthError> {
+    let extent = [
+        (shape[2] - 1) as f64 * spacing[2],
+        (shape[1] - 1) as f64 * spacing[1],
+        (shape[0] - 1) as f64 * spacing[0],
+    ];
+    let mut seen = std::collections::HashSet::new();
+    for (index, &(label, p)) in points.iter().enumerate() {
+        if label == 0 || label == UNSET || !seen.insert(label) {
+            return Err(SynthError::InvalidSeedLabel { index, label });
+        }
+        // Half a voxel beyond the outer centres still rounds to a voxel inside.
+        let inside = (0..3).all(|a| {
+            let s = spacing[2 - a];
+            p[a].is_finite() && p[a] >= -0.5 * s && p[a] < extent[a] + 0.5 * s
+        });
+        if !inside {
+            return Err(SynthError::SeedOutsideImage { index, position: p, extent });
+        }
+    }
+    if points.is_empty() {
+        return Err(SynthError::InvalidParameter {
+            name: "seed points",
+            value: 0.0,
+            accepted: "at least one seed point (label, position) is required",
+        });
+    }
+    Ok(())
+}
+
+fn nearest_voxel(p: [f64; 3], shape: [usize; 3], spacing: [f64; 3]) -> usize {
+    let idx = |a: usize| -> usize {
+        // a: 0 = x, 1 = y, 2 = z; clamped (check_points keeps it within half a voxel).
+        let n = shape[2 - a];
+        ((p[a] / spacing[2 - a]).round().max(0.0) as usize).min(n - 1)
+    };
+    (idx(2) * shape[1] + idx(1)) * shape[2] + idx(0)
+}
+
+/// The threshold `t` of `rule` on `value` (membrane: `v > t`).
+pub fn threshold(value: &[f32], rule: &Threshold) -> Result<f64, SynthError> {
+    let (lo, hi) = value
+        .par_iter()
+        .fold(|| (f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)))
+        .reduce(|| (f32::INFINITY, f32::NEG_INFINITY), |(a, b), (c, d)| (a.min(c), b.max(d)));
+    let (lo, hi) = (lo as f64, hi as f64);
+    match *rule {
+        Threshold::Absolute(t) if t.is_finite() => Ok(t),
+        Threshold::Absolute(t) => Err(SynthError::InvalidParameter {
+            name: "threshold",
+            value: t,
+            accepted: "an absolute threshold must be a finite number",
+        }),
+        Threshold::FractionOfMax(f) if f > 0.0 && f < 1.0 => Ok(lo + f * (hi - lo)),
+        Threshold::FractionOfMax(f) => Err(SynthError::InvalidParameter {
+            name: "threshold fraction",
+            value: f,
+            accepted: "the fraction must lie strictly between 0 and 1",
+        }),
+        Threshold::Otsu => Ok(otsu(value, lo, hi)),
+    }
+}
+
+/// Otsu's threshold over [`OTSU_BINS`] bins on `[lo, hi]`: the upper edge of the bin `k` that
+/// maximises `ω₀(k) ω₁(k) (μ₀(k) − μ₁(k))²` (first maximum on ties). A constant image gives `hi`.
+pub fn otsu(value: &[f32], lo: f64, hi: f64) -> f64 {
+    if !(hi > lo) {
+        return hi;
+    }
+    let width = (hi - lo) / OTSU_BINS as f64;
+    let bin = |v: f32| (((v as f64 - lo) / width) as usize).min(OTSU_BINS - 1);
+    let hist = value
+        .par_chunks(1 << 16)
+        .map(|chunk| {
+            let mut h = vec![0u64; OTSU_BINS];
+            for &v in chunk {
+                h[bin(v)] += 1;
+            }
+            h
+        })
+        .reduce(
+            || vec![0u64; OTSU_BINS],
+            |mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    *x += y;
+                }
+                a
+            },
+        );
+    let total: u64 = hist.iter().sum();
+    let centre = |k: usize| lo + (k as f64 + 0.5) * width;
+    let sum_all: f64 = hist.iter().enumerate().map(|(k, &h)| h as f64 * centre(k)).sum();
+    let (mut w0, mut sum0) = (0u64, 0.0f64);
+    let (mut best, mut best_k) = (-1.0f64, 0usize);
+    for k in 0..OTSU_BINS - 1 {
+        w0 += hist[k];
+        sum0 += hist[k] as f64 * centre(k);
+        let w1 = total - w0;
+        if w0 == 0 || w1 == 0 {
+            continue;
+        }
+        let m0 = sum0 / w0 as f64;
+        let m1 = (sum_all - sum0) / w1 as f64;
+        let between = w0 as f64 * w1 as f64 * (m0 - m1) * (m0 - m1);
+        if between > best {
+            best = between;
+            best_k = k;
+        }
+    }
+    lo + (best_k + 1) as f64 * width
+}
+
+/// The 6-neighbours of voxel `v` (index order: −z, −y, −x, +x, +y, +z), those inside the image.
+#[inline]
+fn neighbours(v: usize, shape: [usize; 3], out: &mut [usize; 6]) -> usize {
+    let [nz, ny, nx] = shape;
+    let plane = ny * nx;
+    let (i, j, k) = (v / plane, (v / nx) % ny, v % nx);
+    let mut n = 0;
+    if i > 0 {
+        out[n] = v - plane;
+        n += 1;
+    }
+    if j > 0 {
+        out[n] = v - nx;
+        n += 1;
+    }
+    if k > 0 {
+        out[n] = v - 1;
+        n += 1;
+    }
+    if k + 1 < nx {
+        out[n] = v + 1;
+        n += 1;
+    }
+    if j + 1 < ny {
+        out[n] = v + nx;
+        n += 1;
+    }
+    if i + 1 < nz {
+        out[n] = v + plane;
+        n += 1;
+    }
+    n
+}
+
+/// Labels 0 every non-membrane voxel connected to the image border (breadth-first, in index
+/// order).
+fn flood_exterior(membrane: &[bool], shape: [usize; 3], labels: &mut [Label]) {
+    let [nz, ny, nx] = shape;
+    let mut queue = VecDeque::new();
+    let push = |v: usize, labels: &mut [Label], queue: &mut VecDeque<usize>| {
+        if !membrane[v] && labels[v] == UNSET {
+            labels[v] = 0;
+            queue.push_back(v);
+        }
+    };
+    for i in 0..nz {
+        for j in 0..ny {
+            for k in 0..nx {
+                let border = i == 0 || j == 0 || k == 0 || i + 1 == nz || j + 1 == ny || k + 1 == nx;
+                if border {
+                    push((i * ny + j) * nx + k, labels, &mut queue);
+                }
+            }
+        }
+    }
+    let mut nb = [0usize; 6];
+    while let Some(v) = queue.pop_front() {
+        let n = neighbours(v, shape, &mut nb);
+        for &w in &nb[..n] {
+            push(w, labels, &mut queue);
+        }
+    }
+}
+
+/// Squared exact Euclidean distance transform, in place: `d[v]` = 0 at sites, otherwise any
+/// value ≥ `f32::INFINITY` marks a voxel to compute; on return `d[v] = min_s |x_v − x_s|²`
+/// (physical units) over sites `s`, or infinity when there is no site. Separable
+/// (Felzenszwalb & Huttenlocher 2012): a lower envelope of parabolas `w (q − p)² + f(p)` per
+/// line, `w` the squared spacing of the axis.
+pub fn squared_edt(d: &mut [f32], shape: [usize; 3], spacing: [f64; 3]) {
+    for axis in (0..3).rev() {
+        if shape[axis] == 1 {
+            continue;
+        }
+        let w = spacing[axis] * spacing[axis];
+        map_lines(
+            d,
+            shape,
+            axis,
+            || (Vec::<usize>::new(), Vec::<f64>::new(), Vec::<f64>::new()),
+            |(v, z, out), line| lower_envelope(line, w, v, z, out),
+        );
+    }
+}
+
+/// One line of [`squared_edt`]: `line[q] ← min_p w (q − p)² + line[p]` over finite `line[p]`.
+fn lower_envelope(line: &mut [f64], w: f64, v: &mut Vec<usize>, z: &mut Vec<f64>, out: &mut Vec<f64>) {
+    let n = line.len();
+    v.clear();
+    z.clear();
+    let key = |q: usize, f: f64| f + w * (q as f64) * (q as f64);
+    for q in 0..n {
+        let fq = line[q];
+        if !fq.is_finite() {
+            continue;
+        }
+        let mut s = f64::NEG_INFINITY;
+        while let Some(&p) = v.last() {
+            s = (key(q, fq) - key(p, line[p])) / (2.0 * w * (q as f64 - p as f64));
+            if s <= *z.last().unwrap_or(&f64::NEG_INFINITY) {
+                v.pop();
+                z.pop();
+                s = f64::NEG_INFINITY;
+            } else {
+                break;
+            }
+        }
+        v.push(q);
+        z.push(s);
+    }
+    if v.is_empty() {
+        return;
+    }
+    out.clear();
+    let mut idx = 0;
+    for q in 0..n {
+        while idx + 1 < v.len() && z[idx + 1] < q as f64 {
+            idx += 1;
+        }
+        let p = v[idx];
+        let d = q as f64 - p as f64;
+        out.push(w * d * d + line[p]);
+    }
+    line.copy_from_slice(out);
+}
+
+/// Seeds from the distance transform of the interior mask (non-membrane, not yet labelled):
+/// writes labels 1, 2, … into `labels` for the voxels of every surviving basin and returns how
+/// many there are. See the module documentation.
+fn distance_seeds(
+    membrane: &[bool],
+    labels: &mut [Label],
+    shape: [usize; 3],
+    spacing: [f64; 3],
+    min_dynamic: f64,
+    min_radius: f64,
+) -> usize {
+    let interior = |v: usize| !membrane[v] && labels[v] == UNSET;
+    let mut dist: Vec<f32> = (0..labels.len()).into_par_iter().map(|v| if interior(v) { f32::INFINITY } else { 0.0 }).collect();
+    squared_edt(&mut dist, shape, spacing);
+    dist.par_iter_mut().for_each(|d| *d = d.sqrt());
+    let mut order: Vec<usize> = (0..labels.len()).into_par_iter().filter(|&v| interior(v)).collect();
+    // Non-negative floats order like their bit patterns.
+    order.par_sort_unstable_by_key(|&v| (Reverse(dist[v].to_bits()), v));
+
+    const NONE: u32 = u32::MAX;
+    let mut basin = vec![NONE; labels.len()];
+    let mut parent: Vec<u32> = Vec::new();
+    let mut peak: Vec<f32> = Vec::new();
+    fn find(parent: &mut [u32], mut b: u32) -> u32 {
+        let mut root = b;
+        while parent[root as usize] != root {
+            root = parent[root as usize];
+        }
+        while parent[b as usize] != root {
+            let next = parent[b as usize];
+            parent[b as usize] = root;
+            b = next;
+        }
+        root
+    }
+    let mut nb = [0usize; 6];
+    let mut roots: Vec<u32> = Vec::with_capacity(6);
+    for &v in &order {
+        let level = dist[v];
+        roots.clear();
+        let n = neighbours(v, shape, &mut nb);
+        for &w in &nb[..n] {
+            if basin[w] != NONE {
+                let r = find(&mut parent, basin[w]);
+                if !roots.contains(&r) {
+                    roots.push(r);
+                }
+            }
+        }
+        if roots.is_empty() {
+            parent.push(parent.len() as u32);
+            peak.push(level);
+            basin[v] = (parent.len() - 1) as u32;
+            continue;
+        }
+        // The basin with the highest peak (lowest id on ties) absorbs the insignificant others.
+        let best = *roots
+            .iter()
+            .max_by(|&&a, &&b| peak[a as usize].total_cmp(&peak[b as usize]).then(b.cmp(&a)))
+            .unwrap_or(&roots[0]);
+        for &r in &roots {
+            if r != best && ((peak[r as usize] - level) as f64) < min_dynamic {
+                parent[r as usize] = best;
+            }
+        }
+        basin[v] = best;
+    }
+    // Number the surviving basins in raster order of their first voxel.
+    let mut number = vec![0 as Label; parent.len()];
+    let mut count: Label = 0;
+    for v in 0..labels.len() {
+        if basin[v] == NONE {
+            continue;
+        }
+        let r = find(&mut parent, basin[v]) as usize;
+        if (peak[r] as f64) < min_radius {
+            continue;
+        }
+        if number[r] == 0 {
+            count += 1;
+            number[r] = count;
+        }
+        labels[v] = number[r];
+    }
+    count as usize
+}
+
+/// Priority flood (see the module documentation, step 5): every voxel left [`UNSET`] takes the
+/// label of the labelled neighbour that reaches it first, in increasing `value`, ties first in
+/// first out. Voxels unreachable from any label (none exist when some voxel is labelled) stay
+/// unset and are then set to 0.
+fn watershed(value: &[f32], shape: [usize; 3], labels: &mut [Label]) {
+    // Total order of floats as unsigned keys.
+    let key = |v: f32| {
+        let b = v.to_bits();
+        if b & 0x8000_0000 != 0 { !b } else { b | 0x8000_0000 }
+    };
+    let mut heap: BinaryHeap<Reverse<(u32, u64, usize)>> = BinaryHeap::new();
+    let mut seq = 0u64;
+    let mut nb = [0usize; 6];
+    for v in 0..labels.len() {
+        if labels[v] == UNSET {
+            continue;
+        }
+        let n = neighbours(v, shape, &mut nb);
+        if nb[..n].iter().any(|&w| labels[w] == UNSET) {
+            heap.push(Reverse((key(value[v]), seq, v)));
+            seq += 1;
+        }
+    }
+    while let Some(Reverse((_, _, v))) = heap.pop() {
+        let label = labels[v];
+        let n = neighbours(v, shape, &mut nb);
+        for &w in &nb[..n] {
+            if labels[w] == UNSET {
+                labels[w] = label;
+                heap.push(Reverse((key(value[w]), seq, w)));
+                seq += 1;
+            }
+        }
+    }
+    for l in labels.iter_mut() {
+        if *l == UNSET {
+            *l = 0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The exact EDT against brute force over all sites, anisotropic spacing.
+    #[test]
+    fn edt_matches_brute_force() {
+        let shape = [5, 7, 9];
+        let spacing = [2.0, 0.7, 1.3];
+        let n = shape.iter().product::<usize>();
+        let mut state = 99u64;
+        let sites: Vec<bool> = (0..n)
+            .map(|_| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (state >> 60) == 0
+            })
+            .collect();
+        let mut d: Vec<f32> = sites.iter().map(|&s| if s { 0.0 } else { f32::INFINITY }).collect();
+        squared_edt(&mut d, shape, spacing);
+        let pos = |v: usize| {
+            let (i, j, k) = (v / (shape[1] * shape[2]), (v / shape[2]) % shape[1], v % shape[2]);
+            [i as f64 * spacing[0], j as f64 * spacing[1], k as f64 * spacing[2]]
+        };
+        for v in 0..n {
+            let p = pos(v);
+            let best = (0..n)
+                .filter(|&s| sites[s])
+                .map(|s| {
+                    let q = pos(s);
+                    (0..3).map(|a| (p[a] - q[a]) * (p[a] - q[a])).sum::<f64>()
+                })
+                .fold(f64::INFINITY, f64::min);
+            assert!((d[v] as f64 - best).abs() <= 1e-5 * best.max(1.0), "voxel {v}: {} vs {best}", d[v]);
+        }
+    }
+
+    /// Otsu on a two-level histogram puts the threshold between the levels.
+    #[test]
+    fn otsu_separates_two_levels() {
+        let mut v = vec![10.0f32; 9000];
+        v.extend(std::iter::repeat_n(50.0f32, 1000));
+        let t = otsu(&v, 10.0, 50.0);
+        assert!(t > 10.0 && t < 50.0, "t = {t}");
+    }
+}
