@@ -177,7 +177,7 @@ fn membrane_image_matches_brute_force_distances() {
                 let p = grid.centre(i, j, k);
                 let d2 = tris.iter().map(|t| point_triangle_distance2(p, t)).fold(f64::INFINITY, f64::min);
                 let d = d2.sqrt();
-                let expected = if d < 2.0 * spec.thickness {
+                let expected = if d < mechatlas::synth::rasterise::MEMBRANE_CUTOFF * spec.thickness {
                     spec.intensity * (-4.0 * 2f64.ln() * d * d / (spec.thickness * spec.thickness)).exp()
                 } else {
                     0.0

@@ -25,9 +25,10 @@
 //!
 //! **Membrane profile.** `I(d) = I₀ · exp(−4 ln 2 · d²/t²)`: a Gaussian cross-section of full
 //! width at half maximum `t` (the membrane thickness), centred on the interface, cut to 0 beyond
-//! `d = 2t` (where it is below 1.6·10⁻⁵ I₀). Distances are exact point–triangle distances,
-//! computed only inside that band: per slice, a triangle visits only the voxels of its bounding
-//! box grown by the band and within the band of its bounding box, row by row.
+//! `d = 1.75 t` ([`MEMBRANE_CUTOFF`]; 4.1 standard deviations, where it is 2·10⁻⁴ I₀). Distances
+//! are exact point–triangle distances, computed only inside that band: per slice and row, a
+//! triangle visits only the voxels within `band` of its plane and within `radius + band` of its
+//! centroid (`radius` of its bounding sphere), which contain every voxel of its band.
 
 use super::{Grid, Image3, SynthError};
 use crate::image::LabelImage;
@@ -275,6 +276,39 @@ impl SliceBuckets {
     }
 }
 
+/// The membrane profile is cut to 0 beyond `d = MEMBRANE_CUTOFF · t` (4.1 standard deviations
+/// of the Gaussian cross-section; `I/I₀ = 2.1·10⁻⁴` there).
+pub const MEMBRANE_CUTOFF: f64 = 1.75;
+
+/// Bounding sphere and plane of one triangle, for pruning the membrane band.
+struct TriangleBounds {
+    centre: [f64; 3],
+    radius: f64,
+    /// Unit normal (zero for a degenerate triangle) and `normal · a`.
+    normal: [f64; 3],
+    offset: f64,
+}
+
+impl TriangleBounds {
+    fn new(t: &[[f64; 3]; 3]) -> Self {
+        let centre = [0, 1, 2].map(|a| (t[0][a] + t[1][a] + t[2][a]) / 3.0);
+        let radius = t
+            .iter()
+            .map(|p| ((p[0] - centre[0]).powi(2) + (p[1] - centre[1]).powi(2) + (p[2] - centre[2]).powi(2)).sqrt())
+            .fold(0.0, f64::max)
+            // Rounding of the centroid must not prune a voxel at the band's edge.
+            * (1.0 + 1e-12);
+        let u = [0, 1, 2].map(|a| t[1][a] - t[0][a]);
+        let v = [0, 1, 2].map(|a| t[2][a] - t[0][a]);
+        let n = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
+        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        // A degenerate triangle gets no plane test (a zero normal makes `rest` 0 ≤ band).
+        let normal = if len > 0.0 { n.map(|c| c / len) } else { [0.0; 3] };
+        let offset = normal[0] * t[0][0] + normal[1] * t[0][1] + normal[2] * t[0][2];
+        Self { centre, radius, normal, offset }
+    }
+}
+
 /// Parameters of the membrane signal image.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MembraneSpec {
@@ -301,7 +335,7 @@ impl Default for MembraneSpec {
 }
 
 /// The membrane signal image of `mesh` on `grid`: `I(d) = I₀ exp(−4 ln 2 · d²/t²)` for
-/// `d < 2t`, 0 beyond, `d` the exact distance from the voxel centre to the nearest triangle
+/// `d < 1.75 t` ([`MEMBRANE_CUTOFF`]), 0 beyond, `d` the exact distance from the voxel centre to the nearest triangle
 /// (every interface, cell–cell and cell–medium alike). Output spacing = `grid.spacing`.
 /// Fails on an invalid thickness or intensity, or beyond `grid.memory_limit`. The mesh needs no
 /// closedness for this image.
@@ -326,21 +360,17 @@ pub fn membrane_image(mesh: &MultiMaterialMesh, grid: &Grid, spec: &MembraneSpec
     grid.check_memory("membrane image", 4)?;
     let [nz, ny, nx] = grid.shape;
     let [sz, sy, sx] = grid.spacing;
-    let band = 2.0 * spec.thickness;
+    let band = MEMBRANE_CUTOFF * spec.thickness;
     let band2 = band * band;
     // Physical coordinates relative to voxel (0, 0, 0).
     let verts: Vec<[f64; 3]> =
         mesh.vertices().iter().map(|p| [p[0] - grid.origin[0], p[1] - grid.origin[1], p[2] - grid.origin[2]]).collect();
     let tris: Vec<[[f64; 3]; 3]> = mesh.triangles().iter().map(|t| t.map(|v| verts[v as usize])).collect();
-    let boxes: Vec<([f64; 3], [f64; 3])> = tris
-        .iter()
-        .map(|t| {
-            let lo = [0, 1, 2].map(|a| t[0][a].min(t[1][a]).min(t[2][a]));
-            let hi = [0, 1, 2].map(|a| t[0][a].max(t[1][a]).max(t[2][a]));
-            (lo, hi)
-        })
-        .collect();
-    let buckets = SliceBuckets::build(nz, tris.len(), |t| ((boxes[t].0[2] - band) / sz, (boxes[t].1[2] + band) / sz));
+    let bounds: Vec<TriangleBounds> = tris.iter().map(TriangleBounds::new).collect();
+    let buckets = SliceBuckets::build(nz, tris.len(), |t| {
+        let b = &bounds[t];
+        ((b.centre[2] - b.radius - band) / sz, (b.centre[2] + b.radius + band) / sz)
+    });
     let falloff = 4.0 * std::f64::consts::LN_2 / (spec.thickness * spec.thickness);
     let mut data = vec![0f32; nz * ny * nx];
     data.par_chunks_mut((ny * nx).max(1)).enumerate().for_each_init(
@@ -349,29 +379,42 @@ pub fn membrane_image(mesh: &MultiMaterialMesh, grid: &Grid, spec: &MembraneSpec
             d2.fill(band2);
             let z = i as f64 * sz;
             for &t in buckets.of(i) {
-                let (lo, hi) = boxes[t as usize];
-                let dz = (lo[2] - z).max(z - hi[2]).max(0.0);
-                let rem_z = band2 - dz * dz;
+                let b = &bounds[t as usize];
+                // Voxels within the band of the triangle lie within `radius + band` of its
+                // centroid and within `band` of its plane.
+                let reach = b.radius + band;
+                let dz = z - b.centre[2];
+                let rem_z = reach * reach - dz * dz;
                 if rem_z < 0.0 {
                     continue;
                 }
                 let rz = rem_z.sqrt();
-                let j0 = ((lo[1] - rz) / sy).ceil().max(0.0);
-                let j1 = ((hi[1] + rz) / sy).floor().min(ny as f64 - 1.0);
+                let j0 = ((b.centre[1] - rz) / sy).ceil().max(0.0);
+                let j1 = ((b.centre[1] + rz) / sy).floor().min(ny as f64 - 1.0);
                 if !(j0 <= j1) {
                     continue;
                 }
                 let tri = &tris[t as usize];
                 for j in j0 as usize..=j1 as usize {
                     let y = j as f64 * sy;
-                    let dy = (lo[1] - y).max(y - hi[1]).max(0.0);
+                    let dy = y - b.centre[1];
                     let rem = rem_z - dy * dy;
                     if rem < 0.0 {
                         continue;
                     }
                     let r = rem.sqrt();
-                    let k0 = ((lo[0] - r) / sx).ceil().max(0.0);
-                    let k1 = ((hi[0] + r) / sx).floor().min(nx as f64 - 1.0);
+                    let (mut x0, mut x1) = (b.centre[0] - r, b.centre[0] + r);
+                    // Signed plane distance along the row: n_x·x + rest.
+                    let rest = b.normal[1] * y + b.normal[2] * z - b.offset;
+                    if b.normal[0].abs() > 1e-9 {
+                        let (u, v) = ((-band - rest) / b.normal[0], (band - rest) / b.normal[0]);
+                        x0 = x0.max(u.min(v));
+                        x1 = x1.min(u.max(v));
+                    } else if rest.abs() > band {
+                        continue;
+                    }
+                    let k0 = (x0 / sx).ceil().max(0.0);
+                    let k1 = (x1 / sx).floor().min(nx as f64 - 1.0);
                     if !(k0 <= k1) {
                         continue;
                     }

@@ -3,8 +3,9 @@
 //! kept as 0. Works on synthetic images and on real membrane stacks alike.
 //!
 //! Steps (all deterministic; parallel steps are per line or per chunk with fixed reductions):
-//! 1. **Smoothing**: optional Gaussian pre-smoothing of σ = `smoothing` voxels per axis
-//!    ([`super::optics::gaussian_blur`]), which tames shot noise before thresholding.
+//! 1. **Smoothing**: optional Gaussian pre-smoothing of σ = `smoothing` voxels per axis (a
+//!    direct separable convolution, edges replicated), which tames shot noise before
+//!    thresholding and moves the watershed ridges to the membranes' centres.
 //! 2. **Threshold** ([`Threshold`], default Otsu): voxels brighter than `t` are membrane. Otsu's
 //!    `t` maximises the between-class variance `ω₀ω₁(μ₀ − μ₁)²` of a 1024-bin histogram over
 //!    `[min, max]`; voxels in bins above the chosen one are membrane.
@@ -20,19 +21,18 @@
 //!    numbered 1, 2, … in raster order of its first voxel. Alternatively, known cell centres
 //!    ([`SeedRule::Points`], the controlled experiment) each seed one voxel with a given label.
 //! 5. **Seeded watershed** on the (smoothed) intensity: a priority flood from every labelled
-//!    voxel (seeds and exterior) in increasing intensity, ties first-in first-out; an unlabelled
-//!    voxel takes the label of the neighbour that reaches it first. Every voxel ends labelled,
+//!    voxel (seeds and exterior) in increasing intensity (a bucket queue of 2¹⁶ levels between
+//!    the image's minimum and maximum), ties first-in first-out; an unlabelled voxel takes the
+//!    label of the neighbour that reaches it first. Every voxel ends labelled,
 //!    so cells are expanded until they touch each other or the exterior, and the boundary lies on
 //!    the membrane's intensity ridge — where the interface was.
 
 use super::lines::map_lines;
-use super::optics::gaussian_blur;
+use super::optics::gaussian_kernel;
 use super::{Image3, SynthError, check_spacing};
 use crate::image::LabelImage;
 use crate::mesh::Label;
 use rayon::prelude::*;
-use std::cmp::Reverse;
-use std::collections::{BinaryHeap, VecDeque};
 
 /// Histogram bins of Otsu's threshold.
 pub const OTSU_BINS: usize = 1024;
@@ -140,39 +140,160 @@ where
         }
     };
 
+    let probe = std::env::var_os("MECHATLAS_SYNTH_PROFILE").is_some();
+    let mut clock = (std::time::Instant::now(), cpu_seconds());
+    let mut lap = |what: &str| {
+        if probe {
+            let cpu = cpu_seconds();
+            eprintln!("  segment/{what}: wall {:.3} s, cpu {:.3} s", clock.0.elapsed().as_secs_f64(), cpu - clock.1);
+            clock = (std::time::Instant::now(), cpu);
+        }
+    };
     let mut value: Vec<f32> = image.data.par_iter().map(|&v| v.into() as f32).collect();
     if let Some(index) = value.iter().position(|v| !v.is_finite()) {
         return Err(SynthError::NonFiniteIntensity { index });
     }
-    let mut smoothed = Image3 { data: std::mem::take(&mut value), shape, spacing: image.spacing };
     if spec.smoothing > 0.0 {
-        let sigma = image.spacing.map(|s| s * spec.smoothing);
-        gaussian_blur(&mut smoothed, sigma, spec.memory_limit)?;
+        smooth(&mut value, shape, spec.smoothing);
     }
-    let value = smoothed.data;
+    lap("smoothing");
     let t = threshold(&value, &spec.threshold)?;
-    let membrane: Vec<bool> = value.par_iter().map(|&v| v as f64 > t).collect();
-
-    let mut labels = vec![UNSET; value.len()];
-    flood_exterior(&membrane, shape, &mut labels);
-
+    let (lo, hi) = min_max(&value);
+    // Work on a copy padded by one voxel of sentinels on every side: neighbours are then plain
+    // index offsets without bounds checks, and the sentinels are never labelled or flooded.
+    let grid = Padded::new(shape);
+    let membrane: Vec<bool> = grid.pad(&value.par_iter().map(|&v| v as f64 > t).collect::<Vec<bool>>(), true);
+    let value = grid.pad(&value, 0.0);
+    let mut labels = grid.pad(&vec![UNSET; image.data.len()], BORDER);
+    lap("threshold");
+    flood_exterior(&grid, &membrane, &mut labels);
+    lap("exterior");
     match &spec.seeds {
         SeedRule::DistanceMaxima { .. } => {
-            let seeds = distance_seeds(&membrane, &mut labels, shape, image.spacing, min_dynamic, min_radius);
+            let seeds = distance_seeds(&grid, &membrane, &mut labels, image.spacing, min_dynamic, min_radius);
             if seeds == 0 {
                 return Err(SynthError::NoCells { threshold: t, min_radius });
             }
         }
         SeedRule::Points(points) => {
             for &(label, p) in points {
-                let v = nearest_voxel(p, shape, image.spacing);
-                labels[v] = label;
+                let [i, j, k] = nearest_voxel(p, shape, image.spacing);
+                labels[grid.index(i, j, k)] = label;
             }
         }
     }
-    watershed(&value, shape, &mut labels);
+    lap("seeds");
+    watershed(&grid, &value, lo, hi, &mut labels);
+    lap("watershed");
+    let labels: Vec<Label> = grid.crop(&labels).into_iter().map(|l| if l == UNSET { 0 } else { l }).collect();
     let dims = if shape[0] == 1 { 2 } else { 3 };
     Ok(LabelImage { data: labels, shape, spacing: image.spacing, dims })
+}
+
+/// CPU time of this process (user + system, seconds) from `/proc/self/stat`, for the
+/// `MECHATLAS_SYNTH_PROFILE` probes; 0 where unavailable.
+pub fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else { return 0.0 };
+    // Fields after the parenthesised command name; utime and stime are the 12th and 13th.
+    let Some(rest) = stat.rsplit(')').next() else { return 0.0 };
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+/// Sentinel label of the padding voxels.
+const BORDER: Label = Label::MAX - 1;
+
+/// A volume padded by one voxel on every side (see [`segment`]).
+struct Padded {
+    /// The original shape.
+    inner: [usize; 3],
+    /// Padded strides: x, y, z.
+    nx: usize,
+    plane: usize,
+    len: usize,
+}
+
+impl Padded {
+    fn new(inner: [usize; 3]) -> Self {
+        let [nz, ny, nx] = inner.map(|n| n + 2);
+        Self { inner, nx, plane: ny * nx, len: nz * ny * nx }
+    }
+    fn shape(&self) -> [usize; 3] {
+        self.inner.map(|n| n + 2)
+    }
+    /// Padded index of original voxel `(i, j, k)`.
+    #[inline]
+    fn index(&self, i: usize, j: usize, k: usize) -> usize {
+        (i + 1) * self.plane + (j + 1) * self.nx + k + 1
+    }
+    /// The six face neighbours of a non-padding voxel (always in range).
+    #[inline]
+    fn neighbours(&self, v: usize) -> [usize; 6] {
+        [v - self.plane, v - self.nx, v - 1, v + 1, v + self.nx, v + self.plane]
+    }
+    fn pad<T: Copy + Send + Sync>(&self, data: &[T], fill: T) -> Vec<T> {
+        let [nz, ny, nx] = self.inner;
+        let mut out = vec![fill; self.len];
+        out.par_chunks_mut(self.plane).enumerate().for_each(|(pi, slice)| {
+            if pi == 0 || pi > nz {
+                return;
+            }
+            let i = pi - 1;
+            for j in 0..ny {
+                let src = &data[(i * ny + j) * nx..(i * ny + j + 1) * nx];
+                let at = (j + 1) * self.nx + 1;
+                slice[at..at + nx].copy_from_slice(src);
+            }
+        });
+        out
+    }
+    fn crop<T: Copy + Send + Sync + Default>(&self, data: &[T]) -> Vec<T> {
+        let [nz, ny, nx] = self.inner;
+        let mut out = vec![T::default(); nz * ny * nx];
+        out.par_chunks_mut(ny * nx).enumerate().for_each(|(i, slice)| {
+            for j in 0..ny {
+                let at = self.index(i, j, 0);
+                slice[j * nx..(j + 1) * nx].copy_from_slice(&data[at..at + nx]);
+            }
+        });
+        out
+    }
+}
+
+fn min_max(value: &[f32]) -> (f64, f64) {
+    let (lo, hi) = value
+        .par_iter()
+        .fold(|| (f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)))
+        .reduce(|| (f32::INFINITY, f32::NEG_INFINITY), |(a, b), (c, d)| (a.min(c), b.max(d)));
+    (lo as f64, hi as f64)
+}
+
+/// Gaussian pre-smoothing of σ = `sigma` voxels along each axis of length > 1: a direct
+/// separable convolution with the truncated normalised kernel of
+/// [`super::optics::gaussian_kernel`] (short kernels make this cheaper than the FFT), edge
+/// values replicated beyond the border (a real image does not fade to 0 at its edges).
+fn smooth(value: &mut [f32], shape: [usize; 3], sigma: f64) {
+    let kernel = gaussian_kernel(sigma);
+    let radius = kernel.len() / 2;
+    for axis in 0..3 {
+        let n = shape[axis];
+        if n == 1 {
+            continue;
+        }
+        map_lines(value, shape, axis, Vec::<f64>::new, |copy, line| {
+            copy.clear();
+            copy.extend_from_slice(line);
+            for (q, out) in line.iter_mut().enumerate() {
+                let mut s = 0.0;
+                for (m, &w) in kernel.iter().enumerate() {
+                    let src = (q + m).saturating_sub(radius).min(n - 1);
+                    s += w * copy[src];
+                }
+                *out = s;
+            }
+        });
+    }
 }
 
 fn check_points(points: &[(Label, [f64; 3])], shape: [usize; 3], spacing: [f64; 3]) -> Result<(), SynthError> {
@@ -205,22 +326,15 @@ fn check_points(points: &[(Label, [f64; 3])], shape: [usize; 3], spacing: [f64; 
     Ok(())
 }
 
-fn nearest_voxel(p: [f64; 3], shape: [usize; 3], spacing: [f64; 3]) -> usize {
-    let idx = |a: usize| -> usize {
-        // a: 0 = x, 1 = y, 2 = z; clamped (check_points keeps it within half a voxel).
-        let n = shape[2 - a];
-        ((p[a] / spacing[2 - a]).round().max(0.0) as usize).min(n - 1)
-    };
-    (idx(2) * shape[1] + idx(1)) * shape[2] + idx(0)
+fn nearest_voxel(p: [f64; 3], shape: [usize; 3], spacing: [f64; 3]) -> [usize; 3] {
+    // Axis a of (z, y, x) is coordinate 2 − a of (x, y, z); clamped (check_points keeps the
+    // point within half a voxel of the image).
+    [0, 1, 2].map(|a| ((p[2 - a] / spacing[a]).round().max(0.0) as usize).min(shape[a] - 1))
 }
 
 /// The threshold `t` of `rule` on `value` (membrane: `v > t`).
 pub fn threshold(value: &[f32], rule: &Threshold) -> Result<f64, SynthError> {
-    let (lo, hi) = value
-        .par_iter()
-        .fold(|| (f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)))
-        .reduce(|| (f32::INFINITY, f32::NEG_INFINITY), |(a, b), (c, d)| (a.min(c), b.max(d)));
-    let (lo, hi) = (lo as f64, hi as f64);
+    let (lo, hi) = min_max(value);
     match *rule {
         Threshold::Absolute(t) if t.is_finite() => Ok(t),
         Threshold::Absolute(t) => Err(SynthError::InvalidParameter {
@@ -287,66 +401,35 @@ pub fn otsu(value: &[f32], lo: f64, hi: f64) -> f64 {
     lo + (best_k + 1) as f64 * width
 }
 
-/// The 6-neighbours of voxel `v` (index order: −z, −y, −x, +x, +y, +z), those inside the image.
-#[inline]
-fn neighbours(v: usize, shape: [usize; 3], out: &mut [usize; 6]) -> usize {
-    let [nz, ny, nx] = shape;
-    let plane = ny * nx;
-    let (i, j, k) = (v / plane, (v / nx) % ny, v % nx);
-    let mut n = 0;
-    if i > 0 {
-        out[n] = v - plane;
-        n += 1;
-    }
-    if j > 0 {
-        out[n] = v - nx;
-        n += 1;
-    }
-    if k > 0 {
-        out[n] = v - 1;
-        n += 1;
-    }
-    if k + 1 < nx {
-        out[n] = v + 1;
-        n += 1;
-    }
-    if j + 1 < ny {
-        out[n] = v + nx;
-        n += 1;
-    }
-    if i + 1 < nz {
-        out[n] = v + plane;
-        n += 1;
-    }
-    n
-}
-
-/// Labels 0 every non-membrane voxel connected to the image border (breadth-first, in index
-/// order).
-fn flood_exterior(membrane: &[bool], shape: [usize; 3], labels: &mut [Label]) {
-    let [nz, ny, nx] = shape;
-    let mut queue = VecDeque::new();
-    let push = |v: usize, labels: &mut [Label], queue: &mut VecDeque<usize>| {
+/// Labels 0 every non-membrane voxel connected (6-neighbourhood) to the image border,
+/// breadth first from the border voxels in index order.
+fn flood_exterior(grid: &Padded, membrane: &[bool], labels: &mut [Label]) {
+    let [nz, ny, nx] = grid.inner;
+    let mut queue: Vec<usize> = Vec::new();
+    let visit = |v: usize, labels: &mut [Label], queue: &mut Vec<usize>| {
         if !membrane[v] && labels[v] == UNSET {
             labels[v] = 0;
-            queue.push_back(v);
+            queue.push(v);
         }
     };
     for i in 0..nz {
         for j in 0..ny {
-            for k in 0..nx {
-                let border = i == 0 || j == 0 || k == 0 || i + 1 == nz || j + 1 == ny || k + 1 == nx;
-                if border {
-                    push((i * ny + j) * nx + k, labels, &mut queue);
+            if i == 0 || j == 0 || i + 1 == nz || j + 1 == ny {
+                for k in 0..nx {
+                    visit(grid.index(i, j, k), labels, &mut queue);
                 }
+            } else {
+                visit(grid.index(i, j, 0), labels, &mut queue);
+                visit(grid.index(i, j, nx - 1), labels, &mut queue);
             }
         }
     }
-    let mut nb = [0usize; 6];
-    while let Some(v) = queue.pop_front() {
-        let n = neighbours(v, shape, &mut nb);
-        for &w in &nb[..n] {
-            push(w, labels, &mut queue);
+    let mut head = 0;
+    while head < queue.len() {
+        let v = queue[head];
+        head += 1;
+        for w in grid.neighbours(v) {
+            visit(w, labels, &mut queue);
         }
     }
 }
@@ -415,25 +498,51 @@ fn lower_envelope(line: &mut [f64], w: f64, v: &mut Vec<usize>, z: &mut Vec<f64>
 
 /// Seeds from the distance transform of the interior mask (non-membrane, not yet labelled):
 /// writes labels 1, 2, … into `labels` for the voxels of every surviving basin and returns how
-/// many there are. See the module documentation.
+/// many there are. See the module documentation. The flooding order sorts voxels by their
+/// distance quantised to 1/16 of the smallest spacing (a counting sort; index order within a
+/// level), while peaks and the dynamics test use the exact distances.
 fn distance_seeds(
+    grid: &Padded,
     membrane: &[bool],
     labels: &mut [Label],
-    shape: [usize; 3],
     spacing: [f64; 3],
     min_dynamic: f64,
     min_radius: f64,
 ) -> usize {
     let interior = |v: usize| !membrane[v] && labels[v] == UNSET;
-    let mut dist: Vec<f32> = (0..labels.len()).into_par_iter().map(|v| if interior(v) { f32::INFINITY } else { 0.0 }).collect();
-    squared_edt(&mut dist, shape, spacing);
+    let mut dist: Vec<f32> = (0..grid.len).into_par_iter().map(|v| if interior(v) { f32::INFINITY } else { 0.0 }).collect();
+    squared_edt(&mut dist, grid.shape(), spacing);
     dist.par_iter_mut().for_each(|d| *d = d.sqrt());
-    let mut order: Vec<usize> = (0..labels.len()).into_par_iter().filter(|&v| interior(v)).collect();
-    // Non-negative floats order like their bit patterns.
-    order.par_sort_unstable_by_key(|&v| (Reverse(dist[v].to_bits()), v));
+    if std::env::var_os("MECHATLAS_SYNTH_PROFILE").is_some() {
+        eprintln!("    seeds/edt done at cpu {:.3}", cpu_seconds());
+    }
 
+    let quantum = spacing.iter().cloned().fold(f64::INFINITY, f64::min) / 16.0;
+    let level_of = |d: f32| (d as f64 / quantum) as usize;
+    let top = dist.par_iter().map(|&d| if d.is_finite() { level_of(d) } else { 0 }).max().unwrap_or(0);
+    let mut start = vec![0usize; top + 2];
+    for v in 0..grid.len {
+        if dist[v] > 0.0 && dist[v].is_finite() {
+            start[top - level_of(dist[v]) + 1] += 1;
+        }
+    }
+    for l in 0..=top {
+        start[l + 1] += start[l];
+    }
+    let mut order = vec![0usize; start[top + 1]];
+    for v in 0..grid.len {
+        if dist[v] > 0.0 && dist[v].is_finite() {
+            let slot = &mut start[top - level_of(dist[v])];
+            order[*slot] = v;
+            *slot += 1;
+        }
+    }
+
+    if std::env::var_os("MECHATLAS_SYNTH_PROFILE").is_some() {
+        eprintln!("    seeds/order done at cpu {:.3}", cpu_seconds());
+    }
     const NONE: u32 = u32::MAX;
-    let mut basin = vec![NONE; labels.len()];
+    let mut basin = vec![NONE; grid.len];
     let mut parent: Vec<u32> = Vec::new();
     let mut peak: Vec<f32> = Vec::new();
     fn find(parent: &mut [u32], mut b: u32) -> u32 {
@@ -448,13 +557,11 @@ fn distance_seeds(
         }
         root
     }
-    let mut nb = [0usize; 6];
     let mut roots: Vec<u32> = Vec::with_capacity(6);
     for &v in &order {
         let level = dist[v];
         roots.clear();
-        let n = neighbours(v, shape, &mut nb);
-        for &w in &nb[..n] {
+        for w in grid.neighbours(v) {
             if basin[w] != NONE {
                 let r = find(&mut parent, basin[w]);
                 if !roots.contains(&r) {
@@ -462,28 +569,35 @@ fn distance_seeds(
                 }
             }
         }
-        if roots.is_empty() {
+        let Some(&first) = roots.first() else {
             parent.push(parent.len() as u32);
             peak.push(level);
             basin[v] = (parent.len() - 1) as u32;
             continue;
-        }
+        };
         // The basin with the highest peak (lowest id on ties) absorbs the insignificant others.
-        let best = *roots
-            .iter()
-            .max_by(|&&a, &&b| peak[a as usize].total_cmp(&peak[b as usize]).then(b.cmp(&a)))
-            .unwrap_or(&roots[0]);
+        let mut best = first;
+        for &r in &roots[1..] {
+            if peak[r as usize] > peak[best as usize] || (peak[r as usize] == peak[best as usize] && r < best) {
+                best = r;
+            }
+        }
         for &r in &roots {
             if r != best && ((peak[r as usize] - level) as f64) < min_dynamic {
                 parent[r as usize] = best;
             }
         }
+        // Quantised order may visit a slightly higher voxel after its basin started.
+        peak[best as usize] = peak[best as usize].max(level);
         basin[v] = best;
+    }
+    if std::env::var_os("MECHATLAS_SYNTH_PROFILE").is_some() {
+        eprintln!("    seeds/flood done at cpu {:.3}", cpu_seconds());
     }
     // Number the surviving basins in raster order of their first voxel.
     let mut number = vec![0 as Label; parent.len()];
     let mut count: Label = 0;
-    for v in 0..labels.len() {
+    for v in 0..grid.len {
         if basin[v] == NONE {
             continue;
         }
@@ -500,44 +614,40 @@ fn distance_seeds(
     count as usize
 }
 
-/// Priority flood (see the module documentation, step 5): every voxel left [`UNSET`] takes the
-/// label of the labelled neighbour that reaches it first, in increasing `value`, ties first in
-/// first out. Voxels unreachable from any label (none exist when some voxel is labelled) stay
-/// unset and are then set to 0.
-fn watershed(value: &[f32], shape: [usize; 3], labels: &mut [Label]) {
-    // Total order of floats as unsigned keys.
-    let key = |v: f32| {
-        let b = v.to_bits();
-        if b & 0x8000_0000 != 0 { !b } else { b | 0x8000_0000 }
-    };
-    let mut heap: BinaryHeap<Reverse<(u32, u64, usize)>> = BinaryHeap::new();
-    let mut seq = 0u64;
-    let mut nb = [0usize; 6];
-    for v in 0..labels.len() {
-        if labels[v] == UNSET {
+/// Intensity levels of the watershed's bucket queue.
+pub const WATERSHED_LEVELS: usize = 1 << 16;
+
+/// Priority flood (see the module documentation, step 5) with a bucket queue of
+/// [`WATERSHED_LEVELS`] intensity levels over `[lo, hi]`: every voxel left [`UNSET`] takes the
+/// label of the labelled neighbour that reaches it first, in increasing level, first in first
+/// out within a level (a voxel reached from a higher level joins that level's queue).
+fn watershed(grid: &Padded, value: &[f32], lo: f64, hi: f64, labels: &mut [Label]) {
+    let scale = if hi > lo { (WATERSHED_LEVELS - 1) as f64 / (hi - lo) } else { 0.0 };
+    let level = |v: f32| (((v as f64 - lo) * scale).max(0.0) as usize).min(WATERSHED_LEVELS - 1);
+    let mut buckets: Vec<Vec<usize>> = vec![Vec::new(); WATERSHED_LEVELS];
+    for v in 0..grid.len {
+        let l = labels[v];
+        if l == UNSET || l == BORDER {
             continue;
         }
-        let n = neighbours(v, shape, &mut nb);
-        if nb[..n].iter().any(|&w| labels[w] == UNSET) {
-            heap.push(Reverse((key(value[v]), seq, v)));
-            seq += 1;
+        if grid.neighbours(v).iter().any(|&w| labels[w] == UNSET) {
+            buckets[level(value[v])].push(v);
         }
     }
-    while let Some(Reverse((_, _, v))) = heap.pop() {
-        let label = labels[v];
-        let n = neighbours(v, shape, &mut nb);
-        for &w in &nb[..n] {
-            if labels[w] == UNSET {
-                labels[w] = label;
-                heap.push(Reverse((key(value[w]), seq, w)));
-                seq += 1;
+    for current in 0..WATERSHED_LEVELS {
+        let mut head = 0;
+        while head < buckets[current].len() {
+            let v = buckets[current][head];
+            head += 1;
+            let label = labels[v];
+            for w in grid.neighbours(v) {
+                if labels[w] == UNSET {
+                    labels[w] = label;
+                    buckets[level(value[w]).max(current)].push(w);
+                }
             }
         }
-    }
-    for l in labels.iter_mut() {
-        if *l == UNSET {
-            *l = 0;
-        }
+        buckets[current] = Vec::new();
     }
 }
 

@@ -1,0 +1,113 @@
+//! Benchmark of synthetic microscopy (issue 8): rasterise + membrane + blur + noise + segment a
+//! 256³ volume holding eight cells (four doublets), reporting each stage. Run with
+//! `cargo run --release --example bench_synth [n]` (n = edge of the cube, default 256).
+//! The machine is shared: each stage is the best of `RUNS` runs.
+
+use mechatlas::mesh::MultiMaterialMesh;
+use mechatlas::mesh::builders::{Cap, Doublet};
+use mechatlas::synth::segment::cpu_seconds;
+use mechatlas::synth::*;
+use std::time::Instant;
+
+const RUNS: usize = 2;
+
+/// Best wall time and the CPU time (all threads) of that run.
+fn best_of<T>(mut f: impl FnMut() -> T) -> ((f64, f64), T) {
+    let mut best = (f64::INFINITY, 0.0);
+    let mut out = None;
+    for _ in 0..RUNS {
+        let t = Instant::now();
+        let c = cpu_seconds();
+        let r = f();
+        let wall = t.elapsed().as_secs_f64();
+        if wall < best.0 {
+            best = (wall, cpu_seconds() - c);
+        }
+        out = Some(r);
+    }
+    (best, out.expect("at least one run"))
+}
+
+/// Four doublets along x, arranged 2 × 2 in (y, z), scaled to fill a cube of edge `n`.
+fn scene(n: f64) -> MultiMaterialMesh {
+    let s = n / 256.0;
+    let doublet = Doublet { r: 36.0 * s, outer_1: Cap { sagitta: -100.0 * s }, outer_2: Cap { sagitta: 105.0 * s }, interface: Cap { sagitta: 8.0 * s } };
+    let (mut v, mut t, mut m) = (Vec::new(), Vec::new(), Vec::new());
+    for (q, (dy, dz)) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)].into_iter().enumerate() {
+        let (vq, tq, mq) = doublet.mesh(192).into_parts();
+        let base = v.len() as u32;
+        v.extend(vq.iter().map(|p| [p[0] + (q as f64 - 1.5) * 3.0 * s, p[1] + dy * 60.0 * s, p[2] + dz * 60.0 * s]));
+        t.extend(tq.iter().map(|tri| tri.map(|i| i + base)));
+        m.extend(mq.iter().map(|pair| pair.map(|l| if l == 0 { 0 } else { l + 2 * q as u32 })));
+    }
+    MultiMaterialMesh::new(v, t, m).expect("scene is well formed")
+}
+
+fn main() {
+    let n: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(256);
+    let mesh = scene(n as f64);
+    // Exactly n³ voxels centred on the scene.
+    let half = (n as f64 - 1.0) / 2.0;
+    let grid = Grid { shape: [n; 3], spacing: [1.0; 3], origin: [-half; 3], memory_limit: DEFAULT_MEMORY_LIMIT };
+    println!("{} triangles, grid {:?} ({} voxels), {} threads", mesh.num_triangles(), grid.shape, grid.voxels(), rayon::current_num_threads());
+    let _ = mesh.topology();
+
+    let (t_labels, truth) = best_of(|| rasterise_labels(&mesh, &grid).expect("rasterise"));
+    let (t_membrane, membrane) = best_of(|| membrane_image(&mesh, &grid, &MembraneSpec::default()).expect("membrane"));
+    let optics = OpticsSpec::default();
+    let (t_blur, blurred) = best_of(|| {
+        let mut im = membrane.clone();
+        gaussian_blur(&mut im, optics.psf_sigma, optics.memory_limit).expect("blur");
+        im
+    });
+    let (t_noise, stack) = best_of(|| {
+        let mut im = blurred.clone();
+        add_noise(&mut im, &optics).expect("noise");
+        to_u16(&im)
+    });
+    let (t_segment, labels) = best_of(|| segment(&stack, &SegmentSpec::default()).expect("segment"));
+
+    // Sanity: cells found and their overlap with the truth.
+    let cells = truth.label_counts_simple();
+    let mut worst = 1.0f64;
+    for &(cell, size) in cells.iter().filter(|(l, _)| *l != 0) {
+        let mut hits = std::collections::BTreeMap::<u32, usize>::new();
+        for (&a, &b) in truth.data.iter().zip(&labels.data) {
+            if a == cell {
+                *hits.entry(b).or_default() += 1;
+            }
+        }
+        let (&best, &common) = hits.iter().max_by_key(|(_, c)| **c).expect("cell present");
+        let predicted = labels.data.iter().filter(|&&l| l == best).count();
+        worst = worst.min(2.0 * common as f64 / (size + predicted) as f64);
+    }
+    let stages = [
+        ("rasterise labels", t_labels),
+        ("membrane image", t_membrane),
+        ("PSF blur (FFT)", t_blur),
+        ("noise + u16", t_noise),
+        ("segment", t_segment),
+    ];
+    println!("{:18} {:>8} {:>8}", "stage", "wall s", "cpu s");
+    for (name, (wall, cpu)) in stages {
+        println!("{name:18} {wall:8.3} {cpu:8.3}");
+    }
+    let wall: f64 = stages.iter().map(|s| s.1.0).sum();
+    let cpu: f64 = stages.iter().map(|s| s.1.1).sum();
+    println!("{:18} {wall:8.3} {cpu:8.3}   (target ≤ 3 s wall on 2 idle cores ≈ cpu/2 when parallel)", "total");
+    println!("{} true cells, worst Dice {worst:.4}", cells.len() - 1);
+}
+
+trait Counts {
+    fn label_counts_simple(&self) -> Vec<(u32, usize)>;
+}
+
+impl Counts for mechatlas::image::LabelImage {
+    fn label_counts_simple(&self) -> Vec<(u32, usize)> {
+        let mut map = std::collections::BTreeMap::<u32, usize>::new();
+        for &l in &self.data {
+            *map.entry(l).or_default() += 1;
+        }
+        map.into_iter().collect()
+    }
+}
