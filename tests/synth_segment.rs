@@ -118,3 +118,29 @@ fn known_centre_seeds_keep_the_given_labels() {
         assert!(dice[&cell] >= 0.95, "cell {cell}: Dice {}", dice[&cell]);
     }
 }
+
+#[test]
+fn stacks_round_trip_through_files() {
+    let mesh = Doublet::symmetric(8.0, 3.0).mesh(32);
+    let grid = Grid::fit(&mesh, &GridSpec { spacing: [1.5, 1.0, 0.75], margin: 6.0, ..Default::default() }).unwrap();
+    let truth = rasterise_labels(&mesh, &grid).unwrap();
+    let mut image = membrane_image(&mesh, &grid, &MembraneSpec::for_spacing(grid.spacing)).unwrap();
+    apply_optics(&mut image, &OpticsSpec::default()).unwrap();
+    let stack = to_u16(&image);
+    let dir = std::env::temp_dir().join(format!("mechatlas_synth_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (image_path, labels_path) = (dir.join("image.tif"), dir.join("labels.tif"));
+    write_u16_stack(&image_path, &stack).unwrap();
+    write_label_image(&labels_path, &truth).unwrap();
+    let back = read_membrane_stack(&image_path, None).unwrap();
+    assert_eq!(back.shape, stack.shape);
+    assert!(back.data.iter().zip(&stack.data).all(|(&a, &b)| a == b as u32));
+    for a in 0..3 {
+        assert!((back.spacing[a] - stack.spacing[a]).abs() < 1e-6 * stack.spacing[a], "{:?} vs {:?}", back.spacing, stack.spacing);
+    }
+    let labels_back = mechatlas::image::read_labels(&labels_path, None).unwrap();
+    assert_eq!(labels_back.data, truth.data);
+    // Segmenting the file gives the same labels as segmenting the stack in memory.
+    assert_eq!(segment(&back, &SegmentSpec::default()).unwrap().data, segment(&stack, &SegmentSpec::default()).unwrap().data);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

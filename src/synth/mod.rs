@@ -25,6 +25,7 @@
 //! # Ok(()) }
 //! ```
 
+pub mod io;
 pub mod lines;
 pub mod optics;
 pub mod rasterise;
@@ -33,6 +34,7 @@ pub mod segment;
 
 use crate::mesh::MultiMaterialMesh;
 
+pub use io::{read_membrane_stack, write_label_image, write_u16_stack};
 pub use optics::{OpticsSpec, add_noise, apply_optics, gaussian_blur, to_u16};
 pub use rasterise::{MembraneSpec, RasterReport, membrane_image, rasterise_labels, rasterise_labels_with_report};
 pub use segment::{SeedRule, SegmentSpec, Threshold, segment};
@@ -67,6 +69,8 @@ pub enum SynthError {
     SeedOutsideImage { index: usize, position: [f64; 3], extent: [f64; 3] },
     #[error("seed {index} has label {label}; seed labels must be ≥ 1 (0 is the exterior) and distinct")]
     InvalidSeedLabel { index: usize, label: u32 },
+    #[error("image file: {message}")]
+    Io { message: String },
     #[error("no cell was found: the threshold {threshold} leaves no interior region with a distance-transform peak ≥ {min_radius} (min_seed_radius); lower min_seed_radius or choose another threshold")]
     NoCells { threshold: f64, min_radius: f64 },
 }
