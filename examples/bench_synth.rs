@@ -1,11 +1,11 @@
 //! Benchmark of synthetic microscopy (issue 8): rasterise + membrane + blur + noise + segment a
 //! 256³ volume holding eight cells (four doublets), reporting each stage. Run with
-//! `cargo run --release --example bench_synth [n]` (n = edge of the cube, default 256).
+//! `cargo run --release --example bench_synth [n] [segments]` (n = edge of the cube, default 256;
+//! segments around each junction circle, default 192: triangle edges of about 1.2 voxels).
 //! The machine is shared: each stage is the best of `RUNS` runs.
 
 use mechatlas::mesh::MultiMaterialMesh;
 use mechatlas::mesh::builders::{Cap, Doublet};
-use mechatlas::synth::segment::cpu_seconds;
 use mechatlas::synth::*;
 use std::time::Instant;
 
@@ -29,12 +29,12 @@ fn best_of<T>(mut f: impl FnMut() -> T) -> ((f64, f64), T) {
 }
 
 /// Four doublets along x, arranged 2 × 2 in (y, z), scaled to fill a cube of edge `n`.
-fn scene(n: f64) -> MultiMaterialMesh {
+fn scene(n: f64, segments: usize) -> MultiMaterialMesh {
     let s = n / 256.0;
     let doublet = Doublet { r: 36.0 * s, outer_1: Cap { sagitta: -100.0 * s }, outer_2: Cap { sagitta: 105.0 * s }, interface: Cap { sagitta: 8.0 * s } };
     let (mut v, mut t, mut m) = (Vec::new(), Vec::new(), Vec::new());
     for (q, (dy, dz)) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)].into_iter().enumerate() {
-        let (vq, tq, mq) = doublet.mesh(192).into_parts();
+        let (vq, tq, mq) = doublet.mesh(segments).into_parts();
         let base = v.len() as u32;
         v.extend(vq.iter().map(|p| [p[0] + (q as f64 - 1.5) * 3.0 * s, p[1] + dy * 60.0 * s, p[2] + dz * 60.0 * s]));
         t.extend(tq.iter().map(|tri| tri.map(|i| i + base)));
@@ -45,7 +45,8 @@ fn scene(n: f64) -> MultiMaterialMesh {
 
 fn main() {
     let n: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(256);
-    let mesh = scene(n as f64);
+    let segments: usize = std::env::args().nth(2).and_then(|s| s.parse().ok()).unwrap_or(192);
+    let mesh = scene(n as f64, segments);
     // Exactly n³ voxels centred on the scene.
     let half = (n as f64 - 1.0) / 2.0;
     let grid = Grid { shape: [n; 3], spacing: [1.0; 3], origin: [-half; 3], memory_limit: DEFAULT_MEMORY_LIMIT };
@@ -111,3 +112,15 @@ impl Counts for mechatlas::image::LabelImage {
         map.into_iter().collect()
     }
 }
+
+/// CPU time of this process (user + system, seconds) from `/proc/self/stat`, for the
+/// stage table; 0 where unavailable.
+fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else { return 0.0 };
+    // Fields after the parenthesised command name; utime and stime are the 12th and 13th.
+    let Some(rest) = stat.rsplit(')').next() else { return 0.0 };
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    (ticks(11) + ticks(12)) / 100.0
+}
+

@@ -144,3 +144,23 @@ fn stacks_round_trip_through_files() {
     assert_eq!(segment(&back, &SegmentSpec::default()).unwrap().data, segment(&stack, &SegmentSpec::default()).unwrap().data);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The whole road — labels, membrane, blur, noise, segmentation — gives bit-identical results on
+/// one thread and on several.
+#[test]
+fn results_do_not_depend_on_thread_count() {
+    let mesh = Doublet { r: 9.0, outer_1: Cap { sagitta: -12.0 }, outer_2: Cap { sagitta: 13.0 }, interface: Cap { sagitta: 2.0 } }.mesh(40);
+    let run = || {
+        let grid = Grid::fit(&mesh, &GridSpec { spacing: [1.2, 1.0, 0.9], ..Default::default() }).unwrap();
+        let truth = rasterise_labels(&mesh, &grid).unwrap();
+        let mut image = membrane_image(&mesh, &grid, &MembraneSpec::for_spacing(grid.spacing)).unwrap();
+        apply_optics(&mut image, &OpticsSpec { seed: 3, ..Default::default() }).unwrap();
+        let labels = segment(&image, &SegmentSpec::default()).unwrap();
+        (truth, image, labels)
+    };
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(run);
+    let four = rayon::ThreadPoolBuilder::new().num_threads(4).build().unwrap().install(run);
+    assert_eq!(one.0, four.0);
+    assert!(one.1.data.iter().zip(&four.1.data).all(|(a, b)| a.to_bits() == b.to_bits()));
+    assert_eq!(one.2, four.2);
+}

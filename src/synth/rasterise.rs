@@ -309,6 +309,98 @@ impl TriangleBounds {
     }
 }
 
+/// A triangle in its own orthonormal frame — origin at vertex `a`, `e1` along `ab`, `e2` in the
+/// plane towards `c`, `n` normal — for fast point distances: `d² = h² + d₂²`, `h` the height
+/// above the plane and `d₂` the in-plane distance to the 2D triangle `(0,0), (b,0), (c_u,c_v)`,
+/// `c_v > 0`. Degenerate triangles fall back to [`point_triangle_distance2`].
+struct TriangleFrame {
+    a: [f64; 3],
+    e1: [f64; 3],
+    e2: [f64; 3],
+    n: [f64; 3],
+    b: f64,
+    c: [f64; 2],
+    /// Per edge (ab, bc, ca): start, direction, 1/|direction|².
+    edges: [([f64; 2], [f64; 2], f64); 3],
+    degenerate: Option<[[f64; 3]; 3]>,
+}
+
+impl TriangleFrame {
+    fn new(t: &[[f64; 3]; 3]) -> Self {
+        let sub = |u: [f64; 3], v: [f64; 3]| [u[0] - v[0], u[1] - v[1], u[2] - v[2]];
+        let dot = |u: [f64; 3], v: [f64; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+        let [a, b, c] = *t;
+        let ab = sub(b, a);
+        let ac = sub(c, a);
+        let n = [ab[1] * ac[2] - ab[2] * ac[1], ab[2] * ac[0] - ab[0] * ac[2], ab[0] * ac[1] - ab[1] * ac[0]];
+        let (lab, ln) = (dot(ab, ab).sqrt(), dot(n, n).sqrt());
+        let longest = dot(ab, ab).max(dot(ac, ac)).max(dot(sub(c, b), sub(c, b)));
+        let mut frame = Self {
+            a,
+            e1: [0.0; 3],
+            e2: [0.0; 3],
+            n: [0.0; 3],
+            b: 0.0,
+            c: [0.0; 2],
+            edges: [([0.0; 2], [0.0; 2], 0.0); 3],
+            degenerate: None,
+        };
+        if !(ln > 1e-12 * longest && lab > 0.0) {
+            frame.degenerate = Some(*t);
+            return frame;
+        }
+        let e1 = ab.map(|v| v / lab);
+        let nn = n.map(|v| v / ln);
+        let e2 = [nn[1] * e1[2] - nn[2] * e1[1], nn[2] * e1[0] - nn[0] * e1[2], nn[0] * e1[1] - nn[1] * e1[0]];
+        let cc = [dot(ac, e1), dot(ac, e2)];
+        let pts = [[0.0, 0.0], [lab, 0.0], cc];
+        for e in 0..3 {
+            let (p, q) = (pts[e], pts[(e + 1) % 3]);
+            let d = [q[0] - p[0], q[1] - p[1]];
+            frame.edges[e] = (p, d, 1.0 / (d[0] * d[0] + d[1] * d[1]));
+        }
+        frame.e1 = e1;
+        frame.e2 = e2;
+        frame.n = nn;
+        frame.b = lab;
+        frame.c = cc;
+        frame
+    }
+
+    /// Lowers `best` (a squared distance) to the squared distance from `p` when that is smaller.
+    #[inline]
+    fn improve(&self, p: [f64; 3], best: &mut f64) {
+        if let Some(t) = &self.degenerate {
+            *best = best.min(point_triangle_distance2(p, t));
+            return;
+        }
+        let q = [p[0] - self.a[0], p[1] - self.a[1], p[2] - self.a[2]];
+        let h = q[0] * self.n[0] + q[1] * self.n[1] + q[2] * self.n[2];
+        let h2 = h * h;
+        if h2 >= *best {
+            return;
+        }
+        let u = q[0] * self.e1[0] + q[1] * self.e1[1] + q[2] * self.e1[2];
+        let v = q[0] * self.e2[0] + q[1] * self.e2[1] + q[2] * self.e2[2];
+        // Counter-clockwise 2D triangle: outside an edge where its edge function is negative.
+        let mut d2 = f64::INFINITY;
+        let mut inside = true;
+        for &(s, d, inv) in &self.edges {
+            let (ru, rv) = (u - s[0], v - s[1]);
+            if d[0] * rv - d[1] * ru < 0.0 {
+                inside = false;
+                let t = ((ru * d[0] + rv * d[1]) * inv).clamp(0.0, 1.0);
+                let (eu, ev) = (ru - t * d[0], rv - t * d[1]);
+                d2 = d2.min(eu * eu + ev * ev);
+            }
+        }
+        let total = if inside { h2 } else { h2 + d2 };
+        if total < *best {
+            *best = total;
+        }
+    }
+}
+
 /// Parameters of the membrane signal image.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MembraneSpec {
@@ -367,6 +459,7 @@ pub fn membrane_image(mesh: &MultiMaterialMesh, grid: &Grid, spec: &MembraneSpec
         mesh.vertices().iter().map(|p| [p[0] - grid.origin[0], p[1] - grid.origin[1], p[2] - grid.origin[2]]).collect();
     let tris: Vec<[[f64; 3]; 3]> = mesh.triangles().iter().map(|t| t.map(|v| verts[v as usize])).collect();
     let bounds: Vec<TriangleBounds> = tris.iter().map(TriangleBounds::new).collect();
+    let frames: Vec<TriangleFrame> = tris.iter().map(TriangleFrame::new).collect();
     let buckets = SliceBuckets::build(nz, tris.len(), |t| {
         let b = &bounds[t];
         ((b.centre[2] - b.radius - band) / sz, (b.centre[2] + b.radius + band) / sz)
@@ -394,7 +487,7 @@ pub fn membrane_image(mesh: &MultiMaterialMesh, grid: &Grid, spec: &MembraneSpec
                 if !(j0 <= j1) {
                     continue;
                 }
-                let tri = &tris[t as usize];
+                let frame = &frames[t as usize];
                 for j in j0 as usize..=j1 as usize {
                     let y = j as f64 * sy;
                     let dy = y - b.centre[1];
@@ -420,10 +513,7 @@ pub fn membrane_image(mesh: &MultiMaterialMesh, grid: &Grid, spec: &MembraneSpec
                     }
                     let row = &mut d2[j * nx..(j + 1) * nx];
                     for k in k0 as usize..=k1 as usize {
-                        let dist2 = point_triangle_distance2([k as f64 * sx, y, z], tri);
-                        if dist2 < row[k] {
-                            row[k] = dist2;
-                        }
+                        frame.improve([k as f64 * sx, y, z], &mut row[k]);
                     }
                 }
             }

@@ -5,9 +5,21 @@
 //! Streams are SplitMix64 (Steele, Lea & Flood 2014): state `s₀ = mix(seed ⊕ mix(index))`, then
 //! `sₙ₊₁ = sₙ + γ` (γ = 0x9E3779B97F4A7C15) and output `mix(sₙ₊₁)` with the MurmurHash3-style
 //! finaliser. Poisson variates use inversion (sequential search of the CDF) for means below 10
-//! and Hörmann's PTRS transformed rejection (1993) above; normal variates use Box–Muller.
+//! and Hörmann's PTRS transformed rejection (1993) above; normal variates use Marsaglia's polar
+//! method.
 
 const GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
+
+/// `1/k` for `k = 0..=100` (entry 0 unused): the inversion loop multiplies instead of dividing.
+const RECIPROCALS: [f64; 101] = {
+    let mut t = [0.0; 101];
+    let mut k = 1;
+    while k <= 100 {
+        t[k] = 1.0 / k as f64;
+        k += 1;
+    }
+    t
+};
 
 #[inline]
 fn mix(mut z: u64) -> u64 {
@@ -42,11 +54,17 @@ impl CounterRng {
         ((self.next_u64() >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64)
     }
 
-    /// Standard normal variate (Box–Muller, cosine branch).
+    /// Standard normal variate (Marsaglia's polar form of Box–Muller: a uniform point of the
+    /// unit disc, `u·√(−2 ln s / s)` with `s = u² + v²`; one of the pair is used).
     pub fn normal(&mut self) -> f64 {
-        let u1 = self.uniform();
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+        loop {
+            let u = 2.0 * self.uniform() - 1.0;
+            let v = 2.0 * self.uniform() - 1.0;
+            let s = u * u + v * v;
+            if s > 0.0 && s < 1.0 {
+                return u * (-2.0 * s.ln() / s).sqrt();
+            }
+        }
     }
 
     /// Poisson variate of mean `lambda` (≥ 0, finite; 0 returns 0).
@@ -67,7 +85,7 @@ impl CounterRng {
             // rounding of the accumulated CDF.
             while u > cdf && k < 100 {
                 k += 1;
-                p *= lambda / k as f64;
+                p *= lambda * RECIPROCALS[k as usize];
                 cdf += p;
             }
             return k;

@@ -140,15 +140,6 @@ where
         }
     };
 
-    let probe = std::env::var_os("MECHATLAS_SYNTH_PROFILE").is_some();
-    let mut clock = (std::time::Instant::now(), cpu_seconds());
-    let mut lap = |what: &str| {
-        if probe {
-            let cpu = cpu_seconds();
-            eprintln!("  segment/{what}: wall {:.3} s, cpu {:.3} s", clock.0.elapsed().as_secs_f64(), cpu - clock.1);
-            clock = (std::time::Instant::now(), cpu);
-        }
-    };
     let mut value: Vec<f32> = image.data.par_iter().map(|&v| v.into() as f32).collect();
     if let Some(index) = value.iter().position(|v| !v.is_finite()) {
         return Err(SynthError::NonFiniteIntensity { index });
@@ -156,7 +147,6 @@ where
     if spec.smoothing > 0.0 {
         smooth(&mut value, shape, spec.smoothing);
     }
-    lap("smoothing");
     let t = threshold(&value, &spec.threshold)?;
     let (lo, hi) = min_max(&value);
     // Work on a copy padded by one voxel of sentinels on every side: neighbours are then plain
@@ -165,9 +155,7 @@ where
     let membrane: Vec<bool> = grid.pad(&value.par_iter().map(|&v| v as f64 > t).collect::<Vec<bool>>(), true);
     let value = grid.pad(&value, 0.0);
     let mut labels = grid.pad(&vec![UNSET; image.data.len()], BORDER);
-    lap("threshold");
     flood_exterior(&grid, &membrane, &mut labels);
-    lap("exterior");
     match &spec.seeds {
         SeedRule::DistanceMaxima { .. } => {
             let seeds = distance_seeds(&grid, &membrane, &mut labels, image.spacing, min_dynamic, min_radius);
@@ -182,23 +170,10 @@ where
             }
         }
     }
-    lap("seeds");
     watershed(&grid, &value, lo, hi, &mut labels);
-    lap("watershed");
     let labels: Vec<Label> = grid.crop(&labels).into_iter().map(|l| if l == UNSET { 0 } else { l }).collect();
     let dims = if shape[0] == 1 { 2 } else { 3 };
     Ok(LabelImage { data: labels, shape, spacing: image.spacing, dims })
-}
-
-/// CPU time of this process (user + system, seconds) from `/proc/self/stat`, for the
-/// `MECHATLAS_SYNTH_PROFILE` probes; 0 where unavailable.
-pub fn cpu_seconds() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else { return 0.0 };
-    // Fields after the parenthesised command name; utime and stime are the 12th and 13th.
-    let Some(rest) = stat.rsplit(')').next() else { return 0.0 };
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
-    (ticks(11) + ticks(12)) / 100.0
 }
 
 /// Sentinel label of the padding voxels.
@@ -513,9 +488,6 @@ fn distance_seeds(
     let mut dist: Vec<f32> = (0..grid.len).into_par_iter().map(|v| if interior(v) { f32::INFINITY } else { 0.0 }).collect();
     squared_edt(&mut dist, grid.shape(), spacing);
     dist.par_iter_mut().for_each(|d| *d = d.sqrt());
-    if std::env::var_os("MECHATLAS_SYNTH_PROFILE").is_some() {
-        eprintln!("    seeds/edt done at cpu {:.3}", cpu_seconds());
-    }
 
     let quantum = spacing.iter().cloned().fold(f64::INFINITY, f64::min) / 16.0;
     let level_of = |d: f32| (d as f64 / quantum) as usize;
@@ -538,9 +510,6 @@ fn distance_seeds(
         }
     }
 
-    if std::env::var_os("MECHATLAS_SYNTH_PROFILE").is_some() {
-        eprintln!("    seeds/order done at cpu {:.3}", cpu_seconds());
-    }
     const NONE: u32 = u32::MAX;
     let mut basin = vec![NONE; grid.len];
     let mut parent: Vec<u32> = Vec::new();
@@ -590,9 +559,6 @@ fn distance_seeds(
         // Quantised order may visit a slightly higher voxel after its basin started.
         peak[best as usize] = peak[best as usize].max(level);
         basin[v] = best;
-    }
-    if std::env::var_os("MECHATLAS_SYNTH_PROFILE").is_some() {
-        eprintln!("    seeds/flood done at cpu {:.3}", cpu_seconds());
     }
     // Number the surviving basins in raster order of their first voxel.
     let mut number = vec![0 as Label; parent.len()];
