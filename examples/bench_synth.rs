@@ -31,7 +31,12 @@ fn best_of<T>(mut f: impl FnMut() -> T) -> ((f64, f64), T) {
 /// Four doublets along x, arranged 2 × 2 in (y, z), scaled to fill a cube of edge `n`.
 fn scene(n: f64, segments: usize) -> MultiMaterialMesh {
     let s = n / 256.0;
-    let doublet = Doublet { r: 36.0 * s, outer_1: Cap { sagitta: -100.0 * s }, outer_2: Cap { sagitta: 105.0 * s }, interface: Cap { sagitta: 8.0 * s } };
+    let doublet = Doublet {
+        r: 36.0 * s,
+        outer_1: Cap { sagitta: -100.0 * s },
+        outer_2: Cap { sagitta: 105.0 * s },
+        interface: Cap { sagitta: 8.0 * s },
+    };
     let (mut v, mut t, mut m) = (Vec::new(), Vec::new(), Vec::new());
     for (q, (dy, dz)) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)].into_iter().enumerate() {
         let (vq, tq, mq) = doublet.mesh(segments).into_parts();
@@ -50,7 +55,13 @@ fn main() {
     // Exactly n³ voxels centred on the scene.
     let half = (n as f64 - 1.0) / 2.0;
     let grid = Grid { shape: [n; 3], spacing: [1.0; 3], origin: [-half; 3], memory_limit: DEFAULT_MEMORY_LIMIT };
-    println!("{} triangles, grid {:?} ({} voxels), {} threads", mesh.num_triangles(), grid.shape, grid.voxels(), rayon::current_num_threads());
+    println!(
+        "{} triangles, grid {:?} ({} voxels), {} threads",
+        mesh.num_triangles(),
+        grid.shape,
+        grid.voxels(),
+        rayon::current_num_threads()
+    );
     let _ = mesh.topology();
 
     let (t_labels, truth) = best_of(|| rasterise_labels(&mesh, &grid).expect("rasterise"));
@@ -123,4 +134,3 @@ fn cpu_seconds() -> f64 {
     let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
     (ticks(11) + ticks(12)) / 100.0
 }
-

@@ -24,7 +24,8 @@ fn winding(p: [f64; 3], x: &[[f64; 3]], tris: &[[u32; 3]]) -> f64 {
         let la = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
         let lb = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
         let lc = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
-        let det = a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0]);
+        let det = a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+            + a[2] * (b[0] * c[1] - b[1] * c[0]);
         let dot = |u: [f64; 3], v: [f64; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
         let den = la * lb * lc + dot(a, b) * lc + dot(a, c) * lb + dot(b, c) * la;
         total += 2.0 * det.atan2(den);
@@ -130,7 +131,12 @@ fn every_voxel_agrees_with_winding_numbers() {
     }
     // A doublet: three interfaces and a junction circle; the junction plane x = 0 is on the
     // lattice.
-    let doublet = Doublet { r: 6.0, outer_1: Cap { sagitta: -7.0 }, outer_2: Cap { sagitta: 8.0 }, interface: Cap { sagitta: 2.0 } };
+    let doublet = Doublet {
+        r: 6.0,
+        outer_1: Cap { sagitta: -7.0 },
+        outer_2: Cap { sagitta: 8.0 },
+        interface: Cap { sagitta: 2.0 },
+    };
     let mesh = doublet.mesh(24);
     for spacing in [[1.0, 1.0, 1.0], [0.9, 0.6, 0.8]] {
         let grid = Grid::fit(&mesh, &GridSpec { spacing, margin: 1.0, ..Default::default() }).unwrap();
@@ -140,7 +146,12 @@ fn every_voxel_agrees_with_winding_numbers() {
 
 #[test]
 fn doublet_labels_and_volumes() {
-    let doublet = Doublet { r: 16.0, outer_1: Cap { sagitta: -22.0 }, outer_2: Cap { sagitta: 26.0 }, interface: Cap { sagitta: 5.0 } };
+    let doublet = Doublet {
+        r: 16.0,
+        outer_1: Cap { sagitta: -22.0 },
+        outer_2: Cap { sagitta: 26.0 },
+        interface: Cap { sagitta: 5.0 },
+    };
     let (v1, v2) = doublet.volumes();
     let mesh = doublet.mesh(96);
     let grid = Grid::fit(&mesh, &GridSpec { margin: 3.0, ..Default::default() }).unwrap();
@@ -227,7 +238,9 @@ fn direct_blur(data: &[f32], shape: [usize; 3], spacing: [f64; 3], sigma: [f64; 
                             if kk < 0 || kk >= nx {
                                 continue;
                             }
-                            s += wzy * kernels[2][(c + radius[2]) as usize] * data[((ii * ny + jj) * nx + kk) as usize] as f64;
+                            s += wzy
+                                * kernels[2][(c + radius[2]) as usize]
+                                * data[((ii * ny + jj) * nx + kk) as usize] as f64;
                         }
                     }
                 }
@@ -246,10 +259,9 @@ fn fft_blur_equals_direct_convolution() {
         (state >> 40) as f32 / (1u64 << 24) as f32
     };
     // The second case has an axis shorter than the kernel radius (padding against wrap).
-    for (shape, spacing, sigma) in [
-        ([9usize, 14, 11], [1.5, 1.0, 0.8], [2.0, 1.3, 0.9]),
-        ([3, 16, 5], [1.0, 1.0, 1.0], [2.5, 0.4, 1.7]),
-    ] {
+    for (shape, spacing, sigma) in
+        [([9usize, 14, 11], [1.5, 1.0, 0.8], [2.0, 1.3, 0.9]), ([3, 16, 5], [1.0, 1.0, 1.0], [2.5, 0.4, 1.7])]
+    {
         let n = shape.iter().product();
         let mut data: Vec<f32> = (0..n).map(|_| rnd()).collect();
         // A bright point near a corner, to catch any circular wrap.
@@ -268,7 +280,8 @@ fn noise_is_deterministic_and_has_the_right_moments() {
     let shape = [20, 50, 60];
     let n: usize = shape.iter().product();
     let image = Image3::new(vec![1.0f32; n], shape, [1.0; 3]).unwrap();
-    let spec = OpticsSpec { photons: 40.0, background: 3.0, read_noise: 2.5, offset: 100.0, seed: 9, ..Default::default() };
+    let spec =
+        OpticsSpec { photons: 40.0, background: 3.0, read_noise: 2.5, offset: 100.0, seed: 9, ..Default::default() };
     let noisy = |seed: u64| {
         let mut im = image.clone();
         add_noise(&mut im, &OpticsSpec { seed, ..spec.clone() }).unwrap();
@@ -313,8 +326,14 @@ fn bad_inputs_are_refused() {
     assert!(err.to_string().contains("would need"));
     let err = Grid::fit(&mesh, &GridSpec { spacing: [1.0; 3], memory_limit: 1000, ..Default::default() }).unwrap_err();
     assert!(matches!(err, SynthError::TooLarge { .. }));
-    assert!(matches!(Grid::fit(&mesh, &GridSpec { spacing: [0.0, 1.0, 1.0], ..Default::default() }), Err(SynthError::InvalidSpacing { .. })));
-    assert!(matches!(Grid::fit(&mesh, &GridSpec { margin: -1.0, ..Default::default() }), Err(SynthError::InvalidParameter { .. })));
+    assert!(matches!(
+        Grid::fit(&mesh, &GridSpec { spacing: [0.0, 1.0, 1.0], ..Default::default() }),
+        Err(SynthError::InvalidSpacing { .. })
+    ));
+    assert!(matches!(
+        Grid::fit(&mesh, &GridSpec { margin: -1.0, ..Default::default() }),
+        Err(SynthError::InvalidParameter { .. })
+    ));
 
     // An open mesh: the sphere without one triangle.
     let (v, mut t, mut m) = icosphere([0.0; 3], 5.0, 2, 1).into_parts();

@@ -86,7 +86,12 @@ fn doublet_is_recovered() {
 
 #[test]
 fn four_cells_anisotropic_are_recovered() {
-    let a = Doublet { r: 16.0, outer_1: Cap { sagitta: -22.0 }, outer_2: Cap { sagitta: 26.0 }, interface: Cap { sagitta: 5.0 } };
+    let a = Doublet {
+        r: 16.0,
+        outer_1: Cap { sagitta: -22.0 },
+        outer_2: Cap { sagitta: 26.0 },
+        interface: Cap { sagitta: 5.0 },
+    };
     let b = Doublet::symmetric(18.0, 6.0);
     let mesh = two_doublets(a, b, 8.0);
     let (truth, labels) = synth_and_segment(&mesh, [1.5, 1.0, 1.0], 7);
@@ -108,7 +113,8 @@ fn known_centre_seeds_keep_the_given_labels() {
     apply_optics(&mut image, &OpticsSpec::default()).unwrap();
     // Cell centres in the image frame: mesh point − grid origin.
     let centre = |x: f64| [x - grid.origin[0], -grid.origin[1], -grid.origin[2]];
-    let spec = SegmentSpec { seeds: SeedRule::Points(vec![(1, centre(-10.0)), (2, centre(10.0))]), ..Default::default() };
+    let spec =
+        SegmentSpec { seeds: SeedRule::Points(vec![(1, centre(-10.0)), (2, centre(10.0))]), ..Default::default() };
     let labels = segment(&image, &spec).unwrap();
     let dice = dice_per_cell(&truth, &labels);
     for cell in [1, 2] {
@@ -136,12 +142,20 @@ fn stacks_round_trip_through_files() {
     assert_eq!(back.shape, stack.shape);
     assert!(back.data.iter().zip(&stack.data).all(|(&a, &b)| a == b as u32));
     for a in 0..3 {
-        assert!((back.spacing[a] - stack.spacing[a]).abs() < 1e-6 * stack.spacing[a], "{:?} vs {:?}", back.spacing, stack.spacing);
+        assert!(
+            (back.spacing[a] - stack.spacing[a]).abs() < 1e-6 * stack.spacing[a],
+            "{:?} vs {:?}",
+            back.spacing,
+            stack.spacing
+        );
     }
     let labels_back = mechatlas::image::read_labels(&labels_path, None).unwrap();
     assert_eq!(labels_back.data, truth.data);
     // Segmenting the file gives the same labels as segmenting the stack in memory.
-    assert_eq!(segment(&back, &SegmentSpec::default()).unwrap().data, segment(&stack, &SegmentSpec::default()).unwrap().data);
+    assert_eq!(
+        segment(&back, &SegmentSpec::default()).unwrap().data,
+        segment(&stack, &SegmentSpec::default()).unwrap().data
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -149,7 +163,13 @@ fn stacks_round_trip_through_files() {
 /// one thread and on several.
 #[test]
 fn results_do_not_depend_on_thread_count() {
-    let mesh = Doublet { r: 9.0, outer_1: Cap { sagitta: -12.0 }, outer_2: Cap { sagitta: 13.0 }, interface: Cap { sagitta: 2.0 } }.mesh(40);
+    let mesh = Doublet {
+        r: 9.0,
+        outer_1: Cap { sagitta: -12.0 },
+        outer_2: Cap { sagitta: 13.0 },
+        interface: Cap { sagitta: 2.0 },
+    }
+    .mesh(40);
     let run = || {
         let grid = Grid::fit(&mesh, &GridSpec { spacing: [1.2, 1.0, 0.9], ..Default::default() }).unwrap();
         let truth = rasterise_labels(&mesh, &grid).unwrap();

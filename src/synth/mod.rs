@@ -12,6 +12,37 @@
 //! `origin` is a multiple of the spacing on each axis, so voxel centres of grids fitted to
 //! different meshes with the same spacing lie on one common lattice.
 //!
+//! CLI mapping (for `src/main.rs`; every default is the library default):
+//!
+//! `mechatlas synth FOAM.vtp -o IMAGE.tif --labels LABELS.tif [options]`
+//! | flag | field | default | meaning |
+//! |---|---|---|---|
+//! | `--spacing Z,Y,X` | [`GridSpec::spacing`] | `1,1,1` | voxel size, physical units of the mesh |
+//! | `--margin M` | [`GridSpec::margin`] | `10` | empty space around the mesh's bounding box |
+//! | `--membrane-thickness T` | [`MembraneSpec::thickness`] | 1.5 × largest spacing | FWHM of the membrane cross-section |
+//! | `--psf-sigma Z,Y,X` | [`OpticsSpec::psf_sigma`] | `2,1,1` | Gaussian PSF σ per axis, physical units (> 0) |
+//! | `--photons N` | [`OpticsSpec::photons`] | `200` | expected photons at the brightest voxel |
+//! | `--background B` | [`OpticsSpec::background`] | `5` | expected background photons per voxel |
+//! | `--read-noise S` | [`OpticsSpec::read_noise`] | `2` | σ of the Gaussian read noise, camera units |
+//! | `--offset O` | [`OpticsSpec::offset`] | `100` | camera baseline |
+//! | `--seed S` | [`OpticsSpec::seed`] | `0` | noise seed (same seed ⇒ same image) |
+//!
+//! It runs `Grid::fit` → [`rasterise_labels`] (written to `--labels` by [`write_label_image`]) →
+//! [`membrane_image`] → [`apply_optics`] → [`to_u16`] → [`write_u16_stack`] (`-o`). The label
+//! image and the stack share the grid; print `grid.origin` (the mesh point of voxel (0, 0, 0)),
+//! which maps meshes of these images back onto the input mesh.
+//!
+//! `mechatlas segment IMAGE.tif -o LABELS.tif [options]`
+//! | flag | field | default | meaning |
+//! |---|---|---|---|
+//! | `--spacing Z,Y,X` | override of the file's spacing | from metadata | see [`read_membrane_stack`] |
+//! | `--smoothing S` | [`SegmentSpec::smoothing`] | `1` | pre-smoothing σ in voxels (0 = none) |
+//! | `--threshold otsu\|F\|=T` | [`SegmentSpec::threshold`] | Otsu | [`Threshold::Otsu`], fraction `F` of the range, or absolute `T` |
+//! | `--min-dynamic H` | [`SeedRule::DistanceMaxima`] | 2 × largest spacing | basins of the distance transform shallower than `H` merge |
+//! | `--min-seed-radius R` | [`SeedRule::DistanceMaxima`] | 2 × largest spacing | basins whose peak distance is below `R` seed nothing |
+//!
+//! It runs [`read_membrane_stack`] → [`segment`] → [`write_label_image`].
+//!
 //! Typical use (what `mechatlas synth` / `mechatlas segment` run):
 //! ```no_run
 //! # use mechatlas::synth::*;
@@ -22,6 +53,8 @@
 //! apply_optics(&mut image, &OpticsSpec::default())?;
 //! let stack = to_u16(&image); // 16-bit camera counts, spacing kept
 //! let labels = segment(&stack, &SegmentSpec::default())?;
+//! write_u16_stack(std::path::Path::new("image.tif"), &stack)?;
+//! write_label_image(std::path::Path::new("labels.tif"), &truth)?;
 //! # Ok(()) }
 //! ```
 
@@ -47,7 +80,9 @@ pub const DEFAULT_MEMORY_LIMIT: u64 = 8 << 30;
 /// accepted.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum SynthError {
-    #[error("the mesh is not a closed, consistently oriented multimaterial surface ({count} problem(s), first: {first}); rasterisation needs every cell closed and oriented outward (see MultiMaterialMesh::validate)")]
+    #[error(
+        "the mesh is not a closed, consistently oriented multimaterial surface ({count} problem(s), first: {first}); rasterisation needs every cell closed and oriented outward (see MultiMaterialMesh::validate)"
+    )]
     InvalidMesh { count: usize, first: String },
     #[error("the mesh has no triangles; at least one closed cell is required")]
     EmptyMesh,
@@ -57,7 +92,9 @@ pub enum SynthError {
     InvalidPsfSigma { sigma: [f64; 3] },
     #[error("{name} = {value} is invalid; {accepted}")]
     InvalidParameter { name: &'static str, value: f64, accepted: &'static str },
-    #[error("the {what} of shape {shape:?} (z, y, x) would need {bytes} bytes ({gib:.2} GiB), more than the limit of {limit} bytes; use a coarser spacing, a smaller margin, or raise memory_limit")]
+    #[error(
+        "the {what} of shape {shape:?} (z, y, x) would need {bytes} bytes ({gib:.2} GiB), more than the limit of {limit} bytes; use a coarser spacing, a smaller margin, or raise memory_limit"
+    )]
     TooLarge { what: &'static str, shape: [u128; 3], bytes: u128, gib: f64, limit: u64 },
     #[error("image data hold {len} values but shape {shape:?} needs {expected}")]
     ShapeMismatch { len: usize, shape: [usize; 3], expected: u128 },
@@ -65,13 +102,17 @@ pub enum SynthError {
     EmptyImage { shape: [usize; 3] },
     #[error("the image holds a non-finite value at voxel {index}; intensities must be finite numbers")]
     NonFiniteIntensity { index: usize },
-    #[error("seed {index} at {position:?} lies outside the image (physical extent {extent:?}, x, y, z); seed points must lie inside the image")]
+    #[error(
+        "seed {index} at {position:?} lies outside the image (physical extent {extent:?}, x, y, z); seed points must lie inside the image"
+    )]
     SeedOutsideImage { index: usize, position: [f64; 3], extent: [f64; 3] },
     #[error("seed {index} has label {label}; seed labels must be ≥ 1 (0 is the exterior) and distinct")]
     InvalidSeedLabel { index: usize, label: u32 },
     #[error("image file: {message}")]
     Io { message: String },
-    #[error("no cell was found: the threshold {threshold} leaves no interior region with a distance-transform peak ≥ {min_radius} (min_seed_radius); lower min_seed_radius or choose another threshold")]
+    #[error(
+        "no cell was found: the threshold {threshold} leaves no interior region with a distance-transform peak ≥ {min_radius} (min_seed_radius); lower min_seed_radius or choose another threshold"
+    )]
     NoCells { threshold: f64, min_radius: f64 },
 }
 
@@ -214,11 +255,13 @@ impl Grid {
 }
 
 /// Fails with [`SynthError::TooLarge`] when `shape` voxels of `bytes_per_voxel` bytes exceed `limit`.
-pub(crate) fn check_memory(what: &'static str, shape: [u128; 3], bytes_per_voxel: u64, limit: u64) -> Result<(), SynthError> {
-    let bytes = shape
-        .iter()
-        .try_fold(bytes_per_voxel as u128, |acc, &n| acc.checked_mul(n))
-        .unwrap_or(u128::MAX);
+pub(crate) fn check_memory(
+    what: &'static str,
+    shape: [u128; 3],
+    bytes_per_voxel: u64,
+    limit: u64,
+) -> Result<(), SynthError> {
+    let bytes = shape.iter().try_fold(bytes_per_voxel as u128, |acc, &n| acc.checked_mul(n)).unwrap_or(u128::MAX);
     // A usize must also be able to count the voxels.
     let voxels = shape.iter().try_fold(1u128, |acc, &n| acc.checked_mul(n)).unwrap_or(u128::MAX);
     if bytes > limit as u128 || voxels > usize::MAX as u128 / 8 {
@@ -228,9 +271,5 @@ pub(crate) fn check_memory(what: &'static str, shape: [u128; 3], bytes_per_voxel
 }
 
 pub(crate) fn check_spacing(spacing: [f64; 3]) -> Result<(), SynthError> {
-    if spacing.iter().all(|s| s.is_finite() && *s > 0.0) {
-        Ok(())
-    } else {
-        Err(SynthError::InvalidSpacing { spacing })
-    }
+    if spacing.iter().all(|s| s.is_finite() && *s > 0.0) { Ok(()) } else { Err(SynthError::InvalidSpacing { spacing }) }
 }

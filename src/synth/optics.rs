@@ -73,8 +73,18 @@ impl OpticsSpec {
         check_sigma(self.psf_sigma)?;
         let checks: [(&'static str, f64, bool, &'static str); 4] = [
             ("photons", self.photons, self.photons > 0.0, "the photon count must be a finite number > 0"),
-            ("background", self.background, self.background >= 0.0, "the background must be a finite number ≥ 0 (photons)"),
-            ("read noise", self.read_noise, self.read_noise >= 0.0, "the read noise must be a finite number ≥ 0 (camera units)"),
+            (
+                "background",
+                self.background,
+                self.background >= 0.0,
+                "the background must be a finite number ≥ 0 (photons)",
+            ),
+            (
+                "read noise",
+                self.read_noise,
+                self.read_noise >= 0.0,
+                "the read noise must be a finite number ≥ 0 (camera units)",
+            ),
             ("offset", self.offset, self.offset >= 0.0, "the offset must be a finite number ≥ 0 (camera units)"),
         ];
         for (name, value, ok, accepted) in checks {
@@ -87,11 +97,7 @@ impl OpticsSpec {
 }
 
 fn check_sigma(sigma: [f64; 3]) -> Result<(), SynthError> {
-    if sigma.iter().all(|s| s.is_finite() && *s > 0.0) {
-        Ok(())
-    } else {
-        Err(SynthError::InvalidPsfSigma { sigma })
-    }
+    if sigma.iter().all(|s| s.is_finite() && *s > 0.0) { Ok(()) } else { Err(SynthError::InvalidPsfSigma { sigma }) }
 }
 
 /// Blurs `image` by the PSF of `spec.psf_sigma`, then adds noise ([`add_noise`]). The values
@@ -143,14 +149,7 @@ pub fn gaussian_blur(image: &mut Image3<f32>, sigma: [f64; 3], memory_limit: u64
             &mut image.data,
             image.shape,
             axis,
-            || {
-                (
-                    fwd.make_input_vec(),
-                    fwd.make_output_vec(),
-                    fwd.make_scratch_vec(),
-                    inv.make_scratch_vec(),
-                )
-            },
+            || (fwd.make_input_vec(), fwd.make_output_vec(), fwd.make_scratch_vec(), inv.make_scratch_vec()),
             |(buf, freq, scratch_f, scratch_i), line| {
                 buf[..n].copy_from_slice(line);
                 buf[n..].fill(0.0);
@@ -237,7 +236,8 @@ pub fn add_noise(image: &mut Image3<f32>, spec: &OpticsSpec) -> Result<(), Synth
 /// The 16-bit stack of a camera image: each value rounded to the nearest integer and clamped to
 /// `0..=65535`; shape and spacing kept.
 pub fn to_u16(image: &Image3<f32>) -> Image3<u16> {
-    let data = image.data.par_iter().map(|&v| if v.is_nan() { 0 } else { v.round().clamp(0.0, 65535.0) as u16 }).collect();
+    let data =
+        image.data.par_iter().map(|&v| if v.is_nan() { 0 } else { v.round().clamp(0.0, 65535.0) as u16 }).collect();
     Image3 { data, shape: image.shape, spacing: image.spacing }
 }
 

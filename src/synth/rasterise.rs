@@ -64,7 +64,10 @@ pub fn rasterise_labels(mesh: &MultiMaterialMesh, grid: &Grid) -> Result<LabelIm
 }
 
 /// [`rasterise_labels`] with its [`RasterReport`].
-pub fn rasterise_labels_with_report(mesh: &MultiMaterialMesh, grid: &Grid) -> Result<(LabelImage, RasterReport), SynthError> {
+pub fn rasterise_labels_with_report(
+    mesh: &MultiMaterialMesh,
+    grid: &Grid,
+) -> Result<(LabelImage, RasterReport), SynthError> {
     check_closed(mesh)?;
     grid.check_memory("label image", 4)?;
     let [nz, ny, nx] = grid.shape;
@@ -114,7 +117,8 @@ pub fn rasterise_labels_with_report(mesh: &MultiMaterialMesh, grid: &Grid) -> Re
                     crossings.push(Crossing { row: j as u32, x, triangle: t, from, to });
                 }
             }
-            crossings.sort_unstable_by(|a, b| a.row.cmp(&b.row).then(a.x.total_cmp(&b.x)).then(a.triangle.cmp(&b.triangle)));
+            crossings
+                .sort_unstable_by(|a, b| a.row.cmp(&b.row).then(a.x.total_cmp(&b.x)).then(a.triangle.cmp(&b.triangle)));
             let mut report = RasterReport { crossings: crossings.len(), inconsistent_rows: 0 };
             let mut start = 0;
             while start < crossings.len() {

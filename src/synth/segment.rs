@@ -26,6 +26,10 @@
 //!    label of the neighbour that reaches it first. Every voxel ends labelled,
 //!    so cells are expanded until they touch each other or the exterior, and the boundary lies on
 //!    the membrane's intensity ridge — where the interface was.
+//!
+//! Limitations: the exterior is found from the image border, so the aggregate must not touch
+//! the border (keep a margin; a cell cut by the border would be taken for exterior where its
+//! interior reaches the border). A membrane with gaps lets the exterior leak into a cell.
 
 use super::lines::map_lines;
 use super::optics::gaussian_kernel;
@@ -85,7 +89,12 @@ pub struct SegmentSpec {
 
 impl Default for SegmentSpec {
     fn default() -> Self {
-        Self { smoothing: 1.0, threshold: Threshold::Otsu, seeds: SeedRule::default(), memory_limit: super::DEFAULT_MEMORY_LIMIT }
+        Self {
+            smoothing: 1.0,
+            threshold: Threshold::Otsu,
+            seeds: SeedRule::default(),
+            memory_limit: super::DEFAULT_MEMORY_LIMIT,
+        }
     }
 }
 
@@ -272,11 +281,8 @@ fn smooth(value: &mut [f32], shape: [usize; 3], sigma: f64) {
 }
 
 fn check_points(points: &[(Label, [f64; 3])], shape: [usize; 3], spacing: [f64; 3]) -> Result<(), SynthError> {
-    let extent = [
-        (shape[2] - 1) as f64 * spacing[2],
-        (shape[1] - 1) as f64 * spacing[1],
-        (shape[0] - 1) as f64 * spacing[0],
-    ];
+    let extent =
+        [(shape[2] - 1) as f64 * spacing[2], (shape[1] - 1) as f64 * spacing[1], (shape[0] - 1) as f64 * spacing[0]];
     let mut seen = std::collections::HashSet::new();
     for (index, &(label, p)) in points.iter().enumerate() {
         if label == 0 || label == UNSET || !seen.insert(label) {
@@ -376,35 +382,45 @@ pub fn otsu(value: &[f32], lo: f64, hi: f64) -> f64 {
     lo + (best_k + 1) as f64 * width
 }
 
-/// Labels 0 every non-membrane voxel connected (6-neighbourhood) to the image border,
-/// breadth first from the border voxels in index order.
+/// Labels 0 every non-membrane voxel connected (6-neighbourhood) to the image border, by span
+/// filling: runs along x are filled whole, and one seed per run is pushed for the touching runs
+/// of the four neighbouring rows (sequential memory access; the result is a connected component,
+/// independent of the visiting order). The padding is membrane, so runs stop at the border.
 fn flood_exterior(grid: &Padded, membrane: &[bool], labels: &mut [Label]) {
     let [nz, ny, nx] = grid.inner;
-    let mut queue: Vec<usize> = Vec::new();
-    let visit = |v: usize, labels: &mut [Label], queue: &mut Vec<usize>| {
-        if !membrane[v] && labels[v] == UNSET {
-            labels[v] = 0;
-            queue.push(v);
-        }
-    };
+    let open = |v: usize, labels: &[Label]| !membrane[v] && labels[v] == UNSET;
+    let mut stack: Vec<usize> = Vec::new();
     for i in 0..nz {
         for j in 0..ny {
             if i == 0 || j == 0 || i + 1 == nz || j + 1 == ny {
-                for k in 0..nx {
-                    visit(grid.index(i, j, k), labels, &mut queue);
-                }
+                stack.extend((0..nx).map(|k| grid.index(i, j, k)));
             } else {
-                visit(grid.index(i, j, 0), labels, &mut queue);
-                visit(grid.index(i, j, nx - 1), labels, &mut queue);
+                stack.push(grid.index(i, j, 0));
+                stack.push(grid.index(i, j, nx - 1));
             }
         }
     }
-    let mut head = 0;
-    while head < queue.len() {
-        let v = queue[head];
-        head += 1;
-        for w in grid.neighbours(v) {
-            visit(w, labels, &mut queue);
+    while let Some(s) = stack.pop() {
+        if !open(s, labels) {
+            continue;
+        }
+        let (mut a, mut b) = (s, s);
+        while open(a - 1, labels) {
+            a -= 1;
+        }
+        while open(b + 1, labels) {
+            b += 1;
+        }
+        labels[a..=b].fill(0);
+        for offset in [grid.nx, grid.plane] {
+            for w0 in [a - offset, a + offset] {
+                for w in w0..=w0 + (b - a) {
+                    // One seed per run: its first voxel inside [a, b]'s shadow.
+                    if open(w, labels) && (w == w0 || !open(w - 1, labels)) {
+                        stack.push(w);
+                    }
+                }
+            }
         }
     }
 }
@@ -485,7 +501,8 @@ fn distance_seeds(
     min_radius: f64,
 ) -> usize {
     let interior = |v: usize| !membrane[v] && labels[v] == UNSET;
-    let mut dist: Vec<f32> = (0..grid.len).into_par_iter().map(|v| if interior(v) { f32::INFINITY } else { 0.0 }).collect();
+    let mut dist: Vec<f32> =
+        (0..grid.len).into_par_iter().map(|v| if interior(v) { f32::INFINITY } else { 0.0 }).collect();
     squared_edt(&mut dist, grid.shape(), spacing);
     dist.par_iter_mut().for_each(|d| *d = d.sqrt());
 
