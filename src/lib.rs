@@ -12,5 +12,6 @@ pub mod inference;
 pub mod io;
 pub mod mesh;
 pub mod mesher;
+pub mod sim;
 pub mod summary;
 pub mod synth;
