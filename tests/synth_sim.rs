@@ -23,8 +23,12 @@ fn dice_per_cell(truth: &LabelImage, predicted: &LabelImage) -> BTreeMap<Label, 
     let mut used = Vec::new();
     let mut out = BTreeMap::new();
     for (&cell, &n) in &size_t {
-        let (best, common) =
-            overlap.iter().filter(|((a, _), _)| *a == cell).max_by_key(|(_, c)| **c).map(|((_, b), c)| (*b, *c)).unwrap();
+        let (best, common) = overlap
+            .iter()
+            .filter(|((a, _), _)| *a == cell)
+            .max_by_key(|(_, c)| **c)
+            .map(|((_, b), c)| (*b, *c))
+            .unwrap();
         assert_eq!(best == 0, cell == 0, "cell {cell} maps to predicted {best}");
         assert!(!used.contains(&best));
         used.push(best);
@@ -35,7 +39,8 @@ fn dice_per_cell(truth: &LabelImage, predicted: &LabelImage) -> BTreeMap<Label, 
 
 #[test]
 fn simulated_four_cell_cluster_is_recovered() {
-    let result = simulate(&SceneSpec { cells: 4, seed: 1, triangles: 4000, ..SceneSpec::default() }).expect("simulates");
+    let result =
+        simulate(&SceneSpec { cells: 4, seed: 1, triangles: 4000, ..SceneSpec::default() }).expect("simulates");
     let mesh = &result.relaxed.mesh;
     // Cell radius 1 in the simulator's units: 18 voxels per unit, z twice as coarse.
     let h = 1.0 / 18.0;
@@ -50,6 +55,15 @@ fn simulated_four_cell_cluster_is_recovered() {
         let labels = segment(&to_u16(&image), &SegmentSpec::default()).unwrap();
         (truth, labels)
     };
+    // The exact rasterisation itself: consistent rows, voxel volumes near the mesh volumes.
+    let grid = Grid::fit(mesh, &GridSpec { spacing, margin: 10.0 * h, ..Default::default() }).unwrap();
+    let (raster, report) = rasterise_labels_with_report(mesh, &grid).unwrap();
+    assert_eq!(report.inconsistent_rows, 0);
+    let voxel = spacing.iter().product::<f64>();
+    for (&label, &volume) in &result.relaxed.volumes {
+        let counted = raster.data.iter().filter(|&&l| l == label).count() as f64 * voxel;
+        assert!((counted / volume - 1.0).abs() < 0.02, "cell {label}: voxel volume {counted}, mesh volume {volume}");
+    }
     let (truth, labels) = run(5);
     let dice = dice_per_cell(&truth, &labels);
     eprintln!("simulated 4-cell Dice: {dice:?}");
