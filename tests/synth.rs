@@ -353,6 +353,11 @@ fn bad_inputs_are_refused() {
     assert!(matches!(segment(&stack, &outside), Err(SynthError::SeedOutsideImage { .. })));
     let zero = SegmentSpec { seeds: SeedRule::Points(vec![(0, [1.0, 1.0, 1.0])]), ..Default::default() };
     assert!(matches!(segment(&stack, &zero), Err(SynthError::InvalidSeedLabel { .. })));
+    let reserved = SegmentSpec { seeds: SeedRule::Points(vec![(u32::MAX - 1, [1.0, 1.0, 1.0])]), ..Default::default() };
+    assert!(matches!(segment(&stack, &reserved), Err(SynthError::InvalidSeedLabel { .. })));
+    let twice =
+        SegmentSpec { seeds: SeedRule::Points(vec![(3, [1.0, 1.0, 1.0]), (3, [2.0, 2.0, 2.0])]), ..Default::default() };
+    assert!(matches!(segment(&stack, &twice), Err(SynthError::InvalidSeedLabel { index: 1, .. })));
     let blank = Image3::new(vec![100u16; 1000], [10, 10, 10], [1.0; 3]).unwrap();
     assert!(matches!(segment(&blank, &SegmentSpec::default()), Err(SynthError::NoCells { .. })));
 }

@@ -106,7 +106,9 @@ pub enum SynthError {
         "seed {index} at {position:?} lies outside the image (physical extent {extent:?}, x, y, z); seed points must lie inside the image"
     )]
     SeedOutsideImage { index: usize, position: [f64; 3], extent: [f64; 3] },
-    #[error("seed {index} has label {label}; seed labels must be ≥ 1 (0 is the exterior) and distinct")]
+    #[error(
+        "seed {index} has label {label}; seed labels must be distinct, ≥ 1 (0 is the exterior) and below 4294967294 (reserved)"
+    )]
     InvalidSeedLabel { index: usize, label: u32 },
     #[error("image file: {message}")]
     Io { message: String },

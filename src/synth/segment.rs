@@ -61,7 +61,7 @@ pub enum SeedRule {
     /// `min_dynamic` (default 2 × the largest spacing) and `min_radius` (default 2 × the largest
     /// spacing) are physical lengths, finite and ≥ 0.
     DistanceMaxima { min_dynamic: Option<f64>, min_radius: Option<f64> },
-    /// One seed per known cell: `(label ≥ 1, distinct; physical (x, y, z) position in the image
+    /// One seed per known cell: `(label, distinct, in 1..=4294967293; physical (x, y, z) position in the image
     /// frame, i.e. voxel (i, j, k) at (k·sx, j·sy, i·sz))`; the nearest voxel is seeded.
     Points(Vec<(Label, [f64; 3])>),
 }
@@ -285,7 +285,7 @@ fn check_points(points: &[(Label, [f64; 3])], shape: [usize; 3], spacing: [f64; 
         [(shape[2] - 1) as f64 * spacing[2], (shape[1] - 1) as f64 * spacing[1], (shape[0] - 1) as f64 * spacing[0]];
     let mut seen = std::collections::HashSet::new();
     for (index, &(label, p)) in points.iter().enumerate() {
-        if label == 0 || label == UNSET || !seen.insert(label) {
+        if label == 0 || label >= BORDER || !seen.insert(label) {
             return Err(SynthError::InvalidSeedLabel { index, label });
         }
         // Half a voxel beyond the outer centres still rounds to a voxel inside.
