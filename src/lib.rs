@@ -14,3 +14,4 @@ pub mod mesh;
 pub mod mesher;
 pub mod sim;
 pub mod summary;
+pub mod synth;
