@@ -58,6 +58,12 @@ enum Command {
         #[command(flatten)]
         infer: cli::infer::InferArgs,
     },
+    /// Simulate a foam cluster at equilibrium for random tensions (ground truth mesh + truth JSON).
+    Simulate(cli::simulate::SimulateArgs),
+    /// Synthetic microscopy of a mesh: membrane image (PSF, noise) and the exact label image.
+    Synth(cli::synth::SynthArgs),
+    /// Segment a membrane image into a label image (threshold, seeded watershed).
+    Segment(cli::synth::SegmentArgs),
 }
 
 fn main() -> ExitCode {
@@ -68,6 +74,9 @@ fn main() -> ExitCode {
         Command::Convert { input, output } => cli::convert::run(&input, &output),
         Command::Mesh { labels, output, mesh, json } => cli::mesh::run(&labels, &output, &mesh, json.as_deref(), cli.quiet),
         Command::Infer { input, mesh, infer } => cli::infer::run(&input, &mesh, &infer, cli.quiet),
+        Command::Simulate(args) => cli::simulate::run(&args),
+        Command::Synth(args) => cli::synth::run_synth(&args),
+        Command::Segment(args) => cli::synth::run_segment(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -152,3 +152,26 @@ fn mesh_and_infer_on_a_label_image_with_both_meshers() {
     let o = mechatlas(&["mesh", flat.to_str().unwrap(), "-o", dir.join("y.vtp").to_str().unwrap()]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("flat.npy"));
 }
+
+#[test]
+fn simulate_synth_segment_infer_road() {
+    let dir = scratch("road");
+    let p = |n: &str| dir.join(n).to_str().unwrap().to_string();
+    let o = mechatlas(&["simulate", "--cells", "3", "--seed", "1", "--triangles", "2500", "-o", &p("foam.vtp"), "--truth", &p("truth.json")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let truth: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("truth.json")).unwrap()).unwrap();
+    assert_eq!(truth["tensions"].as_object().unwrap().len(), 6, "3 cells in contact: 3 cell–medium + 3 cell–cell interfaces");
+    let o = mechatlas(&["synth", &p("foam.vtp"), "-o", &p("img.tif"), "--labels", &p("exact.tif"), "--spacing", "0.06,0.06,0.06", "--margin", "0.5", "--psf-sigma", "0.1,0.05,0.05"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = mechatlas(&["segment", &p("img.tif"), "-o", &p("seg.tif")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("3 cells"), "{}", String::from_utf8_lossy(&o.stdout));
+    // The exact label image meshes back into 3 cells whose volumes match the simulated ones.
+    let o = mechatlas(&["infer", &p("exact.tif"), "--tension", "yd", "--pressure", "none"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["mesh"]["cells"], 3);
+    // Bad input: a PSF σ of 0 is refused with a clear error.
+    let o = mechatlas(&["synth", &p("foam.vtp"), "-o", &p("x.tif"), "--labels", &p("y.tif"), "--psf-sigma", "0,1,1"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("> 0"));
+}

@@ -7,3 +7,5 @@ pub mod infer;
 pub mod info;
 pub mod mesh;
 pub mod progress;
+pub mod simulate;
+pub mod synth;
