@@ -18,11 +18,16 @@
 //!   `t` the line direction (principal axis of the junction sites), so the vertex moves only
 //!   across its line. Kept when it stays within R of its lattice position.
 //! - **Junction points** (four or more materials, or where lines meet) stay fixed.
+//! - **Pinning** (after smoothing): the third vertex of every triangle on a junction edge is
+//!   projected onto the plane through that edge spanned by the edge and its branch's tangent
+//!   plane at the junction, so the triangle leaves the junction along the interface's tangent —
+//!   what a contact angle measures — rather than along a chord of the curved interface.
 //! - **Box vertices** (on the box of voxel centres, where the closing faces of cut cells lie) are
 //!   moved out by half a voxel onto the true image box (the outer faces of the border voxels), so a
 //!   cut cell encloses its whole border voxels; a box vertex on the rim of a cut face is first
 //!   projected like an interface vertex, then snapped.
-//! - **Smoothing** (junction-preserving, Jacobi, factor ½): interface vertices move towards the
+//! - **Smoothing** (junction-preserving, Jacobi, factor ½; the junction lines first get 4× as
+//!   many passes on their own, to straighten the lattice staircase): interface vertices move towards the
 //!   mean of their neighbours and are re-projected onto their own fitted surface (so they stay in
 //!   their interface); junction-line vertices move towards the mean of their two line neighbours
 //!   and are re-projected onto their fitted line (they slide along it); junction points and box
@@ -291,9 +296,11 @@ enum Role {
 #[derive(Debug, Clone, Copy)]
 struct Branch {
     pair: [Label; 2],
-    foot: V3,
     normal: V3,
 }
+
+/// Line-only smoothing passes per interface smoothing pass.
+const LINE_SMOOTHING_FACTOR: usize = 4;
 
 /// How far (in units of R) the branches of a junction line are fitted.
 const BRANCH_REACH: f64 = 2.0;
@@ -482,57 +489,14 @@ pub fn refine_3d(
             }
             // Tangent planes of the branches where they meet the junction.
             let tangents: Vec<Branch> =
-                branches.iter().zip(&pairs).map(|(s, &pair)| { let (f, n) = s.project(q); Branch { pair, foot: f, normal: n } }).collect();
+                branches.iter().zip(&pairs).map(|(s, &pair)| { let (_, n) = s.project(q); Branch { pair, normal: n } }).collect();
             (q, Role::Line(q, direction), 2, tangents)
         })
         .collect();
 
     let mut report = SubvoxelReport::default();
     let mut x: Vec<V3> = placed.iter().map(|p| p.0).collect();
-    let mut roles: Vec<Role> = placed.iter().map(|p| p.1).collect();
-    // Pinning: the third vertex of every triangle on a junction edge goes onto the tangent plane
-    // of its branch at the junction (the mean of the planes fitted at the edge's two ends), so the
-    // triangle leaves the junction line along the interface's direction there — what a contact
-    // angle measures — instead of along a chord of the curved interface. A vertex pinned by
-    // several triangles takes the mean of its pins; pinned vertices are not smoothed.
-    let mut pin_sum: Vec<(V3, u32)> = vec![([0.0; 3], 0); nv];
-    for (t, tri) in tris.iter().enumerate() {
-        for k in 0..3 {
-            let (a, b, w) = (tri[k] as usize, tri[(k + 1) % 3] as usize, tri[(k + 2) % 3] as usize);
-            if !matches!(roles[w], Role::Interface(_)) {
-                continue;
-            }
-            let plane = |v: usize| placed[v].3.iter().find(|br| br.pair == mats[t]).copied();
-            let (Some(pa), Some(pb)) = (plane(a), plane(b)) else { continue };
-            if !(matches!(roles[a], Role::Line(..)) && matches!(roles[b], Role::Line(..))) {
-                continue;
-            }
-            let sign = if dot(pa.normal, pb.normal) < 0.0 { -1.0 } else { 1.0 };
-            let n = axpy(sign, pb.normal, pa.normal);
-            let len = dot(n, n).sqrt();
-            if !(len > 1e-6) {
-                continue;
-            }
-            let n = [n[0] / len, n[1] / len, n[2] / len];
-            let foot = axpy(0.5, sub(pb.foot, pa.foot), pa.foot);
-            let q = axpy(-dot(sub(x[w], foot), n), n, x[w]);
-            let entry = &mut pin_sum[w];
-            entry.0 = axpy(1.0, q, entry.0);
-            entry.1 += 1;
-        }
-    }
-    for v in 0..nv {
-        let (sum, count) = pin_sum[v];
-        if count == 0 {
-            continue;
-        }
-        let q = [sum[0] / count as f64, sum[1] / count as f64, sum[2] / count as f64];
-        if dist(q, x0[v]) <= r {
-            x[v] = q;
-            roles[v] = Role::Fixed;
-            report.branch_vertices_pinned += 1;
-        }
-    }
+    let roles: Vec<Role> = placed.iter().map(|p| p.1).collect();
     for (v, p) in placed.iter().enumerate() {
         if p.0 != x0[v] {
             match p.2 {
@@ -544,9 +508,14 @@ pub fn refine_3d(
     }
     // Where a vertex goes back to when a triangle breaks: the lattice, snapped on the box.
     let fallback: Vec<V3> = x0.iter().map(|&p| snap(p, box_sides(p))).collect();
-    drop(placed);
 
-    for _ in 0..options.smoothing_iterations {
+    // Junction lines first: the lattice junction is a staircase (pairs of vertices at the same
+    // level, joined by edges across the line), whose edges across the line make the angles
+    // around them meaningless; sliding the line vertices along their line (1D Laplacian, 4× as
+    // many passes as the interfaces get) spreads them evenly along it. Then both together.
+    let line_passes = LINE_SMOOTHING_FACTOR * options.smoothing_iterations;
+    for pass in 0..line_passes + options.smoothing_iterations {
+        let lines_only = pass < line_passes;
         let previous = x.clone();
         x = (0..nv)
             .into_par_iter()
@@ -562,6 +531,7 @@ pub fn refine_3d(
                 };
                 let target = match roles[v] {
                     Role::Fixed => return previous[v],
+                    Role::Interface(_) if lines_only => return previous[v],
                     Role::Interface(surface) => {
                         let m = mean(&neighbours[v]);
                         surface.project(axpy(0.5, sub(m, previous[v]), previous[v])).0
@@ -579,6 +549,57 @@ pub fn refine_3d(
                 if dist(target, x0[v]) <= r { target } else { previous[v] }
             })
             .collect();
+    }
+
+    // Pinning: the third vertex of every triangle on a junction edge goes onto the tangent plane
+    // of its branch at the junction (the mean of the planes fitted at the edge's two ends), so the
+    // triangle leaves the junction line along the interface's direction there — what a contact
+    // angle measures — instead of along a chord of the curved interface. A vertex pinned by
+    // several triangles takes the mean of its pins. Done after smoothing, on the final junction.
+    let mut pin_sum: Vec<(V3, u32)> = vec![([0.0; 3], 0); nv];
+    for (t, tri) in tris.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b, w) = (tri[k] as usize, tri[(k + 1) % 3] as usize, tri[(k + 2) % 3] as usize);
+            if !matches!(roles[w], Role::Interface(_)) {
+                continue;
+            }
+            let plane = |v: usize| placed[v].3.iter().find(|br| br.pair == mats[t]).copied();
+            let (Some(pa), Some(pb)) = (plane(a), plane(b)) else { continue };
+            if !(matches!(roles[a], Role::Line(..)) && matches!(roles[b], Role::Line(..))) {
+                continue;
+            }
+            let sign = if dot(pa.normal, pb.normal) < 0.0 { -1.0 } else { 1.0 };
+            let n = axpy(sign, pb.normal, pa.normal);
+            // The plane through the junction edge itself (its final position), with the branch
+            // normal made orthogonal to the edge: the triangle then leaves the edge exactly along
+            // the branch's tangent direction in the edge's normal plane.
+            let e = sub(x[b], x[a]);
+            let elen2 = dot(e, e);
+            if !(elen2 > 0.0) {
+                continue;
+            }
+            let n = axpy(-dot(n, e) / elen2, e, n);
+            let len = dot(n, n).sqrt();
+            if !(len > 1e-6) {
+                continue;
+            }
+            let n = [n[0] / len, n[1] / len, n[2] / len];
+            let q = axpy(-dot(sub(x[w], x[a]), n), n, x[w]);
+            let entry = &mut pin_sum[w];
+            entry.0 = axpy(1.0, q, entry.0);
+            entry.1 += 1;
+        }
+    }
+    for v in 0..nv {
+        let (sum, count) = pin_sum[v];
+        if count == 0 {
+            continue;
+        }
+        let q = [sum[0] / count as f64, sum[1] / count as f64, sum[2] / count as f64];
+        if dist(q, x0[v]) <= r {
+            x[v] = q;
+            report.branch_vertices_pinned += 1;
+        }
     }
 
     // Undo moves that flip or collapse a triangle.
