@@ -3,7 +3,7 @@
 # (min_distance = 3) on the same label files, in the same script: per-stage time, peak RSS and
 # contact-angle error on analytic phantoms (2-cell symmetric doublet; 3-, 4-, 8-cell sectors).
 # Each run is its own process, so peak RSS is per run.
-# Usage: bash comparisons/bench_dw_vs_dw3d.sh [SIZES] [SCENES]   (default "64 128 192 256" "2 3 4 8")
+# Usage: [REUSE_PEER=1] bash comparisons/bench_dw_vs_dw3d.sh [SIZES] [SCENES]   (default "64 128 192 256" "2 3 4 8")
 # Output: comparisons/out/dw_vs_dw3d/*.json and a Markdown table on stdout.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -24,8 +24,11 @@ for n in $sizes; do
         [[ -f "$f" ]] || "$bench" --sizes "$n" --scenes "$c" --write-npy "$out" >/dev/null
         "$bench" --input "$f" --json "$out/scene${c}_${n}_ours.json" >/dev/null
         "$bench" --input "$f" --no-subvoxel --json "$out/scene${c}_${n}_ours_lattice.json" >/dev/null
-        "$py" "$here/peers/run_dw3d.py" "$f" --min-distance 3 --out "$out/scene${c}_${n}_dw3d.rec" \
-            --json "$out/scene${c}_${n}_dw3d.json" >/dev/null
+        # REUSE_PEER=1 keeps existing dw3d results (the peer does not change between our runs).
+        if [[ "${REUSE_PEER:-0}" != 1 || ! -f "$out/scene${c}_${n}_dw3d.json" ]]; then
+            "$py" "$here/peers/run_dw3d.py" "$f" --min-distance 3 --out "$out/scene${c}_${n}_dw3d.rec" \
+                --json "$out/scene${c}_${n}_dw3d.json" >/dev/null
+        fi
         "$bench" --input "$f" --peer-mesh "$out/scene${c}_${n}_dw3d.rec" \
             --json "$out/scene${c}_${n}_dw3d_angles.json" >/dev/null
     done

@@ -3,6 +3,9 @@
 //! around the true interface and contact angles carry a resolution-dependent bias. This pass moves
 //! the vertices onto the label boundary itself, keeping the connectivity:
 //!
+//! - **Staircase removal** (connectivity, before any move): see `dissolve_staircase` — the
+//!   triangles lying along a digitised junction line are removed by merging their middle vertex
+//!   into a line neighbour, so the line runs along the junction instead of across it.
 //! - **Sites** (found on demand in a voxel window around each vertex): the midpoint of every
 //!   pair of face-adjacent voxels with labels `{a, b}`, a ≠ b — an unbiased sample of where the
 //!   continuous interface crosses between them; and the centre of every 2×2 voxel square (a
@@ -308,6 +311,105 @@ const BRANCH_REACH: f64 = 2.0;
 /// Moves the vertices of a lattice mesh from [`super::mesh_3d`] onto the sub-voxel boundary (see
 /// the module documentation).
 pub fn refine_3d(
+    mesh: &MultiMaterialMesh,
+    image: &LabelImage,
+    options: &SubvoxelOptions,
+) -> (MultiMaterialMesh, SubvoxelReport) {
+    let mut current = mesh.clone();
+    for _ in 0..STAIRCASE_ROUNDS {
+        match dissolve_staircase(&current) {
+            Some(cleaned) => current = cleaned,
+            None => break,
+        }
+    }
+    place(&current, image, options)
+}
+
+/// Rounds of [`dissolve_staircase`].
+const STAIRCASE_ROUNDS: usize = 3;
+
+/// The digitised junction line is a staircase: consecutive line vertices alternate between the
+/// two sides of the true line, joined by edges *across* it, and the triangles with all three
+/// vertices on the line (two of their edges line edges) lie along the line, so the angles around
+/// those edges say nothing about the interfaces. Each such triangle's middle vertex (shared by
+/// its two line edges) is merged into the other end of the shorter of those two edges (greedily,
+/// triangle order, each vertex in at most one merge per round; junction points never move). The
+/// triangles that become degenerate are dropped, as are pairs of triangles that become equal
+/// (same vertices, same materials: a fold of one interface onto itself). Returns `None` when
+/// nothing was merged, an interface would vanish, or the result would not validate.
+fn dissolve_staircase(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
+    let topo = mesh.topology();
+    let tris = mesh.triangles();
+    let x = mesh.vertices();
+    let nv = x.len();
+    let mut is_point = vec![false; nv];
+    for p in &topo.points {
+        is_point[p.vertex as usize] = true;
+    }
+    let mut locked = vec![false; nv];
+    let mut target: Vec<u32> = (0..nv as u32).collect();
+    let mut merged = 0usize;
+    for (t, tri) in tris.iter().enumerate() {
+        let te = topo.triangle_edges[t];
+        let lines: Vec<u32> = te.iter().map(|&e| topo.edge_line[e as usize]).collect();
+        // Edge k joins tri[k] and tri[(k+1)%3]; the vertex shared by edges k and k+2 is tri[k].
+        for k in 0..3 {
+            let (e_next, e_prev) = (k, (k + 2) % 3);
+            let l = lines[e_next];
+            if l == u32::MAX || lines[e_prev] != l {
+                continue;
+            }
+            let b = tri[k] as usize;
+            let (a, c) = (tri[(k + 1) % 3] as usize, tri[(k + 2) % 3] as usize);
+            if is_point[b] || locked[b] {
+                continue;
+            }
+            let into = if dist(x[a], x[b]) <= dist(x[c], x[b]) { a } else { c };
+            if locked[into] {
+                continue;
+            }
+            target[b] = into as u32;
+            locked[b] = true;
+            locked[into] = true;
+            merged += 1;
+            break;
+        }
+    }
+    if merged == 0 {
+        return None;
+    }
+    let mut keep: Vec<([u32; 3], [Label; 2])> = Vec::with_capacity(tris.len());
+    for (t, tri) in tris.iter().enumerate() {
+        let m = tri.map(|v| target[v as usize]);
+        if m[0] != m[1] && m[1] != m[2] && m[0] != m[2] {
+            keep.push((m, mesh.materials()[t]));
+        }
+    }
+    // Drop pairs that became the same triangle of the same interface.
+    let mut order: Vec<usize> = (0..keep.len()).collect();
+    let key = |i: usize| {
+        let mut v = keep[i].0;
+        v.sort_unstable();
+        (v, keep[i].1)
+    };
+    order.sort_by_key(|&i| (key(i), i));
+    let mut drop_it = vec![false; keep.len()];
+    for w in order.windows(2) {
+        if key(w[0]) == key(w[1]) && !drop_it[w[0]] {
+            drop_it[w[0]] = true;
+            drop_it[w[1]] = true;
+        }
+    }
+    let (triangles, materials): (Vec<[u32; 3]>, Vec<[Label; 2]>) =
+        keep.into_iter().zip(drop_it).filter(|(_, d)| !d).map(|(k, _)| k).unzip();
+    let cleaned = MultiMaterialMesh::new(x.to_vec(), triangles, materials).ok()?.without_unused_vertices();
+    // Every cell and interface must survive (a tiny cell could otherwise fold away entirely).
+    let pairs = |m: &MultiMaterialMesh| m.topology().interfaces.iter().map(|i| i.labels).collect::<Vec<_>>();
+    (pairs(&cleaned) == pairs(mesh) && cleaned.validate().is_valid()).then_some(cleaned)
+}
+
+/// Vertex placement and smoothing on a fixed connectivity (see the module documentation).
+fn place(
     mesh: &MultiMaterialMesh,
     image: &LabelImage,
     options: &SubvoxelOptions,
