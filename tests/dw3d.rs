@@ -76,11 +76,10 @@ fn symmetric_doublet_angles() {
     let (e_lat, _) = worst_angle_error(&lat.mesh, &p.truth, &[0, 1, 2]);
     eprintln!("symmetric doublet 64³: mean angle error sub-voxel {:.2}°, lattice {:.2}°", e_sub.to_degrees(), e_lat.to_degrees());
     assert_eq!(n, 1, "one triple line");
-    // Tolerance 7° mean absolute error per angle: dw3d 0.7.0 measured 12.3° on the same kind of
-    // doublet at 64³ (comparisons/bench_dw_vs_dw3d.sh). Not yet the ≤ 1° that a 2 % tension
-    // error would need; the sub-voxel pass does not beat the lattice on this symmetric case.
-    assert!(e_sub.to_degrees() < 7.0, "sub-voxel angle error {:.2}°", e_sub.to_degrees());
-    assert!(e_lat.to_degrees() < 9.0, "lattice angle error {:.2}°", e_lat.to_degrees());
+    // Tolerance 4° mean absolute error per angle at 64³ (measured 2.3°): dw3d 0.7.0 measured
+    // 12.3° on the same kind of doublet at 64³ (comparisons/bench_dw_vs_dw3d.sh).
+    assert!(e_sub.to_degrees() < 4.0, "sub-voxel angle error {:.2}°", e_sub.to_degrees());
+    assert!(e_sub < e_lat);
     assert!(worst_volume_error(&sub.mesh, &p.image) < 0.02);
 }
 
@@ -95,8 +94,8 @@ fn asymmetric_doublet_angles() {
     let (e_lat, _) = worst_angle_error(&lat.mesh, &p.truth, &[0, 1, 2]);
     eprintln!("asymmetric doublet 64³: mean angle error sub-voxel {:.2}°, lattice {:.2}°", e_sub.to_degrees(), e_lat.to_degrees());
     assert_eq!(n, 1);
-    // Tolerance 7° (see the symmetric case); here the lattice mesh is much worse.
-    assert!(e_sub.to_degrees() < 7.0, "sub-voxel angle error {:.2}°", e_sub.to_degrees());
+    // Tolerance 4° (see the symmetric case; measured 0.65°, the lattice 11.7°).
+    assert!(e_sub.to_degrees() < 4.0, "sub-voxel angle error {:.2}°", e_sub.to_degrees());
     assert!(e_sub < e_lat);
 }
 
@@ -112,8 +111,9 @@ fn volumes_at_128() {
     // Issue 4: within 2 % of voxel count × voxel volume at 128³; the sub-voxel pass must keep it
     // within 1 %.
     assert!(e < 0.01, "volume error {e}");
+    // Tolerance 2° (measured 1.1°, ≈ 1.1 % on the tensions via Lami, γ ∝ sin θ, at θ = 120°);
     // dw3d 0.7.0: 10.0° mean on the same kind of doublet at 128³.
-    assert!(a.to_degrees() < 7.0, "mean angle error {:.2}°", a.to_degrees());
+    assert!(a.to_degrees() < 2.0, "mean angle error {:.2}°", a.to_degrees());
 }
 
 #[test]

@@ -16,7 +16,7 @@
 //!   interfaces are not flattened.
 //! - A **junction-line vertex** (three materials, on a junction line) goes to the least-squares
 //!   intersection of its branches: each pair of the line's materials is fitted (plane + quadratic)
-//!   from its sites within 2R farther than one voxel from the estimate (the digitised junction
+//!   from its sites within 3R farther than one voxel from the estimate (the digitised junction
 //!   corrupts the nearest ones); Gauss–Newton on `Σ_i dist(p, surface_i)² + (t·(p − p₀))²`, with
 //!   `t` the line direction (principal axis of the junction sites), so the vertex moves only
 //!   across its line. Kept when it stays within R of its lattice position.
@@ -305,8 +305,9 @@ struct Branch {
 /// Line-only smoothing passes per interface smoothing pass.
 const LINE_SMOOTHING_FACTOR: usize = 4;
 
-/// How far (in units of R) the branches of a junction line are fitted.
-const BRANCH_REACH: f64 = 2.0;
+/// How far (in units of R) the branches of a junction line are fitted: 3R was best of 1.5, 2,
+/// 3, 4 on the 64³ and 128³ doublets (mean angle error 2.3°/0.65°/1.1° at 3R; 7–14° at 1.5R, 3–8° at 4R).
+const BRANCH_REACH: f64 = 3.0;
 
 /// Moves the vertices of a lattice mesh from [`super::mesh_3d`] onto the sub-voxel boundary (see
 /// the module documentation).
