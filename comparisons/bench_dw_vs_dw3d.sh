@@ -2,7 +2,10 @@
 # mechatlas's native Delaunay-watershed mesher against the Python peer dw3d 0.7.0
 # (min_distance = 3) on the same label files, in the same script: per-stage time, peak RSS and
 # contact-angle error on analytic phantoms (2-cell symmetric doublet; 3-, 4-, 8-cell sectors).
-# Each run is its own process, so peak RSS is per run.
+# Each run is its own process, so peak RSS is per run. Times are wall clock of the meshing call
+# (file reading excluded on both sides); speed-up = dw3d wall / ours wall (sub-voxel on).
+# Angle error: mean over every phantom triple/quadruple line found in the mesh (materials matched)
+# of |line-mean angle − analytic angle| (MeshGeometry::line_angles), degrees.
 # Usage: [REUSE_PEER=1] bash comparisons/bench_dw_vs_dw3d.sh [SIZES] [SCENES]   (default "64 128 192 256" "2 3 4 8")
 # Output: comparisons/out/dw_vs_dw3d/*.json and a Markdown table on stdout.
 set -euo pipefail
@@ -44,14 +47,15 @@ def peer_time(d):
     return d["timings_s"]["mesh_total"]
 def peer_rss(d):
     return d["peak_rss_mib"]
-print("| scene | voxels | ours s (sub-voxel) | ours s (lattice) | dw3d s | speed-up | ours MiB | dw3d MiB | ours B/voxel | angle err ours / lattice / dw3d (mean °) |")
+print("| scene | voxels | ours s (sub-voxel) | ours s (lattice) | dw3d s wall (CPU) | speed-up | ours MiB | dw3d MiB | ours B/voxel | angle err ours / lattice / dw3d (mean °) |")
 print("|---|---|---|---|---|---|---|---|---|---|")
 for n in sizes:
     for c in scenes:
         b = f"{out}/scene{c}_{n}"
         o, l, p, pa = load(b + "_ours.json"), load(b + "_ours_lattice.json"), load(b + "_dw3d.json"), load(b + "_dw3d_angles.json")
         tp = peer_time(p)
-        print(f"| {c} cells | {n}³ | {o['total_s']:.3f} | {l['total_s']:.3f} | {tp:.2f} | {tp / o['total_s']:.0f}× | "
+        cpu = p["timings_s"]["mesh_total_cpu"]
+        print(f"| {c} cells | {n}³ | {o['total_s']:.3f} | {l['total_s']:.3f} | {tp:.2f} ({cpu:.2f}) | {tp / o['total_s']:.0f}× | "
               f"{o['peak_rss_mib']:.0f} | {peer_rss(p):.0f} | {o['peak_rss_mib'] * 2**20 / o['voxels']:.1f} | "
               f"{o['angle_err_mean_deg']:.2f} / {l['angle_err_mean_deg']:.2f} / {pa['angle_err_mean_deg']:.2f} |")
 PY

@@ -337,7 +337,7 @@ const STAIRCASE_ROUNDS: usize = 3;
 /// triangle order, each vertex in at most one merge per round; junction points never move). The
 /// triangles that become degenerate are dropped, as are pairs of triangles that become equal
 /// (same vertices, same materials: a fold of one interface onto itself). Returns `None` when
-/// nothing was merged, an interface would vanish, or the result would not validate.
+/// nothing was merged, a cell would vanish, or the result would not validate.
 fn dissolve_staircase(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
     let topo = mesh.topology();
     let tris = mesh.triangles();
@@ -404,9 +404,10 @@ fn dissolve_staircase(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
     let (triangles, materials): (Vec<[u32; 3]>, Vec<[Label; 2]>) =
         keep.into_iter().zip(drop_it).filter(|(_, d)| !d).map(|(k, _)| k).unzip();
     let cleaned = MultiMaterialMesh::new(x.to_vec(), triangles, materials).ok()?.without_unused_vertices();
-    // Every cell and interface must survive (a tiny cell could otherwise fold away entirely).
-    let pairs = |m: &MultiMaterialMesh| m.topology().interfaces.iter().map(|i| i.labels).collect::<Vec<_>>();
-    (pairs(&cleaned) == pairs(mesh) && cleaned.validate().is_valid()).then_some(cleaned)
+    // Every cell must survive (a tiny cell could otherwise fold away entirely); a sliver
+    // interface along a line may go.
+    let cells = |m: &MultiMaterialMesh| m.topology().cells.iter().map(|c| c.label).collect::<Vec<_>>();
+    (cells(&cleaned) == cells(mesh) && cleaned.validate().is_valid()).then_some(cleaned)
 }
 
 /// Vertex placement and smoothing on a fixed connectivity (see the module documentation).
