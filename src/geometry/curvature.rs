@@ -72,37 +72,44 @@ pub fn curvatures(
     let x = mesh.vertices();
     let tris = mesh.triangles();
     let n = mesh.num_vertices();
-    // A vertex is left out when any edge at it is not interior to one interface: junction
-    // edges, pinched edges and open boundaries all have other than two triangles of one interface.
-    let mut excluded = vec![false; n];
-    for (e, &[u, v]) in topo.edges.iter().enumerate() {
-        let around = topo.edge_triangles(e as u32);
-        let interior = around.len() == 2
-            && topo.triangle_interface[around[0] as usize] == topo.triangle_interface[around[1] as usize];
-        if !interior {
-            excluded[u as usize] = true;
-            excluded[v as usize] = true;
-        }
-    }
+    // An edge is interior to one interface when it has exactly two triangles of that interface;
+    // a vertex is left out when any edge at it is not (junction edges, pinches, open borders).
+    let interior: Vec<bool> = (0..topo.edges.len() as u32)
+        .into_par_iter()
+        .map(|e| {
+            let around = topo.edge_triangles(e);
+            around.len() == 2
+                && topo.triangle_interface[around[0] as usize] == topo.triangle_interface[around[1] as usize]
+        })
+        .collect();
+    // Mixed Voronoi areas of the three corners of every triangle, once.
+    let corner_areas: Vec<[f64; 3]> = tris
+        .par_iter()
+        .map(|tri| {
+            let p = tri.map(|i| x[i as usize]);
+            [mixed_area(p, 0), mixed_area(p, 1), mixed_area(p, 2)]
+        })
+        .collect();
     const BLOCK: usize = 4096;
     let blocks: Vec<Vec<VertexCurvature>> = (0..n.div_ceil(BLOCK))
         .into_par_iter()
         .map(|blk| {
             let mut out = Vec::new();
-            for v in blk * BLOCK..((blk + 1) * BLOCK).min(n) {
-                if excluded[v] {
-                    continue;
-                }
-                // Off the junctions every triangle at v belongs to one interface.
+            'vertices: for v in blk * BLOCK..((blk + 1) * BLOCK).min(n) {
                 let around = topo.vertex_triangles(v as u32);
                 let Some(&first) = around.first() else { continue };
+                // Off the junctions every triangle at v belongs to one interface.
                 let m = topo.triangle_interface[first as usize];
                 let mut area = 0.0;
                 let mut nsum = [0.0; 3];
                 for &t in around {
                     let tri = tris[t as usize];
                     let k = corner_of(tri, v as u32);
-                    area += mixed_area(tri.map(|i| x[i as usize]), k);
+                    let te = topo.triangle_edges[t as usize];
+                    if !interior[te[k] as usize] || !interior[te[(k + 2) % 3] as usize] {
+                        continue 'vertices;
+                    }
+                    area += corner_areas[t as usize][k];
                     nsum = add(nsum, normals[t as usize]);
                 }
                 if area <= 0.0 {
