@@ -45,6 +45,9 @@ pub struct LineSummary {
     /// Mean interior angle of each material along the line, degrees, same order as `materials`
     /// (plain per-edge mean, SN §A.4.4). Empty when no edge is usable.
     pub mean_angles_deg: Vec<f64>,
+    /// The same from the second-order estimator (`geometry::AngleEstimator::Extrapolated`, what
+    /// `infer` uses by default).
+    pub extrapolated_angles_deg: Vec<f64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -102,6 +105,7 @@ pub fn summarise(mesh: &MultiMaterialMesh) -> MeshSummary {
                 edges: l.edges.len(),
                 closed: l.closed,
                 mean_angles_deg: a.mean.iter().map(|x| x.to_degrees()).collect(),
+                extrapolated_angles_deg: a.extrapolated.iter().map(|x| x.to_degrees()).collect(),
             })
             .collect(),
         valid: validation.is_valid(),
@@ -128,18 +132,19 @@ impl MeshSummary {
             let h = i.mean_curvature.map_or("-".to_string(), |h| format!("{h:.6e}"));
             let _ = writeln!(s, "  {}-{}: {:.6e}, {}", i.labels[0], i.labels[1], i.area, h);
         }
-        let _ = writeln!(s, "junction lines (materials: length, edges, mean angles in degrees):");
+        let _ = writeln!(s, "junction lines (materials: length, edges, mean angles in degrees: first ring | extrapolated):");
         for l in &self.lines {
             let mats: Vec<String> = l.materials.iter().map(|m| m.to_string()).collect();
-            let angles: Vec<String> = l.mean_angles_deg.iter().map(|a| format!("{a:.2}")).collect();
+            let fmt = |v: &[f64]| v.iter().map(|a| format!("{a:.2}")).collect::<Vec<_>>().join(", ");
             let _ = writeln!(
                 s,
-                "  {}: {:.6e}, {} edges{}, [{}]",
+                "  {}: {:.6e}, {} edges{}, [{}] | [{}]",
                 mats.join("-"),
                 l.length,
                 l.edges,
                 if l.closed { ", closed" } else { "" },
-                angles.join(", ")
+                fmt(&l.mean_angles_deg),
+                fmt(&l.extrapolated_angles_deg)
             );
         }
         if self.validation.violations.is_empty() {
