@@ -3,7 +3,7 @@
 //! against voxel counts, contact angles against the analytic angles, determinism across thread
 //! counts, degenerate inputs.
 
-use mechatlas::geometry::MeshGeometry;
+use mechatlas::geometry::{AngleEstimator, MeshGeometry};
 use mechatlas::image::LabelImage;
 use mechatlas::image::phantoms::{self, PhantomTruth};
 use mechatlas::mesh::{Label, MultiMaterialMesh};
@@ -229,4 +229,49 @@ fn dispatch_and_errors() {
     assert!(matches!(mesh_3d(&p2.image, &DwOptions::default()), Err(DwError::NotThreeDimensional { .. })));
     let p3 = phantoms::border_cell(cube(16), [1.0; 3], 6.0, 2.0).unwrap();
     assert!(matches!(mesh(&p3.image, &DwOptions::default()), Ok(DwOutput::ThreeD(_))));
+}
+
+/// Mean |line mean angle − analytic angle| (degrees) over every junction line of the phantom's
+/// truth (all lines with those materials), for one estimator, and the number of angles.
+fn mean_angle_error_deg(m: &MultiMaterialMesh, truth: &PhantomTruth, estimator: AngleEstimator) -> (f64, usize) {
+    let g = MeshGeometry::new(m);
+    let (mut sum, mut count) = (0.0f64, 0usize);
+    for j in &truth.junctions {
+        for line in g.line_angles().iter().filter(|l| l.materials == j.labels && !l.means(estimator).is_empty()) {
+            for ((_, want), got) in j.angles.iter().zip(line.means(estimator)) {
+                sum += (got - want).abs().to_degrees();
+                count += 1;
+            }
+        }
+    }
+    (sum / count.max(1) as f64, count)
+}
+
+#[test]
+fn multicell_contact_angles() {
+    // Truth: the sector phantoms' analytic angles — 120° (3 sectors) or 45° (8 sectors) around
+    // the central line, 180°/90°/90° where a dividing half-plane meets the sphere.
+    let tau = std::f64::consts::TAU;
+    for (name, p, tol_first, tol_ext) in [
+        ("3 sectors 64³", phantoms::three_sectors(cube(64), [1.0; 3], 23.0, 0.3).unwrap(), 8.0, 13.0),
+        ("3 sectors 128³", phantoms::three_sectors(cube(128), [1.0; 3], 46.0, 0.3).unwrap(), 5.0, 10.0),
+        ("8 sectors 64³", phantoms::sectors(cube(64), [1.0; 3], 23.0, 0.3, &[tau / 8.0; 8]).unwrap(), 6.0, 10.0),
+    ] {
+        let out = mesh_3d(&p.image, &DwOptions::default()).unwrap();
+        check_valid(&out.mesh);
+        check_cells(&out.mesh, &p.image);
+        let (first, n) = mean_angle_error_deg(&out.mesh, &p.truth, AngleEstimator::FirstRing);
+        let (ext, _) = mean_angle_error_deg(&out.mesh, &p.truth, AngleEstimator::Extrapolated);
+        eprintln!("{name}: mean angle error first-ring {first:.2}°, extrapolated {ext:.2}° ({n} angles)");
+        // Every outer line (one per dividing half-plane) and, for 3 sectors, the central line.
+        assert!(n >= 3 * (p.truth.junctions.len() - 1), "{name}: only {n} angles matched");
+        // Measured (first-ring / extrapolated mean error): 6.3°/10.2°, 3.3°/7.0°, 3.8°/7.9°;
+        // before the staircase removal kept every valid merge (one invalid merge discarded a
+        // whole round, leaving the lines jagged): 6.3°/10.2°, 25.9°/20.7°, 17.3°/20.8°. A mean
+        // error of 5° on the 120° angles is ≈ 5 % on the tensions via Lami (γ ∝ sin θ, so
+        // |dγ/γ| = |cot θ|·dθ = 0.577 × 0.087 rad); the tolerances leave 1.5–3° over the
+        // measurement and stay below the 'before' figures where those differ.
+        assert!(first < tol_first, "{name}: first-ring mean angle error {first:.2}°");
+        assert!(ext < tol_ext, "{name}: extrapolated mean angle error {ext:.2}°");
+    }
 }

@@ -336,9 +336,41 @@ const STAIRCASE_ROUNDS: usize = 3;
 /// its two line edges) is merged into the other end of the shorter of those two edges (greedily,
 /// triangle order, each vertex in at most one merge per round; junction points never move). The
 /// triangles that become degenerate are dropped, as are pairs of triangles that become equal
-/// (same vertices, same materials: a fold of one interface onto itself). Returns `None` when
-/// nothing was merged, a cell would vanish, or the result would not validate.
+/// (same vertices, same materials: a fold of one interface onto itself). A merge is kept only as
+/// part of a set whose result keeps every cell and validates. Returns `None` when no merge could
+/// be kept.
 fn dissolve_staircase(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
+    let merges = staircase_merges(mesh);
+    if merges.is_empty() {
+        return None;
+    }
+    // All merges at once when the result is valid; otherwise the largest valid subsets found by
+    // halving (one merge can pinch a cell or duplicate a triangle, e.g. where two staircase
+    // steps share a neighbourhood; rejecting the whole round for it left whole lines jagged —
+    // the 128³ three-sector central line kept its staircase and a 69°/201°/90° angle mean).
+    let mut accepted: Vec<(u32, u32)> = Vec::new();
+    let mut result = None;
+    let mut pending: Vec<&[(u32, u32)]> = vec![&merges];
+    while let Some(chunk) = pending.pop() {
+        let mut trial = accepted.clone();
+        trial.extend_from_slice(chunk);
+        if let Some(m) = apply_merges(mesh, &trial) {
+            accepted = trial;
+            result = Some(m);
+        } else if chunk.len() > 1 {
+            let (a, b) = chunk.split_at(chunk.len() / 2);
+            // Popped last first: `a` is tried before `b`.
+            pending.push(b);
+            pending.push(a);
+        }
+    }
+    result
+}
+
+/// The staircase merges `(b, into)` of one round: the middle vertex `b` of every triangle with
+/// two edges on one junction line, merged into the nearer of the other two; no vertex takes part
+/// in two merges.
+fn staircase_merges(mesh: &MultiMaterialMesh) -> Vec<(u32, u32)> {
     let topo = mesh.topology();
     let tris = mesh.triangles();
     let x = mesh.vertices();
@@ -348,8 +380,7 @@ fn dissolve_staircase(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
         is_point[p.vertex as usize] = true;
     }
     let mut locked = vec![false; nv];
-    let mut target: Vec<u32> = (0..nv as u32).collect();
-    let mut merged = 0usize;
+    let mut merges = Vec::new();
     for (t, tri) in tris.iter().enumerate() {
         let te = topo.triangle_edges[t];
         let lines: Vec<u32> = te.iter().map(|&e| topo.edge_line[e as usize]).collect();
@@ -369,15 +400,23 @@ fn dissolve_staircase(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
             if locked[into] {
                 continue;
             }
-            target[b] = into as u32;
+            merges.push((b as u32, into as u32));
             locked[b] = true;
             locked[into] = true;
-            merged += 1;
             break;
         }
     }
-    if merged == 0 {
-        return None;
+    merges
+}
+
+/// `mesh` with each merge `(b, into)` applied (vertex `b` replaced by `into`, collapsed
+/// triangles dropped), when the result is valid and keeps every cell.
+fn apply_merges(mesh: &MultiMaterialMesh, merges: &[(u32, u32)]) -> Option<MultiMaterialMesh> {
+    let tris = mesh.triangles();
+    let x = mesh.vertices();
+    let mut target: Vec<u32> = (0..x.len() as u32).collect();
+    for &(b, into) in merges {
+        target[b as usize] = into;
     }
     let mut keep: Vec<([u32; 3], [Label; 2])> = Vec::with_capacity(tris.len());
     for (t, tri) in tris.iter().enumerate() {
