@@ -39,7 +39,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
         pressure: PressureChoice::Variational,
         no_area_weights: false,
         stress: true,
-        angles: AngleChoice::Extrapolated,
+        angles: AngleChoice::FirstRing,
         length_unit: "voxel".into(),
         json: Some(out.join("result.json")),
         csv: Some(out.to_path_buf()),

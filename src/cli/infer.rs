@@ -48,8 +48,9 @@ pub struct InferArgs {
     /// Per-cell stress tensors (SN eq. 53); needs pressures.
     #[arg(long)]
     pub stress: bool,
-    /// How junction angles are measured.
-    #[arg(long, value_enum, default_value_t = AngleChoice::Extrapolated)]
+    /// How junction angles are measured: first-ring (SN eq. 10; best on meshes of label images)
+    /// or extrapolated (second order; best on smooth meshes such as simulated foams).
+    #[arg(long, value_enum, default_value_t = AngleChoice::FirstRing)]
     pub angles: AngleChoice,
     /// Length unit of the mesh coordinates (the image spacing's unit), carried into pressures.
     #[arg(long, default_value = "µm")]

@@ -41,9 +41,12 @@ pub struct EdgeAngles {
 #[serde(rename_all = "kebab-case")]
 pub enum AngleEstimator {
     /// Direction to each triangle's opposite vertex (SN eq. 10; first order in the mesh size).
-    FirstRing,
-    /// First- and second-ring vertices extrapolated to the edge (second order).
+    /// The default: on meshes of label images the second ring carries the digitisation noise,
+    /// which extrapolation amplifies (see the README's measurements).
     #[default]
+    FirstRing,
+    /// First- and second-ring vertices extrapolated to the edge (second order): far better on
+    /// smooth meshes (analytic shapes, simulated foams), worse on noisy ones.
     Extrapolated,
 }
 
