@@ -53,8 +53,12 @@ pub fn triangle_area_gradient(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> [[f64; 3
 /// The origin `o` (the cell's first vertex) cancels for a closed surface and keeps the
 /// determinants small, which avoids cancellation far from the coordinate origin.
 pub fn cell_volume(mesh: &MultiMaterialMesh, cell: &Cell) -> f64 {
-    let x = mesh.vertices();
-    let tris = mesh.triangles();
+    cell_volume_at(mesh.vertices(), mesh.triangles(), cell)
+}
+
+/// [`cell_volume`] for positions `x` other than the mesh's own (a trial step of a simulation);
+/// `triangles` are the mesh's.
+pub fn cell_volume_at(x: &[[f64; 3]], tris: &[[u32; 3]], cell: &Cell) -> f64 {
     let Some(&first) = cell.triangles.first() else { return 0.0 };
     let o = x[tris[first as usize][0] as usize];
     let mut v = 0.0;

@@ -443,17 +443,7 @@ impl<'a> Problem<'a> {
             .topology()
             .cells
             .par_iter()
-            .map(|cell| {
-                let Some(&first) = cell.triangles.first() else { return 0.0 };
-                let o = x[tris[first as usize][0] as usize];
-                let mut v = 0.0;
-                for (&t, &rev) in cell.triangles.iter().zip(&cell.reversed) {
-                    let [a, b, c] = tris[t as usize].map(|i| sub(x[i as usize], o));
-                    let d = det3(a, b, c);
-                    v += if rev { -d } else { d };
-                }
-                v / 6.0
-            })
+            .map(|cell| crate::geometry::cell_volume_at(x, tris, cell))
             .collect()
     }
 
