@@ -2,6 +2,8 @@
 //! truncated and corrupted at random; every reader must return `Ok` or an `IoError`, never
 //! panic. (proptest reports a panic inside a case as a failure.)
 
+mod common;
+use common::vtk_written::{VTK_WRITTEN_51_ASCII_VTK, VTK_WRITTEN_APPENDED_B64_VTP};
 use mechatlas::io::{self, Field, MeshData};
 use mechatlas::mesh::MultiMaterialMesh;
 use proptest::prelude::*;
@@ -49,80 +51,11 @@ fn corpus() -> Vec<(&'static str, Vec<u8>, Parser)> {
     out.push(("ply ascii", ply_ascii.as_bytes().to_vec(), io::ply::parse));
     let vtp_ascii = r#"<?xml version="1.0"?><VTKFile type="PolyData" byte_order="LittleEndian"><PolyData><Piece NumberOfPoints="4" NumberOfPolys="4"><CellData><DataArray type="UInt8" Name="materials" NumberOfComponents="2" format="binary">CAAAAA==AAEAAQABAAE=</DataArray></CellData><Points><DataArray type="Float32" NumberOfComponents="3" format="binary">MAAAAAAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/AAAAAAAAAAAAAAAAAACAPw==</DataArray></Points><Polys><DataArray type="Int32" Name="connectivity" format="ascii">0 1 2 0 3 1 0 2 3 1 3 2</DataArray><DataArray type="Int32" Name="offsets" format="ascii">3 6 9 12</DataArray></Polys></Piece></PolyData></VTKFile>"#;
     out.push(("vtp ascii", vtp_ascii.as_bytes().to_vec(), io::vtp::parse));
-    out.push(("vtp appended (VTK)", VTK_APPENDED.as_bytes().to_vec(), io::vtp::parse));
-    out.push(("vtk 5.1 ascii (VTK)", VTK_51.as_bytes().to_vec(), io::vtk_legacy::parse));
+    out.push(("vtp appended (VTK)", VTK_WRITTEN_APPENDED_B64_VTP.as_bytes().to_vec(), io::vtp::parse));
+    out.push(("vtk 5.1 ascii (VTK)", VTK_WRITTEN_51_ASCII_VTK.as_bytes().to_vec(), io::vtk_legacy::parse));
     out
 }
 
-/// A tetrahedron written by VTK 9.7 (appended base64 `.vtp`, ASCII legacy 5.1 `.vtk`).
-const VTK_APPENDED: &str = r#"<?xml version="1.0"?>
-<VTKFile type="PolyData" version="0.1" byte_order="LittleEndian" header_type="UInt32">
-  <PolyData>
-    <Piece NumberOfPoints="4"                    NumberOfVerts="0"                    NumberOfLines="0"                    NumberOfStrips="0"                    NumberOfPolys="4"                   >
-      <PointData>
-      </PointData>
-      <CellData Scalars="label_a">
-        <DataArray type="Int32" Name="label_a" format="appended" RangeMin="0"                    RangeMax="0"                    offset="0"                   />
-        <DataArray type="Int32" Name="label_b" format="appended" RangeMin="1"                    RangeMax="1"                    offset="28"                  />
-      </CellData>
-      <Points>
-        <DataArray type="Float64" Name="Points" NumberOfComponents="3" format="appended" RangeMin="0"                    RangeMax="1"                    offset="56"                  />
-      </Points>
-      <Verts>
-        <DataArray type="Int64" Name="connectivity" format="appended" RangeMin=""                     RangeMax=""                     offset="192"                 />
-        <DataArray type="Int64" Name="offsets" format="appended" RangeMin=""                     RangeMax=""                     offset="200"                 />
-      </Verts>
-      <Lines>
-        <DataArray type="Int64" Name="connectivity" format="appended" RangeMin=""                     RangeMax=""                     offset="208"                 />
-        <DataArray type="Int64" Name="offsets" format="appended" RangeMin=""                     RangeMax=""                     offset="216"                 />
-      </Lines>
-      <Strips>
-        <DataArray type="Int64" Name="connectivity" format="appended" RangeMin=""                     RangeMax=""                     offset="224"                 />
-        <DataArray type="Int64" Name="offsets" format="appended" RangeMin=""                     RangeMax=""                     offset="232"                 />
-      </Strips>
-      <Polys>
-        <DataArray type="Int64" Name="connectivity" format="appended" RangeMin=""                     RangeMax=""                     offset="240"                 />
-        <DataArray type="Int64" Name="offsets" format="appended" RangeMin=""                     RangeMax=""                     offset="376"                 />
-      </Polys>
-    </Piece>
-  </PolyData>
-  <AppendedData encoding="base64">
-   _EAAAAAAAAAAAAAAAAAAAAAAAAAA=EAAAAAEAAAABAAAAAQAAAAEAAAA=YAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAPA/AAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAA8D8AAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAADwPw==AAAAAA==AAAAAA==AAAAAA==AAAAAA==AAAAAA==AAAAAA==YAAAAAAAAAAAAAAAAQAAAAAAAAACAAAAAAAAAAAAAAAAAAAAAwAAAAAAAAABAAAAAAAAAAAAAAAAAAAAAgAAAAAAAAADAAAAAAAAAAEAAAAAAAAAAwAAAAAAAAACAAAAAAAAAA==IAAAAAMAAAAAAAAABgAAAAAAAAAJAAAAAAAAAAwAAAAAAAAA
-  </AppendedData>
-</VTKFile>
-"#;
-const VTK_51: &str = r#"# vtk DataFile Version 5.1
-vtk output
-ASCII
-DATASET POLYDATA
-POINTS 4 double
-0 0 0 1 0 0 0 1 0 
-0 0 1 
-METADATA
-INFORMATION 1
-NAME L2_NORM_RANGE LOCATION vtkDataArray
-DATA 2 0 1 
-
-POLYGONS 5 12
-OFFSETS vtktypeint64
-0 3 6 9 12 
-CONNECTIVITY vtktypeint64
-0 1 2 0 3 1 0 2 3 
-1 3 2 
-CELL_DATA 4
-SCALARS label_a int 
-LOOKUP_TABLE default
-0 0 0 0 
-METADATA
-INFORMATION 0
-
-FIELD FieldData 1
-label_b 1 4 int
-1 1 1 1 
-METADATA
-INFORMATION 0
-
-"#;
 
 /// Bytes that steer parsers into interesting branches.
 const INTERESTING: &[u8] = b"0123456789 \n-.e<>\"=/_#\x00\xff\x03\x7f";
