@@ -17,7 +17,7 @@ use super::subvoxel2d::{SubvoxelReport, refine_2d};
 use super::watershed::{place_seeds, seeded_msf};
 use super::{DwError, DwOptions, StageTimings};
 use crate::curves::MultiMaterialCurves;
-use crate::image::{self, LabelImage};
+use crate::image::LabelImage;
 use crate::mesh::Label;
 
 /// A control point in the triangulation, remembering its index in the control-point list.
@@ -58,14 +58,7 @@ pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwEr
         return Err(DwError::NotTwoDimensional { shape: image.shape });
     }
     let mut timings = StageTimings::default();
-    let clock = Instant::now();
-    let edt = image::distance_to_boundaries(image);
-    timings.push("edt", clock.elapsed().as_secs_f64());
-
-    let clock = Instant::now();
-    let cp = image::control_points(image, &edt, options.min_distance);
-    let maxima = image::label_maxima(image, &edt);
-    timings.push("control_points", clock.elapsed().as_secs_f64());
+    let (edt, cp, maxima) = super::control_stage(image, options, &mut timings);
 
     let clock = Instant::now();
     let sites: Vec<Site> =

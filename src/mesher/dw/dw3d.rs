@@ -36,7 +36,7 @@ use super::subvoxel3d::refine_3d;
 use super::watershed::{place_seeds, seeded_msf};
 use super::{DwError, DwOptions, StageTimings, SubvoxelReport};
 use crate::delaunay3::delaunay3;
-use crate::image::{self, LabelImage};
+use crate::image::LabelImage;
 use crate::mesh::{Label, MultiMaterialMesh};
 
 /// Result of [`mesh_3d`]: the mesh and what was built on the way.
@@ -69,14 +69,7 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
     let mut timings = StageTimings::default();
     let mut warnings = Vec::new();
 
-    let clock = Instant::now();
-    let edt = image::distance_to_boundaries(image);
-    timings.push("edt", clock.elapsed().as_secs_f64());
-
-    let clock = Instant::now();
-    let cp = image::control_points(image, &edt, options.min_distance);
-    let maxima = image::label_maxima(image, &edt);
-    timings.push("control_points", clock.elapsed().as_secs_f64());
+    let (edt, cp, maxima) = super::control_stage(image, options, &mut timings);
 
     let clock = Instant::now();
     let [sz, sy, sx] = image.spacing;

@@ -63,6 +63,24 @@ impl DwOptions {
     }
 }
 
+/// The stages both dimensions share (SN §A.3.1–A.3.2): the distance transform to the label
+/// boundaries, the control points and each label's EDT maximum (its watershed seed), timed as
+/// `edt` and `control_points`.
+fn control_stage(
+    image: &LabelImage,
+    options: &DwOptions,
+    timings: &mut StageTimings,
+) -> (Vec<f32>, crate::image::ControlPoints, Vec<crate::image::LabelMaximum>) {
+    let clock = std::time::Instant::now();
+    let edt = crate::image::distance_to_boundaries(image);
+    timings.push("edt", clock.elapsed().as_secs_f64());
+    let clock = std::time::Instant::now();
+    let cp = crate::image::control_points(image, &edt, options.min_distance);
+    let maxima = crate::image::label_maxima(image, &edt);
+    timings.push("control_points", clock.elapsed().as_secs_f64());
+    (edt, cp, maxima)
+}
+
 /// Wall time of each stage, in order, in seconds.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct StageTimings(pub Vec<(&'static str, f64)>);
