@@ -13,5 +13,6 @@ pub mod io;
 pub mod mesh;
 pub mod mesher;
 pub mod sim;
+pub mod study;
 pub mod summary;
 pub mod synth;
