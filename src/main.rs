@@ -64,6 +64,9 @@ enum Command {
     Synth(cli::synth::SynthArgs),
     /// Segment a membrane image into a label image (threshold, seeded watershed).
     Segment(cli::synth::SegmentArgs),
+    /// The comparison study: benchmark set generation and the sweep of meshers × methods.
+    #[command(subcommand)]
+    Study(cli::study::StudyCommand),
 }
 
 fn main() -> ExitCode {
@@ -77,6 +80,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => cli::simulate::run(&args),
         Command::Synth(args) => cli::synth::run_synth(&args),
         Command::Segment(args) => cli::synth::run_segment(&args),
+        Command::Study(command) => cli::study::run(&command, cli.quiet),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -8,4 +8,5 @@ pub mod info;
 pub mod mesh;
 pub mod progress;
 pub mod simulate;
+pub mod study;
 pub mod synth;
