@@ -29,6 +29,9 @@ pub struct GenerateArgs {
     /// Number of simulated clusters (default 47, as the SN).
     #[arg(long)]
     pub clusters: Option<usize>,
+    /// Cell counts of the clusters, LO,HI (default 2,11).
+    #[arg(long)]
+    pub cells: Option<String>,
     /// Voxels along the longest axis of each cluster image (default 128).
     #[arg(long)]
     pub cluster_box: Option<usize>,
@@ -63,6 +66,11 @@ pub fn run(command: &StudyCommand, quiet: bool) -> Result<()> {
             let mut spec = if args.quick { SetSpec::quick() } else { SetSpec::default() };
             if let Some(n) = args.clusters {
                 spec.clusters = n;
+            }
+            if let Some(c) = &args.cells {
+                let parts: Vec<usize> = c.split(',').filter_map(|s| s.trim().parse().ok()).collect();
+                anyhow::ensure!(parts.len() == 2, "--cells: expected LO,HI (e.g. 2,11), got '{c}'");
+                spec.cells = [parts[0], parts[1]];
             }
             if let Some(b) = args.cluster_box {
                 spec.cluster_box = b;

@@ -62,6 +62,13 @@ pub struct SetSpec {
     pub reference_triangles: usize,
     /// Simulation tries per requested cluster before a cell count is given up.
     pub tries_per_cluster: usize,
+    /// Attempts of the simulator itself per try (see [`SceneSpec::attempts`]).
+    #[serde(default = "default_attempts")]
+    pub attempts: usize,
+}
+
+fn default_attempts() -> usize {
+    3
 }
 
 impl Default for SetSpec {
@@ -77,6 +84,7 @@ impl Default for SetSpec {
             reference_sources: ["doublet", "double-bubble", "triplet", "quad"].map(String::from).to_vec(),
             reference_triangles: 20_000,
             tries_per_cluster: 3,
+            attempts: 3,
         }
     }
 }
@@ -96,6 +104,7 @@ impl SetSpec {
             reference_sources: vec!["double-bubble".to_string()],
             reference_triangles: 4000,
             tries_per_cluster: 3,
+            attempts: 3,
         }
     }
 
@@ -222,10 +231,17 @@ fn write_truth(dir: &Path, source: &str, mesh: &MultiMaterialMesh, truth: &Scene
     write_json(&folder.join("truth.json"), truth)
 }
 
-/// Reads a scene's record if the scene is complete and was made with `spec`.
+/// Reads a scene's record if the scene is complete and was made with the parameters of `spec`
+/// that shape it (box, margin and mesh size; the number of clusters or the cell range do not).
 fn cached_scene(dir: &Path, name: &str, spec: &SetSpec) -> Option<SceneRecord> {
     let record: SceneRecord = read_json(&dir.join("scenes").join(name).join("scene.json")).ok()?;
-    (record.spec == *spec).then_some(record)
+    let old = &record.spec;
+    let same = old.margin_voxels == spec.margin_voxels
+        && match record.kind {
+            SceneKind::Simulated => old.cluster_box == spec.cluster_box && old.triangles_per_cell == spec.triangles_per_cell,
+            SceneKind::Analytic => old.reference_triangles == spec.reference_triangles,
+        };
+    same.then_some(record)
 }
 
 /// Generates (or completes) the set in `dir`, reporting progress through `log`. Returns the
@@ -258,7 +274,13 @@ pub fn generate_set(spec: &SetSpec, dir: &Path, log: &mut dyn FnMut(&str)) -> Re
                 continue;
             }
             let t = Instant::now();
-            let scene = SceneSpec { cells, seed, triangles: spec.triangles_per_cell * cells, ..SceneSpec::default() };
+            let scene = SceneSpec {
+                cells,
+                seed,
+                triangles: spec.triangles_per_cell * cells,
+                attempts: spec.attempts,
+                ..SceneSpec::default()
+            };
             let result = match simulate(&scene) {
                 Ok(r) if r.truth.residuals.converged => r,
                 Ok(_) => {
@@ -290,6 +312,8 @@ pub fn generate_set(spec: &SetSpec, dir: &Path, log: &mut dyn FnMut(&str)) -> Re
             log(&format!("{name}: simulated in {sim_seconds:.1} s"));
             scenes.push(name);
             made += 1;
+            // The record so far, so that a sweep can start on the finished scenes.
+            write_json(&dir.join("set.json"), &SetRecord { spec: spec.clone(), scenes: scenes.clone(), failed_simulations: failed.clone(), short: short.clone() })?;
         }
         if made < wanted {
             short.push((cells, wanted, made));

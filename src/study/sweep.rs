@@ -111,7 +111,7 @@ pub struct SweepSpec {
 
 impl SweepSpec {
     /// The full study: DW at d = 2, 3, 4 with and without sub-voxel placement; CGAL at facet
-    /// sizes 1.5, 2, 3 voxels with and without junction features.
+    /// sizes 2, 3, 4 voxels with and without junction features.
     pub fn full() -> Self {
         let mut cluster_settings = Vec::new();
         for d in [2, 3, 4] {
@@ -119,7 +119,7 @@ impl SweepSpec {
                 cluster_settings.push(MesherSetting::Dw { min_distance: d, subvoxel });
             }
         }
-        for fs in [1.5, 2.0, 3.0] {
+        for fs in [2.0, 3.0, 4.0] {
             for features in [true, false] {
                 cluster_settings.push(MesherSetting::Cgal { facet_size_voxels: fs, features });
             }
