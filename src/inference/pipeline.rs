@@ -20,7 +20,7 @@ use super::{InferenceError, JunctionData};
 /// What to infer.
 #[derive(Debug, Clone, PartialEq)]
 pub struct InferenceRequest {
-    /// Tension methods, in output order; pressures and stress use the first one.
+    /// Tension methods, in output order; pressures and stress use the first one that succeeds.
     pub tensions: Vec<TensionMethod>,
     /// Junction-length weighting of the angle methods (SN eq. 42).
     pub length_weighting: bool,
@@ -48,7 +48,9 @@ impl Default for InferenceRequest {
     }
 }
 
-/// Runs `request` on `geometry`. Returns the report and the per-stage wall times in seconds,
+/// Runs `request` on `geometry`. When several tension methods are requested, a method that
+/// refuses is left out and named in the warnings (pressures and stress then use the first method
+/// that succeeded); the error is returned only when every requested method refuses. Returns the report and the per-stage wall times in seconds,
 /// keyed `geometry_junctions`, `geometry_gram`, `geometry_curvature`, `geometry_stress`,
 /// `tension_<method>` (each method's own time; they run in parallel), `tensions_wall`,
 /// `pressure`, `stress` (only the stages that ran).
@@ -94,10 +96,25 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
             (t.elapsed().as_secs_f64(), result)
         })
         .collect();
+    // With several methods, one method's refusal (e.g. Lami at a 180° junction) must not hide
+    // the others' results: it becomes a warning naming the method and why, and the method is
+    // absent from the report. A single requested method, or every method refusing, is an error.
     let mut tensions = Vec::with_capacity(solved.len());
+    let mut first_error = None;
+    let several = request.tensions.len() > 1;
     for (&method, (dt, result)) in request.tensions.iter().zip(solved) {
         timings.0.push((format!("tension_{}", method.name()), dt));
-        tensions.push(result?);
+        match result {
+            Ok(t) => tensions.push(t),
+            Err(e) if several => {
+                extra_warnings.push(format!("tensions/{}: refused: {e}", method.name()));
+                first_error.get_or_insert(e);
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    if let (true, Some(e)) = (tensions.is_empty(), first_error) {
+        return Err(e);
     }
     if !request.tensions.is_empty() {
         mark("tensions_wall", &mut timings);

@@ -511,6 +511,14 @@ fn assemble_result(
         }
         let x = sol.x[(u, 0)];
         let value = if log { x.exp() } else { x };
+        if value < 0.0 {
+            // A surface tension cannot be negative: the angles lie beyond the equilibrium range
+            // (e.g. a junction measured past 180°). The value is kept, the result flagged.
+            warnings.push(format!(
+                "interface {}: negative tension {value:.4} (unphysical; the junction angles are beyond 180° or inconsistent)",
+                interface_name(interfaces[m])
+            ));
+        }
         values[m] = Some(value);
         if let Some(cov) = &cov_u {
             let se = cov[(u, u)].max(0.0).sqrt();

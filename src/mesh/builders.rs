@@ -119,6 +119,113 @@ impl Doublet {
         let r = (radius * radius - d * d).sqrt();
         Self { r, outer_1: Cap { sagitta: -(radius + d) }, outer_2: Cap { sagitta: radius + d }, interface: Cap { sagitta: 0.0 } }
     }
+    /// The equilibrium doublet with tensions `gammas = [γ_01, γ_02, γ_12]` and junction circle
+    /// of radius `r`, whose interface leaves the junction circle in the direction of polar angle
+    /// `interface_direction` in the meridian half-plane `(x, radial)` (`−π/2`: straight towards
+    /// the axis, a flat interface; the symmetric doublet when `γ_01 = γ_02`).
+    ///
+    /// Construction: the region angles follow from the Neumann triangle of the tensions (Lami,
+    /// SN eq. 24): `θ_k = π − α_ij`, `α_ij` the triangle's angle opposite side `γ_ij`, i.e.
+    /// `cos α_ij = (γ_ik² + γ_jk² − γ_ij²)/(2 γ_ik γ_jk)`. Counter-clockwise around the junction
+    /// the departure directions are cap 1 at `a_i − θ_1`, the interface at `a_i`, cap 2 at
+    /// `a_i + θ_2`. A cap leaving the circle in direction `(d_x, d_r)` has junction angle
+    /// `ω = atan2(|d_x|, −d_r)` and sagitta `h = sign(d_x) · r · tan(ω/2)` (flat when `d_x = 0`).
+    /// Every interface is then a sphere (constant mean curvature) and the force balance holds on
+    /// the junction circle; its axial component, `Σ ± γ_m ρ/R_m = 0`, is Laplace's condition
+    /// `p_1 − p_2 = (p_1 − p_0) − (p_2 − p_0)`, so the shape is an exact equilibrium with
+    /// pressures `p_k = 2 γ_0k / R_k` (`R_k` the radius of outer cap `k`, exterior 0) for every
+    /// `interface_direction`; that angle sets the volume ratio.
+    ///
+    /// Returns `None` when the tensions violate the triangle inequality (no junction can be in
+    /// equilibrium) or the direction does not give cell 1 on the −x side and cell 2 on the +x
+    /// side (`d_x < 0` for cap 1, `d_x > 0` for cap 2) with the interface between them.
+    pub fn from_tensions(r: f64, gammas: [f64; 3], interface_direction: f64) -> Option<Self> {
+        let [g01, g02, g12] = gammas;
+        if !(r > 0.0 && gammas.iter().all(|g| g.is_finite() && *g >= 0.0) && g01 > 0.0 && g02 > 0.0) {
+            return None;
+        }
+        // Triangle angle opposite side `a` of sides (a, b, c); g12 = 0 is the degenerate 180° case.
+        let opposite = |a: f64, b: f64, c: f64| {
+            let cos = (b * b + c * c - a * a) / (2.0 * b * c);
+            (cos.abs() <= 1.0 + 1e-12).then(|| cos.clamp(-1.0, 1.0).acos())
+        };
+        let theta_1 = PI - opposite(g02, g01, g12).unwrap_or(f64::NAN);
+        let theta_2 = PI - opposite(g01, g02, g12).unwrap_or(f64::NAN);
+        if g12 > 0.0 && !(theta_1.is_finite() && theta_2.is_finite()) {
+            return None;
+        }
+        // γ_12 = 0: the two cells' surfaces continue each other (θ_0 = π); the cell angles are
+        // the limit of the triangle (γ_01 = γ_02 required).
+        let (theta_1, theta_2) = if g12 == 0.0 {
+            if (g01 - g02).abs() > 1e-12 * g01 {
+                return None;
+            }
+            (PI / 2.0, PI / 2.0)
+        } else {
+            (theta_1, theta_2)
+        };
+        let cap = |a: f64| -> Option<Cap> {
+            let (dx, dr) = (a.cos(), a.sin());
+            if dx.abs() < 1e-12 {
+                return (dr < 0.0).then_some(Cap { sagitta: 0.0 });
+            }
+            let omega = dx.abs().atan2(-dr);
+            Some(Cap { sagitta: dx.signum() * r * (omega / 2.0).tan() })
+        };
+        let (a1, a2) = (interface_direction - theta_1, interface_direction + theta_2);
+        let (outer_1, interface, outer_2) = (cap(a1)?, cap(interface_direction)?, cap(a2)?);
+        let ok = outer_1.sagitta < 0.0 && outer_2.sagitta > 0.0 && [outer_1, outer_2, interface].iter().all(|c| c.sagitta.is_finite());
+        ok.then_some(Self { r, outer_1, outer_2, interface })
+    }
+
+    /// The same doublet scaled by `factor > 0` about the junction plane's centre.
+    pub fn scaled(&self, factor: f64) -> Self {
+        let s = |c: Cap| Cap { sagitta: c.sagitta * factor };
+        Self { r: self.r * factor, outer_1: s(self.outer_1), outer_2: s(self.outer_2), interface: s(self.interface) }
+    }
+
+    /// Radii of curvature `(R_1, R_2, R_12)` of the outer caps and of the interface (∞ if flat).
+    pub fn radii(&self) -> (f64, f64, f64) {
+        (
+            self.outer_1.radius_of_curvature(self.r),
+            self.outer_2.radius_of_curvature(self.r),
+            self.interface.radius_of_curvature(self.r),
+        )
+    }
+
+    /// Bounding box `([x_min, x_max], radial extent)`: the apexes bound x; a cap larger than a
+    /// hemisphere (`|h| > r`) reaches its full radius of curvature radially.
+    pub fn extent(&self) -> ([f64; 2], f64) {
+        let radial = |c: Cap| if c.sagitta.abs() > self.r { c.radius_of_curvature(self.r) } else { self.r };
+        ([self.outer_1.sagitta, self.outer_2.sagitta], radial(self.outer_1).max(radial(self.outer_2)))
+    }
+
+    /// The region containing point `p` (junction plane `x = 0`, axis along x): 1, 2 or the
+    /// exterior 0. The body of a cap (between its disc and its surface) is its ball on the apex
+    /// side of the plane; cell 1 is body(cap 1) plus body(interface) when the interface bulges
+    /// into cell 2 (minus it when it bulges into cell 1), cell 2 the complement within body(cap 2)
+    /// ∪ body(interface). Points exactly on a surface go to the outer region of that test.
+    pub fn region(&self, p: [f64; 3]) -> Label {
+        let body = |c: Cap| {
+            if c.sagitta == 0.0 {
+                return false;
+            }
+            let rho = c.radius_of_curvature(self.r);
+            let xc = c.sagitta - c.sagitta.signum() * rho;
+            let d2 = (p[0] - xc).powi(2) + p[1] * p[1] + p[2] * p[2];
+            d2 < rho * rho && c.sagitta.signum() * p[0] > 0.0
+        };
+        let in_interface = body(self.interface);
+        let bulges_into_2 = self.interface.sagitta > 0.0;
+        if (body(self.outer_1) && !(in_interface && !bulges_into_2)) || (in_interface && bulges_into_2) {
+            1
+        } else if body(self.outer_2) || in_interface {
+            2
+        } else {
+            0
+        }
+    }
+
     /// Exact volumes `(V_1, V_2)`.
     pub fn volumes(&self) -> (f64, f64) {
         let vi = self.interface.volume(self.r) * self.interface.sagitta.signum();
