@@ -231,3 +231,22 @@ fn infer_with_every_method_survives_a_refusing_method() {
     let lami = InferenceRequest { tensions: vec![TensionMethod::Lami], ..InferenceRequest::default() };
     assert!(infer(&geometry, &lami).is_err());
 }
+
+#[test]
+#[ignore = "the full suite (a few minutes with CGAL): cargo test --release --test study_extreme -- --ignored"]
+fn full_suite_is_sound() {
+    let r = run_extreme_suite(&ExtremeOptions::full());
+    if let Ok(dir) = std::env::var("MECHATLAS_EXTREME_OUT") {
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(format!("{dir}/extreme.md"), r.to_markdown()).unwrap();
+        std::fs::write(format!("{dir}/extreme.json"), r.to_json()).unwrap();
+    }
+    for c in &r.cases {
+        eprintln!("{}: {}", c.name, c.verdict);
+        for run in &c.runs {
+            for m in &run.methods {
+                assert!(m.finite && !matches!(m.verdict, Verdict::Crashed), "{} / {} / {}", c.name, run.source, m.method);
+            }
+        }
+    }
+}

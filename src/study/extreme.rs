@@ -88,10 +88,10 @@ pub struct ExtremeOptions {
 }
 
 impl ExtremeOptions {
-    /// The CI subset: cells of radius 12 voxels, DW only, 64 junction segments.
+    /// The CI subset: cells of radius 16 voxels (boxes ≤ 70³), DW only, 64 junction segments.
     pub fn quick() -> Self {
         Self {
-            radius_voxels: 12.0,
+            radius_voxels: 16.0,
             analytic_segments: 64,
             dw: DwOptions::default(),
             #[cfg(feature = "cgal")]
@@ -100,11 +100,11 @@ impl ExtremeOptions {
             seed: 9,
         }
     }
-    /// The full suite: cells of radius 20 voxels (boxes ≤ ~128³), 96 segments, and CGAL with its
-    /// defaults when the feature is on.
+    /// The full suite: cells of radius 28 voxels (boxes ≤ 121 × 65 × 65), 96 segments, and CGAL
+    /// with its defaults when the feature is on.
     pub fn full() -> Self {
         Self {
-            radius_voxels: 20.0,
+            radius_voxels: 28.0,
             analytic_segments: 96,
             dw: DwOptions::default(),
             #[cfg(feature = "cgal")]
@@ -132,6 +132,8 @@ pub struct CaseTruth {
     pub angles_deg: [f64; 3],
     /// Volumes `(V_1, V_2)` of the continuous shape, physical units (before any cut or noise).
     pub volumes: [f64; 2],
+    /// Length `2πr` of the junction circle.
+    pub junction_length: f64,
     /// How the truth follows from the construction.
     pub relation: String,
 }
@@ -238,6 +240,8 @@ pub struct SourceRun {
     pub measured_angles_deg: Option<[f64; 3]>,
     /// Largest `|θ̂ − θ|`, degrees.
     pub angle_error_deg: Option<f64>,
+    /// Length of that line over the truth's `2πr` (a line off the true junction shows here).
+    pub junction_length_ratio: Option<f64>,
     pub methods: Vec<MethodOutcome>,
     pub seconds: f64,
 }
@@ -527,6 +531,7 @@ fn truth_of(d: &Doublet, gammas: [f64; 3]) -> CaseTruth {
         pressures: LabelledValues(vec![("1".into(), 2.0 * g[0] / r1), ("2".into(), 2.0 * g[1] / r2)]),
         angles_deg: [t0.to_degrees(), t1.to_degrees(), t2.to_degrees()],
         volumes: [v1, v2],
+        junction_length: 2.0 * PI * d.r,
         relation: format!(
             "equilibrium doublet from the Neumann triangle of (γ_01, γ_02, γ_12) = ({:.4}, {:.4}, {:.4}) \
              (θ_k = π − the triangle's angle opposite γ_ij); p_k = 2γ_0k/R_k with R = ({:.3}, {:.3}); \
@@ -890,6 +895,7 @@ fn evaluate_mesh(mesh: &MultiMaterialMesh, truth: &CaseTruth, estimator: AngleEs
         }
         run.angle_error_deg = Some((0..3).map(|k| (angles[k] - truth.angles_deg[k]).abs()).fold(0.0, f64::max));
         run.measured_angles_deg = Some(angles);
+        run.junction_length_ratio = Some(j.length / truth.junction_length);
     }
     let angle_error_rad = run.angle_error_deg.map(f64::to_radians);
     let k_norm = std::cell::OnceCell::new();
@@ -948,6 +954,7 @@ fn new_run(source: String) -> SourceRun {
         warnings: Vec::new(),
         measured_angles_deg: None,
         angle_error_deg: None,
+        junction_length_ratio: None,
         methods: Vec::new(),
         seconds: 0.0,
     }
@@ -980,6 +987,7 @@ fn run_case(spec: &Spec, options: &ExtremeOptions) -> CaseReport {
             pressures: LabelledValues::default(),
             angles_deg: [0.0; 3],
             volumes: [0.0; 2],
+            junction_length: 0.0,
             relation: "no equilibrium doublet for these tensions".into(),
         };
         return CaseReport {
@@ -1140,6 +1148,9 @@ impl ExtremeReport {
                 }
                 if let (Some(a), Some(e)) = (run.measured_angles_deg, run.angle_error_deg) {
                     s.push_str(&format!("; measured angles ({:.2}°, {:.2}°, {:.2}°), max error {:.2}°", a[0], a[1], a[2], e));
+                }
+                if let Some(l) = run.junction_length_ratio {
+                    s.push_str(&format!("; junction length / 2πr = {l:.3}"));
                 }
                 s.push_str("\n\n");
                 if let Some(f) = &run.failure {
