@@ -210,6 +210,12 @@ fn image_meshes_of_the_quick_subset_are_valid_and_sound_or_flagged() {
     let run = case(quick_report(), "doublet").runs.iter().find(|r| r.source.starts_with("dw")).unwrap();
     let yd = method(run, "yd");
     assert!(yd.error.unwrap() < 0.3, "{:?}", yd.error);
+    // The headline property, case by case: every large error is refused, flagged by a warning or
+    // the residual, or within condition number × measured angle error.
+    for c in &quick_report().cases {
+        assert!(c.sound, "{}: {}", c.name, c.verdict);
+    }
+    assert!(quick_report().sound);
 }
 
 #[test]
@@ -233,7 +239,7 @@ fn infer_with_every_method_survives_a_refusing_method() {
 }
 
 #[test]
-#[ignore = "the full suite (a few minutes with CGAL): cargo test --release --test study_extreme -- --ignored"]
+#[ignore = "the full suite (~20 s with CGAL, boxes up to 119×63×63): cargo test --release --test study_extreme -- --ignored"]
 fn full_suite_is_sound() {
     let r = run_extreme_suite(&ExtremeOptions::full());
     if let Ok(dir) = std::env::var("MECHATLAS_EXTREME_OUT") {
@@ -249,4 +255,67 @@ fn full_suite_is_sound() {
             }
         }
     }
+}
+
+#[test]
+fn a_negative_tension_is_flagged() {
+    // Regression: angles measured past 180° (θ_0 = 184°, θ_1 = θ_2 = 88°) give Young–Dupré a
+    // negative γ_12 = 2 cos(θ_0/2) γ_01 < 0, which used to come back without a word.
+    use mechatlas::inference::{JunctionData, TensionOptions, TripleJunction, infer_tensions};
+    let data = JunctionData {
+        interfaces: vec![[0, 1], [0, 2], [1, 2]],
+        triple_junctions: vec![TripleJunction {
+            materials: [0, 1, 2],
+            angles: [184f64.to_radians(), 88f64.to_radians(), 88f64.to_radians()],
+            length: 1.0,
+        }],
+        higher_order_junctions: vec![],
+    };
+    let t = infer_tensions(TensionMethod::YoungDupre, &data, &TensionOptions::default()).unwrap();
+    let g12 = t.get([1, 2]).unwrap();
+    let g01 = t.get([0, 1]).unwrap();
+    assert!((g12 / g01 - 2.0 * 92f64.to_radians().cos()).abs() < 1e-9, "γ_12/γ_01 = {}", g12 / g01);
+    assert!(g12 < 0.0);
+    assert!(t.warnings.iter().any(|w| w.contains("interface 1-2: negative tension")), "{:?}", t.warnings);
+    // Positive tensions carry no such warning.
+    let fine = JunctionData {
+        triple_junctions: vec![TripleJunction { materials: [0, 1, 2], angles: [2.0 * PI / 3.0; 3], length: 1.0 }],
+        ..data
+    };
+    let t = infer_tensions(TensionMethod::YoungDupre, &fine, &TensionOptions::default()).unwrap();
+    assert!(!t.warnings.iter().any(|w| w.contains("negative")), "{:?}", t.warnings);
+}
+
+#[test]
+fn the_suite_is_deterministic() {
+    // Same options, same seed: the same images, meshes and numbers (timings aside).
+    let again = run_extreme_suite(&ExtremeOptions::quick());
+    for (a, b) in quick_report().cases.iter().zip(&again.cases) {
+        for (ra, rb) in a.runs.iter().zip(&b.runs) {
+            for (ma, mb) in ra.methods.iter().zip(&rb.methods) {
+                assert_eq!(ma.values, mb.values, "{} / {} / {}", a.name, ra.source, ma.method);
+            }
+        }
+    }
+}
+
+#[cfg(feature = "cgal")]
+#[test]
+fn quick_suite_with_cgal_has_no_crash_and_no_nan() {
+    let options = ExtremeOptions { cgal: Some(Default::default()), ..ExtremeOptions::quick() };
+    let r = run_extreme_suite(&options);
+    assert!(r.meshers.contains(&"cgal".to_string()));
+    let mut cgal_runs = 0;
+    for c in &r.cases {
+        for run in c.runs.iter().filter(|r| r.source.starts_with("cgal")) {
+            cgal_runs += 1;
+            if let Some(f) = &run.failure {
+                assert!(!f.contains("panicked"), "{} / {}: {f}", c.name, run.source);
+            }
+            for m in &run.methods {
+                assert!(m.finite && !matches!(m.verdict, Verdict::Crashed | Verdict::NonFinite), "{} / {}", c.name, m.method);
+            }
+        }
+    }
+    assert_eq!(cgal_runs, r.cases.len());
 }

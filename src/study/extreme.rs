@@ -712,11 +712,13 @@ fn fill_tensions(out: &mut MethodOutcome, t: &TensionResult, k_norm: Option<&dyn
     out.refused_junctions = t.refused_junctions.clone();
     out.undetermined = t.undetermined.clone();
     let norm = t.values.iter().map(|(_, v)| v * v).sum::<f64>().sqrt();
-    out.relative_residual = Some(match (t.method, k_norm) {
-        (TensionMethod::LamiLog, _) => t.residual,
-        (_, Some(k)) => t.residual / (k() * norm),
-        _ => t.residual / norm,
-    });
+    // Dividing by a zero norm would put a NaN of the suite's own making into the report.
+    let relative = |scale: f64| (scale > 0.0).then(|| t.residual / scale);
+    out.relative_residual = match (t.method, k_norm) {
+        (TensionMethod::LamiLog, _) => Some(t.residual),
+        (_, Some(k)) => relative(k() * norm),
+        _ => relative(norm),
+    };
 }
 
 /// The finiteness check and the verdict (see the module documentation).
@@ -847,9 +849,9 @@ fn run_method(
                     if let Some(k) = gauge {
                         let pairs: Option<Vec<(f64, f64)>> =
                             truth.pressures.iter().map(|(c, v)| p.values.get(c).map(|e| (e, k * v))).collect();
-                        po.error = pairs.map(|pairs| {
+                        po.error = pairs.and_then(|pairs| {
                             let scale = pairs.iter().map(|x| x.1.abs()).fold(0.0, f64::max);
-                            pairs.iter().map(|(e, t)| (e - t).abs()).fold(0.0, f64::max) / scale
+                            (scale > 0.0).then(|| pairs.iter().map(|(e, t)| (e - t).abs()).fold(0.0, f64::max) / scale)
                         });
                     }
                     po.finite &= po.error.is_none_or(f64::is_finite);
