@@ -41,7 +41,9 @@ fn opposite(a: f64, b: f64, c: f64) -> f64 {
 
 #[test]
 fn doublet_from_tensions_has_the_neumann_angles_and_exact_volumes() {
-    for (gammas, direction) in [([1.0, 1.0, 1.0], -PI / 2.0), ([1.0, 1.0, 0.1], -PI / 2.0), ([1.0, 1.5, 1.2], -1.3), ([1.0, 10.0, 10.0], -1.5)] {
+    for (gammas, direction) in
+        [([1.0, 1.0, 1.0], -PI / 2.0), ([1.0, 1.0, 0.1], -PI / 2.0), ([1.0, 1.5, 1.2], -1.3), ([1.0, 10.0, 10.0], -1.5)]
+    {
         let d = Doublet::from_tensions(1.0, gammas, direction).expect("admissible tensions");
         let (t0, t1, t2) = d.angles();
         let [g01, g02, g12] = gammas;
@@ -57,7 +59,11 @@ fn doublet_from_tensions_has_the_neumann_angles_and_exact_volumes() {
         let (r1, r2, r12) = d.radii();
         let h12 = if d.interface.sagitta == 0.0 { 0.0 } else { d.interface.sagitta.signum() / r12 };
         let lhs = 2.0 * g01 / r1 - 2.0 * g02 / r2;
-        assert!((lhs - 2.0 * g12 * h12).abs() < 1e-9 * (1.0 + lhs.abs()), "{gammas:?}: Laplace {lhs} vs {}", 2.0 * g12 * h12);
+        assert!(
+            (lhs - 2.0 * g12 * h12).abs() < 1e-9 * (1.0 + lhs.abs()),
+            "{gammas:?}: Laplace {lhs} vs {}",
+            2.0 * g12 * h12
+        );
         // The mesh is valid and its cell volumes converge to the caps' closed form.
         let mesh = d.scaled(10.0).mesh(96);
         assert!(mesh.validate().is_valid());
@@ -108,10 +114,18 @@ fn quick_suite_has_no_crash_and_no_nan() {
             assert_eq!(run.methods.len(), if exact { 5 } else { 6 }, "{} / {}", c.name, run.source);
             for m in &run.methods {
                 assert!(m.finite, "{} / {} / {}: a non-finite number", c.name, run.source, m.method);
-                assert!(!matches!(m.verdict, Verdict::NonFinite | Verdict::Crashed), "{} / {} / {}", c.name, run.source, m.method);
+                assert!(
+                    !matches!(m.verdict, Verdict::NonFinite | Verdict::Crashed),
+                    "{} / {} / {}",
+                    c.name,
+                    run.source,
+                    m.method
+                );
                 // A method returns values or says why not.
                 assert!(m.refusal.is_some() || !m.values.is_empty(), "{} / {} / {}", c.name, run.source, m.method);
-                for v in m.values.iter().map(|x| x.1).chain(m.pressures.iter().flat_map(|p| p.values.iter().map(|x| x.1))) {
+                for v in
+                    m.values.iter().map(|x| x.1).chain(m.pressures.iter().flat_map(|p| p.values.iter().map(|x| x.1)))
+                {
                     assert!(v.is_finite());
                 }
             }
@@ -230,7 +244,11 @@ fn infer_with_every_method_survives_a_refusing_method() {
     let names: Vec<&str> = results.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(names, ["yd", "pyd", "ilami", "variational"]);
     for name in ["lami", "loglami"] {
-        assert!(report.warnings.iter().any(|w| w.starts_with(&format!("tensions/{name}: refused"))), "{:?}", report.warnings);
+        assert!(
+            report.warnings.iter().any(|w| w.starts_with(&format!("tensions/{name}: refused"))),
+            "{:?}",
+            report.warnings
+        );
     }
     assert!(report.pressures.is_some());
     // A single refusing method is still an error.
@@ -251,7 +269,13 @@ fn full_suite_is_sound() {
         eprintln!("{}: {}", c.name, c.verdict);
         for run in &c.runs {
             for m in &run.methods {
-                assert!(m.finite && !matches!(m.verdict, Verdict::Crashed), "{} / {} / {}", c.name, run.source, m.method);
+                assert!(
+                    m.finite && !matches!(m.verdict, Verdict::Crashed),
+                    "{} / {} / {}",
+                    c.name,
+                    run.source,
+                    m.method
+                );
             }
         }
     }
@@ -313,7 +337,12 @@ fn quick_suite_with_cgal_has_no_crash_and_no_nan() {
                 assert!(!f.contains("panicked"), "{} / {}: {f}", c.name, run.source);
             }
             for m in &run.methods {
-                assert!(m.finite && !matches!(m.verdict, Verdict::Crashed | Verdict::NonFinite), "{} / {}", c.name, m.method);
+                assert!(
+                    m.finite && !matches!(m.verdict, Verdict::Crashed | Verdict::NonFinite),
+                    "{} / {}",
+                    c.name,
+                    m.method
+                );
             }
         }
     }

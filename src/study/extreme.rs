@@ -54,8 +54,8 @@ use crate::image::LabelImage;
 use crate::image::phantoms::rasterise;
 use crate::inference::report::LabelledValues;
 use crate::inference::{
-    InferenceReport, InferenceRequest, JunctionData, PressureMethod, TensionMethod, TensionOptions, TensionResult, TensionsReport,
-    TripleJunction, adapter, infer, infer_tensions,
+    InferenceReport, InferenceRequest, JunctionData, PressureMethod, TensionMethod, TensionOptions, TensionResult,
+    TensionsReport, TripleJunction, adapter, infer, infer_tensions,
 };
 use crate::mesh::builders::Doublet;
 use crate::mesh::{Label, MultiMaterialMesh};
@@ -281,9 +281,15 @@ enum Variant {
     /// The box's +x face cuts cell 2 this fraction of the way from its apex to the junction plane.
     BorderCut(f64),
     /// Cell `label`'s mask grown by `voxels` (6-connected steps) into its neighbours.
-    Dilate { label: Label, voxels: usize },
+    Dilate {
+        label: Label,
+        voxels: usize,
+    },
     /// Cell `label`'s mask shrunk by `voxels`; freed voxels take the commonest neighbour label.
-    Erode { label: Label, voxels: usize },
+    Erode {
+        label: Label,
+        voxels: usize,
+    },
     /// Each boundary voxel takes a random differing neighbour's label with this probability.
     Flip(f64),
 }
@@ -558,7 +564,8 @@ fn scene_image(d: &Doublet, spacing: [f64; 3], variant: Variant, seed: u64) -> R
     // Doublet coordinates of voxel centre p: x from the first voxel centre, y, z about the box centre.
     let x_start = x0 - margin * spacing[2];
     let (cy, cz) = ((ny - 1) as f64 * spacing[1] / 2.0, (nz - 1) as f64 * spacing[0] / 2.0);
-    let image = rasterise(shape, spacing, |p| d.region([p[0] + x_start, p[1] - cy, p[2] - cz])).map_err(|e| e.to_string())?;
+    let image =
+        rasterise(shape, spacing, |p| d.region([p[0] + x_start, p[1] - cy, p[2] - cz])).map_err(|e| e.to_string())?;
     let image = match variant {
         Variant::Dilate { label, voxels } => (0..voxels).fold(image, |im, _| dilate(&im, label)),
         Variant::Erode { label, voxels } => (0..voxels).fold(image, |im, _| erode(&im, label)),
@@ -622,7 +629,8 @@ fn flip_boundary(image: &LabelImage, p: f64, seed: u64) -> LabelImage {
     let mut rng = SplitMix64::new(seed);
     let mut out = image.clone();
     for v in 0..image.len() {
-        let differing: Vec<Label> = neighbours(image, v).map(|n| image.data[n]).filter(|&l| l != image.data[v]).collect();
+        let differing: Vec<Label> =
+            neighbours(image, v).map(|n| image.data[n]).filter(|&l| l != image.data[v]).collect();
         if differing.is_empty() {
             continue;
         }
@@ -740,7 +748,8 @@ fn finish(out: &mut MethodOutcome, method: TensionMethod, angle_error_rad: Optio
                     reasons.push(format!("warning: {w}"));
                 }
                 if let Some(r) = out.relative_residual.filter(|&r| r > RESIDUAL_FLAG) {
-                    reasons.push(format!("relative residual {r:.3} > {RESIDUAL_FLAG}: the equations are not satisfied"));
+                    reasons
+                        .push(format!("relative residual {r:.3} > {RESIDUAL_FLAG}: the equations are not satisfied"));
                 }
                 if let (Some(e), Some(c), Some(da)) = (error, out.condition_number, angle_error_rad) {
                     if method != TensionMethod::Variational && e <= 3.0 * c * da + 0.02 {
@@ -815,7 +824,11 @@ fn run_method(
     fill_tensions(&mut out, t, (method == TensionMethod::Variational).then_some(k_norm));
     let estimate = normalised_on(&t.values, &keys);
     out.error = estimate.as_ref().map(|e| e.iter().zip(&truth_t).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
-    let gauge = keys.iter().map(|k| t.values.get(k)).collect::<Option<Vec<f64>>>().map(|v| v.iter().sum::<f64>() / v.len() as f64);
+    let gauge = keys
+        .iter()
+        .map(|k| t.values.get(k))
+        .collect::<Option<Vec<f64>>>()
+        .map(|v| v.iter().sum::<f64>() / v.len() as f64);
 
     for pm in [PressureMethod::Laplace, PressureMethod::Variational] {
         let name = if pm == PressureMethod::Laplace { "laplace" } else { "variational" };
@@ -916,7 +929,11 @@ fn exact_angles_run(truth: &CaseTruth) -> SourceRun {
     let mut run = new_run("exact junction angles (no mesh)".into());
     let data = JunctionData {
         interfaces: vec![[0, 1], [0, 2], [1, 2]],
-        triple_junctions: vec![TripleJunction { materials: [0, 1, 2], angles: truth.angles_deg.map(f64::to_radians), length: 1.0 }],
+        triple_junctions: vec![TripleJunction {
+            materials: [0, 1, 2],
+            angles: truth.angles_deg.map(f64::to_radians),
+            length: 1.0,
+        }],
         higher_order_junctions: vec![],
     };
     run.measured_angles_deg = Some(truth.angles_deg);
@@ -967,13 +984,18 @@ fn image_run(image: &LabelImage, mesher: &Mesher, truth: &CaseTruth) -> SourceRu
     let clock = std::time::Instant::now();
     let [nz, ny, nx] = image.shape;
     let [sz, sy, sx] = image.spacing;
-    let mut run = new_run(format!("{} on {nx}×{ny}×{nz} voxels (x×y×z), spacing (z,y,x) [{sz}, {sy}, {sx}], first-ring angles", mesher.name()));
+    let mut run = new_run(format!(
+        "{} on {nx}×{ny}×{nz} voxels (x×y×z), spacing (z,y,x) [{sz}, {sy}, {sx}], first-ring angles",
+        mesher.name()
+    ));
     match catch_unwind(AssertUnwindSafe(|| mesh_image(image, mesher))) {
         Err(e) => run.failure = Some(format!("mesher panicked: {}", panic_message(e))),
         Ok(Err(e)) => run.failure = Some(format!("mesher refused: {e}")),
         Ok(Ok(meshed)) => {
             run.warnings.extend(meshed.warnings.iter().map(|w| format!("mesher: {w}")));
-            if let Err(e) = catch_unwind(AssertUnwindSafe(|| evaluate_mesh(&meshed.mesh, truth, AngleEstimator::default(), &mut run))) {
+            if let Err(e) = catch_unwind(AssertUnwindSafe(|| {
+                evaluate_mesh(&meshed.mesh, truth, AngleEstimator::default(), &mut run)
+            })) {
                 run.failure = Some(format!("evaluation panicked: {}", panic_message(e)));
             }
         }
@@ -1009,11 +1031,14 @@ fn run_case(spec: &Spec, options: &ExtremeOptions) -> CaseReport {
     let mut runs = vec![exact_angles_run(&truth)];
     if spec.analytic {
         let clock = std::time::Instant::now();
-        let mut run = new_run(format!("analytic mesh ({} junction segments, extrapolated angles)", options.analytic_segments));
+        let mut run =
+            new_run(format!("analytic mesh ({} junction segments, extrapolated angles)", options.analytic_segments));
         match catch_unwind(AssertUnwindSafe(|| doublet.mesh(options.analytic_segments))) {
             Err(e) => run.failure = Some(format!("builder panicked: {}", panic_message(e))),
             Ok(mesh) => {
-                if let Err(e) = catch_unwind(AssertUnwindSafe(|| evaluate_mesh(&mesh, &truth, AngleEstimator::Extrapolated, &mut run))) {
+                if let Err(e) = catch_unwind(AssertUnwindSafe(|| {
+                    evaluate_mesh(&mesh, &truth, AngleEstimator::Extrapolated, &mut run)
+                })) {
                     run.failure = Some(format!("evaluation panicked: {}", panic_message(e)));
                 }
             }
@@ -1048,8 +1073,13 @@ fn case_verdict(runs: &[SourceRun]) -> (bool, String) {
     let mut groups: Vec<(Verdict, Vec<String>)> = Vec::new();
     let mut failures = Vec::new();
     for (r, run) in runs.iter().enumerate() {
-        let tag = if run.source.starts_with("analytic") { "mesh".to_string() } else { run.source.split(' ').next().unwrap_or("image").to_string() };
-        let tag = if runs.iter().filter(|x| x.source.starts_with(&tag)).count() > 1 { format!("{tag}{r}") } else { tag };
+        let tag = if run.source.starts_with("analytic") {
+            "mesh".to_string()
+        } else {
+            run.source.split(' ').next().unwrap_or("image").to_string()
+        };
+        let tag =
+            if runs.iter().filter(|x| x.source.starts_with(&tag)).count() > 1 { format!("{tag}{r}") } else { tag };
         if let Some(f) = &run.failure {
             // A mesher's explicit refusal is sound; a panic is not.
             if f.contains("panicked") {
@@ -1077,7 +1107,8 @@ fn case_verdict(runs: &[SourceRun]) -> (bool, String) {
 /// never propagated.
 pub fn run_extreme_suite(options: &ExtremeOptions) -> ExtremeReport {
     let clock = std::time::Instant::now();
-    let cases: Vec<CaseReport> = specs().iter().filter(|s| !options.quick || s.quick).map(|s| run_case(s, options)).collect();
+    let cases: Vec<CaseReport> =
+        specs().iter().filter(|s| !options.quick || s.quick).map(|s| run_case(s, options)).collect();
     #[allow(unused_mut)]
     let mut meshers = vec!["dw".to_string()];
     #[cfg(feature = "cgal")]
@@ -1130,7 +1161,8 @@ impl ExtremeReport {
         for c in &self.cases {
             s.push_str(&format!("## {}\n\n{}\n\n", c.name, c.description));
             let t: Vec<String> = c.truth.tensions.iter().map(|(k, v)| format!("γ_{k} = {v:.4}")).collect();
-            let p: Vec<String> = c.truth.pressures.iter().map(|(k, v)| format!("p_{k} = {}", fmt_opt(Some(v)))).collect();
+            let p: Vec<String> =
+                c.truth.pressures.iter().map(|(k, v)| format!("p_{k} = {}", fmt_opt(Some(v)))).collect();
             s.push_str(&format!(
                 "Truth: {}; {}; angles (θ_0, θ_1, θ_2) = ({:.2}°, {:.2}°, {:.2}°). {}\n\n",
                 t.join(", "),
@@ -1149,7 +1181,10 @@ impl ExtremeReport {
                     ));
                 }
                 if let (Some(a), Some(e)) = (run.measured_angles_deg, run.angle_error_deg) {
-                    s.push_str(&format!("; measured angles ({:.2}°, {:.2}°, {:.2}°), max error {:.2}°", a[0], a[1], a[2], e));
+                    s.push_str(&format!(
+                        "; measured angles ({:.2}°, {:.2}°, {:.2}°), max error {:.2}°",
+                        a[0], a[1], a[2], e
+                    ));
                 }
                 if let Some(l) = run.junction_length_ratio {
                     s.push_str(&format!("; junction length / 2πr = {l:.3}"));
