@@ -499,6 +499,15 @@ fn specs() -> Vec<Spec> {
             quick: false,
         },
         Spec {
+            name: "under-segmented-1vx",
+            description: "equal-tension doublet, cell 1 dilated by 1 voxel (membrane missed: cell 1 overruns)".into(),
+            gammas: equal,
+            direction: flat,
+            analytic: false,
+            variant: Some(Variant::Dilate { label: 1, voxels: 1 }),
+            quick: false,
+        },
+        Spec {
             name: "under-segmented-2vx",
             description: "equal-tension doublet, cell 1 dilated by 2 voxels (membrane missed: cell 1 overruns)".into(),
             gammas: equal,
