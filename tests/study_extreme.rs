@@ -348,3 +348,26 @@ fn quick_suite_with_cgal_has_no_crash_and_no_nan() {
     }
     assert_eq!(cgal_runs, r.cases.len());
 }
+
+#[test]
+fn variational_warns_when_its_equations_are_far_from_satisfied() {
+    // Regression: on meshes of voxel images the variational equations K Γ = 0 are far from
+    // satisfied (relative residual 0.05–0.4) and its tensions miss by up to ~1.8, without a
+    // warning before. Analytic equilibrium meshes (residual ~1e-5) must stay quiet.
+    let r = quick_report();
+    let mut warned = 0;
+    for c in &r.cases {
+        for run in c.runs.iter().filter(|r| !r.source.starts_with("exact")) {
+            let m = method(run, "variational");
+            let Some(rel) = m.relative_residual else { continue };
+            let has = m.warnings.iter().any(|w| w.contains("far from satisfied"));
+            if run.source.starts_with("analytic") {
+                assert!(rel < 1e-3 && !has, "{} analytic: residual {rel}, {:?}", c.name, m.warnings);
+            } else if rel > 0.03 {
+                assert!(has, "{} / {}: residual {rel} without a warning", c.name, run.source);
+                warned += 1;
+            }
+        }
+    }
+    assert!(warned > 0);
+}

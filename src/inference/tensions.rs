@@ -36,6 +36,11 @@ const ANGLE_SUM_TOLERANCE: f64 = 1e-3;
 /// Condition numbers above this are reported as ill-conditioned.
 pub const ILL_CONDITIONED: f64 = 1e8;
 
+/// Variational Young–Dupré warns when `‖K Γ‖ / (‖K‖_F ‖Γ‖)` exceeds this (SN eq. 35: the
+/// residual vanishes at an equilibrium; measured ~1e-5 on analytic doublet meshes, 0.05–0.4 on
+/// meshes of voxel images of the same doublets, whose tensions it then misses by 0.3–1.8).
+pub const VARIATIONAL_RESIDUAL_WARNING: f64 = 0.02;
+
 /// The six tension inference methods (CLI names in `serde`/[`Self::name`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum TensionMethod {
@@ -639,7 +644,9 @@ impl GramBlocks {
 /// (`G_Γ[m][m] = 0`) carry no information and are reported undetermined.
 /// Standard errors use the same residual covariance as the angle methods; the rows of
 /// `R = QᵀQ` are not independent observations, so they are a scale of the inconsistency, not a
-/// calibrated confidence interval.
+/// calibrated confidence interval. A relative residual `‖KΓ‖/(‖K‖_F ‖Γ‖)` above
+/// [`VARIATIONAL_RESIDUAL_WARNING`] is a warning: the mesh is then far from an equilibrium and
+/// the values unreliable.
 pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, InferenceError> {
     gram.validate()?;
     let (nm, nc) = (gram.interfaces.len(), gram.cells.len());
@@ -714,6 +721,20 @@ pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, Inferenc
     let c = Mat::from_fn(n_comp, n, |q, u| if component[u] == q { 1.0 } else { 0.0 });
     let d = Mat::from_fn(n_comp, 1, |q, _| component.iter().filter(|&&cq| cq == q).count() as f64);
     let sol = solve_constrained_lstsq(a.as_ref(), b.as_ref(), None, Some((c.as_ref(), d.as_ref())))?;
+    // At an equilibrium K Γ = 0 holds exactly (it does to ~1e-5 on analytic meshes); a large
+    // relative residual means the mesh is far from any equilibrium (e.g. a voxel staircase), and
+    // the minimiser then returns values with no relation to the tensions: say so.
+    let k_norm = (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).map(|(i, j)| a[(i, j)].powi(2)).sum::<f64>().sqrt();
+    let x_norm = (0..n).map(|u| sol.x[(u, 0)].powi(2)).sum::<f64>().sqrt();
+    if k_norm > 0.0 && x_norm > 0.0 {
+        let relative = sol.weighted_residual_norm[0] / (k_norm * x_norm);
+        if relative > VARIATIONAL_RESIDUAL_WARNING {
+            warnings.push(format!(
+                "variational: the equations are far from satisfied (relative residual ‖KΓ‖/(‖K‖‖Γ‖) = {relative:.3} > \
+                 {VARIATIONAL_RESIDUAL_WARNING}): the mesh is far from a mechanical equilibrium; the tensions are unreliable"
+            ));
+        }
+    }
     let interface_residuals = LabelledValues(
         unknowns.iter().enumerate().map(|(u, &m)| (interface_name(gram.interfaces[m]), sol.residuals[(u, 0)])).collect(),
     );

@@ -666,7 +666,7 @@ fn all_finite<'a>(values: impl IntoIterator<Item = &'a f64>) -> bool {
 /// Warnings that flag a result as unreliable (as opposed to informational ones such as "no
 /// standard errors").
 fn is_flagging(w: &str) -> bool {
-    ["ill-conditioned", "rank-deficient", "refused", "undetermined", "inconsistent", "left out", "singular", "negative"]
+    ["ill-conditioned", "rank-deficient", "refused", "undetermined", "inconsistent", "left out", "singular", "negative", "unreliable"]
         .iter()
         .any(|k| w.contains(k))
 }
