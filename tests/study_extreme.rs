@@ -371,3 +371,15 @@ fn variational_warns_when_its_equations_are_far_from_satisfied() {
     }
     assert!(warned > 0);
 }
+
+#[test]
+fn variational_stays_quiet_on_a_simulated_equilibrium() {
+    // The warning's threshold must not fire on a converged simulated foam (the simulator's
+    // vertex force balance is what K Γ = 0 expresses), whose variational tensions are accurate.
+    use mechatlas::inference::{adapter, variational_tensions};
+    use mechatlas::sim::{SceneSpec, simulate};
+    let r = simulate(&SceneSpec { cells: 3, seed: 1, triangles: 4000, ..SceneSpec::default() }).expect("simulates");
+    let geometry = MeshGeometry::new(&r.relaxed.mesh);
+    let v = variational_tensions(&adapter::gram_blocks(&geometry)).expect("variational");
+    assert!(!v.warnings.iter().any(|w| w.contains("far from satisfied")), "{:?}", v.warnings);
+}
