@@ -16,6 +16,20 @@ pub enum StudyCommand {
     /// Mesh every scene with every mesher setting, infer with every method, score against the
     /// truth; writes DIR/cases/*.json and DIR/cases.jsonl.
     Sweep(SweepArgs),
+    /// The named suite of stiff and extreme cases (tension ratios 1:10 and 1:20, a tiny cell,
+    /// near-flat interfaces, contact angles near 0° and 180°, border cuts, anisotropic voxels,
+    /// over- and under-segmentation): every method's values, condition number, warnings, verdict.
+    Extreme(ExtremeArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct ExtremeArgs {
+    /// Output folder: extreme.md and extreme.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The CI subset (8 cases, DW only, small images).
+    #[arg(long)]
+    pub quick: bool,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -53,6 +67,10 @@ pub struct SweepArgs {
     /// Do not write the meshes (no pyvista read-back possible).
     #[arg(long)]
     pub no_export: bool,
+    /// Only the scenes whose names start with one of these comma-separated prefixes (e.g.
+    /// `cluster-02,doublet`); cases.jsonl then holds only those.
+    #[arg(long)]
+    pub only: Option<String>,
 }
 
 pub fn run(command: &StudyCommand, quiet: bool) -> Result<()> {
@@ -94,11 +112,27 @@ pub fn run(command: &StudyCommand, quiet: bool) -> Result<()> {
             );
             Ok(())
         }
+        StudyCommand::Extreme(args) => {
+            use mechatlas::study::extreme::{ExtremeOptions, run_extreme_suite};
+            let options = if args.quick { ExtremeOptions::quick() } else { ExtremeOptions::full() };
+            let report = run_extreme_suite(&options);
+            std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+            let md = args.out.join("extreme.md");
+            std::fs::write(&md, report.to_markdown()).with_context(|| format!("cannot write {}", md.display()))?;
+            let js = args.out.join("extreme.json");
+            std::fs::write(&js, report.to_json()).with_context(|| format!("cannot write {}", js.display()))?;
+            println!("extreme suite → {} and {}", md.display(), js.display());
+            Ok(())
+        }
         StudyCommand::Sweep(args) => {
             let set_file = args.set.join("set.json");
             let text = std::fs::read_to_string(&set_file)
                 .with_context(|| format!("cannot read {} (run `mechatlas study generate --out {}` first)", set_file.display(), args.set.display()))?;
-            let set: SetRecord = serde_json::from_str(&text).with_context(|| format!("{} is not a set record", set_file.display()))?;
+            let mut set: SetRecord = serde_json::from_str(&text).with_context(|| format!("{} is not a set record", set_file.display()))?;
+            if let Some(only) = &args.only {
+                let prefixes: Vec<&str> = only.split(',').map(str::trim).filter(|p| !p.is_empty()).collect();
+                set.scenes.retain(|s| prefixes.iter().any(|p| s.starts_with(p)));
+            }
             let mut spec = if args.quick { SweepSpec::quick() } else { SweepSpec::full() };
             spec.force = args.force;
             spec.export_meshes = !args.no_export;

@@ -2,6 +2,7 @@
 //! sweeps of meshers × settings × inference methods against their ground truth, the per-case
 //! metrics, and the named suite of stiff and extreme cases.
 
+pub mod extreme;
 pub mod scene;
 pub mod metrics;
 pub mod set;
