@@ -234,6 +234,16 @@ fn diag_sectors(mesh: &MultiMaterialMesh, image: &LabelImage, bounds: &[f64], ra
                 eprintln!("   e{e} v{a} ({:.2},{:.2},{:.2}) -> v{b} ({:.2},{:.2},{:.2})", p[0]-c[0], p[1]-c[1], p[2]-c[2], q[0]-c[0], q[1]-c[1], q[2]-c[2]);
             }
         }
+        if std::env::var("DW3D_DIAG_V").is_ok_and(|s| s == "2") && m[0] == 0 {
+            for &i in &verts {
+                let p = v[i as usize];
+                let ds: Vec<String> = [(m[0], m[1]), (m[0], m[2]), (m[1], m[2])]
+                    .iter()
+                    .map(|&(x, y)| format!("{:+.2}", surf_dist(p, x, y).unwrap_or(f64::NAN)))
+                    .collect();
+                eprintln!("   v{i} ({:.1},{:.1},{:.1}) d {}", p[0] - c[0], p[1] - c[1], p[2] - c[2], ds.join(" "));
+            }
+        }
         let (mut o2, mut ocnt) = (0.0, 0);
         for &e in &line.edges {
             let ed = topo.edges[e as usize];

@@ -5,7 +5,10 @@
 //!
 //! - **Staircase removal** (connectivity, before any move): see `dissolve_staircase` — the
 //!   triangles lying along a digitised junction line are removed by merging their middle vertex
-//!   into a line neighbour, so the line runs along the junction instead of across it.
+//!   into a line neighbour, so the line runs along the junction instead of across it, and thin
+//!   strips of a cell–cell interface between two lines (a split 4-fold line) are collapsed. Each
+//!   merge is checked locally (closed, oriented, no duplicate or zero-area triangle, every cell
+//!   kept with positive volume), the result once globally.
 //! - **Sites** (found on demand in a voxel window around each vertex): the midpoint of every
 //!   pair of face-adjacent voxels with labels `{a, b}`, a ≠ b — an unbiased sample of where the
 //!   continuous interface crosses between them; and the centre of every 2×2 voxel square (a
@@ -15,12 +18,15 @@
 //!   and over it a least-squares quadratic height `h(u, v)` (see `LocalSurface`), so curved
 //!   interfaces are not flattened.
 //! - A **junction-line vertex** (three materials, on a junction line) goes to the least-squares
-//!   intersection of its branches: each pair of the line's materials is fitted (plane + quadratic)
+//!   intersection of its branches: each pair of the line's materials is fitted (a plane, or plane +
+//!   quadratic where the quadratic departs from the plane by more than `BRANCH_SAG`)
 //!   from its sites within 3R farther than one voxel from the estimate (the digitised junction
 //!   corrupts the nearest ones); Gauss–Newton on `Σ_i dist(p, surface_i)² + (t·(p − p₀))²`, with
 //!   `t` the line direction (principal axis of the junction sites), so the vertex moves only
 //!   across its line. Kept when it stays within R of its lattice position.
-//! - **Junction points** (four or more materials, or where lines meet) stay fixed.
+//! - A vertex of a line of **four or more materials** is placed the same way (branches: the
+//!   material pairs that have sites).
+//! - **Junction points** (where lines meet) stay fixed.
 //! - **Pinning** (after smoothing): the third vertex of every triangle on a junction edge is
 //!   projected onto the plane through that edge spanned by the edge and its branch's tangent
 //!   plane at the junction, so the triangle leaves the junction along the interface's tangent —
@@ -38,8 +44,10 @@
 //!
 //! R = `search_radius` × the coarsest voxel spacing. No vertex moves farther than R from its
 //! lattice position. A triangle whose normal would turn by more than 120° or whose area would
-//! collapse (below 1 % of its lattice area) sends its vertices back to their lattice (box: snapped) positions, until
-//! none is left; if the result still fails `validate()`, the lattice mesh is returned unchanged
+//! collapse (below 1 % of its lattice area) moves its vertices back towards their lattice (box:
+//! snapped) positions — only its interface vertices when it has moved ones (the line vertices
+//! carry the contact angles), halfway at a time for `BACKOFF_STEPS` steps, then all the way —
+//! until none is left; if the result still fails `validate()`, the lattice mesh is returned unchanged
 //! and the report says so. Parallel over vertices, deterministic (each vertex's result depends on
 //! the previous iterate only).
 
@@ -180,6 +188,27 @@ fn fit_surface(points: &[V3]) -> Option<LocalSurface> {
     Some(surface)
 }
 
+/// Like [`fit_surface`], but keeps the plane unless the quadratic height departs from it by
+/// more than `sag` somewhere on the sites: a branch fitted over 3R is often flat (sector
+/// interfaces) and there the free quadratic only fits the ±½-voxel digitisation pattern, whose
+/// extrapolation to the junction moved the line (0.3–0.4 voxel on the 3-sector phantom); a curved
+/// branch (the 128³ doublet's sphere of radius 38 sags ≈ 1 voxel over 9 voxels) keeps it.
+fn fit_branch(points: &[V3], sag: f64) -> Option<LocalSurface> {
+    let mut s = fit_surface(points)?;
+    let dev = points
+        .iter()
+        .map(|p| {
+            let d = sub(*p, s.centre);
+            let (u, v) = (dot(d, s.e1), dot(d, s.e2));
+            (s.c[3] * u * u + s.c[4] * u * v + s.c[5] * v * v + s.c[1] * u + s.c[2] * v + s.c[0]).abs()
+        })
+        .fold(0.0, f64::max);
+    if dev <= sag {
+        s.c = [0.0; 6];
+    }
+    Some(s)
+}
+
 /// Voxel-grid geometry used to collect sites.
 struct Grid<'a> {
     image: &'a LabelImage,
@@ -305,6 +334,16 @@ struct Branch {
 /// Line-only smoothing passes per interface smoothing pass.
 const LINE_SMOOTHING_FACTOR: usize = 4;
 
+/// Largest departure (voxels of the coarsest axis) of a branch's quadratic fit from its plane
+/// over its sites for which the plane is kept ([`fit_branch`]). 0.4 was best of 0.3–1.0 on the
+/// 64³ and 128³ sector phantoms (mean first-ring error 128³ 3/4/8 sectors 2.9/2.9/3.8° against
+/// 3.6/3.4/2.7° at 0.6; 0.7 and above cost the 128³ doublet 1.1–1.3°).
+const BRANCH_SAG: f64 = 0.4;
+
+/// Halvings of a vertex's move towards its fallback position before it is sent there outright,
+/// when one of its triangles flips or collapses.
+const BACKOFF_STEPS: u8 = 3;
+
 /// How far (in units of R) the branches of a junction line are fitted: 3R was best of 1.5, 2,
 /// 3, 4 on the 64³ and 128³ doublets (mean angle error 2.3°/0.65°/1.1° at 3R; 7–14° at 1.5R, 3–8° at 4R).
 const BRANCH_REACH: f64 = 3.0;
@@ -336,21 +375,36 @@ const STAIRCASE_ROUNDS: usize = 3;
 /// its two line edges) is merged into the other end of the shorter of those two edges (greedily,
 /// triangle order, each vertex in at most one merge per round; junction points never move). The
 /// triangles that become degenerate are dropped, as are pairs of triangles that become equal
-/// (same vertices, same materials: a fold of one interface onto itself). A merge is kept only as
-/// part of a set whose result keeps every cell and validates. Returns `None` when no merge could
-/// be kept.
+/// (same vertices, same materials, opposite windings: a fold of one interface onto itself).
+///
+/// Each merge is checked locally, on the triangles around the surviving vertex, against the
+/// merges already applied (see [`MergeMesh::try_merge`]): a merge that would open or misorient a
+/// cell, duplicate a triangle, make a zero-area triangle, empty a cell or turn its volume
+/// non-positive is skipped, and the others are kept — so one bad merge (e.g. where two staircase
+/// steps share a neighbourhood) no longer costs its neighbours theirs. The result is then checked
+/// once more globally (`validate()` and every cell present); should that ever fail, the round
+/// falls back to [`dissolve_staircase_by_halving`]. Returns `None` when no merge could be kept.
 fn dissolve_staircase(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
     let merges = staircase_merges(mesh);
     if merges.is_empty() {
         return None;
     }
-    // All merges at once when the result is valid; otherwise the largest valid subsets found by
-    // halving (one merge can pinch a cell or duplicate a triangle, e.g. where two staircase
-    // steps share a neighbourhood; rejecting the whole round for it left whole lines jagged —
-    // the 128³ three-sector central line kept its staircase and a 69°/201°/90° angle mean).
+    let mut work = MergeMesh::new(mesh);
+    let accepted: Vec<(u32, u32)> = merges.iter().copied().filter(|&(b, into)| work.try_merge(b, into)).collect();
+    if accepted.is_empty() {
+        return None;
+    }
+    let cells = |m: &MultiMaterialMesh| m.topology().cells.iter().map(|c| c.label).collect::<Vec<_>>();
+    let cleaned = work.into_mesh().filter(|m| cells(m) == cells(mesh) && m.validate().is_valid());
+    cleaned.or_else(|| dissolve_staircase_by_halving(mesh, &merges))
+}
+
+/// The slow, global fallback of [`dissolve_staircase`]: the largest valid subsets of `merges`
+/// found by recursive halving, each subset checked by a full `validate()`.
+fn dissolve_staircase_by_halving(mesh: &MultiMaterialMesh, merges: &[(u32, u32)]) -> Option<MultiMaterialMesh> {
     let mut accepted: Vec<(u32, u32)> = Vec::new();
     let mut result = None;
-    let mut pending: Vec<&[(u32, u32)]> = vec![&merges];
+    let mut pending: Vec<&[(u32, u32)]> = vec![merges];
     while let Some(chunk) = pending.pop() {
         let mut trial = accepted.clone();
         trial.extend_from_slice(chunk);
@@ -367,9 +421,250 @@ fn dissolve_staircase(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
     result
 }
 
+/// A triangle soup under vertex merges, with what the local validity check of a merge needs:
+/// the live triangles around each vertex, and per cell its triangle count and signed volume.
+struct MergeMesh<'a> {
+    x: &'a [V3],
+    tris: Vec<[u32; 3]>,
+    mats: Vec<[Label; 2]>,
+    alive: Vec<bool>,
+    /// Triangles around each vertex (may hold dead ones; filtered on use).
+    star: Vec<Vec<u32>>,
+    /// Cell labels (ascending, exterior 0 excluded), their triangle counts and 6× volumes.
+    cell_labels: Vec<Label>,
+    cell_triangles: Vec<usize>,
+    cell_volume6: Vec<f64>,
+    /// Reference point of the volume sums (keeps the products small).
+    origin: V3,
+}
+
+impl<'a> MergeMesh<'a> {
+    fn new(mesh: &'a MultiMaterialMesh) -> Self {
+        let x = mesh.vertices();
+        let tris = mesh.triangles().to_vec();
+        let mats = mesh.materials().to_vec();
+        let mut star = vec![Vec::new(); x.len()];
+        for (t, tri) in tris.iter().enumerate() {
+            for &v in tri {
+                star[v as usize].push(t as u32);
+            }
+        }
+        let cell_labels: Vec<Label> = mesh.topology().cells.iter().map(|c| c.label).collect();
+        let origin = x.first().copied().unwrap_or([0.0; 3]);
+        let mut work = Self {
+            x,
+            alive: vec![true; tris.len()],
+            tris,
+            mats,
+            star,
+            cell_triangles: vec![0; cell_labels.len()],
+            cell_volume6: vec![0.0; cell_labels.len()],
+            cell_labels,
+            origin,
+        };
+        for t in 0..work.tris.len() {
+            let (tri, mat) = (work.tris[t], work.mats[t]);
+            work.account(tri, mat, 1.0);
+        }
+        work
+    }
+
+    fn cell(&self, label: Label) -> Option<usize> {
+        self.cell_labels.binary_search(&label).ok()
+    }
+
+    /// 6 × signed volume of the tetrahedron (origin, triangle): the triangle's share of the
+    /// divergence-theorem volume of the cell it faces outward from.
+    fn volume6(&self, tri: [u32; 3]) -> f64 {
+        let [a, b, c] = tri.map(|v| sub(self.x[v as usize], self.origin));
+        dot(a, cross(b, c))
+    }
+
+    /// Adds (`sign` = 1) or removes (−1) a triangle's contribution to its cells' tallies. The
+    /// normal points from `mat[0]` into `mat[1]`, so it is outward for `mat[0]`.
+    fn account(&mut self, tri: [u32; 3], mat: [Label; 2], sign: f64) {
+        let v = self.volume6(tri);
+        for (side, &label) in mat.iter().enumerate() {
+            if let Some(c) = self.cell(label) {
+                self.cell_volume6[c] += sign * if side == 0 { v } else { -v };
+                if sign > 0.0 {
+                    self.cell_triangles[c] += 1;
+                } else {
+                    self.cell_triangles[c] -= 1;
+                }
+            }
+        }
+    }
+
+    fn live_star(&self, v: u32) -> Vec<u32> {
+        let mut s: Vec<u32> = self.star[v as usize].iter().copied().filter(|&t| self.alive[t as usize]).collect();
+        s.sort_unstable();
+        s.dedup();
+        s
+    }
+
+    /// Merges vertex `b` into `a` when the result stays valid around `a`; returns whether it did.
+    ///
+    /// Only triangles around `b` change (those holding `a` too collapse and go; the others have
+    /// `b` replaced by `a`), so every edge whose triangles change is incident to `a` afterwards,
+    /// except the edges of a dropped fold pair, whose opposite windings cancel on them. The check:
+    /// no new triangle has zero area (the `validate()` criterion); two triangles with the same
+    /// vertices after the merge must be a fold (same materials, opposite windings; both go);
+    /// around every edge at `a`, every cell has an even number of triangles whose directed edges
+    /// cancel (closed and consistently oriented); no cell loses its last triangle or gets a
+    /// non-positive volume.
+    fn try_merge(&mut self, b: u32, a: u32) -> bool {
+        let star_b = self.live_star(b);
+        let star_a = self.live_star(a);
+        let mut removed: Vec<u32> = Vec::new();
+        let mut changed: Vec<(u32, [u32; 3])> = Vec::new();
+        for &t in &star_b {
+            let tri = self.tris[t as usize];
+            if tri.contains(&a) {
+                removed.push(t);
+            } else {
+                changed.push((t, tri.map(|v| if v == b { a } else { v })));
+            }
+        }
+        for &(_, tri) in &changed {
+            let [p, q, r] = tri.map(|v| self.x[v as usize]);
+            let (e1, e2, e3) = (sub(q, p), sub(r, p), sub(r, q));
+            let n = cross(e1, e2);
+            let longest = dot(e1, e1).max(dot(e2, e2)).max(dot(e3, e3));
+            if dot(n, n).sqrt() <= crate::mesh::validate::DEGENERATE_RATIO * longest {
+                return false;
+            }
+        }
+        // The triangles around `a` afterwards (id, vertices).
+        let mut around: Vec<(u32, [u32; 3])> =
+            star_a.iter().filter(|t| !removed.contains(t)).map(|&t| (t, self.tris[t as usize])).collect();
+        around.extend_from_slice(&changed);
+        let key = |tri: [u32; 3]| {
+            let mut k = tri;
+            k.sort_unstable();
+            k
+        };
+        let mut keyed: Vec<([u32; 3], usize)> = around.iter().enumerate().map(|(i, &(_, tri))| (key(tri), i)).collect();
+        keyed.sort_unstable();
+        let mut dropped = vec![false; around.len()];
+        let mut i = 0;
+        while i < keyed.len() {
+            let mut j = i + 1;
+            while j < keyed.len() && keyed[j].0 == keyed[i].0 {
+                j += 1;
+            }
+            match j - i {
+                1 => {}
+                2 => {
+                    let (p, q) = (around[keyed[i].1], around[keyed[i + 1].1]);
+                    let same_materials = self.mats[p.0 as usize] == self.mats[q.0 as usize];
+                    // Opposite windings: q's cycle is p's reversed.
+                    let reversed = (0..3).any(|s| (0..3).all(|k| p.1[k] == q.1[(s + 3 - k) % 3]));
+                    if !(same_materials && reversed) {
+                        return false;
+                    }
+                    dropped[keyed[i].1] = true;
+                    dropped[keyed[i + 1].1] = true;
+                }
+                _ => return false,
+            }
+            i = j;
+        }
+        let kept: Vec<(u32, [u32; 3])> =
+            around.iter().zip(&dropped).filter(|(_, d)| !**d).map(|(t, _)| *t).collect();
+        // Edges at `a`: per neighbour, per cell, (count, directed sum).
+        let mut neighbours: Vec<u32> = kept.iter().flat_map(|&(_, tri)| tri).filter(|&v| v != a).collect();
+        neighbours.extend(removed.iter().flat_map(|&t| self.tris[t as usize]).filter(|&v| v != a && v != b));
+        neighbours.sort_unstable();
+        neighbours.dedup();
+        let mut tally: Vec<(Label, i32)> = Vec::new();
+        for &c in &neighbours {
+            tally.clear();
+            for &(t, tri) in &kept {
+                let Some(k) = (0..3).find(|&k| tri[k] == a) else { continue };
+                let forward = if tri[(k + 1) % 3] == c {
+                    1
+                } else if tri[(k + 2) % 3] == c {
+                    -1
+                } else {
+                    continue;
+                };
+                let [l0, l1] = self.mats[t as usize];
+                if l0 != 0 {
+                    tally.push((l0, forward));
+                }
+                if l1 != 0 {
+                    tally.push((l1, -forward));
+                }
+            }
+            tally.sort_unstable();
+            let mut s = 0;
+            while s < tally.len() {
+                let (mut e, mut sum) = (s, 0);
+                while e < tally.len() && tally[e].0 == tally[s].0 {
+                    sum += tally[e].1;
+                    e += 1;
+                }
+                if (e - s) % 2 == 1 || sum != 0 {
+                    return false;
+                }
+                s = e;
+            }
+        }
+        // Cells: counts and volumes after the change.
+        let before = (self.cell_triangles.clone(), self.cell_volume6.clone());
+        let gone: Vec<u32> = removed
+            .iter()
+            .copied()
+            .chain(around.iter().zip(&dropped).filter(|(_, d)| **d).map(|(t, _)| t.0))
+            .collect();
+        for &t in &gone {
+            let (tri, mat) = (self.tris[t as usize], self.mats[t as usize]);
+            self.account(tri, mat, -1.0);
+        }
+        for &(t, tri) in &changed {
+            if gone.contains(&t) {
+                continue;
+            }
+            let mat = self.mats[t as usize];
+            self.account(self.tris[t as usize], mat, -1.0);
+            self.account(tri, mat, 1.0);
+        }
+        let cells_ok = self.cell_triangles.iter().all(|&n| n > 0) && self.cell_volume6.iter().all(|&v| v > 0.0);
+        if !cells_ok {
+            (self.cell_triangles, self.cell_volume6) = before;
+            return false;
+        }
+        // Commit. A changed triangle that is also dropped holds its old vertices (already gone).
+        for &t in &gone {
+            self.alive[t as usize] = false;
+        }
+        for &(t, tri) in &changed {
+            if !gone.contains(&t) {
+                self.tris[t as usize] = tri;
+            }
+        }
+        self.star[a as usize] = kept.iter().map(|&(t, _)| t).collect();
+        self.star[b as usize].clear();
+        true
+    }
+
+    /// The merged mesh, unused vertices dropped (`None` if it cannot be built).
+    fn into_mesh(self) -> Option<MultiMaterialMesh> {
+        let (triangles, materials): (Vec<[u32; 3]>, Vec<[Label; 2]>) =
+            (0..self.tris.len()).filter(|&t| self.alive[t]).map(|t| (self.tris[t], self.mats[t])).unzip();
+        Some(MultiMaterialMesh::new(self.x.to_vec(), triangles, materials).ok()?.without_unused_vertices())
+    }
+}
+
 /// The staircase merges `(b, into)` of one round: the middle vertex `b` of every triangle with
-/// two edges on one junction line, merged into the nearer of the other two; no vertex takes part
-/// in two merges.
+/// two edges on one junction line, merged into the nearer of the other two; then the **rungs** of
+/// split multi-material lines: an interface edge (two triangles, both between two cells, every
+/// vertex of both on a junction) joining vertices of two different lines (or a line and a junction
+/// point), whose line vertex is merged into the other end. A digitised 4-fold line often comes out
+/// as two triple lines ([1,2,3] and [1,3,4]) one voxel apart with a strip of a diagonal interface
+/// ({1,3}) between them; merging its rungs collapses the strip onto one 4-material line. No vertex
+/// takes part in two merges; junction points never move.
 fn staircase_merges(mesh: &MultiMaterialMesh) -> Vec<(u32, u32)> {
     let topo = mesh.topology();
     let tris = mesh.triangles();
@@ -404,6 +699,46 @@ fn staircase_merges(mesh: &MultiMaterialMesh) -> Vec<(u32, u32)> {
             locked[b] = true;
             locked[into] = true;
             break;
+        }
+    }
+    // Rungs of a split multi-material line (see the function documentation).
+    {
+        let mats = mesh.materials();
+        let mut vline = vec![u32::MAX; nv];
+        for &e in &topo.junction_edges {
+            let l = topo.edge_line[e as usize];
+            for v in topo.edges[e as usize] {
+                let v = v as usize;
+                if vline[v] == u32::MAX {
+                    vline[v] = l;
+                } else if vline[v] != l {
+                    is_point[v] = true;
+                }
+            }
+        }
+        let on_junction = |v: u32| vline[v as usize] != u32::MAX || is_point[v as usize];
+        for (e, &[u, v]) in topo.edges.iter().enumerate() {
+            if topo.edge_line[e] != u32::MAX {
+                continue;
+            }
+            let ts = topo.edge_triangles(e as u32);
+            if ts.len() != 2 || ts.iter().any(|&t| mats[t as usize][0] == 0) {
+                continue;
+            }
+            if !ts.iter().all(|&t| tris[t as usize].iter().all(|&w| on_junction(w))) {
+                continue;
+            }
+            let (pu, pv) = (is_point[u as usize], is_point[v as usize]);
+            if !pu && !pv && vline[u as usize] == vline[v as usize] {
+                continue;
+            }
+            let (b, into) = if pu { (v, u) } else { (u, v) };
+            if is_point[b as usize] || locked[b as usize] || locked[into as usize] {
+                continue;
+            }
+            merges.push((b, into));
+            locked[b as usize] = true;
+            locked[into as usize] = true;
         }
     }
     merges
@@ -549,7 +884,10 @@ fn place(
             if on_box && (in_box_plane[v] || sides.iter().filter(|&&s| s != 0).count() >= 2) {
                 return (snap(p, sides), Role::Fixed, 0, Vec::new());
             }
-            if is_point[v] || materials.len() > 3 || (materials.len() == 3 && line_of[v].is_none()) {
+            // A vertex of a line of four or more materials (the 4-sector phantom's central line)
+            // is placed like a triple-line vertex: its branches are the pairs with sites.
+            let on_own_line = line_of[v].is_some_and(|l| topo.lines[l as usize].materials == *materials);
+            if is_point[v] || (materials.len() > 3 && !on_own_line) || (materials.len() == 3 && line_of[v].is_none()) {
                 return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
             }
             if materials.len() == 2 {
@@ -600,7 +938,7 @@ fn place(
             for i in 0..materials.len() {
                 for j in i + 1..materials.len() {
                     grid.interface_sites(estimate, BRANCH_REACH * r, s_min, [materials[i], materials[j]], buf);
-                    if let Some(s) = fit_surface(buf) {
+                    if let Some(s) = fit_branch(buf, BRANCH_SAG * s_max) {
                         branches.push(s);
                         pairs.push([materials[i], materials[j]]);
                     }
@@ -753,6 +1091,8 @@ fn place(
             cross(sub(p(1), p(0)), sub(p(2), p(0)))
         })
         .collect();
+    let mut backoff = vec![0u8; nv];
+    let mut touched = vec![false; nv];
     loop {
         let bad: Vec<u32> = tris
             .par_iter()
@@ -766,11 +1106,36 @@ fn place(
             })
             .flatten()
             .collect();
+        // Per bad triangle, only its moved interface vertices when it has any: the line
+        // vertices (and so the contact angles) are kept where they were placed if possible.
+        let bad = {
+            let mut chosen = Vec::new();
+            for t in bad.chunks(3) {
+                let movable: Vec<u32> = t
+                    .iter()
+                    .copied()
+                    .filter(|&v| matches!(roles[v as usize], Role::Interface(_)) && x[v as usize] != fallback[v as usize])
+                    .collect();
+                chosen.extend(if movable.is_empty() { t.to_vec() } else { movable });
+            }
+            chosen.sort_unstable();
+            chosen.dedup();
+            chosen
+        };
         let mut reverted_any = false;
         for v in bad {
-            if x[v as usize] != fallback[v as usize] {
-                x[v as usize] = fallback[v as usize];
-                report.vertices_put_back += 1;
+            let v = v as usize;
+            if x[v] != fallback[v] {
+                if backoff[v] < BACKOFF_STEPS {
+                    x[v] = axpy(0.5, sub(fallback[v], x[v]), x[v]);
+                    backoff[v] += 1;
+                } else {
+                    x[v] = fallback[v];
+                }
+                if !touched[v] {
+                    report.vertices_put_back += 1;
+                    touched[v] = true;
+                }
                 reverted_any = true;
             }
         }
@@ -778,7 +1143,6 @@ fn place(
             break;
         }
     }
-
     report.max_displacement = x.iter().zip(&x0).map(|(a, b)| dist(*a, *b)).fold(0.0, f64::max);
     match mesh.with_vertices(x) {
         Ok(moved) if moved.validate().is_valid() => (moved, report),
