@@ -142,16 +142,21 @@ fn bytes(m: &MultiMaterialMesh) -> (Vec<u64>, Vec<[u32; 3]>, Vec<[u32; 2]>) {
 
 #[test]
 fn deterministic_across_runs_and_thread_counts() {
-    let p = phantoms::three_sectors(cube(48), [1.0; 3], 17.0, 0.3).unwrap();
-    let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| mesh_3d(&p.image, &DwOptions::default()).unwrap())
-    };
-    let a = run(1);
-    let b = run(2);
-    let c = run(2);
-    assert_eq!(bytes(&a.mesh), bytes(&b.mesh));
-    assert_eq!(bytes(&b.mesh), bytes(&c.mesh));
+    // Three sectors (staircase merges) and four (rung merges of the split 4-fold line).
+    for p in [
+        phantoms::three_sectors(cube(48), [1.0; 3], 17.0, 0.3).unwrap(),
+        phantoms::four_sectors(cube(48), [1.0; 3], 17.0, 0.3).unwrap(),
+    ] {
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| mesh_3d(&p.image, &DwOptions::default()).unwrap())
+        };
+        let a = run(1);
+        let b = run(2);
+        let c = run(2);
+        assert_eq!(bytes(&a.mesh), bytes(&b.mesh));
+        assert_eq!(bytes(&b.mesh), bytes(&c.mesh));
+    }
 }
 
 #[test]
@@ -249,13 +254,15 @@ fn mean_angle_error_deg(m: &MultiMaterialMesh, truth: &PhantomTruth, estimator: 
 
 #[test]
 fn multicell_contact_angles() {
-    // Truth: the sector phantoms' analytic angles — 120° (3 sectors) or 45° (8 sectors) around
+    // Truth: the sector phantoms' analytic angles — 120° / 90° / 45° (3 / 4 / 8 sectors) around
     // the central line, 180°/90°/90° where a dividing half-plane meets the sphere.
     let tau = std::f64::consts::TAU;
     for (name, p, tol_first, tol_ext) in [
-        ("3 sectors 64³", phantoms::three_sectors(cube(64), [1.0; 3], 23.0, 0.3).unwrap(), 8.0, 13.0),
-        ("3 sectors 128³", phantoms::three_sectors(cube(128), [1.0; 3], 46.0, 0.3).unwrap(), 5.0, 10.0),
-        ("8 sectors 64³", phantoms::sectors(cube(64), [1.0; 3], 23.0, 0.3, &[tau / 8.0; 8]).unwrap(), 6.0, 10.0),
+        ("3 sectors 64³", phantoms::three_sectors(cube(64), [1.0; 3], 23.0, 0.3).unwrap(), 4.1, 9.5),
+        ("3 sectors 128³", phantoms::three_sectors(cube(128), [1.0; 3], 46.0, 0.3).unwrap(), 3.0, 5.5),
+        ("4 sectors 64³", phantoms::four_sectors(cube(64), [1.0; 3], 23.0, 0.3).unwrap(), 4.0, 9.0),
+        ("4 sectors 128³", phantoms::four_sectors(cube(128), [1.0; 3], 46.0, 0.3).unwrap(), 3.1, 7.0),
+        ("8 sectors 64³", phantoms::sectors(cube(64), [1.0; 3], 23.0, 0.3, &[tau / 8.0; 8]).unwrap(), 5.0, 9.0),
     ] {
         let out = mesh_3d(&p.image, &DwOptions::default()).unwrap();
         check_valid(&out.mesh);
@@ -263,14 +270,16 @@ fn multicell_contact_angles() {
         let (first, n) = mean_angle_error_deg(&out.mesh, &p.truth, AngleEstimator::FirstRing);
         let (ext, _) = mean_angle_error_deg(&out.mesh, &p.truth, AngleEstimator::Extrapolated);
         eprintln!("{name}: mean angle error first-ring {first:.2}°, extrapolated {ext:.2}° ({n} angles)");
-        // Every outer line (one per dividing half-plane) and, for 3 sectors, the central line.
+        // Every outer line (one per dividing half-plane) and, for 3 and 4 sectors, the central line.
         assert!(n >= 3 * (p.truth.junctions.len() - 1), "{name}: only {n} angles matched");
-        // Measured (first-ring / extrapolated mean error): 6.3°/10.2°, 3.3°/7.0°, 3.8°/7.9°;
-        // before the staircase removal kept every valid merge (one invalid merge discarded a
-        // whole round, leaving the lines jagged): 6.3°/10.2°, 25.9°/20.7°, 17.3°/20.8°. A mean
-        // error of 5° on the 120° angles is ≈ 5 % on the tensions via Lami (γ ∝ sin θ, so
-        // |dγ/γ| = |cot θ|·dθ = 0.577 × 0.087 rad); the tolerances leave 1.5–3° over the
-        // measurement and stay below the 'before' figures where those differ.
+        // Measured (first-ring / extrapolated mean error, in the order above): 3.87°/7.90°,
+        // 2.04°/4.14°, 2.99°/7.57°, 2.64°/5.65°, 3.59°/7.37°. dw3d 0.7.0 (min_distance 3) on the
+        // bench's versions of these phantoms (radius 0.36n = 23.04 / 46.08, first-ring mean):
+        // 4.21°, 3.35°, 5.04°, 3.16°, 22.0° — the first-ring tolerances sit between ours and
+        // dw3d's (comparisons/notes/dw3d-multicell-angles.md). A mean error of 3° on the 120°
+        // angles is ≈ 3 % on the tensions via Lami (γ ∝ sin θ, |dγ/γ| = |cot θ|·dθ).
+        // Not asserted: 8 sectors at 128³ (3.8°, above dw3d's 2.8°: one 1-edge fragment of an
+        // outer line near a pole carries 26°).
         assert!(first < tol_first, "{name}: first-ring mean angle error {first:.2}°");
         assert!(ext < tol_ext, "{name}: extrapolated mean angle error {ext:.2}°");
     }
