@@ -92,6 +92,7 @@ pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwEr
     let weights = compute_weights(links.len(), |e| facet_weight(&edt, image, &link_ends[e], &pattern));
     let graph = DualGraph { num_nodes, links, weights };
     drop(link_ends);
+    drop(edt); // not needed past the weights
     timings.push("dual_graph", clock.elapsed().as_secs_f64());
 
     let clock = Instant::now();

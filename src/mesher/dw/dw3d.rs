@@ -104,6 +104,9 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
             facet_weight(&edt, image, &corners, &pattern)
         })
         .collect();
+    // The EDT (4 bytes per voxel) is not needed past the weights: freed before the watershed,
+    // extraction and sub-voxel stages allocate.
+    drop(edt);
     timings.push("dual_graph", clock.elapsed().as_secs_f64());
 
     let clock = Instant::now();
@@ -157,6 +160,9 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
             materials.push([a, 0]);
         }
     }
+    let num_links = tess.neighbors.iter().flatten().filter(|&&n| n != crate::delaunay3::HULL).count() / 2;
+    drop(tess);
+    drop(node_labels);
     let mut new_index = vec![u32::MAX; cp.len()];
     for tri in &triangles {
         for &v in tri {
@@ -191,7 +197,6 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
 
     let mut seed_list: Vec<(Label, u32)> = seeds.iter().map(|&(n, l)| (l, n)).collect();
     seed_list.sort();
-    let num_links = tess.neighbors.iter().flatten().filter(|&&n| n != crate::delaunay3::HULL).count() / 2;
     Ok(Dw3dMesh {
         mesh,
         control_points: cp.len(),
