@@ -335,10 +335,12 @@ struct Branch {
 const LINE_SMOOTHING_FACTOR: usize = 4;
 
 /// Largest departure (voxels of the coarsest axis) of a branch's quadratic fit from its plane
-/// over its sites for which the plane is kept ([`fit_branch`]). 0.4 was best of 0.3–1.0 on the
-/// 64³ and 128³ sector phantoms (mean first-ring error 128³ 3/4/8 sectors 2.9/2.9/3.8° against
-/// 3.6/3.4/2.7° at 0.6; 0.7 and above cost the 128³ doublet 1.1–1.3°).
-const BRANCH_SAG: f64 = 0.4;
+/// over its sites for which the plane is kept ([`fit_branch`]). Chosen from 0.2–1.0 on the
+/// bench phantoms (64³–256³): 0.4 and above flatten the 256³ doublet (sphere of radius 77, whose
+/// quadratic departs only ≈ 0.27 voxel from the plane over the reach; mean error 0.43° → 2.26° at
+/// 0.4), 0.7 and above the 128³ one; 0.25 gives first-ring means 128³ 2.7/3.1/4.0° and 256³
+/// 1.9/1.7/4.6° on the 3/4/8 sectors (no threshold does best on every scene).
+const BRANCH_SAG: f64 = 0.25;
 
 /// Halvings of a vertex's move towards its fallback position before it is sent there outright,
 /// when one of its triangles flips or collapses.
