@@ -2,30 +2,40 @@
 //! 256³ volume holding eight cells (four doublets), reporting each stage. Run with
 //! `cargo run --release --example bench_synth [n] [segments]` (n = edge of the cube, default 256;
 //! segments around each junction circle, default 192: triangle edges of about 1.2 voxels).
-//! The machine is shared: each stage is the best of `RUNS` runs.
+//! The machine is shared: each stage is the best of `RUNS` runs (wall time, with the process CPU
+//! time user + system of that run, and the load average before and after).
 
 use mechatlas::mesh::MultiMaterialMesh;
 use mechatlas::mesh::builders::{Cap, Doublet};
 use mechatlas::synth::*;
 use std::time::Instant;
 
-const RUNS: usize = 2;
+const RUNS: usize = 3;
 
-/// Best wall time and the CPU time (all threads) of that run.
-fn best_of<T>(mut f: impl FnMut() -> T) -> ((f64, f64), T) {
+/// Best wall time, the CPU time (all threads) and the output of that run; `setup` (untimed) makes the input
+/// of each run.
+fn best_of<I, T>(mut setup: impl FnMut() -> I, mut f: impl FnMut(I) -> T) -> ((f64, f64), T) {
     let mut best = (f64::INFINITY, 0.0);
     let mut out = None;
     for _ in 0..RUNS {
+        let input = setup();
         let t = Instant::now();
         let c = cpu_seconds();
-        let r = f();
+        let r = f(input);
         let wall = t.elapsed().as_secs_f64();
         if wall < best.0 {
             best = (wall, cpu_seconds() - c);
+            out = Some(r);
         }
-        out = Some(r);
     }
     (best, out.expect("at least one run"))
+}
+
+/// The 1-, 5- and 15-minute load averages.
+fn load() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_default()
 }
 
 /// Four doublets along x, arranged 2 × 2 in (y, z), scaled to fill a cube of edge `n`.
@@ -63,21 +73,41 @@ fn main() {
         rayon::current_num_threads()
     );
     let _ = mesh.topology();
+    let load_before = load();
 
-    let (t_labels, truth) = best_of(|| rasterise_labels(&mesh, &grid).expect("rasterise"));
-    let (t_membrane, membrane) = best_of(|| membrane_image(&mesh, &grid, &MembraneSpec::default()).expect("membrane"));
+    let (t_labels, truth) = best_of(|| (), |()| rasterise_labels(&mesh, &grid).expect("rasterise"));
+    let (t_membrane, membrane) =
+        best_of(|| (), |()| membrane_image(&mesh, &grid, &MembraneSpec::default()).expect("membrane"));
     let optics = OpticsSpec::default();
-    let (t_blur, blurred) = best_of(|| {
-        let mut im = membrane.clone();
-        gaussian_blur(&mut im, optics.psf_sigma, optics.memory_limit).expect("blur");
-        im
-    });
-    let (t_noise, stack) = best_of(|| {
-        let mut im = blurred.clone();
-        add_noise(&mut im, &optics).expect("noise");
-        to_u16(&im)
-    });
-    let (t_segment, labels) = best_of(|| segment(&stack, &SegmentSpec::default()).expect("segment"));
+    let (t_blur, blurred) = best_of(
+        || membrane.clone(),
+        |mut im| {
+            gaussian_blur(&mut im, optics.psf_sigma, optics.memory_limit).expect("blur");
+            im
+        },
+    );
+    let (t_noise, noisy) = best_of(
+        || blurred.clone(),
+        |mut im| {
+            add_noise(&mut im, &optics).expect("noise");
+            im
+        },
+    );
+    let (t_u16, stack) = best_of(|| (), |()| to_u16(&noisy));
+    let (t_segment, (labels, steps)) = best_of(
+        || (),
+        |()| {
+            let mut steps: Vec<(&'static str, f64, f64)> = Vec::new();
+            let (mut wall, mut cpu) = (Instant::now(), cpu_seconds());
+            let labels = segment_profiled(&stack, &SegmentSpec::default(), &mut |step| {
+                let c = cpu_seconds();
+                steps.push((step, wall.elapsed().as_secs_f64(), c - cpu));
+                (wall, cpu) = (Instant::now(), c);
+            })
+            .expect("segment");
+            (labels, steps)
+        },
+    );
 
     // Sanity: cells found and their overlap with the truth.
     let cells = truth.label_counts_simple();
@@ -97,16 +127,23 @@ fn main() {
         ("rasterise labels", t_labels),
         ("membrane image", t_membrane),
         ("PSF blur (FFT)", t_blur),
-        ("noise + u16", t_noise),
+        ("noise", t_noise),
+        ("to_u16", t_u16),
         ("segment", t_segment),
     ];
-    println!("{:18} {:>8} {:>8}", "stage", "wall s", "cpu s");
+    println!("{:20} {:>8} {:>8}", "stage", "wall s", "cpu s");
     for (name, (wall, cpu)) in stages {
-        println!("{name:18} {wall:8.3} {cpu:8.3}");
+        println!("{name:20} {wall:8.3} {cpu:8.3}");
+        if name == "segment" {
+            for (step, wall, cpu) in &steps {
+                println!("  {step:18} {wall:8.3} {cpu:8.3}");
+            }
+        }
     }
     let wall: f64 = stages.iter().map(|s| s.1.0).sum();
     let cpu: f64 = stages.iter().map(|s| s.1.1).sum();
-    println!("{:18} {wall:8.3} {cpu:8.3}   (target ≤ 3 s wall on 2 idle cores ≈ cpu/2 when parallel)", "total");
+    println!("{:20} {wall:8.3} {cpu:8.3}   (target ≤ 3 s wall on 2 cores)", "total");
+    println!("load average before {load_before}, after {}", load());
     println!("{} true cells, worst Dice {worst:.4}", cells.len() - 1);
 }
 

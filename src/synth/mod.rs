@@ -70,7 +70,7 @@ use crate::mesh::MultiMaterialMesh;
 pub use io::{read_membrane_stack, write_label_image, write_u16_stack};
 pub use optics::{OpticsSpec, add_noise, apply_optics, gaussian_blur, to_u16};
 pub use rasterise::{MembraneSpec, RasterReport, membrane_image, rasterise_labels, rasterise_labels_with_report};
-pub use segment::{SeedRule, SegmentSpec, Threshold, segment};
+pub use segment::{SeedRule, SegmentSpec, Threshold, segment, segment_profiled};
 
 /// Default memory ceiling of one stage: 8 GiB. A grid whose buffers would need more is refused
 /// before anything is allocated.

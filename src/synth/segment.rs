@@ -110,6 +110,22 @@ pub fn segment<T>(image: &Image3<T>, spec: &SegmentSpec) -> Result<LabelImage, S
 where
     T: Copy + Into<f64> + Sync,
 {
+    segment_profiled(image, spec, &mut |_| {})
+}
+
+/// [`segment`] calling `step_done(name)` as each step ends, in the order run (`convert`,
+/// `smooth`, `threshold`, `pad`, `exterior flood`, `distance transform`, `seed order`,
+/// `seed basins`, `seed labels`, `watershed`, `crop`): for profiling — the caller reads its own clocks;
+/// the labels are those of [`segment`].
+pub fn segment_profiled<T>(
+    image: &Image3<T>,
+    spec: &SegmentSpec,
+    step_done: &mut dyn FnMut(&'static str),
+) -> Result<LabelImage, SynthError>
+where
+    T: Copy + Into<f64> + Sync,
+{
+    let lap = step_done;
     let shape = image.shape;
     if shape.contains(&0) {
         return Err(SynthError::EmptyImage { shape });
@@ -153,21 +169,26 @@ where
     if let Some(index) = value.iter().position(|v| !v.is_finite()) {
         return Err(SynthError::NonFiniteIntensity { index });
     }
+    lap("convert");
     if spec.smoothing > 0.0 {
         smooth(&mut value, shape, spec.smoothing);
     }
+    lap("smooth");
     let t = threshold(&value, &spec.threshold)?;
     let (lo, hi) = min_max(&value);
+    lap("threshold");
     // Work on a copy padded by one voxel of sentinels on every side: neighbours are then plain
     // index offsets without bounds checks, and the sentinels are never labelled or flooded.
     let grid = Padded::new(shape);
     let membrane: Vec<bool> = grid.pad(&value.par_iter().map(|&v| v as f64 > t).collect::<Vec<bool>>(), true);
     let value = grid.pad(&value, 0.0);
     let mut labels = grid.pad(&vec![UNSET; image.data.len()], BORDER);
+    lap("pad");
     flood_exterior(&grid, &membrane, &mut labels);
+    lap("exterior flood");
     match &spec.seeds {
         SeedRule::DistanceMaxima { .. } => {
-            let seeds = distance_seeds(&grid, &membrane, &mut labels, image.spacing, min_dynamic, min_radius);
+            let seeds = distance_seeds(&grid, &membrane, &mut labels, image.spacing, min_dynamic, min_radius, lap);
             if seeds == 0 {
                 return Err(SynthError::NoCells { threshold: t, min_radius });
             }
@@ -179,8 +200,11 @@ where
             }
         }
     }
+    lap("seed labels");
     watershed(&grid, &value, lo, hi, &mut labels);
+    lap("watershed");
     let labels: Vec<Label> = grid.crop(&labels).into_iter().map(|l| if l == UNSET { 0 } else { l }).collect();
+    lap("crop");
     let dims = if shape[0] == 1 { 2 } else { 3 };
     Ok(LabelImage { data: labels, shape, spacing: image.spacing, dims })
 }
@@ -499,12 +523,14 @@ fn distance_seeds(
     spacing: [f64; 3],
     min_dynamic: f64,
     min_radius: f64,
+    lap: &mut dyn FnMut(&'static str),
 ) -> usize {
     let interior = |v: usize| !membrane[v] && labels[v] == UNSET;
     let mut dist: Vec<f32> =
         (0..grid.len).into_par_iter().map(|v| if interior(v) { f32::INFINITY } else { 0.0 }).collect();
     squared_edt(&mut dist, grid.shape(), spacing);
     dist.par_iter_mut().for_each(|d| *d = d.sqrt());
+    lap("distance transform");
 
     let quantum = spacing.iter().cloned().fold(f64::INFINITY, f64::min) / 16.0;
     let level_of = |d: f32| (d as f64 / quantum) as usize;
@@ -526,6 +552,7 @@ fn distance_seeds(
             *slot += 1;
         }
     }
+    lap("seed order");
 
     const NONE: u32 = u32::MAX;
     let mut basin = vec![NONE; grid.len];
@@ -577,6 +604,7 @@ fn distance_seeds(
         peak[best as usize] = peak[best as usize].max(level);
         basin[v] = best;
     }
+    lap("seed basins");
     // Number the surviving basins in raster order of their first voxel.
     let mut number = vec![0 as Label; parent.len()];
     let mut count: Label = 0;
