@@ -10,6 +10,10 @@ use rayon::prelude::*;
 /// `BLOCK` consecutive values per plane keeps the gathers cache friendly.
 const BLOCK: usize = 32;
 
+/// Column blocks transformed together along z before they are written back (bounds the
+/// temporary buffers to `GROUP · BLOCK` lines).
+const GROUP: usize = 256;
+
 /// Applies `f(state, line)` to every line of `data` (C-order over `shape = (nz, ny, nx)`) along
 /// `axis` (0 = z, 1 = y, 2 = x). `line` has length `shape[axis]` and is transformed in place;
 /// `init` makes one scratch state per worker.
@@ -50,26 +54,38 @@ where
             },
         ),
         _ => {
-            // z is the outermost axis: no disjoint mutable chunks exist, so blocks of columns
-            // are transformed from a shared view and written back afterwards.
+            // z is the outermost axis: no disjoint mutable chunks exist, so a group of column
+            // blocks is transformed from a shared view into buffers (in parallel), then written
+            // back plane by plane (in parallel); groups bound the buffers' memory.
             let plane = ny * nx;
-            let view: &[f32] = data;
-            let blocks: Vec<(usize, Vec<f64>)> = (0..plane.div_ceil(BLOCK))
-                .into_par_iter()
-                .map_init(init, |state, b| {
-                    let p0 = b * BLOCK;
-                    let width = BLOCK.min(plane - p0);
-                    let mut buf = vec![0.0f64; nz * width];
-                    gather(view, nz, plane, p0, width, &mut buf);
-                    for q in 0..width {
-                        f(state, &mut buf[q * nz..(q + 1) * nz]);
+            let blocks = plane.div_ceil(BLOCK);
+            for g0 in (0..blocks).step_by(GROUP) {
+                let view: &[f32] = data;
+                let done: Vec<Vec<f32>> = (g0..blocks.min(g0 + GROUP))
+                    .into_par_iter()
+                    .map_init(
+                        || (init(), vec![0.0f64; nz * BLOCK]),
+                        |(state, buf), b| {
+                            let p0 = b * BLOCK;
+                            let width = BLOCK.min(plane - p0);
+                            let buf = &mut buf[..nz * width];
+                            gather(view, nz, plane, p0, width, buf);
+                            for q in 0..width {
+                                f(state, &mut buf[q * nz..(q + 1) * nz]);
+                            }
+                            buf.iter().map(|&v| v as f32).collect()
+                        },
+                    )
+                    .collect();
+                data.par_chunks_mut(plane).enumerate().for_each(|(i, slice)| {
+                    for (g, buf) in done.iter().enumerate() {
+                        let p0 = (g0 + g) * BLOCK;
+                        let width = buf.len() / nz;
+                        for (q, v) in slice[p0..p0 + width].iter_mut().enumerate() {
+                            *v = buf[q * nz + i];
+                        }
                     }
-                    (p0, buf)
-                })
-                .collect();
-            for (p0, buf) in blocks {
-                let width = buf.len() / nz;
-                scatter(data, nz, plane, p0, width, &buf);
+                });
             }
         }
     }

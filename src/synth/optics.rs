@@ -16,10 +16,14 @@
 //! voxel is `λ = photons · b/b_max + background`; the recorded value is
 //! `offset + Poisson(λ) + read_noise · N(0, 1)` (camera units, gain 1). Random numbers come from
 //! [`super::rng::CounterRng`], one stream per voxel, so the output is a pure function of the
-//! image, the parameters and the seed. [`to_u16`] rounds and clamps to `0..=65535`.
+//! image, the parameters and the seed. Since a sum of independent Poisson variates is Poisson
+//! with the summed mean, the count is drawn as `Poisson(background) + Poisson(photons·b/b_max)`
+//! when the background is below 10: the first from one precomputed table, the second mostly 0
+//! without evaluating an exponential (far from membranes `b ≈ 0`). [`to_u16`] rounds and
+//! clamps to `0..=65535`.
 
 use super::lines::map_lines;
-use super::rng::CounterRng;
+use super::rng::{CounterRng, PoissonTable, Ziggurat};
 use super::{Image3, SynthError, check_memory, check_spacing};
 use rayon::prelude::*;
 use realfft::RealFftPlanner;
@@ -151,6 +155,10 @@ pub fn gaussian_blur(image: &mut Image3<f32>, sigma: [f64; 3], memory_limit: u64
             axis,
             || (fwd.make_input_vec(), fwd.make_output_vec(), fwd.make_scratch_vec(), inv.make_scratch_vec()),
             |(buf, freq, scratch_f, scratch_i), line| {
+                // A blank line stays blank (exactly: the transforms of 0 are 0).
+                if line.iter().all(|&v| v == 0.0) {
+                    return;
+                }
                 buf[..n].copy_from_slice(line);
                 buf[n..].fill(0.0);
                 // Lengths are fixed by construction, so the transforms cannot fail.
@@ -219,14 +227,19 @@ pub fn add_noise(image: &mut Image3<f32>, spec: &OpticsSpec) -> Result<(), Synth
     }
     let peak = image.data.par_iter().cloned().reduce(|| 0.0f32, f32::max) as f64;
     let gain = if peak > 0.0 { spec.photons / peak } else { 0.0 };
+    let background = PoissonTable::new(spec.background);
+    let ziggurat = Ziggurat::new();
     const CHUNK: usize = 1 << 14;
     image.data.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| {
         for (m, v) in chunk.iter_mut().enumerate() {
             let n = (c * CHUNK + m) as u64;
             let mut rng = CounterRng::new(spec.seed, n);
-            let lambda = gain * (*v as f64).max(0.0) + spec.background;
-            let counts = rng.poisson(lambda) as f64;
-            let read = if spec.read_noise > 0.0 { spec.read_noise * rng.normal() } else { 0.0 };
+            let signal = gain * (*v as f64).max(0.0);
+            let counts = match &background {
+                Some(table) => table.sample(&mut rng) + rng.poisson_mostly_small(signal),
+                None => rng.poisson(signal + spec.background),
+            } as f64;
+            let read = if spec.read_noise > 0.0 { spec.read_noise * rng.normal(&ziggurat) } else { 0.0 };
             *v = (spec.offset + counts + read) as f32;
         }
     });

@@ -174,15 +174,15 @@ where
         smooth(&mut value, shape, spec.smoothing);
     }
     lap("smooth");
-    let t = threshold(&value, &spec.threshold)?;
     let (lo, hi) = min_max(&value);
+    let t = threshold_within(&value, &spec.threshold, lo, hi)?;
     lap("threshold");
     // Work on a copy padded by one voxel of sentinels on every side: neighbours are then plain
     // index offsets without bounds checks, and the sentinels are never labelled or flooded.
     let grid = Padded::new(shape);
-    let membrane: Vec<bool> = grid.pad(&value.par_iter().map(|&v| v as f64 > t).collect::<Vec<bool>>(), true);
-    let value = grid.pad(&value, 0.0);
-    let mut labels = grid.pad(&vec![UNSET; image.data.len()], BORDER);
+    let membrane: Vec<bool> = grid.pad_map(&value, true, |v| v as f64 > t);
+    let value = grid.pad_map(&value, 0.0, |v| v);
+    let mut labels = grid.filled(UNSET, BORDER);
     lap("pad");
     flood_exterior(&grid, &membrane, &mut labels);
     lap("exterior flood");
@@ -240,7 +240,8 @@ impl Padded {
     fn neighbours(&self, v: usize) -> [usize; 6] {
         [v - self.plane, v - self.nx, v - 1, v + 1, v + self.nx, v + self.plane]
     }
-    fn pad<T: Copy + Send + Sync>(&self, data: &[T], fill: T) -> Vec<T> {
+    /// The padded volume of `f(data[v])`, `fill` on the padding.
+    fn pad_map<S: Copy + Sync, T: Copy + Send + Sync>(&self, data: &[S], fill: T, f: impl Fn(S) -> T + Sync) -> Vec<T> {
         let [nz, ny, nx] = self.inner;
         let mut out = vec![fill; self.len];
         out.par_chunks_mut(self.plane).enumerate().for_each(|(pi, slice)| {
@@ -251,7 +252,24 @@ impl Padded {
             for j in 0..ny {
                 let src = &data[(i * ny + j) * nx..(i * ny + j + 1) * nx];
                 let at = (j + 1) * self.nx + 1;
-                slice[at..at + nx].copy_from_slice(src);
+                for (o, &v) in slice[at..at + nx].iter_mut().zip(src) {
+                    *o = f(v);
+                }
+            }
+        });
+        out
+    }
+    /// The padded volume holding `inner` at every original voxel and `border` on the padding.
+    fn filled<T: Copy + Send + Sync>(&self, inner: T, border: T) -> Vec<T> {
+        let [nz, ny, nx] = self.inner;
+        let mut out = vec![border; self.len];
+        out.par_chunks_mut(self.plane).enumerate().for_each(|(pi, slice)| {
+            if pi == 0 || pi > nz {
+                return;
+            }
+            for j in 0..ny {
+                let at = (j + 1) * self.nx + 1;
+                slice[at..at + nx].fill(inner);
             }
         });
         out
@@ -281,26 +299,84 @@ fn min_max(value: &[f32]) -> (f64, f64) {
 /// separable convolution with the truncated normalised kernel of
 /// [`super::optics::gaussian_kernel`] (short kernels make this cheaper than the FFT), edge
 /// values replicated beyond the border (a real image does not fade to 0 at its edges).
-fn smooth(value: &mut [f32], shape: [usize; 3], sigma: f64) {
-    let kernel = gaussian_kernel(sigma);
-    let radius = kernel.len() / 2;
-    for axis in 0..3 {
-        let n = shape[axis];
-        if n == 1 {
-            continue;
-        }
-        map_lines(value, shape, axis, Vec::<f64>::new, |copy, line| {
-            copy.clear();
-            copy.extend_from_slice(line);
-            for (q, out) in line.iter_mut().enumerate() {
-                let mut s = 0.0;
-                for (m, &w) in kernel.iter().enumerate() {
-                    let src = (q + m).saturating_sub(radius).min(n - 1);
-                    s += w * copy[src];
-                }
-                *out = s;
+/// Single precision; x and y are convolved slice by slice, z plane by plane — each output is
+/// the sum over the taps in kernel order, whatever the thread count.
+fn smooth(value: &mut Vec<f32>, shape: [usize; 3], sigma: f64) {
+    let kernel: Vec<f32> = gaussian_kernel(sigma).iter().map(|&w| w as f32).collect();
+    let [nz, ny, nx] = shape;
+    let plane = ny * nx;
+    let mut xy = vec![0f32; value.len()];
+    xy.par_chunks_mut(plane).zip(value.par_chunks(plane)).for_each_init(
+        || vec![0f32; plane],
+        |rows, (out, src)| {
+            for j in 0..ny {
+                convolve_row(&src[j * nx..(j + 1) * nx], &mut rows[j * nx..(j + 1) * nx], &kernel);
             }
-        });
+            convolve_planes(rows, out, nx, &kernel);
+        },
+    );
+    if nz == 1 {
+        *value = xy;
+        return;
+    }
+    value.par_chunks_mut(plane).enumerate().for_each(|(i, out)| {
+        let radius = kernel.len() / 2;
+        out.fill(0.0);
+        for (m, &w) in kernel.iter().enumerate() {
+            let src = (i + m).saturating_sub(radius).min(nz - 1);
+            axpy(out, w, &xy[src * plane..(src + 1) * plane]);
+        }
+    });
+}
+
+/// `out[q] = Σ_m w_m src[clamp(q + m − R)]`: one row, edges replicated (a copy when the row
+/// has one sample).
+fn convolve_row(src: &[f32], out: &mut [f32], kernel: &[f32]) {
+    let n = src.len();
+    let radius = kernel.len() / 2;
+    if n == 1 {
+        out[0] = src[0];
+        return;
+    }
+    out.fill(0.0);
+    if n > 2 * radius {
+        // Interior outputs radius..n−radius, tap by tap (vectorised).
+        for (m, &w) in kernel.iter().enumerate() {
+            axpy(&mut out[radius..n - radius], w, &src[m..m + n - 2 * radius]);
+        }
+    }
+    for q in (0..n).filter(|&q| q < radius || q + radius >= n) {
+        let mut sum = 0.0;
+        for (m, &w) in kernel.iter().enumerate() {
+            sum += w * src[(q + m).saturating_sub(radius).min(n - 1)];
+        }
+        out[q] = sum;
+    }
+}
+
+/// The y pass of [`smooth`] on one slice: rows (length `nx`) of `src` convolved across rows into
+/// `out`, edges replicated (a copy when the slice has one row).
+fn convolve_planes(src: &[f32], out: &mut [f32], nx: usize, kernel: &[f32]) {
+    let ny = src.len() / nx;
+    if ny == 1 {
+        out.copy_from_slice(src);
+        return;
+    }
+    let radius = kernel.len() / 2;
+    for j in 0..ny {
+        let row = &mut out[j * nx..(j + 1) * nx];
+        row.fill(0.0);
+        for (m, &w) in kernel.iter().enumerate() {
+            let s = (j + m).saturating_sub(radius).min(ny - 1);
+            axpy(row, w, &src[s * nx..(s + 1) * nx]);
+        }
+    }
+}
+
+#[inline]
+fn axpy(out: &mut [f32], w: f32, src: &[f32]) {
+    for (o, &v) in out.iter_mut().zip(src) {
+        *o += w * v;
     }
 }
 
@@ -340,6 +416,11 @@ fn nearest_voxel(p: [f64; 3], shape: [usize; 3], spacing: [f64; 3]) -> [usize; 3
 /// The threshold `t` of `rule` on `value` (membrane: `v > t`).
 pub fn threshold(value: &[f32], rule: &Threshold) -> Result<f64, SynthError> {
     let (lo, hi) = min_max(value);
+    threshold_within(value, rule, lo, hi)
+}
+
+/// [`threshold`] given the image's minimum `lo` and maximum `hi`.
+fn threshold_within(value: &[f32], rule: &Threshold, lo: f64, hi: f64) -> Result<f64, SynthError> {
     match *rule {
         Threshold::Absolute(t) if t.is_finite() => Ok(t),
         Threshold::Absolute(t) => Err(SynthError::InvalidParameter {
@@ -455,11 +536,19 @@ fn flood_exterior(grid: &Padded, membrane: &[bool], labels: &mut [Label]) {
 /// (Felzenszwalb & Huttenlocher 2012): a lower envelope of parabolas `w (q − p)² + f(p)` per
 /// line, `w` the squared spacing of the axis.
 pub fn squared_edt(d: &mut [f32], shape: [usize; 3], spacing: [f64; 3]) {
+    let mut first = true;
     for axis in (0..3).rev() {
         if shape[axis] == 1 {
             continue;
         }
         let w = spacing[axis] * spacing[axis];
+        if first {
+            // The input is binary (site or not): along the first axis the distance is that to
+            // the nearest site of the line, found by two scans.
+            map_lines(d, shape, axis, || (), |(), line| nearest_site_along(line, w));
+            first = false;
+            continue;
+        }
         map_lines(
             d,
             shape,
@@ -470,8 +559,42 @@ pub fn squared_edt(d: &mut [f32], shape: [usize; 3], spacing: [f64; 3]) {
     }
 }
 
+/// First pass of [`squared_edt`]: `line[q] ← w (q − p)²` for the nearest `p` with `line[p] = 0`
+/// (sites stay 0; a line without sites keeps its infinities).
+fn nearest_site_along(line: &mut [f64], w: f64) {
+    let n = line.len();
+    // Forward: distance (in samples) to the previous site.
+    let mut previous: Option<usize> = None;
+    for q in 0..n {
+        if line[q] == 0.0 {
+            previous = Some(q);
+        } else if let Some(p) = previous {
+            line[q] = (q - p) as f64;
+        }
+    }
+    if previous.is_none() {
+        return;
+    }
+    // Backward: the next site, when nearer.
+    let mut next: Option<usize> = None;
+    for q in (0..n).rev() {
+        if line[q] == 0.0 {
+            next = Some(q);
+        } else {
+            if let Some(p) = next {
+                line[q] = line[q].min((p - q) as f64);
+            }
+            line[q] = w * line[q] * line[q];
+        }
+    }
+}
+
 /// One line of [`squared_edt`]: `line[q] ← min_p w (q − p)² + line[p]` over finite `line[p]`.
 fn lower_envelope(line: &mut [f64], w: f64, v: &mut Vec<usize>, z: &mut Vec<f64>, out: &mut Vec<f64>) {
+    // All sites (most lines outside the cells): nothing changes.
+    if line.iter().all(|&f| f == 0.0) {
+        return;
+    }
     let n = line.len();
     v.clear();
     z.clear();
@@ -535,23 +658,42 @@ fn distance_seeds(
     let quantum = spacing.iter().cloned().fold(f64::INFINITY, f64::min) / 16.0;
     let level_of = |d: f32| (d as f64 / quantum) as usize;
     let top = dist.par_iter().map(|&d| if d.is_finite() { level_of(d) } else { 0 }).max().unwrap_or(0);
-    let mut start = vec![0usize; top + 2];
-    for v in 0..grid.len {
-        if dist[v] > 0.0 && dist[v].is_finite() {
-            start[top - level_of(dist[v]) + 1] += 1;
-        }
-    }
+    let counted = |d: f32| d > 0.0 && d.is_finite();
+    // Counting sort by decreasing level, stable in index order: each chunk sorts its own voxels
+    // (in parallel), then the chunks' runs of each level are concatenated in chunk order.
+    let chunk = grid.len.div_ceil(256).max(1 << 16);
+    let runs: Vec<(Vec<usize>, Vec<usize>)> = dist
+        .par_chunks(chunk)
+        .enumerate()
+        .map(|(c, block)| {
+            let mut start = vec![0usize; top + 2];
+            for &d in block {
+                if counted(d) {
+                    start[top - level_of(d) + 1] += 1;
+                }
+            }
+            for l in 0..=top {
+                start[l + 1] += start[l];
+            }
+            let mut sorted = vec![0usize; start[top + 1]];
+            let mut slot = start.clone();
+            for (m, &d) in block.iter().enumerate() {
+                if counted(d) {
+                    let s = &mut slot[top - level_of(d)];
+                    sorted[*s] = c * chunk + m;
+                    *s += 1;
+                }
+            }
+            (start, sorted)
+        })
+        .collect();
+    let mut order: Vec<usize> = Vec::with_capacity(runs.iter().map(|r| r.1.len()).sum());
     for l in 0..=top {
-        start[l + 1] += start[l];
-    }
-    let mut order = vec![0usize; start[top + 1]];
-    for v in 0..grid.len {
-        if dist[v] > 0.0 && dist[v].is_finite() {
-            let slot = &mut start[top - level_of(dist[v])];
-            order[*slot] = v;
-            *slot += 1;
+        for (start, sorted) in &runs {
+            order.extend_from_slice(&sorted[start[l]..start[l + 1]]);
         }
     }
+    drop(runs);
     lap("seed order");
 
     const NONE: u32 = u32::MAX;
@@ -636,14 +778,23 @@ fn watershed(grid: &Padded, value: &[f32], lo: f64, hi: f64, labels: &mut [Label
     let scale = if hi > lo { (WATERSHED_LEVELS - 1) as f64 / (hi - lo) } else { 0.0 };
     let level = |v: f32| (((v as f64 - lo) * scale).max(0.0) as usize).min(WATERSHED_LEVELS - 1);
     let mut buckets: Vec<Vec<usize>> = vec![Vec::new(); WATERSHED_LEVELS];
-    for v in 0..grid.len {
-        let l = labels[v];
-        if l == UNSET || l == BORDER {
-            continue;
-        }
-        if grid.neighbours(v).iter().any(|&w| labels[w] == UNSET) {
-            buckets[level(value[v])].push(v);
-        }
+    // The initial front — labelled voxels next to an unlabelled one — found in parallel by
+    // chunks and queued in index order.
+    const CHUNK: usize = 1 << 16;
+    let front: Vec<Vec<usize>> = (0..grid.len.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let labels: &[Label] = labels;
+            (c * CHUNK..grid.len.min((c + 1) * CHUNK))
+                .filter(|&v| {
+                    let l = labels[v];
+                    l != UNSET && l != BORDER && grid.neighbours(v).iter().any(|&w| labels[w] == UNSET)
+                })
+                .collect()
+        })
+        .collect();
+    for v in front.into_iter().flatten() {
+        buckets[level(value[v])].push(v);
     }
     for current in 0..WATERSHED_LEVELS {
         let mut head = 0;
