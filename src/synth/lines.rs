@@ -16,11 +16,12 @@ const GROUP: usize = 256;
 
 /// Applies `f(state, line)` to every line of `data` (C-order over `shape = (nz, ny, nx)`) along
 /// `axis` (0 = z, 1 = y, 2 = x). `line` has length `shape[axis]` and is transformed in place;
-/// `init` makes one scratch state per worker.
+/// `f` returns whether it changed the line (lines left unchanged are not written back, which
+/// saves the strided writes); `init` makes one scratch state per worker.
 pub fn map_lines<S, I, F>(data: &mut [f32], shape: [usize; 3], axis: usize, init: I, f: F)
 where
     I: Fn() -> S + Sync + Send,
-    F: Fn(&mut S, &mut [f64]) + Sync + Send,
+    F: Fn(&mut S, &mut [f64]) -> bool + Sync + Send,
 {
     let [nz, ny, nx] = shape;
     debug_assert_eq!(data.len(), nz * ny * nx);
@@ -34,9 +35,10 @@ where
                 for (b, &v) in buf.iter_mut().zip(row.iter()) {
                     *b = v as f64;
                 }
-                f(state, buf);
-                for (v, &b) in row.iter_mut().zip(buf.iter()) {
-                    *v = b as f32;
+                if f(state, buf) {
+                    for (v, &b) in row.iter_mut().zip(buf.iter()) {
+                        *v = b as f32;
+                    }
                 }
             },
         ),
@@ -46,10 +48,13 @@ where
                 for k0 in (0..nx).step_by(BLOCK) {
                     let width = BLOCK.min(nx - k0);
                     gather(slice, ny, nx, k0, width, buf);
+                    let mut changed = false;
                     for q in 0..width {
-                        f(state, &mut buf[q * ny..(q + 1) * ny]);
+                        changed |= f(state, &mut buf[q * ny..(q + 1) * ny]);
                     }
-                    scatter(slice, ny, nx, k0, width, buf);
+                    if changed {
+                        scatter(slice, ny, nx, k0, width, buf);
+                    }
                 }
             },
         ),
@@ -61,7 +66,7 @@ where
             let blocks = plane.div_ceil(BLOCK);
             for g0 in (0..blocks).step_by(GROUP) {
                 let view: &[f32] = data;
-                let done: Vec<Vec<f32>> = (g0..blocks.min(g0 + GROUP))
+                let done: Vec<Option<Vec<f32>>> = (g0..blocks.min(g0 + GROUP))
                     .into_par_iter()
                     .map_init(
                         || (init(), vec![0.0f64; nz * BLOCK]),
@@ -70,15 +75,17 @@ where
                             let width = BLOCK.min(plane - p0);
                             let buf = &mut buf[..nz * width];
                             gather(view, nz, plane, p0, width, buf);
+                            let mut changed = false;
                             for q in 0..width {
-                                f(state, &mut buf[q * nz..(q + 1) * nz]);
+                                changed |= f(state, &mut buf[q * nz..(q + 1) * nz]);
                             }
-                            buf.iter().map(|&v| v as f32).collect()
+                            changed.then(|| buf.iter().map(|&v| v as f32).collect())
                         },
                     )
                     .collect();
                 data.par_chunks_mut(plane).enumerate().for_each(|(i, slice)| {
                     for (g, buf) in done.iter().enumerate() {
+                        let Some(buf) = buf else { continue };
                         let p0 = (g0 + g) * BLOCK;
                         let width = buf.len() / nz;
                         for (q, v) in slice[p0..p0 + width].iter_mut().enumerate() {

@@ -157,7 +157,7 @@ pub fn gaussian_blur(image: &mut Image3<f32>, sigma: [f64; 3], memory_limit: u64
             |(buf, freq, scratch_f, scratch_i), line| {
                 // A blank line stays blank (exactly: the transforms of 0 are 0).
                 if line.iter().all(|&v| v == 0.0) {
-                    return;
+                    return false;
                 }
                 buf[..n].copy_from_slice(line);
                 buf[n..].fill(0.0);
@@ -173,6 +173,7 @@ pub fn gaussian_blur(image: &mut Image3<f32>, sigma: [f64; 3], memory_limit: u64
                 }
                 let _ = inv.process_with_scratch(freq, buf, scratch_i);
                 line.copy_from_slice(&buf[..n]);
+                true
             },
         );
     }

@@ -371,36 +371,44 @@ impl TriangleFrame {
         frame
     }
 
-    /// Lowers `best` (a squared distance) to the squared distance from `p` when that is smaller.
-    #[inline]
-    fn improve(&self, p: [f64; 3], best: &mut f64) {
+    /// Lowers each `row[m]` (a squared distance) to the squared distance from the voxel centre
+    /// `(x0 + m·sx, y, z)` when that is smaller. Branch-free per voxel (so the loop vectorises):
+    /// `d² = h² + d₂²`, where the in-plane part `d₂²` is 0 inside the 2D triangle (all three
+    /// edge functions ≥ 0) and otherwise the smallest squared distance to its three edges (the
+    /// distance to a convex polygon from outside is that to its boundary).
+    fn improve_row(&self, x0: f64, sx: f64, y: f64, z: f64, row: &mut [f64]) {
         if let Some(t) = &self.degenerate {
-            *best = best.min(point_triangle_distance2(p, t));
-            return;
-        }
-        let q = [p[0] - self.a[0], p[1] - self.a[1], p[2] - self.a[2]];
-        let h = q[0] * self.n[0] + q[1] * self.n[1] + q[2] * self.n[2];
-        let h2 = h * h;
-        if h2 >= *best {
-            return;
-        }
-        let u = q[0] * self.e1[0] + q[1] * self.e1[1] + q[2] * self.e1[2];
-        let v = q[0] * self.e2[0] + q[1] * self.e2[1] + q[2] * self.e2[2];
-        // Counter-clockwise 2D triangle: outside an edge where its edge function is negative.
-        let mut d2 = f64::INFINITY;
-        let mut inside = true;
-        for &(s, d, inv) in &self.edges {
-            let (ru, rv) = (u - s[0], v - s[1]);
-            if d[0] * rv - d[1] * ru < 0.0 {
-                inside = false;
-                let t = ((ru * d[0] + rv * d[1]) * inv).clamp(0.0, 1.0);
-                let (eu, ev) = (ru - t * d[0], rv - t * d[1]);
-                d2 = d2.min(eu * eu + ev * ev);
+            for (m, best) in row.iter_mut().enumerate() {
+                *best = best.min(point_triangle_distance2([x0 + m as f64 * sx, y, z], t));
             }
+            return;
         }
-        let total = if inside { h2 } else { h2 + d2 };
-        if total < *best {
-            *best = total;
+        let q = [x0 - self.a[0], y - self.a[1], z - self.a[2]];
+        let dot = |w: [f64; 3]| q[0] * w[0] + q[1] * w[1] + q[2] * w[2];
+        // Along the row the frame coordinates change linearly with the voxel index.
+        let (h0, dh) = (dot(self.n), sx * self.n[0]);
+        let (u0, du) = (dot(self.e1), sx * self.e1[0]);
+        let (v0, dv) = (dot(self.e2), sx * self.e2[0]);
+        let edge = |(s, d, inv): ([f64; 2], [f64; 2], f64), u: f64, v: f64| {
+            let (ru, rv) = (u - s[0], v - s[1]);
+            let side = d[0] * rv - d[1] * ru;
+            let t = ((ru * d[0] + rv * d[1]) * inv).max(0.0).min(1.0);
+            let (eu, ev) = (ru - t * d[0], rv - t * d[1]);
+            (side, eu * eu + ev * ev)
+        };
+        let [e0, e1, e2] = self.edges;
+        for (m, best) in row.iter_mut().enumerate() {
+            let t = m as f64;
+            let (h, u, v) = (h0 + t * dh, u0 + t * du, v0 + t * dv);
+            let (s0, q0) = edge(e0, u, v);
+            let (s1, q1) = edge(e1, u, v);
+            let (s2, q2) = edge(e2, u, v);
+            let inside = (s0 >= 0.0) & (s1 >= 0.0) & (s2 >= 0.0);
+            let in_plane = if inside { 0.0 } else { q0.min(q1).min(q2) };
+            let total = h * h + in_plane;
+            if total < *best {
+                *best = total;
+            }
         }
     }
 }
@@ -515,10 +523,8 @@ pub fn membrane_image(mesh: &MultiMaterialMesh, grid: &Grid, spec: &MembraneSpec
                     if !(k0 <= k1) {
                         continue;
                     }
-                    let row = &mut d2[j * nx..(j + 1) * nx];
-                    for k in k0 as usize..=k1 as usize {
-                        frame.improve([k as f64 * sx, y, z], &mut row[k]);
-                    }
+                    let (k0, k1) = (k0 as usize, k1 as usize);
+                    frame.improve_row(k0 as f64 * sx, sx, y, z, &mut d2[j * nx + k0..=j * nx + k1]);
                 }
             }
             for (v, &d) in slice.iter_mut().zip(d2.iter()) {

@@ -560,8 +560,8 @@ pub fn squared_edt(d: &mut [f32], shape: [usize; 3], spacing: [f64; 3]) {
 }
 
 /// First pass of [`squared_edt`]: `line[q] ← w (q − p)²` for the nearest `p` with `line[p] = 0`
-/// (sites stay 0; a line without sites keeps its infinities).
-fn nearest_site_along(line: &mut [f64], w: f64) {
+/// (sites stay 0; a line without sites keeps its infinities). Returns whether a value changed.
+fn nearest_site_along(line: &mut [f64], w: f64) -> bool {
     let n = line.len();
     // Forward: distance (in samples) to the previous site.
     let mut previous: Option<usize> = None;
@@ -573,8 +573,9 @@ fn nearest_site_along(line: &mut [f64], w: f64) {
         }
     }
     if previous.is_none() {
-        return;
+        return false;
     }
+    let mut changed = false;
     // Backward: the next site, when nearer.
     let mut next: Option<usize> = None;
     for q in (0..n).rev() {
@@ -585,15 +586,18 @@ fn nearest_site_along(line: &mut [f64], w: f64) {
                 line[q] = line[q].min((p - q) as f64);
             }
             line[q] = w * line[q] * line[q];
+            changed = true;
         }
     }
+    changed
 }
 
 /// One line of [`squared_edt`]: `line[q] ← min_p w (q − p)² + line[p]` over finite `line[p]`.
-fn lower_envelope(line: &mut [f64], w: f64, v: &mut Vec<usize>, z: &mut Vec<f64>, out: &mut Vec<f64>) {
+/// Returns false when the line is left as it was (all sites, or no finite value).
+fn lower_envelope(line: &mut [f64], w: f64, v: &mut Vec<usize>, z: &mut Vec<f64>, out: &mut Vec<f64>) -> bool {
     // All sites (most lines outside the cells): nothing changes.
     if line.iter().all(|&f| f == 0.0) {
-        return;
+        return false;
     }
     let n = line.len();
     v.clear();
@@ -619,7 +623,7 @@ fn lower_envelope(line: &mut [f64], w: f64, v: &mut Vec<usize>, z: &mut Vec<f64>
         z.push(s);
     }
     if v.is_empty() {
-        return;
+        return false;
     }
     out.clear();
     let mut idx = 0;
@@ -632,6 +636,7 @@ fn lower_envelope(line: &mut [f64], w: f64, v: &mut Vec<usize>, z: &mut Vec<f64>
         out.push(w * d * d + line[p]);
     }
     line.copy_from_slice(out);
+    true
 }
 
 /// Seeds from the distance transform of the interior mask (non-membrane, not yet labelled):
@@ -781,16 +786,32 @@ fn watershed(grid: &Padded, value: &[f32], lo: f64, hi: f64, labels: &mut [Label
     // The initial front — labelled voxels next to an unlabelled one — found in parallel by
     // chunks and queued in index order.
     const CHUNK: usize = 1 << 16;
+    // A byte mask of the unlabelled voxels makes the neighbour test six byte loads (vectorised).
+    let unset: Vec<u8> = labels.par_iter().map(|&l| (l == UNSET) as u8).collect();
+    let (sx, sy, sz) = (1, grid.nx, grid.plane);
     let front: Vec<Vec<usize>> = (0..grid.len.div_ceil(CHUNK))
         .into_par_iter()
         .map(|c| {
             let labels: &[Label] = labels;
-            (c * CHUNK..grid.len.min((c + 1) * CHUNK))
-                .filter(|&v| {
-                    let l = labels[v];
-                    l != UNSET && l != BORDER && grid.neighbours(v).iter().any(|&w| labels[w] == UNSET)
+            // Padding voxels (the first and last plane included) are never in the front.
+            let a = (c * CHUNK).max(sz);
+            let b = grid.len.min((c + 1) * CHUNK).min(grid.len - sz);
+            let mut out = Vec::new();
+            if a >= b {
+                return out;
+            }
+            let near: Vec<u8> = (a..b)
+                .map(|v| {
+                    unset[v - sx] | unset[v + sx] | unset[v - sy] | unset[v + sy] | unset[v - sz] | unset[v + sz]
                 })
-                .collect()
+                .collect();
+            for (m, &n) in near.iter().enumerate() {
+                let v = a + m;
+                if n != 0 && labels[v] != UNSET && labels[v] != BORDER {
+                    out.push(v);
+                }
+            }
+            out
         })
         .collect();
     for v in front.into_iter().flatten() {
