@@ -12,6 +12,7 @@ pub mod inference;
 pub mod io;
 pub mod mesh;
 pub mod mesher;
+pub mod rng;
 pub mod sim;
 pub mod study;
 pub mod summary;

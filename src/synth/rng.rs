@@ -2,14 +2,15 @@
 //! own stream, a pure function of `(seed, voxel index)`, so the noisy image is identical for a
 //! given seed whatever the thread count or the order voxels are visited in.
 //!
-//! Streams are SplitMix64 (Steele, Lea & Flood 2014): state `s₀ = mix(seed ⊕ mix(index))`, then
-//! `sₙ₊₁ = sₙ + γ` (γ = 0x9E3779B97F4A7C15) and output `mix(sₙ₊₁)` with the MurmurHash3-style
-//! finaliser. Poisson variates use inversion (sequential search of the CDF) for means below 10
-//! and Hörmann's PTRS transformed rejection (1993) above, or a precomputed guided CDF table
+//! Streams are the crate's SplitMix64 ([`crate::rng`]) started at state
+//! `s₀ = mix(seed ⊕ mix(index + γ))`: then `sₙ₊₁ = sₙ + γ` (γ = 0x9E3779B97F4A7C15) and output
+//! `mix(sₙ₊₁)` with the MurmurHash3-style finaliser. Poisson variates use inversion (sequential
+//! search of the CDF) for means below 10 and Hörmann's PTRS transformed rejection (1993) above,
+//! or a precomputed guided CDF table
 //! ([`PoissonTable`]) for a mean used at every voxel; normal variates use the ziggurat method of
 //! Marsaglia & Tsang (2000) with 128 layers ([`Ziggurat`]).
 
-const GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
+use crate::rng::{GOLDEN_GAMMA, SplitMix64, mix64};
 
 /// `1/k` for `k = 0..=100` (entry 0 unused): the inversion loop multiplies instead of dividing.
 const RECIPROCALS: [f64; 101] = {
@@ -22,30 +23,22 @@ const RECIPROCALS: [f64; 101] = {
     t
 };
 
-#[inline]
-fn mix(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 /// The random stream of one counter value (a voxel index) under one seed.
 #[derive(Debug, Clone)]
 pub struct CounterRng {
-    state: u64,
+    stream: SplitMix64,
 }
 
 impl CounterRng {
     /// Stream number `counter` of `seed`.
     pub fn new(seed: u64, counter: u64) -> Self {
-        Self { state: mix(seed ^ mix(counter.wrapping_add(GAMMA))) }
+        Self { stream: SplitMix64::new(mix64(seed ^ mix64(counter.wrapping_add(GOLDEN_GAMMA)))) }
     }
 
     /// Next 64 random bits.
     #[inline]
     pub fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(GAMMA);
-        mix(self.state)
+        self.stream.next_u64()
     }
 
     /// Uniform in the open interval (0, 1): 53 random bits, offset by half a unit so neither end

@@ -801,9 +801,7 @@ fn watershed(grid: &Padded, value: &[f32], lo: f64, hi: f64, labels: &mut [Label
                 return out;
             }
             let near: Vec<u8> = (a..b)
-                .map(|v| {
-                    unset[v - sx] | unset[v + sx] | unset[v - sy] | unset[v + sy] | unset[v - sz] | unset[v + sz]
-                })
+                .map(|v| unset[v - sx] | unset[v + sx] | unset[v - sy] | unset[v + sy] | unset[v - sz] | unset[v + sz])
                 .collect();
             for (m, &n) in near.iter().enumerate() {
                 let v = a + m;
