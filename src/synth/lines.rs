@@ -10,6 +10,9 @@ use rayon::prelude::*;
 /// `BLOCK` consecutive values per plane keeps the gathers cache friendly.
 const BLOCK: usize = 32;
 
+/// Samples per line copied together by [`gather`] and [`scatter`]: 8 `f64` = one cache line.
+const TILE: usize = 8;
+
 /// Column blocks transformed together along z before they are written back (bounds the
 /// temporary buffers to `GROUP · BLOCK` lines).
 const GROUP: usize = 256;
@@ -99,21 +102,27 @@ where
 }
 
 /// Copies lines `p0..p0+width` of a block with `n` samples of stride `stride` into `buf`
-/// (line `q` at `buf[q·n..(q+1)·n]`).
+/// (line `q` at `buf[q·n..(q+1)·n]`). Blocked by `TILE` samples: each write fills a whole cache
+/// line of `buf` while the `TILE` source rows stay in L1 (a transposition, as in [`scatter`]).
 fn gather(src: &[f32], n: usize, stride: usize, p0: usize, width: usize, buf: &mut [f64]) {
-    for a in 0..n {
-        let row = &src[a * stride + p0..a * stride + p0 + width];
-        for (q, &v) in row.iter().enumerate() {
-            buf[q * n + a] = v as f64;
+    for a0 in (0..n).step_by(TILE) {
+        let h = TILE.min(n - a0);
+        for q in 0..width {
+            for (t, b) in buf[q * n + a0..q * n + a0 + h].iter_mut().enumerate() {
+                *b = src[(a0 + t) * stride + p0 + q] as f64;
+            }
         }
     }
 }
 
+/// The inverse of [`gather`]: line `q` of `buf` back to samples `p0 + q` of the `n` rows.
 fn scatter(dst: &mut [f32], n: usize, stride: usize, p0: usize, width: usize, buf: &[f64]) {
-    for a in 0..n {
-        let row = &mut dst[a * stride + p0..a * stride + p0 + width];
-        for (q, v) in row.iter_mut().enumerate() {
-            *v = buf[q * n + a] as f32;
+    for a0 in (0..n).step_by(TILE) {
+        let h = TILE.min(n - a0);
+        for q in 0..width {
+            for (t, &b) in buf[q * n + a0..q * n + a0 + h].iter().enumerate() {
+                dst[(a0 + t) * stride + p0 + q] = b as f32;
+            }
         }
     }
 }

@@ -83,7 +83,7 @@ pub struct SegmentSpec {
     /// Default [`SeedRule::DistanceMaxima`] with default lengths.
     pub seeds: SeedRule,
     /// Largest number of bytes the segmentation may allocate (default
-    /// [`super::DEFAULT_MEMORY_LIMIT`]); about 40 bytes per voxel are needed.
+    /// [`super::DEFAULT_MEMORY_LIMIT`]); about 50 bytes per voxel are needed.
     pub memory_limit: u64,
 }
 
@@ -99,8 +99,9 @@ impl Default for SegmentSpec {
 }
 
 /// Bytes per voxel budgeted by [`segment`]: intensity copy (4), mask (1), labels (4), distance
-/// (4), basins (4), flood order (8), watershed queue (up to 24 per queued voxel, budgeted at 16).
-const SEGMENT_BYTES_PER_VOXEL: u64 = 41;
+/// (4), basins (4), flood order and its sorting runs (16 + 16 per interior voxel, budgeted at
+/// 16), watershed queue (up to 24 per queued voxel, budgeted at 16).
+const SEGMENT_BYTES_PER_VOXEL: u64 = 49;
 
 /// Segments a membrane image (any pixel type convertible to `f64`: `u16` camera stacks, `f32`)
 /// into a label image with the same shape and spacing: 0 = exterior, cells 1, 2, …, every voxel
@@ -667,7 +668,8 @@ fn distance_seeds(
     // Counting sort by decreasing level, stable in index order: each chunk sorts its own voxels
     // (in parallel), then the chunks' runs of each level are concatenated in chunk order.
     let chunk = grid.len.div_ceil(256).max(1 << 16);
-    let runs: Vec<(Vec<usize>, Vec<usize>)> = dist
+    // Each entry carries its distance, so the flood reads it in sequence (no cache miss).
+    let runs: Vec<(Vec<usize>, Vec<(usize, f32)>)> = dist
         .par_chunks(chunk)
         .enumerate()
         .map(|(c, block)| {
@@ -680,19 +682,20 @@ fn distance_seeds(
             for l in 0..=top {
                 start[l + 1] += start[l];
             }
-            let mut sorted = vec![0usize; start[top + 1]];
+            let mut sorted = vec![(0usize, 0f32); start[top + 1]];
             let mut slot = start.clone();
             for (m, &d) in block.iter().enumerate() {
                 if counted(d) {
                     let s = &mut slot[top - level_of(d)];
-                    sorted[*s] = c * chunk + m;
+                    sorted[*s] = (c * chunk + m, d);
                     *s += 1;
                 }
             }
             (start, sorted)
         })
         .collect();
-    let mut order: Vec<usize> = Vec::with_capacity(runs.iter().map(|r| r.1.len()).sum());
+    drop(dist);
+    let mut order: Vec<(usize, f32)> = Vec::with_capacity(runs.iter().map(|r| r.1.len()).sum());
     for l in 0..=top {
         for (start, sorted) in &runs {
             order.extend_from_slice(&sorted[start[l]..start[l + 1]]);
@@ -718,8 +721,7 @@ fn distance_seeds(
         root
     }
     let mut roots: Vec<u32> = Vec::with_capacity(6);
-    for &v in &order {
-        let level = dist[v];
+    for &(v, level) in &order {
         roots.clear();
         for w in grid.neighbours(v) {
             if basin[w] != NONE {
