@@ -103,8 +103,8 @@ pub fn rasterise_labels_with_report(
                     continue;
                 }
                 let positive = area > 0.0;
-                let ylo = p[0][1].min(p[1][1]).min(p[2][1]).ceil().max(0.0);
-                let yhi = p[0][1].max(p[1][1]).max(p[2][1]).floor().min(ny as f64 - 1.0);
+                let ylo = ceil(p[0][1].min(p[1][1]).min(p[2][1])).max(0.0);
+                let yhi = floor(p[0][1].max(p[1][1]).max(p[2][1])).min(ny as f64 - 1.0);
                 if !(ylo <= yhi) {
                     continue;
                 }
@@ -494,8 +494,8 @@ pub fn membrane_image(mesh: &MultiMaterialMesh, grid: &Grid, spec: &MembraneSpec
                     continue;
                 }
                 let rz = rem_z.sqrt();
-                let j0 = ((b.centre[1] - rz) / sy).ceil().max(0.0);
-                let j1 = ((b.centre[1] + rz) / sy).floor().min(ny as f64 - 1.0);
+                let j0 = ceil((b.centre[1] - rz) / sy).max(0.0);
+                let j1 = floor((b.centre[1] + rz) / sy).min(ny as f64 - 1.0);
                 if !(j0 <= j1) {
                     continue;
                 }
@@ -518,8 +518,8 @@ pub fn membrane_image(mesh: &MultiMaterialMesh, grid: &Grid, spec: &MembraneSpec
                     } else if rest.abs() > band {
                         continue;
                     }
-                    let k0 = (x0 / sx).ceil().max(0.0);
-                    let k1 = (x1 / sx).floor().min(nx as f64 - 1.0);
+                    let k0 = ceil(x0 / sx).max(0.0);
+                    let k1 = floor(x1 / sx).min(nx as f64 - 1.0);
                     if !(k0 <= k1) {
                         continue;
                     }
@@ -533,6 +533,27 @@ pub fn membrane_image(mesh: &MultiMaterialMesh, grid: &Grid, spec: &MembraneSpec
         },
     );
     Ok(Image3 { data, shape: grid.shape, spacing: grid.spacing })
+}
+
+/// `⌈x⌉` for finite `x` (the same value as `f64::ceil`), inlined: without SSE4.1 the standard
+/// one is a library call, and the membrane loop takes four per triangle row.
+#[inline]
+fn ceil(x: f64) -> f64 {
+    if x.abs() >= 4503599627370496.0 {
+        return x; // |x| ≥ 2⁵²: already an integer
+    }
+    let t = x as i64 as f64;
+    if t < x { t + 1.0 } else { t }
+}
+
+/// `⌊x⌋` for finite `x` (the same value as `f64::floor`), inlined (see [`ceil`]).
+#[inline]
+fn floor(x: f64) -> f64 {
+    if x.abs() >= 4503599627370496.0 {
+        return x;
+    }
+    let t = x as i64 as f64;
+    if t > x { t - 1.0 } else { t }
 }
 
 /// Squared distance from `p` to the closed triangle `t` (closest-point test by Voronoi regions of
@@ -603,6 +624,14 @@ fn seg2(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn inlined_ceil_and_floor_match_the_standard_ones() {
+        for x in [-3.5, -3.0, -2.999, -0.5, -0.0, 0.0, 1e-300, 0.5, 1.0, 2.0000001, 7.99, 1e15 + 0.5, 5e15, -1e17] {
+            assert_eq!(ceil(x), x.ceil(), "ceil {x}");
+            assert_eq!(floor(x), x.floor(), "floor {x}");
+        }
+    }
 
     /// Against a dense brute-force minimum over points sampled on the triangle.
     #[test]

@@ -99,9 +99,9 @@ impl Default for SegmentSpec {
 }
 
 /// Bytes per voxel budgeted by [`segment`]: intensity copy (4), mask (1), labels (4), distance
-/// (4), basins (4), flood order and its sorting runs (16 + 16 per interior voxel, budgeted at
-/// 16), watershed queue (up to 24 per queued voxel, budgeted at 16).
-const SEGMENT_BYTES_PER_VOXEL: u64 = 49;
+/// (4), basins (4), flood order and its sorting runs (8 + 8 per interior voxel), watershed
+/// levels (2) and queue (up to 24 per queued voxel, budgeted at 16).
+const SEGMENT_BYTES_PER_VOXEL: u64 = 51;
 
 /// Segments a membrane image (any pixel type convertible to `f64`: `u16` camera stacks, `f32`)
 /// into a label image with the same shape and spacing: 0 = exterior, cells 1, 2, …, every voxel
@@ -137,6 +137,17 @@ where
     }
     check_spacing(image.spacing)?;
     super::check_memory("segmentation buffers", shape.map(|n| n as u128), SEGMENT_BYTES_PER_VOXEL, spec.memory_limit)?;
+    // Voxel indices of the padded volume are stored as u32.
+    let padded = shape.iter().map(|&n| n as u128 + 2).product::<u128>();
+    if padded > u32::MAX as u128 {
+        return Err(SynthError::TooLarge {
+            what: "segmentation (at most 2³² voxels, padding included)",
+            shape: shape.map(|n| n as u128),
+            bytes: padded * SEGMENT_BYTES_PER_VOXEL as u128,
+            gib: (padded * SEGMENT_BYTES_PER_VOXEL as u128) as f64 / (1u64 << 30) as f64,
+            limit: spec.memory_limit,
+        });
+    }
     if !(spec.smoothing.is_finite() && spec.smoothing >= 0.0) {
         return Err(SynthError::InvalidParameter {
             name: "smoothing",
@@ -446,7 +457,8 @@ pub fn otsu(value: &[f32], lo: f64, hi: f64) -> f64 {
         return hi;
     }
     let width = (hi - lo) / OTSU_BINS as f64;
-    let bin = |v: f32| (((v as f64 - lo) / width) as usize).min(OTSU_BINS - 1);
+    let per_bin = 1.0 / width;
+    let bin = |v: f32| (((v as f64 - lo) * per_bin) as usize).min(OTSU_BINS - 1);
     let hist = value
         .par_chunks(1 << 16)
         .map(|chunk| {
@@ -669,7 +681,7 @@ fn distance_seeds(
     // (in parallel), then the chunks' runs of each level are concatenated in chunk order.
     let chunk = grid.len.div_ceil(256).max(1 << 16);
     // Each entry carries its distance, so the flood reads it in sequence (no cache miss).
-    let runs: Vec<(Vec<usize>, Vec<(usize, f32)>)> = dist
+    let runs: Vec<(Vec<usize>, Vec<(u32, f32)>)> = dist
         .par_chunks(chunk)
         .enumerate()
         .map(|(c, block)| {
@@ -682,12 +694,12 @@ fn distance_seeds(
             for l in 0..=top {
                 start[l + 1] += start[l];
             }
-            let mut sorted = vec![(0usize, 0f32); start[top + 1]];
+            let mut sorted = vec![(0u32, 0f32); start[top + 1]];
             let mut slot = start.clone();
             for (m, &d) in block.iter().enumerate() {
                 if counted(d) {
                     let s = &mut slot[top - level_of(d)];
-                    sorted[*s] = (c * chunk + m, d);
+                    sorted[*s] = ((c * chunk + m) as u32, d);
                     *s += 1;
                 }
             }
@@ -695,7 +707,7 @@ fn distance_seeds(
         })
         .collect();
     drop(dist);
-    let mut order: Vec<(usize, f32)> = Vec::with_capacity(runs.iter().map(|r| r.1.len()).sum());
+    let mut order: Vec<(u32, f32)> = Vec::with_capacity(runs.iter().map(|r| r.1.len()).sum());
     for l in 0..=top {
         for (start, sorted) in &runs {
             order.extend_from_slice(&sorted[start[l]..start[l + 1]]);
@@ -722,6 +734,7 @@ fn distance_seeds(
     }
     let mut roots: Vec<u32> = Vec::with_capacity(6);
     for &(v, level) in &order {
+        let v = v as usize;
         roots.clear();
         for w in grid.neighbours(v) {
             if basin[w] != NONE {
@@ -784,6 +797,8 @@ pub const WATERSHED_LEVELS: usize = 1 << 16;
 fn watershed(grid: &Padded, value: &[f32], lo: f64, hi: f64, labels: &mut [Label]) {
     let scale = if hi > lo { (WATERSHED_LEVELS - 1) as f64 / (hi - lo) } else { 0.0 };
     let level = |v: f32| (((v as f64 - lo) * scale).max(0.0) as usize).min(WATERSHED_LEVELS - 1);
+    // Levels of every voxel, computed in parallel before the sequential flood.
+    let levels: Vec<u16> = value.par_iter().map(|&v| level(v) as u16).collect();
     let mut buckets: Vec<Vec<usize>> = vec![Vec::new(); WATERSHED_LEVELS];
     // The initial front — labelled voxels next to an unlabelled one — found in parallel by
     // chunks and queued in index order.
@@ -815,7 +830,7 @@ fn watershed(grid: &Padded, value: &[f32], lo: f64, hi: f64, labels: &mut [Label
         })
         .collect();
     for v in front.into_iter().flatten() {
-        buckets[level(value[v])].push(v);
+        buckets[levels[v] as usize].push(v);
     }
     for current in 0..WATERSHED_LEVELS {
         let mut head = 0;
@@ -826,7 +841,7 @@ fn watershed(grid: &Padded, value: &[f32], lo: f64, hi: f64, labels: &mut [Label
             for w in grid.neighbours(v) {
                 if labels[w] == UNSET {
                     labels[w] = label;
-                    buckets[level(value[w]).max(current)].push(w);
+                    buckets[(levels[w] as usize).max(current)].push(w);
                 }
             }
         }
