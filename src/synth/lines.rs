@@ -82,7 +82,13 @@ where
                             for q in 0..width {
                                 changed |= f(state, &mut buf[q * nz..(q + 1) * nz]);
                             }
-                            changed.then(|| buf.iter().map(|&v| v as f32).collect())
+                            // Back to plane-major order within the block, so the write-back
+                            // copies one contiguous run per plane.
+                            changed.then(|| {
+                                let mut out = vec![0f32; nz * width];
+                                scatter(&mut out, nz, width, 0, width, buf);
+                                out
+                            })
                         },
                     )
                     .collect();
@@ -91,9 +97,7 @@ where
                         let Some(buf) = buf else { continue };
                         let p0 = (g0 + g) * BLOCK;
                         let width = buf.len() / nz;
-                        for (q, v) in slice[p0..p0 + width].iter_mut().enumerate() {
-                            *v = buf[q * nz + i];
-                        }
+                        slice[p0..p0 + width].copy_from_slice(&buf[i * width..(i + 1) * width]);
                     }
                 });
             }
