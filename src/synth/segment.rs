@@ -83,7 +83,7 @@ pub struct SegmentSpec {
     /// Default [`SeedRule::DistanceMaxima`] with default lengths.
     pub seeds: SeedRule,
     /// Largest number of bytes the segmentation may allocate (default
-    /// [`super::DEFAULT_MEMORY_LIMIT`]); about 40 bytes per voxel are needed.
+    /// [`super::DEFAULT_MEMORY_LIMIT`]); about 50 bytes per voxel are needed.
     pub memory_limit: u64,
 }
 
@@ -99,8 +99,9 @@ impl Default for SegmentSpec {
 }
 
 /// Bytes per voxel budgeted by [`segment`]: intensity copy (4), mask (1), labels (4), distance
-/// (4), basins (4), flood order (8), watershed queue (up to 24 per queued voxel, budgeted at 16).
-const SEGMENT_BYTES_PER_VOXEL: u64 = 41;
+/// (4), basins (4), flood order and its sorting runs (8 + 8 per interior voxel), watershed
+/// levels (2) and queue (up to 24 per queued voxel, budgeted at 16).
+const SEGMENT_BYTES_PER_VOXEL: u64 = 51;
 
 /// Segments a membrane image (any pixel type convertible to `f64`: `u16` camera stacks, `f32`)
 /// into a label image with the same shape and spacing: 0 = exterior, cells 1, 2, …, every voxel
@@ -110,6 +111,22 @@ pub fn segment<T>(image: &Image3<T>, spec: &SegmentSpec) -> Result<LabelImage, S
 where
     T: Copy + Into<f64> + Sync,
 {
+    segment_profiled(image, spec, &mut |_| {})
+}
+
+/// [`segment`] calling `step_done(name)` as each step ends, in the order run (`convert`,
+/// `smooth`, `threshold`, `pad`, `exterior flood`, `distance transform`, `seed order`,
+/// `seed basins`, `seed labels`, `watershed`, `crop`): for profiling — the caller reads its own clocks;
+/// the labels are those of [`segment`].
+pub fn segment_profiled<T>(
+    image: &Image3<T>,
+    spec: &SegmentSpec,
+    step_done: &mut dyn FnMut(&'static str),
+) -> Result<LabelImage, SynthError>
+where
+    T: Copy + Into<f64> + Sync,
+{
+    let lap = step_done;
     let shape = image.shape;
     if shape.contains(&0) {
         return Err(SynthError::EmptyImage { shape });
@@ -120,6 +137,17 @@ where
     }
     check_spacing(image.spacing)?;
     super::check_memory("segmentation buffers", shape.map(|n| n as u128), SEGMENT_BYTES_PER_VOXEL, spec.memory_limit)?;
+    // Voxel indices of the padded volume are stored as u32.
+    let padded = shape.iter().map(|&n| n as u128 + 2).product::<u128>();
+    if padded > u32::MAX as u128 {
+        return Err(SynthError::TooLarge {
+            what: "segmentation (at most 2³² voxels, padding included)",
+            shape: shape.map(|n| n as u128),
+            bytes: padded * SEGMENT_BYTES_PER_VOXEL as u128,
+            gib: (padded * SEGMENT_BYTES_PER_VOXEL as u128) as f64 / (1u64 << 30) as f64,
+            limit: spec.memory_limit,
+        });
+    }
     if !(spec.smoothing.is_finite() && spec.smoothing >= 0.0) {
         return Err(SynthError::InvalidParameter {
             name: "smoothing",
@@ -153,21 +181,26 @@ where
     if let Some(index) = value.iter().position(|v| !v.is_finite()) {
         return Err(SynthError::NonFiniteIntensity { index });
     }
+    lap("convert");
     if spec.smoothing > 0.0 {
         smooth(&mut value, shape, spec.smoothing);
     }
-    let t = threshold(&value, &spec.threshold)?;
+    lap("smooth");
     let (lo, hi) = min_max(&value);
+    let t = threshold_within(&value, &spec.threshold, lo, hi)?;
+    lap("threshold");
     // Work on a copy padded by one voxel of sentinels on every side: neighbours are then plain
     // index offsets without bounds checks, and the sentinels are never labelled or flooded.
     let grid = Padded::new(shape);
-    let membrane: Vec<bool> = grid.pad(&value.par_iter().map(|&v| v as f64 > t).collect::<Vec<bool>>(), true);
-    let value = grid.pad(&value, 0.0);
-    let mut labels = grid.pad(&vec![UNSET; image.data.len()], BORDER);
+    let membrane: Vec<bool> = grid.pad_map(&value, true, |v| v as f64 > t);
+    let value = grid.pad_map(&value, 0.0, |v| v);
+    let mut labels = grid.filled(UNSET, BORDER);
+    lap("pad");
     flood_exterior(&grid, &membrane, &mut labels);
+    lap("exterior flood");
     match &spec.seeds {
         SeedRule::DistanceMaxima { .. } => {
-            let seeds = distance_seeds(&grid, &membrane, &mut labels, image.spacing, min_dynamic, min_radius);
+            let seeds = distance_seeds(&grid, &membrane, &mut labels, image.spacing, min_dynamic, min_radius, lap);
             if seeds == 0 {
                 return Err(SynthError::NoCells { threshold: t, min_radius });
             }
@@ -179,8 +212,11 @@ where
             }
         }
     }
+    lap("seed labels");
     watershed(&grid, &value, lo, hi, &mut labels);
+    lap("watershed");
     let labels: Vec<Label> = grid.crop(&labels).into_iter().map(|l| if l == UNSET { 0 } else { l }).collect();
+    lap("crop");
     let dims = if shape[0] == 1 { 2 } else { 3 };
     Ok(LabelImage { data: labels, shape, spacing: image.spacing, dims })
 }
@@ -216,7 +252,8 @@ impl Padded {
     fn neighbours(&self, v: usize) -> [usize; 6] {
         [v - self.plane, v - self.nx, v - 1, v + 1, v + self.nx, v + self.plane]
     }
-    fn pad<T: Copy + Send + Sync>(&self, data: &[T], fill: T) -> Vec<T> {
+    /// The padded volume of `f(data[v])`, `fill` on the padding.
+    fn pad_map<S: Copy + Sync, T: Copy + Send + Sync>(&self, data: &[S], fill: T, f: impl Fn(S) -> T + Sync) -> Vec<T> {
         let [nz, ny, nx] = self.inner;
         let mut out = vec![fill; self.len];
         out.par_chunks_mut(self.plane).enumerate().for_each(|(pi, slice)| {
@@ -227,7 +264,24 @@ impl Padded {
             for j in 0..ny {
                 let src = &data[(i * ny + j) * nx..(i * ny + j + 1) * nx];
                 let at = (j + 1) * self.nx + 1;
-                slice[at..at + nx].copy_from_slice(src);
+                for (o, &v) in slice[at..at + nx].iter_mut().zip(src) {
+                    *o = f(v);
+                }
+            }
+        });
+        out
+    }
+    /// The padded volume holding `inner` at every original voxel and `border` on the padding.
+    fn filled<T: Copy + Send + Sync>(&self, inner: T, border: T) -> Vec<T> {
+        let [nz, ny, nx] = self.inner;
+        let mut out = vec![border; self.len];
+        out.par_chunks_mut(self.plane).enumerate().for_each(|(pi, slice)| {
+            if pi == 0 || pi > nz {
+                return;
+            }
+            for j in 0..ny {
+                let at = (j + 1) * self.nx + 1;
+                slice[at..at + nx].fill(inner);
             }
         });
         out
@@ -257,26 +311,84 @@ fn min_max(value: &[f32]) -> (f64, f64) {
 /// separable convolution with the truncated normalised kernel of
 /// [`super::optics::gaussian_kernel`] (short kernels make this cheaper than the FFT), edge
 /// values replicated beyond the border (a real image does not fade to 0 at its edges).
-fn smooth(value: &mut [f32], shape: [usize; 3], sigma: f64) {
-    let kernel = gaussian_kernel(sigma);
-    let radius = kernel.len() / 2;
-    for axis in 0..3 {
-        let n = shape[axis];
-        if n == 1 {
-            continue;
-        }
-        map_lines(value, shape, axis, Vec::<f64>::new, |copy, line| {
-            copy.clear();
-            copy.extend_from_slice(line);
-            for (q, out) in line.iter_mut().enumerate() {
-                let mut s = 0.0;
-                for (m, &w) in kernel.iter().enumerate() {
-                    let src = (q + m).saturating_sub(radius).min(n - 1);
-                    s += w * copy[src];
-                }
-                *out = s;
+/// Single precision; x and y are convolved slice by slice, z plane by plane — each output is
+/// the sum over the taps in kernel order, whatever the thread count.
+fn smooth(value: &mut Vec<f32>, shape: [usize; 3], sigma: f64) {
+    let kernel: Vec<f32> = gaussian_kernel(sigma).iter().map(|&w| w as f32).collect();
+    let [nz, ny, nx] = shape;
+    let plane = ny * nx;
+    let mut xy = vec![0f32; value.len()];
+    xy.par_chunks_mut(plane).zip(value.par_chunks(plane)).for_each_init(
+        || vec![0f32; plane],
+        |rows, (out, src)| {
+            for j in 0..ny {
+                convolve_row(&src[j * nx..(j + 1) * nx], &mut rows[j * nx..(j + 1) * nx], &kernel);
             }
-        });
+            convolve_planes(rows, out, nx, &kernel);
+        },
+    );
+    if nz == 1 {
+        *value = xy;
+        return;
+    }
+    value.par_chunks_mut(plane).enumerate().for_each(|(i, out)| {
+        let radius = kernel.len() / 2;
+        out.fill(0.0);
+        for (m, &w) in kernel.iter().enumerate() {
+            let src = (i + m).saturating_sub(radius).min(nz - 1);
+            axpy(out, w, &xy[src * plane..(src + 1) * plane]);
+        }
+    });
+}
+
+/// `out[q] = Σ_m w_m src[clamp(q + m − R)]`: one row, edges replicated (a copy when the row
+/// has one sample).
+fn convolve_row(src: &[f32], out: &mut [f32], kernel: &[f32]) {
+    let n = src.len();
+    let radius = kernel.len() / 2;
+    if n == 1 {
+        out[0] = src[0];
+        return;
+    }
+    out.fill(0.0);
+    if n > 2 * radius {
+        // Interior outputs radius..n−radius, tap by tap (vectorised).
+        for (m, &w) in kernel.iter().enumerate() {
+            axpy(&mut out[radius..n - radius], w, &src[m..m + n - 2 * radius]);
+        }
+    }
+    for q in (0..n).filter(|&q| q < radius || q + radius >= n) {
+        let mut sum = 0.0;
+        for (m, &w) in kernel.iter().enumerate() {
+            sum += w * src[(q + m).saturating_sub(radius).min(n - 1)];
+        }
+        out[q] = sum;
+    }
+}
+
+/// The y pass of [`smooth`] on one slice: rows (length `nx`) of `src` convolved across rows into
+/// `out`, edges replicated (a copy when the slice has one row).
+fn convolve_planes(src: &[f32], out: &mut [f32], nx: usize, kernel: &[f32]) {
+    let ny = src.len() / nx;
+    if ny == 1 {
+        out.copy_from_slice(src);
+        return;
+    }
+    let radius = kernel.len() / 2;
+    for j in 0..ny {
+        let row = &mut out[j * nx..(j + 1) * nx];
+        row.fill(0.0);
+        for (m, &w) in kernel.iter().enumerate() {
+            let s = (j + m).saturating_sub(radius).min(ny - 1);
+            axpy(row, w, &src[s * nx..(s + 1) * nx]);
+        }
+    }
+}
+
+#[inline]
+fn axpy(out: &mut [f32], w: f32, src: &[f32]) {
+    for (o, &v) in out.iter_mut().zip(src) {
+        *o += w * v;
     }
 }
 
@@ -316,6 +428,11 @@ fn nearest_voxel(p: [f64; 3], shape: [usize; 3], spacing: [f64; 3]) -> [usize; 3
 /// The threshold `t` of `rule` on `value` (membrane: `v > t`).
 pub fn threshold(value: &[f32], rule: &Threshold) -> Result<f64, SynthError> {
     let (lo, hi) = min_max(value);
+    threshold_within(value, rule, lo, hi)
+}
+
+/// [`threshold`] given the image's minimum `lo` and maximum `hi`.
+fn threshold_within(value: &[f32], rule: &Threshold, lo: f64, hi: f64) -> Result<f64, SynthError> {
     match *rule {
         Threshold::Absolute(t) if t.is_finite() => Ok(t),
         Threshold::Absolute(t) => Err(SynthError::InvalidParameter {
@@ -340,7 +457,8 @@ pub fn otsu(value: &[f32], lo: f64, hi: f64) -> f64 {
         return hi;
     }
     let width = (hi - lo) / OTSU_BINS as f64;
-    let bin = |v: f32| (((v as f64 - lo) / width) as usize).min(OTSU_BINS - 1);
+    let per_bin = 1.0 / width;
+    let bin = |v: f32| (((v as f64 - lo) * per_bin) as usize).min(OTSU_BINS - 1);
     let hist = value
         .par_chunks(1 << 16)
         .map(|chunk| {
@@ -431,11 +549,19 @@ fn flood_exterior(grid: &Padded, membrane: &[bool], labels: &mut [Label]) {
 /// (Felzenszwalb & Huttenlocher 2012): a lower envelope of parabolas `w (q − p)² + f(p)` per
 /// line, `w` the squared spacing of the axis.
 pub fn squared_edt(d: &mut [f32], shape: [usize; 3], spacing: [f64; 3]) {
+    let mut first = true;
     for axis in (0..3).rev() {
         if shape[axis] == 1 {
             continue;
         }
         let w = spacing[axis] * spacing[axis];
+        if first {
+            // The input is binary (site or not): along the first axis the distance is that to
+            // the nearest site of the line, found by two scans.
+            map_lines(d, shape, axis, || (), |(), line| nearest_site_along(line, w));
+            first = false;
+            continue;
+        }
         map_lines(
             d,
             shape,
@@ -446,8 +572,46 @@ pub fn squared_edt(d: &mut [f32], shape: [usize; 3], spacing: [f64; 3]) {
     }
 }
 
+/// First pass of [`squared_edt`]: `line[q] ← w (q − p)²` for the nearest `p` with `line[p] = 0`
+/// (sites stay 0; a line without sites keeps its infinities). Returns whether a value changed.
+fn nearest_site_along(line: &mut [f64], w: f64) -> bool {
+    let n = line.len();
+    // Forward: distance (in samples) to the previous site.
+    let mut previous: Option<usize> = None;
+    for q in 0..n {
+        if line[q] == 0.0 {
+            previous = Some(q);
+        } else if let Some(p) = previous {
+            line[q] = (q - p) as f64;
+        }
+    }
+    if previous.is_none() {
+        return false;
+    }
+    let mut changed = false;
+    // Backward: the next site, when nearer.
+    let mut next: Option<usize> = None;
+    for q in (0..n).rev() {
+        if line[q] == 0.0 {
+            next = Some(q);
+        } else {
+            if let Some(p) = next {
+                line[q] = line[q].min((p - q) as f64);
+            }
+            line[q] = w * line[q] * line[q];
+            changed = true;
+        }
+    }
+    changed
+}
+
 /// One line of [`squared_edt`]: `line[q] ← min_p w (q − p)² + line[p]` over finite `line[p]`.
-fn lower_envelope(line: &mut [f64], w: f64, v: &mut Vec<usize>, z: &mut Vec<f64>, out: &mut Vec<f64>) {
+/// Returns false when the line is left as it was (all sites, or no finite value).
+fn lower_envelope(line: &mut [f64], w: f64, v: &mut Vec<usize>, z: &mut Vec<f64>, out: &mut Vec<f64>) -> bool {
+    // All sites (most lines outside the cells): nothing changes.
+    if line.iter().all(|&f| f == 0.0) {
+        return false;
+    }
     let n = line.len();
     v.clear();
     z.clear();
@@ -472,7 +636,7 @@ fn lower_envelope(line: &mut [f64], w: f64, v: &mut Vec<usize>, z: &mut Vec<f64>
         z.push(s);
     }
     if v.is_empty() {
-        return;
+        return false;
     }
     out.clear();
     let mut idx = 0;
@@ -485,6 +649,7 @@ fn lower_envelope(line: &mut [f64], w: f64, v: &mut Vec<usize>, z: &mut Vec<f64>
         out.push(w * d * d + line[p]);
     }
     line.copy_from_slice(out);
+    true
 }
 
 /// Seeds from the distance transform of the interior mask (non-membrane, not yet labelled):
@@ -499,33 +664,57 @@ fn distance_seeds(
     spacing: [f64; 3],
     min_dynamic: f64,
     min_radius: f64,
+    lap: &mut dyn FnMut(&'static str),
 ) -> usize {
     let interior = |v: usize| !membrane[v] && labels[v] == UNSET;
     let mut dist: Vec<f32> =
         (0..grid.len).into_par_iter().map(|v| if interior(v) { f32::INFINITY } else { 0.0 }).collect();
     squared_edt(&mut dist, grid.shape(), spacing);
     dist.par_iter_mut().for_each(|d| *d = d.sqrt());
+    lap("distance transform");
 
     let quantum = spacing.iter().cloned().fold(f64::INFINITY, f64::min) / 16.0;
     let level_of = |d: f32| (d as f64 / quantum) as usize;
     let top = dist.par_iter().map(|&d| if d.is_finite() { level_of(d) } else { 0 }).max().unwrap_or(0);
-    let mut start = vec![0usize; top + 2];
-    for v in 0..grid.len {
-        if dist[v] > 0.0 && dist[v].is_finite() {
-            start[top - level_of(dist[v]) + 1] += 1;
-        }
-    }
+    let counted = |d: f32| d > 0.0 && d.is_finite();
+    // Counting sort by decreasing level, stable in index order: each chunk sorts its own voxels
+    // (in parallel), then the chunks' runs of each level are concatenated in chunk order.
+    let chunk = grid.len.div_ceil(256).max(1 << 16);
+    // Each entry carries its distance, so the flood reads it in sequence (no cache miss).
+    let runs: Vec<(Vec<usize>, Vec<(u32, f32)>)> = dist
+        .par_chunks(chunk)
+        .enumerate()
+        .map(|(c, block)| {
+            let mut start = vec![0usize; top + 2];
+            for &d in block {
+                if counted(d) {
+                    start[top - level_of(d) + 1] += 1;
+                }
+            }
+            for l in 0..=top {
+                start[l + 1] += start[l];
+            }
+            let mut sorted = vec![(0u32, 0f32); start[top + 1]];
+            let mut slot = start.clone();
+            for (m, &d) in block.iter().enumerate() {
+                if counted(d) {
+                    let s = &mut slot[top - level_of(d)];
+                    sorted[*s] = ((c * chunk + m) as u32, d);
+                    *s += 1;
+                }
+            }
+            (start, sorted)
+        })
+        .collect();
+    drop(dist);
+    let mut order: Vec<(u32, f32)> = Vec::with_capacity(runs.iter().map(|r| r.1.len()).sum());
     for l in 0..=top {
-        start[l + 1] += start[l];
-    }
-    let mut order = vec![0usize; start[top + 1]];
-    for v in 0..grid.len {
-        if dist[v] > 0.0 && dist[v].is_finite() {
-            let slot = &mut start[top - level_of(dist[v])];
-            order[*slot] = v;
-            *slot += 1;
+        for (start, sorted) in &runs {
+            order.extend_from_slice(&sorted[start[l]..start[l + 1]]);
         }
     }
+    drop(runs);
+    lap("seed order");
 
     const NONE: u32 = u32::MAX;
     let mut basin = vec![NONE; grid.len];
@@ -544,8 +733,8 @@ fn distance_seeds(
         root
     }
     let mut roots: Vec<u32> = Vec::with_capacity(6);
-    for &v in &order {
-        let level = dist[v];
+    for &(v, level) in &order {
+        let v = v as usize;
         roots.clear();
         for w in grid.neighbours(v) {
             if basin[w] != NONE {
@@ -577,6 +766,7 @@ fn distance_seeds(
         peak[best as usize] = peak[best as usize].max(level);
         basin[v] = best;
     }
+    lap("seed basins");
     // Number the surviving basins in raster order of their first voxel.
     let mut number = vec![0 as Label; parent.len()];
     let mut count: Label = 0;
@@ -607,15 +797,40 @@ pub const WATERSHED_LEVELS: usize = 1 << 16;
 fn watershed(grid: &Padded, value: &[f32], lo: f64, hi: f64, labels: &mut [Label]) {
     let scale = if hi > lo { (WATERSHED_LEVELS - 1) as f64 / (hi - lo) } else { 0.0 };
     let level = |v: f32| (((v as f64 - lo) * scale).max(0.0) as usize).min(WATERSHED_LEVELS - 1);
+    // Levels of every voxel, computed in parallel before the sequential flood.
+    let levels: Vec<u16> = value.par_iter().map(|&v| level(v) as u16).collect();
     let mut buckets: Vec<Vec<usize>> = vec![Vec::new(); WATERSHED_LEVELS];
-    for v in 0..grid.len {
-        let l = labels[v];
-        if l == UNSET || l == BORDER {
-            continue;
-        }
-        if grid.neighbours(v).iter().any(|&w| labels[w] == UNSET) {
-            buckets[level(value[v])].push(v);
-        }
+    // The initial front — labelled voxels next to an unlabelled one — found in parallel by
+    // chunks and queued in index order.
+    const CHUNK: usize = 1 << 16;
+    // A byte mask of the unlabelled voxels makes the neighbour test six byte loads (vectorised).
+    let unset: Vec<u8> = labels.par_iter().map(|&l| (l == UNSET) as u8).collect();
+    let (sx, sy, sz) = (1, grid.nx, grid.plane);
+    let front: Vec<Vec<usize>> = (0..grid.len.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let labels: &[Label] = labels;
+            // Padding voxels (the first and last plane included) are never in the front.
+            let a = (c * CHUNK).max(sz);
+            let b = grid.len.min((c + 1) * CHUNK).min(grid.len - sz);
+            let mut out = Vec::new();
+            if a >= b {
+                return out;
+            }
+            let near: Vec<u8> = (a..b)
+                .map(|v| unset[v - sx] | unset[v + sx] | unset[v - sy] | unset[v + sy] | unset[v - sz] | unset[v + sz])
+                .collect();
+            for (m, &n) in near.iter().enumerate() {
+                let v = a + m;
+                if n != 0 && labels[v] != UNSET && labels[v] != BORDER {
+                    out.push(v);
+                }
+            }
+            out
+        })
+        .collect();
+    for v in front.into_iter().flatten() {
+        buckets[levels[v] as usize].push(v);
     }
     for current in 0..WATERSHED_LEVELS {
         let mut head = 0;
@@ -626,7 +841,7 @@ fn watershed(grid: &Padded, value: &[f32], lo: f64, hi: f64, labels: &mut [Label
             for w in grid.neighbours(v) {
                 if labels[w] == UNSET {
                     labels[w] = label;
-                    buckets[level(value[w]).max(current)].push(w);
+                    buckets[(levels[w] as usize).max(current)].push(w);
                 }
             }
         }
