@@ -385,7 +385,7 @@ mod tests {
         assert!(e.median.unwrap() < 1e-12);
         // One value 10 % high: s = 6 / (0.55 + 1 + 1.5); errors relative to the truth.
         let e = tension_errors(&[([0, 1], 0.55), ([0, 2], 1.0), ([1, 2], 1.5), ([2, 3], 1.0)], &truth());
-        let s = 6.0 / 3.05;
+        let s: f64 = 6.0 / 3.05;
         assert!((e.errors["0-1"] - (s * 0.55 - 1.0).abs()).abs() < 1e-12);
         assert!((e.errors["1-2"] - (s * 1.5 - 3.0).abs() / 3.0).abs() < 1e-12);
         assert_eq!(e.spurious, vec!["2-3".to_string()]);
