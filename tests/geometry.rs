@@ -291,3 +291,89 @@ fn extrapolated_angles_converge_at_second_order() {
     }
     assert!(errors[2].1 < 2e-4, "{errors:?}");
 }
+
+/// Every cached quantity of `mesh` as raw bits, computed inside a pool of `threads` threads.
+fn all_quantities_bits(mesh: &MultiMaterialMesh, threads: usize) -> Vec<u64> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let g = MeshGeometry::new(mesh);
+        let mut out: Vec<f64> = Vec::new();
+        out.extend(g.triangle_areas());
+        out.extend(g.triangle_normals().iter().flatten());
+        out.extend(g.interface_areas());
+        out.extend(g.cell_volumes());
+        out.extend(g.line_lengths());
+        for la in g.line_angles() {
+            out.extend(la.mean.iter().chain(&la.length_weighted).chain(&la.extrapolated));
+        }
+        for grads in [g.area_gradients(), g.volume_gradients(), g.length_gradients()] {
+            out.extend(grads.offsets.iter().chain(&grads.quantities).map(|&i| i as f64));
+            out.extend(grads.vectors.iter().flatten());
+        }
+        for vc in g.vertex_curvatures() {
+            out.extend([vc.vertex as f64, vc.interface as f64, vc.mean_curvature, vc.area]);
+        }
+        for ic in g.interface_curvatures() {
+            out.extend([ic.mean.unwrap_or(-1.0), ic.area_weighted.unwrap_or(-1.0), ic.vertices as f64]);
+        }
+        let gb = g.gram_blocks();
+        for m in [&gb.g_gamma, &gb.b_p, &gb.g_p] {
+            for j in 0..m.ncols() {
+                for i in 0..m.nrows() {
+                    out.push(m[(i, j)]);
+                }
+            }
+        }
+        out.into_iter().map(f64::to_bits).collect()
+    })
+}
+
+#[test]
+fn every_quantity_is_bit_identical_for_any_thread_count() {
+    // Big enough (≈ 60 k triangles) that every parallel pass splits into many blocks.
+    let mesh = Doublet { r: 1.0, outer_1: Cap { sagitta: -1.2 }, outer_2: Cap { sagitta: 0.8 }, interface: Cap { sagitta: 0.2 } }.mesh(200);
+    let mut seed = 7;
+    let x: Vec<[f64; 3]> = mesh.vertices().iter().map(|p| p.map(|c| c + 1e-3 * jitter(&mut seed))).collect();
+    let mesh = mesh.with_vertices(x).unwrap();
+    assert!(mesh.num_triangles() > 50_000);
+    let one = all_quantities_bits(&mesh, 1);
+    assert!(one == all_quantities_bits(&mesh, 2), "1 vs 2 threads");
+    assert!(one == all_quantities_bits(&mesh, 5), "1 vs 5 threads");
+}
+
+#[test]
+fn curvature_vertices_are_those_whose_edges_all_have_two_triangles_of_one_interface() {
+    // Brute force from the raw triangle list: count the triangles (and their interfaces) of
+    // every undirected edge, then keep the vertices none of whose edges fails.
+    // (mesh, has vertices off the junctions and borders): the fan's strips are all border.
+    for (mesh, has_interior) in [
+        (perturbed_doublet(), true),
+        (half_plane_fan(&[0.0, 2.0, 4.0], 1.0, 2.0, 4), false),
+        (icosphere([0.0; 3], 1.0, 2, 3), true),
+    ] {
+        let mut by_edge: std::collections::BTreeMap<[u32; 2], Vec<[u32; 2]>> = Default::default();
+        for (tri, pair) in mesh.triangles().iter().zip(mesh.materials()) {
+            for k in 0..3 {
+                let (u, v) = (tri[k], tri[(k + 1) % 3]);
+                by_edge.entry([u.min(v), u.max(v)]).or_default().push(*pair);
+            }
+        }
+        let mut bad = vec![false; mesh.num_vertices()];
+        let mut used = vec![false; mesh.num_vertices()];
+        for (edge, pairs) in &by_edge {
+            for &v in edge {
+                used[v as usize] = true;
+            }
+            if !(pairs.len() == 2 && pairs[0] == pairs[1]) {
+                for &v in edge {
+                    bad[v as usize] = true;
+                }
+            }
+        }
+        let expected: Vec<u32> = (0..mesh.num_vertices() as u32).filter(|&v| used[v as usize] && !bad[v as usize]).collect();
+        let g = MeshGeometry::new(&mesh);
+        let got: Vec<u32> = g.vertex_curvatures().iter().map(|vc| vc.vertex).collect();
+        assert_eq!(!expected.is_empty(), has_interior);
+        assert_eq!(got, expected);
+    }
+}

@@ -13,7 +13,7 @@
 //!
 //! Vertices on a junction line, or on an open boundary of the interface, are left out.
 
-use super::gradients::{VertexGradients, corner_of};
+use super::gradients::{VertexGradients, others};
 use super::vector::*;
 use crate::mesh::MultiMaterialMesh;
 use rayon::prelude::*;
@@ -41,75 +41,93 @@ pub struct InterfaceCurvature {
     pub vertices: usize,
 }
 
-/// Mixed Voronoi area of corner `k` of triangle `p` (Meyer et al. 2003, Fig. 4).
-fn mixed_area(p: [[f64; 3]; 3], k: usize) -> f64 {
-    let (a, b, c) = (p[k], p[(k + 1) % 3], p[(k + 2) % 3]);
-    let area = 0.5 * norm(cross(sub(b, a), sub(c, a)));
+/// Mixed Voronoi area of the corner at `a` of triangle `(a, b, c)` of area `area`
+/// (Meyer et al. 2003, Fig. 4): the Voronoi share `(|ac|² cot β + |ab|² cot γ) / 8` when the
+/// triangle is non-obtuse, else half (obtuse at `a`) or a quarter (obtuse elsewhere) of `area`.
+#[inline]
+fn mixed_area(a: [f64; 3], b: [f64; 3], c: [f64; 3], area: f64) -> f64 {
     if area == 0.0 {
         return 0.0;
     }
-    let dot_at = |o: [f64; 3], q: [f64; 3], r: [f64; 3]| dot(sub(q, o), sub(r, o));
-    let (da, db, dc) = (dot_at(a, b, c), dot_at(b, c, a), dot_at(c, a, b));
+    let (ab, ac, bc) = (sub(b, a), sub(c, a), sub(c, b));
+    let da = dot(ab, ac);
+    let db = -dot(ab, bc);
+    let dc = dot(ac, bc);
     if da < 0.0 {
         area / 2.0
     } else if db < 0.0 || dc < 0.0 {
         area / 4.0
     } else {
         // cot at b = db / (2·area), cot at c = dc / (2·area).
-        let ac2 = dot(sub(c, a), sub(c, a));
-        let ab2 = dot(sub(b, a), sub(b, a));
-        (ac2 * db + ab2 * dc) / (2.0 * area) / 8.0
+        (dot(ac, ac) * db + dot(ab, ab) * dc) / (2.0 * area) / 8.0
     }
 }
 
-/// Vertex and interface mean curvatures (see the module documentation).
+/// Vertices to leave out of the curvature: `true` when some edge at the vertex is not interior
+/// to one interface (fewer or more than two triangles, or two of different interfaces:
+/// junction edges, pinches, open borders). Coordinate-free; the edge scan runs in fixed blocks
+/// and only the few failing edges are marked, in edge order.
+fn off_interior_vertices(mesh: &MultiMaterialMesh) -> Vec<bool> {
+    let topo = mesh.topology();
+    const EDGE_BLOCK: usize = 1 << 14;
+    let failing: Vec<Vec<u32>> = (0..topo.edges.len().div_ceil(EDGE_BLOCK))
+        .into_par_iter()
+        .map(|b| {
+            let mut failing = Vec::new();
+            for e in b * EDGE_BLOCK..((b + 1) * EDGE_BLOCK).min(topo.edges.len()) {
+                let interior = match *topo.edge_triangles(e as u32) {
+                    [t0, t1] => topo.triangle_interface[t0 as usize] == topo.triangle_interface[t1 as usize],
+                    _ => false,
+                };
+                if !interior {
+                    failing.push(e as u32);
+                }
+            }
+            failing
+        })
+        .collect();
+    let mut off = vec![false; mesh.num_vertices()];
+    for e in failing.into_iter().flatten() {
+        for v in topo.edges[e as usize] {
+            off[v as usize] = true;
+        }
+    }
+    off
+}
+
+/// Vertex and interface mean curvatures (see the module documentation). `normals` and `areas`
+/// are the triangles' non-unit normals `N_t` and areas `A_t` (SN eq. 2, 3).
 pub fn curvatures(
     mesh: &MultiMaterialMesh,
     normals: &[[f64; 3]],
+    areas: &[f64],
     area_gradients: &VertexGradients,
 ) -> (Vec<VertexCurvature>, Vec<InterfaceCurvature>) {
     let topo = mesh.topology();
     let x = mesh.vertices();
     let tris = mesh.triangles();
     let n = mesh.num_vertices();
-    // An edge is interior to one interface when it has exactly two triangles of that interface;
-    // a vertex is left out when any edge at it is not (junction edges, pinches, open borders).
-    let interior: Vec<bool> = (0..topo.edges.len() as u32)
-        .into_par_iter()
-        .map(|e| {
-            let around = topo.edge_triangles(e);
-            around.len() == 2
-                && topo.triangle_interface[around[0] as usize] == topo.triangle_interface[around[1] as usize]
-        })
-        .collect();
-    // Mixed Voronoi areas of the three corners of every triangle, once.
-    let corner_areas: Vec<[f64; 3]> = tris
-        .par_iter()
-        .map(|tri| {
-            let p = tri.map(|i| x[i as usize]);
-            [mixed_area(p, 0), mixed_area(p, 1), mixed_area(p, 2)]
-        })
-        .collect();
+    let off = off_interior_vertices(mesh);
     const BLOCK: usize = 4096;
     let blocks: Vec<Vec<VertexCurvature>> = (0..n.div_ceil(BLOCK))
         .into_par_iter()
         .map(|blk| {
-            let mut out = Vec::new();
-            'vertices: for v in blk * BLOCK..((blk + 1) * BLOCK).min(n) {
+            let mut out = Vec::with_capacity(BLOCK);
+            for v in blk * BLOCK..((blk + 1) * BLOCK).min(n) {
                 let around = topo.vertex_triangles(v as u32);
                 let Some(&first) = around.first() else { continue };
+                if off[v] {
+                    continue;
+                }
                 // Off the junctions every triangle at v belongs to one interface.
                 let m = topo.triangle_interface[first as usize];
+                let xv = x[v];
                 let mut area = 0.0;
                 let mut nsum = [0.0; 3];
                 for &t in around {
-                    let tri = tris[t as usize];
-                    let k = corner_of(tri, v as u32);
-                    let te = topo.triangle_edges[t as usize];
-                    if !interior[te[k] as usize] || !interior[te[(k + 2) % 3] as usize] {
-                        continue 'vertices;
-                    }
-                    area += corner_areas[t as usize][k];
+                    let (b, c) = others(tris[t as usize], v as u32);
+                    let (b, c) = (x[b as usize], x[c as usize]);
+                    area += mixed_area(xv, b, c, areas[t as usize]);
                     nsum = add(nsum, normals[t as usize]);
                 }
                 if area <= 0.0 {

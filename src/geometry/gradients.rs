@@ -2,9 +2,14 @@
 //! lengths (eq. 9), stored vertex-major: for each vertex, the quantities it moves and the
 //! 3-vector `∂Q/∂x_α` of each. This is the layout force balance (eq. 14, 30) and the Gram
 //! blocks (§B.4.3) consume: everything is a sum over vertices of products at one vertex.
+//!
+//! The area and volume gradients are gathered, not scattered: each vertex walks its incident
+//! triangles (the topology's vertex → triangle CSR, ascending triangle index) and sums their
+//! contributions in that fixed order, so no two threads ever add into the same entry and the
+//! result is bit-identical for any thread count.
 
 use super::vector::*;
-use crate::mesh::{EXTERIOR, MultiMaterialMesh};
+use crate::mesh::{EXTERIOR, MultiMaterialMesh, Topology};
 use rayon::prelude::*;
 
 /// Sparse vertex-major gradients: the entries of vertex `v` are
@@ -34,81 +39,201 @@ impl VertexGradients {
             .filter_map(|v| self.of_vertex(v).find(|e| e.0 == q).map(|e| (v as u32, e.1)))
             .collect()
     }
-
-    /// Builds the CSR from per-vertex entry lists produced block by block (fixed blocks keep the
-    /// result independent of the thread count).
-    fn from_blocks(blocks: Vec<(Vec<u32>, Vec<u32>, Vec<[f64; 3]>)>) -> Self {
-        let mut offsets = vec![0u32];
-        let mut quantities = Vec::new();
-        let mut vectors = Vec::new();
-        for (counts, q, v) in blocks {
-            for c in counts {
-                let last = *offsets.last().unwrap_or(&0);
-                offsets.push(last + c);
-            }
-            quantities.extend(q);
-            vectors.extend(v);
-        }
-        Self { offsets, quantities, vectors }
-    }
 }
 
 /// Vertices per parallel block: large enough to amortise scheduling, fixed for determinism.
 const BLOCK: usize = 4096;
 
-/// Accumulates `(quantity, vector)` contributions of one vertex into a short sorted list.
-fn accumulate(list: &mut Vec<(u32, [f64; 3])>, q: u32, g: [f64; 3]) {
-    match list.iter_mut().find(|e| e.0 == q) {
-        Some(e) => e.1 = add(e.1, g),
-        None => list.push((q, g)),
+/// The per-triangle contributions to one family of gradients, visited vertex by vertex.
+trait Contributions: Sync {
+    /// Calls `emit(quantity, ∂Q/∂x_v)` once per contribution of every triangle at vertex `v`,
+    /// in ascending triangle order.
+    fn visit(&self, v: u32, emit: impl FnMut(u32, [f64; 3]));
+}
+
+/// The summed contributions of one vertex, one entry per quantity in order of first
+/// appearance: a few inline (a vertex off the junctions has one or two quantities), any more
+/// spilled to a reusable vector.
+struct VertexSums {
+    len: usize,
+    inline: [(u32, [f64; 3]); INLINE],
+    spill: Vec<(u32, [f64; 3])>,
+}
+
+/// Quantities per vertex kept inline by [`VertexSums`].
+const INLINE: usize = 8;
+
+impl VertexSums {
+    fn new() -> Self {
+        Self { len: 0, inline: [(0, [0.0; 3]); INLINE], spill: Vec::new() }
+    }
+
+    /// Adds `g` to quantity `q`'s sum (the first contribution is stored as is).
+    #[inline(always)]
+    fn add(&mut self, q: u32, g: [f64; 3]) {
+        if self.len <= INLINE {
+            if let Some(e) = self.inline[..self.len].iter_mut().find(|e| e.0 == q) {
+                e.1 = add(e.1, g);
+                return;
+            }
+            if self.len < INLINE {
+                self.inline[self.len] = (q, g);
+                self.len += 1;
+                return;
+            }
+            self.spill.clear();
+            self.spill.extend_from_slice(&self.inline);
+            self.len = INLINE + 1;
+        }
+        match self.spill.iter_mut().find(|e| e.0 == q) {
+            Some(e) => e.1 = add(e.1, g),
+            None => self.spill.push((q, g)),
+        }
+    }
+
+    /// The sums, sorted by quantity; empties the accumulator for the next vertex.
+    fn take_sorted(&mut self) -> &[(u32, [f64; 3])] {
+        let len = std::mem::take(&mut self.len);
+        if len > INLINE {
+            self.spill.sort_unstable_by_key(|e| e.0);
+            return &self.spill;
+        }
+        // Insertion sort of the few inline entries (distinct keys): cheaper than a call into
+        // the general sort for the usual one or two.
+        let entries = &mut self.inline[..len];
+        for i in 1..len {
+            let mut j = i;
+            while j > 0 && entries[j - 1].0 > entries[j].0 {
+                entries.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+        entries
     }
 }
 
-/// Runs `per_vertex` over all vertices in fixed blocks and assembles the CSR.
-fn vertex_major(
-    num_vertices: usize,
-    per_vertex: impl Fn(usize, &mut Vec<(u32, [f64; 3])>) + Sync,
-) -> VertexGradients {
-    let blocks: Vec<_> = (0..num_vertices.div_ceil(BLOCK))
+/// Assembles the CSR: fixed vertex blocks gather their vertices' sums in parallel into
+/// block-local arrays, which are then copied, also in parallel, into their disjoint slices of
+/// the output. Within a vertex the contributions of one quantity are summed in triangle order.
+fn vertex_major(num_vertices: usize, c: &impl Contributions) -> VertexGradients {
+    type Block = (Vec<u32>, Vec<u32>, Vec<[f64; 3]>);
+    let blocks: Vec<Block> = (0..num_vertices.div_ceil(BLOCK))
         .into_par_iter()
         .map(|b| {
-            let mut counts = Vec::with_capacity(BLOCK);
-            let mut qs = Vec::new();
-            let mut vs = Vec::new();
-            let mut list = Vec::new();
-            for v in b * BLOCK..((b + 1) * BLOCK).min(num_vertices) {
-                list.clear();
-                per_vertex(v, &mut list);
-                list.sort_unstable_by_key(|e| e.0);
-                counts.push(list.len() as u32);
-                for &(q, g) in &list {
-                    qs.push(q);
-                    vs.push(g);
+            let range = b * BLOCK..((b + 1) * BLOCK).min(num_vertices);
+            let mut counts = Vec::with_capacity(range.len());
+            let mut quantities = Vec::with_capacity(2 * range.len());
+            let mut vectors = Vec::with_capacity(2 * range.len());
+            let mut sums = VertexSums::new();
+            for v in range {
+                c.visit(v as u32, |q, g| sums.add(q, g));
+                let entries = sums.take_sorted();
+                counts.push(entries.len() as u32);
+                for &(q, g) in entries {
+                    quantities.push(q);
+                    vectors.push(g);
                 }
             }
-            (counts, qs, vs)
+            (counts, quantities, vectors)
         })
         .collect();
-    VertexGradients::from_blocks(blocks)
+    let total: usize = blocks.iter().map(|b| b.1.len()).sum();
+    let mut offsets = vec![0u32; num_vertices + 1];
+    let mut quantities = vec![0u32; total];
+    let mut vectors = vec![[0.0; 3]; total];
+    let mut parts = Vec::with_capacity(blocks.len());
+    let (mut o_rest, mut q_rest, mut v_rest) = (&mut offsets[1..], &mut quantities[..], &mut vectors[..]);
+    let mut base = 0u32;
+    for block in blocks {
+        let (o, o_tail) = std::mem::take(&mut o_rest).split_at_mut(block.0.len());
+        let (q, q_tail) = std::mem::take(&mut q_rest).split_at_mut(block.1.len());
+        let (g, g_tail) = std::mem::take(&mut v_rest).split_at_mut(block.1.len());
+        (o_rest, q_rest, v_rest) = (o_tail, q_tail, g_tail);
+        let len = block.1.len() as u32;
+        parts.push((base, block, o, q, g));
+        base += len;
+    }
+    parts.into_par_iter().for_each(|(base, (counts, qs, gs), o, q, g)| {
+        let mut end = base;
+        for (slot, k) in o.iter_mut().zip(counts) {
+            end += k;
+            *slot = end;
+        }
+        q.copy_from_slice(&qs);
+        g.copy_from_slice(&gs);
+    });
+    VertexGradients { offsets, quantities, vectors }
+}
+
+/// The other two corners `(β, γ)` of triangle `tri` after vertex `v`, in winding order.
+#[inline]
+pub(crate) fn others(tri: [u32; 3], v: u32) -> (u32, u32) {
+    if tri[0] == v {
+        (tri[1], tri[2])
+    } else if tri[1] == v {
+        (tri[2], tri[0])
+    } else {
+        (tri[0], tri[1])
+    }
+}
+
+struct AreaContributions<'a> {
+    topo: &'a Topology,
+    x: &'a [[f64; 3]],
+    tris: &'a [[u32; 3]],
+    normals: &'a [[f64; 3]],
+}
+
+impl Contributions for AreaContributions<'_> {
+    #[inline]
+    fn visit(&self, v: u32, mut emit: impl FnMut(u32, [f64; 3])) {
+        for &t in self.topo.vertex_triangles(v) {
+            let (b, c) = others(self.tris[t as usize], v);
+            let (b, c) = (self.x[b as usize], self.x[c as usize]);
+            let g = scale(cross(normalize(self.normals[t as usize]), sub(c, b)), 0.5);
+            emit(self.topo.triangle_interface[t as usize], g);
+        }
+    }
 }
 
 /// `∂𝒜_m/∂x_α = Σ_{t∈m, α∈t} ½ n_t × (x_γ − x_β)` (SN eq. 1 and 4), for every vertex and
 /// interface; quantity index = interface index.
 /// `normals` are the non-unit triangle normals `N_t` (SN eq. 2).
 pub fn interface_area_gradients(mesh: &MultiMaterialMesh, normals: &[[f64; 3]]) -> VertexGradients {
-    let topo = mesh.topology();
-    let x = mesh.vertices();
-    let tris = mesh.triangles();
-    vertex_major(mesh.num_vertices(), |v, list| {
-        for &t in topo.vertex_triangles(v as u32) {
-            let tri = tris[t as usize];
-            let k = corner_of(tri, v as u32);
-            let b = x[tri[(k + 1) % 3] as usize];
-            let c = x[tri[(k + 2) % 3] as usize];
-            let g = scale(cross(normalize(normals[t as usize]), sub(c, b)), 0.5);
-            accumulate(list, topo.triangle_interface[t as usize], g);
+    let c = AreaContributions { topo: mesh.topology(), x: mesh.vertices(), tris: mesh.triangles(), normals };
+    vertex_major(mesh.num_vertices(), &c)
+}
+
+/// No cell on this side of an interface (the exterior).
+const NO_CELL: u32 = u32::MAX;
+
+struct VolumeContributions<'a> {
+    topo: &'a Topology,
+    x: &'a [[f64; 3]],
+    tris: &'a [[u32; 3]],
+    /// `[cell of a, cell of b]` of every interface `(a, b)`, or [`NO_CELL`].
+    interface_cells: Vec<[u32; 2]>,
+    origin: [f64; 3],
+}
+
+impl Contributions for VolumeContributions<'_> {
+    #[inline]
+    fn visit(&self, v: u32, mut emit: impl FnMut(u32, [f64; 3])) {
+        for &t in self.topo.vertex_triangles(v) {
+            let (b, c) = others(self.tris[t as usize], v);
+            let b = sub(self.x[b as usize], self.origin);
+            let c = sub(self.x[c as usize], self.origin);
+            let g = scale(cross(b, c), 1.0 / 6.0);
+            // The stored winding is outward for `a` and inward for `b`.
+            let [ca, cb] = self.interface_cells[self.topo.triangle_interface[t as usize] as usize];
+            if ca != NO_CELL {
+                emit(ca, g);
+            }
+            if cb != NO_CELL {
+                emit(cb, scale(g, -1.0));
+            }
         }
-    })
+    }
 }
 
 /// `∂𝒱_k/∂x_α = 1/6 Σ (x_β − o) × (x_γ − o)` over the outward triangles `(α, β, γ)` of cell k
@@ -116,29 +241,14 @@ pub fn interface_area_gradients(mesh: &MultiMaterialMesh, normals: &[[f64; 3]]) 
 /// centre) drops out for closed cells and limits rounding error.
 pub fn cell_volume_gradients(mesh: &MultiMaterialMesh) -> VertexGradients {
     let topo = mesh.topology();
+    let cell_of = |label| match label {
+        EXTERIOR => NO_CELL,
+        l => topo.cell_index(l).map_or(NO_CELL, |c| c as u32),
+    };
+    let interface_cells = topo.interfaces.iter().map(|i| i.labels.map(cell_of)).collect();
     let x = mesh.vertices();
-    let tris = mesh.triangles();
-    let mats = mesh.materials();
-    let o = bounding_box_centre(x);
-    vertex_major(mesh.num_vertices(), |v, list| {
-        for &t in topo.vertex_triangles(v as u32) {
-            let tri = tris[t as usize];
-            let k = corner_of(tri, v as u32);
-            let b = sub(x[tri[(k + 1) % 3] as usize], o);
-            let c = sub(x[tri[(k + 2) % 3] as usize], o);
-            let g = scale(cross(b, c), 1.0 / 6.0);
-            let [la, lb] = mats[t as usize];
-            // The stored winding is outward for `a` and inward for `b`.
-            if la != EXTERIOR {
-                if let Some(ci) = topo.cell_index(la) {
-                    accumulate(list, ci as u32, g);
-                }
-            }
-            if let Some(ci) = topo.cell_index(lb) {
-                accumulate(list, ci as u32, scale(g, -1.0));
-            }
-        }
-    })
+    let c = VolumeContributions { topo, x, tris: mesh.triangles(), interface_cells, origin: bounding_box_centre(x) };
+    vertex_major(mesh.num_vertices(), &c)
 }
 
 /// `∂ℒ_l/∂x_α = Σ (x_α − x_β)/|x_α − x_β|` over the edges `(α, β)` of line l (SN eq. 9);
@@ -176,18 +286,6 @@ pub fn line_length_gradients(mesh: &MultiMaterialMesh) -> VertexGradients {
         offsets[v + 1] += offsets[v];
     }
     VertexGradients { offsets, quantities, vectors }
-}
-
-/// Position (0, 1 or 2) of vertex `v` in triangle `tri`.
-#[inline]
-pub(crate) fn corner_of(tri: [u32; 3], v: u32) -> usize {
-    if tri[0] == v {
-        0
-    } else if tri[1] == v {
-        1
-    } else {
-        2
-    }
 }
 
 /// Centre of the axis-aligned bounding box of `x` (the origin for volume terms).

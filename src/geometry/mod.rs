@@ -63,12 +63,16 @@ pub fn cell_volume_at(x: &[[f64; 3]], tris: &[[u32; 3]], cell: &Cell) -> f64 {
     let o = x[tris[first as usize][0] as usize];
     let mut v = 0.0;
     for (&t, &rev) in cell.triangles.iter().zip(&cell.reversed) {
-        let [a, b, c] = tris[t as usize].map(|i| sub(x[i as usize], o));
-        let d = det3(a, b, c);
+        let [a, b, c] = tris[t as usize];
+        let d = det3(sub(x[a as usize], o), sub(x[b as usize], o), sub(x[c as usize], o));
         v += if rev { -d } else { d };
     }
     v / 6.0
 }
+
+/// Triangles per parallel task of the per-triangle passes: big enough that scheduling is
+/// negligible next to the work, small enough to balance two to a few dozen threads.
+const TRIANGLE_CHUNK: usize = 1 << 13;
 
 /// Geometry of one mesh, each quantity computed on first request and cached.
 ///
@@ -123,18 +127,34 @@ impl<'m> MeshGeometry<'m> {
             self.mesh
                 .triangles()
                 .par_iter()
-                .map(|t| {
-                    let [a, b, c] = t.map(|i| x[i as usize]);
-                    triangle_normal(a, b, c)
-                })
+                .with_min_len(TRIANGLE_CHUNK)
+                .map(|&[a, b, c]| triangle_normal(x[a as usize], x[b as usize], x[c as usize]))
                 .collect()
         })
     }
 
-    /// Area of every triangle (SN eq. 3).
+    /// Area of every triangle (SN eq. 3). Computed in the same pass as the normals when those
+    /// are not cached yet (each triangle's vertices are read once for both).
     pub fn triangle_areas(&self) -> &[f64] {
-        self.triangle_areas
-            .get_or_init(|| self.triangle_normals().par_iter().map(|n| 0.5 * norm(*n)).collect())
+        self.triangle_areas.get_or_init(|| {
+            if let Some(normals) = self.triangle_normals.get() {
+                return normals.par_iter().with_min_len(TRIANGLE_CHUNK).map(|n| 0.5 * norm(*n)).collect();
+            }
+            let x = self.mesh.vertices();
+            let (normals, areas): (Vec<[f64; 3]>, Vec<f64>) = self
+                .mesh
+                .triangles()
+                .par_iter()
+                .with_min_len(TRIANGLE_CHUNK)
+                .map(|&[a, b, c]| {
+                    let n = triangle_normal(x[a as usize], x[b as usize], x[c as usize]);
+                    (n, 0.5 * norm(n))
+                })
+                .unzip();
+            // Another thread may have cached the (identical) normals meanwhile.
+            let _ = self.triangle_normals.set(normals);
+            areas
+        })
     }
 
     /// Area of every interface, `𝒜_m = Σ_{t∈m} A_t` (SN eq. 1).
@@ -216,7 +236,7 @@ impl<'m> MeshGeometry<'m> {
     }
 
     fn curvature_pair(&self) -> &(Vec<VertexCurvature>, Vec<InterfaceCurvature>) {
-        self.curvature.get_or_init(|| curvature::curvatures(self.mesh, self.triangle_normals(), self.area_gradients()))
+        self.curvature.get_or_init(|| curvature::curvatures(self.mesh, self.triangle_normals(), self.triangle_areas(), self.area_gradients()))
     }
 
     /// `Σ_{t∈m} A_t (I − n_t ⊗ n_t)` for every interface m (SN eq. 52), the membrane part of the
