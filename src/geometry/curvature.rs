@@ -59,7 +59,8 @@ fn mixed_area(a: [f64; 3], b: [f64; 3], c: [f64; 3], area: f64) -> f64 {
         area / 4.0
     } else {
         // cot at b = db / (2·area), cot at c = dc / (2·area).
-        (dot(ac, ac) * db + dot(ab, ab) * dc) / (2.0 * area) / 8.0
+        // (·) / (2·area) / 8 in one division.
+        (dot(ac, ac) * db + dot(ab, ab) * dc) / (16.0 * area)
     }
 }
 

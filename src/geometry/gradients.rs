@@ -23,6 +23,7 @@ pub struct VertexGradients {
 
 impl VertexGradients {
     /// `(quantity, ∂Q/∂x_v)` entries of vertex `v`.
+    #[inline]
     pub fn of_vertex(&self, v: usize) -> impl Iterator<Item = (u32, [f64; 3])> + '_ {
         let r = self.offsets[v] as usize..self.offsets[v + 1] as usize;
         self.quantities[r.clone()].iter().copied().zip(self.vectors[r].iter().copied())
@@ -182,6 +183,7 @@ struct AreaContributions<'a> {
     x: &'a [[f64; 3]],
     tris: &'a [[u32; 3]],
     normals: &'a [[f64; 3]],
+    areas: &'a [f64],
 }
 
 impl Contributions for AreaContributions<'_> {
@@ -190,7 +192,10 @@ impl Contributions for AreaContributions<'_> {
         for &t in self.topo.vertex_triangles(v) {
             let (b, c) = others(self.tris[t as usize], v);
             let (b, c) = (self.x[b as usize], self.x[c as usize]);
-            let g = scale(cross(normalize(self.normals[t as usize]), sub(c, b)), 0.5);
+            // ½ n × e = (N × e) / (4 A): one division instead of normalising N (a square root
+            // and a division) at each of the triangle's three corners.
+            let area = self.areas[t as usize];
+            let g = if area > 0.0 { scale(cross(self.normals[t as usize], sub(c, b)), 0.25 / area) } else { [0.0; 3] };
             emit(self.topo.triangle_interface[t as usize], g);
         }
     }
@@ -198,9 +203,10 @@ impl Contributions for AreaContributions<'_> {
 
 /// `∂𝒜_m/∂x_α = Σ_{t∈m, α∈t} ½ n_t × (x_γ − x_β)` (SN eq. 1 and 4), for every vertex and
 /// interface; quantity index = interface index.
-/// `normals` are the non-unit triangle normals `N_t` (SN eq. 2).
-pub fn interface_area_gradients(mesh: &MultiMaterialMesh, normals: &[[f64; 3]]) -> VertexGradients {
-    let c = AreaContributions { topo: mesh.topology(), x: mesh.vertices(), tris: mesh.triangles(), normals };
+/// `normals` and `areas` are the non-unit triangle normals `N_t` and the areas
+/// `A_t = ½ |N_t|` (SN eq. 2, 3).
+pub fn interface_area_gradients(mesh: &MultiMaterialMesh, normals: &[[f64; 3]], areas: &[f64]) -> VertexGradients {
+    let c = AreaContributions { topo: mesh.topology(), x: mesh.vertices(), tris: mesh.triangles(), normals, areas };
     vertex_major(mesh.num_vertices(), &c)
 }
 

@@ -210,7 +210,7 @@ impl<'m> MeshGeometry<'m> {
 
     /// `∂𝒜_m/∂x_α` for every vertex α and interface m (SN eq. 1, 4); quantity = interface index.
     pub fn area_gradients(&self) -> &VertexGradients {
-        self.area_gradients.get_or_init(|| gradients::interface_area_gradients(self.mesh, self.triangle_normals()))
+        self.area_gradients.get_or_init(|| gradients::interface_area_gradients(self.mesh, self.triangle_normals(), self.triangle_areas()))
     }
 
     /// `∂𝒱_k/∂x_α` for every vertex α and cell k (SN eq. 7); quantity = cell index.
