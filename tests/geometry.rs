@@ -336,6 +336,12 @@ fn every_quantity_is_bit_identical_for_any_thread_count() {
     let x: Vec<[f64; 3]> = mesh.vertices().iter().map(|p| p.map(|c| c + 1e-3 * jitter(&mut seed))).collect();
     let mesh = mesh.with_vertices(x).unwrap();
     assert!(mesh.num_triangles() > 50_000);
+    // The parallel cell volumes are the sequential cell_volume_at (used by the simulator).
+    let g = MeshGeometry::new(&mesh);
+    for (cell, &v) in mesh.topology().cells.iter().zip(g.cell_volumes()) {
+        assert!(cell.triangles.len() > 20_000);
+        assert_eq!(v.to_bits(), mechatlas::geometry::cell_volume_at(mesh.vertices(), mesh.triangles(), cell).to_bits());
+    }
     let one = all_quantities_bits(&mesh, 1);
     assert!(one == all_quantities_bits(&mesh, 2), "1 vs 2 threads");
     assert!(one == all_quantities_bits(&mesh, 5), "1 vs 5 threads");

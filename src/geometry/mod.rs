@@ -61,13 +61,25 @@ pub fn cell_volume(mesh: &MultiMaterialMesh, cell: &Cell) -> f64 {
 pub fn cell_volume_at(x: &[[f64; 3]], tris: &[[u32; 3]], cell: &Cell) -> f64 {
     let Some(&first) = cell.triangles.first() else { return 0.0 };
     let o = x[tris[first as usize][0] as usize];
+    let partials = cell.triangles.chunks(SUM_CHUNK).zip(cell.reversed.chunks(SUM_CHUNK));
+    partials.map(|(t, r)| volume_partial(x, tris, o, t, r)).fold(0.0, |v, p| v + p) / 6.0
+}
+
+/// Triangles per partial sum of a cell volume or interface area. Each such sum is
+/// `Σ_chunks (Σ_{t ∈ chunk} …)` in order: a fixed association, so the sequential
+/// [`cell_volume_at`] and the parallel [`MeshGeometry::cell_volumes`] agree bit for bit, for
+/// any thread count.
+const SUM_CHUNK: usize = 1 << 14;
+
+/// `Σ ±det(x_α − o, x_β − o, x_γ − o)` over one chunk of a cell's triangles (SN eq. 6).
+fn volume_partial(x: &[[f64; 3]], tris: &[[u32; 3]], o: [f64; 3], triangles: &[u32], reversed: &[bool]) -> f64 {
     let mut v = 0.0;
-    for (&t, &rev) in cell.triangles.iter().zip(&cell.reversed) {
+    for (&t, &rev) in triangles.iter().zip(reversed) {
         let [a, b, c] = tris[t as usize];
         let d = det3(sub(x[a as usize], o), sub(x[b as usize], o), sub(x[c as usize], o));
         v += if rev { -d } else { d };
     }
-    v / 6.0
+    v
 }
 
 /// Triangles per parallel task of the per-triangle passes: big enough that scheduling is
@@ -165,7 +177,14 @@ impl<'m> MeshGeometry<'m> {
                 .topology()
                 .interfaces
                 .par_iter()
-                .map(|i| i.triangles.iter().map(|&t| areas[t as usize]).sum())
+                .map(|i| {
+                    let partials: Vec<f64> = i
+                        .triangles
+                        .par_chunks(SUM_CHUNK)
+                        .map(|c| c.iter().fold(0.0, |a, &t| a + areas[t as usize]))
+                        .collect();
+                    partials.into_iter().fold(0.0, |a, p| a + p)
+                })
                 .collect()
         })
     }
@@ -173,7 +192,24 @@ impl<'m> MeshGeometry<'m> {
     /// Volume of every cell (SN eq. 6).
     pub fn cell_volumes(&self) -> &[f64] {
         self.cell_volumes.get_or_init(|| {
-            self.mesh.topology().cells.par_iter().map(|c| cell_volume(self.mesh, c)).collect()
+            let (x, tris) = (self.mesh.vertices(), self.mesh.triangles());
+            // cell_volume_at's partial sums, computed in parallel and added in the same order.
+            self.mesh
+                .topology()
+                .cells
+                .par_iter()
+                .map(|cell| {
+                    let Some(&first) = cell.triangles.first() else { return 0.0 };
+                    let o = x[tris[first as usize][0] as usize];
+                    let partials: Vec<f64> = cell
+                        .triangles
+                        .par_chunks(SUM_CHUNK)
+                        .zip(cell.reversed.par_chunks(SUM_CHUNK))
+                        .map(|(t, r)| volume_partial(x, tris, o, t, r))
+                        .collect();
+                    partials.into_iter().fold(0.0, |v, p| v + p) / 6.0
+                })
+                .collect()
         })
     }
 
