@@ -44,6 +44,8 @@ pub struct InterfaceCurvature {
 /// Mixed Voronoi area of the corner at `a` of triangle `(a, b, c)` of area `area`
 /// (Meyer et al. 2003, Fig. 4): the Voronoi share `(|ac|² cot β + |ab|² cot γ) / 8` when the
 /// triangle is non-obtuse, else half (obtuse at `a`) or a quarter (obtuse elsewhere) of `area`.
+/// Computed per corner as the vertices are visited: storing all three corners of every triangle
+/// first (a 24 B/triangle array) was measured slower on the 1 M-triangle bench.
 #[inline]
 fn mixed_area(a: [f64; 3], b: [f64; 3], c: [f64; 3], area: f64) -> f64 {
     if area == 0.0 {

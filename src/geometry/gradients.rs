@@ -116,6 +116,8 @@ impl VertexSums {
 /// Assembles the CSR: fixed vertex blocks gather their vertices' sums in parallel into
 /// block-local arrays, which are then copied, also in parallel, into their disjoint slices of
 /// the output. Within a vertex the contributions of one quantity are summed in triangle order.
+/// (Measured on the 1 M-triangle bench: sizing the output first with a coordinate-free counting
+/// pass, to write in place, was slower than this copy.)
 fn vertex_major(num_vertices: usize, c: &impl Contributions) -> VertexGradients {
     type Block = (Vec<u32>, Vec<u32>, Vec<[f64; 3]>);
     let blocks: Vec<Block> = (0..num_vertices.div_ceil(BLOCK))
