@@ -61,14 +61,30 @@ pub fn cell_volume(mesh: &MultiMaterialMesh, cell: &Cell) -> f64 {
 pub fn cell_volume_at(x: &[[f64; 3]], tris: &[[u32; 3]], cell: &Cell) -> f64 {
     let Some(&first) = cell.triangles.first() else { return 0.0 };
     let o = x[tris[first as usize][0] as usize];
+    let partials = cell.triangles.chunks(SUM_CHUNK).zip(cell.reversed.chunks(SUM_CHUNK));
+    partials.map(|(t, r)| volume_partial(x, tris, o, t, r)).fold(0.0, |v, p| v + p) / 6.0
+}
+
+/// Triangles per partial sum of a cell volume or interface area. Each such sum is
+/// `Σ_chunks (Σ_{t ∈ chunk} …)` in order: a fixed association, so the sequential
+/// [`cell_volume_at`] and the parallel [`MeshGeometry::cell_volumes`] agree bit for bit, for
+/// any thread count.
+const SUM_CHUNK: usize = 1 << 14;
+
+/// `Σ ±det(x_α − o, x_β − o, x_γ − o)` over one chunk of a cell's triangles (SN eq. 6).
+fn volume_partial(x: &[[f64; 3]], tris: &[[u32; 3]], o: [f64; 3], triangles: &[u32], reversed: &[bool]) -> f64 {
     let mut v = 0.0;
-    for (&t, &rev) in cell.triangles.iter().zip(&cell.reversed) {
-        let [a, b, c] = tris[t as usize].map(|i| sub(x[i as usize], o));
-        let d = det3(a, b, c);
+    for (&t, &rev) in triangles.iter().zip(reversed) {
+        let [a, b, c] = tris[t as usize];
+        let d = det3(sub(x[a as usize], o), sub(x[b as usize], o), sub(x[c as usize], o));
         v += if rev { -d } else { d };
     }
-    v / 6.0
+    v
 }
+
+/// Triangles per parallel task of the per-triangle passes: big enough that scheduling is
+/// negligible next to the work, small enough to balance two to a few dozen threads.
+const TRIANGLE_CHUNK: usize = 1 << 13;
 
 /// Geometry of one mesh, each quantity computed on first request and cached.
 ///
@@ -123,18 +139,34 @@ impl<'m> MeshGeometry<'m> {
             self.mesh
                 .triangles()
                 .par_iter()
-                .map(|t| {
-                    let [a, b, c] = t.map(|i| x[i as usize]);
-                    triangle_normal(a, b, c)
-                })
+                .with_min_len(TRIANGLE_CHUNK)
+                .map(|&[a, b, c]| triangle_normal(x[a as usize], x[b as usize], x[c as usize]))
                 .collect()
         })
     }
 
-    /// Area of every triangle (SN eq. 3).
+    /// Area of every triangle (SN eq. 3). Computed in the same pass as the normals when those
+    /// are not cached yet (each triangle's vertices are read once for both).
     pub fn triangle_areas(&self) -> &[f64] {
-        self.triangle_areas
-            .get_or_init(|| self.triangle_normals().par_iter().map(|n| 0.5 * norm(*n)).collect())
+        self.triangle_areas.get_or_init(|| {
+            if let Some(normals) = self.triangle_normals.get() {
+                return normals.par_iter().with_min_len(TRIANGLE_CHUNK).map(|n| 0.5 * norm(*n)).collect();
+            }
+            let x = self.mesh.vertices();
+            let (normals, areas): (Vec<[f64; 3]>, Vec<f64>) = self
+                .mesh
+                .triangles()
+                .par_iter()
+                .with_min_len(TRIANGLE_CHUNK)
+                .map(|&[a, b, c]| {
+                    let n = triangle_normal(x[a as usize], x[b as usize], x[c as usize]);
+                    (n, 0.5 * norm(n))
+                })
+                .unzip();
+            // Another thread may have cached the (identical) normals meanwhile.
+            let _ = self.triangle_normals.set(normals);
+            areas
+        })
     }
 
     /// Area of every interface, `𝒜_m = Σ_{t∈m} A_t` (SN eq. 1).
@@ -145,7 +177,14 @@ impl<'m> MeshGeometry<'m> {
                 .topology()
                 .interfaces
                 .par_iter()
-                .map(|i| i.triangles.iter().map(|&t| areas[t as usize]).sum())
+                .map(|i| {
+                    let partials: Vec<f64> = i
+                        .triangles
+                        .par_chunks(SUM_CHUNK)
+                        .map(|c| c.iter().fold(0.0, |a, &t| a + areas[t as usize]))
+                        .collect();
+                    partials.into_iter().fold(0.0, |a, p| a + p)
+                })
                 .collect()
         })
     }
@@ -153,7 +192,24 @@ impl<'m> MeshGeometry<'m> {
     /// Volume of every cell (SN eq. 6).
     pub fn cell_volumes(&self) -> &[f64] {
         self.cell_volumes.get_or_init(|| {
-            self.mesh.topology().cells.par_iter().map(|c| cell_volume(self.mesh, c)).collect()
+            let (x, tris) = (self.mesh.vertices(), self.mesh.triangles());
+            // cell_volume_at's partial sums, computed in parallel and added in the same order.
+            self.mesh
+                .topology()
+                .cells
+                .par_iter()
+                .map(|cell| {
+                    let Some(&first) = cell.triangles.first() else { return 0.0 };
+                    let o = x[tris[first as usize][0] as usize];
+                    let partials: Vec<f64> = cell
+                        .triangles
+                        .par_chunks(SUM_CHUNK)
+                        .zip(cell.reversed.par_chunks(SUM_CHUNK))
+                        .map(|(t, r)| volume_partial(x, tris, o, t, r))
+                        .collect();
+                    partials.into_iter().fold(0.0, |v, p| v + p) / 6.0
+                })
+                .collect()
         })
     }
 
@@ -190,7 +246,7 @@ impl<'m> MeshGeometry<'m> {
 
     /// `∂𝒜_m/∂x_α` for every vertex α and interface m (SN eq. 1, 4); quantity = interface index.
     pub fn area_gradients(&self) -> &VertexGradients {
-        self.area_gradients.get_or_init(|| gradients::interface_area_gradients(self.mesh, self.triangle_normals()))
+        self.area_gradients.get_or_init(|| gradients::interface_area_gradients(self.mesh, self.triangle_normals(), self.triangle_areas()))
     }
 
     /// `∂𝒱_k/∂x_α` for every vertex α and cell k (SN eq. 7); quantity = cell index.
@@ -216,7 +272,7 @@ impl<'m> MeshGeometry<'m> {
     }
 
     fn curvature_pair(&self) -> &(Vec<VertexCurvature>, Vec<InterfaceCurvature>) {
-        self.curvature.get_or_init(|| curvature::curvatures(self.mesh, self.triangle_normals(), self.area_gradients()))
+        self.curvature.get_or_init(|| curvature::curvatures(self.mesh, self.triangle_normals(), self.triangle_areas(), self.area_gradients()))
     }
 
     /// `Σ_{t∈m} A_t (I − n_t ⊗ n_t)` for every interface m (SN eq. 52), the membrane part of the
