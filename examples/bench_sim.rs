@@ -5,6 +5,9 @@
 //! - `cells`/`triangles`: simulated scenes (`mechatlas::sim::simulate`), every combination;
 //! - `doublet`: symmetric doublets relaxed from d/R = 0.3 with that many junction segments;
 //! - `descent`: compares L-BFGS and PR+ conjugate gradient on the 48-segment doublet;
+//! - `sweep N,...`: for each N, seeds 0..`seeds` (default 10) of the default scene with N cells
+//!   (and each `triangles` value): how many converge (residuals and a valid mesh), with the
+//!   attempt (`a`), the T1 transitions (`t`) and the time of each;
 //! - `chain N,...`: N cells in a row (no quadruple point, so no T1 transition is needed) with
 //!   tensions drawn as in `simulate`, for every `triangles` value.
 //! Prints one line per run: converged, residual, iterations, remeshing passes, seconds.
@@ -82,6 +85,33 @@ fn main() {
             chain_run(n, tri, seed);
         }
     }
+    if let Some(ns) = list(&args, "sweep") {
+        // Success rate per cell count over seeds 0..seeds (default 10), default scenes.
+        let seeds = list(&args, "seeds").and_then(|v| v.first().copied()).unwrap_or(10) as u64;
+        for &tri in &list(&args, "triangles").unwrap_or(vec![5000]) {
+            for &n in &ns {
+                let clock = Instant::now();
+                let mut ok = 0;
+                let mut line = String::new();
+                for seed in 0..seeds {
+                    let t = Instant::now();
+                    let spec = SceneSpec { cells: n, seed, triangles: tri, ..SceneSpec::default() };
+                    match simulate(&spec) {
+                        Ok(r) if r.truth.residuals.converged && r.relaxed.mesh.validate().is_valid() => {
+                            ok += 1;
+                            line += &format!(" {seed}:a{}t{}/{:.1}s", r.attempt, r.transitions.len(), t.elapsed().as_secs_f64());
+                        }
+                        Ok(r) => line += &format!(" {seed}:unconverged({:.1e})/{:.1}s", r.relaxed.force_residual, t.elapsed().as_secs_f64()),
+                        Err(_) => line += &format!(" {seed}:failed/{:.1}s", t.elapsed().as_secs_f64()),
+                    }
+                }
+                println!(
+                    "sweep cells {n:2} triangles {tri:6}: {ok}/{seeds} converged, mean {:.1} s per cluster;{line}",
+                    clock.elapsed().as_secs_f64() / seeds as f64
+                );
+            }
+        }
+    }
     let cells = list(&args, "cells").unwrap_or_default();
     let triangles = list(&args, "triangles").unwrap_or(vec![5000]);
     for &n in &cells {
@@ -96,9 +126,9 @@ fn main() {
             let clock = Instant::now();
             match simulate(&spec) {
                 Ok(r) => println!(
-                    "cells {n:2} triangles {tri:6}: final triangles {:6} converged {} residual {:.2e} (full {:.2e}) volume {:.1e} iterations {:6} remesh {:3} attempt {} min quality {:.3} time {:.2} s",
+                    "cells {n:2} triangles {tri:6}: final triangles {:6} converged {} residual {:.2e} (full {:.2e}) volume {:.1e} iterations {:6} remesh {:3} attempt {} T1 {} min quality {:.3} time {:.2} s",
                     r.relaxed.mesh.num_triangles(), r.relaxed.converged, r.relaxed.force_residual, r.relaxed.full_force_residual,
-                    r.relaxed.volume_error, r.relaxed.iterations, r.relaxed.remesh_passes, r.attempt,
+                    r.relaxed.volume_error, r.relaxed.iterations, r.relaxed.remesh_passes, r.attempt, r.transitions.len(),
                     remesh::min_quality(&r.relaxed.mesh), clock.elapsed().as_secs_f64()
                 ),
                 Err(e) => println!("cells {n:2} triangles {tri:6}: error {e} after {:.2} s", clock.elapsed().as_secs_f64()),

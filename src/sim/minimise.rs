@@ -178,13 +178,57 @@ pub fn check_inputs(mesh: &MultiMaterialMesh, tensions: &Tensions, volumes: &Vol
 /// residual is below `force_tolerance` or `max_iterations` is reached. The returned
 /// [`Relaxed::converged`] says whether both criteria of the module documentation hold.
 /// Fails on invalid input, on a junction line shrinking to zero (a topological transition would
-/// be needed) and when the volume constraints cannot be restored.
+/// be needed; [`relax_or_collapse`] returns the mesh at that moment instead) and when the volume
+/// constraints cannot be restored.
 pub fn relax(
     mesh: &MultiMaterialMesh,
     tensions: &Tensions,
     target_volumes: &Volumes,
     options: &RelaxOptions,
 ) -> Result<Relaxed, SimError> {
+    match relax_or_collapse(mesh, tensions, target_volumes, options)? {
+        RelaxOutcome::Finished(relaxed) => Ok(relaxed),
+        RelaxOutcome::LineCollapse(c) => {
+            let materials = c.mesh.topology().lines[c.line].materials.clone();
+            Err(SimError::JunctionCollapse { materials, length: c.length, limit: c.limit })
+        }
+    }
+}
+
+/// How [`relax_or_collapse`] ended.
+#[derive(Debug, Clone)]
+pub enum RelaxOutcome {
+    /// The descent ended (converged, or at its iteration budget: see [`Relaxed::converged`]).
+    Finished(Relaxed),
+    /// A junction line became shorter than `min_line_length · L` (see [`RemeshOptions`]): the
+    /// topology of the mesh is not that of the equilibrium and a transition is needed.
+    LineCollapse(LineCollapse),
+}
+
+/// The state of a relaxation stopped by a collapsing junction line.
+#[derive(Debug, Clone)]
+pub struct LineCollapse {
+    /// The mesh when the line was found too short (volumes at their targets up to the descent's
+    /// restoration, valid connectivity).
+    pub mesh: MultiMaterialMesh,
+    /// The shortest line below the limit: an index into `mesh.topology().lines`.
+    pub line: usize,
+    pub length: f64,
+    pub limit: f64,
+    /// Descent iterations and remeshing passes spent until then.
+    pub iterations: usize,
+    pub remesh_passes: usize,
+}
+
+/// [`relax`], but a junction line shrinking below `min_line_length · L` ends the run with the
+/// mesh of that moment ([`RelaxOutcome::LineCollapse`]) rather than an error, so that the caller
+/// can perform the topological transition and continue (see [`super::transition`]).
+pub fn relax_or_collapse(
+    mesh: &MultiMaterialMesh,
+    tensions: &Tensions,
+    target_volumes: &Volumes,
+    options: &RelaxOptions,
+) -> Result<RelaxOutcome, SimError> {
     let start = Instant::now();
     check_inputs(mesh, tensions, target_volumes)?;
     if let Some(shell) = &options.shell {
@@ -225,11 +269,13 @@ pub fn relax(
         let outcome = problem.descend(mesh.vertices().to_vec(), phase_iterations, goal, options.descent)?;
         iterations += outcome.iterations;
         mesh = mesh.with_vertices(outcome.x)?;
-        if !staged || iterations >= options.max_iterations {
-            let line_limit = options.remesh.as_ref().map(|r| r.min_line_length * target_edge);
-            if let Some(limit) = line_limit {
-                remesh::check_line_lengths(&mesh, limit)?;
+        let line_limit = options.remesh.as_ref().map(|r| r.min_line_length * target_edge);
+        if let Some(limit) = line_limit {
+            if let Some((line, length)) = remesh::shortest_line_below(&mesh, limit) {
+                return Ok(RelaxOutcome::LineCollapse(LineCollapse { mesh, line, length, limit, iterations, remesh_passes }));
             }
+        }
+        if !staged || iterations >= options.max_iterations {
             break;
         }
         if remeshing {
@@ -265,7 +311,7 @@ pub fn relax(
         Some(s) => mesh.vertices().iter().map(|&p| s.ellipsoid.outside_distance(p)).fold(0.0, f64::max),
         None => 0.0,
     };
-    Ok(Relaxed {
+    Ok(RelaxOutcome::Finished(Relaxed {
         converged: residual <= options.force_tolerance && volume_error <= options.volume_tolerance,
         pressures,
         volumes,
@@ -280,7 +326,7 @@ pub fn relax(
         seconds: start.elapsed().as_secs_f64(),
         max_shell_distance,
         mesh,
-    })
+    }))
 }
 
 /// Mean length of the mesh's edges at positions `x`.

@@ -5,23 +5,29 @@
 //!   constraint per cell (eq. 13); pressures are the Lagrange multipliers re-projected at each
 //!   iteration from `B_Γ Γ − G_P P = 0`, volumes restored by Newton steps along `∇𝒱`.
 //! - [`remesh`]: mesh quality during the motion without topology change.
+//! - [`transition`]: the T1 transition when a junction line collapses (topology change).
+//! - [`lattice`]: the multimaterial mesh of a labelling sampled on a Kuhn lattice.
 //! - [`shell`]: an optional rigid ellipsoidal shell with stiffness κ (eq. 15–17).
 //! - [`scene`]: deterministic initial clusters of N cells and random tensions.
 //! - [`truth`]: the truth file written next to the simulated mesh.
 //!
-//! Entry points: [`relax`] (a given mesh, tensions and volumes) and [`simulate`] (a scene).
+//! Entry points: [`relax`] (a given mesh, tensions and volumes; fixed topology),
+//! [`relax_or_collapse`] (the same, handing back a collapsing line) and [`simulate`] (a scene,
+//! with T1 transitions).
 
+pub mod lattice;
 pub mod minimise;
 pub mod remesh;
 pub mod rng;
 pub mod scene;
 pub mod shell;
+pub mod transition;
 pub mod truth;
 
 use crate::mesh::{Label, MeshError};
 use std::collections::BTreeMap;
 
-pub use minimise::{Descent, Motion, RelaxOptions, Relaxed, relax};
+pub use minimise::{Descent, LineCollapse, Motion, RelaxOptions, RelaxOutcome, Relaxed, relax, relax_or_collapse};
 pub use remesh::{RemeshOptions, RemeshReport, triangle_quality};
 pub use scene::{SceneSpec, SimulationResult, simulate};
 pub use shell::{DEFAULT_SHELL_STIFFNESS, Ellipsoid, Shell};
@@ -50,7 +56,7 @@ pub enum SimError {
     Mesh(#[from] MeshError),
     #[error(
         "junction line {materials:?} shrank to length {length:.3e} (below {limit:.3e}, a fraction of the target edge length): \
-         a topological transition (T1) would be needed, which this simulator does not perform"
+         a topological transition (T1) is needed (relax keeps the topology; simulate performs it)"
     )]
     JunctionCollapse { materials: Vec<Label>, length: f64, limit: f64 },
     #[error("the volume constraints could not be restored (relative error {error:.3e} after {iterations} Newton steps)")]
@@ -63,4 +69,6 @@ pub enum SimError {
     Scene(String),
     #[error("invalid shell: {0}")]
     Shell(String),
+    #[error("topological transition failed: {0}")]
+    Transition(String),
 }

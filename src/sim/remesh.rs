@@ -19,8 +19,10 @@
 //!    along the line's tangent; junction points do not move.
 //!
 //! `L` is the target edge length. A junction line shorter than `min_line_length · L` means the
-//! line is shrinking towards zero (a topological transition would be needed): the pass stops with
-//! [`SimError::JunctionCollapse`] rather than produce an invalid shape.
+//! line is shrinking towards zero (a topological transition is needed): the pass stops with
+//! [`SimError::JunctionCollapse`] rather than produce an invalid shape (the relaxation checks
+//! first and hands the mesh to [`super::transition`] through
+//! [`super::RelaxOutcome::LineCollapse`]).
 
 use super::SimError;
 use crate::geometry::vector::*;
@@ -155,15 +157,28 @@ fn edge_length(x: &[[f64; 3]], e: [u32; 2]) -> f64 {
 
 /// Fails with [`SimError::JunctionCollapse`] when a junction line is shorter than `limit`.
 pub fn check_line_lengths(mesh: &MultiMaterialMesh, limit: f64) -> Result<(), SimError> {
+    match shortest_line_below(mesh, limit) {
+        Some((line, length)) => {
+            let materials = mesh.topology().lines[line].materials.clone();
+            Err(SimError::JunctionCollapse { materials, length, limit })
+        }
+        None => Ok(()),
+    }
+}
+
+/// The shortest junction line (index into `topology().lines`, and its length `Σ |edge|`) when
+/// it is shorter than `limit`; ties go to the lower index.
+pub fn shortest_line_below(mesh: &MultiMaterialMesh, limit: f64) -> Option<(usize, f64)> {
     let topo = mesh.topology();
     let x = mesh.vertices();
-    for line in &topo.lines {
+    let mut best: Option<(usize, f64)> = None;
+    for (l, line) in topo.lines.iter().enumerate() {
         let length: f64 = line.edges.iter().map(|&e| edge_length(x, topo.edges[e as usize])).sum();
-        if length < limit {
-            return Err(SimError::JunctionCollapse { materials: line.materials.clone(), length, limit });
+        if length < limit && best.is_none_or(|b| length < b.1) {
+            best = Some((l, length));
         }
     }
-    Ok(())
+    best
 }
 
 /// One remeshing pass (module documentation). Returns the new mesh and what was done. A pass
@@ -228,11 +243,23 @@ fn split_long_edges(mesh: &MultiMaterialMesh, limit: f64) -> Result<(MultiMateri
         return Ok((mesh.clone(), 0));
     }
     candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    split_edges(mesh, candidates.into_iter().map(|c| c.1))
+}
+
+/// Splits the given edges (indices into `topology().edges`) at their midpoints, in order,
+/// skipping an edge whose triangles are already split in this batch; returns the mesh and the
+/// number of splits. Vertex indices are kept (midpoints are appended).
+pub(crate) fn split_edges(
+    mesh: &MultiMaterialMesh,
+    candidates: impl IntoIterator<Item = u32>,
+) -> Result<(MultiMaterialMesh, usize), SimError> {
+    let topo = mesh.topology();
+    let x = mesh.vertices();
     let mut taken = vec![u32::MAX; mesh.num_triangles()]; // the splitting midpoint per triangle
     let mut which_edge = vec![[0u32; 2]; mesh.num_triangles()];
     let mut vertices = x.to_vec();
     let mut count = 0;
-    for (_, e) in candidates {
+    for e in candidates {
         let tris = topo.edge_triangles(e);
         if tris.iter().any(|&t| taken[t as usize] != u32::MAX) {
             continue;
@@ -513,6 +540,18 @@ fn smooth_tangentially(mesh: &MultiMaterialMesh, sweeps: usize, step: f64) -> Re
 /// It rounds off the lattice steps of a freshly built cluster; volumes shrink slightly, so
 /// callers take target volumes after it.
 pub fn smooth_laplacian(mesh: &MultiMaterialMesh, sweeps: usize, step: f64) -> Result<MultiMaterialMesh, SimError> {
+    smooth_laplacian_where(mesh, sweeps, step, None)
+}
+
+/// [`smooth_laplacian`] moving only the vertices where `movable` is true (all when `None`); the
+/// others stay fixed and act as the boundary (used to untangle a neighbourhood after a
+/// topological transition).
+pub fn smooth_laplacian_where(
+    mesh: &MultiMaterialMesh,
+    sweeps: usize,
+    step: f64,
+    movable: Option<&[bool]>,
+) -> Result<MultiMaterialMesh, SimError> {
     let topo = mesh.topology();
     let strata = strata(mesh);
     let n = mesh.num_vertices();
@@ -535,6 +574,9 @@ pub fn smooth_laplacian(mesh: &MultiMaterialMesh, sweeps: usize, step: f64) -> R
         let next: Vec<[f64; 3]> = (0..n)
             .into_par_iter()
             .map(|v| {
+                if movable.is_some_and(|m| !m[v]) {
+                    return x[v];
+                }
                 let list: &[u32] = match strata[v] {
                     Stratum::Surface(_) => &nbs[v],
                     Stratum::Line(_) => &junction_nb[v],

@@ -8,12 +8,9 @@
 //! one radius, else to the medium — a union of balls cut by bisector planes.
 //!
 //! **Mesh.** That labelling is sampled on the vertices of a Kuhn (Freudenthal) tetrahedral lattice
-//! of spacing h, and the multimaterial surface is the boundary between the dual cells of
-//! differently labelled lattice vertices, built tetrahedron by tetrahedron: for each lattice edge
-//! ij with different labels, the quad (edge midpoint, centroid of face ijk, tetrahedron centroid,
-//! centroid of face ijl). Every mesh edge then carries at most three triangles, so junctions are
-//! only triple lines meeting at quadruple points (a tetrahedron with four labels), the generic
-//! structure of a foam, and every cell surface is closed. A few Laplacian sweeps round off the
+//! of spacing h and meshed by [`super::lattice`] (the boundary between the dual cells of
+//! differently labelled lattice vertices: only triple lines meeting at quadruple points, the
+//! generic structure of a foam, and closed cell surfaces). A few Laplacian sweeps round off the
 //! lattice steps; the target volumes are the volumes after them.
 //!
 //! **Tensions.** Cell–cell interfaces: log-uniform in `tension_range` (default [0.5, 0.9]);
@@ -22,17 +19,21 @@
 //! (γ_a < 0.95 (γ_b + γ_c)), otherwise no equilibrium angle exists: the draw is repeated
 //! (deterministically) until they do.
 //!
-//! **Known limitation.** The simulator keeps the topology of the initial packing; random
-//! packings of more than about 7 cells usually contain a junction line that the equilibrium
-//! wants to shrink to zero (a T1 transition). Such runs stop with
-//! [`SimError::JunctionCollapse`] and are retried with another seed; for 8–11 cells all 10
-//! attempts failed in our runs (see the report of issue 7). Chains of any length converge.
-//!
-//! A relaxation that ends in a junction-line collapse (a T1 transition would be needed) is
-//! retried with the next attempt's seed (`seed`, attempt k: `SplitMix64(seed ⊕ k·φ)`), up to
-//! `attempts` times; the truth file records which attempt succeeded.
+//! **Topological transitions.** The initial packing's topology is usually not the equilibrium's
+//! for more than about 5 cells: the descent drives some junction line to zero length. Such a
+//! relaxation stops ([`super::RelaxOutcome::LineCollapse`]), the line is replaced by the new
+//! contact a T1 transition makes ([`super::transition`]; the new interface's tension is drawn
+//! from the same distribution, from a separate deterministic stream, so the initial interfaces'
+//! tensions do not depend on it), and the relaxation continues on the new topology with the same
+//! tensions and target volumes — up to `max_transitions` times. An attempt whose transition
+//! cannot be performed (a non-generic neighbourhood) or that needs more transitions is retried
+//! with the next attempt's seed (`seed`, attempt k: `SplitMix64(seed ⊕ k·φ)`), up to `attempts`
+//! times; the truth file records the attempt and the transitions. The reported iterations and
+//! time cover the whole attempt. Tensions of interfaces absent from the final mesh are dropped
+//! from [`SimulationResult::tensions`] and the truth.
 
-use super::minimise::{RelaxOptions, Relaxed, relax};
+use super::minimise::{RelaxOptions, RelaxOutcome, Relaxed, relax_or_collapse};
+use super::transition::{TransitionRecord, t1_transition};
 use super::remesh::smooth_laplacian;
 use super::rng::SplitMix64;
 use super::shell::Shell;
@@ -41,7 +42,7 @@ use super::{SimError, Tensions, Volumes};
 use crate::geometry::vector::*;
 use crate::geometry::MeshGeometry;
 use crate::mesh::{Label, MultiMaterialMesh};
-use std::collections::HashMap;
+use super::lattice::{Lattice, lattice_mesh};
 
 /// A scene to simulate.
 ///
@@ -72,8 +73,11 @@ pub struct SceneSpec {
     pub shell: Option<Shell>,
     /// Relaxation options (the shell above overrides `options.shell`).
     pub options: RelaxOptions,
-    /// Attempts with derived seeds after a junction-line collapse (default 10).
+    /// Attempts with derived seeds after a failed attempt (default 10): a junction-line collapse
+    /// beyond `max_transitions`, or one where no T1 transition applies.
     pub attempts: usize,
+    /// T1 transitions allowed per attempt (default 40).
+    pub max_transitions: usize,
 }
 
 impl Default for SceneSpec {
@@ -88,6 +92,7 @@ impl Default for SceneSpec {
             shell: None,
             options: RelaxOptions::default(),
             attempts: 10,
+            max_transitions: 40,
         }
     }
 }
@@ -100,6 +105,8 @@ pub struct SimulationResult {
     pub target_volumes: Volumes,
     /// The attempt that succeeded (0 = first).
     pub attempt: usize,
+    /// The T1 transitions of that attempt, in order.
+    pub transitions: Vec<TransitionRecord>,
     pub truth: Truth,
 }
 
@@ -147,35 +154,81 @@ fn attempt_seed(seed: u64, k: usize) -> u64 {
 pub fn simulate(scene: &SceneSpec) -> Result<SimulationResult, SimError> {
     scene.check()?;
     let mut last = None;
+    let mut unconverged = None;
     for attempt in 0..scene.attempts.max(1) {
-        let mut rng = SplitMix64::new(attempt_seed(scene.seed, attempt));
-        let centres = place_centres(scene.cells, scene.cell_radius, &mut rng);
-        let mesh = cluster_mesh(&centres, scene.cell_radius, scene.triangles)?;
-        let tensions = draw_tensions(&mesh, scene.tension_range, scene.medium_tension, &mut rng)?;
-        let geometry = MeshGeometry::new(&mesh);
-        let volumes: Volumes =
-            mesh.topology().cells.iter().zip(geometry.cell_volumes()).map(|(c, &v)| (c.label, v)).collect();
-        let mut options = scene.options.clone();
-        if scene.shell.is_some() {
-            options.shell = scene.shell;
-        }
-        if let Some(r) = options.remesh.as_mut() {
-            if r.target_edge_length.is_none() {
-                r.target_edge_length = Some(target_edge_length(&mesh, scene.triangles));
+        match simulate_attempt(scene, attempt) {
+            Ok(result) if result.relaxed.converged => return Ok(result),
+            // A run that used up its iterations (e.g. after a transition that left a poor
+            // neighbourhood) is retried too; the first such result is returned if none converges.
+            Ok(result) => {
+                unconverged.get_or_insert(result);
             }
-        }
-        match relax(&mesh, &tensions, &volumes, &options) {
-            Ok(relaxed) => {
-                let mut truth = Truth::new(&relaxed, &tensions, &volumes, &options);
-                truth.seed = Some(scene.seed);
-                truth.attempt = Some(attempt);
-                return Ok(SimulationResult { relaxed, tensions, target_volumes: volumes, attempt, truth });
-            }
-            Err(e @ SimError::JunctionCollapse { .. }) => last = Some(e),
+            Err(e @ (SimError::JunctionCollapse { .. } | SimError::Transition(_))) => last = Some(e),
             Err(e) => return Err(e),
         }
     }
+    if let Some(result) = unconverged {
+        return Ok(result);
+    }
     Err(last.unwrap_or_else(|| SimError::Scene("no attempt was made".into())))
+}
+
+/// One attempt of [`simulate`]: build, relax, and perform a T1 transition whenever a junction
+/// line collapses (module docs), at most `max_transitions` times.
+fn simulate_attempt(scene: &SceneSpec, attempt: usize) -> Result<SimulationResult, SimError> {
+    let start = std::time::Instant::now();
+    let seed = attempt_seed(scene.seed, attempt);
+    let mut rng = SplitMix64::new(seed);
+    let centres = place_centres(scene.cells, scene.cell_radius, &mut rng);
+    let mut mesh = cluster_mesh(&centres, scene.cell_radius, scene.triangles)?;
+    let mut tensions = draw_tensions(&mesh, scene.tension_range, scene.medium_tension, &mut rng)?;
+    // New contacts made by transitions draw from their own stream, so the tensions of the
+    // initial interfaces do not depend on whether transitions happen.
+    let mut contact_rng = SplitMix64::new(seed ^ 0xD1B5_4A32_D192_ED03);
+    let geometry = MeshGeometry::new(&mesh);
+    let volumes: Volumes =
+        mesh.topology().cells.iter().zip(geometry.cell_volumes()).map(|(c, &v)| (c.label, v)).collect();
+    let mut options = scene.options.clone();
+    if scene.shell.is_some() {
+        options.shell = scene.shell;
+    }
+    if let Some(r) = options.remesh.as_mut() {
+        if r.target_edge_length.is_none() {
+            r.target_edge_length = Some(target_edge_length(&mesh, scene.triangles));
+        }
+    }
+    let edge = options.remesh.as_ref().and_then(|r| r.target_edge_length).unwrap_or_else(|| target_edge_length(&mesh, scene.triangles));
+    let mut transitions: Vec<TransitionRecord> = Vec::new();
+    let (mut iterations, mut remesh_passes) = (0usize, 0usize);
+    loop {
+        match relax_or_collapse(&mesh, &tensions, &volumes, &options)? {
+            RelaxOutcome::Finished(mut relaxed) => {
+                relaxed.iterations += iterations;
+                relaxed.remesh_passes += remesh_passes;
+                relaxed.seconds = start.elapsed().as_secs_f64();
+                let present: Vec<[Label; 2]> = relaxed.mesh.topology().interfaces.iter().map(|i| i.labels).collect();
+                tensions.retain(|k, _| present.contains(k));
+                let mut truth = Truth::new(&relaxed, &tensions, &volumes, &options);
+                truth.seed = Some(scene.seed);
+                truth.attempt = Some(attempt);
+                truth.transitions = transitions.clone();
+                return Ok(SimulationResult { relaxed, tensions, target_volumes: volumes, attempt, transitions, truth });
+            }
+            RelaxOutcome::LineCollapse(collapse) => {
+                let materials = collapse.mesh.topology().lines[collapse.line].materials.clone();
+                if transitions.len() >= scene.max_transitions {
+                    return Err(SimError::JunctionCollapse { materials, length: collapse.length, limit: collapse.limit });
+                }
+                iterations += collapse.iterations;
+                remesh_passes += collapse.remesh_passes;
+                let (next, mut record) = t1_transition(&collapse.mesh, collapse.line, edge)?;
+                record.iteration = iterations;
+                transitions.push(record);
+                draw_new_tensions(&next, &mut tensions, scene.tension_range, scene.medium_tension, &mut contact_rng)?;
+                mesh = next;
+            }
+        }
+    }
 }
 
 /// Edge length of equilateral triangles tiling the mesh's area with `triangles` triangles:
@@ -246,7 +299,7 @@ pub fn cluster_mesh(centres: &[[f64; 3]], r: f64, triangles: usize) -> Result<Mu
     Ok(smoothed)
 }
 
-/// Kuhn lattice dual surface of the labelling (module docs) at spacing `h`.
+/// Kuhn lattice dual surface of the union-of-balls labelling (module docs) at spacing `h`.
 fn dual_lattice_mesh(centres: &[[f64; 3]], r: f64, h: f64) -> Result<MultiMaterialMesh, SimError> {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
@@ -256,140 +309,9 @@ fn dual_lattice_mesh(centres: &[[f64; 3]], r: f64, h: f64) -> Result<MultiMateri
             hi[d] = hi[d].max(c[d] + r);
         }
     }
-    // Lattice origin offset by an irrational fraction of h: no lattice vertex lies on a bisector
-    // plane or sphere by accident.
-    let origin = [0, 1, 2].map(|d| lo[d] - 2.0 * h - 0.318_309_886 * h * (d as f64 + 1.0) / 3.0);
-    let dims = [0, 1, 2].map(|d| ((hi[d] - origin[d]) / h).ceil() as usize + 3);
-    let total = dims[0] * dims[1] * dims[2];
-    if total > 20_000_000 {
-        return Err(SimError::Scene(format!("lattice of {total} vertices is too large; request fewer triangles")));
-    }
-    let position = |g: usize| {
-        let k = g % dims[2];
-        let j = (g / dims[2]) % dims[1];
-        let i = g / (dims[1] * dims[2]);
-        [origin[0] + i as f64 * h, origin[1] + j as f64 * h, origin[2] + k as f64 * h]
-    };
-    let mut labels: Vec<Label> = (0..total).map(|g| label_at(position(g), centres, r)).collect();
-    // Lattice artefact: two face-adjacent tetrahedra with the same four labels make two
-    // quadruple points with the same materials joined by a tiny triple line through their
-    // common face, around which the fourth cell forms a tunnel. Such a pair is dissolved by
-    // giving one vertex of the common face the fourth label; repeated until none is left.
-    for _ in 0..50 {
-        let (mesh, face_of_vertex) = lattice_surface(&labels, dims, &position)?;
-        let topo = mesh.topology();
-        let point_materials: HashMap<u32, &Vec<Label>> = topo.points.iter().map(|p| (p.vertex, &p.materials)).collect();
-        let mut changed = false;
-        for line in &topo.lines {
-            // A tunnel's line crosses one lattice face: two edges. (Longer lines joining two
-            // points of the same materials are real, e.g. the axis of a triangle of cells.)
-            if !line.is_simple() || line.closed || !line.is_triple() || line.edges.len() > 2 {
-                continue;
-            }
-            let (first, last) = (line.vertices[0], line.vertices[line.vertices.len() - 1]);
-            let (Some(ma), Some(mb)) = (point_materials.get(&first), point_materials.get(&last)) else { continue };
-            if ma != mb || ma.len() != 4 {
-                continue;
-            }
-            let Some(&fourth) = ma.iter().find(|m| !line.materials.contains(m)) else { continue };
-            for v in &line.vertices {
-                if let Some(face) = face_of_vertex.get(v) {
-                    let g = face[0];
-                    if labels[g] != fourth {
-                        labels[g] = fourth;
-                        changed = true;
-                    }
-                    break;
-                }
-            }
-        }
-        if !changed {
-            return Ok(mesh);
-        }
-    }
-    Ok(lattice_surface(&labels, dims, &position)?.0)
-}
-
-/// The dual surface of a labelled Kuhn lattice (module docs), with the lattice face behind
-/// every face-centroid vertex.
-#[allow(clippy::type_complexity)]
-fn lattice_surface(
-    labels: &[Label],
-    dims: [usize; 3],
-    position: &dyn Fn(usize) -> [f64; 3],
-) -> Result<(MultiMaterialMesh, HashMap<u32, [usize; 3]>), SimError> {
-    let index = |i: usize, j: usize, k: usize| (i * dims[1] + j) * dims[2] + k;
-    let mut vertices: Vec<[f64; 3]> = Vec::new();
-    let mut edge_mid: HashMap<(usize, usize), u32> = HashMap::new();
-    let mut face_mid: HashMap<[usize; 3], u32> = HashMap::new();
-    let mut triangles: Vec<[u32; 3]> = Vec::new();
-    let mut materials: Vec<[Label; 2]> = Vec::new();
-    const PERMS: [[usize; 3]; 6] = [[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]];
-    for i in 0..dims[0] - 1 {
-        for j in 0..dims[1] - 1 {
-            for k in 0..dims[2] - 1 {
-                // Skip cubes with a single label (the vast majority).
-                let corners = [0, 1].map(|a| [0, 1].map(|b| [0, 1].map(|c| labels[index(i + a, j + b, k + c)])));
-                let first = corners[0][0][0];
-                if corners.iter().flatten().flatten().all(|&l| l == first) {
-                    continue;
-                }
-                for perm in PERMS {
-                    let mut p = [i, j, k];
-                    let mut g = [0usize; 4];
-                    g[0] = index(p[0], p[1], p[2]);
-                    for (s, &axis) in perm.iter().enumerate() {
-                        p[axis] += 1;
-                        g[s + 1] = index(p[0], p[1], p[2]);
-                    }
-                    let l = g.map(|q| labels[q]);
-                    if l.iter().all(|&q| q == l[0]) {
-                        continue;
-                    }
-                    let xs = g.map(position);
-                    let centre = scale(add(add(xs[0], xs[1]), add(xs[2], xs[3])), 0.25);
-                    vertices.push(centre);
-                    let ct = (vertices.len() - 1) as u32;
-                    for a in 0..4 {
-                        for b in a + 1..4 {
-                            if l[a] == l[b] {
-                                continue;
-                            }
-                            let others: Vec<usize> = (0..4).filter(|&c| c != a && c != b).collect();
-                            let key = (g[a].min(g[b]), g[a].max(g[b]));
-                            let m = *edge_mid.entry(key).or_insert_with(|| {
-                                vertices.push(scale(add(xs[a], xs[b]), 0.5));
-                                (vertices.len() - 1) as u32
-                            });
-                            let mut f = [0u32; 2];
-                            for (s, &c) in others.iter().enumerate() {
-                                let mut key = [g[a], g[b], g[c]];
-                                key.sort_unstable();
-                                f[s] = *face_mid.entry(key).or_insert_with(|| {
-                                    vertices.push(scale(add(add(xs[a], xs[b]), xs[c]), 1.0 / 3.0));
-                                    (vertices.len() - 1) as u32
-                                });
-                            }
-                            let towards = sub(xs[b], xs[a]);
-                            for tri in [[m, f[0], ct], [m, ct, f[1]]] {
-                                let [p0, p1, p2] = tri.map(|v| vertices[v as usize]);
-                                let n = cross(sub(p1, p0), sub(p2, p0));
-                                let t = if dot(n, towards) >= 0.0 { tri } else { [tri[0], tri[2], tri[1]] };
-                                triangles.push(t);
-                                materials.push([l[a], l[b]]);
-                            }
-                        }
-                    }
-                }
-            }
-        }
-    }
-    if triangles.is_empty() {
-        return Err(SimError::Scene("the cluster produced no surface (lattice too coarse)".into()));
-    }
-    let face_of_vertex = face_mid.into_iter().map(|(k, v)| (v, k)).collect();
-    // Every created vertex is used by some triangle, so no renumbering is needed.
-    Ok((MultiMaterialMesh::new(vertices, triangles, materials)?, face_of_vertex))
+    let lattice = Lattice::covering(lo, hi, h)?;
+    let labels = lattice.sample(|p| label_at(p, centres, r));
+    lattice_mesh(&lattice, labels)
 }
 
 /// Draws the tensions of every interface of `mesh` (module docs).
@@ -413,15 +335,47 @@ pub fn draw_tensions(
                 (i.labels, g)
             })
             .collect();
-        let admissible = topo.lines.iter().filter(|l| l.is_triple()).all(|l| {
-            let m = &l.materials;
-            let g = |a: Label, b: Label| tensions.get(&[a.min(b), a.max(b)]).copied().unwrap_or(1.0);
-            let t = [g(m[0], m[1]), g(m[0], m[2]), g(m[1], m[2])];
-            (0..3).all(|i| t[i] < 0.95 * (t[(i + 1) % 3] + t[(i + 2) % 3]))
-        });
-        if admissible {
+        if admissible(mesh, &tensions) {
             return Ok(tensions);
         }
     }
     Err(SimError::Scene("no admissible tensions (triangle inequality at every junction) in 1000 draws".into()))
+}
+
+/// Draws the tension of every interface of `mesh` that `tensions` lacks (contacts made by a
+/// transition) from the same distributions as [`draw_tensions`], repeated (deterministically)
+/// until every triple line of `mesh` satisfies the strict triangle inequality with the 5 %
+/// margin; the tensions already drawn are kept.
+pub fn draw_new_tensions(
+    mesh: &MultiMaterialMesh,
+    tensions: &mut Tensions,
+    cell_range: [f64; 2],
+    medium_range: [f64; 2],
+    rng: &mut SplitMix64,
+) -> Result<(), SimError> {
+    let topo = mesh.topology();
+    let missing: Vec<[Label; 2]> = topo.interfaces.iter().map(|i| i.labels).filter(|k| !tensions.contains_key(k)).collect();
+    if missing.is_empty() {
+        return Ok(());
+    }
+    for _ in 0..1000 {
+        for &k in &missing {
+            let g = if k[0] == 0 { rng.range(medium_range[0], medium_range[1]) } else { rng.log_uniform(cell_range[0], cell_range[1]) };
+            tensions.insert(k, g);
+        }
+        if admissible(mesh, tensions) {
+            return Ok(());
+        }
+    }
+    Err(SimError::Scene(format!("no admissible tensions for the new contacts {missing:?} (triangle inequality at every junction) in 1000 draws")))
+}
+
+/// Every triple line's three tensions satisfy `γ_a < 0.95 (γ_b + γ_c)` (module docs).
+fn admissible(mesh: &MultiMaterialMesh, tensions: &Tensions) -> bool {
+    mesh.topology().lines.iter().filter(|l| l.is_triple()).all(|l| {
+        let m = &l.materials;
+        let g = |a: Label, b: Label| tensions.get(&[a.min(b), a.max(b)]).copied().unwrap_or(1.0);
+        let t = [g(m[0], m[1]), g(m[0], m[2]), g(m[1], m[2])];
+        (0..3).all(|i| t[i] < 0.95 * (t[(i + 1) % 3] + t[(i + 2) % 3]))
+    })
 }

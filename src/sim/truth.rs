@@ -5,6 +5,7 @@
 use super::minimise::{RelaxOptions, Relaxed};
 use super::remesh::min_quality;
 use super::shell::Shell;
+use super::transition::TransitionRecord;
 use super::{Tensions, Volumes};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -52,6 +53,8 @@ pub struct Truth {
     /// Scene seed and the attempt that succeeded (None for a plain relaxation).
     pub seed: Option<u64>,
     pub attempt: Option<usize>,
+    /// T1 transitions performed on the way (empty for a plain relaxation).
+    pub transitions: Vec<TransitionRecord>,
     pub tensions: BTreeMap<String, f64>,
     /// Pressures with the exterior `"0"` at 0.
     pub pressures: BTreeMap<String, f64>,
@@ -77,6 +80,7 @@ impl Truth {
         Truth {
             seed: None,
             attempt: None,
+            transitions: Vec::new(),
             tensions: tensions.iter().filter(|(k, _)| present.contains(k)).map(|(k, g)| (key(*k), *g)).collect(),
             pressures,
             target_volumes: targets.iter().map(|(k, v)| (k.to_string(), *v)).collect(),

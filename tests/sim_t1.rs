@@ -1,0 +1,70 @@
+//! Simulator with topological transitions (issue 7): a random cluster of more than 7 cells, whose
+//! initial packing has a junction line that must vanish, reaches an equilibrium through T1
+//! transitions — converged residuals, volumes at their targets, a valid mesh — and tension
+//! inference on it recovers the drawn tensions (the cross-check of tests/sim_inference.rs).
+
+use mechatlas::geometry::{AngleEstimator, MeshGeometry};
+use mechatlas::inference::adapter;
+use mechatlas::inference::{TensionMethod, TensionOptions, infer_tensions, variational_tensions};
+use mechatlas::sim::*;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+/// Relative errors of inferred tensions against the truth rescaled to mean 1 (SN eq. 18 gauge).
+fn errors(values: &mechatlas::inference::report::LabelledValues, truth: &Tensions) -> Vec<f64> {
+    let mean = truth.values().sum::<f64>() / truth.len() as f64;
+    truth
+        .iter()
+        .map(|([a, b], g)| {
+            let inferred = values.get(&format!("{a}-{b}")).expect("every interface inferred");
+            (inferred - g / mean).abs() / (g / mean)
+        })
+        .collect()
+}
+
+#[test]
+fn eight_cell_cluster_needs_t1_transitions_and_its_tensions_are_recovered() {
+    let spec = SceneSpec { cells: 8, seed: SEED, ..SceneSpec::default() };
+    let r = simulate(&spec).expect("simulates");
+    // The packing's topology was not the equilibrium's: at least one T1 was performed, and each
+    // brought its two cells into contact.
+    assert!(!r.transitions.is_empty(), "a T1 transition was expected");
+    let topo = r.relaxed.mesh.topology();
+    for t in &r.transitions {
+        let [d, e] = t.new_contact;
+        assert!(d != e && !t.removed_line.contains(&d) && !t.removed_line.contains(&e), "{t:?}");
+    }
+    assert!(r.truth.residuals.converged, "residual {:e}", r.relaxed.force_residual);
+    assert!(r.relaxed.force_residual <= 1e-6);
+    for (label, v) in &r.relaxed.volumes {
+        assert!((v - r.target_volumes[label]).abs() / r.target_volumes[label] <= 1e-8, "cell {label}");
+    }
+    assert!(r.relaxed.mesh.validate().is_valid());
+    assert_eq!(topo.cells.len(), 8);
+    // Every interface of the final mesh has its drawn tension, and only those are reported.
+    let present: Vec<[u32; 2]> = topo.interfaces.iter().map(|i| i.labels).collect();
+    assert_eq!(r.tensions.keys().copied().collect::<Vec<_>>(), present);
+    assert_eq!(r.truth.transitions.len(), r.transitions.len());
+
+    let geometry = MeshGeometry::new(&r.relaxed.mesh);
+    let variational = variational_tensions(&adapter::gram_blocks(&geometry)).expect("variational");
+    let ev = errors(&variational.values, &r.tensions);
+    let (junctions, _) = adapter::junction_data(&geometry, AngleEstimator::Extrapolated);
+    let yd = infer_tensions(TensionMethod::YoungDupre, &junctions, &TensionOptions::default()).expect("yd");
+    let ey = errors(&yd.values, &r.tensions);
+    println!(
+        "8 cells seed {SEED}: {} transitions, attempt {}, {:.1} s; variational median {:.2e}; YD median {:.2e} max {:.2e}",
+        r.transitions.len(), r.attempt, r.relaxed.seconds, median(ev.clone()), median(ey.clone()), ey.iter().copied().fold(0.0, f64::max)
+    );
+    assert!(median(ev.clone()) < 0.01, "variational errors {ev:?}");
+    assert!(median(ey.clone()) < YD_MEDIAN, "YD errors {ey:?}");
+}
+
+/// A seed whose first attempt needs T1 transitions (measured with `examples/bench_sim sweep 8`).
+const SEED: u64 = 6;
+/// Young-Dupré with the second-order (extrapolated) angles (measured median 0.36 %).
+const YD_MEDIAN: f64 = 0.01;
