@@ -11,6 +11,16 @@
 //! - `chain N,...`: N cells in a row (no quadruple point, so no T1 transition is needed) with
 //!   tensions drawn as in `simulate`, for every `triangles` value.
 //! Prints one line per run: converged, residual, iterations, remeshing passes, seconds.
+//!
+//! Measured (2 cores shared with other jobs, so times are upper bounds; `sweep 2,...,8` ran
+//! concurrently with `sweep 10,9,11`), default scenes (5000 triangles), seeds 0–9, T1
+//! transitions on, 10 attempts each: converged / mean time per cluster —
+//! 2 cells 10/10 2.8 s; 3: 10/10 2.8 s; 4: 10/10 3.6 s (1 seed needed a T1); 5: 10/10 9.3 s;
+//! 6: 10/10 14.7 s (6 seeds needed T1s; before them, seed 0 failed all 10 attempts);
+//! 7: 8/10 25.6 s; 8: 3/10, 23 s; 9: 2/10, 13 s; 10: 0/10, 7.5 s; 11: 0/10, 5.5 s
+//! (failures are transitions whose folded neighbourhood could not be untangled, see
+//! `mechatlas::sim::scene`). The 10-cell 20 k-triangle target cannot be timed until 10-cell
+//! clusters converge.
 
 use mechatlas::mesh::builders::Doublet;
 use mechatlas::sim::*;

@@ -31,6 +31,14 @@
 //! times; the truth file records the attempt and the transitions. The reported iterations and
 //! time cover the whole attempt. Tensions of interfaces absent from the final mesh are dropped
 //! from [`SimulationResult::tensions`] and the truth.
+//!
+//! **Known limitation.** The transition is a local surgery that needs a clean neighbourhood; at
+//! the moment a line collapses the triangles next to it are often folded (the descent squeezed
+//! them), and a transition whose neighbourhood cannot be untangled fails that attempt. Measured
+//! (`examples/bench_sim.rs sweep`, default scenes, seeds 0–9, 10 attempts each): 2–5 cells
+//! 10/10 converge, 6 cells 10/10, 7 cells 8/10, 8 cells 3/10; 9 cells 2/10, 10 and 11 cells
+//! 0/10 — short of the 9/10 the study of issue 9 needs for 8–11 cells (see the report of
+//! issue 7).
 
 use super::minimise::{RelaxOptions, RelaxOutcome, Relaxed, relax_or_collapse};
 use super::transition::{TransitionRecord, t1_transition};
