@@ -6,7 +6,8 @@ Usage (the comparisons venv: numpy + matplotlib, installed by `scripts/setup.sh 
         [--plots comparisons/study/plots] [--extreme EXTREME.md] [--command "..."]
 
 Reads `SET_DIR/set.json`, `SET_DIR/cases.jsonl` (from `mechatlas study sweep`), optionally
-`SET_DIR/pyvista.json` (from `validate_meshes.py`) and the extreme-case suite's Markdown, and
+`SET_DIR/pyvista.json` (from `validate_meshes.py`), `SET_DIR/PROVENANCE.md` (how and when the
+cached set and cases were made, if written by hand) and the extreme-case suite's Markdown, and
 writes the Markdown report with its plots (PNG). Every number in the report comes from those
 files; nothing is typed in except the SN's published values, quoted as such.
 
@@ -36,6 +37,8 @@ SN_UNWEIGHTED = {"yd": 10.8, "pyd": 11.7, "lami": 12.7, "ilami": 11.9, "loglami"
 SN_PRESSURE = {"laplace-area": 12.5, "laplace": 12.6, "variational": 12.0}
 PRESSURES = [("laplace-area", "Laplace, area-weighted"), ("laplace", "Laplace"), ("variational", "variational Laplace")]
 PEER = "dw3d-0.7.0"
+# (mesher, setting, input) → cases of the timing sweep (a subset run alone), when given.
+TIMING: dict = {}
 
 
 def load(set_dir: Path):
@@ -102,6 +105,11 @@ def inference_seconds(c, method, weighted, estimator):
     return s.get(f"geometry:junctions/{estimator}", 0.0) + c["tensions"].get(key, {}).get("seconds", 0.0)
 
 
+def timed(key, cs):
+    """The cases whose times to use for a group: the timing sweep's, if it has the group."""
+    return TIMING.get(key) or cs
+
+
 def groups(cases):
     """(mesher, setting, input) → cases."""
     g = defaultdict(list)
@@ -125,7 +133,7 @@ def plot_error_vs_time(by, inp, estimator, path: Path, title: str):
                 continue
             cs = by[key]
             err, n, _ = pooled(cs, "tensions", lambda c: tension_key(c, method, True, estimator))
-            t = median_of(cs, lambda c: (mesh_seconds(c) or 0.0) + inference_seconds(c, method, True, estimator))
+            t = median_of(timed(key, cs), lambda c: (mesh_seconds(c) or 0.0) + inference_seconds(c, method, True, estimator))
             if err is None or t is None:
                 continue
             marker = {"dw": "o", "cgal": "s", "dw3d+foambryo": "^"}[mesher]
@@ -186,8 +194,13 @@ def main():
     ap.add_argument("--plots", type=Path)
     ap.add_argument("--extreme", type=Path)
     ap.add_argument("--command", default="bash comparisons/study/run.sh")
+    ap.add_argument("--timing", type=Path, help="a sweep of a subset run alone, whose times replace the main sweep's")
     args = ap.parse_args()
     set_record, cases = load(args.set_dir)
+    global TIMING
+    if args.timing and (args.timing / "cases.jsonl").exists():
+        _, timing_cases = load(args.timing)
+        TIMING = groups([c for c in timing_cases if c["kind"] == "simulated"])
     plots = args.plots or args.out.parent / "study" / "plots"
     plots.mkdir(parents=True, exist_ok=True)
     rel = lambda p: os.path.relpath(p, args.out.parent)  # noqa: E731
@@ -219,6 +232,10 @@ def main():
       + (f"; short: {set_record['short']}" if set_record["short"] else "") + ". "
       f"Reference scenes at boxes {spec['reference_boxes']}: {', '.join(spec.get('reference_sources', []))}.")
     w("")
+    prov = args.set_dir / "PROVENANCE.md"
+    if prov.exists():
+        w("**Provenance.** " + prov.read_text().strip())
+        w("")
     w("**Errors.** Inferred tensions are relative; each case's tensions are brought to the truth's mean over the "
       "interfaces both have (gauge factor s = Σγ/Σγ̂) and the error of an interface is |sγ̂ − γ|/γ. Pressures "
       "(exterior 0) are computed from the length-weighted Young–Dupré tensions of the same mesh and scaled by the "
@@ -237,19 +254,24 @@ def main():
                 continue
             for est in ["first-ring", "extrapolated"]:
                 e, n, _ = pooled(cs, "tensions", lambda c: tension_key(c, "yd", True, est))
-                t = median_of(cs, mesh_seconds)
+                t = median_of(timed((mesher, setting, i), cs), mesh_seconds)
                 if e is not None and (out is None or e < out[0]):
                     out = (e, t, setting, est)
         return out
 
     w("## Headline")
     w("")
+    if TIMING:
+        w("Times (here, in the per-setting table and on the time axes) are medians of a **timing sweep**: one cluster per "
+          "cell count, every setting and the peers run one after the other on the otherwise quiet machine, so that all "
+          "are measured under the same conditions. Errors are from the whole set.")
+        w("")
     w("| input | ours: best YD error | setting | median mesh time | dw3d + foambryo YD error | dw3d median mesh time | time ratio |")
     w("|---|---|---|---|---|---|---|")
     for inp, peer in [("segmented", peer_seg), ("exact", peer_exact)]:
         b = best(inp)
         pe, _, _ = pooled(peer, "tensions", lambda c: tension_key(c, "yd", True, "")) if peer else (None, 0, 0)
-        pt = median_of(peer, mesh_seconds) if peer else None
+        pt = median_of(timed(("dw3d+foambryo", PEER, inp), peer), mesh_seconds) if peer else None
         if b:
             ratio = (pt / b[1]) if (pt and b[1]) else None
             w(f"| {inp} | {fmt(b[0])} % | {b[2]}, {b[3]} angles | {fmt(b[1], 3)} s | {fmt(pe)} % | {fmt(pt, 2)} s | {fmt(ratio)}× |")
@@ -317,7 +339,7 @@ def main():
         pv = pooled(cs, "pressures", lambda c: pressure_key(c, "variational", "first-ring"))[0]
         q = lambda f: median_of(ok, lambda c: f(c["quality"]) if c.get("quality") else None)  # noqa: E731
         w(f"| {inp} | {setting}{' (dw3d + foambryo)' if peer else ''} | {len(ok)}/{len(cs)} | {fmt(yd1)} | {fmt(yd2)} | {fmt(var)} | {fmt(pv)} | "
-          f"{fmt(median_of(ok, mesh_seconds), 3)} | {fmt(median_of(ok, lambda c: c['mesh']['triangles']), 0)} | "
+          f"{fmt(median_of(timed(key, ok), mesh_seconds), 3)} | {fmt(median_of(ok, lambda c: c['mesh']['triangles']), 0)} | "
           f"{fmt(q(lambda x: x['min_angle_deg']))} | {fmt(q(lambda x: x['junction_position_mean']), 2)} | "
           f"{fmt(q(lambda x: x['contact_angle_error_deg'].get('first-ring')), 2)} | {fmt(q(lambda x: x['hausdorff']), 2)} |")
     w("")
@@ -365,7 +387,9 @@ def main():
           f"files alone agree with ours to rtol {r['rtol']:g} in all but {r['failed']}.")
         w("")
     if args.extreme and args.extreme.exists():
-        w(args.extreme.read_text())
+        # One heading level down, so the suite's cases nest under its section.
+        text = args.extreme.read_text()
+        w("\n".join("#" + l if l.startswith("#") else l for l in text.splitlines()))
     failures = [c for c in cases if c.get("failure")]
     if failures:
         w("## Mesher failures")

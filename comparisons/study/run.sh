@@ -24,8 +24,30 @@ if [ "${STUDY_SKIP_PEERS:-0}" != 1 ]; then
   comparisons/.venv-peers/bin/python comparisons/study/run_peers.py "$SET" || echo "run.sh: some peer runs failed (see $SET/peers/*/*.log); the sweep scores the others" >&2
 fi
 "$BIN" study sweep "$SET" ${STUDY_SWEEP_ARGS:-}
+# The timing sweep: one cluster per cell count, every setting and the peers one after the other,
+# so that all times are taken under the same conditions (the main sweep may run in pieces).
+TIMING=$SET/timing
+mkdir -p "$TIMING"
+ln -sfn ../truth "$TIMING/truth"
+ln -sfn ../scenes "$TIMING/scenes"
+python3 - "$SET" "$TIMING" <<'PY'
+import json, sys
+set_dir, timing = sys.argv[1], sys.argv[2]
+record = json.load(open(f"{set_dir}/set.json"))
+first = {}
+for name in record["scenes"]:
+    if name.startswith("cluster-"):
+        first.setdefault(name.split("-")[1], name)
+record["scenes"] = sorted(first.values())
+json.dump(record, open(f"{timing}/set.json", "w"), indent=1)
+PY
+"$BIN" study sweep "$TIMING" --no-export ${STUDY_SWEEP_ARGS:-}
+if [ "${STUDY_SKIP_PEERS:-0}" != 1 ]; then
+  comparisons/.venv-peers/bin/python comparisons/study/run_peers.py "$TIMING" || true
+  "$BIN" study sweep "$TIMING" --no-export ${STUDY_SWEEP_ARGS:-}   # scores the peers' timing runs
+fi
 "$BIN" study extreme --out "$SET/extreme"
 comparisons/.venv/bin/python comparisons/study/validate_meshes.py "$SET"
 comparisons/.venv/bin/python comparisons/study/report.py "$SET" --out comparisons/RESULTS.md \
-  --plots comparisons/study/plots --extreme "$SET/extreme/extreme.md" --command "bash comparisons/study/run.sh"
+  --plots comparisons/study/plots --timing "$TIMING" --extreme "$SET/extreme/extreme.md" --command "bash comparisons/study/run.sh"
 echo "run.sh: done in $(( $(date +%s) - start )) s after the build → comparisons/RESULTS.md"
