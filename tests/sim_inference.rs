@@ -7,23 +7,9 @@ use mechatlas::inference::adapter;
 use mechatlas::inference::{TensionMethod, TensionOptions, infer_tensions, variational_tensions};
 use mechatlas::sim::*;
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
-}
-
-/// Relative errors of inferred tensions against the truth rescaled to mean 1.
-fn errors(values: &mechatlas::inference::report::LabelledValues, truth: &Tensions) -> Vec<f64> {
-    let mean = truth.values().sum::<f64>() / truth.len() as f64;
-    truth
-        .iter()
-        .map(|([a, b], g)| {
-            let inferred = values.get(&format!("{a}-{b}")).expect("every interface inferred");
-            (inferred - g / mean).abs() / (g / mean)
-        })
-        .collect()
-}
+#[path = "common/tension_check.rs"]
+mod tension_check;
+use tension_check::{errors, median};
 
 #[test]
 fn inference_recovers_simulated_tensions() {

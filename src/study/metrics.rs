@@ -286,25 +286,15 @@ fn triangle_boxes(mesh: &MultiMaterialMesh) -> Vec<([f64; 3], [f64; 3])> {
         .collect()
 }
 
-fn mean_edge_length(mesh: &MultiMaterialMesh) -> f64 {
-    let v = mesh.vertices();
-    let (mut s, mut n) = (0.0, 0usize);
-    for t in mesh.triangles() {
-        for c in 0..3 {
-            s += norm(sub(v[t[(c + 1) % 3] as usize], v[t[c] as usize]));
-            n += 1;
-        }
-    }
-    if n == 0 { 1.0 } else { s / n as f64 }
-}
-
 /// One-sided distances from every vertex of `from` to the surface of `to`.
 pub fn vertex_to_surface_distances(from: &MultiMaterialMesh, to: &MultiMaterialMesh) -> Vec<f64> {
     use rayon::prelude::*;
     if to.num_triangles() == 0 {
         return vec![f64::INFINITY; from.vertices().len()];
     }
-    let grid = PrimitiveGrid::new(&triangle_boxes(to), 2.0 * mean_edge_length(to));
+    // Cells of two mean edge lengths; a degenerate (zero-length) mesh falls back to unit cells.
+    let edge = crate::sim::minimise::mean_edge_length(to, to.vertices());
+    let grid = PrimitiveGrid::new(&triangle_boxes(to), if edge > 0.0 { 2.0 * edge } else { 1.0 });
     let tv = to.vertices();
     let tt = to.triangles();
     from.vertices()

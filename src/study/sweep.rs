@@ -195,6 +195,18 @@ pub struct MethodOutcome {
     pub seconds: f64,
 }
 
+impl MethodOutcome {
+    /// A method that returned values: their errors, and the solve's diagnostics when known.
+    fn solved(errors: ValueErrors, warnings: Vec<String>, seconds: f64) -> Self {
+        Self { errors: Some(errors), failure: None, condition_number: None, rank: None, residual: None, warnings, seconds }
+    }
+
+    /// A method that refused or failed.
+    fn failed(failure: String, warnings: Vec<String>, seconds: f64) -> Self {
+        Self { errors: None, failure: Some(failure), condition_number: None, rank: None, residual: None, warnings, seconds }
+    }
+}
+
 /// One case of the sweep.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CaseRecord {
@@ -220,6 +232,29 @@ pub struct CaseRecord {
     pub pressures: BTreeMap<String, MethodOutcome>,
     pub mesh_file: Option<String>,
     pub warnings: Vec<String>,
+}
+
+impl CaseRecord {
+    /// A case of `scene` and `input` meshed by `mesher` with `setting`, before anything ran.
+    fn new(scene: &SceneRecord, input: &str, mesher: &str, setting: String) -> Self {
+        Self {
+            scene: scene.name.clone(),
+            kind: scene.kind,
+            cells: scene.cells,
+            box_voxels: scene.box_voxels,
+            input: input.into(),
+            mesher: mesher.into(),
+            setting,
+            failure: None,
+            seconds: BTreeMap::new(),
+            mesh: None,
+            quality: None,
+            tensions: BTreeMap::new(),
+            pressures: BTreeMap::new(),
+            mesh_file: None,
+            warnings: Vec::new(),
+        }
+    }
 }
 
 /// Name of an angle estimator in keys.
@@ -316,23 +351,7 @@ fn run_case(
     truth: &SceneTruth,
     spec: &SweepSpec,
 ) -> Result<CaseRecord, StudyError> {
-    let mut record = CaseRecord {
-        scene: scene.name.clone(),
-        kind: scene.kind,
-        cells: scene.cells,
-        box_voxels: scene.box_voxels,
-        input: input.into(),
-        mesher: setting.mesher_name().into(),
-        setting: setting.label(),
-        failure: None,
-        seconds: BTreeMap::new(),
-        mesh: None,
-        quality: None,
-        tensions: BTreeMap::new(),
-        pressures: BTreeMap::new(),
-        mesh_file: None,
-        warnings: Vec::new(),
-    };
+    let mut record = CaseRecord::new(scene, input, setting.mesher_name(), setting.label());
     let t = Instant::now();
     let meshed = match mesh_image(image, mesher) {
         Ok(m) => m,
@@ -447,7 +466,7 @@ fn tension_outcome(result: Result<TensionResult, crate::inference::InferenceErro
             (o, Some(r))
         }
         Err(e) => (
-            MethodOutcome { errors: None, failure: Some(e.to_string()), condition_number: None, rank: None, residual: None, warnings: Vec::new(), seconds },
+            MethodOutcome::failed(e.to_string(), Vec::new(), seconds),
             None,
         ),
     }
@@ -464,7 +483,7 @@ fn pressure_outcome(result: Result<PressureResult, crate::inference::InferenceEr
             warnings: r.warnings.clone(),
             seconds,
         },
-        Err(e) => MethodOutcome { errors: None, failure: Some(e.to_string()), condition_number: None, rank: None, residual: None, warnings: Vec::new(), seconds },
+        Err(e) => MethodOutcome::failed(e.to_string(), Vec::new(), seconds),
     }
 }
 
@@ -474,9 +493,8 @@ fn infer_all(record: &mut CaseRecord, geometry: &MeshGeometry<'_>, truth: &Scene
     let gram = gram_blocks(geometry);
     record.seconds.insert("geometry:gram".into(), t.elapsed().as_secs_f64());
     let t = Instant::now();
-    let (outcome, variational) = tension_outcome(variational_tensions(&gram), truth, 0.0);
+    let (outcome, _) = tension_outcome(variational_tensions(&gram), truth, 0.0);
     record.tensions.insert("variational".into(), MethodOutcome { seconds: t.elapsed().as_secs_f64(), ..outcome });
-    drop(variational);
     let t = Instant::now();
     let (curvature_input, curvature_unweighted) = {
         let (weighted, _) = laplace_input(geometry, "truth", true);
@@ -601,23 +619,7 @@ fn peer_case(
     }
     let dw3d: Dw3dJson = read_json(&dj)?;
     let foambryo: FoambryoJson = read_json(&fb)?;
-    let mut record = CaseRecord {
-        scene: scene.name.clone(),
-        kind: scene.kind,
-        cells: scene.cells,
-        box_voxels: scene.box_voxels,
-        input: input.into(),
-        mesher: "dw3d+foambryo".into(),
-        setting: "dw3d-0.7.0".into(),
-        failure: None,
-        seconds: BTreeMap::new(),
-        mesh: None,
-        quality: None,
-        tensions: BTreeMap::new(),
-        pressures: BTreeMap::new(),
-        mesh_file: None,
-        warnings: Vec::new(),
-    };
+    let mut record = CaseRecord::new(scene, input, "dw3d+foambryo", "dw3d-0.7.0".into());
     if let Some(w) = dw3d.timings_s.mesh_total {
         record.seconds.insert("mesh".into(), w);
     }
@@ -660,17 +662,9 @@ fn peer_case(
                 if ours == "yd" {
                     yd_scale = Some(errors.scale);
                 }
-                MethodOutcome { errors: Some(errors), failure: None, condition_number: None, rank: None, residual: None, warnings: m.warnings.clone(), seconds: m.seconds }
+                MethodOutcome::solved(errors, m.warnings.clone(), m.seconds)
             }
-            None => MethodOutcome {
-                errors: None,
-                failure: Some(m.error.clone().unwrap_or_else(|| "no tensions".into())),
-                condition_number: None,
-                rank: None,
-                residual: None,
-                warnings: m.warnings.clone(),
-                seconds: m.seconds,
-            },
+            None => MethodOutcome::failed(m.error.clone().unwrap_or_else(|| "no tensions".into()), m.warnings.clone(), m.seconds),
         };
         let key = if ours == "variational" { ours.to_string() } else { format!("{ours}/weighted/foambryo") };
         tensions.insert(key, outcome);
@@ -683,25 +677,9 @@ fn peer_case(
                 // foambryo's pressures are per voxel length; the truth's per truth length.
                 let pairs: Vec<(Label, f64)> =
                     map.iter().filter_map(|(k, v)| Some((k.parse().ok()?, (*v)? / h))).collect();
-                MethodOutcome {
-                    errors: Some(pressure_errors(&pairs, truth, scale)),
-                    failure: None,
-                    condition_number: None,
-                    rank: None,
-                    residual: None,
-                    warnings: p.warnings.clone(),
-                    seconds: p.seconds,
-                }
+                MethodOutcome::solved(pressure_errors(&pairs, truth, scale), p.warnings.clone(), p.seconds)
             }
-            _ => MethodOutcome {
-                errors: None,
-                failure: Some(p.error.clone().unwrap_or_else(|| "no pressures".into())),
-                condition_number: None,
-                rank: None,
-                residual: None,
-                warnings: p.warnings.clone(),
-                seconds: p.seconds,
-            },
+            _ => MethodOutcome::failed(p.error.clone().unwrap_or_else(|| "no pressures".into()), p.warnings.clone(), p.seconds),
         };
         pressures.insert(format!("{ours}/foambryo"), outcome);
     }
