@@ -14,7 +14,22 @@ use tension_check::{errors, median};
 
 #[test]
 fn eight_cell_cluster_needs_t1_transitions_and_its_tensions_are_recovered() {
-    let spec = SceneSpec { cells: 8, seed: SEED, ..SceneSpec::default() };
+    check_cluster(8, SEED, YD_MEDIAN);
+}
+
+/// Ten cells (issue 7's "2–11 and beyond"): the seed's packing needs transitions, some of them
+/// performed by resampling (`sim::resample`) where the local surgery does not apply.
+#[test]
+fn ten_cell_cluster_reaches_equilibrium_through_transitions() {
+    // 500 triangles per cell (the 8-cell scene has 625): the discrete junction angles are
+    // coarser, so Young–Dupré's bound is looser (measured median 1.1 %); the variational
+    // inference, exact on the discrete equilibrium, keeps its bound.
+    let r = check_cluster(10, SEED_10, 0.02);
+    assert!(r.transitions.iter().any(|t| t.resampled), "this seed was chosen for a resampled transition");
+}
+
+fn check_cluster(cells: usize, seed: u64, yd_median: f64) -> SimulationResult {
+    let spec = SceneSpec { cells, seed, ..SceneSpec::default() };
     let r = simulate(&spec).expect("simulates");
     // The packing's topology was not the equilibrium's: at least one T1 was performed, and each
     // brought its two cells into contact.
@@ -22,7 +37,8 @@ fn eight_cell_cluster_needs_t1_transitions_and_its_tensions_are_recovered() {
     let topo = r.relaxed.mesh.topology();
     for t in &r.transitions {
         let [d, e] = t.new_contact;
-        assert!(d != e && !t.removed_line.contains(&d) && !t.removed_line.contains(&e), "{t:?}");
+        // A resampled transition may give the line's place to the one fourth cell of both ends.
+        assert!((d != e || t.resampled) && !t.removed_line.contains(&d) && !t.removed_line.contains(&e), "{t:?}");
     }
     assert!(r.truth.residuals.converged, "residual {:e}", r.relaxed.force_residual);
     assert!(r.relaxed.force_residual <= 1e-6);
@@ -30,7 +46,7 @@ fn eight_cell_cluster_needs_t1_transitions_and_its_tensions_are_recovered() {
         assert!((v - r.target_volumes[label]).abs() / r.target_volumes[label] <= 1e-8, "cell {label}");
     }
     assert!(r.relaxed.mesh.validate().is_valid());
-    assert_eq!(topo.cells.len(), 8);
+    assert_eq!(topo.cells.len(), cells);
     // Every interface of the final mesh has its drawn tension, and only those are reported.
     let present: Vec<[u32; 2]> = topo.interfaces.iter().map(|i| i.labels).collect();
     assert_eq!(r.tensions.keys().copied().collect::<Vec<_>>(), present);
@@ -43,14 +59,17 @@ fn eight_cell_cluster_needs_t1_transitions_and_its_tensions_are_recovered() {
     let yd = infer_tensions(TensionMethod::YoungDupre, &junctions, &TensionOptions::default()).expect("yd");
     let ey = errors(&yd.values, &r.tensions);
     println!(
-        "8 cells seed {SEED}: {} transitions, attempt {}, {:.1} s; variational median {:.2e}; YD median {:.2e} max {:.2e}",
-        r.transitions.len(), r.attempt, r.relaxed.seconds, median(ev.clone()), median(ey.clone()), ey.iter().copied().fold(0.0, f64::max)
+        "{cells} cells seed {seed}: {} transitions ({} resampled), attempt {}, {:.1} s; variational median {:.2e}; YD median {:.2e} max {:.2e}",
+        r.transitions.len(), r.transitions.iter().filter(|t| t.resampled).count(), r.attempt, r.relaxed.seconds, median(ev.clone()), median(ey.clone()), ey.iter().copied().fold(0.0, f64::max)
     );
     assert!(median(ev.clone()) < 0.01, "variational errors {ev:?}");
-    assert!(median(ey.clone()) < YD_MEDIAN, "YD errors {ey:?}");
+    assert!(median(ey.clone()) < yd_median, "YD errors {ey:?}");
+    r
 }
 
 /// A seed whose first attempt needs T1 transitions (measured with `examples/bench_sim sweep 8`).
 const SEED: u64 = 6;
+/// A 10-cell seed converging on its first attempt (`examples/bench_sim sweep 10`: 3 transitions).
+const SEED_10: u64 = 2;
 /// Young-Dupré with the second-order (extrapolated) angles (measured median 0.36 %).
 const YD_MEDIAN: f64 = 0.01;

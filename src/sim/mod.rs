@@ -18,6 +18,7 @@
 pub mod lattice;
 pub mod minimise;
 pub mod remesh;
+pub mod resample;
 pub mod rng;
 pub mod scene;
 pub mod shell;

@@ -27,20 +27,23 @@
 //! tensions do not depend on it), and the relaxation continues on the new topology with the same
 //! tensions and target volumes — up to `max_transitions` times. An attempt whose transition
 //! cannot be performed (a non-generic neighbourhood) or that needs more transitions is retried
-//! with the next attempt's seed (`seed`, attempt k: `SplitMix64(seed ⊕ k·φ)`), up to `attempts`
-//! times; the truth file records the attempt and the transitions. The reported iterations and
+//! with the next attempt's seed (attempt k > 0 seeds its stream with `mix64(seed ⊕ mix64(k))`),
+//! up to `attempts` times; the truth file records the attempt and the transitions. The reported iterations and
 //! time cover the whole attempt. Tensions of interfaces absent from the final mesh are dropped
 //! from [`SimulationResult::tensions`] and the truth.
 //!
-//! **Known limitation.** The transition is a local surgery that needs a clean neighbourhood; at
-//! the moment a line collapses the triangles next to it are often folded (the descent squeezed
-//! them), and a transition whose neighbourhood cannot be untangled fails that attempt. Measured
-//! (`examples/bench_sim.rs sweep`, default scenes, seeds 0–9, 10 attempts each): 2–5 cells
-//! 10/10 converge, 6 cells 10/10, 7 cells 8/10, 8 cells 3/10; 9 cells 2/10, 10 and 11 cells
-//! 0/10 — short of the 9/10 the study of issue 9 needs for 8–11 cells (see the report of
-//! issue 7).
+//! **When the surgery does not apply.** The T1 surgery needs a clean, generic neighbourhood; at
+//! the moment a line collapses the triangles next to it are often folded, or both ends of the
+//! line have the same fourth cell (a small face losing its sides one after another). Then the
+//! transition is performed by resampling ([`super::resample`]): the labelling is sampled on a
+//! lattice of half the initial spacing, the cells of the line give the ball around it to the
+//! fourth cells, and the mesh is rebuilt. Measured (`examples/bench_sim.rs sweep`, default
+//! scenes, 5000 triangles, seeds 0–9, 10 attempts each): 8, 9 and 10 cells converge for 10 of
+//! 10 seeds (before the resampling: 3, 2 and 0 of 10; the issue-7 report has the 11-cell figure
+//! and the times).
 
 use super::minimise::{RelaxOptions, RelaxOutcome, Relaxed, relax_or_collapse};
+use super::resample::resampled_transition;
 use super::transition::{TransitionRecord, t1_transition};
 use super::remesh::smooth_laplacian;
 use super::rng::SplitMix64;
@@ -153,9 +156,20 @@ impl SceneSpec {
     }
 }
 
-/// Seed of attempt `k`.
+/// Lattice spacing of a resampling transition ([`super::resample`]), relative to the initial
+/// cluster's: finer than the initial lattice, so the rebuild keeps small cells and thin
+/// contacts (measured on 10-cell clusters: at the initial spacing a rebuild lost a whole cell in
+/// 8 of 10 attempts; at half of it none did, and 2 of 2 clusters converged). The remesher
+/// brings the finer mesh back to the target edge length within a few passes.
+const RESAMPLING_SPACING: f64 = 0.5;
+
+/// Seed of attempt `k`: `seed` itself for the first attempt, else `mix64(seed ⊕ mix64(k))`.
+///
+/// (Not `seed ⊕ k·γ`: SplitMix64's state advances by γ, so for even `k` that seed starts the
+/// first attempt's stream shifted by a few draws, and the "new" attempt rebuilt nearly the same
+/// cluster — measured: attempts 0, 2, 4, 6, 8 of a 10-cell scene failed on the same line.)
 fn attempt_seed(seed: u64, k: usize) -> u64 {
-    seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+    if k == 0 { seed } else { crate::rng::mix64(seed ^ crate::rng::mix64(k as u64)) }
 }
 
 /// Builds the scene, relaxes it and returns the equilibrium with its truth (module docs).
@@ -188,7 +202,7 @@ fn simulate_attempt(scene: &SceneSpec, attempt: usize) -> Result<SimulationResul
     let seed = attempt_seed(scene.seed, attempt);
     let mut rng = SplitMix64::new(seed);
     let centres = place_centres(scene.cells, scene.cell_radius, &mut rng);
-    let mut mesh = cluster_mesh(&centres, scene.cell_radius, scene.triangles)?;
+    let (mut mesh, spacing) = cluster_mesh_and_spacing(&centres, scene.cell_radius, scene.triangles)?;
     let mut tensions = draw_tensions(&mesh, scene.tension_range, scene.medium_tension, &mut rng)?;
     // New contacts made by transitions draw from their own stream, so the tensions of the
     // initial interfaces do not depend on whether transitions happen.
@@ -229,7 +243,13 @@ fn simulate_attempt(scene: &SceneSpec, attempt: usize) -> Result<SimulationResul
                 }
                 iterations += collapse.iterations;
                 remesh_passes += collapse.remesh_passes;
-                let (next, mut record) = t1_transition(&collapse.mesh, collapse.line, edge)?;
+                // The local surgery first (it keeps the relaxed shape); resampling when its
+                // neighbourhood is not the generic one.
+                let (next, mut record) = match t1_transition(&collapse.mesh, collapse.line, edge) {
+                    Ok(done) => done,
+                    Err(SimError::Transition(_)) => resampled_transition(&collapse.mesh, collapse.line, RESAMPLING_SPACING * spacing)?,
+                    Err(e) => return Err(e),
+                };
                 record.iteration = iterations;
                 transitions.push(record);
                 draw_new_tensions(&next, &mut tensions, scene.tension_range, scene.medium_tension, &mut contact_rng)?;
@@ -297,6 +317,11 @@ fn label_at(p: [f64; 3], centres: &[[f64; 3]], r: f64) -> Label {
 /// The multimaterial mesh of the union-of-balls cluster, with about `triangles` triangles after
 /// [`smooth_laplacian`] (module docs). The lattice spacing is calibrated by one trial build.
 pub fn cluster_mesh(centres: &[[f64; 3]], r: f64, triangles: usize) -> Result<MultiMaterialMesh, SimError> {
+    Ok(cluster_mesh_and_spacing(centres, r, triangles)?.0)
+}
+
+/// [`cluster_mesh`] and the lattice spacing it used.
+fn cluster_mesh_and_spacing(centres: &[[f64; 3]], r: f64, triangles: usize) -> Result<(MultiMaterialMesh, f64), SimError> {
     // Area estimate for the first spacing; the trial build corrects it.
     let area_guess = 4.0 * std::f64::consts::PI * r * r * centres.len() as f64;
     let mut h = (area_guess / triangles as f64).sqrt() * 2.0;
@@ -304,7 +329,7 @@ pub fn cluster_mesh(centres: &[[f64; 3]], r: f64, triangles: usize) -> Result<Mu
     h *= (trial.num_triangles() as f64 / triangles as f64).sqrt();
     let mesh = dual_lattice_mesh(centres, r, h)?;
     let smoothed = smooth_laplacian(&mesh, 10, 0.5)?;
-    Ok(smoothed)
+    Ok((smoothed, h))
 }
 
 /// Kuhn lattice dual surface of the union-of-balls labelling (module docs) at spacing `h`.

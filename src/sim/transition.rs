@@ -29,7 +29,8 @@
 //!
 //! The result must pass [`MultiMaterialMesh::validate`] with no more warnings than before and
 //! show the three new quadruple points, or the transition fails with [`SimError::Transition`]
-//! (a neighbourhood that is not the generic one above, e.g. `d = e`). The relaxation then
+//! (a neighbourhood that is not the generic one above, e.g. `d = e`); [`super::scene`] then
+//! falls back on the transition by resampling of [`super::resample`]. The relaxation then
 //! continues from it towards the *same* target volumes (the next descent restores them first)
 //! with the *same* tensions, so the final state is an honest equilibrium of `E = Σ γ 𝒜` at fixed
 //! volumes (SN eq. 12–14), of another topology than the initial packing's. The new contact's
@@ -47,12 +48,17 @@ use std::collections::BTreeMap;
 pub struct TransitionRecord {
     /// Materials of the removed junction line (ascending).
     pub removed_line: Vec<Label>,
-    /// The two materials brought into contact (`d`, `e` of the module docs), ascending.
+    /// The two materials brought into contact (`d`, `e` of the module docs), ascending; both
+    /// the same cell when a resampling gave the line's neighbourhood to the one fourth cell
+    /// of both its ends.
     pub new_contact: [Label; 2],
     /// Length of the line when it was removed.
     pub line_length: f64,
     /// Descent iterations of the attempt before the transition.
     pub iteration: usize,
+    /// Whether it was performed by resampling the labelling on a lattice
+    /// ([`super::resample`]) rather than by the local surgery of this module.
+    pub resampled: bool,
 }
 
 fn fail(line: &[Label], why: impl std::fmt::Display) -> SimError {
@@ -500,6 +506,6 @@ fn t1_surgery(
             return Err(fail(&lm, format!("the result lacks the quadruple point {want:?}")));
         }
     }
-    let record = TransitionRecord { removed_line: lm, new_contact: pair(d, e), line_length: length, iteration: 0 };
+    let record = TransitionRecord { removed_line: lm, new_contact: pair(d, e), line_length: length, iteration: 0, resampled: false };
     Ok((out, record))
 }
