@@ -12,15 +12,16 @@
 //!   tensions drawn as in `simulate`, for every `triangles` value.
 //! Prints one line per run: converged, residual, iterations, remeshing passes, seconds.
 //!
-//! Measured (2 cores shared with other jobs, so times are upper bounds; `sweep 2,...,8` ran
-//! concurrently with `sweep 10,9,11`), default scenes (5000 triangles), seeds 0–9, T1
-//! transitions on, 10 attempts each: converged / mean time per cluster —
-//! 2 cells 10/10 2.8 s; 3: 10/10 2.8 s; 4: 10/10 3.6 s (1 seed needed a T1); 5: 10/10 9.3 s;
-//! 6: 10/10 14.7 s (6 seeds needed T1s; before them, seed 0 failed all 10 attempts);
-//! 7: 8/10 25.6 s; 8: 3/10, 23 s; 9: 2/10, 13 s; 10: 0/10, 7.5 s; 11: 0/10, 5.5 s
-//! (failures are transitions whose folded neighbourhood could not be untangled, see
-//! `mechatlas::sim::scene`). The 10-cell 20 k-triangle target cannot be timed until 10-cell
-//! clusters converge.
+//! Measured (2 cores shared with other jobs, so times are upper bounds), default scenes (5000
+//! triangles), seeds 0–9, 10 attempts each: converged / mean time per cluster —
+//! session 2 (T1 surgery only): 2 cells 10/10 2.8 s; 3: 10/10 2.8 s; 4: 10/10 3.6 s; 5: 10/10
+//! 9.3 s; 6: 10/10 14.7 s; 7: 8/10 25.6 s; 8: 3/10, 23 s; 9: 2/10, 13 s; 10: 0/10; 11: 0/10.
+//! With the transitions by resampling (`mechatlas::sim::resample`) where the surgery does not
+//! apply, and independent attempt seeds (load 2–4): 8 cells 10/10, 23.1 s; 9: 10/10, 9.3 s;
+//! 10: 10/10, 47.0 s; 11: 10/10, 41.2 s (up to 38 transitions and 8 attempts per cluster).
+//! `cells 10 triangles 20000 seed 2`: converged in 145.6 s at load 4 (attempt 1, 14
+//! transitions, 23 100 final triangles) — the 30 s target holds for the 10-cell chain (20.3 s),
+//! not for random 10-cell clusters, whose transitions each rebuild the mesh.
 
 use mechatlas::mesh::builders::Doublet;
 use mechatlas::sim::*;

@@ -22,7 +22,7 @@ fn eight_cell_cluster_needs_t1_transitions_and_its_tensions_are_recovered() {
 #[test]
 fn ten_cell_cluster_reaches_equilibrium_through_transitions() {
     // 500 triangles per cell (the 8-cell scene has 625): the discrete junction angles are
-    // coarser, so Young–Dupré's bound is looser (measured median 1.1 %); the variational
+    // coarser, so Young–Dupré's bound is looser (measured median 0.85 %); the variational
     // inference, exact on the discrete equilibrium, keeps its bound.
     let r = check_cluster(10, SEED_10, 0.02);
     assert!(r.transitions.iter().any(|t| t.resampled), "this seed was chosen for a resampled transition");
@@ -69,7 +69,7 @@ fn check_cluster(cells: usize, seed: u64, yd_median: f64) -> SimulationResult {
 
 /// A seed whose first attempt needs T1 transitions (measured with `examples/bench_sim sweep 8`).
 const SEED: u64 = 6;
-/// A 10-cell seed converging on its first attempt (`examples/bench_sim sweep 10`: 3 transitions).
+/// A 10-cell seed converging on its first attempt (6 transitions, 5 of them resampled).
 const SEED_10: u64 = 2;
 /// Young-Dupré with the second-order (extrapolated) angles (measured median 0.36 %).
 const YD_MEDIAN: f64 = 0.01;

@@ -20,8 +20,11 @@
 //! `e` on the other (the T1 result: `d` and `e` in contact across that plane); with one fourth
 //! cell `d` (or ends of more than four materials: the other cell with the most lattice
 //! vertices within `2ρ`), all to `d`. (3) The lattice surface is rebuilt and smoothed like an initial
-//! cluster ([`super::scene::cluster_mesh`]). The relaxation continues from it with the same
-//! tensions and target volumes; the volume change of the rebuild (a few per cent, measured) is
+//! cluster ([`super::scene::cluster_mesh`]) and, by [`super::scene`], remeshed to the target
+//! edge length (the finer lattice gives about 4× the triangles; measured on a random 10-cell
+//! cluster at 20 k triangles: 146 s → 42 s to equilibrium, minimum triangle quality 0.21 →
+//! 0.56, both at load 4–6). The relaxation continues from it with the same tensions and target
+//! volumes; the volume change of the rebuild (a few per cent, measured) is
 //! undone by the first volume restoration of the descent.
 
 use super::SimError;

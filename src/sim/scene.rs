@@ -45,7 +45,7 @@
 use super::minimise::{RelaxOptions, RelaxOutcome, Relaxed, relax_or_collapse};
 use super::resample::resampled_transition;
 use super::transition::{TransitionRecord, t1_transition};
-use super::remesh::smooth_laplacian;
+use super::remesh::{RemeshOptions, remesh, smooth_laplacian};
 use super::rng::SplitMix64;
 use super::shell::Shell;
 use super::truth::Truth;
@@ -163,6 +163,9 @@ impl SceneSpec {
 /// brings the finer mesh back to the target edge length within a few passes.
 const RESAMPLING_SPACING: f64 = 0.5;
 
+/// Remeshing passes (at most) bringing a resampled mesh to the target edge length at once.
+const COARSENING_PASSES: usize = 8;
+
 /// Seed of attempt `k`: `seed` itself for the first attempt, else `mix64(seed ⊕ mix64(k))`.
 ///
 /// (Not `seed ⊕ k·γ`: SplitMix64's state advances by γ, so for even `k` that seed starts the
@@ -247,7 +250,20 @@ fn simulate_attempt(scene: &SceneSpec, attempt: usize) -> Result<SimulationResul
                 // neighbourhood is not the generic one.
                 let (next, mut record) = match t1_transition(&collapse.mesh, collapse.line, edge) {
                     Ok(done) => done,
-                    Err(SimError::Transition(_)) => resampled_transition(&collapse.mesh, collapse.line, RESAMPLING_SPACING * spacing)?,
+                    Err(SimError::Transition(_)) => {
+                        let (mut rebuilt, record) = resampled_transition(&collapse.mesh, collapse.line, RESAMPLING_SPACING * spacing)?;
+                        // The finer lattice mesh is brought to the target edge length before the
+                        // descent resumes (it has about 4× the triangles).
+                        let coarsen = RemeshOptions { target_edge_length: Some(edge), min_line_length: 0.0, ..RemeshOptions::default() };
+                        for _ in 0..COARSENING_PASSES {
+                            let (next, report) = remesh(&rebuilt, &coarsen)?;
+                            rebuilt = next;
+                            if report.collapses == 0 || report.discarded {
+                                break;
+                            }
+                        }
+                        (rebuilt, record)
+                    }
                     Err(e) => return Err(e),
                 };
                 record.iteration = iterations;
