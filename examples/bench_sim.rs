@@ -16,12 +16,13 @@
 //! triangles), seeds 0–9, 10 attempts each: converged / mean time per cluster —
 //! session 2 (T1 surgery only): 2 cells 10/10 2.8 s; 3: 10/10 2.8 s; 4: 10/10 3.6 s; 5: 10/10
 //! 9.3 s; 6: 10/10 14.7 s; 7: 8/10 25.6 s; 8: 3/10, 23 s; 9: 2/10, 13 s; 10: 0/10; 11: 0/10.
-//! With the transitions by resampling (`mechatlas::sim::resample`) where the surgery does not
-//! apply, and independent attempt seeds (load 2–4): 8 cells 10/10, 23.1 s; 9: 10/10, 9.3 s;
-//! 10: 10/10, 47.0 s; 11: 10/10, 41.2 s (up to 38 transitions and 8 attempts per cluster).
-//! `cells 10 triangles 20000 seed 2`: converged in 145.6 s at load 4 (attempt 1, 14
-//! transitions, 23 100 final triangles) — the 30 s target holds for the 10-cell chain (20.3 s),
-//! not for random 10-cell clusters, whose transitions each rebuild the mesh.
+//! Session 3, with the transitions by resampling (`mechatlas::sim::resample`) where the
+//! surgery does not apply, the resampled mesh remeshed at once, and independent attempt seeds
+//! (load 2–4): 7 cells 10/10, 5.4 s; 8: 10/10, 13.2 s; 9: 10/10, 13.2 s; 10: 10/10, 11.5 s;
+//! 11: 10/10, 17.8 s (up to 39 transitions and 3 attempts per cluster).
+//! `cells 10 triangles 20000 seed 2`: converged in 41.8 s at load 6.5 (attempt 0, 9
+//! transitions, 21 913 final triangles, minimum quality 0.56); see the README for the figure at
+//! low load.
 
 use mechatlas::mesh::builders::Doublet;
 use mechatlas::sim::*;

@@ -37,10 +37,10 @@
 //! line have the same fourth cell (a small face losing its sides one after another). Then the
 //! transition is performed by resampling ([`super::resample`]): the labelling is sampled on a
 //! lattice of half the initial spacing, the cells of the line give the ball around it to the
-//! fourth cells, and the mesh is rebuilt. Measured (`examples/bench_sim.rs sweep`, default
-//! scenes, 5000 triangles, seeds 0–9, 10 attempts each): 8, 9 and 10 cells converge for 10 of
-//! 10 seeds (before the resampling: 3, 2 and 0 of 10; the issue-7 report has the 11-cell figure
-//! and the times).
+//! fourth cells, and the mesh is rebuilt and remeshed to the target edge length. Measured
+//! (`examples/bench_sim.rs sweep`, default scenes, 5000 triangles, seeds 0–9, 10 attempts
+//! each): 7, 8, 9, 10 and 11 cells converge for 10 of 10 seeds (before the resampling: 8, 3, 2,
+//! 0 and 0 of 10).
 
 use super::minimise::{RelaxOptions, RelaxOutcome, Relaxed, relax_or_collapse};
 use super::resample::resampled_transition;
