@@ -227,8 +227,8 @@ def main():
       f"each imaged in a box of {spec['cluster_box']} voxels along its longest axis (isotropic voxels, "
       f"PSF σ = (2, 1, 1) voxels, Poisson + read noise), segmented (Otsu threshold + seeded watershed, masks "
       "expanded until they touch) and also taken as the exact rasterisation. "
-      f"{len(set_record['failed_simulations'])} simulations that ended without equilibrium (a junction line "
-      "collapsing, which needs a topological transition the simulator does not make) were replaced by the next seed"
+      f"{len(set_record['failed_simulations'])} simulations that did not reach an equilibrium with the simulator "
+      "version that ran them (reasons in `set.json`) were replaced by the next seed"
       + (f"; short: {set_record['short']}" if set_record["short"] else "") + ". "
       f"Reference scenes at boxes {spec['reference_boxes']}: {', '.join(spec.get('reference_sources', []))}.")
     w("")
