@@ -20,9 +20,9 @@
 //! surgery does not apply, the resampled mesh remeshed at once, and independent attempt seeds
 //! (load 2–4): 7 cells 10/10, 5.4 s; 8: 10/10, 13.2 s; 9: 10/10, 13.2 s; 10: 10/10, 11.5 s;
 //! 11: 10/10, 17.8 s (up to 39 transitions and 3 attempts per cluster).
-//! `cells 10 triangles 20000 seed 2`: converged in 41.8 s at load 6.5 (attempt 0, 9
-//! transitions, 21 913 final triangles, minimum quality 0.56); see the README for the figure at
-//! low load.
+//! `cells 10 triangles 20000 seed S` at load 1.3–1.6: seed 2 22.6 s (attempt 0, 9 transitions,
+//! 21 913 final triangles, minimum quality 0.56), seed 0 34.1 s (attempt 0, 11 transitions),
+//! seed 1 100.6 s (attempt 1: the first attempt failed); at load 6.5 seed 2 took 41.8 s.
 
 use mechatlas::mesh::builders::Doublet;
 use mechatlas::sim::*;
