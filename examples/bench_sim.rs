@@ -23,6 +23,8 @@
 //! `cells 10 triangles 20000 seed S` at load 1.3–1.6: seed 2 22.6 s (attempt 0, 9 transitions,
 //! 21 913 final triangles, minimum quality 0.56), seed 0 34.1 s (attempt 0, 11 transitions),
 //! seed 1 100.6 s (attempt 1: the first attempt failed); at load 6.5 seed 2 took 41.8 s.
+//! Seed 2 against triangles (load 1.2): 5 k 4.5 s (6 transitions), 20 k 22.6 s (9), 50 k 134 s
+//! (29: a finer mesh resolves, and must transition, shorter lines).
 
 use mechatlas::mesh::builders::Doublet;
 use mechatlas::sim::*;
