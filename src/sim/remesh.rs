@@ -166,14 +166,18 @@ pub fn check_line_lengths(mesh: &MultiMaterialMesh, limit: f64) -> Result<(), Si
     }
 }
 
+/// Length `Σ |edge|` of junction line `line` (an index into `topology().lines`).
+pub fn line_length(mesh: &MultiMaterialMesh, line: usize) -> f64 {
+    let topo = mesh.topology();
+    topo.lines[line].edges.iter().map(|&e| edge_length(mesh.vertices(), topo.edges[e as usize])).sum()
+}
+
 /// The shortest junction line (index into `topology().lines`, and its length `Σ |edge|`) when
 /// it is shorter than `limit`; ties go to the lower index.
 pub fn shortest_line_below(mesh: &MultiMaterialMesh, limit: f64) -> Option<(usize, f64)> {
-    let topo = mesh.topology();
-    let x = mesh.vertices();
     let mut best: Option<(usize, f64)> = None;
-    for (l, line) in topo.lines.iter().enumerate() {
-        let length: f64 = line.edges.iter().map(|&e| edge_length(x, topo.edges[e as usize])).sum();
+    for l in 0..mesh.topology().lines.len() {
+        let length = line_length(mesh, l);
         if length < limit && best.is_none_or(|b| length < b.1) {
             best = Some((l, length));
         }

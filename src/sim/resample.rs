@@ -29,8 +29,8 @@
 
 use super::SimError;
 use super::lattice::{Lattice, lattice_mesh};
-use super::remesh::smooth_laplacian;
-use super::transition::TransitionRecord;
+use super::remesh::{line_length, smooth_laplacian};
+use super::transition::{TransitionRecord, fourth_material};
 use crate::geometry::vector::*;
 use crate::mesh::{EXTERIOR, Label, MultiMaterialMesh};
 use rayon::prelude::*;
@@ -122,17 +122,9 @@ pub fn resampled_transition(
         return Err(fail("not a simple line".into()));
     }
     let x = mesh.vertices();
-    let fourth = |v: u32| -> Option<Label> {
-        let p = topo.points.iter().find(|p| p.vertex == v)?;
-        let extra: Vec<Label> = p.materials.iter().copied().filter(|m| !lm.contains(m)).collect();
-        (extra.len() == 1).then(|| extra[0])
-    };
     let (first, last) = (l.vertices[0], l.vertices[l.vertices.len() - 1]);
-    let ends = (fourth(first), fourth(last));
-    let length: f64 = l.edges.iter().map(|&k| {
-        let [u, w] = topo.edges[k as usize];
-        norm(sub(x[u as usize], x[w as usize]))
-    }).sum();
+    let ends = (fourth_material(mesh, &lm, first), fourth_material(mesh, &lm, last));
+    let length = line_length(mesh, line);
     let centre = scale(l.vertices.iter().fold([0.0; 3], |s, &w| add(s, x[w as usize])), 1.0 / l.vertices.len() as f64);
     let axis = sub(x[last as usize], x[first as usize]);
 
@@ -269,15 +261,7 @@ mod tests {
         let topo = mesh.topology();
         let line = topo.lines.iter().position(|l| l.materials == vec![1, 2, 3]).expect("the line 1-2-3 exists");
         assert!(topo.interface_index(4, 5).is_none(), "4 and 5 must not touch before");
-        let x = mesh.vertices();
-        let length: f64 = topo.lines[line]
-            .edges
-            .iter()
-            .map(|&e| {
-                let [u, w] = topo.edges[e as usize];
-                norm(sub(x[u as usize], x[w as usize]))
-            })
-            .sum();
+        let length = line_length(&mesh, line);
         // On the axis the line runs where 1, 2, 3 are nearer than 4, 5: |z| < 0.1375.
         assert!(length < 0.4, "the line must be short for this test: {length}");
         let spacing = 0.1;

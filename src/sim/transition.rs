@@ -37,7 +37,7 @@
 //! tension is drawn by the caller ([`super::scene`]).
 
 use super::SimError;
-use super::remesh::{smooth_laplacian_where, split_edges, triangle_quality};
+use super::remesh::{line_length, smooth_laplacian_where, split_edges, triangle_quality};
 use crate::geometry::vector::*;
 use crate::mesh::{Label, MultiMaterialMesh};
 use serde::Serialize;
@@ -59,6 +59,14 @@ pub struct TransitionRecord {
     /// Whether it was performed by resampling the labelling on a lattice
     /// ([`super::resample`]) rather than by the local surgery of this module.
     pub resampled: bool,
+}
+
+/// The fourth material of the quadruple point at vertex `v` whose other three are the triple
+/// line's `line_materials`; `None` when `v` is no such point.
+pub(crate) fn fourth_material(mesh: &MultiMaterialMesh, line_materials: &[Label], v: u32) -> Option<Label> {
+    let point = mesh.topology().points.iter().find(|p| p.vertex == v)?;
+    let extra: Vec<Label> = point.materials.iter().copied().filter(|m| !line_materials.contains(m)).collect();
+    (point.materials.len() == line_materials.len() + 1 && extra.len() == 1).then(|| extra[0])
 }
 
 fn fail(line: &[Label], why: impl std::fmt::Display) -> SimError {
@@ -209,27 +217,17 @@ fn t1_surgery(
         return Err(fail(&lm, "not an open simple triple line"));
     }
     let fourth = |v: u32| -> Result<Label, SimError> {
-        let point = topo.points.iter().find(|p| p.vertex == v);
-        let materials = point.map(|p| p.materials.clone()).unwrap_or_default();
-        let extra: Vec<Label> = materials.iter().copied().filter(|m| !lm.contains(m)).collect();
-        match (materials.len(), extra.as_slice()) {
-            (4, [m]) => Ok(*m),
-            _ => Err(fail(&lm, format!("ends at vertex {v} with materials {materials:?}, not at a quadruple point"))),
-        }
+        fourth_material(mesh, &lm, v).ok_or_else(|| {
+            let materials = topo.points.iter().find(|p| p.vertex == v).map(|p| p.materials.clone()).unwrap_or_default();
+            fail(&lm, format!("ends at vertex {v} with materials {materials:?}, not at a quadruple point"))
+        })
     };
     let (first, last) = (l.vertices[0], l.vertices[l.vertices.len() - 1]);
     let (d, e) = (fourth(first)?, fourth(last)?);
     if d == e {
         return Err(fail(&lm, format!("both ends have the fourth material {d}")));
     }
-    let length: f64 = l
-        .edges
-        .iter()
-        .map(|&k| {
-            let [u, w] = topo.edges[k as usize];
-            norm(sub(x[u as usize], x[w as usize]))
-        })
-        .sum();
+    let length = line_length(mesh, line);
     let warnings_before = mesh.validate().violations.iter().filter(|v| v.is_warning()).count();
 
     // 1. Merge the line into V = `first`.

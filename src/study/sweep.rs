@@ -544,20 +544,12 @@ struct PeerResults {
     pressures: BTreeMap<String, MethodOutcome>,
 }
 
+/// One foambryo method's result in `foambryo.json`: its values (`tensions` per interface or
+/// `pressures` per cell), time, warnings and error.
 #[derive(Deserialize)]
 struct FoambryoMethod {
-    tensions: Option<BTreeMap<String, Option<f64>>>,
-    #[serde(default)]
-    seconds: f64,
-    #[serde(default)]
-    warnings: Vec<String>,
-    #[serde(default)]
-    error: Option<String>,
-}
-
-#[derive(Deserialize)]
-struct FoambryoPressure {
-    pressures: Option<BTreeMap<String, Option<f64>>>,
+    #[serde(alias = "tensions", alias = "pressures")]
+    values: Option<BTreeMap<String, Option<f64>>>,
     #[serde(default)]
     seconds: f64,
     #[serde(default)]
@@ -570,7 +562,7 @@ struct FoambryoPressure {
 struct FoambryoJson {
     methods: BTreeMap<String, FoambryoMethod>,
     #[serde(default)]
-    pressure_methods: BTreeMap<String, FoambryoPressure>,
+    pressure_methods: BTreeMap<String, FoambryoMethod>,
     #[serde(default)]
     timings_s: BTreeMap<String, f64>,
 }
@@ -654,7 +646,7 @@ fn peer_case(
     let mut yd_scale = None;
     for (theirs, ours) in PEER_TENSIONS {
         let Some(m) = foambryo.methods.get(theirs) else { continue };
-        let outcome = match &m.tensions {
+        let outcome = match &m.values {
             Some(map) => {
                 let pairs: Vec<([Label; 2], f64)> =
                     map.iter().filter_map(|(k, v)| Some((super::scene::parse_pair(k)?, (*v)?))).collect();
@@ -672,7 +664,7 @@ fn peer_case(
     let mut pressures = BTreeMap::new();
     for (theirs, ours) in PEER_PRESSURES {
         let Some(p) = foambryo.pressure_methods.get(theirs) else { continue };
-        let outcome = match (&p.pressures, yd_scale) {
+        let outcome = match (&p.values, yd_scale) {
             (Some(map), Some(scale)) => {
                 // foambryo's pressures are per voxel length; the truth's per truth length.
                 let pairs: Vec<(Label, f64)> =
