@@ -4,6 +4,7 @@ use mechatlas::image::control_points::resolution_sizes;
 use mechatlas::image::{
     ControlPointKind, LabelImage, boundaries, control_points, distance_to_boundaries, label_maxima,
 };
+use mechatlas::image::edt::interpolate;
 
 /// Deterministic pseudo-random generator (xorshift64*), independent of the code under test.
 struct Rng(u64);
@@ -96,6 +97,10 @@ fn boundaries_and_edt_match_brute_force() {
         ([1, 17, 13], [1.0, 0.3, 1.1], 3),
         ([1, 25, 4], [1.0, 1.0, 1.0], 5),
         ([9, 1, 14], [0.6, 1.0, 1.3], 3),
+        // Rows longer than the 16-column blocks of the y and z passes, with a partial last block.
+        ([6, 9, 37], [1.0, 1.0, 1.0], 3),
+        ([19, 3, 21], [0.8, 1.7, 1.0], 4),
+        ([1, 20, 35], [1.0, 0.9, 1.2], 3),
     ];
     for (shape, spacing, labels) in cases {
         for _ in 0..3 {
@@ -115,6 +120,33 @@ fn boundaries_and_edt_match_brute_force() {
                 );
                 assert_eq!(edt[v] == 0.0, mask[v]);
             }
+        }
+    }
+}
+
+/// Multilinear interpolation reproduces an affine field exactly between the voxel centres and
+/// clamps outside the box (3D and 2D, anisotropic spacing).
+#[test]
+fn interpolation_reproduces_affine_fields() {
+    let affine = |x: f64, y: f64, z: f64| 0.5 + 0.25 * x - 0.75 * y + 0.125 * z;
+    for (shape, spacing) in [([5, 6, 7], [2.0, 0.5, 1.5]), ([1, 6, 7], [1.0, 0.5, 1.5])] {
+        let [nz, ny, nx] = shape;
+        let mut field = Vec::new();
+        for i in 0..nz {
+            for j in 0..ny {
+                for k in 0..nx {
+                    field.push(affine(k as f64 * spacing[2], j as f64 * spacing[1], i as f64 * spacing[0]) as f32);
+                }
+            }
+        }
+        let image = LabelImage::new((0..field.len() as u32).map(|v| v % 2).collect(), shape, spacing).unwrap();
+        let box_max = [(nx - 1) as f64 * spacing[2], (ny - 1) as f64 * spacing[1], (nz - 1) as f64 * spacing[0]];
+        for p in [[0.3, 0.2, 1.1], [8.99, 2.5, 7.9], [0.0, 0.0, 0.0], [box_max[0], box_max[1], box_max[2]], [-3.0, 9.0, 50.0]] {
+            let q: Vec<f64> = (0..3).map(|a| p[a].clamp(0.0, box_max[a])).collect();
+            let z = if image.dims == 2 { 0.0 } else { q[2] };
+            let want = affine(q[0], q[1], z);
+            let got = interpolate(&field, &image, p);
+            assert!((got - want).abs() < 1e-6, "{shape:?} at {p:?}: {got} vs {want}");
         }
     }
 }

@@ -53,6 +53,39 @@ pub fn is_boundary(image: &LabelImage, voxel: [usize; 3]) -> bool {
     differs
 }
 
+/// The boundary flags of row `(i, j, ·)`: `out[k] = is_boundary(image, [i, j, k])` (length nx),
+/// by whole-row comparisons with the row's x neighbours and the four neighbouring rows — the
+/// per-voxel test's bounds checks and index arithmetic cost more than the comparisons.
+pub fn boundary_row(image: &LabelImage, [i, j]: [usize; 2], out: &mut [bool]) {
+    let [nz, ny, nx] = image.shape;
+    assert_eq!(out.len(), nx, "one flag per voxel of the row");
+    let start = (i * ny + j) * nx;
+    let row = &image.data[start..start + nx];
+    for (k, o) in out.iter_mut().enumerate() {
+        let l = row[k];
+        *o = (k > 0 && row[k - 1] != l) || (k + 1 < nx && row[k + 1] != l);
+    }
+    let mut compare = |other: usize| {
+        for (o, (&l, &m)) in out.iter_mut().zip(row.iter().zip(&image.data[other..other + nx])) {
+            *o |= l != m;
+        }
+    };
+    if j > 0 {
+        compare(start - nx);
+    }
+    if j + 1 < ny {
+        compare(start + nx);
+    }
+    if image.dims == 3 {
+        if i > 0 {
+            compare(start - nx * ny);
+        }
+        if i + 1 < nz {
+            compare(start + nx * ny);
+        }
+    }
+}
+
 /// Boundary mask, C-order like `image.data`: `true` where a face neighbour has another label
 /// (see the module documentation). Parallel over z slices. The meshers do not keep this mask:
 /// the boundary set is the zero set of [`super::distance_to_boundaries`].
@@ -60,10 +93,8 @@ pub fn boundaries(image: &LabelImage) -> Vec<bool> {
     let [_, ny, nx] = image.shape;
     let mut mask = vec![false; image.len()];
     mask.par_chunks_mut(ny * nx).enumerate().for_each(|(i, slice)| {
-        for j in 0..ny {
-            for k in 0..nx {
-                slice[j * nx + k] = is_boundary(image, [i, j, k]);
-            }
+        for (j, row) in slice.chunks_mut(nx).enumerate() {
+            boundary_row(image, [i, j], row);
         }
     });
     mask
@@ -81,6 +112,38 @@ mod tests {
         let mask = boundaries(&image);
         for (i, &m) in mask.iter().enumerate() {
             assert_eq!(m, i % 6 == 2 || i % 6 == 3, "voxel {i}");
+        }
+    }
+
+    /// The row-wise flags equal the per-voxel definition on an irregular 3D image (labels from a
+    /// hash, so runs of every length and all six neighbour directions occur) and on a 2D one.
+    #[test]
+    fn boundary_rows_equal_the_per_voxel_test() {
+        for shape in [[5, 7, 9], [1, 6, 11], [4, 1, 3], [3, 4, 1]] {
+            let n: usize = shape.iter().product();
+            // Labels constant on 2×2×3 blocks, hashed: interiors and boundaries in every direction.
+            let mut data = Vec::with_capacity(n);
+            for i in 0..shape[0] as u64 {
+                for j in 0..shape[1] as u64 {
+                    for k in 0..shape[2] as u64 {
+                        let block = (i / 2) * 1009 + (j / 2) * 31 + k / 3;
+                        data.push((block.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 62) as u32);
+                    }
+                }
+            }
+            let image = LabelImage::new(data, shape, [1.0; 3]).unwrap();
+            let mask = boundaries(&image);
+            let mut marked = 0;
+            for i in 0..shape[0] {
+                for j in 0..shape[1] {
+                    for k in 0..shape[2] {
+                        let want = is_boundary(&image, [i, j, k]);
+                        assert_eq!(mask[image.index(i, j, k)], want, "shape {shape:?} voxel {i},{j},{k}");
+                        marked += want as usize;
+                    }
+                }
+            }
+            assert!(marked > 0 && marked < n, "shape {shape:?}: {marked} of {n} marked");
         }
     }
 

@@ -14,27 +14,26 @@
 use rayon::prelude::*;
 
 use super::LabelImage;
-use super::boundary::is_boundary;
+use super::boundary::boundary_row;
 
 /// Per-thread scratch of the 1D lower-envelope algorithm.
 #[derive(Default)]
 struct Envelope {
-    input: Vec<f64>,
-    output: Vec<f64>,
     vertices: Vec<usize>,
     bounds: Vec<f64>,
 }
 
 impl Envelope {
-    /// `output[q] = min_p ((q − p)·h)² + input[p]` over the finite `input[p]` (+∞ when none).
-    fn run(&mut self, h: f64) {
-        let n = self.input.len();
-        self.output.clear();
-        self.output.resize(n, f64::INFINITY);
+    /// `out[q] = min_p ((q − p)·h)² + f[p]` over the finite `f[p]` (+∞ when none).
+    fn run(&mut self, f: &[f64], out: &mut [f64], h: f64) {
+        let n = f.len();
+        debug_assert_eq!(out.len(), n);
         self.vertices.clear();
         self.bounds.clear();
-        let f = &self.input;
-        let Some(first) = f.iter().position(|x| x.is_finite()) else { return };
+        let Some(first) = f.iter().position(|x| x.is_finite()) else {
+            out.fill(f64::INFINITY);
+            return;
+        };
         self.vertices.push(first);
         self.bounds.push(f64::NEG_INFINITY);
         for q in first + 1..n {
@@ -59,17 +58,22 @@ impl Envelope {
             self.bounds.push(s);
         }
         let mut k = 0;
-        for q in 0..n {
+        for (q, o) in out.iter_mut().enumerate() {
             let xq = q as f64 * h;
             while k + 1 < self.vertices.len() && self.bounds[k + 1] < xq {
                 k += 1;
             }
             let p = self.vertices[k];
             let d = xq - p as f64 * h;
-            self.output[q] = d * d + f[p];
+            *o = d * d + f[p];
         }
     }
 }
+
+/// Columns transformed together in the y and z passes: gathering a block of adjacent columns
+/// reads each row segment once (contiguous) instead of one value per cache line per column;
+/// 16 columns of 512 f64 values are 64 KiB.
+const COLUMN_BLOCK: usize = 16;
 
 /// Raw pointer to the field, shared between rayon tasks that write disjoint index sets.
 #[derive(Clone, Copy)]
@@ -90,6 +94,11 @@ pub fn distance_transform(shape: [usize; 3], spacing: [f64; 3], dims: usize, sit
     distance_transform_of_rows(shape, spacing, dims, |row, out| out.copy_from_slice(&sites[row * nx..(row + 1) * nx]))
 }
 
+/// The value stored after the last pass: the distance, from the f32-rounded squared distance.
+fn finish(squared: f64) -> f32 {
+    ((squared as f32) as f64).sqrt() as f32
+}
+
 /// As [`distance_transform`], with the sites given row by row: `row_sites(r, out)` fills
 /// `out[k]` (length nx) for the row `r = i·ny + j`, so no full-volume mask is needed.
 pub fn distance_transform_of_rows(
@@ -100,8 +109,11 @@ pub fn distance_transform_of_rows(
 ) -> Vec<f32> {
     let [nz, ny, nx] = shape;
     let mut field = vec![0f32; nz * ny * nx];
+    let z_pass = dims == 3 && nz > 1;
+    let y_pass = ny > 1;
     // Pass x: from the site indicator, the 1D distance to the nearest site of the line by two
     // sweeps (the lower envelope of zero-height parabolas is just the nearest site).
+    let x_last = !y_pass && !z_pass;
     field.par_chunks_mut(nx).enumerate().for_each_init(Vec::new, |s, (row, line)| {
         s.clear();
         s.resize(nx, false);
@@ -125,55 +137,72 @@ pub fn distance_transform_of_rows(
                 }
             }
         }
-    });
-    // Pass y: columns within each z slice.
-    if ny > 1 {
-        field.par_chunks_mut(ny * nx).for_each_init(Envelope::default, |env, slice| {
-            for k in 0..nx {
-                env.input.clear();
-                env.input.extend((0..ny).map(|j| slice[j * nx + k] as f64));
-                env.run(spacing[1]);
-                for j in 0..ny {
-                    slice[j * nx + k] = env.output[j] as f32;
-                }
+        if x_last {
+            for v in line.iter_mut() {
+                *v = finish(*v as f64);
             }
-        });
+        }
+    });
+    // Pass y: blocks of adjacent columns within each z slice.
+    if y_pass {
+        let last = !z_pass;
+        field.par_chunks_mut(ny * nx).for_each_init(
+            || (Envelope::default(), vec![0f64; ny * COLUMN_BLOCK], vec![0f64; ny * COLUMN_BLOCK]),
+            |(env, input, output), slice| {
+                for k0 in (0..nx).step_by(COLUMN_BLOCK) {
+                    let width = COLUMN_BLOCK.min(nx - k0);
+                    for j in 0..ny {
+                        for (q, &v) in slice[j * nx + k0..j * nx + k0 + width].iter().enumerate() {
+                            input[q * ny + j] = v as f64;
+                        }
+                    }
+                    for q in 0..width {
+                        env.run(&input[q * ny..(q + 1) * ny], &mut output[q * ny..(q + 1) * ny], spacing[1]);
+                    }
+                    for j in 0..ny {
+                        for (q, o) in slice[j * nx + k0..j * nx + k0 + width].iter_mut().enumerate() {
+                            let v = output[q * ny + j];
+                            *o = if last { finish(v) } else { v as f32 };
+                        }
+                    }
+                }
+            },
+        );
     }
-    if dims == 3 && nz > 1 {
+    if z_pass {
         pass_z(&mut field, shape, spacing[0]);
     }
-    field.par_iter_mut().for_each(|v| *v = (*v as f64).sqrt() as f32);
     field
 }
 
-/// Pass z: for each y row index j (in parallel) the nz × nx block of rows `(i, j, ·)`.
+/// Pass z (the last pass of a 3D transform, so it stores distances): for each y row index j
+/// (in parallel) the nz × nx block of rows `(i, j, ·)`, in blocks of adjacent columns.
 fn pass_z(field: &mut [f32], [nz, ny, nx]: [usize; 3], h: f64) {
     let ptr = SharedField(field.as_mut_ptr());
     (0..ny).into_par_iter().for_each_init(
-        || (Envelope::default(), Vec::<f64>::new()),
-        |(env, block), j| {
+        || (Envelope::default(), vec![0f64; nz * COLUMN_BLOCK], vec![0f64; nz * COLUMN_BLOCK]),
+        |(env, input, output), j| {
             let ptr = ptr;
-            block.clear();
-            for i in 0..nz {
-                let start = (i * ny + j) * nx;
-                // SAFETY: indices (i, j, 0..nx) belong to this task only (see SharedField).
-                let row = unsafe { std::slice::from_raw_parts(ptr.0.add(start), nx) };
-                block.extend(row.iter().map(|&v| v as f64));
-            }
-            for k in 0..nx {
-                env.input.clear();
-                env.input.extend((0..nz).map(|i| block[i * nx + k]));
-                env.run(h);
+            for k0 in (0..nx).step_by(COLUMN_BLOCK) {
+                let width = COLUMN_BLOCK.min(nx - k0);
                 for i in 0..nz {
-                    block[i * nx + k] = env.output[i];
+                    let start = (i * ny + j) * nx + k0;
+                    // SAFETY: indices (i, j, ·) belong to this task only (see SharedField).
+                    let row = unsafe { std::slice::from_raw_parts(ptr.0.add(start), width) };
+                    for (q, &v) in row.iter().enumerate() {
+                        input[q * nz + i] = v as f64;
+                    }
                 }
-            }
-            for i in 0..nz {
-                let start = (i * ny + j) * nx;
-                // SAFETY: as above, this task's own row.
-                let row = unsafe { std::slice::from_raw_parts_mut(ptr.0.add(start), nx) };
-                for (o, v) in row.iter_mut().zip(&block[i * nx..(i + 1) * nx]) {
-                    *o = *v as f32;
+                for q in 0..width {
+                    env.run(&input[q * nz..(q + 1) * nz], &mut output[q * nz..(q + 1) * nz], h);
+                }
+                for i in 0..nz {
+                    let start = (i * ny + j) * nx + k0;
+                    // SAFETY: as above, this task's own row.
+                    let row = unsafe { std::slice::from_raw_parts_mut(ptr.0.add(start), width) };
+                    for (q, o) in row.iter_mut().enumerate() {
+                        *o = finish(output[q * nz + i]);
+                    }
                 }
             }
         },
@@ -188,10 +217,7 @@ fn pass_z(field: &mut [f32], [nz, ny, nx]: [usize; 3], h: f64) {
 pub fn distance_to_boundaries(image: &LabelImage) -> Vec<f32> {
     let ny = image.shape[1];
     distance_transform_of_rows(image.shape, image.spacing, image.dims, |row, out| {
-        let (i, j) = (row / ny, row % ny);
-        for (k, o) in out.iter_mut().enumerate() {
-            *o = is_boundary(image, [i, j, k]);
-        }
+        boundary_row(image, [row / ny, row % ny], out)
     })
 }
 
@@ -201,24 +227,29 @@ pub fn distance_to_boundaries(image: &LabelImage) -> Vec<f32> {
 pub fn interpolate(field: &[f32], image: &LabelImage, point: [f64; 3]) -> f64 {
     let [nz, ny, nx] = image.shape;
     let [sz, sy, sx] = image.spacing;
+    // Lower corner and fraction per axis. `u` is clamped to [0, n − 1], so truncation is the
+    // floor (no libm call; this runs 9 times per dual-graph link); the upper corner repeats the
+    // lower one on the last sample.
     let coord = |p: f64, s: f64, n: usize| -> (usize, usize, f64) {
         let u = (p / s).clamp(0.0, (n - 1) as f64);
-        let lo = (u.floor() as usize).min(n - 1);
-        let hi = (lo + 1).min(n - 1);
-        (lo, hi, u - lo as f64)
+        let lo = (u as usize).min(n - 1);
+        (lo, usize::from(lo + 1 < n), u - lo as f64)
     };
-    let (k0, k1, tx) = coord(point[0], sx, nx);
-    let (j0, j1, ty) = coord(point[1], sy, ny);
-    let at = |i: usize, j: usize, k: usize| field[(i * ny + j) * nx + k] as f64;
-    let plane = |i: usize| {
-        let a = at(i, j0, k0) * (1.0 - tx) + at(i, j0, k1) * tx;
-        let b = at(i, j1, k0) * (1.0 - tx) + at(i, j1, k1) * tx;
-        a * (1.0 - ty) + b * ty
+    let (k0, dk, tx) = coord(point[0], sx, nx);
+    let (j0, dj, ty) = coord(point[1], sy, ny);
+    let plane = |base: usize| {
+        let row = |r: usize| {
+            let (lo, hi) = (field[r] as f64, field[r + dk] as f64);
+            lo * (1.0 - tx) + hi * tx
+        };
+        row(base) * (1.0 - ty) + row(base + dj * nx) * ty
     };
+    let base = j0 * nx + k0;
     if image.dims == 2 || nz == 1 {
-        plane(0)
+        plane(base)
     } else {
-        let (i0, i1, tz) = coord(point[2], sz, nz);
-        plane(i0) * (1.0 - tz) + plane(i1) * tz
+        let (i0, di, tz) = coord(point[2], sz, nz);
+        let base = i0 * ny * nx + base;
+        plane(base) * (1.0 - tz) + plane(base + di * ny * nx) * tz
     }
 }

@@ -219,6 +219,7 @@ struct Grid<'a> {
 }
 
 impl Grid<'_> {
+    #[cfg(test)]
     fn label(&self, k: usize, j: usize, i: usize) -> Label {
         self.image.data[(i * self.n[1] + j) * self.n[0] + k]
     }
@@ -231,7 +232,8 @@ impl Grid<'_> {
         })
     }
     /// Interface sites of the pair `pair` (a < b) within `r` of `p`, farther than `exclude` from
-    /// it, in voxel order.
+    /// it, in voxel order. The reference for [`MaterialWindow::pair_sites`].
+    #[cfg(test)]
     fn interface_sites(&self, p: V3, r: f64, exclude: f64, pair: [Label; 2], out: &mut Vec<V3>) {
         out.clear();
         let [(k0, k1), (j0, j1), (i0, i1)] = self.window(p, r);
@@ -265,7 +267,8 @@ impl Grid<'_> {
         }
     }
     /// Junction-line sites within `r` of `p`: centres of 2×2 voxel squares whose label set is
-    /// exactly `materials` (sorted).
+    /// exactly `materials` (sorted). The reference for [`MaterialWindow::junction_sites`].
+    #[cfg(test)]
     fn junction_sites(&self, p: V3, r: f64, materials: &[Label], out: &mut Vec<V3>) {
         out.clear();
         let [(k0, k1), (j0, j1), (i0, i1)] = self.window(p, r);
@@ -305,6 +308,153 @@ impl Grid<'_> {
                         }
                         if dist(q, p) <= r {
                             out.push(q);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// No material of the window's list ([`MaterialWindow::index`]).
+const NOT_LISTED: u8 = u8::MAX;
+
+/// The labels of a voxel window around a vertex, as indices into the vertex's short material list
+/// (`NOT_LISTED` for any other label). The site searches below scan the window once for all
+/// material pairs with one byte per voxel, instead of once per pair over the `u32` labels: a
+/// junction-line vertex of m materials needs its junction sites and the sites of m(m−1)/2 pairs
+/// within 3R (19³ voxels at R = 3). The sites and their order are exactly those of the per-pair
+/// scans `Grid::interface_sites` / `Grid::junction_sites` (unit-tested against them).
+#[derive(Default)]
+struct MaterialWindow {
+    /// First voxel `(k, j, i)` of the window.
+    lo: [usize; 3],
+    /// Voxels along x, y, z.
+    len: [usize; 3],
+    /// Material index per voxel, x fastest.
+    index: Vec<u8>,
+    /// Number of listed materials (≤ 64).
+    count: usize,
+}
+
+impl MaterialWindow {
+    /// Fills the window of voxels within `r` of `p` for `materials` (sorted, at most 64).
+    fn fill(&mut self, grid: &Grid, p: V3, r: f64, materials: &[Label]) {
+        debug_assert!(materials.len() <= 64);
+        let [(k0, k1), (j0, j1), (i0, i1)] = grid.window(p, r);
+        self.lo = [k0, j0, i0];
+        self.len = [k1 + 1 - k0, j1 + 1 - j0, i1 + 1 - i0];
+        self.count = materials.len();
+        self.index.clear();
+        let (nx, ny) = (grid.n[0], grid.n[1]);
+        for i in i0..=i1 {
+            for j in j0..=j1 {
+                let row = &grid.image.data[(i * ny + j) * nx + k0..=(i * ny + j) * nx + k1];
+                // Labels come in runs: look each run's label up once.
+                let (mut last, mut last_index) = (None, NOT_LISTED);
+                self.index.extend(row.iter().map(|&l| {
+                    if last != Some(l) {
+                        last = Some(l);
+                        last_index = materials.iter().position(|&m| m == l).map_or(NOT_LISTED, |x| x as u8);
+                    }
+                    last_index
+                }));
+            }
+        }
+    }
+
+    fn at(&self, dk: usize, dj: usize, di: usize) -> u8 {
+        self.index[(di * self.len[1] + dj) * self.len[0] + dk]
+    }
+
+    fn centre(&self, grid: &Grid, dk: usize, dj: usize, di: usize) -> V3 {
+        let [k0, j0, i0] = self.lo;
+        [(k0 + dk) as f64 * grid.s[0], (j0 + dj) as f64 * grid.s[1], (i0 + di) as f64 * grid.s[2]]
+    }
+
+    /// Junction-line sites within `r` of `p`: centres of the 2×2 voxel squares whose labels are
+    /// exactly the listed materials (as `Grid::junction_sites`).
+    fn junction_sites(&self, grid: &Grid, p: V3, r: f64, out: &mut Vec<V3>) {
+        out.clear();
+        let full: u64 = if self.count >= 64 { u64::MAX } else { (1u64 << self.count) - 1 };
+        let [lx, ly, lz] = self.len;
+        for di in 0..lz {
+            for dj in 0..ly {
+                for dk in 0..lx {
+                    let a = self.at(dk, dj, di);
+                    if a == NOT_LISTED {
+                        continue;
+                    }
+                    for axis in 0..3 {
+                        let (da, db) = match axis {
+                            0 => ([0, 1, 0], [0, 0, 1]),
+                            1 => ([1, 0, 0], [0, 0, 1]),
+                            _ => ([1, 0, 0], [0, 1, 0]),
+                        };
+                        let (ka, ja, ia) = (dk + da[0], dj + da[1], di + da[2]);
+                        let (kb, jb, ib) = (dk + db[0], dj + db[1], di + db[2]);
+                        if ka >= lx || ja >= ly || ia >= lz || kb >= lx || jb >= ly || ib >= lz {
+                            continue;
+                        }
+                        let others = [
+                            self.at(ka, ja, ia),
+                            self.at(kb, jb, ib),
+                            self.at(dk + da[0] + db[0], dj + da[1] + db[1], di + da[2] + db[2]),
+                        ];
+                        if others.contains(&NOT_LISTED) {
+                            continue;
+                        }
+                        let mask = others.iter().fold(1u64 << a, |m, &x| m | 1u64 << x);
+                        if mask != full {
+                            continue;
+                        }
+                        let mut q = self.centre(grid, dk, dj, di);
+                        for ax in 0..3 {
+                            q[ax] += 0.5 * (da[ax] + db[ax]) as f64 * grid.s[ax];
+                        }
+                        if dist(q, p) <= r {
+                            out.push(q);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Interface sites of every pair of listed materials within `r` of `p` and farther than
+    /// `exclude` from it: `out[x·count + y]` (x < y) gets those of `(materials[x], materials[y])`,
+    /// in the order of `Grid::interface_sites` for that pair. `out` is resized to count².
+    fn pair_sites(&self, grid: &Grid, p: V3, r: f64, exclude: f64, out: &mut Vec<Vec<V3>>) {
+        let m = self.count;
+        out.resize_with(m * m, Vec::new);
+        for o in out.iter_mut() {
+            o.clear();
+        }
+        let [lx, ly, lz] = self.len;
+        for di in 0..lz {
+            for dj in 0..ly {
+                for dk in 0..lx {
+                    let a = self.at(dk, dj, di);
+                    if a == NOT_LISTED {
+                        continue;
+                    }
+                    // Forward neighbours only (x, y, z), so each pair of voxels is seen once.
+                    let forward = [
+                        (dk + 1 < lx).then(|| self.at(dk + 1, dj, di)),
+                        (dj + 1 < ly).then(|| self.at(dk, dj + 1, di)),
+                        (di + 1 < lz).then(|| self.at(dk, dj, di + 1)),
+                    ];
+                    for (axis, b) in forward.into_iter().enumerate() {
+                        let Some(b) = b else { continue };
+                        if b == NOT_LISTED || b == a {
+                            continue;
+                        }
+                        let mut q = self.centre(grid, dk, dj, di);
+                        q[axis] += 0.5 * grid.s[axis];
+                        let d = dist(q, p);
+                        if d <= r && d > exclude {
+                            let (x, y) = (a.min(b) as usize, a.max(b) as usize);
+                            out[x * m + y].push(q);
                         }
                     }
                 }
@@ -878,7 +1028,9 @@ fn place(
     // Placement, in parallel: (position, role, moved kind) per vertex.
     let placed: Vec<(V3, Role, u8, Vec<Branch>)> = (0..nv)
         .into_par_iter()
-        .map_init(Vec::new, |buf, v| {
+        .map_init(
+            || (Vec::new(), MaterialWindow::default(), Vec::new()),
+            |(buf, window, pair_buf): &mut (Vec<V3>, MaterialWindow, Vec<Vec<V3>>), v| {
             let p = x0[v];
             let sides = box_sides(p);
             let on_box = sides.iter().any(|&s| s != 0);
@@ -889,13 +1041,18 @@ fn place(
             // A vertex of a line of four or more materials (the 4-sector phantom's central line)
             // is placed like a triple-line vertex: its branches are the pairs with sites.
             let on_own_line = line_of[v].is_some_and(|l| topo.lines[l as usize].materials == *materials);
-            if is_point[v] || (materials.len() > 3 && !on_own_line) || (materials.len() == 3 && line_of[v].is_none()) {
+            // (More than 64 materials at one vertex: beyond the window's bit masks; left fixed.)
+            if is_point[v]
+                || materials.len() > 64
+                || (materials.len() > 3 && !on_own_line)
+                || (materials.len() == 3 && line_of[v].is_none())
+            {
                 return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
             }
             if materials.len() == 2 {
-                let pair = [materials[0], materials[1]];
-                grid.interface_sites(p, r, -1.0, pair, buf);
-                let Some(surface) = fit_surface(buf) else {
+                window.fill(&grid, p, r, materials);
+                window.pair_sites(&grid, p, r, -1.0, pair_buf);
+                let Some(surface) = fit_surface(&pair_buf[1]) else {
                     return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
                 };
                 let (q, _) = surface.project(p);
@@ -908,7 +1065,8 @@ fn place(
                 return (q, Role::Interface(surface), 1, Vec::new());
             }
             // Junction line: direction from the junction sites, position from the branches.
-            grid.junction_sites(p, BRANCH_REACH * r, materials, buf);
+            window.fill(&grid, p, BRANCH_REACH * r, materials);
+            window.junction_sites(&grid, p, BRANCH_REACH * r, buf);
             let direction = match principal_frame(buf) {
                 Some((_, axes, _)) => axes[2],
                 None => {
@@ -937,10 +1095,12 @@ fn place(
             };
             let mut branches: Vec<LocalSurface> = Vec::new();
             let mut pairs: Vec<[Label; 2]> = Vec::new();
-            for i in 0..materials.len() {
-                for j in i + 1..materials.len() {
-                    grid.interface_sites(estimate, BRANCH_REACH * r, s_min, [materials[i], materials[j]], buf);
-                    if let Some(s) = fit_branch(buf, BRANCH_SAG * s_max) {
+            window.fill(&grid, estimate, BRANCH_REACH * r, materials);
+            window.pair_sites(&grid, estimate, BRANCH_REACH * r, s_min, pair_buf);
+            let m = materials.len();
+            for i in 0..m {
+                for j in i + 1..m {
+                    if let Some(s) = fit_branch(&pair_buf[i * m + j], BRANCH_SAG * s_max) {
                         branches.push(s);
                         pairs.push([materials[i], materials[j]]);
                     }
@@ -974,7 +1134,8 @@ fn place(
             let tangents: Vec<Branch> =
                 branches.iter().zip(&pairs).map(|(s, &pair)| { let (_, n) = s.project(q); Branch { pair, normal: n } }).collect();
             (q, Role::Line(q, direction), 2, tangents)
-        })
+        },
+        )
         .collect();
 
     let mut report = SubvoxelReport::default();
@@ -1152,5 +1313,67 @@ fn place(
             report.reverted = true;
             (mesh.clone(), report)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 3D label image of 5 labels in irregular blobs (labels from a hash of 3-voxel blocks,
+    /// so 2-, 3- and 4-label squares all occur), anisotropic spacing.
+    fn blob_image() -> LabelImage {
+        let shape = [14, 17, 19];
+        let mut data = Vec::new();
+        for i in 0..shape[0] {
+            for j in 0..shape[1] {
+                for k in 0..shape[2] {
+                    let h = ((i / 3) * 73 + (j / 3) * 151 + (k / 2) * 31 + (i + j + k) / 5) as u64;
+                    data.push((h.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 61) as Label % 5);
+                }
+            }
+        }
+        LabelImage::new(data, shape, [1.5, 1.0, 0.8]).expect("image")
+    }
+
+    /// The one-pass window searches return exactly the sites, in the same order, of the
+    /// per-pair / per-set reference scans over the `u32` labels.
+    #[test]
+    fn window_site_searches_equal_the_reference_scans() {
+        let image = blob_image();
+        let [sz, sy, sx] = image.spacing;
+        let [nz, ny, nx] = image.shape;
+        let grid = Grid { image: &image, s: [sx, sy, sz], n: [nx, ny, nz] };
+        let mut window = MaterialWindow::default();
+        let (mut reference, mut fast, mut pairs) = (Vec::new(), Vec::new(), Vec::new());
+        let material_sets: [&[Label]; 5] = [&[0, 1], &[1, 3], &[0, 2, 4], &[1, 2, 3, 4], &[0, 1, 2, 3, 4]];
+        let (mut junction_total, mut pair_total) = (0, 0);
+        for (n, &p) in [[3.0, 4.0, 5.0], [7.7, 8.1, 9.9], [0.0, 0.0, 0.0], [14.4, 16.0, 19.5], [10.2, 2.5, 6.0]]
+            .iter()
+            .enumerate()
+        {
+            for materials in material_sets {
+                for (r, exclude) in [(3.0, -1.0), (9.0, 1.0), (5.5, 0.8)] {
+                    window.fill(&grid, p, r, materials);
+                    window.pair_sites(&grid, p, r, exclude, &mut pairs);
+                    let m = materials.len();
+                    for x in 0..m {
+                        for y in x + 1..m {
+                            grid.interface_sites(p, r, exclude, [materials[x], materials[y]], &mut reference);
+                            assert_eq!(pairs[x * m + y], reference, "point {n}, pair {x},{y} of {materials:?}");
+                            pair_total += reference.len();
+                        }
+                    }
+                    if m >= 3 {
+                        window.junction_sites(&grid, p, r, &mut fast);
+                        grid.junction_sites(p, r, materials, &mut reference);
+                        assert_eq!(fast, reference, "point {n}, junction {materials:?}");
+                        junction_total += reference.len();
+                    }
+                }
+            }
+        }
+        // The comparison is not vacuous.
+        assert!(pair_total > 1000 && junction_total > 50, "{pair_total} pair sites, {junction_total} junction sites");
     }
 }
