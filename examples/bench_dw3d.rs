@@ -107,14 +107,20 @@ fn main() {
         options.subvoxel = None;
     }
     if let Some(input) = get("--input") {
-        let image = image::read_labels(&PathBuf::from(&input), None).expect("read labels");
-        // Truth for phantoms written by this program: scene{cells}_{n}.npy.
+        // Truth for phantoms written by this program: scene{cells}_{n}.npy. Only its junctions
+        // are used, and every scene's junction angles are scale-free (sector angles; the doublet's
+        // radius-to-distance ratio), so the phantom is built at 32³: its own image would otherwise
+        // count in the peak RSS of the meshing run.
         let stem = PathBuf::from(&input).file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
         let truth = stem
             .strip_prefix("scene")
             .and_then(|rest| rest.split_once('_'))
-            .and_then(|(c, n)| Some((c.parse::<usize>().ok()?, n.parse::<usize>().ok()?)))
-            .map(|(c, n)| scene(c, n).truth);
+            .and_then(|(c, _)| c.parse::<usize>().ok())
+            .map(|c| scene(c, 32).truth);
+        let image = image::read_labels(&PathBuf::from(&input), None).expect("read labels");
+        if std::env::var_os("DW3D_RSS").is_some() {
+            eprintln!("peak RSS after the truth and reading: {:.1} MiB", peak_rss_mib());
+        }
         if let Some(peer) = get("--peer-mesh") {
             // dw3d's mesh: columns (z, y, x) in voxel units, swapped to (x, y, z) and scaled; the
             // swap is a reflection, so the winding is reversed too (comparisons/peers/CONVENTIONS.md).

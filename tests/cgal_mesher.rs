@@ -24,7 +24,7 @@ fn rasterise(shape: [usize; 3], spacing: [f64; 3], label: impl Fn([f64; 3]) -> L
             }
         }
     }
-    LabelImage { data, shape, spacing, dims: 3 }
+    LabelImage { labels: mechatlas::image::LabelData::new(data), shape, spacing, dims: 3 }
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -136,7 +136,7 @@ fn cell_volumes(mesh: &MultiMaterialMesh) -> BTreeMap<Label, f64> {
 fn voxel_volumes(image: &LabelImage) -> BTreeMap<Label, f64> {
     let voxel = image.spacing.iter().product::<f64>();
     let mut volumes = BTreeMap::new();
-    for &l in image.data.iter().filter(|&&l| l != 0) {
+    for &l in image.labels.to_vec().iter().filter(|&&l| l != 0) {
         *volumes.entry(l).or_insert(0.0) += voxel;
     }
     volumes
@@ -295,23 +295,24 @@ fn bad_inputs_are_clear_errors() {
     let (good, _) = two_balls([12; 3], [1.0; 3], 12.0);
     let p = CgalParams::default();
 
-    let flat = LabelImage { data: vec![0, 1, 1, 0], shape: [1, 2, 2], spacing: [1.0; 3], dims: 2 };
+    let flat = LabelImage { labels: mechatlas::image::LabelData::new(vec![0, 1, 1, 0]), shape: [1, 2, 2], spacing: [1.0; 3], dims: 2 };
     assert!(matches!(mesh_labels(&flat, &p), Err(CgalError::NotThreeD(2))));
 
-    let empty = LabelImage { data: vec![], shape: [0, 4, 4], spacing: [1.0; 3], dims: 3 };
+    let empty = LabelImage { labels: mechatlas::image::LabelData::new(vec![]), shape: [0, 4, 4], spacing: [1.0; 3], dims: 3 };
     assert!(matches!(mesh_labels(&empty, &p), Err(CgalError::EmptyImage { .. })));
 
-    let zeros = LabelImage { data: vec![0; 64], shape: [4, 4, 4], spacing: [1.0; 3], dims: 3 };
+    let zeros = LabelImage { labels: mechatlas::image::LabelData::new(vec![0; 64]), shape: [4, 4, 4], spacing: [1.0; 3], dims: 3 };
     assert!(matches!(mesh_labels(&zeros, &p), Err(CgalError::TooFewLabels(1))));
 
-    let short = LabelImage { data: vec![0; 10], ..good.clone() };
+    let short = LabelImage { labels: mechatlas::image::LabelData::new(vec![0; 10]), ..good.clone() };
     assert!(matches!(mesh_labels(&short, &p), Err(CgalError::ShapeMismatch { .. })));
 
     let bad_spacing = LabelImage { spacing: [1.0, 0.0, 1.0], ..good.clone() };
     assert!(matches!(mesh_labels(&bad_spacing, &p), Err(CgalError::BadSpacing(_))));
 
-    let mut huge = good.clone();
-    huge.data[0] = u32::MAX;
+    let mut raw = good.labels.to_vec();
+    raw[0] = u32::MAX;
+    let huge = LabelImage { labels: mechatlas::image::LabelData::new(raw), ..good.clone() };
     assert!(matches!(mesh_labels(&huge, &p), Err(CgalError::LabelTooLarge(u32::MAX))));
 
     for params in [

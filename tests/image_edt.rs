@@ -57,13 +57,13 @@ fn brute_boundaries(image: &LabelImage) -> Vec<bool> {
     for i in 0..nz as isize {
         for j in 0..ny as isize {
             for k in 0..nx as isize {
-                let l = image.data[image.index(i as usize, j as usize, k as usize)];
+                let l = image.label(image.index(i as usize, j as usize, k as usize));
                 for (di, dj, dk) in [(0, 0, 1), (0, 0, -1), (0, 1, 0), (0, -1, 0), (1, 0, 0), (-1, 0, 0)] {
                     let (a, b, c) = (i + di, j + dj, k + dk);
                     if a < 0 || b < 0 || c < 0 || a >= nz as isize || b >= ny as isize || c >= nx as isize {
                         continue;
                     }
-                    if image.data[image.index(a as usize, b as usize, c as usize)] != l {
+                    if image.label(image.index(a as usize, b as usize, c as usize)) != l {
                         out[image.index(i as usize, j as usize, k as usize)] = true;
                     }
                 }
@@ -219,7 +219,7 @@ fn check_control_points(image: &LabelImage, d: usize) {
             for qj in j.saturating_sub(half[1])..=(j + half[1]).min(ny - 1) {
                 for qk in k.saturating_sub(half[2])..=(k + half[2]).min(nx - 1) {
                     let q = image.index(qi, qj, qk);
-                    if q != p && image.data[q] == image.data[p] && (edt[q] > edt[p] || (edt[q] == edt[p] && q < p)) {
+                    if q != p && image.label(q) == image.label(p) && (edt[q] > edt[p] || (edt[q] == edt[p] && q < p)) {
                         is_max = false;
                     }
                 }
@@ -305,7 +305,7 @@ fn junctions_and_interface_box_crossings_are_preferred() {
     let [_, j, k] = image.voxel(in_block[0]);
     let mut labels: Vec<u32> = [(j, k), (j - 1, k), (j + 1, k), (j, k - 1), (j, k + 1)]
         .iter()
-        .map(|&(a, b)| image.data[image.index(0, a, b)])
+        .map(|&(a, b)| image.label(image.index(0, a, b)))
         .collect();
     labels.sort();
     labels.dedup();
@@ -336,7 +336,7 @@ fn label_maxima_match_brute_force() {
     assert_eq!(maxima.iter().map(|m| m.label).collect::<Vec<_>>(), labels);
     for m in &maxima {
         let best = (0..image.len())
-            .filter(|&v| image.data[v] == m.label)
+            .filter(|&v| image.label(v) == m.label)
             .fold(None::<usize>, |b, v| match b {
                 Some(b) if edt[b] >= edt[v] => Some(b),
                 _ => Some(v),

@@ -66,7 +66,7 @@ fn npy_dtypes_byte_orders_and_fortran_order() {
             let image = read_labels(&path, None).unwrap_or_else(|e| panic!("{descr} fortran={fortran}: {e}"));
             assert_eq!(image.shape, [1, 2, 3]);
             assert_eq!(image.dims, 2);
-            assert_eq!(image.data, expected, "{descr} fortran={fortran}");
+            assert_eq!(image.labels.to_vec(), expected, "{descr} fortran={fortran}");
         }
     }
     // u1 and u2 small types, 3D Fortran (2, 2, 2): element (i, j, k) = 4i + 2j + k stored i fastest.
@@ -81,7 +81,7 @@ fn npy_dtypes_byte_orders_and_fortran_order() {
     let path = tmp("u1-f.npy");
     write_raw_npy(&path, "{'descr': '|u1', 'fortran_order': True, 'shape': (2, 2, 2), }", &payload);
     let image = read_labels(&path, Some([2.0, 0.5, 0.5])).unwrap();
-    assert_eq!(image.data, (0..8).collect::<Vec<u32>>());
+    assert_eq!(image.labels.to_vec(), (0..8).collect::<Vec<u32>>());
     assert_eq!(image.spacing, [2.0, 0.5, 0.5]);
     assert_eq!(image.dims, 3);
 }
@@ -173,7 +173,7 @@ fn tiff_round_trip_with_anisotropic_spacing() {
         let path = tmp(&format!("rt-{narrow}-{}.tif", shape[0]));
         write_labels(&path, &image, narrow).unwrap();
         let back = read_labels(&path, None).unwrap();
-        assert_eq!(back.data, image.data);
+        assert_eq!(back.labels.to_vec(), image.labels.to_vec());
         assert_eq!(back.shape, image.shape);
         assert_eq!(back.dims, image.dims);
         for a in 0..3 {
@@ -187,7 +187,7 @@ fn tiff_round_trip_with_anisotropic_spacing() {
     }
     // u16 cannot hold a label above 65535.
     let wide = sample_image([2, 2, 2], [1.0; 3], 70000);
-    let err = write_labels(&tmp("wide.tif"), &LabelImage { data: vec![0, 1, 2, 3, 4, 5, 6, 70000], ..wide }, true);
+    let err = write_labels(&tmp("wide.tif"), &LabelImage { labels: mechatlas::image::LabelData::new(vec![0, 1, 2, 3, 4, 5, 6, 70000]), ..wide }, true);
     assert!(matches!(err, Err(ImageError::LabelsTooWideForFormat { max: 70000, .. })));
 }
 
@@ -223,7 +223,7 @@ fn tiff_metadata_and_bad_inputs() {
     let image = read_labels(&p, None).unwrap();
     assert_eq!(image.shape, [2, 2, 3]);
     assert_eq!(image.spacing, [1.5, 0.25, 0.125]);
-    assert_eq!(image.data[..6], [0, 1, 1, 0, 0, 1]);
+    assert_eq!(image.labels.to_vec()[..6], [0, 1, 1, 0, 0, 1]);
 
     // No metadata: spacing 1.
     let p = tmp("plain.tif");

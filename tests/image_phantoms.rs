@@ -94,7 +94,7 @@ fn measured_angles(ph: &Phantom, point: [f64; 2], r_in: f64, r_out: f64) -> Vec<
             let p = img.position([0, j, k]);
             let r = ((p[0] - point[0]).powi(2) + (p[1] - point[1]).powi(2)).sqrt();
             if r >= r_in && r < r_out {
-                let l = img.data[img.index(0, j, k)];
+                let l = img.label(img.index(0, j, k));
                 match counts.iter_mut().find(|c| c.0 == l) {
                     Some(c) => c.1 += 1,
                     None => counts.push((l, 1)),

@@ -84,7 +84,7 @@ fn assert_matches_winding(mesh: &MultiMaterialMesh, grid: &Grid) -> usize {
                     continue;
                 }
                 compared += 1;
-                let got = image.data[image.index(i, j, k)];
+                let got = image.label(image.index(i, j, k));
                 assert_eq!(got, expected, "voxel ({i}, {j}, {k}) at {p:?}");
             }
         }
@@ -102,9 +102,9 @@ fn icosphere_voxel_volume_within_one_percent() {
         let grid = Grid::fit(&mesh, &GridSpec { margin: 2.0, ..Default::default() }).unwrap();
         let (image, report) = rasterise_labels_with_report(&mesh, &grid).unwrap();
         assert_eq!(report.inconsistent_rows, 0);
-        let volume = count(&image.data, 1) as f64;
+        let volume = count(&image.labels.to_vec(), 1) as f64;
         assert!((volume / exact - 1.0).abs() < 0.01, "centre {centre:?}: voxel volume {volume}, exact {exact}");
-        assert_eq!(count(&image.data, 0) + count(&image.data, 1), image.data.len());
+        assert_eq!(count(&image.labels.to_vec(), 0) + count(&image.labels.to_vec(), 1), image.len());
     }
 }
 
@@ -116,7 +116,7 @@ fn icosphere_anisotropic_volume() {
     let spacing = [2.0, 0.8, 0.5];
     let grid = Grid::fit(&mesh, &GridSpec { spacing, margin: 2.0, ..Default::default() }).unwrap();
     let image = rasterise_labels(&mesh, &grid).unwrap();
-    let volume = count(&image.data, 7) as f64 * spacing.iter().product::<f64>();
+    let volume = count(&image.labels.to_vec(), 7) as f64 * spacing.iter().product::<f64>();
     assert!((volume / exact - 1.0).abs() < 0.01, "voxel volume {volume}, exact {exact}");
 }
 
@@ -157,13 +157,13 @@ fn doublet_labels_and_volumes() {
     let grid = Grid::fit(&mesh, &GridSpec { margin: 3.0, ..Default::default() }).unwrap();
     let image = rasterise_labels(&mesh, &grid).unwrap();
     for (label, exact) in [(1, v1), (2, v2)] {
-        let volume = count(&image.data, label) as f64;
+        let volume = count(&image.labels.to_vec(), label) as f64;
         assert!((volume / exact - 1.0).abs() < 0.01, "cell {label}: voxel volume {volume}, exact {exact}");
     }
     // Places: the apex sides and the interface bulge.
     let at = |p: [f64; 3]| {
         let idx = |a: usize| ((p[a] - grid.origin[a]) / grid.spacing[2 - a]).round() as usize;
-        image.data[image.index(idx(2), idx(1), idx(0))]
+        image.label(image.index(idx(2), idx(1), idx(0)))
     };
     assert_eq!(at([-15.0, 0.0, 0.0]), 1);
     assert_eq!(at([3.0, 0.0, 0.0]), 1); // inside the interface cap, which bulges into cell 2

@@ -30,7 +30,7 @@ fn dice_per_cell(truth: &LabelImage, predicted: &LabelImage) -> BTreeMap<Label, 
     let mut overlap: BTreeMap<(Label, Label), usize> = BTreeMap::new();
     let mut size_t: BTreeMap<Label, usize> = BTreeMap::new();
     let mut size_p: BTreeMap<Label, usize> = BTreeMap::new();
-    for (&a, &b) in truth.data.iter().zip(&predicted.data) {
+    for (&a, &b) in truth.labels.to_vec().iter().zip(&predicted.labels.to_vec()) {
         *overlap.entry((a, b)).or_default() += 1;
         *size_t.entry(a).or_default() += 1;
         *size_p.entry(b).or_default() += 1;
@@ -118,8 +118,8 @@ fn known_centre_seeds_keep_the_given_labels() {
     let labels = segment(&image, &spec).unwrap();
     let dice = dice_per_cell(&truth, &labels);
     for cell in [1, 2] {
-        let same = truth.data.iter().zip(&labels.data).filter(|(a, b)| **a == cell && **b == cell).count();
-        let n = truth.data.iter().filter(|&&a| a == cell).count();
+        let same = truth.labels.to_vec().iter().zip(&labels.labels.to_vec()).filter(|(a, b)| **a == cell && **b == cell).count();
+        let n = truth.labels.to_vec().iter().filter(|&&a| a == cell).count();
         assert!(same as f64 > 0.93 * n as f64, "cell {cell} keeps its label");
         assert!(dice[&cell] >= 0.95, "cell {cell}: Dice {}", dice[&cell]);
     }
@@ -150,11 +150,11 @@ fn stacks_round_trip_through_files() {
         );
     }
     let labels_back = mechatlas::image::read_labels(&labels_path, None).unwrap();
-    assert_eq!(labels_back.data, truth.data);
+    assert_eq!(labels_back.labels.to_vec(), truth.labels.to_vec());
     // Segmenting the file gives the same labels as segmenting the stack in memory.
     assert_eq!(
-        segment(&back, &SegmentSpec::default()).unwrap().data,
-        segment(&stack, &SegmentSpec::default()).unwrap().data
+        segment(&back, &SegmentSpec::default()).unwrap().labels.to_vec(),
+        segment(&stack, &SegmentSpec::default()).unwrap().labels.to_vec()
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }

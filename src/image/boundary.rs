@@ -10,7 +10,7 @@
 
 use rayon::prelude::*;
 
-use super::LabelImage;
+use super::{LabelData, LabelImage};
 
 /// The face-neighbour offsets used everywhere in the crate: `(di, dj, dk)`; the z offsets are
 /// only used when `dims == 3`.
@@ -47,9 +47,9 @@ pub fn for_each_face_neighbour(image: &LabelImage, [i, j, k]: [usize; 3], mut f:
 /// Whether voxel `(i, j, k)` is a boundary voxel (a face neighbour has another label).
 #[inline]
 pub fn is_boundary(image: &LabelImage, voxel: [usize; 3]) -> bool {
-    let l = image.data[image.index(voxel[0], voxel[1], voxel[2])];
+    let l = image.label(image.index(voxel[0], voxel[1], voxel[2]));
     let mut differs = false;
-    for_each_face_neighbour(image, voxel, |n| differs |= image.data[n] != l);
+    for_each_face_neighbour(image, voxel, |n| differs |= image.label(n) != l);
     differs
 }
 
@@ -60,28 +60,38 @@ pub fn boundary_row(image: &LabelImage, [i, j]: [usize; 2], out: &mut [bool]) {
     let [nz, ny, nx] = image.shape;
     assert_eq!(out.len(), nx, "one flag per voxel of the row");
     let start = (i * ny + j) * nx;
-    let row = &image.data[start..start + nx];
+    let mut others = [usize::MAX; 4];
+    if j > 0 {
+        others[0] = start - nx;
+    }
+    if j + 1 < ny {
+        others[1] = start + nx;
+    }
+    if image.dims == 3 {
+        if i > 0 {
+            others[2] = start - nx * ny;
+        }
+        if i + 1 < nz {
+            others[3] = start + nx * ny;
+        }
+    }
+    match &image.labels {
+        LabelData::Narrow(v) => flag_row(v, start, nx, &others, out),
+        LabelData::Wide(v) => flag_row(v, start, nx, &others, out),
+    }
+}
+
+/// [`boundary_row`] on one storage width: `others` are the starts of the neighbouring rows
+/// (`usize::MAX` where the image ends).
+fn flag_row<T: Copy + Eq>(labels: &[T], start: usize, nx: usize, others: &[usize; 4], out: &mut [bool]) {
+    let row = &labels[start..start + nx];
     for (k, o) in out.iter_mut().enumerate() {
         let l = row[k];
         *o = (k > 0 && row[k - 1] != l) || (k + 1 < nx && row[k + 1] != l);
     }
-    let mut compare = |other: usize| {
-        for (o, (&l, &m)) in out.iter_mut().zip(row.iter().zip(&image.data[other..other + nx])) {
+    for &other in others.iter().filter(|&&o| o != usize::MAX) {
+        for (o, (&l, &m)) in out.iter_mut().zip(row.iter().zip(&labels[other..other + nx])) {
             *o |= l != m;
-        }
-    };
-    if j > 0 {
-        compare(start - nx);
-    }
-    if j + 1 < ny {
-        compare(start + nx);
-    }
-    if image.dims == 3 {
-        if i > 0 {
-            compare(start - nx * ny);
-        }
-        if i + 1 < nz {
-            compare(start + nx * ny);
         }
     }
 }

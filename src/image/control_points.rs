@@ -85,10 +85,10 @@ pub fn resolution_sizes(image: &LabelImage, min_distance: usize) -> ([usize; 3],
 /// Number of distinct labels among voxel `v` and its face neighbours, plus one on the border.
 fn junction_score(image: &LabelImage, v: [usize; 3]) -> usize {
     let mut labels: [Label; 7] = [0; 7];
-    labels[0] = image.data[image.index(v[0], v[1], v[2])];
+    labels[0] = image.label(image.index(v[0], v[1], v[2]));
     let mut n = 1;
     for_each_face_neighbour(image, v, |q| {
-        let l = image.data[q];
+        let l = image.label(q);
         if !labels[..n].contains(&l) {
             labels[n] = l;
             n += 1;
@@ -162,15 +162,15 @@ fn interior_points(image: &LabelImage, edt: &[f32], half: [usize; 3]) -> Vec<usi
                     if edt[p] <= 0.0 {
                         continue;
                     }
-                    let label = image.data[p];
+                    let label = image.label(p);
                     // Cheap rejection by the x neighbours (contiguous), then all face neighbours.
-                    let x_beaten = (k > 0 && image.data[p - 1] == label && beats(p - 1, p))
-                        || (k + 1 < nx && image.data[p + 1] == label && beats(p + 1, p));
+                    let x_beaten = (k > 0 && image.label(p - 1) == label && beats(p - 1, p))
+                        || (k + 1 < nx && image.label(p + 1) == label && beats(p + 1, p));
                     if x_beaten {
                         continue;
                     }
                     let mut beaten = false;
-                    for_each_face_neighbour(image, [i, j, k], |q| beaten |= image.data[q] == label && beats(q, p));
+                    for_each_face_neighbour(image, [i, j, k], |q| beaten |= image.label(q) == label && beats(q, p));
                     if beaten {
                         continue;
                     }
@@ -180,7 +180,7 @@ fn interior_points(image: &LabelImage, edt: &[f32], half: [usize; 3]) -> Vec<usi
                         for qj in range(j, half[1], ny) {
                             for qk in range(k, half[2], nx) {
                                 let q = image.index(qi, qj, qk);
-                                if q != p && image.data[q] == label && beats(q, p) {
+                                if q != p && image.label(q) == label && beats(q, p) {
                                     beaten = true;
                                     break 'window;
                                 }
@@ -244,19 +244,18 @@ pub struct LabelMaximum {
 pub fn label_maxima(image: &LabelImage, edt: &[f32]) -> Vec<LabelMaximum> {
     let better = |a: (f32, usize), b: (f32, usize)| a.0 > b.0 || (a.0 == b.0 && a.1 < b.1);
     let chunk = 1 << 16;
-    let partial: Vec<HashMap<Label, (f32, usize)>> = image
-        .data
-        .par_chunks(chunk)
-        .enumerate()
-        .map(|(c, labels)| {
+    let partial: Vec<HashMap<Label, (f32, usize)>> = (0..image.len().div_ceil(chunk))
+        .into_par_iter()
+        .map(|c| {
+            let labels = image.labels.run(c * chunk, chunk.min(image.len() - c * chunk));
             let mut best: HashMap<Label, (f32, usize)> = HashMap::new();
             // One map update per run of equal labels (runs are long in a label image).
             let mut start = 0;
             while start < labels.len() {
-                let l = labels[start];
+                let l = labels.get(start);
                 let mut end = start;
                 let mut cand = (edt[c * chunk + start], c * chunk + start);
-                while end < labels.len() && labels[end] == l {
+                while end < labels.len() && labels.get(end) == l {
                     let here = (edt[c * chunk + end], c * chunk + end);
                     if better(here, cand) {
                         cand = here;

@@ -13,6 +13,7 @@
 pub mod boundary;
 pub mod control_points;
 pub mod edt;
+pub mod labels;
 pub mod npy;
 pub mod phantoms;
 pub mod tiff_io;
@@ -24,6 +25,7 @@ use crate::mesh::Label;
 pub use boundary::boundaries;
 pub use control_points::{ControlPointKind, ControlPoints, LabelMaximum, control_points, label_maxima};
 pub use edt::distance_to_boundaries;
+pub use labels::{LabelData, LabelRun};
 
 /// Everything that can go wrong when reading or building a label image. Each variant names the
 /// problem and what would be accepted.
@@ -85,11 +87,12 @@ pub enum ImageError {
     LabelsTooWideForFormat { max: Label, format: &'static str },
 }
 
-/// A validated label image: one `u32` label per voxel (`0` = exterior medium).
+/// A validated label image: one label per voxel (`0` = exterior medium), stored in 16 bits when
+/// every label fits ([`LabelData`]), read as `u32`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LabelImage {
     /// Labels, C-order over `shape` (x fastest).
-    pub data: Vec<Label>,
+    pub labels: LabelData,
     /// `(nz, ny, nx)`; `nz == 1` for a 2D image.
     pub shape: [usize; 3],
     /// Voxel size `(sz, sy, sx)` in physical units, each finite and > 0.
@@ -115,7 +118,20 @@ impl LabelImage {
             return Err(ImageError::SingleLabel { label: first });
         }
         let dims = if shape[0] == 1 { 2 } else { 3 };
-        Ok(Self { data, shape, spacing, dims })
+        Ok(Self { labels: LabelData::new(data), shape, spacing, dims })
+    }
+
+    /// The same grid with other labels (one per voxel, C order; not re-validated: for in-crate
+    /// edits of a valid image such as erosion). Panics if the count differs (a caller bug).
+    pub(crate) fn relabelled(&self, labels: Vec<Label>) -> Self {
+        assert_eq!(labels.len(), self.len(), "one label per voxel");
+        Self { labels: LabelData::new(labels), shape: self.shape, spacing: self.spacing, dims: self.dims }
+    }
+
+    /// Label of voxel `index` (C order, see [`LabelImage::index`]).
+    #[inline]
+    pub fn label(&self, index: usize) -> Label {
+        self.labels.get(index)
     }
 
     /// Linear index of voxel `(i, j, k)` = `(z, y, x)`.
@@ -142,14 +158,14 @@ impl LabelImage {
         let k = index(point[0], self.spacing[2], self.shape[2]);
         let j = index(point[1], self.spacing[1], self.shape[1]);
         let i = if self.dims == 2 { 0 } else { index(point[2], self.spacing[0], self.shape[0]) };
-        self.data[self.index(i, j, k)]
+        self.labels.get(self.index(i, j, k))
     }
     /// Number of voxels.
     pub fn len(&self) -> usize {
-        self.data.len()
+        self.labels.len()
     }
     pub fn is_empty(&self) -> bool {
-        self.data.is_empty()
+        self.labels.is_empty()
     }
     /// Volume (area in 2D) of one voxel: `sz·sy·sx` (`sy·sx` in 2D).
     pub fn voxel_volume(&self) -> f64 {
@@ -158,16 +174,28 @@ impl LabelImage {
     }
     /// Distinct labels present, ascending, with their voxel counts.
     pub fn label_counts(&self) -> Vec<(Label, usize)> {
-        let mut sorted = self.data.clone();
-        sorted.sort_unstable();
-        let mut out: Vec<(Label, usize)> = Vec::new();
-        for l in sorted {
-            match out.last_mut() {
-                Some((last, n)) if *last == l => *n += 1,
-                _ => out.push((l, 1)),
+        match &self.labels {
+            // A histogram: no copy of the image.
+            LabelData::Narrow(v) => {
+                let mut counts = vec![0usize; u16::MAX as usize + 1];
+                for &l in v {
+                    counts[l as usize] += 1;
+                }
+                counts.into_iter().enumerate().filter(|&(_, n)| n > 0).map(|(l, n)| (l as Label, n)).collect()
+            }
+            LabelData::Wide(v) => {
+                let mut sorted = v.clone();
+                sorted.sort_unstable();
+                let mut out: Vec<(Label, usize)> = Vec::new();
+                for l in sorted {
+                    match out.last_mut() {
+                        Some((last, n)) if *last == l => *n += 1,
+                        _ => out.push((l, 1)),
+                    }
+                }
+                out
             }
         }
-        out
     }
 }
 

@@ -265,7 +265,7 @@ pub enum NpyWriteType {
 /// Writes `image` as a version-1.0, C-order `.npy` array of shape `(ny, nx)` (2D) or
 /// `(nz, ny, nx)` (3D).
 pub fn write_npy(path: &Path, image: &LabelImage, dtype: NpyWriteType) -> Result<(), ImageError> {
-    let max = image.data.iter().copied().max().unwrap_or(0);
+    let max = image.labels.max();
     if dtype == NpyWriteType::U2 && max > u16::MAX as Label {
         return Err(ImageError::LabelsTooWideForFormat { max, format: "npy <u2" });
     }
@@ -286,7 +286,7 @@ pub fn write_npy(path: &Path, image: &LabelImage, dtype: NpyWriteType) -> Result
     w.write_all(&[1, 0]).map_err(werr)?;
     w.write_all(&(header.len() as u16).to_le_bytes()).map_err(werr)?;
     w.write_all(header.as_bytes()).map_err(werr)?;
-    for &l in &image.data {
+    for l in image.labels.iter() {
         match dtype {
             NpyWriteType::U2 => w.write_all(&(l as u16).to_le_bytes()),
             NpyWriteType::U4 => w.write_all(&l.to_le_bytes()),

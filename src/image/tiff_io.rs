@@ -263,7 +263,7 @@ where
     );
     let description = imagej_description(image);
     for z in 0..nz {
-        let slice = &image.data[z * nx * ny..(z + 1) * nx * ny];
+        let slice: Vec<Label> = (z * nx * ny..(z + 1) * nx * ny).map(|v| image.label(v)).collect();
         let mut page = encoder.new_image::<C>(w, h).map_err(werr)?;
         if z == 0 {
             page.encoder().write_tag(Tag::ImageDescription, description.as_str()).map_err(werr)?;
@@ -271,7 +271,7 @@ where
         page.resolution_unit(ResolutionUnit::None);
         page.x_resolution(to_rational(1.0 / image.spacing[2]));
         page.y_resolution(to_rational(1.0 / image.spacing[1]));
-        page.write_data(&pages(slice)).map_err(werr)?;
+        page.write_data(&pages(&slice)).map_err(werr)?;
     }
     Ok(())
 }
@@ -279,7 +279,7 @@ where
 /// Writes a stack of u16 pages (every label must be ≤ 65535) with ImageJ spacing metadata
 /// (`spacing=sz`, X/YResolution = 1/sx, 1/sy pixels per unit).
 pub fn write_tiff_u16(path: &Path, image: &LabelImage) -> Result<(), ImageError> {
-    let max = image.data.iter().copied().max().unwrap_or(0);
+    let max = image.labels.max();
     if max > u16::MAX as Label {
         return Err(ImageError::LabelsTooWideForFormat { max, format: "16-bit TIFF" });
     }

@@ -581,7 +581,7 @@ fn scene_image(d: &Doublet, spacing: [f64; 3], variant: Variant, seed: u64) -> R
         Variant::Flip(p) => flip_boundary(&image, p, seed),
         _ => image,
     };
-    LabelImage::new(image.data, image.shape, image.spacing).map_err(|e| e.to_string())
+    LabelImage::new(image.labels.to_vec(), image.shape, image.spacing).map_err(|e| e.to_string())
 }
 
 /// The 6-neighbours of voxel `v` (fixed order −z, +z, −y, +y, −x, +x) inside the image.
@@ -600,25 +600,25 @@ fn neighbours(image: &LabelImage, v: usize) -> impl Iterator<Item = usize> + '_ 
 }
 
 fn dilate(image: &LabelImage, label: Label) -> LabelImage {
-    let mut out = image.clone();
+    let mut out = image.labels.to_vec();
     for v in 0..image.len() {
-        if image.data[v] != label && neighbours(image, v).any(|n| image.data[n] == label) {
-            out.data[v] = label;
+        if image.label(v) != label && neighbours(image, v).any(|n| image.label(n) == label) {
+            out[v] = label;
         }
     }
-    out
+    image.relabelled(out)
 }
 
 fn erode(image: &LabelImage, label: Label) -> LabelImage {
-    let mut out = image.clone();
+    let mut out = image.labels.to_vec();
     for v in 0..image.len() {
-        if image.data[v] != label {
+        if image.label(v) != label {
             continue;
         }
         // Commonest differing neighbour label; ties to the smaller label.
         let mut counts: Vec<(Label, usize)> = Vec::new();
         for n in neighbours(image, v) {
-            let l = image.data[n];
+            let l = image.label(n);
             if l == label {
                 continue;
             }
@@ -628,28 +628,28 @@ fn erode(image: &LabelImage, label: Label) -> LabelImage {
             }
         }
         if let Some(&(l, _)) = counts.iter().max_by(|a, b| a.1.cmp(&b.1).then(b.0.cmp(&a.0))) {
-            out.data[v] = l;
+            out[v] = l;
         }
     }
-    out
+    image.relabelled(out)
 }
 
 fn flip_boundary(image: &LabelImage, p: f64, seed: u64) -> LabelImage {
     let mut rng = SplitMix64::new(seed);
-    let mut out = image.clone();
+    let mut out = image.labels.to_vec();
     for v in 0..image.len() {
         let differing: Vec<Label> =
-            neighbours(image, v).map(|n| image.data[n]).filter(|&l| l != image.data[v]).collect();
+            neighbours(image, v).map(|n| image.label(n)).filter(|&l| l != image.label(v)).collect();
         if differing.is_empty() {
             continue;
         }
         // Two draws per boundary voxel in scan order: the same seed gives the same image.
         let (u, pick) = (rng.uniform(), rng.next_u64());
         if u < p {
-            out.data[v] = differing[(pick % differing.len() as u64) as usize];
+            out[v] = differing[(pick % differing.len() as u64) as usize];
         }
     }
-    out
+    image.relabelled(out)
 }
 
 fn panic_message(e: Box<dyn std::any::Any + Send>) -> String {

@@ -474,7 +474,7 @@ pub fn match_labels(truth: &LabelImage, segmented: &LabelImage) -> (LabelImage, 
     let mut overlap: BTreeMap<(Label, Label), usize> = BTreeMap::new();
     let mut size_t: BTreeMap<Label, usize> = BTreeMap::new();
     let mut size_s: BTreeMap<Label, usize> = BTreeMap::new();
-    for (&t, &s) in truth.data.iter().zip(&segmented.data) {
+    for (t, s) in truth.labels.iter().zip(segmented.labels.iter()) {
         *overlap.entry((t, s)).or_default() += 1;
         *size_t.entry(t).or_default() += 1;
         *size_s.entry(s).or_default() += 1;
@@ -504,8 +504,8 @@ pub fn match_labels(truth: &LabelImage, segmented: &LabelImage) -> (LabelImage, 
         }
     }
     let missing: Vec<Label> = size_t.keys().copied().filter(|t| *t != 0 && !taken.contains_key(t)).collect();
-    let data = segmented.data.iter().map(|s| map[s]).collect();
-    let image = LabelImage { data, shape: segmented.shape, spacing: segmented.spacing, dims: segmented.dims };
+    let data = segmented.labels.iter().map(|s| map[&s]).collect();
+    let image = LabelImage { labels: crate::image::LabelData::new(data), shape: segmented.shape, spacing: segmented.spacing, dims: segmented.dims };
     (image, SegmentationRecord { dice, missing, extra })
 }
 
@@ -517,14 +517,15 @@ pub fn set_path(dir: &Path, relative: &str) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::image::LabelData;
 
     #[test]
     fn matching_relabels_by_overlap() {
         // Truth: 0 0 1 1 2 2; segmentation numbered differently with one extra region.
-        let truth = LabelImage { data: vec![0, 0, 1, 1, 2, 2], shape: [1, 1, 6], spacing: [1.0; 3], dims: 2 };
-        let seg = LabelImage { data: vec![0, 0, 7, 7, 3, 5], shape: [1, 1, 6], spacing: [1.0; 3], dims: 2 };
+        let truth = LabelImage { labels: LabelData::new(vec![0, 0, 1, 1, 2, 2]), shape: [1, 1, 6], spacing: [1.0; 3], dims: 2 };
+        let seg = LabelImage { labels: LabelData::new(vec![0, 0, 7, 7, 3, 5]), shape: [1, 1, 6], spacing: [1.0; 3], dims: 2 };
         let (m, r) = match_labels(&truth, &seg);
-        assert_eq!(m.data, vec![0, 0, 1, 1, 2, 3]);
+        assert_eq!(m.labels.to_vec(), vec![0, 0, 1, 1, 2, 3]);
         assert_eq!(r.extra, 1);
         assert!(r.missing.is_empty());
         assert!((r.dice["1"] - 1.0).abs() < 1e-12);

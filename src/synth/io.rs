@@ -15,7 +15,7 @@ fn image_error(e: image::ImageError) -> SynthError {
 pub fn write_u16_stack(path: &Path, stack: &Image3<u16>) -> Result<(), SynthError> {
     // The crate's writers take a LabelImage; the values are camera counts here.
     let as_labels = LabelImage {
-        data: stack.data.iter().map(|&v| v as u32).collect(),
+        labels: image::LabelData::Narrow(stack.data.clone()),
         shape: stack.shape,
         spacing: stack.spacing,
         dims: if stack.shape[0] == 1 { 2 } else { 3 },
@@ -25,7 +25,7 @@ pub fn write_u16_stack(path: &Path, stack: &Image3<u16>) -> Result<(), SynthErro
 
 /// Writes a label image: u16 pages (`<u2`) when every label is ≤ 65535, u32 otherwise.
 pub fn write_label_image(path: &Path, labels: &LabelImage) -> Result<(), SynthError> {
-    let narrow = labels.data.iter().all(|&l| l <= u16::MAX as u32);
+    let narrow = labels.labels.max() <= u16::MAX as u32;
     image::write_labels(path, labels, narrow).map_err(image_error)
 }
 

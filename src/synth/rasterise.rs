@@ -139,7 +139,7 @@ pub fn rasterise_labels_with_report(
         crossings: acc.crossings + r.crossings,
         inconsistent_rows: acc.inconsistent_rows + r.inconsistent_rows,
     });
-    let image = LabelImage { data, shape: grid.shape, spacing: grid.spacing, dims: if nz == 1 { 2 } else { 3 } };
+    let image = LabelImage { labels: crate::image::LabelData::new(data), shape: grid.shape, spacing: grid.spacing, dims: if nz == 1 { 2 } else { 3 } };
     Ok((image, report))
 }
 

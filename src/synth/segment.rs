@@ -218,7 +218,7 @@ where
     let labels: Vec<Label> = grid.crop(&labels).into_iter().map(|l| if l == UNSET { 0 } else { l }).collect();
     lap("crop");
     let dims = if shape[0] == 1 { 2 } else { 3 };
-    Ok(LabelImage { data: labels, shape, spacing: image.spacing, dims })
+    Ok(LabelImage { labels: crate::image::LabelData::new(labels), shape, spacing: image.spacing, dims })
 }
 
 /// Sentinel label of the padding voxels.

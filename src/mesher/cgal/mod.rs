@@ -250,7 +250,7 @@ pub fn mesh_labels(image: &LabelImage, params: &CgalParams) -> Result<CgalMeshOu
     let start = Instant::now();
     check_image(image)?;
     let criteria = resolve_criteria(params, image.spacing)?;
-    let labels_present = distinct_labels(&image.data);
+    let labels_present = distinct_labels(image.labels.iter());
     if labels_present.len() < 2 {
         return Err(CgalError::TooFewLabels(labels_present.len()));
     }
@@ -281,8 +281,15 @@ pub fn mesh_labels(image: &LabelImage, params: &CgalParams) -> Result<CgalMeshOu
     // CGAL's image axes are (x, y, z) with x fastest, the same memory order as our (z, y, x)
     // C-order array, and world = index · spacing: no transpose is needed (the C++ side copies
     // the labels once, into the padded CGAL image).
-    let raw = ffi::bridge::mesh_labeled_image(&image.data, [nx, ny, nz], [sx, sy, sz], &ffi_params)
+    // The bridge takes 32-bit labels: 16-bit storage is widened for the call (CGAL copies them
+    // again into its padded image, so this adds nothing to the peak of the meshing itself).
+    let wide: std::borrow::Cow<[Label]> = match &image.labels {
+        crate::image::LabelData::Wide(v) => std::borrow::Cow::Borrowed(v),
+        narrow => std::borrow::Cow::Owned(narrow.to_vec()),
+    };
+    let raw = ffi::bridge::mesh_labeled_image(&wide, [nx, ny, nz], [sx, sy, sz], &ffi_params)
         .map_err(|e| CgalError::Cgal(e.what().to_string()))?;
+    drop(wide);
 
     let convert_start = Instant::now();
     let mesh = to_mesh(&raw)?;
@@ -357,16 +364,16 @@ fn check_image(image: &LabelImage) -> Result<(), CgalError> {
     if image.dims != 3 {
         return Err(CgalError::NotThreeD(image.dims));
     }
-    if image.shape.contains(&0) || image.data.is_empty() {
+    if image.shape.contains(&0) || image.labels.is_empty() {
         return Err(CgalError::EmptyImage { shape: image.shape });
     }
     let expected = image.shape.iter().try_fold(1usize, |acc, &n| acc.checked_mul(n));
     match expected {
-        Some(expected) if expected == image.data.len() => {}
+        Some(expected) if expected == image.labels.len() => {}
         _ => {
             return Err(CgalError::ShapeMismatch {
                 shape: image.shape,
-                len: image.data.len(),
+                len: image.labels.len(),
                 expected: expected.unwrap_or(usize::MAX),
             });
         }
@@ -378,12 +385,12 @@ fn check_image(image: &LabelImage) -> Result<(), CgalError> {
 }
 
 /// Sorted distinct labels of the image.
-fn distinct_labels(data: &[Label]) -> Vec<Label> {
+fn distinct_labels(data: impl IntoIterator<Item = Label>) -> Vec<Label> {
     // Labels are usually few and repeated in runs: dedup consecutive runs before sorting.
     let mut labels: Vec<Label> = Vec::new();
     let mut compact_at = 4096;
     let mut last = None;
-    for &l in data {
+    for l in data {
         if last != Some(l) {
             labels.push(l);
             last = Some(l);
@@ -451,6 +458,6 @@ mod tests {
         let mut want = data.clone();
         want.sort_unstable();
         want.dedup();
-        assert_eq!(distinct_labels(&data), want);
+        assert_eq!(distinct_labels(data.iter().copied()), want);
     }
 }

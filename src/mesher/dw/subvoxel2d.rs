@@ -329,7 +329,7 @@ pub fn refine_2d(
     let extent = [(nx - 1) as f64 * sx, (ny - 1) as f64 * sy];
     let outer = OuterBox { lo: [-0.5 * sx, -0.5 * sy], hi: [extent[0] + 0.5 * sx, extent[1] + 0.5 * sy] };
     let eps = 1e-9 * sx.min(sy);
-    let label = |j: usize, k: usize| image.data[j * nx + k];
+    let label = |j: usize, k: usize| image.label(j * nx + k);
 
     let mut interface_sites: SiteGrid<[Label; 2]> = SiteGrid::new(r);
     let mut junction_sites: SiteGrid<Vec<Label>> = SiteGrid::new(r);

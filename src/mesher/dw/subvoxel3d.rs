@@ -55,7 +55,7 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use rayon::prelude::*;
 
 use super::{SubvoxelOptions, SubvoxelReport};
-use crate::image::LabelImage;
+use crate::image::{LabelImage, LabelRun};
 use crate::mesh::{Label, MultiMaterialMesh};
 
 type V3 = [f64; 3];
@@ -221,7 +221,7 @@ struct Grid<'a> {
 impl Grid<'_> {
     #[cfg(test)]
     fn label(&self, k: usize, j: usize, i: usize) -> Label {
-        self.image.data[(i * self.n[1] + j) * self.n[0] + k]
+        self.image.label((i * self.n[1] + j) * self.n[0] + k)
     }
     /// Voxel range (x, y, z) within `r` of `p` (clamped to the image).
     fn window(&self, p: V3, r: f64) -> [(usize, usize); 3] {
@@ -349,18 +349,25 @@ impl MaterialWindow {
         let (nx, ny) = (grid.n[0], grid.n[1]);
         for i in i0..=i1 {
             for j in j0..=j1 {
-                let row = &grid.image.data[(i * ny + j) * nx + k0..=(i * ny + j) * nx + k1];
-                // Labels come in runs: look each run's label up once.
-                let (mut last, mut last_index) = (None, NOT_LISTED);
-                self.index.extend(row.iter().map(|&l| {
-                    if last != Some(l) {
-                        last = Some(l);
-                        last_index = materials.iter().position(|&m| m == l).map_or(NOT_LISTED, |x| x as u8);
-                    }
-                    last_index
-                }));
+                match grid.image.labels.run((i * ny + j) * nx + k0, k1 + 1 - k0) {
+                    LabelRun::Narrow(row) => self.extend_row(row.iter().map(|&l| l as Label), materials),
+                    LabelRun::Wide(row) => self.extend_row(row.iter().copied(), materials),
+                }
             }
         }
+    }
+
+    /// Appends the material indices of one row of labels.
+    fn extend_row(&mut self, row: impl Iterator<Item = Label>, materials: &[Label]) {
+        // Labels come in runs: look each run's label up once.
+        let (mut last, mut last_index) = (None, NOT_LISTED);
+        self.index.extend(row.map(|l| {
+            if last != Some(l) {
+                last = Some(l);
+                last_index = materials.iter().position(|&m| m == l).map_or(NOT_LISTED, |x| x as u8);
+            }
+            last_index
+        }));
     }
 
     fn at(&self, dk: usize, dj: usize, di: usize) -> u8 {

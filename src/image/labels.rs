@@ -1,0 +1,160 @@
+//! Label storage of a [`super::LabelImage`]: 16 bits per voxel when every label fits (the usual
+//! case — a segmentation rarely has 65 535 cells), else 32 bits. Halving the labels is what keeps
+//! the Delaunay-watershed mesher's peak at labels + f32 EDT + tessellation ≤ 8 bytes per voxel
+//! (issue 4). Values are always handed out as [`Label`] (`u32`); the width is invisible to callers
+//! except through [`LabelData::bytes_per_voxel`].
+
+use crate::mesh::Label;
+
+/// Labels in C order (x fastest), narrowed to `u16` when the largest fits.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LabelData {
+    /// Every label ≤ 65 535.
+    Narrow(Vec<u16>),
+    /// Some label > 65 535.
+    Wide(Vec<u32>),
+}
+
+/// A row (or any contiguous run) of labels, borrowed in its storage width.
+#[derive(Debug, Clone, Copy)]
+pub enum LabelRun<'a> {
+    Narrow(&'a [u16]),
+    Wide(&'a [u32]),
+}
+
+impl LabelData {
+    /// Stores `labels`, narrowed to 16 bits when the largest is ≤ 65 535 (the conversion holds
+    /// both vectors briefly: 6 bytes per voxel).
+    pub fn new(labels: Vec<Label>) -> Self {
+        if labels.iter().all(|&l| l <= u16::MAX as Label) {
+            Self::Narrow(labels.iter().map(|&l| l as u16).collect())
+        } else {
+            Self::Wide(labels)
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        match self {
+            Self::Narrow(v) => v.len(),
+            Self::Wide(v) => v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Label of voxel `index` (C order). Panics when out of range, like slice indexing.
+    #[inline]
+    pub fn get(&self, index: usize) -> Label {
+        match self {
+            Self::Narrow(v) => v[index] as Label,
+            Self::Wide(v) => v[index],
+        }
+    }
+
+    /// Labels `start..start + len`, in their storage width.
+    #[inline]
+    pub fn run(&self, start: usize, len: usize) -> LabelRun<'_> {
+        match self {
+            Self::Narrow(v) => LabelRun::Narrow(&v[start..start + len]),
+            Self::Wide(v) => LabelRun::Wide(&v[start..start + len]),
+        }
+    }
+
+    /// All labels in order, as `u32`.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = Label> + Clone + '_ {
+        let (narrow, wide): (&[u16], &[u32]) = match self {
+            Self::Narrow(v) => (v, &[]),
+            Self::Wide(v) => (&[], v),
+        };
+        // One of the two is empty; chaining them keeps a single concrete iterator type.
+        LabelIter { narrow: narrow.iter(), wide: wide.iter() }
+    }
+
+    /// The labels widened to `u32` (a copy).
+    pub fn to_vec(&self) -> Vec<Label> {
+        match self {
+            Self::Narrow(v) => v.iter().map(|&l| l as Label).collect(),
+            Self::Wide(v) => v.clone(),
+        }
+    }
+
+    /// Largest label (0 for an empty image).
+    pub fn max(&self) -> Label {
+        match self {
+            Self::Narrow(v) => v.iter().copied().max().unwrap_or(0) as Label,
+            Self::Wide(v) => v.iter().copied().max().unwrap_or(0),
+        }
+    }
+
+    /// Storage width: 2 or 4.
+    pub fn bytes_per_voxel(&self) -> usize {
+        match self {
+            Self::Narrow(_) => 2,
+            Self::Wide(_) => 4,
+        }
+    }
+}
+
+impl LabelRun<'_> {
+    pub fn len(&self) -> usize {
+        match self {
+            Self::Narrow(v) => v.len(),
+            Self::Wide(v) => v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    #[inline]
+    pub fn get(&self, k: usize) -> Label {
+        match self {
+            Self::Narrow(v) => v[k] as Label,
+            Self::Wide(v) => v[k],
+        }
+    }
+}
+
+#[derive(Clone)]
+struct LabelIter<'a> {
+    narrow: std::slice::Iter<'a, u16>,
+    wide: std::slice::Iter<'a, u32>,
+}
+
+impl Iterator for LabelIter<'_> {
+    type Item = Label;
+    #[inline]
+    fn next(&mut self) -> Option<Label> {
+        match self.narrow.next() {
+            Some(&l) => Some(l as Label),
+            None => self.wide.next().copied(),
+        }
+    }
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let n = self.narrow.len() + self.wide.len();
+        (n, Some(n))
+    }
+}
+
+impl ExactSizeIterator for LabelIter<'_> {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn narrow_when_every_label_fits_in_16_bits() {
+        let small = LabelData::new(vec![0, 7, 65_535, 3]);
+        assert_eq!(small.bytes_per_voxel(), 2);
+        assert_eq!(small.to_vec(), vec![0, 7, 65_535, 3]);
+        assert_eq!((small.get(2), small.max(), small.len()), (65_535, 65_535, 4));
+        let big = LabelData::new(vec![0, 65_536, u32::MAX]);
+        assert_eq!(big.bytes_per_voxel(), 4);
+        assert_eq!(big.iter().collect::<Vec<_>>(), vec![0, 65_536, u32::MAX]);
+        assert_eq!(big.iter().len(), 3);
+        assert_eq!(small.run(1, 2).get(1), 65_535);
+    }
+}
