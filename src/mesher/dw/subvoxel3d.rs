@@ -374,6 +374,27 @@ impl MaterialWindow {
         self.index[(di * self.len[1] + dj) * self.len[0] + dk]
     }
 
+    /// The voxels `dk` of row `(dj, di)` that can own a site within `r` of `p`. Every site of a
+    /// voxel (interface midpoint or junction-square centre) lies in the box from its centre `c`
+    /// to `c + ½·spacing`, so voxels whose box is farther than `r` are skipped; a margin of one
+    /// voxel on each side keeps the range conservative (the exact distance test stays), so the
+    /// sites are exactly those of a full scan — the ball is about half the window's cube.
+    fn row_range(&self, grid: &Grid, p: V3, r: f64, dj: usize, di: usize) -> std::ops::Range<usize> {
+        let c = self.centre(grid, 0, dj, di);
+        let gap = |a: usize| (c[a] - p[a]).max(p[a] - c[a] - 0.5 * grid.s[a]).max(0.0);
+        let rest = r * r * (1.0 + 1e-9) - gap(1).powi(2) - gap(2).powi(2);
+        if !(rest >= 0.0) {
+            return 0..0;
+        }
+        let reach = rest.sqrt();
+        // Voxel centres x with x ≥ p − ½s − reach and x ≤ p + reach, one voxel of margin.
+        let x0 = self.lo[0] as f64 * grid.s[0];
+        let lo = ((p[0] - 0.5 * grid.s[0] - reach - x0) / grid.s[0]).floor() - 1.0;
+        let hi = ((p[0] + reach - x0) / grid.s[0]).ceil() + 2.0;
+        let clamp = |v: f64| v.clamp(0.0, self.len[0] as f64) as usize;
+        clamp(lo)..clamp(hi)
+    }
+
     fn centre(&self, grid: &Grid, dk: usize, dj: usize, di: usize) -> V3 {
         let [k0, j0, i0] = self.lo;
         [(k0 + dk) as f64 * grid.s[0], (j0 + dj) as f64 * grid.s[1], (i0 + di) as f64 * grid.s[2]]
@@ -387,7 +408,7 @@ impl MaterialWindow {
         let [lx, ly, lz] = self.len;
         for di in 0..lz {
             for dj in 0..ly {
-                for dk in 0..lx {
+                for dk in self.row_range(grid, p, r, dj, di) {
                     let a = self.at(dk, dj, di);
                     if a == NOT_LISTED {
                         continue;
@@ -440,7 +461,7 @@ impl MaterialWindow {
         let [lx, ly, lz] = self.len;
         for di in 0..lz {
             for dj in 0..ly {
-                for dk in 0..lx {
+                for dk in self.row_range(grid, p, r, dj, di) {
                     let a = self.at(dk, dj, di);
                     if a == NOT_LISTED {
                         continue;
