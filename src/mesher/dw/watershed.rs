@@ -54,6 +54,22 @@ impl Forest {
     }
 }
 
+/// Link indices by decreasing weight, ties by increasing index — the order of
+/// `weights[b].total_cmp(&weights[a]).then(a.cmp(&b))`. Sorting (key, index) pairs with the
+/// weight as an integer key is cache-friendly and needs no indirection in the comparisons; the
+/// key is `f64::total_cmp`'s order (sign-flipped bits), inverted so that ascending means
+/// decreasing.
+fn decreasing_weight_order(weights: &[f64]) -> Vec<u32> {
+    let total_order_key = |w: f64| {
+        let bits = w.to_bits();
+        if bits >> 63 == 1 { !bits } else { bits | 1 << 63 }
+    };
+    let mut keyed: Vec<(u64, u32)> =
+        weights.par_iter().enumerate().map(|(e, &w)| (!total_order_key(w), e as u32)).collect();
+    keyed.par_sort_unstable();
+    keyed.into_iter().map(|(_, e)| e).collect()
+}
+
 /// Seeded watershed by a maximum spanning forest (Kruskal): links are visited by decreasing
 /// weight (ties by increasing link index); a link joins its two trees unless both already carry
 /// different seed labels, and a merged tree keeps the seed label it had. Every tree ends up rooted
@@ -66,8 +82,7 @@ pub fn seeded_msf(
     seeds: &[(u32, Label)],
     unreached: Label,
 ) -> Vec<Label> {
-    let mut order: Vec<u32> = (0..links.len() as u32).collect();
-    order.par_sort_unstable_by(|&a, &b| weights[b as usize].total_cmp(&weights[a as usize]).then(a.cmp(&b)));
+    let order = decreasing_weight_order(weights);
     let mut forest = Forest { parent: (0..num_nodes as u32).collect(), label: vec![None; num_nodes] };
     for &(node, label) in seeds {
         forest.label[node as usize] = Some(label);
@@ -107,6 +122,17 @@ mod tests {
         let links = [[0, 1], [1, 2], [2, 3], [3, 4]];
         let labels = seeded_msf(5, &links, &[5.0, 1.0, 4.0, 3.0], &[(0, 7), (4, 9)], 0);
         assert_eq!(labels, vec![7, 7, 9, 9, 9]);
+    }
+
+    /// The integer keys order links exactly as `f64::total_cmp` on the weights (decreasing, ties
+    /// by index), zeros of both signs, subnormals and infinities included.
+    #[test]
+    fn link_order_is_decreasing_weight_then_index() {
+        let weights: Vec<f64> = vec![0.5, 0.0, -0.0, 3.25, 0.5, 1e-310, 3.25, 7.0, 0.25, f64::INFINITY, -1.0, 0.0];
+        let mut want: Vec<u32> = (0..weights.len() as u32).collect();
+        want.sort_by(|&a, &b| weights[b as usize].total_cmp(&weights[a as usize]).then(a.cmp(&b)));
+        assert_eq!(decreasing_weight_order(&weights), want);
+        assert_eq!(want[..3], [9, 7, 3]);
     }
 
     #[test]
