@@ -26,6 +26,11 @@
 //!
 //! Deterministic: the output is a function of the image and the options only, whatever the
 //! thread count (every parallel step is an order-preserving map or a sort on a total order).
+//!
+//! Memory: the peak is reached while the EDT is alive (stages 1–4): the labels (2 bytes per voxel
+//! when every label is ≤ 65 535, see [`image::LabelData`]; else 4), the f32 EDT (4 bytes per voxel,
+//! no full-volume temporaries) and the tessellation with its dual graph. The EDT is freed before
+//! the watershed. Measured with `comparisons/bench_dw_vs_dw3d.sh` (process peak RSS).
 
 use std::time::Instant;
 
