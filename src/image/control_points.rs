@@ -15,7 +15,10 @@
 //!    score = number of distinct labels among the voxel and its face neighbours, plus one when
 //!    the voxel lies on the image border. Junction voxels (3+ labels) and the points where an
 //!    interface meets the image box are therefore preferred, and points spread evenly over the
-//!    interfaces.
+//!    interfaces. In 3D the junction voxels chosen are then thinned so that no two of different
+//!    labels are 26-neighbours (`thin_junction_points`: such clusters around a multi-fold line
+//!    make cospherical layers of zero dual-graph weight that the watershed splits between
+//!    opposite cells).
 //! 2. **Interior points** — local maxima of the EDT over the window of half-widths
 //!    `h_a = max(1, round(((d−1)/2)·s_min/s_a))` (a `d³` window for odd d and isotropic
 //!    spacing), comparing only voxels of the same label: voxel p (EDT > 0) is kept when every
@@ -29,7 +32,7 @@
 //! No randomness; the result is independent of the thread count (per-slab results are
 //! concatenated in slab order, then sorted by voxel index).
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use rayon::prelude::*;
 
@@ -148,6 +151,57 @@ fn boundary_points(image: &LabelImage, edt: &[f32], block: [usize; 3]) -> Vec<us
     per_slab.concat()
 }
 
+/// Junction thinning (3D): the boundary points that are junction voxels (3 or more distinct labels
+/// among the voxel and its face neighbours, the image-border bonus of [`junction_score`] not
+/// counted) are visited by (−score, linear index); one is dropped when an already kept junction
+/// point **of another label** is among its 26 neighbours (Chebyshev distance 1 voxel).
+///
+/// Why: a junction line of 4 or more cells (a 4-fold axis) that runs along voxel corners where
+/// 2–4 blocks meet gets one point from each block, the voxels next to the line, at the corners of
+/// a one-voxel square in one plane and at the same height in every layer of blocks: the layers
+/// are cospherical, every tetrahedron face between them samples EDT 0 (dual-graph weight 0), and
+/// the flood splits each square between opposite cells, leaving small interfaces between cells
+/// that only touch along the line and a tangle of short lines in place of the junction. With one
+/// point per such cluster the junction follows one voxel column, as it does when a single block
+/// holds the whole cluster. Points of one label next to each other (a junction run inside one
+/// cell) are all kept.
+fn thin_junction_points(image: &LabelImage, points: Vec<usize>) -> Vec<usize> {
+    let [nz, ny, nx] = image.shape;
+    let mut junction: Vec<(std::cmp::Reverse<usize>, usize)> = Vec::new();
+    let mut out = Vec::with_capacity(points.len());
+    for v in points {
+        let [i, j, k] = image.voxel(v);
+        let score = junction_score(image, [i, j, k]);
+        let on_border = j == 0 || j + 1 == ny || k == 0 || k + 1 == nx || i == 0 || i + 1 == nz;
+        if score - on_border as usize >= 3 {
+            junction.push((std::cmp::Reverse(score), v));
+        } else {
+            out.push(v);
+        }
+    }
+    junction.sort_unstable();
+    let mut kept: HashSet<usize> = HashSet::new();
+    for (_, v) in junction {
+        let [i, j, k] = image.voxel(v);
+        let label = image.data[v];
+        let range = |c: usize, n: usize| c.saturating_sub(1)..(c + 2).min(n);
+        let crowded = range(i, nz).any(|qi| {
+            range(j, ny).any(|qj| {
+                range(k, nx).any(|qk| {
+                    let q = image.index(qi, qj, qk);
+                    kept.contains(&q) && image.data[q] != label
+                })
+            })
+        });
+        if !crowded {
+            kept.insert(v);
+            out.push(v);
+        }
+    }
+    out.sort_unstable();
+    out
+}
+
 /// Interior points: same-label local EDT maxima over the half-width window `half`.
 fn interior_points(image: &LabelImage, edt: &[f32], half: [usize; 3]) -> Vec<usize> {
     let [nz, ny, nx] = image.shape;
@@ -202,7 +256,11 @@ fn interior_points(image: &LabelImage, edt: &[f32], half: [usize; 3]) -> Vec<usi
 /// its EDT ([`super::distance_to_boundaries`]), whose zero set is the boundary.
 pub fn control_points(image: &LabelImage, edt: &[f32], min_distance: usize) -> ControlPoints {
     let (block, half) = resolution_sizes(image, min_distance);
-    let mut chosen: Vec<(usize, ControlPointKind)> = boundary_points(image, edt, block)
+    let mut boundary = boundary_points(image, edt, block);
+    if image.dims == 3 {
+        boundary = thin_junction_points(image, boundary);
+    }
+    let mut chosen: Vec<(usize, ControlPointKind)> = boundary
         .into_iter()
         .map(|v| (v, ControlPointKind::Boundary))
         .chain(interior_points(image, edt, half).into_iter().map(|v| (v, ControlPointKind::Interior)))
