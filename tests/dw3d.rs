@@ -285,3 +285,48 @@ fn multicell_contact_angles() {
         assert!(ext < tol_ext, "{name}: extrapolated mean angle error {ext:.2}°");
     }
 }
+
+/// Four 90° sectors whose 4-fold axis lies on voxel corners where four control-point blocks
+/// meet: n = 6m puts the box centre (n − 1)/2 = 3m − ½ on a boundary of the 3-voxel blocks
+/// (min_distance 3) in x and y, the configuration of the 192³ benchmark (and of 48³, 60³). Before
+/// junction thinning the four blocks each took the voxel next to the axis, one cospherical
+/// square per layer, and the axis came out as dozens of 0–5-edge [1,2,3] / [1,3,4] / [1,2,3,4]
+/// fragments with 1|3 and 2|4 patches. Truth (phantom): one junction line of cells 1–4 with 90°
+/// each, cells 1 and 3 (2 and 4) touching only along it.
+#[test]
+fn four_fold_axis_on_block_corners_is_one_line() {
+    for n in [48, 60] {
+        let p = phantoms::four_sectors(cube(n), [1.0; 3], 0.36 * n as f64, 0.3).unwrap();
+        let out = mesh_3d(&p.image, &DwOptions::default()).unwrap();
+        check_valid(&out.mesh);
+        check_cells(&out.mesh, &p.image);
+        let topo = out.mesh.topology();
+        // No interface between opposite sectors.
+        for pair in [[1, 3], [2, 4]] {
+            assert!(topo.interface_index(pair[0], pair[1]).is_none(), "n = {n}: spurious interface {pair:?}");
+        }
+        // Exactly one 4-fold line, spanning most of the axis (length 2r), and no line of three of
+        // the four sectors.
+        let central: Vec<_> = topo.lines.iter().filter(|l| l.materials == [1, 2, 3, 4]).collect();
+        assert_eq!(central.len(), 1, "n = {n}: {} lines [1,2,3,4]", central.len());
+        let v = out.mesh.vertices();
+        let length: f64 = central[0]
+            .edges
+            .iter()
+            .map(|&e| {
+                let [a, b] = topo.edges[e as usize];
+                (0..3).map(|k| (v[a as usize][k] - v[b as usize][k]).powi(2)).sum::<f64>().sqrt()
+            })
+            .sum();
+        assert!(length > 0.8 * 2.0 * 0.36 * n as f64, "n = {n}: central line length {length}");
+        assert!(
+            !topo.lines.iter().any(|l| l.materials.len() == 3 && l.materials.iter().all(|&m| m != 0)),
+            "n = {n}: a triple line of three sectors"
+        );
+        // Its angles: 90° each within 4° on average (first-ring estimator; the benchmark's 192³
+        // case gives 0.9° mean over all lines).
+        let (e, lines) = worst_angle_error(&out.mesh, &p.truth, &[1, 2, 3, 4]);
+        assert_eq!(lines, 1);
+        assert!(e.to_degrees() < 4.0, "n = {n}: mean 4-fold angle error {:.2}°", e.to_degrees());
+    }
+}
