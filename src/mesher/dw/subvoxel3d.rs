@@ -9,6 +9,10 @@
 //!   strips of a cell–cell interface between two lines (a split 4-fold line) are collapsed. Each
 //!   merge is checked locally (closed, oriented, no duplicate or zero-area triangle, every cell
 //!   kept with positive volume), the result once globally.
+//! - **Line fragments** (connectivity, after the staircase): see `collapse_line_fragments` — a
+//!   junction line of one or two edges whose materials also run along a longer line (a piece cut
+//!   off by a tangle, e.g. where an 8-fold axis meets the ball surface) is collapsed onto one of
+//!   its end points, with the same checks.
 //! - **Sites** (found on demand in a voxel window around each vertex): the midpoint of every
 //!   pair of face-adjacent voxels with labels `{a, b}`, a ≠ b — an unbiased sample of where the
 //!   continuous interface crosses between them; and the centre of every 2×2 voxel square (a
@@ -364,7 +368,92 @@ pub fn refine_3d(
             None => break,
         }
     }
+    for _ in 0..FRAGMENT_ROUNDS {
+        match collapse_line_fragments(&current) {
+            Some(cleaned) => current = cleaned,
+            None => break,
+        }
+    }
     place(&current, image, options)
+}
+
+/// Rounds of [`collapse_line_fragments`] (a collapse can leave a shorter fragment next to it).
+const FRAGMENT_ROUNDS: usize = 8;
+
+/// Longest junction line, in edges, that [`collapse_line_fragments`] treats as a fragment.
+const FRAGMENT_MAX_EDGES: usize = 2;
+
+/// Where several cells meet in a point that the voxels cannot resolve (the pole where an 8-fold
+/// axis meets the ball surface, a tangled multi-fold axis), a junction line is interrupted: a long
+/// line of materials M stops at a junction point, and a separate line of the same materials M
+/// with one or two edges lies beyond it, its angles off by 40–90° (its edges sit in the tangle).
+/// Such a **fragment** — an open line of at most [`FRAGMENT_MAX_EDGES`] edges, both ends junction
+/// points, whose material set also occurs on a longer line — is collapsed onto one of its ends:
+/// the end whose junction point has more materials (then the smaller vertex index), or the other
+/// end when the first merge onto it is refused; its other vertices are merged into that end. Each
+/// merge is checked locally as in [`dissolve_staircase`] (fragments sharing a vertex wait for
+/// the next round), the result globally, with the same fallback.
+/// Returns `None` when nothing was collapsed.
+fn collapse_line_fragments(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
+    let topo = mesh.topology();
+    let nv = mesh.num_vertices();
+    let mut point_materials = vec![0usize; nv];
+    for p in &topo.points {
+        point_materials[p.vertex as usize] = p.materials.len();
+    }
+    let longest = |m: &Vec<Label>| topo.lines.iter().filter(|l| &l.materials == m).map(|l| l.edges.len()).max().unwrap_or(0);
+    let mut locked = vec![false; nv];
+    let mut plans: Vec<(Vec<u32>, [u32; 2])> = Vec::new();
+    for line in &topo.lines {
+        let n = line.edges.len();
+        if line.closed || n == 0 || n > FRAGMENT_MAX_EDGES || line.vertices.len() != n + 1 {
+            continue;
+        }
+        if longest(&line.materials) <= n {
+            continue;
+        }
+        let (first, last) = (line.vertices[0], line.vertices[n]);
+        if point_materials[first as usize] == 0 || point_materials[last as usize] == 0 {
+            continue;
+        }
+        let key = |v: u32| (std::cmp::Reverse(point_materials[v as usize]), v);
+        if line.vertices.iter().any(|&v| locked[v as usize]) {
+            continue;
+        }
+        for &v in &line.vertices {
+            locked[v as usize] = true;
+        }
+        let ends = if key(first) <= key(last) { [first, last] } else { [last, first] };
+        plans.push((line.vertices.clone(), ends));
+    }
+    if plans.is_empty() {
+        return None;
+    }
+    let mut work = MergeMesh::new(mesh);
+    let mut merges: Vec<(u32, u32)> = Vec::new();
+    for (vertices, ends) in &plans {
+        // Onto the preferred end; when its first merge is refused, onto the other end.
+        for into in ends {
+            let mut done = Vec::new();
+            for &v in vertices.iter().filter(|&&v| v != *into) {
+                if work.try_merge(v, *into) {
+                    done.push((v, *into));
+                } else if done.is_empty() {
+                    break;
+                }
+            }
+            if !done.is_empty() {
+                merges.extend(done);
+                break;
+            }
+        }
+    }
+    if merges.is_empty() {
+        return None;
+    }
+    let cells = |m: &MultiMaterialMesh| m.topology().cells.iter().map(|c| c.label).collect::<Vec<_>>();
+    let cleaned = work.into_mesh().filter(|m| cells(m) == cells(mesh) && m.validate().is_valid());
+    cleaned.or_else(|| dissolve_staircase_by_halving(mesh, &merges))
 }
 
 /// Rounds of [`dissolve_staircase`].
