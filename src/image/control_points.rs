@@ -15,10 +15,11 @@
 //!    score = number of distinct labels among the voxel and its face neighbours, plus one when
 //!    the voxel lies on the image border. Junction voxels (3+ labels) and the points where an
 //!    interface meets the image box are therefore preferred, and points spread evenly over the
-//!    interfaces. In 3D the junction voxels chosen are then thinned so that no two of different
-//!    labels are 26-neighbours (`thin_junction_points`: such clusters around a multi-fold line
-//!    make cospherical layers of zero dual-graph weight that the watershed splits between
-//!    opposite cells).
+//!    interfaces. In 3D the junction voxels chosen are then thinned: none of another label within
+//!    the 26 neighbours of a kept triple-junction voxel or within one block of a kept voxel where
+//!    4+ labels meet (`thin_junction_points`: such clusters around a multi-fold line make
+//!    cospherical layers of zero dual-graph weight that the watershed splits between opposite
+//!    cells).
 //! 2. **Interior points** — local maxima of the EDT over the window of half-widths
 //!    `h_a = max(1, round(((d−1)/2)·s_min/s_a))` (a `d³` window for odd d and isotropic
 //!    spacing), comparing only voxels of the same label: voxel p (EDT > 0) is kept when every
@@ -32,7 +33,8 @@
 //! No randomness; the result is independent of the thread count (per-slab results are
 //! concatenated in slab order, then sorted by voxel index).
 
-use std::collections::{HashMap, HashSet};
+use std::cmp::Reverse;
+use std::collections::HashMap;
 
 use rayon::prelude::*;
 
@@ -151,50 +153,64 @@ fn boundary_points(image: &LabelImage, edt: &[f32], block: [usize; 3]) -> Vec<us
     per_slab.concat()
 }
 
-/// Junction thinning (3D): the boundary points that are junction voxels (3 or more distinct labels
-/// among the voxel and its face neighbours, the image-border bonus of [`junction_score`] not
-/// counted) are visited by (−score, linear index); one is dropped when an already kept junction
-/// point **of another label** is among its 26 neighbours (Chebyshev distance 1 voxel).
+/// Junction thinning (3D). The boundary points that are junction voxels — 3 or more distinct
+/// labels among the voxel and its face neighbours, the image-border bonus of [`junction_score`]
+/// not counted — are visited by (−score, linear index). Each one kept claims a neighbourhood: its
+/// 26 neighbours for a triple-junction voxel (3 labels), one block along every axis
+/// (`|Δ_a| ≤ b_a`) for a multi-fold one (4 or more labels). A junction point is dropped when it
+/// lies in the neighbourhood of a kept junction point **of another label**; points of one label
+/// next to each other (a junction run inside one cell) are all kept.
 ///
 /// Why: a junction line of 4 or more cells (a 4-fold axis) that runs along voxel corners where
 /// 2–4 blocks meet gets one point from each block, the voxels next to the line, at the corners of
 /// a one-voxel square in one plane and at the same height in every layer of blocks: the layers
 /// are cospherical, every tetrahedron face between them samples EDT 0 (dual-graph weight 0), and
 /// the flood splits each square between opposite cells, leaving small interfaces between cells
-/// that only touch along the line and a tangle of short lines in place of the junction. With one
-/// point per such cluster the junction follows one voxel column, as it does when a single block
-/// holds the whole cluster. Points of one label next to each other (a junction run inside one
-/// cell) are all kept.
-fn thin_junction_points(image: &LabelImage, points: Vec<usize>) -> Vec<usize> {
+/// that only touch along the line and a tangle of 0–5-edge lines in place of the junction (the
+/// 26-neighbourhood drops all but one). Where more cells meet than the voxels resolve (an 8-fold
+/// axis of 45° sectors: the 2×2 voxels at the axis carry only every other sector), the blocks
+/// around the one holding the axis add junction points 2–3 voxels from it, at the same kind of
+/// zero-weight faces; the block-sized claim of the multi-fold voxel keeps the axis to one column
+/// of points. (Measured on the 3/4/8-sector benchmark phantoms, 64–256³: the 26-neighbourhood
+/// alone left the 8-fold axis at 128³ and 256³ tangled; a claim of 2 voxels was worse at 64³.)
+fn thin_junction_points(image: &LabelImage, points: Vec<usize>, block: [usize; 3]) -> Vec<usize> {
     let [nz, ny, nx] = image.shape;
-    let mut junction: Vec<(std::cmp::Reverse<usize>, usize)> = Vec::new();
+    let on_border = |[i, j, k]: [usize; 3]| j == 0 || j + 1 == ny || k == 0 || k + 1 == nx || i == 0 || i + 1 == nz;
+    let mut junction: Vec<(Reverse<usize>, usize)> = Vec::new();
     let mut out = Vec::with_capacity(points.len());
     for v in points {
-        let [i, j, k] = image.voxel(v);
-        let score = junction_score(image, [i, j, k]);
-        let on_border = j == 0 || j + 1 == ny || k == 0 || k + 1 == nx || i == 0 || i + 1 == nz;
-        if score - on_border as usize >= 3 {
-            junction.push((std::cmp::Reverse(score), v));
+        let p = image.voxel(v);
+        let score = junction_score(image, p);
+        if score - on_border(p) as usize >= 3 {
+            junction.push((Reverse(score), v));
         } else {
             out.push(v);
         }
     }
     junction.sort_unstable();
-    let mut kept: HashSet<usize> = HashSet::new();
-    for (_, v) in junction {
-        let [i, j, k] = image.voxel(v);
+    // Kept junction points with their claim (half-widths along z, y, x).
+    let mut kept: HashMap<usize, [usize; 3]> = HashMap::new();
+    let widest = [block[0].max(1), block[1].max(1), block[2].max(1)];
+    for (Reverse(score), v) in junction {
+        let p = image.voxel(v);
         let label = image.data[v];
-        let range = |c: usize, n: usize| c.saturating_sub(1)..(c + 2).min(n);
-        let crowded = range(i, nz).any(|qi| {
-            range(j, ny).any(|qj| {
-                range(k, nx).any(|qk| {
+        let range = |a: usize, n: usize| p[a].saturating_sub(widest[a])..(p[a] + widest[a] + 1).min(n);
+        let crowded = range(0, nz).any(|qi| {
+            range(1, ny).any(|qj| {
+                range(2, nx).any(|qk| {
                     let q = image.index(qi, qj, qk);
-                    kept.contains(&q) && image.data[q] != label
+                    kept.get(&q).is_some_and(|claim| {
+                        image.data[q] != label
+                            && qi.abs_diff(p[0]) <= claim[0]
+                            && qj.abs_diff(p[1]) <= claim[1]
+                            && qk.abs_diff(p[2]) <= claim[2]
+                    })
                 })
             })
         });
         if !crowded {
-            kept.insert(v);
+            let multi_fold = score - on_border(p) as usize >= 4;
+            kept.insert(v, if multi_fold { widest } else { [1; 3] });
             out.push(v);
         }
     }
@@ -258,7 +274,7 @@ pub fn control_points(image: &LabelImage, edt: &[f32], min_distance: usize) -> C
     let (block, half) = resolution_sizes(image, min_distance);
     let mut boundary = boundary_points(image, edt, block);
     if image.dims == 3 {
-        boundary = thin_junction_points(image, boundary);
+        boundary = thin_junction_points(image, boundary, block);
     }
     let mut chosen: Vec<(usize, ControlPointKind)> = boundary
         .into_iter()
