@@ -168,7 +168,11 @@ fn check_control_points(image: &LabelImage, d: usize) {
     chosen_blocks.sort();
     chosen_blocks.dedup();
     assert_eq!(chosen_blocks.len(), n_boundary, "two boundary points in one block");
-    assert_eq!(chosen_blocks, blocks_with_boundary);
+    if image.dims == 2 {
+        assert_eq!(chosen_blocks, blocks_with_boundary);
+    } else {
+        check_junction_thinning(image, &cp, block, &blocks_with_boundary, &chosen_blocks);
+    }
     // interior points are exactly the same-label window maxima (brute force, ties by index)
     let mut expected_interior = Vec::new();
     for p in 0..image.len() {
@@ -218,6 +222,69 @@ fn check_control_points(image: &LabelImage, d: usize) {
         });
         assert_eq!(again.0, edt);
         assert_eq!(again.1, cp);
+    }
+}
+
+/// Labels among voxel `p` and its face neighbours (brute force) and whether `p` is on the border.
+fn face_labels(image: &LabelImage, p: [usize; 3]) -> (usize, bool) {
+    let [nz, ny, nx] = image.shape;
+    let mut labels = vec![image.data[image.index(p[0], p[1], p[2])]];
+    for a in 0..3 {
+        for step in [-1i64, 1] {
+            let mut q = p.map(|c| c as i64);
+            q[a] += step;
+            if q.iter().zip(image.shape).all(|(&c, n)| c >= 0 && c < n as i64) {
+                labels.push(image.data[image.index(q[0] as usize, q[1] as usize, q[2] as usize)]);
+            }
+        }
+    }
+    labels.sort();
+    labels.dedup();
+    let border = p[0] == 0 || p[0] + 1 == nz || p[1] == 0 || p[1] + 1 == ny || p[2] == 0 || p[2] + 1 == nx;
+    (labels.len(), border)
+}
+
+/// The 3D junction thinning of `control_points` (module documentation of
+/// `image::control_points`): boundary points are the per-block choices less some junction points;
+/// no chosen junction point lies in the claim (26 neighbours for 3 labels, one block for 4 or
+/// more) of a chosen junction point of another label visited before it (by −score, index, the
+/// score counting the border); each block that lost its point has a chosen junction point of
+/// another label within one block of it.
+fn check_junction_thinning(
+    image: &LabelImage,
+    cp: &mechatlas::image::ControlPoints,
+    block: [usize; 3],
+    blocks_with_boundary: &[(usize, usize, usize)],
+    chosen_blocks: &[(usize, usize, usize)],
+) {
+    assert!(chosen_blocks.iter().all(|b| blocks_with_boundary.binary_search(b).is_ok()));
+    let junctions: Vec<(usize, usize, usize, [usize; 3])> = cp
+        .voxels
+        .iter()
+        .zip(&cp.kinds)
+        .filter(|(_, k)| **k == ControlPointKind::Boundary)
+        .filter_map(|(&v, _)| {
+            let p = image.voxel(v);
+            let (n, border) = face_labels(image, p);
+            (n >= 3).then_some((n + border as usize, n, v, p))
+        })
+        .collect();
+    for &(score_q, n_q, q, pq) in &junctions {
+        let claim = if n_q >= 4 { block } else { [1; 3] };
+        for &(score_p, _, p, pp) in &junctions {
+            let later = (std::cmp::Reverse(score_p), p) > (std::cmp::Reverse(score_q), q);
+            if later && image.data[p] != image.data[q] {
+                let inside = (0..3).all(|a| pp[a].abs_diff(pq[a]) <= claim[a]);
+                assert!(!inside, "junction points {pq:?} and {pp:?} of different labels kept within a claim");
+            }
+        }
+    }
+    for b in blocks_with_boundary.iter().filter(|b| chosen_blocks.binary_search(b).is_err()) {
+        let lo = [b.0 * block[0], b.1 * block[1], b.2 * block[2]];
+        let near = junctions.iter().any(|&(_, _, _, p)| {
+            (0..3).all(|a| p[a] + block[a] >= lo[a] && p[a] <= lo[a] + 2 * block[a] - 1)
+        });
+        assert!(near, "block {b:?} lost its boundary point with no junction point near it");
     }
 }
 
