@@ -188,29 +188,28 @@ fn thin_junction_points(image: &LabelImage, points: Vec<usize>, block: [usize; 3
         }
     }
     junction.sort_unstable();
-    // Kept junction points with their claim (half-widths along z, y, x).
-    let mut kept: HashMap<usize, [usize; 3]> = HashMap::new();
+    // Kept junction points with their claim (half-widths along z, y, x), by block: a claim is at
+    // most one block wide, so a claimant of p lies in p's block or an adjacent one.
     let widest = [block[0].max(1), block[1].max(1), block[2].max(1)];
+    let block_of = |p: [usize; 3]| [p[0] / widest[0], p[1] / widest[1], p[2] / widest[2]];
+    let mut kept: HashMap<[usize; 3], Vec<([usize; 3], Label, [usize; 3])>> = HashMap::new();
     for (Reverse(score), v) in junction {
         let p = image.voxel(v);
         let label = image.data[v];
-        let range = |a: usize, n: usize| p[a].saturating_sub(widest[a])..(p[a] + widest[a] + 1).min(n);
-        let crowded = range(0, nz).any(|qi| {
-            range(1, ny).any(|qj| {
-                range(2, nx).any(|qk| {
-                    let q = image.index(qi, qj, qk);
-                    kept.get(&q).is_some_and(|claim| {
-                        image.data[q] != label
-                            && qi.abs_diff(p[0]) <= claim[0]
-                            && qj.abs_diff(p[1]) <= claim[1]
-                            && qk.abs_diff(p[2]) <= claim[2]
+        let b = block_of(p);
+        let near = |a: usize| b[a].saturating_sub(1)..=b[a] + 1;
+        let crowded = near(0).any(|bi| {
+            near(1).any(|bj| {
+                near(2).any(|bk| {
+                    kept.get(&[bi, bj, bk]).is_some_and(|list| {
+                        list.iter().any(|&(q, l, claim)| l != label && (0..3).all(|a| p[a].abs_diff(q[a]) <= claim[a]))
                     })
                 })
             })
         });
         if !crowded {
             let multi_fold = score - on_border(p) as usize >= 4;
-            kept.insert(v, if multi_fold { widest } else { [1; 3] });
+            kept.entry(b).or_default().push((p, label, if multi_fold { widest } else { [1; 3] }));
             out.push(v);
         }
     }
