@@ -330,3 +330,38 @@ fn four_fold_axis_on_block_corners_is_one_line() {
         assert!(e.to_degrees() < 4.0, "n = {n}: mean 4-fold angle error {:.2}°", e.to_degrees());
     }
 }
+
+/// Eight 45° sectors: the 2×2 voxels at the axis carry only every other sector, and the axis lies
+/// on block corners at 48³. Before junction thinning and fragment collapse the axis was a tangle
+/// of ~60 short lines and no line of all eight cells. Truth (phantom): one junction line of
+/// cells 1–8 with 45° each, and the eight triple lines `[0, i, i+1]` on the sphere (180°/90°/90°).
+#[test]
+fn eight_fold_axis_is_one_line() {
+    let tau = 2.0 * std::f64::consts::PI;
+    let p = phantoms::sectors(cube(48), [1.0; 3], 0.36 * 48.0, 0.3, &[tau / 8.0; 8]).unwrap();
+    let out = mesh_3d(&p.image, &DwOptions::default()).unwrap();
+    check_valid(&out.mesh);
+    check_cells(&out.mesh, &p.image);
+    let topo = out.mesh.topology();
+    let all: Vec<Label> = (1..=8).collect();
+    let central: Vec<_> = topo.lines.iter().filter(|l| l.materials == all).collect();
+    assert_eq!(central.len(), 1, "{} lines of all eight cells", central.len());
+    assert!(central[0].edges.len() >= 8, "central line of {} edges", central[0].edges.len());
+    // No fragment: no line of ≤ 2 edges whose materials also run along a longer line.
+    for l in &topo.lines {
+        let longest = topo.lines.iter().filter(|m| m.materials == l.materials).map(|m| m.edges.len()).max().unwrap_or(0);
+        assert!(l.closed || l.edges.len() > 2 || longest == l.edges.len(), "fragment {:?} of {} edges", l.materials, l.edges.len());
+    }
+    // A few lines beyond the 9 of the truth may remain where the axis meets the sphere.
+    assert!(topo.lines.len() <= 16, "{} junction lines", topo.lines.len());
+    let (e, lines) = worst_angle_error(&out.mesh, &p.truth, &all);
+    assert_eq!(lines, 1);
+    // Measured 0.7° mean (max 1.5°) at 48³.
+    assert!(e.to_degrees() < 3.0, "mean 8-fold angle error {:.2}°", e.to_degrees());
+    // The sphere's triple lines at this coarse size (r ≈ 17 voxels): present, and within 12°.
+    for m in 1..=8u32 {
+        let (lo, hi) = (m.min(m % 8 + 1), m.max(m % 8 + 1));
+        let (e, n) = worst_angle_error(&out.mesh, &p.truth, &[0, lo, hi]);
+        assert!(n >= 1 && e.to_degrees() < 12.0, "line [0, {lo}, {hi}]: {n} lines, mean error {:.2}°", e.to_degrees());
+    }
+}

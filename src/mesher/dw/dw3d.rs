@@ -3,7 +3,9 @@
 //! Stages (SN §A.3), each timed in [`Dw3dMesh::timings`]:
 //! 1. `edt` — distance to the label boundaries ([`image::distance_to_boundaries`], anisotropic).
 //! 2. `control_points` — EDT minima on boundaries, maxima inside cells, the 8 box corners
-//!    ([`image::control_points`], deterministic), and the EDT maximum of every label (seeds).
+//!    ([`image::control_points`], deterministic; in 3D the junction points are thinned so that a
+//!    line of four or more cells gets one column of them, not a cospherical cluster that the
+//!    watershed would split into a tangle), and the EDT maximum of every label (seeds).
 //! 3. `tetrahedralization` — [`delaunay3`] of the control points. With isotropic spacing the
 //!    points are passed in integer voxel units `(k, j, i)` (the Delaunay tessellation is invariant
 //!    under a uniform scaling, and integer input takes the fast exact path); otherwise in physical
