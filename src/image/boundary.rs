@@ -96,7 +96,7 @@ fn flag_row<T: Copy + Eq>(labels: &[T], start: usize, nx: usize, others: &[usize
     }
 }
 
-/// Boundary mask, C-order like `image.data`: `true` where a face neighbour has another label
+/// Boundary mask, C-order like the labels: `true` where a face neighbour has another label
 /// (see the module documentation). Parallel over z slices. The meshers do not keep this mask:
 /// the boundary set is the zero set of [`super::distance_to_boundaries`].
 pub fn boundaries(image: &LabelImage) -> Vec<bool> {
