@@ -8,7 +8,8 @@
 //!   into a line neighbour, so the line runs along the junction instead of across it, and thin
 //!   strips of a cell–cell interface between two lines (a split 4-fold line) are collapsed. Each
 //!   merge is checked locally (closed, oriented, no duplicate or zero-area triangle, every cell
-//!   kept with positive volume), the result once globally.
+//!   kept with positive volume), the result once globally (after all rounds; per round only
+//!   when that fails).
 //! - **Line fragments** (connectivity, after the staircase): see `collapse_line_fragments` — a
 //!   junction line of one or two edges whose materials also run along a longer line (a piece cut
 //!   off by a tangle, e.g. where an 8-fold axis meets the ball surface) is collapsed onto one of
@@ -539,20 +540,47 @@ pub fn refine_3d(
     image: &LabelImage,
     options: &SubvoxelOptions,
 ) -> (MultiMaterialMesh, SubvoxelReport) {
+    // The connectivity rounds with one global `validate()` at the end instead of one per round
+    // (each costs as much as a round: 10–20 ms at 256³). When every round's result is valid —
+    // the rule, since each merge is checked locally — both ways take the same merges; when the
+    // end result fails, the rounds are redone with the per-round check and its fallback. Either
+    // way the mesh handed to the placement is valid or the checked rounds' result.
+    let fast = connectivity_rounds(mesh, RoundCheck::AtTheEnd);
+    let current = if fast.validate().is_valid() { fast } else { connectivity_rounds(mesh, RoundCheck::EveryRound) };
+    place(&current, image, options)
+}
+
+/// When the connectivity rounds run the global `validate()` (see [`refine_3d`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RoundCheck {
+    EveryRound,
+    AtTheEnd,
+}
+
+/// The staircase rounds ([`dissolve_staircase`]), then the fragment rounds
+/// ([`collapse_line_fragments`]), each until nothing changes.
+fn connectivity_rounds(mesh: &MultiMaterialMesh, check: RoundCheck) -> MultiMaterialMesh {
     let mut current = mesh.clone();
     for _ in 0..STAIRCASE_ROUNDS {
-        match dissolve_staircase(&current) {
+        match dissolve_staircase(&current, check) {
             Some(cleaned) => current = cleaned,
             None => break,
         }
     }
     for _ in 0..FRAGMENT_ROUNDS {
-        match collapse_line_fragments(&current) {
+        match collapse_line_fragments(&current, check) {
             Some(cleaned) => current = cleaned,
             None => break,
         }
     }
-    place(&current, image, options)
+    current
+}
+
+/// The round's result when it keeps every cell and (with [`RoundCheck::EveryRound`]) passes
+/// `validate()`.
+fn accept_round(cleaned: Option<MultiMaterialMesh>, before: &MultiMaterialMesh, check: RoundCheck) -> Option<MultiMaterialMesh> {
+    let cells = |m: &MultiMaterialMesh| m.topology().cells.iter().map(|c| c.label).collect::<Vec<_>>();
+    cleaned.filter(|m| cells(m) == cells(before) && (check == RoundCheck::AtTheEnd || m.validate().is_valid()))
 }
 
 /// Rounds of [`collapse_line_fragments`] (a collapse can leave a shorter fragment next to it).
@@ -570,9 +598,9 @@ const FRAGMENT_MAX_EDGES: usize = 2;
 /// the end whose junction point has more materials (then the smaller vertex index), or the other
 /// end when the first merge onto it is refused; its other vertices are merged into that end. Each
 /// merge is checked locally as in [`dissolve_staircase`] (fragments sharing a vertex wait for
-/// the next round), the result globally, with the same fallback.
+/// the next round), the result globally (as there, per `check`), with the same fallback.
 /// Returns `None` when nothing was collapsed.
-fn collapse_line_fragments(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
+fn collapse_line_fragments(mesh: &MultiMaterialMesh, check: RoundCheck) -> Option<MultiMaterialMesh> {
     let topo = mesh.topology();
     let nv = mesh.num_vertices();
     let mut point_materials = vec![0usize; nv];
@@ -629,9 +657,7 @@ fn collapse_line_fragments(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh
     if merges.is_empty() {
         return None;
     }
-    let cells = |m: &MultiMaterialMesh| m.topology().cells.iter().map(|c| c.label).collect::<Vec<_>>();
-    let cleaned = work.into_mesh().filter(|m| cells(m) == cells(mesh) && m.validate().is_valid());
-    cleaned.or_else(|| dissolve_staircase_by_halving(mesh, &merges))
+    accept_round(work.into_mesh(), mesh, check).or_else(|| dissolve_staircase_by_halving(mesh, &merges))
 }
 
 /// Rounds of [`dissolve_staircase`].
@@ -651,9 +677,10 @@ const STAIRCASE_ROUNDS: usize = 3;
 /// cell, duplicate a triangle, make a zero-area triangle, empty a cell or turn its volume
 /// non-positive is skipped, and the others are kept — so one bad merge (e.g. where two staircase
 /// steps share a neighbourhood) no longer costs its neighbours theirs. The result is then checked
-/// once more globally (`validate()` and every cell present); should that ever fail, the round
-/// falls back to [`dissolve_staircase_by_halving`]. Returns `None` when no merge could be kept.
-fn dissolve_staircase(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
+/// once more globally (every cell present, and `validate()` when `check` is
+/// [`RoundCheck::EveryRound`]; see [`refine_3d`]); should that ever fail, the round falls back to
+/// [`dissolve_staircase_by_halving`]. Returns `None` when no merge could be kept.
+fn dissolve_staircase(mesh: &MultiMaterialMesh, check: RoundCheck) -> Option<MultiMaterialMesh> {
     let merges = staircase_merges(mesh);
     if merges.is_empty() {
         return None;
@@ -663,9 +690,7 @@ fn dissolve_staircase(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
     if accepted.is_empty() {
         return None;
     }
-    let cells = |m: &MultiMaterialMesh| m.topology().cells.iter().map(|c| c.label).collect::<Vec<_>>();
-    let cleaned = work.into_mesh().filter(|m| cells(m) == cells(mesh) && m.validate().is_valid());
-    cleaned.or_else(|| dissolve_staircase_by_halving(mesh, &merges))
+    accept_round(work.into_mesh(), mesh, check).or_else(|| dissolve_staircase_by_halving(mesh, &merges))
 }
 
 /// The slow, global fallback of [`dissolve_staircase`]: the largest valid subsets of `merges`
