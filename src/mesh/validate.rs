@@ -6,6 +6,8 @@
 //! Warnings: a non-manifold edge inside one cell (the cell uses it four or more times; CGAL
 //! leaves a few near junctions), a pinched interface edge.
 
+use rayon::prelude::*;
+
 use super::{Label, MultiMaterialMesh};
 use serde::Serialize;
 
@@ -101,51 +103,79 @@ pub(super) fn validate(mesh: &MultiMaterialMesh) -> ValidationReport {
         nonmanifold: usize,
         nonmanifold_example: [u32; 2],
     }
+    // Edges in fixed blocks, in parallel; the blocks' tallies are merged in order, so counts and
+    // examples (the first edge found) are those of one sequential pass, whatever the thread count.
+    const EDGE_BLOCK: usize = 16384;
+    let block_tallies: Vec<Vec<Tally>> = (0..topo.edges.len().div_ceil(EDGE_BLOCK))
+        .into_par_iter()
+        .map(|block| {
+            let mut tallies = vec![Tally::default(); topo.cells.len()];
+            let mut per_cell: Vec<(usize, i32)> = Vec::new();
+            let end = ((block + 1) * EDGE_BLOCK).min(topo.edges.len());
+            for e in block * EDGE_BLOCK..end {
+                let [u, v] = topo.edges[e];
+                per_cell.clear();
+                for &t in topo.edge_triangles(e as u32) {
+                    let tri = tris[t as usize];
+                    let k = (0..3).find(|&k| topo.triangle_edges[t as usize][k] == e as u32).unwrap_or(0);
+                    let forward = if tri[k] == u { 1 } else { -1 };
+                    for (side, &label) in mats[t as usize].iter().enumerate() {
+                        if let Some(c) = topo.cell_index(label) {
+                            // The triangle is reversed for its `b` side.
+                            per_cell.push((c, if side == 0 { forward } else { -forward }));
+                        }
+                    }
+                }
+                per_cell.sort_unstable();
+                let mut i = 0;
+                while i < per_cell.len() {
+                    let c = per_cell[i].0;
+                    let mut j = i;
+                    let mut sum = 0;
+                    while j < per_cell.len() && per_cell[j].0 == c {
+                        sum += per_cell[j].1;
+                        j += 1;
+                    }
+                    let count = j - i;
+                    let tally = &mut tallies[c];
+                    if count % 2 == 1 {
+                        if tally.odd == 0 {
+                            tally.odd_example = [u, v];
+                        }
+                        tally.odd += 1;
+                    } else if sum != 0 {
+                        if tally.unoriented == 0 {
+                            tally.unoriented_example = [u, v];
+                        }
+                        tally.unoriented += 1;
+                    }
+                    if count >= 4 {
+                        if tally.nonmanifold == 0 {
+                            tally.nonmanifold_example = [u, v];
+                        }
+                        tally.nonmanifold += 1;
+                    }
+                    i = j;
+                }
+            }
+            tallies
+        })
+        .collect();
     let mut tallies = vec![Tally::default(); topo.cells.len()];
-    let mut per_cell: Vec<(usize, i32)> = Vec::new();
-    for (e, &[u, v]) in topo.edges.iter().enumerate() {
-        per_cell.clear();
-        for &t in topo.edge_triangles(e as u32) {
-            let tri = tris[t as usize];
-            let k = (0..3).find(|&k| topo.triangle_edges[t as usize][k] == e as u32).unwrap_or(0);
-            let forward = if tri[k] == u { 1 } else { -1 };
-            for (side, &label) in mats[t as usize].iter().enumerate() {
-                if let Some(c) = topo.cell_index(label) {
-                    // The triangle is reversed for its `b` side.
-                    per_cell.push((c, if side == 0 { forward } else { -forward }));
-                }
+    for block in block_tallies {
+        for (total, b) in tallies.iter_mut().zip(block) {
+            if total.odd == 0 {
+                total.odd_example = b.odd_example;
             }
-        }
-        per_cell.sort_unstable();
-        let mut i = 0;
-        while i < per_cell.len() {
-            let c = per_cell[i].0;
-            let mut j = i;
-            let mut sum = 0;
-            while j < per_cell.len() && per_cell[j].0 == c {
-                sum += per_cell[j].1;
-                j += 1;
+            if total.unoriented == 0 {
+                total.unoriented_example = b.unoriented_example;
             }
-            let count = j - i;
-            let tally = &mut tallies[c];
-            if count % 2 == 1 {
-                if tally.odd == 0 {
-                    tally.odd_example = [u, v];
-                }
-                tally.odd += 1;
-            } else if sum != 0 {
-                if tally.unoriented == 0 {
-                    tally.unoriented_example = [u, v];
-                }
-                tally.unoriented += 1;
+            if total.nonmanifold == 0 {
+                total.nonmanifold_example = b.nonmanifold_example;
             }
-            if count >= 4 {
-                if tally.nonmanifold == 0 {
-                    tally.nonmanifold_example = [u, v];
-                }
-                tally.nonmanifold += 1;
-            }
-            i = j;
+            total.odd += b.odd;
+            total.unoriented += b.unoriented;
+            total.nonmanifold += b.nonmanifold;
         }
     }
     for (cell, tally) in topo.cells.iter().zip(&tallies) {
@@ -181,20 +211,25 @@ pub(super) fn validate(mesh: &MultiMaterialMesh) -> ValidationReport {
         });
     }
 
-    for (t, tri) in tris.iter().enumerate() {
-        let [a, b, c] = tri.map(|i| x[i as usize]);
-        let e1 = sub(b, a);
-        let e2 = sub(c, a);
-        let e3 = sub(c, b);
-        let n = cross(e1, e2);
-        let longest = dot(e1, e1).max(dot(e2, e2)).max(dot(e3, e3));
-        if dot(n, n).sqrt() <= DEGENERATE_RATIO * longest {
-            violations.push(Violation::DegenerateTriangle { triangle: t as u32 });
-        }
-    }
+    let degenerate: Vec<u32> = tris
+        .par_iter()
+        .enumerate()
+        .filter(|(_, tri)| {
+            let [a, b, c] = tri.map(|i| x[i as usize]);
+            let e1 = sub(b, a);
+            let e2 = sub(c, a);
+            let e3 = sub(c, b);
+            let n = cross(e1, e2);
+            let longest = dot(e1, e1).max(dot(e2, e2)).max(dot(e3, e3));
+            dot(n, n).sqrt() <= DEGENERATE_RATIO * longest
+        })
+        .map(|(t, _)| t as u32)
+        .collect();
+    violations.extend(degenerate.into_iter().map(|triangle| Violation::DegenerateTriangle { triangle }));
 
+    // (sorted vertices, index) keys are distinct, so the parallel unstable sort is deterministic.
     let mut keyed: Vec<([u32; 3], u32)> = tris
-        .iter()
+        .par_iter()
         .enumerate()
         .map(|(t, tri)| {
             let mut k = *tri;
@@ -202,7 +237,7 @@ pub(super) fn validate(mesh: &MultiMaterialMesh) -> ValidationReport {
             (k, t as u32)
         })
         .collect();
-    keyed.sort_unstable();
+    keyed.par_sort_unstable();
     for w in keyed.windows(2) {
         if w[0].0 == w[1].0 {
             violations.push(Violation::DuplicateTriangle { first: w[0].1, second: w[1].1 });
