@@ -223,14 +223,6 @@ struct Grid<'a> {
     n: [usize; 3],
 }
 
-impl<'a> Grid<'a> {
-    fn new(image: &'a LabelImage) -> Self {
-        let [sz, sy, sx] = image.spacing;
-        let [nz, ny, nx] = image.shape;
-        Grid { image, s: [sx, sy, sz], n: [nx, ny, nz] }
-    }
-}
-
 impl Grid<'_> {
     #[cfg(test)]
     fn label(&self, k: usize, j: usize, i: usize) -> Label {
@@ -553,88 +545,9 @@ pub fn refine_3d(
     // the rule, since each merge is checked locally — both ways take the same merges; when the
     // end result fails, the rounds are redone with the per-round check and its fallback. Either
     // way the mesh handed to the placement is valid or the checked rounds' result.
-    //
-    // The rounds are mostly sequential; meanwhile the interface fits of the vertices as they are
-    // before the rounds are computed on the other threads (a fit depends only on the vertex
-    // position, its two materials and the labels, and the rounds neither move a surviving vertex
-    // nor change an interface vertex's pair), and `place` reuses those that still apply.
-    let (current, fits) = rayon::join(
-        || {
-            let fast = connectivity_rounds(mesh, RoundCheck::AtTheEnd);
-            if fast.validate().is_valid() { fast } else { connectivity_rounds(mesh, RoundCheck::EveryRound) }
-        },
-        || InterfaceFits::new(mesh, image, options),
-    );
-    place(&current, image, options, &fits)
-}
-
-/// Interface fits computed ahead (see [`refine_3d`]): per vertex position (exact bits) with
-/// exactly two materials, that pair and the fitted surface (`None`: too few sites), as
-/// `place` computes them.
-struct InterfaceFits {
-    by_position: std::collections::HashMap<[u64; 3], ([Label; 2], Option<LocalSurface>)>,
-}
-
-impl InterfaceFits {
-    fn new(mesh: &MultiMaterialMesh, image: &LabelImage, options: &SubvoxelOptions) -> Self {
-        let grid = Grid::new(image);
-        let r = options.search_radius.max(0.5) * grid.s[0].max(grid.s[1]).max(grid.s[2]);
-        let materials = vertex_materials(mesh);
-        let x = mesh.vertices();
-        let by_position = (0..x.len())
-            .into_par_iter()
-            .filter(|&v| materials[v].len() == 2)
-            .map_init(
-                || (MaterialWindow::default(), Vec::new()),
-                |(window, pair_buf): &mut (MaterialWindow, Vec<Vec<V3>>), v| {
-                    let p = x[v];
-                    let pair = [materials[v][0], materials[v][1]];
-                    (position_key(p), (pair, interface_fit(&grid, p, r, &pair, window, pair_buf)))
-                },
-            )
-            .collect::<Vec<_>>()
-            .into_iter()
-            .collect();
-        Self { by_position }
-    }
-
-    /// The fit of a vertex at `p` with materials `pair`, when computed ahead.
-    fn get(&self, p: V3, pair: [Label; 2]) -> Option<Option<LocalSurface>> {
-        self.by_position.get(&position_key(p)).filter(|(q, _)| *q == pair).map(|(_, s)| *s)
-    }
-}
-
-fn position_key(p: V3) -> [u64; 3] {
-    p.map(f64::to_bits)
-}
-
-/// The sorted, distinct materials of every vertex's triangles.
-fn vertex_materials(mesh: &MultiMaterialMesh) -> Vec<Vec<Label>> {
-    let mut vertex_materials: Vec<Vec<Label>> = vec![Vec::new(); mesh.num_vertices()];
-    for (t, tri) in mesh.triangles().iter().enumerate() {
-        for &v in tri {
-            vertex_materials[v as usize].extend(mesh.materials()[t]);
-        }
-    }
-    for m in &mut vertex_materials {
-        m.sort_unstable();
-        m.dedup();
-    }
-    vertex_materials
-}
-
-/// The local surface of the interface `pair` around `p`: [`fit_surface`] of its sites within `r`.
-fn interface_fit(
-    grid: &Grid,
-    p: V3,
-    r: f64,
-    pair: &[Label; 2],
-    window: &mut MaterialWindow,
-    pair_buf: &mut Vec<Vec<V3>>,
-) -> Option<LocalSurface> {
-    window.fill(grid, p, r, pair);
-    window.pair_sites(grid, p, r, -1.0, pair_buf);
-    fit_surface(&pair_buf[1])
+    let fast = connectivity_rounds(mesh, RoundCheck::AtTheEnd);
+    let current = if fast.validate().is_valid() { fast } else { connectivity_rounds(mesh, RoundCheck::EveryRound) };
+    place(&current, image, options)
 }
 
 /// When the connectivity rounds run the global `validate()` (see [`refine_3d`]).
@@ -1170,11 +1083,10 @@ fn place(
     mesh: &MultiMaterialMesh,
     image: &LabelImage,
     options: &SubvoxelOptions,
-    fits: &InterfaceFits,
 ) -> (MultiMaterialMesh, SubvoxelReport) {
     let [sz, sy, sx] = image.spacing;
     let [nz, ny, nx] = image.shape;
-    let grid = Grid::new(image);
+    let grid = Grid { image, s: [sx, sy, sz], n: [nx, ny, nz] };
     let s_max = sx.max(sy).max(sz);
     let s_min = sx.min(sy).min(sz);
     let r = options.search_radius.max(0.5) * s_max;
@@ -1209,7 +1121,16 @@ fn place(
     let nv = x0.len();
 
     // Vertex → materials of its triangles, neighbours, and line membership.
-    let vertex_materials = vertex_materials(mesh);
+    let mut vertex_materials: Vec<Vec<Label>> = vec![Vec::new(); nv];
+    for (t, tri) in tris.iter().enumerate() {
+        for &v in tri {
+            vertex_materials[v as usize].extend(mats[t]);
+        }
+    }
+    for m in &mut vertex_materials {
+        m.sort_unstable();
+        m.dedup();
+    }
     let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); nv];
     for &[a, b] in &topo.edges {
         neighbours[a as usize].push(b);
@@ -1271,9 +1192,9 @@ fn place(
                 return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
             }
             if materials.len() == 2 {
-                let pair = [materials[0], materials[1]];
-                let fit = fits.get(p, pair).unwrap_or_else(|| interface_fit(&grid, p, r, &pair, window, pair_buf));
-                let Some(surface) = fit else {
+                window.fill(&grid, p, r, materials);
+                window.pair_sites(&grid, p, r, -1.0, pair_buf);
+                let Some(surface) = fit_surface(&pair_buf[1]) else {
                     return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
                 };
                 let (q, _) = surface.project(p);
