@@ -13,6 +13,8 @@
 //! extrapolated). `DW3D_LINES=1` prints every line's mean angles; `DW3D_DIAG=1` (sector scenes)
 //! prints per line the RMS distance of its vertices to the true junction and of the vertices
 //! opposite its edges to their true interface (`DW3D_DIAG_V=1`: also the central lines' edges).
+//! `DW3D_RSS=1` (with `--input`) prints the peak RSS after the truth is built and the labels read,
+//! before meshing.
 
 use std::path::PathBuf;
 

@@ -89,6 +89,11 @@ pub fn resolution_sizes(image: &LabelImage, min_distance: usize) -> ([usize; 3],
 
 /// Number of distinct labels among voxel `v` and its face neighbours, plus one on the border.
 fn junction_score(image: &LabelImage, v: [usize; 3]) -> usize {
+    distinct_face_labels(image, v) + on_image_border(image, v) as usize
+}
+
+/// Distinct labels among voxel `v` and its face neighbours.
+fn distinct_face_labels(image: &LabelImage, v: [usize; 3]) -> usize {
     let mut labels: [Label; 7] = [0; 7];
     labels[0] = image.label(image.index(v[0], v[1], v[2]));
     let mut n = 1;
@@ -99,13 +104,13 @@ fn junction_score(image: &LabelImage, v: [usize; 3]) -> usize {
             n += 1;
         }
     });
+    n
+}
+
+/// Whether voxel `v` lies on the image border (z only in 3D).
+fn on_image_border(image: &LabelImage, v: [usize; 3]) -> bool {
     let [nz, ny, nx] = image.shape;
-    let on_border = v[1] == 0
-        || v[1] + 1 == ny
-        || v[2] == 0
-        || v[2] + 1 == nx
-        || (image.dims == 3 && (v[0] == 0 || v[0] + 1 == nz));
-    n + on_border as usize
+    v[1] == 0 || v[1] + 1 == ny || v[2] == 0 || v[2] + 1 == nx || (image.dims == 3 && (v[0] == 0 || v[0] + 1 == nz))
 }
 
 /// Boundary points: one per block (see the module documentation).
@@ -174,15 +179,14 @@ fn boundary_points(image: &LabelImage, edt: &[f32], block: [usize; 3]) -> Vec<us
 /// of points. (Measured on the 3/4/8-sector benchmark phantoms, 64–256³: the 26-neighbourhood
 /// alone left the 8-fold axis at 128³ and 256³ tangled; a claim of 2 voxels was worse at 64³.)
 fn thin_junction_points(image: &LabelImage, points: Vec<usize>, block: [usize; 3]) -> Vec<usize> {
-    let [nz, ny, nx] = image.shape;
-    let on_border = |[i, j, k]: [usize; 3]| j == 0 || j + 1 == ny || k == 0 || k + 1 == nx || i == 0 || i + 1 == nz;
-    let mut junction: Vec<(Reverse<usize>, usize)> = Vec::new();
+    // (the order key is the full junction score, border bonus included; the tests use the labels)
+    let mut junction: Vec<(Reverse<usize>, usize, usize)> = Vec::new();
     let mut out = Vec::with_capacity(points.len());
     for v in points {
         let p = image.voxel(v);
-        let score = junction_score(image, p);
-        if score - on_border(p) as usize >= 3 {
-            junction.push((Reverse(score), v));
+        let labels = distinct_face_labels(image, p);
+        if labels >= 3 {
+            junction.push((Reverse(labels + on_image_border(image, p) as usize), v, labels));
         } else {
             out.push(v);
         }
@@ -193,7 +197,7 @@ fn thin_junction_points(image: &LabelImage, points: Vec<usize>, block: [usize; 3
     let widest = [block[0].max(1), block[1].max(1), block[2].max(1)];
     let block_of = |p: [usize; 3]| [p[0] / widest[0], p[1] / widest[1], p[2] / widest[2]];
     let mut kept: HashMap<[usize; 3], Vec<([usize; 3], Label, [usize; 3])>> = HashMap::new();
-    for (Reverse(score), v) in junction {
+    for (_, v, labels) in junction {
         let p = image.voxel(v);
         let label = image.label(v);
         let b = block_of(p);
@@ -208,7 +212,7 @@ fn thin_junction_points(image: &LabelImage, points: Vec<usize>, block: [usize; 3
             })
         });
         if !crowded {
-            let multi_fold = score - on_border(p) as usize >= 4;
+            let multi_fold = labels >= 4;
             kept.entry(b).or_default().push((p, label, if multi_fold { widest } else { [1; 3] }));
             out.push(v);
         }

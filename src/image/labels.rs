@@ -33,11 +33,17 @@ impl LabelData {
         }
     }
 
-    pub fn len(&self) -> usize {
+    /// All labels as one run (the accessors below read through it).
+    #[inline]
+    pub fn all(&self) -> LabelRun<'_> {
         match self {
-            Self::Narrow(v) => v.len(),
-            Self::Wide(v) => v.len(),
+            Self::Narrow(v) => LabelRun::Narrow(v),
+            Self::Wide(v) => LabelRun::Wide(v),
         }
+    }
+
+    pub fn len(&self) -> usize {
+        self.all().len()
     }
 
     pub fn is_empty(&self) -> bool {
@@ -47,29 +53,21 @@ impl LabelData {
     /// Label of voxel `index` (C order). Panics when out of range, like slice indexing.
     #[inline]
     pub fn get(&self, index: usize) -> Label {
-        match self {
-            Self::Narrow(v) => v[index] as Label,
-            Self::Wide(v) => v[index],
-        }
+        self.all().get(index)
     }
 
     /// Labels `start..start + len`, in their storage width.
     #[inline]
     pub fn run(&self, start: usize, len: usize) -> LabelRun<'_> {
-        match self {
-            Self::Narrow(v) => LabelRun::Narrow(&v[start..start + len]),
-            Self::Wide(v) => LabelRun::Wide(&v[start..start + len]),
+        match self.all() {
+            LabelRun::Narrow(v) => LabelRun::Narrow(&v[start..start + len]),
+            LabelRun::Wide(v) => LabelRun::Wide(&v[start..start + len]),
         }
     }
 
     /// All labels in order, as `u32`.
     pub fn iter(&self) -> impl ExactSizeIterator<Item = Label> + Clone + '_ {
-        let (narrow, wide): (&[u16], &[u32]) = match self {
-            Self::Narrow(v) => (v, &[]),
-            Self::Wide(v) => (&[], v),
-        };
-        // One of the two is empty; chaining them keeps a single concrete iterator type.
-        LabelIter { narrow: narrow.iter(), wide: wide.iter() }
+        (0..self.len()).map(move |i| self.get(i))
     }
 
     /// The labels widened to `u32` (a copy).
@@ -82,10 +80,7 @@ impl LabelData {
 
     /// Largest label (0 for an empty image).
     pub fn max(&self) -> Label {
-        match self {
-            Self::Narrow(v) => v.iter().copied().max().unwrap_or(0) as Label,
-            Self::Wide(v) => v.iter().copied().max().unwrap_or(0),
-        }
+        self.iter().max().unwrap_or(0)
     }
 
     /// Storage width: 2 or 4.
@@ -117,29 +112,6 @@ impl LabelRun<'_> {
         }
     }
 }
-
-#[derive(Clone)]
-struct LabelIter<'a> {
-    narrow: std::slice::Iter<'a, u16>,
-    wide: std::slice::Iter<'a, u32>,
-}
-
-impl Iterator for LabelIter<'_> {
-    type Item = Label;
-    #[inline]
-    fn next(&mut self) -> Option<Label> {
-        match self.narrow.next() {
-            Some(&l) => Some(l as Label),
-            None => self.wide.next().copied(),
-        }
-    }
-    fn size_hint(&self) -> (usize, Option<usize>) {
-        let n = self.narrow.len() + self.wide.len();
-        (n, Some(n))
-    }
-}
-
-impl ExactSizeIterator for LabelIter<'_> {}
 
 #[cfg(test)]
 mod tests {

@@ -214,6 +214,11 @@ fn fit_branch(points: &[V3], sag: f64) -> Option<LocalSurface> {
     Some(s)
 }
 
+/// The 2×2 voxel squares at a voxel: its forward neighbours `(x, y, z)` offsets along two axes,
+/// spanning the square around the grid edge parallel to the third (x, then y, then z).
+const SQUARE_SIDES: [([usize; 3], [usize; 3]); 3] =
+    [([0, 1, 0], [0, 0, 1]), ([1, 0, 0], [0, 0, 1]), ([1, 0, 0], [0, 1, 0])];
+
 /// Voxel-grid geometry used to collect sites.
 struct Grid<'a> {
     image: &'a LabelImage,
@@ -284,12 +289,7 @@ impl Grid<'_> {
                     let c = [k as f64 * self.s[0], j as f64 * self.s[1], i as f64 * self.s[2]];
                     // Squares spanned by the voxel and its forward neighbours along two axes,
                     // around the grid edge parallel to the third axis.
-                    for axis in 0..3 {
-                        let (da, db) = match axis {
-                            0 => ([0, 1, 0], [0, 0, 1]),
-                            1 => ([1, 0, 0], [0, 0, 1]),
-                            _ => ([1, 0, 0], [0, 1, 0]),
-                        };
+                    for (da, db) in SQUARE_SIDES {
                         let (ka, ja, ia) = (k + da[0], j + da[1], i + da[2]);
                         let (kb, jb, ib) = (k + db[0], j + db[1], i + db[2]);
                         if ka > k1 || ja > j1 || ia > i1 || kb > k1 || jb > j1 || ib > i1 {
@@ -418,12 +418,7 @@ impl MaterialWindow {
                     if a == NOT_LISTED {
                         continue;
                     }
-                    for axis in 0..3 {
-                        let (da, db) = match axis {
-                            0 => ([0, 1, 0], [0, 0, 1]),
-                            1 => ([1, 0, 0], [0, 0, 1]),
-                            _ => ([1, 0, 0], [0, 1, 0]),
-                        };
+                    for (da, db) in SQUARE_SIDES {
                         let (ka, ja, ia) = (dk + da[0], dj + da[1], di + da[2]);
                         let (kb, jb, ib) = (dk + db[0], dj + db[1], di + db[2]);
                         if ka >= lx || ja >= ly || ia >= lz || kb >= lx || jb >= ly || ib >= lz {
@@ -607,7 +602,12 @@ fn collapse_line_fragments(mesh: &MultiMaterialMesh, check: RoundCheck) -> Optio
     for p in &topo.points {
         point_materials[p.vertex as usize] = p.materials.len();
     }
-    let longest = |m: &Vec<Label>| topo.lines.iter().filter(|l| &l.materials == m).map(|l| l.edges.len()).max().unwrap_or(0);
+    let mut longest_by_materials: std::collections::HashMap<&[Label], usize> = std::collections::HashMap::new();
+    for l in &topo.lines {
+        let e = longest_by_materials.entry(l.materials.as_slice()).or_insert(0);
+        *e = (*e).max(l.edges.len());
+    }
+    let longest = |m: &Vec<Label>| longest_by_materials.get(m.as_slice()).copied().unwrap_or(0);
     let mut locked = vec![false; nv];
     let mut plans: Vec<(Vec<u32>, [u32; 2])> = Vec::new();
     for line in &topo.lines {
