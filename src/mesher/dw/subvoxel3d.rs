@@ -535,35 +535,78 @@ pub fn refine_3d(
     image: &LabelImage,
     options: &SubvoxelOptions,
 ) -> (MultiMaterialMesh, SubvoxelReport) {
-    // The connectivity rounds with one global `validate()` at the end instead of one per round
-    // (each costs as much as a round: 10–20 ms at 256³). When every round's result is valid —
-    // the rule, since each merge is checked locally — both ways take the same merges; when the
-    // end result fails, the rounds are redone with the per-round check and its fallback. Either
-    // way the mesh handed to the placement is valid or the checked rounds' result.
-    let fast = connectivity_rounds(mesh, RoundCheck::AtTheEnd);
-    let current = if fast.validate().is_valid() { fast } else { connectivity_rounds(mesh, RoundCheck::EveryRound) };
+    // The connectivity rounds on one merge structure, each round's plan read off the junction
+    // neighbourhood only ([`rounds_on_junctions`]), the result checked once globally. Should that
+    // check fail, the rounds are redone on whole meshes with a `validate()` per round and its
+    // fallback ([`checked_connectivity_rounds`]). Either way the mesh handed to the placement is
+    // valid or the checked rounds' result.
+    let cells = |m: &MultiMaterialMesh| m.topology().cells.iter().map(|c| c.label).collect::<Vec<_>>();
+    let fast = rounds_on_junctions(mesh).filter(|m| cells(m) == cells(mesh) && m.validate().is_valid());
+    let current = fast.unwrap_or_else(|| checked_connectivity_rounds(mesh));
     place(&current, image, options)
 }
 
-/// When the connectivity rounds run the global `validate()` (see [`refine_3d`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum RoundCheck {
-    EveryRound,
-    AtTheEnd,
+/// The staircase rounds, then the fragment rounds, on one [`MergeMesh`] of the whole mesh: the
+/// same merges, in the same order, as [`checked_connectivity_rounds`] when all of its rounds pass
+/// their check (the rule), at a fraction of the cost. Each round's plan
+/// ([`staircase_merges`], [`fragment_plans`]) reads only the junction lines, their points and
+/// the triangles around their vertices, so it is computed on the **junction view**: the live
+/// triangles with a vertex in a set `J`, on all vertices. The view gives the same plan as the
+/// whole mesh when `J` holds every end of an edge with three or more triangles, since then the
+/// view holds every triangle around each such vertex (so the same junction edges, lines and
+/// points, numbered in the same relative order) and the rung test sees whole edges. Initially
+/// `J` is the ends of those edges; a merge `b → a` only changes triangles at `a`, so a new such
+/// edge has `a` as one end and a neighbour of `a` as the other: adding `a`'s star after each
+/// merge keeps the invariant. The merge checks ([`MergeMesh::try_merge`]) see whole stars and the
+/// whole-mesh cell tallies. `None` when the merged mesh cannot be built.
+fn rounds_on_junctions(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
+    let topo = mesh.topology();
+    let mut near = vec![false; mesh.num_vertices()];
+    for (e, &[u, v]) in topo.edges.iter().enumerate() {
+        if topo.edge_triangles(e as u32).len() >= 3 {
+            near[u as usize] = true;
+            near[v as usize] = true;
+        }
+    }
+    let mut work = MergeMesh::new(mesh);
+    let mut merged_any = false;
+    let mut accepted: Vec<(u32, u32)> = Vec::new();
+    for _ in 0..STAIRCASE_ROUNDS {
+        let view = work.junction_view(&near)?;
+        let merges = staircase_merges(&view);
+        accepted.clear();
+        accepted.extend(merges.iter().copied().filter(|&(b, into)| work.try_merge(b, into)));
+        if accepted.is_empty() {
+            break;
+        }
+        work.mark_stars(&accepted, &mut near);
+        merged_any = true;
+    }
+    for _ in 0..FRAGMENT_ROUNDS {
+        let view = work.junction_view(&near)?;
+        let merges = merge_fragments(&mut work, &fragment_plans(&view));
+        if merges.is_empty() {
+            break;
+        }
+        work.mark_stars(&merges, &mut near);
+        merged_any = true;
+    }
+    if merged_any { work.into_mesh() } else { Some(mesh.clone()) }
 }
 
 /// The staircase rounds ([`dissolve_staircase`]), then the fragment rounds
-/// ([`collapse_line_fragments`]), each until nothing changes.
-fn connectivity_rounds(mesh: &MultiMaterialMesh, check: RoundCheck) -> MultiMaterialMesh {
+/// ([`collapse_line_fragments`]), each until nothing changes, each round's result checked by
+/// `validate()` (with its fallback): the slow path of [`refine_3d`].
+fn checked_connectivity_rounds(mesh: &MultiMaterialMesh) -> MultiMaterialMesh {
     let mut current = mesh.clone();
     for _ in 0..STAIRCASE_ROUNDS {
-        match dissolve_staircase(&current, check) {
+        match dissolve_staircase(&current) {
             Some(cleaned) => current = cleaned,
             None => break,
         }
     }
     for _ in 0..FRAGMENT_ROUNDS {
-        match collapse_line_fragments(&current, check) {
+        match collapse_line_fragments(&current) {
             Some(cleaned) => current = cleaned,
             None => break,
         }
@@ -571,11 +614,10 @@ fn connectivity_rounds(mesh: &MultiMaterialMesh, check: RoundCheck) -> MultiMate
     current
 }
 
-/// The round's result when it keeps every cell and (with [`RoundCheck::EveryRound`]) passes
-/// `validate()`.
-fn accept_round(cleaned: Option<MultiMaterialMesh>, before: &MultiMaterialMesh, check: RoundCheck) -> Option<MultiMaterialMesh> {
+/// The round's result when it keeps every cell and passes `validate()`.
+fn accept_round(cleaned: Option<MultiMaterialMesh>, before: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
     let cells = |m: &MultiMaterialMesh| m.topology().cells.iter().map(|c| c.label).collect::<Vec<_>>();
-    cleaned.filter(|m| cells(m) == cells(before) && (check == RoundCheck::AtTheEnd || m.validate().is_valid()))
+    cleaned.filter(|m| cells(m) == cells(before) && m.validate().is_valid())
 }
 
 /// Rounds of [`collapse_line_fragments`] (a collapse can leave a shorter fragment next to it).
@@ -595,7 +637,22 @@ const FRAGMENT_MAX_EDGES: usize = 2;
 /// merge is checked locally as in [`dissolve_staircase`] (fragments sharing a vertex wait for
 /// the next round), the result globally (as there, per `check`), with the same fallback.
 /// Returns `None` when nothing was collapsed.
-fn collapse_line_fragments(mesh: &MultiMaterialMesh, check: RoundCheck) -> Option<MultiMaterialMesh> {
+fn collapse_line_fragments(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
+    let plans = fragment_plans(mesh);
+    if plans.is_empty() {
+        return None;
+    }
+    let mut work = MergeMesh::new(mesh);
+    let merges = merge_fragments(&mut work, &plans);
+    if merges.is_empty() {
+        return None;
+    }
+    accept_round(work.into_mesh(), mesh).or_else(|| dissolve_staircase_by_halving(mesh, &merges))
+}
+
+/// The fragments of one round of [`collapse_line_fragments`]: per fragment its vertices and its
+/// two ends, preferred end first; fragments sharing a vertex with an earlier one wait.
+fn fragment_plans(mesh: &MultiMaterialMesh) -> Vec<(Vec<u32>, [u32; 2])> {
     let topo = mesh.topology();
     let nv = mesh.num_vertices();
     let mut point_materials = vec![0usize; nv];
@@ -632,13 +689,14 @@ fn collapse_line_fragments(mesh: &MultiMaterialMesh, check: RoundCheck) -> Optio
         let ends = if key(first) <= key(last) { [first, last] } else { [last, first] };
         plans.push((line.vertices.clone(), ends));
     }
-    if plans.is_empty() {
-        return None;
-    }
-    let mut work = MergeMesh::new(mesh);
+    plans
+}
+
+/// Collapses each planned fragment in `work` (onto its preferred end; when the first merge onto
+/// it is refused, onto the other end); returns the merges made, in order.
+fn merge_fragments(work: &mut MergeMesh, plans: &[(Vec<u32>, [u32; 2])]) -> Vec<(u32, u32)> {
     let mut merges: Vec<(u32, u32)> = Vec::new();
-    for (vertices, ends) in &plans {
-        // Onto the preferred end; when its first merge is refused, onto the other end.
+    for (vertices, ends) in plans {
         for into in ends {
             let mut done = Vec::new();
             for &v in vertices.iter().filter(|&&v| v != *into) {
@@ -654,10 +712,7 @@ fn collapse_line_fragments(mesh: &MultiMaterialMesh, check: RoundCheck) -> Optio
             }
         }
     }
-    if merges.is_empty() {
-        return None;
-    }
-    accept_round(work.into_mesh(), mesh, check).or_else(|| dissolve_staircase_by_halving(mesh, &merges))
+    merges
 }
 
 /// Rounds of [`dissolve_staircase`].
@@ -678,9 +733,9 @@ const STAIRCASE_ROUNDS: usize = 3;
 /// non-positive is skipped, and the others are kept — so one bad merge (e.g. where two staircase
 /// steps share a neighbourhood) no longer costs its neighbours theirs. The result is then checked
 /// once more globally (every cell present, and `validate()` when `check` is
-/// [`RoundCheck::EveryRound`]; see [`refine_3d`]); should that ever fail, the round falls back to
+/// the slow path of [`refine_3d`]); should that ever fail, the round falls back to
 /// [`dissolve_staircase_by_halving`]. Returns `None` when no merge could be kept.
-fn dissolve_staircase(mesh: &MultiMaterialMesh, check: RoundCheck) -> Option<MultiMaterialMesh> {
+fn dissolve_staircase(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
     let merges = staircase_merges(mesh);
     if merges.is_empty() {
         return None;
@@ -690,7 +745,7 @@ fn dissolve_staircase(mesh: &MultiMaterialMesh, check: RoundCheck) -> Option<Mul
     if accepted.is_empty() {
         return None;
     }
-    accept_round(work.into_mesh(), mesh, check).or_else(|| dissolve_staircase_by_halving(mesh, &merges))
+    accept_round(work.into_mesh(), mesh).or_else(|| dissolve_staircase_by_halving(mesh, &merges))
 }
 
 /// The slow, global fallback of [`dissolve_staircase`]: the largest valid subsets of `merges`
@@ -941,6 +996,28 @@ impl<'a> MergeMesh<'a> {
         self.star[a as usize] = kept.iter().map(|&(t, _)| t).collect();
         self.star[b as usize].clear();
         true
+    }
+
+    /// The live triangles with a vertex marked in `near`, in index order, as a mesh on all the
+    /// vertices (see [`rounds_on_junctions`]); `None` if it cannot be built.
+    fn junction_view(&self, near: &[bool]) -> Option<MultiMaterialMesh> {
+        let (triangles, materials): (Vec<[u32; 3]>, Vec<[Label; 2]>) = (0..self.tris.len())
+            .filter(|&t| self.alive[t] && self.tris[t].iter().any(|&v| near[v as usize]))
+            .map(|t| (self.tris[t], self.mats[t]))
+            .unzip();
+        MultiMaterialMesh::new(self.x.to_vec(), triangles, materials).ok()
+    }
+
+    /// Marks in `near` every vertex of the live triangles around the surviving vertex of each
+    /// merge (see [`rounds_on_junctions`]).
+    fn mark_stars(&self, merges: &[(u32, u32)], near: &mut [bool]) {
+        for &(_, a) in merges {
+            for t in self.live_star(a) {
+                for v in self.tris[t as usize] {
+                    near[v as usize] = true;
+                }
+            }
+        }
     }
 
     /// The merged mesh, unused vertices dropped (`None` if it cannot be built).
@@ -1476,6 +1553,35 @@ mod tests {
             }
         }
         LabelImage::new(data, shape, [1.5, 1.0, 0.8]).expect("image")
+    }
+
+    /// The rounds on the junction view make the same merges as the rounds on whole meshes with
+    /// a `validate()` per round (the straightforward implementation, the oracle here): same
+    /// vertices, triangles and materials, on lattice meshes with staircases, split 4-fold lines
+    /// and 8-fold fragments (the 192³ block alignment of the 4-sector phantom, the 8-sector one,
+    /// the irregular anisotropic blobs).
+    #[test]
+    fn junction_view_rounds_equal_the_checked_rounds() {
+        use crate::image::phantoms;
+        use crate::mesher::dw::{DwOptions, mesh_3d};
+        let tau = 2.0 * std::f64::consts::PI;
+        let images = [
+            phantoms::four_sectors([60; 3], [1.0; 3], 0.36 * 60.0, 0.3).expect("phantom").image,
+            phantoms::sectors([48; 3], [1.0; 3], 0.36 * 48.0, 0.3, &[tau / 8.0; 8]).expect("phantom").image,
+            blob_image(),
+        ];
+        let mut merged = 0;
+        for (n, image) in images.iter().enumerate() {
+            let lattice = mesh_3d(image, &DwOptions { min_distance: 2, ..DwOptions::lattice() }).expect("mesh").mesh;
+            let checked = checked_connectivity_rounds(&lattice);
+            let fast = rounds_on_junctions(&lattice).expect("merged mesh");
+            assert_eq!(fast.vertices(), checked.vertices(), "image {n}: vertices");
+            assert_eq!(fast.triangles(), checked.triangles(), "image {n}: triangles");
+            assert_eq!(fast.materials(), checked.materials(), "image {n}: materials");
+            merged += lattice.num_vertices() - checked.num_vertices();
+        }
+        // The comparison is not vacuous: the rounds merged vertices.
+        assert!(merged > 50, "{merged} vertices merged");
     }
 
     /// The one-pass window searches return exactly the sites, in the same order, of the
