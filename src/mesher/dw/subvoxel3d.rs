@@ -375,10 +375,6 @@ impl MaterialWindow {
         }));
     }
 
-    fn at(&self, dk: usize, dj: usize, di: usize) -> u8 {
-        self.index[(di * self.len[1] + dj) * self.len[0] + dk]
-    }
-
     /// The voxels `dk` of row `(dj, di)` that can own a site within `r` of `p`. Every site of a
     /// voxel (interface midpoint or junction-square centre) lies in the box from its centre `c`
     /// to `c + ½·spacing`, so voxels whose box is farther than `r` are skipped; a margin of one
@@ -405,30 +401,51 @@ impl MaterialWindow {
         [(k0 + dk) as f64 * grid.s[0], (j0 + dj) as f64 * grid.s[1], (i0 + di) as f64 * grid.s[2]]
     }
 
+    /// Row `(dj, di)` of the window's material indices.
+    fn row(&self, dj: usize, di: usize) -> &[u8] {
+        let start = (di * self.len[1] + dj) * self.len[0];
+        &self.index[start..start + self.len[0]]
+    }
+
     /// Junction-line sites within `r` of `p`: centres of the 2×2 voxel squares whose labels are
-    /// exactly the listed materials (as `Grid::junction_sites`).
+    /// exactly the listed materials (as `Grid::junction_sites`). With three listed materials or
+    /// more a square needs as many distinct ones, so a voxel whose three forward neighbours all
+    /// repeat its own material (or lie outside the window) owns no site and is skipped after
+    /// three reads: most voxels of the window are inside one cell.
     fn junction_sites(&self, grid: &Grid, p: V3, r: f64, out: &mut Vec<V3>) {
         out.clear();
-        let full: u64 = if self.count >= 64 { u64::MAX } else { (1u64 << self.count) - 1 };
-        let [lx, ly, lz] = self.len;
+        if self.count > 4 {
+            return; // four voxels cannot hold five materials
+        }
+        let full: u64 = (1u64 << self.count) - 1;
+        let [ly, lz] = [self.len[1], self.len[2]];
         for di in 0..lz {
             for dj in 0..ly {
+                let here = self.row(dj, di);
+                // Rows of the forward neighbours along y and z and of the diagonal one (empty
+                // outside the window: no square reaches there).
+                let up_y: &[u8] = if dj + 1 < ly { self.row(dj + 1, di) } else { &[] };
+                let up_z: &[u8] = if di + 1 < lz { self.row(dj, di + 1) } else { &[] };
+                let up_yz: &[u8] = if dj + 1 < ly && di + 1 < lz { self.row(dj + 1, di + 1) } else { &[] };
                 for dk in self.row_range(grid, p, r, dj, di) {
-                    let a = self.at(dk, dj, di);
+                    let a = here[dk];
                     if a == NOT_LISTED {
                         continue;
                     }
-                    for (da, db) in SQUARE_SIDES {
-                        let (ka, ja, ia) = (dk + da[0], dj + da[1], di + da[2]);
-                        let (kb, jb, ib) = (dk + db[0], dj + db[1], di + db[2]);
-                        if ka >= lx || ja >= ly || ia >= lz || kb >= lx || jb >= ly || ib >= lz {
-                            continue;
-                        }
-                        let others = [
-                            self.at(ka, ja, ia),
-                            self.at(kb, jb, ib),
-                            self.at(dk + da[0] + db[0], dj + da[1] + db[1], di + da[2] + db[2]),
-                        ];
+                    let (x, y, z) = (here.get(dk + 1), up_y.get(dk), up_z.get(dk));
+                    let repeats = |n: Option<&u8>| n.is_none_or(|&b| b == a);
+                    if self.count >= 3 && repeats(x) && repeats(y) && repeats(z) {
+                        continue;
+                    }
+                    // The squares in SQUARE_SIDES order: (y, z), (x, z), (x, y); each as its three
+                    // voxels besides this one, `None` when one lies outside the window.
+                    let squares = [
+                        y.zip(z).zip(up_yz.get(dk)).map(|((&b, &c), &d)| [b, c, d]),
+                        x.zip(z).zip(up_z.get(dk + 1)).map(|((&b, &c), &d)| [b, c, d]),
+                        x.zip(y).zip(up_y.get(dk + 1)).map(|((&b, &c), &d)| [b, c, d]),
+                    ];
+                    for ((da, db), others) in SQUARE_SIDES.into_iter().zip(squares) {
+                        let Some(others) = others else { continue };
                         if others.contains(&NOT_LISTED) {
                             continue;
                         }
@@ -458,22 +475,21 @@ impl MaterialWindow {
         for o in out.iter_mut() {
             o.clear();
         }
-        let [lx, ly, lz] = self.len;
+        let [ly, lz] = [self.len[1], self.len[2]];
         for di in 0..lz {
             for dj in 0..ly {
+                let here = self.row(dj, di);
+                let up_y: &[u8] = if dj + 1 < ly { self.row(dj + 1, di) } else { &[] };
+                let up_z: &[u8] = if di + 1 < lz { self.row(dj, di + 1) } else { &[] };
                 for dk in self.row_range(grid, p, r, dj, di) {
-                    let a = self.at(dk, dj, di);
+                    let a = here[dk];
                     if a == NOT_LISTED {
                         continue;
                     }
                     // Forward neighbours only (x, y, z), so each pair of voxels is seen once.
-                    let forward = [
-                        (dk + 1 < lx).then(|| self.at(dk + 1, dj, di)),
-                        (dj + 1 < ly).then(|| self.at(dk, dj + 1, di)),
-                        (di + 1 < lz).then(|| self.at(dk, dj, di + 1)),
-                    ];
+                    let forward = [here.get(dk + 1), up_y.get(dk), up_z.get(dk)];
                     for (axis, b) in forward.into_iter().enumerate() {
-                        let Some(b) = b else { continue };
+                        let Some(&b) = b else { continue };
                         if b == NOT_LISTED || b == a {
                             continue;
                         }
