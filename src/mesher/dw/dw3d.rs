@@ -9,7 +9,9 @@
 //! 3. `tetrahedralization` — [`delaunay3`] of the control points. With isotropic spacing the
 //!    points are passed in integer voxel units `(k, j, i)` (the Delaunay tessellation is invariant
 //!    under a uniform scaling, and integer input takes the fast exact path); otherwise in physical
-//!    units (exact too, dyadic spacings still on the integer path).
+//!    units (exact too, dyadic spacings still on the integer path). The insertion is sequential;
+//!    while it runs, the other threads compute the sub-voxel stage's interface fits of the
+//!    boundary points ([`InterfaceFits`]), so this stage's time includes them.
 //! 4. `dual_graph` — nodes are tetrahedra, links the interior faces, each weighted by the mean
 //!    trilinear EDT at the 9 barycentric points of [`triangle_samples`] (centroids of the 9
 //!    sub-triangles of the face's regular 3-subdivision), in parallel, order kept.
@@ -31,7 +33,8 @@
 //!
 //! Memory: the peak is reached while the EDT is alive (stages 1–4): the labels (2 bytes per voxel
 //! when every label is ≤ 65 535, see [`image::LabelData`]; else 4), the f32 EDT (4 bytes per voxel,
-//! no full-volume temporaries) and the tessellation with its dual graph. The EDT is freed before
+//! no full-volume temporaries), the tessellation with its dual graph and the interface fits made
+//! ahead (≈ 170 bytes per control point, 4–6 MiB at 192³–256³). The EDT is freed before
 //! the watershed. Measured with `comparisons/bench_dw_vs_dw3d.sh` (process peak RSS).
 
 use std::time::Instant;
@@ -39,11 +42,12 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::graph::{facet_weight, triangle_samples};
-use super::subvoxel3d::refine_3d;
+use super::subvoxel3d::{InterfaceFits, refine_3d};
 use super::watershed::{place_seeds, seeded_msf};
 use super::{DwError, DwOptions, StageTimings, SubvoxelReport};
 use crate::delaunay3::delaunay3;
 use crate::image::LabelImage;
+use crate::image::ControlPointKind;
 use crate::mesh::{Label, MultiMaterialMesh};
 
 /// Result of [`mesh_3d`]: the mesh and what was built on the way.
@@ -81,20 +85,31 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
     let clock = Instant::now();
     let [sz, sy, sx] = image.spacing;
     let isotropic = sz == sy && sy == sx;
-    let tess = if isotropic {
-        let voxel_units: Vec<[f64; 3]> = cp
-            .voxels
-            .iter()
-            .map(|&v| {
-                let [i, j, k] = image.voxel(v);
-                [k as f64, j as f64, i as f64]
-            })
-            .collect();
-        delaunay3(&voxel_units)
-    } else {
-        delaunay3(&cp.points)
-    }
-    .map_err(|e| DwError::Tetrahedralization(e))?;
+    let tessellate = || {
+        if isotropic {
+            let voxel_units: Vec<[f64; 3]> = cp
+                .voxels
+                .iter()
+                .map(|&v| {
+                    let [i, j, k] = image.voxel(v);
+                    [k as f64, j as f64, i as f64]
+                })
+                .collect();
+            delaunay3(&voxel_units)
+        } else {
+            delaunay3(&cp.points)
+        }
+    };
+    // The insertion is sequential: the other threads meanwhile fit the interfaces of the
+    // boundary points for the sub-voxel stage (see `InterfaceFits`).
+    let fit_ahead = || {
+        options.subvoxel.as_ref().map(|sub| {
+            let boundary: Vec<bool> = cp.kinds.iter().map(|&k| k == ControlPointKind::Boundary).collect();
+            InterfaceFits::ahead(image, &cp.points, &cp.voxels, &boundary, sub)
+        })
+    };
+    let (tess, fits) = rayon::join(tessellate, fit_ahead);
+    let tess = tess.map_err(|e| DwError::Tetrahedralization(e))?;
     timings.push("tetrahedralization", clock.elapsed().as_secs_f64());
 
     // Dual graph.
@@ -192,7 +207,7 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
     let (mesh, subvoxel) = match &options.subvoxel {
         Some(sub) => {
             let clock = Instant::now();
-            let (refined, report) = refine_3d(&mesh, image, sub);
+            let (refined, report) = refine_3d(&mesh, image, sub, fits.as_ref());
             if report.reverted {
                 warnings.push("sub-voxel placement reverted: the moved mesh failed validation; vertices left on voxel centres".into());
             }

@@ -550,6 +550,7 @@ pub fn refine_3d(
     mesh: &MultiMaterialMesh,
     image: &LabelImage,
     options: &SubvoxelOptions,
+    ahead: Option<&InterfaceFits>,
 ) -> (MultiMaterialMesh, SubvoxelReport) {
     // The connectivity rounds on one merge structure, each round's plan read off the junction
     // neighbourhood only ([`rounds_on_junctions`]), the result checked once globally. Should that
@@ -559,7 +560,109 @@ pub fn refine_3d(
     let cells = |m: &MultiMaterialMesh| m.topology().cells.iter().map(|c| c.label).collect::<Vec<_>>();
     let fast = rounds_on_junctions(mesh).filter(|m| cells(m) == cells(mesh) && m.validate().is_valid());
     let current = fast.unwrap_or_else(|| checked_connectivity_rounds(mesh));
-    place(&current, image, options)
+    place(&current, image, options, ahead)
+}
+
+/// The search radius R of the sub-voxel pass: `search_radius` (at least ½) × the coarsest
+/// spacing.
+fn search_radius(image: &LabelImage, options: &SubvoxelOptions) -> f64 {
+    let [sz, sy, sx] = image.spacing;
+    options.search_radius.max(0.5) * sx.max(sy).max(sz)
+}
+
+/// The interface fit of a vertex at `p` between `materials` (two labels, sorted): the
+/// [`LocalSurface`] of their sites within `r` and the projection of `p` onto it; `None` when the
+/// sites span no plane.
+fn interface_fit(
+    grid: &Grid,
+    window: &mut MaterialWindow,
+    pair_buf: &mut Vec<Vec<V3>>,
+    p: V3,
+    r: f64,
+    materials: &[Label],
+) -> Option<(LocalSurface, V3)> {
+    window.fill(grid, p, r, materials);
+    window.pair_sites(grid, p, r, -1.0, pair_buf);
+    let surface = fit_surface(&pair_buf[1])?;
+    let (q, _) = surface.project(p);
+    Some((surface, q))
+}
+
+/// Interface fits of boundary control points computed before the mesh exists, so that they can
+/// run while the (sequential) tetrahedralization holds one thread: the fit of a vertex depends
+/// only on its position and its two materials ([`interface_fit`]), and the materials of a
+/// boundary control point's vertex are, as a rule, its voxel's label and the other label of its
+/// face neighbours. The placement uses a fit when the vertex's materials are the guessed pair and
+/// computes it otherwise, so the result is the same with or without them.
+pub struct InterfaceFits {
+    /// Voxel index of every control point, ascending.
+    voxels: Vec<usize>,
+    /// Per control point: the guessed pair and its fitted surface (`None` for a point not fitted,
+    /// `Some((pair, None))` where the sites span no plane).
+    fits: Vec<Option<([Label; 2], Option<LocalSurface>)>>,
+}
+
+impl InterfaceFits {
+    /// The fits of the boundary control points (`points` physical, at the centres of `voxels`,
+    /// ascending; `boundary[c]` whether point `c` is a boundary point) whose voxel has face
+    /// neighbours of exactly one other label; in parallel.
+    pub fn ahead(image: &LabelImage, points: &[V3], voxels: &[usize], boundary: &[bool], options: &SubvoxelOptions) -> Self {
+        let [sz, sy, sx] = image.spacing;
+        let [nz, ny, nx] = image.shape;
+        let grid = Grid { image, s: [sx, sy, sz], n: [nx, ny, nz] };
+        let r = search_radius(image, options);
+        let guessed_pair = |v: usize| -> Option<[Label; 2]> {
+            let own = image.label(v);
+            let mut other: Option<Label> = None;
+            let mut several = false;
+            crate::image::boundary::for_each_face_neighbour(image, image.voxel(v), |n| {
+                let l = image.label(n);
+                if l != own {
+                    match other {
+                        None => other = Some(l),
+                        Some(o) if o != l => several = true,
+                        _ => {}
+                    }
+                }
+            });
+            let other = other.filter(|_| !several)?;
+            Some([own.min(other), own.max(other)])
+        };
+        let fits = (0..points.len())
+            .into_par_iter()
+            .map_init(
+                || (MaterialWindow::default(), Vec::new()),
+                |(window, pair_buf), c| {
+                    if !boundary[c] {
+                        return None;
+                    }
+                    let pair = guessed_pair(voxels[c])?;
+                    Some((pair, interface_fit(&grid, window, pair_buf, points[c], r, &pair).map(|(s, _)| s)))
+                },
+            )
+            .collect();
+        Self { voxels: voxels.to_vec(), fits }
+    }
+
+    /// The fit made for the vertex at lattice position `p` between `materials`, if any:
+    /// `Some(fit)` when `p` is a control point's voxel centre fitted for exactly that pair (the
+    /// surface and the projection of `p` onto it, as [`interface_fit`] gives them).
+    fn get(&self, image: &LabelImage, p: V3, materials: &[Label]) -> Option<Option<(LocalSurface, V3)>> {
+        let [sz, sy, sx] = image.spacing;
+        let [nz, ny, nx] = image.shape;
+        let index = |c: f64, s: f64, n: usize| -> Option<usize> {
+            let u = (c / s).round();
+            (u >= 0.0 && u < n as f64).then_some(u as usize)
+        };
+        let (k, j, i) = (index(p[0], sx, nx)?, index(p[1], sy, ny)?, index(p[2], sz, nz)?);
+        // Only a point exactly at that voxel centre (the lattice vertex the fit was made for).
+        if [k as f64 * sx, j as f64 * sy, i as f64 * sz] != p {
+            return None;
+        }
+        let at = self.voxels.binary_search(&((i * ny + j) * nx + k)).ok()?;
+        let (pair, surface) = self.fits[at]?;
+        (pair.as_slice() == materials).then(|| surface.map(|s| (s, s.project(p).0)))
+    }
 }
 
 /// The staircase rounds, then the fragment rounds, on one [`MergeMesh`] of the whole mesh: the
@@ -1176,13 +1279,14 @@ fn place(
     mesh: &MultiMaterialMesh,
     image: &LabelImage,
     options: &SubvoxelOptions,
+    ahead: Option<&InterfaceFits>,
 ) -> (MultiMaterialMesh, SubvoxelReport) {
     let [sz, sy, sx] = image.spacing;
     let [nz, ny, nx] = image.shape;
     let grid = Grid { image, s: [sx, sy, sz], n: [nx, ny, nz] };
     let s_max = sx.max(sy).max(sz);
     let s_min = sx.min(sy).min(sz);
-    let r = options.search_radius.max(0.5) * s_max;
+    let r = search_radius(image, options);
     let extent = [(nx - 1) as f64 * sx, (ny - 1) as f64 * sy, (nz - 1) as f64 * sz];
     let eps = 1e-9 * s_min;
     let box_sides = |p: V3| -> [i8; 3] {
@@ -1285,12 +1389,12 @@ fn place(
                 return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
             }
             if materials.len() == 2 {
-                window.fill(&grid, p, r, materials);
-                window.pair_sites(&grid, p, r, -1.0, pair_buf);
-                let Some(surface) = fit_surface(&pair_buf[1]) else {
+                let fit = ahead
+                    .and_then(|a| a.get(image, p, materials))
+                    .unwrap_or_else(|| interface_fit(&grid, window, pair_buf, p, r, materials));
+                let Some((surface, q)) = fit else {
                     return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
                 };
-                let (q, _) = surface.project(p);
                 if !(dist(q, p) <= r) {
                     return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
                 }
@@ -1598,6 +1702,47 @@ mod tests {
         }
         // The comparison is not vacuous: the rounds merged vertices.
         assert!(merged > 50, "{merged} vertices merged");
+    }
+
+    /// Interface fits made ahead from the lattice positions give the same refined mesh as fits
+    /// made during the placement, and are used for most interface vertices (anisotropic spacing,
+    /// so the lookup's voxel arithmetic is exercised).
+    #[test]
+    fn fits_made_ahead_change_nothing() {
+        use crate::image::phantoms;
+        use crate::mesher::dw::{DwOptions, mesh_3d};
+        let p = phantoms::three_sectors([24, 40, 40], [2.0, 1.0, 1.0], 0.36 * 40.0, 0.3).expect("phantom");
+        let image = &p.image;
+        let lattice = mesh_3d(image, &DwOptions::lattice()).expect("mesh").mesh;
+        let options = SubvoxelOptions::default();
+        let [sz, sy, sx] = image.spacing;
+        let voxels: Vec<usize> = lattice
+            .vertices()
+            .iter()
+            .map(|q| image.index((q[2] / sz).round() as usize, (q[1] / sy).round() as usize, (q[0] / sx).round() as usize))
+            .collect();
+        let ahead = InterfaceFits::ahead(image, lattice.vertices(), &voxels, &vec![true; voxels.len()], &options);
+        let (with, _) = refine_3d(&lattice, image, &options, Some(&ahead));
+        let (without, _) = refine_3d(&lattice, image, &options, None);
+        assert_eq!(with.vertices(), without.vertices());
+        assert_eq!(with.triangles(), without.triangles());
+        // Most two-material vertices of the lattice mesh find their fit.
+        let mut pairs: Vec<Vec<Label>> = vec![Vec::new(); lattice.num_vertices()];
+        for (tri, mat) in lattice.triangles().iter().zip(lattice.materials()) {
+            for &v in tri {
+                pairs[v as usize].extend(mat);
+            }
+        }
+        let (mut interface, mut found) = (0, 0);
+        for (v, m) in pairs.iter_mut().enumerate() {
+            m.sort_unstable();
+            m.dedup();
+            if m.len() == 2 {
+                interface += 1;
+                found += usize::from(ahead.get(image, lattice.vertices()[v], m).is_some());
+            }
+        }
+        assert!(found * 10 > interface * 9, "{found} of {interface} interface vertices fitted ahead");
     }
 
     /// The one-pass window searches return exactly the sites, in the same order, of the
