@@ -1317,22 +1317,21 @@ fn place(
     let topo = mesh.topology();
     let nv = x0.len();
 
-    // Vertex → materials of its triangles, neighbours, and line membership.
-    let mut vertex_materials: Vec<Vec<Label>> = vec![Vec::new(); nv];
-    for (t, tri) in tris.iter().enumerate() {
-        for &v in tri {
-            vertex_materials[v as usize].extend(mats[t]);
-        }
-    }
-    for m in &mut vertex_materials {
-        m.sort_unstable();
-        m.dedup();
-    }
-    let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); nv];
-    for &[a, b] in &topo.edges {
-        neighbours[a as usize].push(b);
-        neighbours[b as usize].push(a);
-    }
+    // Vertex → materials of its triangles and its neighbours (ascending), from the triangles
+    // around it; then line membership.
+    let (vertex_materials, neighbours): (Vec<Vec<Label>>, Vec<Vec<u32>>) = (0..nv as u32)
+        .into_par_iter()
+        .map(|v| {
+            let around = topo.vertex_triangles(v);
+            let mut m: Vec<Label> = around.iter().flat_map(|&t| mats[t as usize]).collect();
+            m.sort_unstable();
+            m.dedup();
+            let mut nb: Vec<u32> = around.iter().flat_map(|&t| tris[t as usize]).filter(|&w| w != v).collect();
+            nb.sort_unstable();
+            nb.dedup();
+            (m, nb)
+        })
+        .unzip();
     let mut is_point = vec![false; nv];
     for p in &topo.points {
         is_point[p.vertex as usize] = true;
@@ -1355,7 +1354,7 @@ fn place(
     // A vertex whose triangles all lie in one box plane is inside a closing face.
     let mut in_box_plane = vec![true; nv];
     for tri in tris {
-        let sides: Vec<[i8; 3]> = tri.iter().map(|&v| box_sides(x0[v as usize])).collect();
+        let sides: [[i8; 3]; 3] = tri.map(|v| box_sides(x0[v as usize]));
         let shared = (0..3).any(|a| sides[0][a] != 0 && sides.iter().all(|s| s[a] == sides[0][a]));
         if !shared {
             for &v in tri {
@@ -1497,41 +1496,48 @@ fn place(
     // around them meaningless; sliding the line vertices along their line (1D Laplacian, 4× as
     // many passes as the interfaces get) spreads them evenly along it. Then both together.
     let line_passes = LINE_SMOOTHING_FACTOR * options.smoothing_iterations;
+    // One Jacobi step of vertex `v` from the iterate `previous`.
+    let smoothed = |v: usize, previous: &[V3], lines_only: bool| -> V3 {
+        let mean = |nb: &[u32]| {
+            let mut m = [0.0; 3];
+            for &w in nb {
+                for a in 0..3 {
+                    m[a] += previous[w as usize][a] / nb.len() as f64;
+                }
+            }
+            m
+        };
+        let target = match roles[v] {
+            Role::Fixed => return previous[v],
+            Role::Interface(_) if lines_only => return previous[v],
+            Role::Interface(surface) => {
+                let m = mean(&neighbours[v]);
+                surface.project(axpy(0.5, sub(m, previous[v]), previous[v])).0
+            }
+            Role::Line(point, t) => {
+                let nb = &line_neighbours[v];
+                if nb.len() != 2 {
+                    return previous[v];
+                }
+                let m = mean(nb);
+                let goal = axpy(0.5, sub(m, previous[v]), previous[v]);
+                axpy(dot(sub(goal, point), t), t, point)
+            }
+        };
+        if dist(target, x0[v]) <= r { target } else { previous[v] }
+    };
+    // The line-only passes move the line vertices alone: only those are computed.
+    let line_vertices: Vec<usize> = (0..nv).filter(|&v| matches!(roles[v], Role::Line(..))).collect();
     for pass in 0..line_passes + options.smoothing_iterations {
-        let lines_only = pass < line_passes;
-        let previous = x.clone();
-        x = (0..nv)
-            .into_par_iter()
-            .map(|v| {
-                let mean = |nb: &[u32]| {
-                    let mut m = [0.0; 3];
-                    for &w in nb {
-                        for a in 0..3 {
-                            m[a] += previous[w as usize][a] / nb.len() as f64;
-                        }
-                    }
-                    m
-                };
-                let target = match roles[v] {
-                    Role::Fixed => return previous[v],
-                    Role::Interface(_) if lines_only => return previous[v],
-                    Role::Interface(surface) => {
-                        let m = mean(&neighbours[v]);
-                        surface.project(axpy(0.5, sub(m, previous[v]), previous[v])).0
-                    }
-                    Role::Line(point, t) => {
-                        let nb = &line_neighbours[v];
-                        if nb.len() != 2 {
-                            return previous[v];
-                        }
-                        let m = mean(nb);
-                        let goal = axpy(0.5, sub(m, previous[v]), previous[v]);
-                        axpy(dot(sub(goal, point), t), t, point)
-                    }
-                };
-                if dist(target, x0[v]) <= r { target } else { previous[v] }
-            })
-            .collect();
+        if pass < line_passes {
+            let moved: Vec<V3> = line_vertices.par_iter().map(|&v| smoothed(v, &x, true)).collect();
+            for (&v, q) in line_vertices.iter().zip(moved) {
+                x[v] = q;
+            }
+        } else {
+            let previous = std::mem::take(&mut x);
+            x = (0..nv).into_par_iter().map(|v| smoothed(v, &previous, false)).collect();
+        }
     }
 
     // Pinning: the third vertex of every triangle on a junction edge goes onto the tangent plane
