@@ -558,9 +558,14 @@ pub fn refine_3d(
     // fallback ([`checked_connectivity_rounds`]). Either way the mesh handed to the placement is
     // valid or the checked rounds' result.
     let cells = |m: &MultiMaterialMesh| m.topology().cells.iter().map(|c| c.label).collect::<Vec<_>>();
-    let fast = rounds_on_junctions(mesh).filter(|m| cells(m) == cells(mesh) && m.validate().is_valid());
+    // The rounds are sequential: the other threads meanwhile fit the junction lines.
+    let _ = mesh.topology();
+    let (fast, ahead_lines) = rayon::join(
+        || rounds_on_junctions(mesh).filter(|m| cells(m) == cells(mesh) && m.validate().is_valid()),
+        || LineFits::ahead(mesh, image, options),
+    );
     let current = fast.unwrap_or_else(|| checked_connectivity_rounds(mesh));
-    place(&current, image, options, ahead)
+    place(&current, image, options, ahead, Some(&ahead_lines))
 }
 
 /// The search radius R of the sub-voxel pass: `search_radius` (at least ½) × the coarsest
@@ -648,21 +653,169 @@ impl InterfaceFits {
     /// `Some(fit)` when `p` is a control point's voxel centre fitted for exactly that pair (the
     /// surface and the projection of `p` onto it, as [`interface_fit`] gives them).
     fn get(&self, image: &LabelImage, p: V3, materials: &[Label]) -> Option<Option<(LocalSurface, V3)>> {
-        let [sz, sy, sx] = image.spacing;
-        let [nz, ny, nx] = image.shape;
-        let index = |c: f64, s: f64, n: usize| -> Option<usize> {
-            let u = (c / s).round();
-            (u >= 0.0 && u < n as f64).then_some(u as usize)
-        };
-        let (k, j, i) = (index(p[0], sx, nx)?, index(p[1], sy, ny)?, index(p[2], sz, nz)?);
-        // Only a point exactly at that voxel centre (the lattice vertex the fit was made for).
-        if [k as f64 * sx, j as f64 * sy, i as f64 * sz] != p {
-            return None;
-        }
-        let at = self.voxels.binary_search(&((i * ny + j) * nx + k)).ok()?;
+        let at = self.voxels.binary_search(&lattice_voxel(image, p)?).ok()?;
         let (pair, surface) = self.fits[at]?;
         (pair.as_slice() == materials).then(|| surface.map(|s| (s, s.project(p).0)))
     }
+}
+
+/// A junction-line vertex's fit ([`line_fit`]): the least-squares point of its branches (before
+/// the placement's distance check), the line direction, and the fitted branches with their
+/// material pairs.
+#[derive(Clone)]
+struct LineFit {
+    point: V3,
+    direction: V3,
+    branches: Vec<LocalSurface>,
+    pairs: Vec<[Label; 2]>,
+}
+
+/// The line direction could not be taken from the junction sites, and none was given.
+#[derive(Debug)]
+struct NoLineDirection;
+
+/// The fit of a junction-line vertex at `p` between `materials` (three or more, sorted, at most
+/// 64): the line direction is the principal axis of the junction sites within 3R (else
+/// `along_line`, the direction to its line neighbours); each material pair with sites within 3R
+/// of the junction estimate, farther than one voxel from it, is fitted ([`fit_branch`]); the point
+/// is the Gauss–Newton least-squares intersection of the branches, held on `p`'s level along the
+/// line (see the module documentation).
+#[allow(clippy::too_many_arguments)]
+fn line_fit(
+    grid: &Grid,
+    window: &mut MaterialWindow,
+    buf: &mut Vec<V3>,
+    pair_buf: &mut Vec<Vec<V3>>,
+    p: V3,
+    r: f64,
+    materials: &[Label],
+    along_line: Option<V3>,
+) -> Result<LineFit, NoLineDirection> {
+    let s_min = grid.s[0].min(grid.s[1]).min(grid.s[2]);
+    let s_max = grid.s[0].max(grid.s[1]).max(grid.s[2]);
+    window.fill(grid, p, BRANCH_REACH * r, materials);
+    window.junction_sites(grid, p, BRANCH_REACH * r, buf);
+    let direction = match principal_frame(buf) {
+        Some((_, axes, _)) => axes[2],
+        None => along_line.ok_or(NoLineDirection)?,
+    };
+    let estimate = if buf.is_empty() {
+        p
+    } else {
+        // Nearest junction sites' mean, moved along the line back to p's level.
+        let n = buf.len() as f64;
+        let mut m = [0.0; 3];
+        for q in buf.iter() {
+            for a in 0..3 {
+                m[a] += q[a] / n;
+            }
+        }
+        axpy(dot(sub(p, m), direction), direction, m)
+    };
+    let mut branches: Vec<LocalSurface> = Vec::new();
+    let mut pairs: Vec<[Label; 2]> = Vec::new();
+    window.fill(grid, estimate, BRANCH_REACH * r, materials);
+    window.pair_sites(grid, estimate, BRANCH_REACH * r, s_min, pair_buf);
+    let m = materials.len();
+    for i in 0..m {
+        for j in i + 1..m {
+            if let Some(s) = fit_branch(&pair_buf[i * m + j], BRANCH_SAG * s_max) {
+                branches.push(s);
+                pairs.push([materials[i], materials[j]]);
+            }
+        }
+    }
+    let mut q = estimate;
+    if branches.len() >= 2 {
+        for _ in 0..4 {
+            let mut a = Matrix3::zeros();
+            let mut b = Vector3::zeros();
+            for s in &branches {
+                let (foot, n) = s.project(q);
+                let n = Vector3::from(n);
+                a += n * n.transpose();
+                b += n * n.dot(&Vector3::from(foot));
+            }
+            let t = Vector3::from(direction);
+            a += t * t.transpose();
+            b += t * t.dot(&Vector3::from(p));
+            let Some(sol) = a.try_inverse().map(|inv| inv * b) else { break };
+            q = [sol[0], sol[1], sol[2]];
+        }
+    }
+    Ok(LineFit { point: q, direction, branches, pairs })
+}
+
+/// Junction-line fits of the lattice mesh's line vertices computed while the connectivity
+/// rounds run (on one thread, mostly): a merge keeps the surviving vertices' positions, and a
+/// vertex's [`line_fit`] depends only on its position and materials, so the placement reuses a
+/// fit when the vertex kept its materials, and fits otherwise. A vertex whose junction sites give
+/// no direction is left to the placement (which then uses its line neighbours after the
+/// rounds).
+struct LineFits {
+    /// Voxel index of every fitted vertex, ascending.
+    voxels: Vec<usize>,
+    /// Per fitted vertex: its materials and fit.
+    fits: Vec<(Vec<Label>, LineFit)>,
+}
+
+impl LineFits {
+    /// The fits of the vertices of `mesh` (on voxel centres) with three to 64 materials that are
+    /// not junction points; in parallel.
+    fn ahead(mesh: &MultiMaterialMesh, image: &LabelImage, options: &SubvoxelOptions) -> Self {
+        let [sz, sy, sx] = image.spacing;
+        let [nz, ny, nx] = image.shape;
+        let grid = Grid { image, s: [sx, sy, sz], n: [nx, ny, nz] };
+        let r = search_radius(image, options);
+        let topo = mesh.topology();
+        let mats = mesh.materials();
+        let mut is_point = vec![false; mesh.num_vertices()];
+        for p in &topo.points {
+            is_point[p.vertex as usize] = true;
+        }
+        let fitted: Vec<Option<(usize, Vec<Label>, LineFit)>> = (0..mesh.num_vertices() as u32)
+            .into_par_iter()
+            .map_init(
+                || (MaterialWindow::default(), Vec::new(), Vec::new()),
+                |(window, buf, pair_buf), v| {
+                    if is_point[v as usize] {
+                        return None;
+                    }
+                    let mut materials: Vec<Label> = topo.vertex_triangles(v).iter().flat_map(|&t| mats[t as usize]).collect();
+                    materials.sort_unstable();
+                    materials.dedup();
+                    if materials.len() < 3 || materials.len() > 64 {
+                        return None;
+                    }
+                    let p = mesh.vertices()[v as usize];
+                    let voxel = lattice_voxel(image, p)?;
+                    let fit = line_fit(&grid, window, buf, pair_buf, p, r, &materials, None).ok()?;
+                    Some((voxel, materials, fit))
+                },
+            )
+            .collect();
+        let (voxels, fits) = fitted.into_iter().flatten().map(|(v, m, f)| (v, (m, f))).unzip();
+        Self { voxels, fits }
+    }
+
+    /// The fit made for the vertex at lattice position `p` with exactly `materials`, if any.
+    fn get(&self, image: &LabelImage, p: V3, materials: &[Label]) -> Option<LineFit> {
+        let at = self.voxels.binary_search(&lattice_voxel(image, p)?).ok()?;
+        let (m, fit) = &self.fits[at];
+        (m.as_slice() == materials).then(|| fit.clone())
+    }
+}
+
+/// The voxel whose centre is exactly `p`, if any.
+fn lattice_voxel(image: &LabelImage, p: V3) -> Option<usize> {
+    let [sz, sy, sx] = image.spacing;
+    let [nz, ny, nx] = image.shape;
+    let index = |c: f64, s: f64, n: usize| -> Option<usize> {
+        let u = (c / s).round();
+        (u >= 0.0 && u < n as f64).then_some(u as usize)
+    };
+    let (k, j, i) = (index(p[0], sx, nx)?, index(p[1], sy, ny)?, index(p[2], sz, nz)?);
+    ([k as f64 * sx, j as f64 * sy, i as f64 * sz] == p).then_some((i * ny + j) * nx + k)
 }
 
 /// The staircase rounds, then the fragment rounds, on one [`MergeMesh`] of the whole mesh: the
@@ -1280,11 +1433,11 @@ fn place(
     image: &LabelImage,
     options: &SubvoxelOptions,
     ahead: Option<&InterfaceFits>,
+    ahead_lines: Option<&LineFits>,
 ) -> (MultiMaterialMesh, SubvoxelReport) {
     let [sz, sy, sx] = image.spacing;
     let [nz, ny, nx] = image.shape;
     let grid = Grid { image, s: [sx, sy, sz], n: [nx, ny, nz] };
-    let s_max = sx.max(sy).max(sz);
     let s_min = sx.min(sy).min(sz);
     let r = search_radius(image, options);
     let extent = [(nx - 1) as f64 * sx, (ny - 1) as f64 * sy, (nz - 1) as f64 * sz];
@@ -1403,65 +1556,18 @@ fn place(
                 return (q, Role::Interface(surface), 1, Vec::new());
             }
             // Junction line: direction from the junction sites, position from the branches.
-            window.fill(&grid, p, BRANCH_REACH * r, materials);
-            window.junction_sites(&grid, p, BRANCH_REACH * r, buf);
-            let direction = match principal_frame(buf) {
-                Some((_, axes, _)) => axes[2],
-                None => {
-                    let nb = &line_neighbours[v];
-                    if nb.len() >= 2 {
-                        let d = sub(x0[nb[1] as usize], x0[nb[0] as usize]);
-                        let len = dot(d, d).sqrt();
-                        [d[0] / len, d[1] / len, d[2] / len]
-                    } else {
-                        return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
-                    }
-                }
+            let fitted = ahead_lines.and_then(|a| a.get(image, p, materials)).or_else(|| {
+                let nb = &line_neighbours[v];
+                let along_line = (nb.len() >= 2).then(|| {
+                    let d = sub(x0[nb[1] as usize], x0[nb[0] as usize]);
+                    let len = dot(d, d).sqrt();
+                    [d[0] / len, d[1] / len, d[2] / len]
+                });
+                line_fit(&grid, window, buf, pair_buf, p, r, materials, along_line).ok()
+            });
+            let Some(LineFit { point: mut q, direction, branches, pairs }) = fitted else {
+                return (if on_box { snap(p, sides) } else { p }, Role::Fixed, 0, Vec::new());
             };
-            let estimate = if buf.is_empty() {
-                p
-            } else {
-                // Nearest junction sites' mean, moved along the line back to p's level.
-                let n = buf.len() as f64;
-                let mut m = [0.0; 3];
-                for q in buf.iter() {
-                    for a in 0..3 {
-                        m[a] += q[a] / n;
-                    }
-                }
-                axpy(dot(sub(p, m), direction), direction, m)
-            };
-            let mut branches: Vec<LocalSurface> = Vec::new();
-            let mut pairs: Vec<[Label; 2]> = Vec::new();
-            window.fill(&grid, estimate, BRANCH_REACH * r, materials);
-            window.pair_sites(&grid, estimate, BRANCH_REACH * r, s_min, pair_buf);
-            let m = materials.len();
-            for i in 0..m {
-                for j in i + 1..m {
-                    if let Some(s) = fit_branch(&pair_buf[i * m + j], BRANCH_SAG * s_max) {
-                        branches.push(s);
-                        pairs.push([materials[i], materials[j]]);
-                    }
-                }
-            }
-            let mut q = estimate;
-            if branches.len() >= 2 {
-                for _ in 0..4 {
-                    let mut a = Matrix3::zeros();
-                    let mut b = Vector3::zeros();
-                    for s in &branches {
-                        let (foot, n) = s.project(q);
-                        let n = Vector3::from(n);
-                        a += n * n.transpose();
-                        b += n * n.dot(&Vector3::from(foot));
-                    }
-                    let t = Vector3::from(direction);
-                    a += t * t.transpose();
-                    b += t * t.dot(&Vector3::from(p));
-                    let Some(sol) = a.try_inverse().map(|inv| inv * b) else { break };
-                    q = [sol[0], sol[1], sol[2]];
-                }
-            }
             if !(dist(q, p) <= r) || !q.iter().all(|c| c.is_finite()) {
                 q = p;
             }
@@ -1710,9 +1816,10 @@ mod tests {
         assert!(merged > 50, "{merged} vertices merged");
     }
 
-    /// Interface fits made ahead from the lattice positions give the same refined mesh as fits
-    /// made during the placement, and are used for most interface vertices (anisotropic spacing,
-    /// so the lookup's voxel arithmetic is exercised).
+    /// Interface fits made ahead from the lattice positions, and line fits made ahead on the
+    /// lattice mesh before the rounds, give the same refined mesh as fits made during the
+    /// placement, and are used for most interface and line vertices (anisotropic spacing, so the
+    /// lookup's voxel arithmetic is exercised).
     #[test]
     fn fits_made_ahead_change_nothing() {
         use crate::image::phantoms;
@@ -1749,6 +1856,25 @@ mod tests {
             }
         }
         assert!(found * 10 > interface * 9, "{found} of {interface} interface vertices fitted ahead");
+
+        // Line fits made ahead on the lattice mesh, used on the mesh after the rounds.
+        let rounded = checked_connectivity_rounds(&lattice);
+        let lines = LineFits::ahead(&lattice, image, &options);
+        let (with, _) = place(&rounded, image, &options, None, Some(&lines));
+        let (without, _) = place(&rounded, image, &options, None, None);
+        assert_eq!(with.vertices(), without.vertices());
+        let topo = rounded.topology();
+        let (mut line_vertices, mut found) = (0, 0);
+        for v in 0..rounded.num_vertices() as u32 {
+            let mut m: Vec<Label> = topo.vertex_triangles(v).iter().flat_map(|&t| rounded.materials()[t as usize]).collect();
+            m.sort_unstable();
+            m.dedup();
+            if m.len() >= 3 {
+                line_vertices += 1;
+                found += usize::from(lines.get(image, rounded.vertices()[v as usize], &m).is_some());
+            }
+        }
+        assert!(line_vertices > 20 && found * 2 > line_vertices, "{found} of {line_vertices} line vertices fitted ahead");
     }
 
     /// The one-pass window searches return exactly the sites, in the same order, of the
