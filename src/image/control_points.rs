@@ -38,7 +38,7 @@ use std::collections::HashMap;
 
 use rayon::prelude::*;
 
-use super::LabelImage;
+use super::{LabelData, LabelImage};
 use super::boundary::for_each_face_neighbour;
 use crate::mesh::Label;
 
@@ -87,11 +87,6 @@ pub fn resolution_sizes(image: &LabelImage, min_distance: usize) -> ([usize; 3],
     (block, half)
 }
 
-/// Number of distinct labels among voxel `v` and its face neighbours, plus one on the border.
-fn junction_score(image: &LabelImage, v: [usize; 3]) -> usize {
-    distinct_face_labels(image, v) + on_image_border(image, v) as usize
-}
-
 /// Distinct labels among voxel `v` and its face neighbours.
 fn distinct_face_labels(image: &LabelImage, v: [usize; 3]) -> usize {
     let mut labels: [Label; 7] = [0; 7];
@@ -113,53 +108,8 @@ fn on_image_border(image: &LabelImage, v: [usize; 3]) -> bool {
     v[1] == 0 || v[1] + 1 == ny || v[2] == 0 || v[2] + 1 == nx || (image.dims == 3 && (v[0] == 0 || v[0] + 1 == nz))
 }
 
-/// Boundary points: one per block (see the module documentation).
-fn boundary_points(image: &LabelImage, edt: &[f32], block: [usize; 3]) -> Vec<usize> {
-    let [nz, ny, nx] = image.shape;
-    let [sz, sy, sx] = image.spacing;
-    let slabs = nz.div_ceil(block[0]);
-    let per_slab: Vec<Vec<usize>> = (0..slabs)
-        .into_par_iter()
-        .map(|bi| {
-            let mut out = Vec::new();
-            let (i0, i1) = (bi * block[0], ((bi + 1) * block[0]).min(nz));
-            for j0 in (0..ny).step_by(block[1]) {
-                let j1 = (j0 + block[1]).min(ny);
-                for k0 in (0..nx).step_by(block[2]) {
-                    let k1 = (k0 + block[2]).min(nx);
-                    let centre = [(i0 + i1 - 1) as f64 / 2.0, (j0 + j1 - 1) as f64 / 2.0, (k0 + k1 - 1) as f64 / 2.0];
-                    let mut best: Option<(std::cmp::Reverse<usize>, f64, usize)> = None;
-                    for i in i0..i1 {
-                        for j in j0..j1 {
-                            for k in k0..k1 {
-                                let idx = image.index(i, j, k);
-                                if edt[idx] != 0.0 {
-                                    continue;
-                                }
-                                let score = junction_score(image, [i, j, k]);
-                                let d2 = ((i as f64 - centre[0]) * sz).powi(2)
-                                    + ((j as f64 - centre[1]) * sy).powi(2)
-                                    + ((k as f64 - centre[2]) * sx).powi(2);
-                                let key = (std::cmp::Reverse(score), d2, idx);
-                                if best.is_none_or(|b| key.partial_cmp(&b) == Some(std::cmp::Ordering::Less)) {
-                                    best = Some(key);
-                                }
-                            }
-                        }
-                    }
-                    if let Some((_, _, idx)) = best {
-                        out.push(idx);
-                    }
-                }
-            }
-            out
-        })
-        .collect();
-    per_slab.concat()
-}
-
 /// Junction thinning (3D). The boundary points that are junction voxels — 3 or more distinct
-/// labels among the voxel and its face neighbours, the image-border bonus of [`junction_score`]
+/// labels among the voxel and its face neighbours, the image-border bonus of the junction score
 /// not counted — are visited by (−score, linear index). Each one kept claims a neighbourhood: its
 /// 26 neighbours for a triple-junction voxel (3 labels), one block along every axis
 /// (`|Δ_a| ≤ b_a`) for a multi-fold one (4 or more labels). A junction point is dropped when it
@@ -221,68 +171,192 @@ fn thin_junction_points(image: &LabelImage, points: Vec<usize>, block: [usize; 3
     out
 }
 
-/// Interior points: same-label local EDT maxima over the half-width window `half`.
-fn interior_points(image: &LabelImage, edt: &[f32], half: [usize; 3]) -> Vec<usize> {
+/// Key of a boundary voxel within its block: the smallest wins (see the module documentation).
+type BoundaryKey = (Reverse<usize>, f64, usize);
+
+/// What one sweep over a slab of `b_z` slices finds: the boundary point of each block (blocks in
+/// (y, x) order), the interior points (ascending) and each label's best `(EDT, voxel)`.
+struct SlabScan {
+    boundary: Vec<usize>,
+    interior: Vec<usize>,
+    maxima: HashMap<Label, (f32, usize)>,
+}
+
+/// The label-maximum order: larger EDT, then smaller index.
+fn better(a: (f32, usize), b: (f32, usize)) -> bool {
+    a.0 > b.0 || (a.0 == b.0 && a.1 < b.1)
+}
+
+fn merge_maximum(best: &mut HashMap<Label, (f32, usize)>, label: Label, cand: (f32, usize)) {
+    best.entry(label)
+        .and_modify(|b| {
+            if better(cand, *b) {
+                *b = cand
+            }
+        })
+        .or_insert(cand);
+}
+
+/// [`distinct_face_labels`] on the labels in their storage width.
+fn distinct_face_labels_in<T: Copy + Eq>(labels: &[T], image: &LabelImage, v: [usize; 3]) -> usize {
+    let mut seen = [labels[image.index(v[0], v[1], v[2])]; 7];
+    let mut n = 1;
+    for_each_face_neighbour(image, v, |q| {
+        let l = labels[q];
+        if !seen[..n].contains(&l) {
+            seen[n] = l;
+            n += 1;
+        }
+    });
+    n
+}
+
+/// Whether interior candidate `p` (EDT > 0) is beaten by a same-label voxel of its window (the
+/// definition in the module documentation; the face neighbours, which are in the window, first).
+fn beaten_in_window<T: Copy + Eq>(labels: &[T], image: &LabelImage, edt: &[f32], p: [usize; 3], half: [usize; 3]) -> bool {
     let [nz, ny, nx] = image.shape;
-    let beats = |q: usize, p: usize| edt[q] > edt[p] || (edt[q] == edt[p] && q < p);
-    let per_slice: Vec<Vec<usize>> = (0..nz)
-        .into_par_iter()
-        .map(|i| {
-            let mut out = Vec::new();
-            for j in 0..ny {
-                for k in 0..nx {
-                    let p = image.index(i, j, k);
-                    if edt[p] <= 0.0 {
-                        continue;
-                    }
-                    let label = image.label(p);
-                    // Cheap rejection by the x neighbours (contiguous), then all face neighbours.
-                    let x_beaten = (k > 0 && image.label(p - 1) == label && beats(p - 1, p))
-                        || (k + 1 < nx && image.label(p + 1) == label && beats(p + 1, p));
-                    if x_beaten {
-                        continue;
-                    }
-                    let mut beaten = false;
-                    for_each_face_neighbour(image, [i, j, k], |q| beaten |= image.label(q) == label && beats(q, p));
-                    if beaten {
-                        continue;
-                    }
-                    let range = |c: usize, h: usize, n: usize| c.saturating_sub(h)..(c + h + 1).min(n);
-                    let zr = if image.dims == 3 { range(i, half[0], nz) } else { i..i + 1 };
-                    'window: for qi in zr {
-                        for qj in range(j, half[1], ny) {
-                            for qk in range(k, half[2], nx) {
-                                let q = image.index(qi, qj, qk);
-                                if q != p && image.label(q) == label && beats(q, p) {
-                                    beaten = true;
-                                    break 'window;
-                                }
-                            }
-                        }
-                    }
-                    if !beaten {
-                        out.push(p);
-                    }
+    let pi = image.index(p[0], p[1], p[2]);
+    let label = labels[pi];
+    let beats = |q: usize| edt[q] > edt[pi] || (edt[q] == edt[pi] && q < pi);
+    let mut beaten = false;
+    for_each_face_neighbour(image, p, |q| beaten |= labels[q] == label && beats(q));
+    if beaten {
+        return true;
+    }
+    let range = |c: usize, h: usize, n: usize| c.saturating_sub(h)..(c + h + 1).min(n);
+    let zr = if image.dims == 3 { range(p[0], half[0], nz) } else { p[0]..p[0] + 1 };
+    for qi in zr {
+        for qj in range(p[1], half[1], ny) {
+            for qk in range(p[2], half[2], nx) {
+                let q = image.index(qi, qj, qk);
+                if q != pi && labels[q] == label && beats(q) {
+                    return true;
                 }
             }
-            out
-        })
+        }
+    }
+    false
+}
+
+/// One sweep over the slices `i0..i1` (one block layer): boundary points per block, interior
+/// points and per-label maxima, row by row, so each row of labels and EDT is read once. The
+/// interior test rejects most voxels by their x neighbours within the row (a same-label left
+/// neighbour with EDT ≥, or right neighbour with EDT >, beats the voxel) before the window.
+fn scan_slab<T: Copy + Eq + Into<Label>>(
+    image: &LabelImage,
+    labels: &[T],
+    edt: &[f32],
+    [i0, i1]: [usize; 2],
+    block: [usize; 3],
+    half: [usize; 3],
+) -> SlabScan {
+    let [_, ny, nx] = image.shape;
+    let [sz, sy, sx] = image.spacing;
+    let mut scan = SlabScan { boundary: Vec::new(), interior: Vec::new(), maxima: HashMap::new() };
+    let blocks_x = nx.div_ceil(block[2]);
+    let mut best: Vec<Option<BoundaryKey>> = vec![None; blocks_x];
+    let ci = (i0 + i1 - 1) as f64 / 2.0;
+    for j0 in (0..ny).step_by(block[1]) {
+        let j1 = (j0 + block[1]).min(ny);
+        let cj = (j0 + j1 - 1) as f64 / 2.0;
+        for i in i0..i1 {
+            for j in j0..j1 {
+                let start = (i * ny + j) * nx;
+                let (row_edt, row_labels) = (&edt[start..start + nx], &labels[start..start + nx]);
+                // Boundary voxels (EDT 0), skipped 16 at a time where there are none.
+                for (c, chunk) in row_edt.chunks(16).enumerate() {
+                    if !chunk.iter().fold(false, |any, &e| any | (e == 0.0)) {
+                        continue;
+                    }
+                    for (dk, _) in chunk.iter().enumerate().filter(|&(_, &e)| e == 0.0) {
+                        let k = c * 16 + dk;
+                        let kb = k / block[2];
+                        let (k0, k1) = (kb * block[2], ((kb + 1) * block[2]).min(nx));
+                        let ck = (k0 + k1 - 1) as f64 / 2.0;
+                        let v = [i, j, k];
+                        let score = distinct_face_labels_in(labels, image, v) + on_image_border(image, v) as usize;
+                        let d2 = ((i as f64 - ci) * sz).powi(2) + ((j as f64 - cj) * sy).powi(2) + ((k as f64 - ck) * sx).powi(2);
+                        let key = (Reverse(score), d2, start + k);
+                        if best[kb].is_none_or(|b| key.partial_cmp(&b) == Some(std::cmp::Ordering::Less)) {
+                            best[kb] = Some(key);
+                        }
+                    }
+                }
+                // Interior candidates and label maxima, by runs of equal labels.
+                let mut run = 0;
+                while run < nx {
+                    let label = row_labels[run];
+                    let mut end = run;
+                    let mut top = (row_edt[run], run);
+                    while end < nx && row_labels[end] == label {
+                        let e = row_edt[end];
+                        if e > top.0 {
+                            top = (e, end);
+                        }
+                        // Inside a run the x neighbours have the same label.
+                        let left_beats = end > run && row_edt[end - 1] >= e;
+                        let right_beats = end + 1 < nx && row_labels[end + 1] == label && row_edt[end + 1] > e;
+                        if e > 0.0 && !left_beats && !right_beats && !beaten_in_window(labels, image, edt, [i, j, end], half) {
+                            scan.interior.push(start + end);
+                        }
+                        end += 1;
+                    }
+                    merge_maximum(&mut scan.maxima, label.into(), (top.0, start + top.1));
+                    run = end;
+                }
+            }
+        }
+        scan.boundary.extend(best.iter_mut().filter_map(|b| b.take().map(|(_, _, v)| v)));
+    }
+    scan
+}
+
+/// The sweep of [`scan_slab`] over the whole image, slabs in parallel, results in slab order.
+fn scan_image<T: Copy + Eq + Into<Label> + Sync>(
+    image: &LabelImage,
+    labels: &[T],
+    edt: &[f32],
+    block: [usize; 3],
+    half: [usize; 3],
+) -> (Vec<usize>, Vec<usize>, HashMap<Label, (f32, usize)>) {
+    let nz = image.shape[0];
+    let slabs: Vec<SlabScan> = (0..nz.div_ceil(block[0]))
+        .into_par_iter()
+        .map(|b| scan_slab(image, labels, edt, [b * block[0], ((b + 1) * block[0]).min(nz)], block, half))
         .collect();
-    per_slice.concat()
+    let (mut boundary, mut interior, mut maxima) = (Vec::new(), Vec::new(), HashMap::new());
+    for slab in slabs {
+        boundary.extend(slab.boundary);
+        interior.extend(slab.interior);
+        for (label, cand) in slab.maxima {
+            merge_maximum(&mut maxima, label, cand);
+        }
+    }
+    (boundary, interior, maxima)
 }
 
 /// Control points of `image` for resolution `min_distance` (see the module documentation), from
 /// its EDT ([`super::distance_to_boundaries`]), whose zero set is the boundary.
 pub fn control_points(image: &LabelImage, edt: &[f32], min_distance: usize) -> ControlPoints {
+    control_points_and_maxima(image, edt, min_distance).0
+}
+
+/// [`control_points`] and [`label_maxima`] from one sweep over the labels and the EDT (what the
+/// meshers need; the same results as the two functions).
+pub fn control_points_and_maxima(image: &LabelImage, edt: &[f32], min_distance: usize) -> (ControlPoints, Vec<LabelMaximum>) {
+    assert_eq!(edt.len(), image.len(), "one EDT value per voxel");
     let (block, half) = resolution_sizes(image, min_distance);
-    let mut boundary = boundary_points(image, edt, block);
+    let (mut boundary, interior, maxima) = match &image.labels {
+        LabelData::Narrow(v) => scan_image(image, v, edt, block, half),
+        LabelData::Wide(v) => scan_image(image, v, edt, block, half),
+    };
     if image.dims == 3 {
         boundary = thin_junction_points(image, boundary, block);
     }
     let mut chosen: Vec<(usize, ControlPointKind)> = boundary
         .into_iter()
         .map(|v| (v, ControlPointKind::Boundary))
-        .chain(interior_points(image, edt, half).into_iter().map(|v| (v, ControlPointKind::Interior)))
+        .chain(interior.into_iter().map(|v| (v, ControlPointKind::Interior)))
         .collect();
     let [nz, ny, nx] = image.shape;
     let zs: &[usize] = if image.dims == 3 { &[0, nz - 1] } else { &[0] };
@@ -302,6 +376,21 @@ pub fn control_points(image: &LabelImage, edt: &[f32], min_distance: usize) -> C
         out.voxels.push(v);
         out.kinds.push(kind);
     }
+    (out, sorted_maxima(image, maxima))
+}
+
+/// The per-label best `(EDT, voxel)` as [`LabelMaximum`]s by ascending label.
+fn sorted_maxima(image: &LabelImage, best: HashMap<Label, (f32, usize)>) -> Vec<LabelMaximum> {
+    let mut out: Vec<LabelMaximum> = best
+        .into_iter()
+        .map(|(label, (distance, voxel))| LabelMaximum {
+            label,
+            voxel,
+            distance,
+            position: image.position(image.voxel(voxel)),
+        })
+        .collect();
+    out.sort_by_key(|m| m.label);
     out
 }
 

@@ -7,81 +7,160 @@
 //! and minimising one axis at a time over the lower envelope of parabolas
 //! `(x − x_p)² + f(p)`, `x_p = p·h_a`, gives the exact result in O(n) per line.
 //!
-//! Memory: one f32 field (the output, holding squared distances between passes) plus per-line
-//! f64 scratch; no full-volume f64 temporary. Lines are processed in parallel with rayon; each
-//! output value depends only on its line, so the result does not depend on the thread count.
+//! Memory: one f32 field (the output, holding squared distances between passes) plus per-block
+//! f32 scratch (the values are f32 between passes anyway; every intersection and distance is
+//! computed in f64 from them); no full-volume f64 temporary. The x and y passes run slice by
+//! slice (the slice stays in cache between them), the z pass by y rows; blocks of lines are
+//! processed in parallel with rayon, and each output value depends only on its line, so the
+//! result does not depend on the thread count.
 
 use rayon::prelude::*;
 
 use super::LabelImage;
 use super::boundary::boundary_row;
 
-/// Per-thread scratch of the 1D lower-envelope algorithm.
+/// One parabola `(x − x_p)² + f_p` of the lower envelope, with `lifted = f_p + x_p²` (the part of
+/// the intersection formula that depends on p alone) and the abscissa `from` where it becomes the
+/// lowest.
+#[derive(Clone, Copy, Default)]
+struct Vertex {
+    x: f64,
+    f: f64,
+    lifted: f64,
+    from: f64,
+}
+
+/// Per-thread scratch of the 1D lower-envelope algorithm: the envelope as a stack of parabolas
+/// (one slot per sample plus the end sentinel).
 #[derive(Default)]
 struct Envelope {
-    vertices: Vec<usize>,
-    bounds: Vec<f64>,
+    stack: Vec<Vertex>,
 }
 
 impl Envelope {
-    /// `out[q] = min_p ((q − p)·h)² + f[p]` over the finite `f[p]` (+∞ when none).
-    fn run(&mut self, f: &[f64], out: &mut [f64], h: f64) {
+    /// `out[q] = (min_p ((q − p)·h)² + f[p]) as f32` over the finite `f[p]` (+∞ when none), the
+    /// intersections `s = ((f_q + x_q²) − (f_p + x_p²)) / (2(x_q − x_p))` and the values in f64.
+    fn run(&mut self, f: &[f32], out: &mut [f32], h: f64) {
         let n = f.len();
-        debug_assert_eq!(out.len(), n);
-        self.vertices.clear();
-        self.bounds.clear();
-        let Some(first) = f.iter().position(|x| x.is_finite()) else {
-            out.fill(f64::INFINITY);
+        assert_eq!(out.len(), n, "one output per sample");
+        let Some(first) = f.iter().position(|v| v.is_finite()) else {
+            out.fill(f32::INFINITY);
             return;
         };
-        self.vertices.push(first);
-        self.bounds.push(f64::NEG_INFINITY);
-        for q in first + 1..n {
-            if !f[q].is_finite() {
+        if self.stack.len() < n + 1 {
+            self.stack.resize(n + 1, Vertex::default());
+        }
+        let stack = &mut self.stack[..n + 1];
+        let x0 = first as f64 * h;
+        let f0 = f[first] as f64;
+        stack[0] = Vertex { x: x0, f: f0, lifted: f0 + x0 * x0, from: f64::NEG_INFINITY };
+        // `top` < number of finite samples ≤ n, so `top + 1` (the sentinel) is in the stack.
+        let mut top = 0;
+        for (q, &fq) in f.iter().enumerate().skip(first + 1) {
+            if !fq.is_finite() {
                 continue;
             }
             let xq = q as f64 * h;
+            let fq = fq as f64;
+            let lifted = fq + xq * xq;
             let mut s;
             loop {
-                let p = *self.vertices.last().unwrap_or(&first);
-                let xp = p as f64 * h;
+                let p = &stack[top];
                 // Abscissa where parabola q starts to lie below parabola p.
-                s = ((f[q] + xq * xq) - (f[p] + xp * xp)) / (2.0 * (xq - xp));
-                if self.vertices.len() > 1 && s <= *self.bounds.last().unwrap_or(&f64::NEG_INFINITY) {
-                    self.vertices.pop();
-                    self.bounds.pop();
+                s = (lifted - p.lifted) / (2.0 * (xq - p.x));
+                if top > 0 && s <= p.from {
+                    top -= 1;
                 } else {
                     break;
                 }
             }
-            self.vertices.push(q);
-            self.bounds.push(s);
+            top += 1;
+            stack[top] = Vertex { x: xq, f: fq, lifted, from: s };
         }
+        stack[top + 1].from = f64::INFINITY;
         let mut k = 0;
         for (q, o) in out.iter_mut().enumerate() {
             let xq = q as f64 * h;
-            while k + 1 < self.vertices.len() && self.bounds[k + 1] < xq {
+            while stack[k + 1].from < xq {
                 k += 1;
             }
-            let p = self.vertices[k];
-            let d = xq - p as f64 * h;
-            *o = d * d + f[p];
+            let d = xq - stack[k].x;
+            *o = (d * d + stack[k].f) as f32;
         }
     }
 }
 
-/// Columns transformed together in the y and z passes: gathering a block of adjacent columns
-/// reads each row segment once (contiguous) instead of one value per cache line per column;
-/// 16 columns of 512 f64 values are 64 KiB.
-const COLUMN_BLOCK: usize = 16;
+/// Target scratch size of one block of columns in the y and z passes: the columns of a block are
+/// gathered row segment by row segment (contiguous reads, one visit of each row's cache lines
+/// and pages per block), transformed, and scattered back; the block's input and output scratch
+/// (f32) stay within this many values, well inside L2.
+const BLOCK_VALUES: usize = 1 << 15;
+
+/// Columns per block for lines of `len` samples on rows of `nx` values.
+fn block_width(len: usize, nx: usize) -> usize {
+    (BLOCK_VALUES / len.max(1)).max(16).min(nx)
+}
 
 /// Raw pointer to the field, shared between rayon tasks that write disjoint index sets.
 #[derive(Clone, Copy)]
 struct SharedField(*mut f32);
-// SAFETY: used only in `pass_z`, where task `j` reads and writes exactly the voxels with y index
-// `j`; these sets are disjoint, so no two threads touch the same element.
+// SAFETY: used only in `transform_blocks` callers, where the tasks read and write disjoint sets
+// of voxels (distinct y rows in the z pass, distinct column blocks in the 2D y pass), so no two
+// threads touch the same element.
 unsafe impl Send for SharedField {}
 unsafe impl Sync for SharedField {}
+
+/// Per-thread scratch of a column pass.
+#[derive(Default)]
+struct ColumnScratch {
+    envelope: Envelope,
+    input: Vec<f32>,
+    output: Vec<f32>,
+}
+
+/// Lower-envelope transform of the `width` lines starting at field index `base`: line c holds
+/// the values `field[base + c + t·stride]`, t < len, spacing `h`; the last pass stores distances
+/// ([`finish`]) instead of squares.
+///
+/// # Safety
+/// `field` must be valid for every index `base + c + t·stride` (c < width, t < len), and no other
+/// thread may access those elements during the call.
+unsafe fn transform_block(
+    field: SharedField,
+    [base, stride, len, width]: [usize; 4],
+    h: f64,
+    last: bool,
+    scratch: &mut ColumnScratch,
+) {
+    // Lines in the scratch are `pitch` apart: one cache line more than `len`, so that the
+    // transposing copies spread over all L1 sets (a power-of-two pitch maps every line of a row
+    // segment to the same few sets).
+    let pitch = len + 16;
+    scratch.input.resize(pitch * width, 0.0);
+    scratch.output.resize(pitch * width, 0.0);
+    let (input, output) = (&mut scratch.input[..pitch * width], &mut scratch.output[..pitch * width]);
+    for t in 0..len {
+        // SAFETY: in bounds and exclusive by the caller's contract.
+        let row = unsafe { std::slice::from_raw_parts(field.0.add(base + t * stride), width) };
+        for (c, &v) in row.iter().enumerate() {
+            input[c * pitch + t] = v;
+        }
+    }
+    for (line, out) in input.chunks_exact(pitch).zip(output.chunks_exact_mut(pitch)) {
+        let out = &mut out[..len];
+        scratch.envelope.run(&line[..len], out, h);
+        if last {
+            out.iter_mut().for_each(|v| *v = finish(*v));
+        }
+    }
+    for t in 0..len {
+        // SAFETY: as above.
+        let row = unsafe { std::slice::from_raw_parts_mut(field.0.add(base + t * stride), width) };
+        for (c, o) in row.iter_mut().enumerate() {
+            *o = output[c * pitch + t];
+        }
+    }
+}
 
 /// Exact anisotropic EDT of `sites` on a `(nz, ny, nx)` grid with spacing `(sz, sy, sx)`; the z
 /// pass is skipped when `dims == 2`. Returns physical distances in f32 (rounded from f64 per
@@ -94,10 +173,65 @@ pub fn distance_transform(shape: [usize; 3], spacing: [f64; 3], dims: usize, sit
     distance_transform_of_rows(shape, spacing, dims, |row, out| out.copy_from_slice(&sites[row * nx..(row + 1) * nx]))
 }
 
-/// The value stored after the last pass: the distance, from the f32-rounded squared distance.
-fn finish(squared: f64) -> f32 {
-    ((squared as f32) as f64).sqrt() as f32
+/// The value stored after the last pass: the distance `√s` of the f32 squared distance `s`.
+/// The f32 square root is correctly rounded, and so equals the f64 root rounded to f32 (double
+/// rounding through a format of ≥ 2·24 + 2 bits is innocuous for √).
+fn finish(squared: f32) -> f32 {
+    squared.sqrt()
 }
+
+/// Pass x of one row: the squared distance to the nearest site of the row, by two sweeps (the
+/// lower envelope of zero-height parabolas is just the nearest site); `squares[d]` is the
+/// squared distance `(d·sx)²` of d voxels (f64, rounded to f32).
+fn pass_x_row(sites: &[bool], squares: &[f32], line: &mut [f32]) {
+    let mut last: Option<usize> = None;
+    for (k, (o, &site)) in line.iter_mut().zip(sites).enumerate() {
+        if site {
+            last = Some(k);
+        }
+        *o = last.map_or(f32::INFINITY, |l| squares[k - l]);
+    }
+    let mut next: Option<usize> = None;
+    for k in (0..line.len()).rev() {
+        if sites[k] {
+            next = Some(k);
+        }
+        if let Some(n) = next {
+            let d = squares[n - k];
+            if d < line[k] {
+                line[k] = d;
+            }
+        }
+    }
+}
+
+/// Zero-filled field of `len` values. A large one is fresh memory (mmap) that is faulted in by
+/// the x pass; it is advised for transparent huge pages, which saves most of the page faults
+/// and, in the z pass (one row segment per slice, a new 4 KiB page at every step), the TLB
+/// misses. The advice is only a hint: the contents are the same either way.
+fn zeroed_field(len: usize) -> Vec<f32> {
+    let field = vec![0f32; len];
+    advise_huge_pages(&field);
+    field
+}
+
+#[cfg(target_os = "linux")]
+fn advise_huge_pages(field: &[f32]) {
+    const HUGE_PAGE: usize = 2 << 20;
+    let start = field.as_ptr() as usize;
+    let end = start + std::mem::size_of_val(field);
+    let (first, last) = (start.next_multiple_of(HUGE_PAGE), end / HUGE_PAGE * HUGE_PAGE);
+    if last > first {
+        // SAFETY: the range lies inside the allocation of `field`; MADV_HUGEPAGE changes how
+        // its pages are backed, never their contents. A failure (THP off) is harmless.
+        unsafe {
+            libc::madvise(first as *mut libc::c_void, last - first, libc::MADV_HUGEPAGE);
+        }
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn advise_huge_pages(_field: &[f32]) {}
 
 /// As [`distance_transform`], with the sites given row by row: `row_sites(r, out)` fills
 /// `out[k]` (length nx) for the row `r = i·ny + j`, so no full-volume mask is needed.
@@ -108,105 +242,63 @@ pub fn distance_transform_of_rows(
     row_sites: impl Fn(usize, &mut [bool]) + Sync,
 ) -> Vec<f32> {
     let [nz, ny, nx] = shape;
-    let mut field = vec![0f32; nz * ny * nx];
+    let mut field = zeroed_field(nz * ny * nx);
     let z_pass = dims == 3 && nz > 1;
     let y_pass = ny > 1;
-    // Pass x: from the site indicator, the 1D distance to the nearest site of the line by two
-    // sweeps (the lower envelope of zero-height parabolas is just the nearest site).
-    let x_last = !y_pass && !z_pass;
-    field.par_chunks_mut(nx).enumerate().for_each_init(Vec::new, |s, (row, line)| {
-        s.clear();
-        s.resize(nx, false);
-        row_sites(row, s);
-        let mut last: Option<usize> = None;
-        for (k, (o, &site)) in line.iter_mut().zip(s.iter()).enumerate() {
-            if site {
-                last = Some(k);
-            }
-            *o = last.map_or(f32::INFINITY, |l| (((k - l) as f64 * spacing[2]).powi(2)) as f32);
+    let squares: Vec<f32> = (0..nx).map(|d| ((d as f64 * spacing[2]).powi(2)) as f32).collect();
+    let x_row = |row: usize, sites: &mut Vec<bool>, line: &mut [f32]| {
+        sites.clear();
+        sites.resize(nx, false);
+        row_sites(row, sites);
+        pass_x_row(sites, &squares, line);
+        if !y_pass && !z_pass {
+            line.iter_mut().for_each(|v| *v = finish(*v));
         }
-        let mut next: Option<usize> = None;
-        for k in (0..nx).rev() {
-            if s[k] {
-                next = Some(k);
-            }
-            if let Some(n) = next {
-                let d = (((n - k) as f64 * spacing[2]).powi(2)) as f32;
-                if d < line[k] {
-                    line[k] = d;
-                }
-            }
+    };
+    if nz == 1 {
+        // 2D: one slice; rows in parallel, then blocks of columns in parallel.
+        field.par_chunks_mut(nx).enumerate().for_each_init(Vec::new, |sites, (row, line)| x_row(row, sites, line));
+        if y_pass {
+            let width = block_width(ny, nx);
+            let ptr = SharedField(field.as_mut_ptr());
+            (0..nx.div_ceil(width)).into_par_iter().for_each_init(ColumnScratch::default, |scratch, b| {
+                let k0 = b * width;
+                // SAFETY: block b is columns k0..k0 + width of every row, disjoint from the others.
+                unsafe { transform_block(ptr, [k0, nx, ny, width.min(nx - k0)], spacing[1], true, scratch) };
+            });
         }
-        if x_last {
-            for v in line.iter_mut() {
-                *v = finish(*v as f64);
-            }
-        }
-    });
-    // Pass y: blocks of adjacent columns within each z slice.
-    if y_pass {
-        let last = !z_pass;
-        field.par_chunks_mut(ny * nx).for_each_init(
-            || (Envelope::default(), vec![0f64; ny * COLUMN_BLOCK], vec![0f64; ny * COLUMN_BLOCK]),
-            |(env, input, output), slice| {
-                for k0 in (0..nx).step_by(COLUMN_BLOCK) {
-                    let width = COLUMN_BLOCK.min(nx - k0);
-                    for j in 0..ny {
-                        for (q, &v) in slice[j * nx + k0..j * nx + k0 + width].iter().enumerate() {
-                            input[q * ny + j] = v as f64;
-                        }
-                    }
-                    for q in 0..width {
-                        env.run(&input[q * ny..(q + 1) * ny], &mut output[q * ny..(q + 1) * ny], spacing[1]);
-                    }
-                    for j in 0..ny {
-                        for (q, o) in slice[j * nx + k0..j * nx + k0 + width].iter_mut().enumerate() {
-                            let v = output[q * ny + j];
-                            *o = if last { finish(v) } else { v as f32 };
-                        }
-                    }
-                }
-            },
-        );
+        return field;
     }
-    if z_pass {
-        pass_z(&mut field, shape, spacing[0]);
-    }
-    field
-}
-
-/// Pass z (the last pass of a 3D transform, so it stores distances): for each y row index j
-/// (in parallel) the nz × nx block of rows `(i, j, ·)`, in blocks of adjacent columns.
-fn pass_z(field: &mut [f32], [nz, ny, nx]: [usize; 3], h: f64) {
-    let ptr = SharedField(field.as_mut_ptr());
-    (0..ny).into_par_iter().for_each_init(
-        || (Envelope::default(), vec![0f64; nz * COLUMN_BLOCK], vec![0f64; nz * COLUMN_BLOCK]),
-        |(env, input, output), j| {
-            let ptr = ptr;
-            for k0 in (0..nx).step_by(COLUMN_BLOCK) {
-                let width = COLUMN_BLOCK.min(nx - k0);
-                for i in 0..nz {
-                    let start = (i * ny + j) * nx + k0;
-                    // SAFETY: indices (i, j, ·) belong to this task only (see SharedField).
-                    let row = unsafe { std::slice::from_raw_parts(ptr.0.add(start), width) };
-                    for (q, &v) in row.iter().enumerate() {
-                        input[q * nz + i] = v as f64;
-                    }
-                }
-                for q in 0..width {
-                    env.run(&input[q * nz..(q + 1) * nz], &mut output[q * nz..(q + 1) * nz], h);
-                }
-                for i in 0..nz {
-                    let start = (i * ny + j) * nx + k0;
-                    // SAFETY: as above, this task's own row.
-                    let row = unsafe { std::slice::from_raw_parts_mut(ptr.0.add(start), width) };
-                    for (q, o) in row.iter_mut().enumerate() {
-                        *o = finish(output[q * nz + i]);
-                    }
+    // 3D: passes x and y slice by slice.
+    field.par_chunks_mut(ny * nx).enumerate().for_each_init(
+        || (Vec::new(), ColumnScratch::default()),
+        |(sites, scratch), (i, slice)| {
+            for (j, line) in slice.chunks_mut(nx).enumerate() {
+                x_row(i * ny + j, sites, line);
+            }
+            if y_pass {
+                let width = block_width(ny, nx);
+                let ptr = SharedField(slice.as_mut_ptr());
+                for k0 in (0..nx).step_by(width) {
+                    // SAFETY: inside this task's own slice.
+                    unsafe { transform_block(ptr, [k0, nx, ny, width.min(nx - k0)], spacing[1], !z_pass, scratch) };
                 }
             }
         },
     );
+    if z_pass {
+        let width = block_width(nz, nx);
+        let ptr = SharedField(field.as_mut_ptr());
+        (0..ny).into_par_iter().for_each_init(ColumnScratch::default, |scratch, j| {
+            for k0 in (0..nx).step_by(width) {
+                // SAFETY: the voxels (·, j, ·) belong to this task only.
+                unsafe {
+                    transform_block(ptr, [j * nx + k0, ny * nx, nz, width.min(nx - k0)], spacing[0], true, scratch)
+                };
+            }
+        });
+    }
+    field
 }
 
 /// Distance of every voxel to the nearest boundary voxel (the set of
@@ -251,5 +343,166 @@ pub fn interpolate(field: &[f32], image: &LabelImage, point: [f64; 3]) -> f64 {
         let (i0, di, tz) = coord(point[2], sz, nz);
         let base = i0 * ny * nx + base;
         plane(base) * (1.0 - tz) + plane(base + di * ny * nx) * tz
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The straightforward lower envelope (Felzenszwalb & Huttenlocher), all in f64, with the
+    /// same intersection formula: the reference the optimised [`Envelope::run`] must reproduce
+    /// bit for bit.
+    fn reference_envelope(f: &[f64], h: f64) -> Vec<f64> {
+        let n = f.len();
+        let mut vertices: Vec<usize> = Vec::new();
+        let mut bounds: Vec<f64> = Vec::new();
+        for q in 0..n {
+            if !f[q].is_finite() {
+                continue;
+            }
+            let xq = q as f64 * h;
+            let mut s = f64::NEG_INFINITY;
+            while let Some(&p) = vertices.last() {
+                let xp = p as f64 * h;
+                s = ((f[q] + xq * xq) - (f[p] + xp * xp)) / (2.0 * (xq - xp));
+                if vertices.len() > 1 && s <= bounds[bounds.len() - 1] {
+                    vertices.pop();
+                    bounds.pop();
+                } else {
+                    break;
+                }
+            }
+            vertices.push(q);
+            bounds.push(s);
+        }
+        if vertices.is_empty() {
+            return vec![f64::INFINITY; n];
+        }
+        let mut k = 0;
+        (0..n)
+            .map(|q| {
+                let xq = q as f64 * h;
+                while k + 1 < vertices.len() && bounds[k + 1] < xq {
+                    k += 1;
+                }
+                let d = xq - vertices[k] as f64 * h;
+                d * d + f[vertices[k]]
+            })
+            .collect()
+    }
+
+    /// The same transform line by line with [`reference_envelope`] (no blocks, no slices).
+    fn reference_transform(shape: [usize; 3], spacing: [f64; 3], sites: &[bool]) -> Vec<f32> {
+        let [nz, ny, nx] = shape;
+        let mut field: Vec<f64> = vec![f64::INFINITY; sites.len()];
+        for (row, line) in field.chunks_mut(nx).enumerate() {
+            for (k, v) in line.iter_mut().enumerate() {
+                let nearest = (0..nx).filter(|&l| sites[row * nx + l]).map(|l| l.abs_diff(k)).min();
+                *v = nearest.map_or(f64::INFINITY, |d| ((d as f64 * spacing[2]).powi(2)) as f32 as f64);
+            }
+        }
+        let axes = [(ny, nx, 1usize, spacing[1]), (nz, ny * nx, 0, spacing[0])];
+        for (len, stride, _, h) in axes {
+            if len < 2 {
+                continue;
+            }
+            for start in (0..field.len()).filter(|&v| (v / stride) % len == 0) {
+                let line: Vec<f64> = (0..len).map(|t| field[start + t * stride]).collect();
+                for (t, v) in reference_envelope(&line, h).into_iter().enumerate() {
+                    // stored in f32 between passes
+                    field[start + t * stride] = v as f32 as f64;
+                }
+            }
+        }
+        field.iter().map(|&v| (v as f32 as f64).sqrt() as f32).collect()
+    }
+
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            self.0
+        }
+        fn unit(&mut self) -> f64 {
+            (self.next() >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    #[test]
+    fn envelope_reproduces_the_reference_bit_for_bit() {
+        let mut rng = Rng(0x2545_F491_4F6C_DD1D);
+        let mut envelope = Envelope::default();
+        for trial in 0..400 {
+            let n = 1 + (rng.next() % 70) as usize;
+            let h = [1.0, 0.3, 2.7, 1.0 / 3.0][trial % 4];
+            // f32 inputs (as between passes): sites, ties, infinities, squared distances.
+            let f: Vec<f32> = (0..n)
+                .map(|_| match rng.next() % 6 {
+                    0 => f32::INFINITY,
+                    1 => 0.0,
+                    2 => ((rng.next() % 9) as f64 * h).powi(2) as f32,
+                    _ => (rng.unit() * 400.0) as f32,
+                })
+                .collect();
+            let mut out = vec![0f32; n];
+            envelope.run(&f, &mut out, h);
+            let want = reference_envelope(&f.iter().map(|&v| v as f64).collect::<Vec<_>>(), h);
+            for q in 0..n {
+                assert_eq!(out[q].to_bits(), (want[q] as f32).to_bits(), "trial {trial} q {q}: {f:?}");
+            }
+        }
+    }
+
+    /// Blocked, slice-fused passes (including partial column blocks and 2D) equal the line-by-line
+    /// reference bit for bit, and the exact distance to the nearest site within f32 rounding.
+    #[test]
+    fn blocked_transform_matches_the_reference_and_brute_force() {
+        let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+        let cases = [
+            ([130, 3, 300], [0.7, 1.3, 1.0], 3),
+            ([3, 130, 300], [2.0, 1.0, 1.0], 3),
+            ([4, 9, 530], [1.0, 1.0, 0.4], 3),
+            ([1, 140, 270], [1.0, 1.0, 1.0], 2),
+            ([1, 31, 17], [1.0, 0.6, 1.7], 2),
+            ([7, 1, 40], [1.3, 1.0, 0.9], 3),
+            ([5, 6, 7], [1.0, 2.0, 0.5], 3),
+            ([9, 12, 1], [1.0, 1.0, 1.0], 3),
+        ];
+        for (shape, spacing, dims) in cases {
+            let n: usize = shape.iter().product();
+            // Sparse random sites (the brute force is O(voxels × sites)), one plane without any.
+            let sites: Vec<bool> =
+                (0..n).map(|v| v / (shape[1] * shape[2]) != 1 && rng.next() % (n as u64 / 30).max(2) == 0).collect();
+            let got = distance_transform(shape, spacing, dims, &sites);
+            let want = reference_transform(shape, spacing, &sites);
+            let site_list: Vec<[usize; 3]> = (0..n)
+                .filter(|&v| sites[v])
+                .map(|v| [v / (shape[1] * shape[2]), (v / shape[2]) % shape[1], v % shape[2]])
+                .collect();
+            assert!(!site_list.is_empty());
+            for v in 0..n {
+                assert_eq!(got[v].to_bits(), want[v].to_bits(), "{shape:?} voxel {v}");
+                let p = [v / (shape[1] * shape[2]), (v / shape[2]) % shape[1], v % shape[2]];
+                let exact = site_list
+                    .iter()
+                    .map(|s| (0..3).map(|a| ((p[a] as f64 - s[a] as f64) * spacing[a]).powi(2)).sum::<f64>())
+                    .fold(f64::INFINITY, f64::min)
+                    .sqrt();
+                assert!((got[v] as f64 - exact).abs() <= 4e-7 * exact, "{shape:?} voxel {v}: {} vs {exact}", got[v]);
+            }
+        }
+    }
+
+    /// The f32 square root of [`finish`] equals the f64 root rounded to f32 (sampled over all
+    /// non-negative f32 bit patterns, plus +∞).
+    #[test]
+    fn f32_root_equals_the_rounded_f64_root() {
+        for bits in (0..0x7f80_0001u32).step_by(61).chain([0x7f80_0000, 1, 0x7f7f_ffff]) {
+            let v = f32::from_bits(bits);
+            assert_eq!(finish(v).to_bits(), ((v as f64).sqrt() as f32).to_bits(), "{v:e}");
+        }
     }
 }

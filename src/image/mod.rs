@@ -23,7 +23,9 @@ use std::path::{Path, PathBuf};
 use crate::mesh::Label;
 
 pub use boundary::boundaries;
-pub use control_points::{ControlPointKind, ControlPoints, LabelMaximum, control_points, label_maxima};
+pub use control_points::{
+    ControlPointKind, ControlPoints, LabelMaximum, control_points, control_points_and_maxima, label_maxima,
+};
 pub use edt::distance_to_boundaries;
 pub use labels::{LabelData, LabelRun};
 

@@ -75,8 +75,7 @@ fn control_stage(
     let edt = crate::image::distance_to_boundaries(image);
     timings.push("edt", clock.elapsed().as_secs_f64());
     let clock = std::time::Instant::now();
-    let cp = crate::image::control_points(image, &edt, options.min_distance);
-    let maxima = crate::image::label_maxima(image, &edt);
+    let (cp, maxima) = crate::image::control_points_and_maxima(image, &edt, options.min_distance);
     timings.push("control_points", clock.elapsed().as_secs_f64());
     (edt, cp, maxima)
 }
