@@ -2,7 +2,8 @@
 
 use mechatlas::image::control_points::resolution_sizes;
 use mechatlas::image::{
-    ControlPointKind, LabelImage, boundaries, control_points, distance_to_boundaries, label_maxima,
+    ControlPointKind, LabelImage, boundaries, control_points, control_points_and_maxima, distance_to_boundaries,
+    label_maxima,
 };
 use mechatlas::image::edt::interpolate;
 
@@ -411,6 +412,47 @@ fn label_maxima_match_brute_force() {
             .unwrap();
         assert_eq!(m.voxel, best);
         assert_eq!(m.distance, edt[best]);
+    }
+}
+
+/// The one-sweep `control_points_and_maxima` gives the control points of `control_points` and
+/// the brute-force label maxima, for 16- and 32-bit label storage, in 3D and 2D (whose label
+/// runs, x-neighbour rejections and block layers it shares with nothing else).
+#[test]
+fn fused_sweep_gives_the_control_points_and_brute_force_maxima() {
+    let mut rng = Rng(4242);
+    for (shape, spacing, wide) in [
+        ([9, 11, 40], [1.5, 1.0, 0.8], false),
+        ([9, 11, 40], [1.0, 1.0, 1.0], true),
+        ([1, 23, 37], [1.0, 0.7, 1.0], false),
+        ([6, 1, 19], [1.0, 1.0, 1.0], true),
+    ] {
+        let base = random_image(&mut rng, shape, spacing, 5);
+        let image = if wide {
+            let data: Vec<u32> = (0..base.len()).map(|v| base.label(v) + 70_000).collect();
+            LabelImage::new(data, shape, spacing).unwrap()
+        } else {
+            base
+        };
+        assert_eq!(image.labels.bytes_per_voxel(), if wide { 4 } else { 2 });
+        let edt = distance_to_boundaries(&image);
+        for d in [2, 3] {
+            let (cp, maxima) = control_points_and_maxima(&image, &edt, d);
+            assert_eq!(cp, control_points(&image, &edt, d));
+            let labels: Vec<u32> = image.label_counts().into_iter().map(|(l, _)| l).collect();
+            assert_eq!(maxima.iter().map(|m| m.label).collect::<Vec<_>>(), labels);
+            for m in &maxima {
+                let best = (0..image.len())
+                    .filter(|&v| image.label(v) == m.label)
+                    .fold(None::<usize>, |b, v| match b {
+                        Some(b) if edt[b] >= edt[v] => Some(b),
+                        _ => Some(v),
+                    })
+                    .unwrap();
+                assert_eq!((m.voxel, m.distance), (best, edt[best]), "{shape:?} label {}", m.label);
+                assert_eq!(m.position, image.position(image.voxel(best)));
+            }
+        }
     }
 }
 

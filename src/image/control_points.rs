@@ -238,10 +238,45 @@ fn beaten_in_window<T: Copy + Eq>(labels: &[T], image: &LabelImage, edt: &[f32],
     false
 }
 
+/// `out[k]`: voxel k of a row (labels, EDT) has EDT > 0 and is not beaten by a same-label x
+/// neighbour (the left one with EDT ≥: smaller index; the right one with EDT >). Branch-free over
+/// shifted slices, so it vectorises.
+fn x_candidates<T: Copy + Eq>(labels: &[T], edt: &[f32], out: &mut [bool]) {
+    let n = labels.len();
+    let beaten_left = |k: usize| k > 0 && labels[k - 1] == labels[k] && edt[k - 1] >= edt[k];
+    let beaten_right = |k: usize| k + 1 < n && labels[k + 1] == labels[k] && edt[k + 1] > edt[k];
+    for k in [0, n - 1] {
+        out[k] = edt[k] > 0.0 && !beaten_left(k) && !beaten_right(k);
+    }
+    if n >= 3 {
+        let m = n - 2;
+        let (l0, l1, l2) = (&labels[..m], &labels[1..m + 1], &labels[2..]);
+        let (e0, e1, e2) = (&edt[..m], &edt[1..m + 1], &edt[2..]);
+        for (t, o) in out[1..m + 1].iter_mut().enumerate() {
+            let left = (l0[t] == l1[t]) & (e0[t] >= e1[t]);
+            let right = (l2[t] == l1[t]) & (e2[t] > e1[t]);
+            *o = (e1[t] > 0.0) & !left & !right;
+        }
+    }
+}
+
+/// End of the run of equal labels of a row that starts at `start`, 16 labels at a time.
+fn run_end<T: Copy + Eq>(labels: &[T], start: usize) -> usize {
+    let label = labels[start];
+    let mut k = start + 1;
+    while k + 16 <= labels.len() && !labels[k..k + 16].iter().fold(false, |any, &l| any | (l != label)) {
+        k += 16;
+    }
+    while k < labels.len() && labels[k] == label {
+        k += 1;
+    }
+    k
+}
+
 /// One sweep over the slices `i0..i1` (one block layer): boundary points per block, interior
 /// points and per-label maxima, row by row, so each row of labels and EDT is read once. The
-/// interior test rejects most voxels by their x neighbours within the row (a same-label left
-/// neighbour with EDT ≥, or right neighbour with EDT >, beats the voxel) before the window.
+/// interior test first rejects most voxels by their x neighbours within the row
+/// ([`x_candidates`]), then checks the window.
 fn scan_slab<T: Copy + Eq + Into<Label>>(
     image: &LabelImage,
     labels: &[T],
@@ -255,6 +290,7 @@ fn scan_slab<T: Copy + Eq + Into<Label>>(
     let mut scan = SlabScan { boundary: Vec::new(), interior: Vec::new(), maxima: HashMap::new() };
     let blocks_x = nx.div_ceil(block[2]);
     let mut best: Vec<Option<BoundaryKey>> = vec![None; blocks_x];
+    let mut candidates = vec![false; nx];
     let ci = (i0 + i1 - 1) as f64 / 2.0;
     for j0 in (0..ny).step_by(block[1]) {
         let j1 = (j0 + block[1]).min(ny);
@@ -282,26 +318,31 @@ fn scan_slab<T: Copy + Eq + Into<Label>>(
                         }
                     }
                 }
-                // Interior candidates and label maxima, by runs of equal labels.
+                // Interior points and label maxima, by runs of equal labels. The first maximum
+                // of a run is its first voxel or an x candidate (it beats its left neighbour and
+                // is not beaten by its right one), so only x candidates are visited.
+                x_candidates(row_labels, row_edt, &mut candidates);
                 let mut run = 0;
                 while run < nx {
-                    let label = row_labels[run];
-                    let mut end = run;
+                    let end = run_end(row_labels, run);
                     let mut top = (row_edt[run], run);
-                    while end < nx && row_labels[end] == label {
-                        let e = row_edt[end];
-                        if e > top.0 {
-                            top = (e, end);
+                    let mut k = run;
+                    while k < end {
+                        if k + 16 <= end && !candidates[k..k + 16].iter().fold(false, |any, &c| any | c) {
+                            k += 16;
+                            continue;
                         }
-                        // Inside a run the x neighbours have the same label.
-                        let left_beats = end > run && row_edt[end - 1] >= e;
-                        let right_beats = end + 1 < nx && row_labels[end + 1] == label && row_edt[end + 1] > e;
-                        if e > 0.0 && !left_beats && !right_beats && !beaten_in_window(labels, image, edt, [i, j, end], half) {
-                            scan.interior.push(start + end);
+                        if candidates[k] {
+                            if row_edt[k] > top.0 {
+                                top = (row_edt[k], k);
+                            }
+                            if !beaten_in_window(labels, image, edt, [i, j, k], half) {
+                                scan.interior.push(start + k);
+                            }
                         }
-                        end += 1;
+                        k += 1;
                     }
-                    merge_maximum(&mut scan.maxima, label.into(), (top.0, start + top.1));
+                    merge_maximum(&mut scan.maxima, row_labels[run].into(), (top.0, start + top.1));
                     run = end;
                 }
             }
