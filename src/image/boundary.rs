@@ -85,9 +85,15 @@ pub fn boundary_row(image: &LabelImage, [i, j]: [usize; 2], out: &mut [bool]) {
 /// (`usize::MAX` where the image ends).
 fn flag_row<T: Copy + Eq>(labels: &[T], start: usize, nx: usize, others: &[usize; 4], out: &mut [bool]) {
     let row = &labels[start..start + nx];
-    for (k, o) in out.iter_mut().enumerate() {
-        let l = row[k];
-        *o = (k > 0 && row[k - 1] != l) || (k + 1 < nx && row[k + 1] != l);
+    // x neighbours: the row against itself shifted by one, both ways (branch-free, vectorises).
+    out[0] = nx > 1 && row[1] != row[0];
+    out[nx - 1] = nx > 1 && row[nx - 2] != row[nx - 1];
+    if nx > 2 {
+        let m = nx - 2;
+        let (left, centre, right) = (&row[..m], &row[1..m + 1], &row[2..]);
+        for (t, o) in out[1..m + 1].iter_mut().enumerate() {
+            *o = (left[t] != centre[t]) | (right[t] != centre[t]);
+        }
     }
     for &other in others.iter().filter(|&&o| o != usize::MAX) {
         for (o, (&l, &m)) in out.iter_mut().zip(row.iter().zip(&labels[other..other + nx])) {
