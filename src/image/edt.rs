@@ -56,11 +56,14 @@ impl Envelope {
         stack[0] = Vertex { x: x0, f: f0, lifted: f0 + x0 * x0, from: f64::NEG_INFINITY };
         // `top` < number of finite samples ≤ n, so `top + 1` (the sentinel) is in the stack.
         let mut top = 0;
-        for (q, &fq) in f.iter().enumerate().skip(first + 1) {
+        // `qf` is q as f64, counted in f64 (exact below 2⁵³; no integer conversion per sample).
+        let mut qf = first as f64;
+        for &fq in &f[first + 1..] {
+            qf += 1.0;
             if !fq.is_finite() {
                 continue;
             }
-            let xq = q as f64 * h;
+            let xq = qf * h;
             let fq = fq as f64;
             let lifted = fq + xq * xq;
             let mut s;
@@ -79,8 +82,10 @@ impl Envelope {
         }
         stack[top + 1].from = f64::INFINITY;
         let mut k = 0;
-        for (q, o) in out.iter_mut().enumerate() {
-            let xq = q as f64 * h;
+        let mut qf = 0.0;
+        for o in out.iter_mut() {
+            let xq = qf * h;
+            qf += 1.0;
             while stack[k + 1].from < xq {
                 k += 1;
             }
@@ -142,8 +147,8 @@ unsafe fn transform_block(
     for t in 0..len {
         // SAFETY: in bounds and exclusive by the caller's contract.
         let row = unsafe { std::slice::from_raw_parts(field.0.add(base + t * stride), width) };
-        for (c, &v) in row.iter().enumerate() {
-            input[c * pitch + t] = v;
+        for (line, &v) in input.chunks_exact_mut(pitch).zip(row) {
+            line[t] = v;
         }
     }
     for (line, out) in input.chunks_exact(pitch).zip(output.chunks_exact_mut(pitch)) {
@@ -156,8 +161,8 @@ unsafe fn transform_block(
     for t in 0..len {
         // SAFETY: as above.
         let row = unsafe { std::slice::from_raw_parts_mut(field.0.add(base + t * stride), width) };
-        for (c, o) in row.iter_mut().enumerate() {
-            *o = output[c * pitch + t];
+        for (line, o) in output.chunks_exact(pitch).zip(row) {
+            *o = line[t];
         }
     }
 }
