@@ -761,7 +761,7 @@ struct LineFits {
 
 impl LineFits {
     /// The fits of the vertices of `mesh` (on voxel centres) with three to 64 materials that are
-    /// not junction points; in parallel.
+    /// not junction points and not merged away by the first staircase round; in parallel.
     fn ahead(mesh: &MultiMaterialMesh, image: &LabelImage, options: &SubvoxelOptions) -> Self {
         let [sz, sy, sx] = image.spacing;
         let [nz, ny, nx] = image.shape;
@@ -769,16 +769,21 @@ impl LineFits {
         let r = search_radius(image, options);
         let topo = mesh.topology();
         let mats = mesh.materials();
-        let mut is_point = vec![false; mesh.num_vertices()];
+        // Skipped: junction points, and the vertices the first staircase round will merge away
+        // (a quarter of the line vertices on the 8-sector phantom).
+        let mut skip = vec![false; mesh.num_vertices()];
         for p in &topo.points {
-            is_point[p.vertex as usize] = true;
+            skip[p.vertex as usize] = true;
+        }
+        for (b, _) in staircase_merges(mesh) {
+            skip[b as usize] = true;
         }
         let fitted: Vec<Option<(usize, Vec<Label>, LineFit)>> = (0..mesh.num_vertices() as u32)
             .into_par_iter()
             .map_init(
                 || (MaterialWindow::default(), Vec::new(), Vec::new()),
                 |(window, buf, pair_buf), v| {
-                    if is_point[v as usize] {
+                    if skip[v as usize] {
                         return None;
                     }
                     let mut materials: Vec<Label> = topo.vertex_triangles(v).iter().flat_map(|&t| mats[t as usize]).collect();
