@@ -68,7 +68,9 @@ impl Envelope {
             let lifted = fq + xq * xq;
             let mut s;
             loop {
-                let p = &stack[top];
+                debug_assert!(top < n);
+                // SAFETY: `top` < number of finite samples seen so far ≤ n < stack.len().
+                let p = unsafe { stack.get_unchecked(top) };
                 // Abscissa where parabola q starts to lie below parabola p.
                 s = (lifted - p.lifted) / (2.0 * (xq - p.x));
                 if top > 0 && s <= p.from {
@@ -78,7 +80,9 @@ impl Envelope {
                 }
             }
             top += 1;
-            stack[top] = Vertex { x: xq, f: fq, lifted, from: s };
+            debug_assert!(top < n);
+            // SAFETY: as above, after counting sample q.
+            unsafe { *stack.get_unchecked_mut(top) = Vertex { x: xq, f: fq, lifted, from: s } };
         }
         stack[top + 1].from = f64::INFINITY;
         let mut k = 0;
@@ -86,11 +90,13 @@ impl Envelope {
         for o in out.iter_mut() {
             let xq = qf * h;
             qf += 1.0;
-            while stack[k + 1].from < xq {
+            // SAFETY: k ≤ top (the sentinel `from = +∞` at top + 1 ≤ n stops the scan).
+            while unsafe { stack.get_unchecked(k + 1) }.from < xq {
                 k += 1;
             }
-            let d = xq - stack[k].x;
-            *o = (d * d + stack[k].f) as f32;
+            let vertex = unsafe { stack.get_unchecked(k) };
+            let d = xq - vertex.x;
+            *o = (d * d + vertex.f) as f32;
         }
     }
 }
