@@ -191,28 +191,51 @@ fn finish(squared: f32) -> f32 {
     squared.sqrt()
 }
 
-/// Pass x of one row: the squared distance to the nearest site of the row, by two sweeps (the
-/// lower envelope of zero-height parabolas is just the nearest site); `squares[d]` is the
-/// squared distance `(d·sx)²` of d voxels (f64, rounded to f32).
+/// Pass x of one row: the squared distance to the nearest site of the row (the lower envelope of
+/// zero-height parabolas is just the nearest site), `squares[d]` being the squared distance
+/// `(d·sx)²` of d voxels (f64, rounded to f32). Filled gap by gap between consecutive sites
+/// (found 16 flags at a time), each voxel taking the nearer of the two sites that bound its gap
+/// (the left one on a tie, which has the same value): no test per voxel.
 fn pass_x_row(sites: &[bool], squares: &[f32], line: &mut [f32]) {
-    let mut last: Option<usize> = None;
-    for (k, (o, &site)) in line.iter_mut().zip(sites).enumerate() {
-        if site {
-            last = Some(k);
+    let n = line.len();
+    let next_site = |from: usize| {
+        let mut k = from;
+        while k + 16 <= n && !sites[k..k + 16].iter().fold(false, |any, &s| any | s) {
+            k += 16;
         }
-        *o = last.map_or(f32::INFINITY, |l| squares[k - l]);
-    }
-    let mut next: Option<usize> = None;
-    for k in (0..line.len()).rev() {
-        if sites[k] {
-            next = Some(k);
+        while k < n && !sites[k] {
+            k += 1;
         }
-        if let Some(n) = next {
-            let d = squares[n - k];
-            if d < line[k] {
-                line[k] = d;
+        (k < n).then_some(k)
+    };
+    let mut previous: Option<usize> = None;
+    loop {
+        let Some(s) = next_site(previous.map_or(0, |p| p + 1)) else {
+            match previous {
+                None => line.fill(f32::INFINITY),
+                Some(p) => {
+                    for (t, o) in line[p + 1..].iter_mut().enumerate() {
+                        *o = squares[t + 1];
+                    }
+                }
+            }
+            return;
+        };
+        match previous {
+            None => {
+                for (t, o) in line[..s].iter_mut().enumerate() {
+                    *o = squares[s - t];
+                }
+            }
+            Some(p) => {
+                for (t, o) in line[p + 1..s].iter_mut().enumerate() {
+                    let (left, right) = (squares[t + 1], squares[s - p - 1 - t]);
+                    *o = if right < left { right } else { left };
+                }
             }
         }
+        line[s] = squares[0];
+        previous = Some(s);
     }
 }
 
