@@ -212,15 +212,21 @@ fn distinct_face_labels_in<T: Copy + Eq>(labels: &[T], image: &LabelImage, v: [u
 }
 
 /// Whether interior candidate `p` (EDT > 0) is beaten by a same-label voxel of its window (the
-/// definition in the module documentation; the face neighbours, which are in the window, first).
+/// definition in the module documentation; the y and z face neighbours, which are in the window,
+/// first).
 fn beaten_in_window<T: Copy + Eq>(labels: &[T], image: &LabelImage, edt: &[f32], p: [usize; 3], half: [usize; 3]) -> bool {
     let [nz, ny, nx] = image.shape;
     let pi = image.index(p[0], p[1], p[2]);
     let label = labels[pi];
     let beats = |q: usize| edt[q] > edt[pi] || (edt[q] == edt[pi] && q < pi);
-    let mut beaten = false;
-    for_each_face_neighbour(image, p, |q| beaten |= labels[q] == label && beats(q));
-    if beaten {
+    // The y and z face neighbours first (the x ones were tested by `x_candidates`), with an
+    // early exit: most candidates are beaten by one of them.
+    let same_and_beats = |q: usize| labels[q] == label && beats(q);
+    let (row, slice) = (nx, ny * nx);
+    if (p[1] > 0 && same_and_beats(pi - row)) || (p[1] + 1 < ny && same_and_beats(pi + row)) {
+        return true;
+    }
+    if image.dims == 3 && ((p[0] > 0 && same_and_beats(pi - slice)) || (p[0] + 1 < nz && same_and_beats(pi + slice))) {
         return true;
     }
     let range = |c: usize, h: usize, n: usize| c.saturating_sub(h)..(c + h + 1).min(n);
