@@ -98,7 +98,8 @@ fn boundaries_and_edt_match_brute_force() {
         ([1, 17, 13], [1.0, 0.3, 1.1], 3),
         ([1, 25, 4], [1.0, 1.0, 1.0], 5),
         ([9, 1, 14], [0.6, 1.0, 1.3], 3),
-        // Rows longer than the 16-column blocks of the y and z passes, with a partial last block.
+        // Rows longer than the 16-flag chunks of the x pass and of the control-point scans (partial
+        // column blocks of the y and z passes are pinned by the unit tests of `edt`).
         ([6, 9, 37], [1.0, 1.0, 1.0], 3),
         ([19, 3, 21], [0.8, 1.7, 1.0], 4),
         ([1, 20, 35], [1.0, 0.9, 1.2], 3),
