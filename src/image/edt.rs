@@ -68,7 +68,9 @@ impl Envelope {
             let lifted = fq + xq * xq;
             let mut s;
             loop {
-                let p = &stack[top];
+                debug_assert!(top < n);
+                // SAFETY: `top` < number of finite samples seen so far ≤ n < stack.len().
+                let p = unsafe { stack.get_unchecked(top) };
                 // Abscissa where parabola q starts to lie below parabola p.
                 s = (lifted - p.lifted) / (2.0 * (xq - p.x));
                 if top > 0 && s <= p.from {
@@ -78,7 +80,9 @@ impl Envelope {
                 }
             }
             top += 1;
-            stack[top] = Vertex { x: xq, f: fq, lifted, from: s };
+            debug_assert!(top < n);
+            // SAFETY: as above, after counting sample q.
+            unsafe { *stack.get_unchecked_mut(top) = Vertex { x: xq, f: fq, lifted, from: s } };
         }
         stack[top + 1].from = f64::INFINITY;
         let mut k = 0;
@@ -86,11 +90,13 @@ impl Envelope {
         for o in out.iter_mut() {
             let xq = qf * h;
             qf += 1.0;
-            while stack[k + 1].from < xq {
+            // SAFETY: k ≤ top (the sentinel `from = +∞` at top + 1 ≤ n stops the scan).
+            while unsafe { stack.get_unchecked(k + 1) }.from < xq {
                 k += 1;
             }
-            let d = xq - stack[k].x;
-            *o = (d * d + stack[k].f) as f32;
+            let vertex = unsafe { stack.get_unchecked(k) };
+            let d = xq - vertex.x;
+            *o = (d * d + vertex.f) as f32;
         }
     }
 }
@@ -185,28 +191,51 @@ fn finish(squared: f32) -> f32 {
     squared.sqrt()
 }
 
-/// Pass x of one row: the squared distance to the nearest site of the row, by two sweeps (the
-/// lower envelope of zero-height parabolas is just the nearest site); `squares[d]` is the
-/// squared distance `(d·sx)²` of d voxels (f64, rounded to f32).
+/// Pass x of one row: the squared distance to the nearest site of the row (the lower envelope of
+/// zero-height parabolas is just the nearest site), `squares[d]` being the squared distance
+/// `(d·sx)²` of d voxels (f64, rounded to f32). Filled gap by gap between consecutive sites
+/// (found 16 flags at a time), each voxel taking the nearer of the two sites that bound its gap
+/// (the left one on a tie, which has the same value): no test per voxel.
 fn pass_x_row(sites: &[bool], squares: &[f32], line: &mut [f32]) {
-    let mut last: Option<usize> = None;
-    for (k, (o, &site)) in line.iter_mut().zip(sites).enumerate() {
-        if site {
-            last = Some(k);
+    let n = line.len();
+    let next_site = |from: usize| {
+        let mut k = from;
+        while k + 16 <= n && !sites[k..k + 16].iter().fold(false, |any, &s| any | s) {
+            k += 16;
         }
-        *o = last.map_or(f32::INFINITY, |l| squares[k - l]);
-    }
-    let mut next: Option<usize> = None;
-    for k in (0..line.len()).rev() {
-        if sites[k] {
-            next = Some(k);
+        while k < n && !sites[k] {
+            k += 1;
         }
-        if let Some(n) = next {
-            let d = squares[n - k];
-            if d < line[k] {
-                line[k] = d;
+        (k < n).then_some(k)
+    };
+    let mut previous: Option<usize> = None;
+    loop {
+        let Some(s) = next_site(previous.map_or(0, |p| p + 1)) else {
+            match previous {
+                None => line.fill(f32::INFINITY),
+                Some(p) => {
+                    for (t, o) in line[p + 1..].iter_mut().enumerate() {
+                        *o = squares[t + 1];
+                    }
+                }
+            }
+            return;
+        };
+        match previous {
+            None => {
+                for (t, o) in line[..s].iter_mut().enumerate() {
+                    *o = squares[s - t];
+                }
+            }
+            Some(p) => {
+                for (t, o) in line[p + 1..s].iter_mut().enumerate() {
+                    let (left, right) = (squares[t + 1], squares[s - p - 1 - t]);
+                    *o = if right < left { right } else { left };
+                }
             }
         }
+        line[s] = squares[0];
+        previous = Some(s);
     }
 }
 
