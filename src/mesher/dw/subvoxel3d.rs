@@ -77,6 +77,19 @@ fn cross(a: V3, b: V3) -> V3 {
 fn axpy(a: f64, x: V3, y: V3) -> V3 {
     [a * x[0] + y[0], a * x[1] + y[1], a * x[2] + y[2]]
 }
+/// `x.floor()` for |x| < 2⁶³ without the libm call (the baseline x86-64 target has no rounding
+/// instruction, and the window searches round twice per row); −0 comes out as +0.
+fn floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x { t - 1.0 } else { t }
+}
+
+/// `x.ceil()` for |x| < 2⁶³, as [`floor`].
+fn ceil(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t < x { t + 1.0 } else { t }
+}
+
 fn dist(a: V3, b: V3) -> f64 {
     dot(sub(a, b), sub(a, b)).sqrt()
 }
@@ -236,8 +249,8 @@ impl Grid<'_> {
     /// Voxel range (x, y, z) within `r` of `p` (clamped to the image).
     fn window(&self, p: V3, r: f64) -> [(usize, usize); 3] {
         std::array::from_fn(|a| {
-            let lo = ((p[a] - r) / self.s[a]).floor().max(0.0) as usize;
-            let hi = (((p[a] + r) / self.s[a]).ceil().max(0.0) as usize).min(self.n[a] - 1);
+            let lo = floor((p[a] - r) / self.s[a]).max(0.0) as usize;
+            let hi = (ceil((p[a] + r) / self.s[a]).max(0.0) as usize).min(self.n[a] - 1);
             (lo.min(self.n[a] - 1), hi)
         })
     }
@@ -390,10 +403,16 @@ impl MaterialWindow {
         let reach = rest.sqrt();
         // Voxel centres x with x ≥ p − ½s − reach and x ≤ p + reach, one voxel of margin.
         let x0 = self.lo[0] as f64 * grid.s[0];
-        let lo = ((p[0] - 0.5 * grid.s[0] - reach - x0) / grid.s[0]).floor() - 1.0;
-        let hi = ((p[0] + reach - x0) / grid.s[0]).ceil() + 2.0;
+        let lo = floor((p[0] - 0.5 * grid.s[0] - reach - x0) / grid.s[0]) - 1.0;
+        let hi = ceil((p[0] + reach - x0) / grid.s[0]) + 2.0;
         let clamp = |v: f64| v.clamp(0.0, self.len[0] as f64) as usize;
         clamp(lo)..clamp(hi)
+    }
+
+    /// Whether the window holds every voxel of `grid.window(p, r)` (the voxels a search within
+    /// `r` of `p` reads).
+    fn covers(&self, grid: &Grid, p: V3, r: f64) -> bool {
+        grid.window(p, r).iter().enumerate().all(|(a, &(lo, hi))| lo >= self.lo[a] && hi < self.lo[a] + self.len[a])
     }
 
     fn centre(&self, grid: &Grid, dk: usize, dj: usize, di: usize) -> V3 {
@@ -693,7 +712,10 @@ fn line_fit(
 ) -> Result<LineFit, NoLineDirection> {
     let s_min = grid.s[0].min(grid.s[1]).min(grid.s[2]);
     let s_max = grid.s[0].max(grid.s[1]).max(grid.s[2]);
-    window.fill(grid, p, BRANCH_REACH * r, materials);
+    // One window for both searches when it can: filled one coarsest voxel wider than the first
+    // search needs, it usually also covers the second, around the estimate (the sites a search
+    // finds do not depend on the window, only on the ball, as long as the window covers it).
+    window.fill(grid, p, BRANCH_REACH * r + s_max, materials);
     window.junction_sites(grid, p, BRANCH_REACH * r, buf);
     let direction = match principal_frame(buf) {
         Some((_, axes, _)) => axes[2],
@@ -714,7 +736,9 @@ fn line_fit(
     };
     let mut branches: Vec<LocalSurface> = Vec::new();
     let mut pairs: Vec<[Label; 2]> = Vec::new();
-    window.fill(grid, estimate, BRANCH_REACH * r, materials);
+    if !window.covers(grid, estimate, BRANCH_REACH * r) {
+        window.fill(grid, estimate, BRANCH_REACH * r, materials);
+    }
     window.pair_sites(grid, estimate, BRANCH_REACH * r, s_min, pair_buf);
     let m = materials.len();
     for i in 0..m {
@@ -1883,7 +1907,8 @@ mod tests {
     }
 
     /// The one-pass window searches return exactly the sites, in the same order, of the
-    /// per-pair / per-set reference scans over the `u32` labels.
+    /// per-pair / per-set reference scans over the `u32` labels — also from a wider window
+    /// around a nearby point.
     #[test]
     fn window_site_searches_equal_the_reference_scans() {
         let image = blob_image();
@@ -1893,7 +1918,7 @@ mod tests {
         let mut window = MaterialWindow::default();
         let (mut reference, mut fast, mut pairs) = (Vec::new(), Vec::new(), Vec::new());
         let material_sets: [&[Label]; 5] = [&[0, 1], &[1, 3], &[0, 2, 4], &[1, 2, 3, 4], &[0, 1, 2, 3, 4]];
-        let (mut junction_total, mut pair_total) = (0, 0);
+        let (mut junction_total, mut pair_total, mut covered) = (0, 0, 0);
         for (n, &p) in [[3.0, 4.0, 5.0], [7.7, 8.1, 9.9], [0.0, 0.0, 0.0], [14.4, 16.0, 19.5], [10.2, 2.5, 6.0]]
             .iter()
             .enumerate()
@@ -1916,10 +1941,29 @@ mod tests {
                         assert_eq!(fast, reference, "point {n}, junction {materials:?}");
                         junction_total += reference.len();
                     }
+                    // A wider window, searched around a nearby point it covers: the same sites.
+                    window.fill(&grid, p, r + 1.6, materials);
+                    let q = [p[0] + 0.7, p[1] - 0.45, p[2] + 0.3];
+                    if window.covers(&grid, q, r) {
+                        covered += 1;
+                        window.pair_sites(&grid, q, r, exclude, &mut pairs);
+                        for x in 0..m {
+                            for y in x + 1..m {
+                                grid.interface_sites(q, r, exclude, [materials[x], materials[y]], &mut reference);
+                                assert_eq!(pairs[x * m + y], reference, "wide window, point {n}, pair {x},{y}");
+                            }
+                        }
+                        if m >= 3 {
+                            window.junction_sites(&grid, q, r, &mut fast);
+                            grid.junction_sites(q, r, materials, &mut reference);
+                            assert_eq!(fast, reference, "wide window, point {n}, junction {materials:?}");
+                        }
+                    }
                 }
             }
         }
         // The comparison is not vacuous.
         assert!(pair_total > 1000 && junction_total > 50, "{pair_total} pair sites, {junction_total} junction sites");
+        assert!(covered > 20, "{covered} wide-window searches");
     }
 }
