@@ -6,8 +6,9 @@
 # (file reading excluded on both sides); speed-up = dw3d wall / ours wall (sub-voxel on).
 # Angle error: mean over every phantom triple/quadruple line found in the mesh (materials matched)
 # of |line-mean angle − analytic angle| (MeshGeometry::line_angles), degrees.
-# Ours is run RUNS times (default 3) and the fastest run is reported; dw3d runs once.
-# Usage: [REUSE_PEER=1] [RUNS=3] bash comparisons/bench_dw_vs_dw3d.sh [SIZES] [SCENES]   (default "64 128 192 256" "2 3 4 8")
+# Both sides run RUNS times (default 3; the peer PEER_RUNS times, default RUNS) and the fastest
+# run of each is reported.
+# Usage: [REUSE_PEER=1] [RUNS=3] [PEER_RUNS=3] bash comparisons/bench_dw_vs_dw3d.sh [SIZES] [SCENES]   (default "64 128 192 256" "2 3 4 8")
 # Output: comparisons/out/dw_vs_dw3d/*.json and a Markdown table on stdout.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -26,8 +27,8 @@ for n in $sizes; do
     for c in $scenes; do
         f="$out/scene${c}_${n}.npy"
         [[ -f "$f" ]] || "$bench" --sizes "$n" --scenes "$c" --write-npy "$out" >/dev/null
-        # Ours: the fastest of RUNS runs (default 3; each well under a second, so one run is at
-        # the mercy of the shared machine's noise); dw3d runs once (5–12 s at 192³–256³).
+        # Ours: the fastest of RUNS runs (default 3): on the shared machine one run is at the
+        # mercy of its noise. dw3d likewise (PEER_RUNS, default RUNS), each run its own process.
         best=""
         for r in $(seq "${RUNS:-3}"); do
             "$bench" --input "$f" --json "$out/scene${c}_${n}_ours_run.json" >/dev/null
@@ -41,8 +42,17 @@ for n in $sizes; do
         "$bench" --input "$f" --no-subvoxel --json "$out/scene${c}_${n}_ours_lattice.json" >/dev/null
         # REUSE_PEER=1 keeps existing dw3d results (the peer does not change between our runs).
         if [[ "${REUSE_PEER:-0}" != 1 || ! -f "$out/scene${c}_${n}_dw3d.json" ]]; then
-            "$py" "$here/peers/run_dw3d.py" "$f" --min-distance 3 --out "$out/scene${c}_${n}_dw3d.rec" \
-                --json "$out/scene${c}_${n}_dw3d.json" >/dev/null
+            rm -f "$out/scene${c}_${n}_dw3d.json"
+            for r in $(seq "${PEER_RUNS:-${RUNS:-3}}"); do
+                "$py" "$here/peers/run_dw3d.py" "$f" --min-distance 3 --out "$out/scene${c}_${n}_dw3d_run.rec" \
+                    --json "$out/scene${c}_${n}_dw3d_run.json" >/dev/null
+                if [[ ! -f "$out/scene${c}_${n}_dw3d.json" ]] || "$py" -c 'import json,sys; a,b=(json.load(open(p))["timings_s"]["mesh_total"] for p in sys.argv[1:]); sys.exit(0 if a < b else 1)' \
+                    "$out/scene${c}_${n}_dw3d_run.json" "$out/scene${c}_${n}_dw3d.json"; then
+                    mv "$out/scene${c}_${n}_dw3d_run.json" "$out/scene${c}_${n}_dw3d.json"
+                    mv "$out/scene${c}_${n}_dw3d_run.rec" "$out/scene${c}_${n}_dw3d.rec"
+                fi
+            done
+            rm -f "$out/scene${c}_${n}_dw3d_run.json" "$out/scene${c}_${n}_dw3d_run.rec"
         fi
         "$bench" --input "$f" --peer-mesh "$out/scene${c}_${n}_dw3d.rec" \
             --json "$out/scene${c}_${n}_dw3d_angles.json" >/dev/null
