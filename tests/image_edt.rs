@@ -336,6 +336,17 @@ fn control_points_follow_their_definition() {
     }
 }
 
+/// The first voxel (in index order) of `label` with the largest EDT value, by a full scan.
+fn brute_force_maximum(image: &LabelImage, edt: &[f32], label: u32) -> usize {
+    (0..image.len())
+        .filter(|&v| image.label(v) == label)
+        .fold(None::<usize>, |b, v| match b {
+            Some(b) if edt[b] >= edt[v] => Some(b),
+            _ => Some(v),
+        })
+        .expect("the label has voxels")
+}
+
 #[test]
 fn junctions_and_interface_box_crossings_are_preferred() {
     // Three vertical stripes in 2D: x < 10 → 1, 10 ≤ x < 20 → 2, else 3, and a horizontal cut
@@ -404,13 +415,7 @@ fn label_maxima_match_brute_force() {
     let labels: Vec<u32> = image.label_counts().into_iter().map(|(l, _)| l).collect();
     assert_eq!(maxima.iter().map(|m| m.label).collect::<Vec<_>>(), labels);
     for m in &maxima {
-        let best = (0..image.len())
-            .filter(|&v| image.label(v) == m.label)
-            .fold(None::<usize>, |b, v| match b {
-                Some(b) if edt[b] >= edt[v] => Some(b),
-                _ => Some(v),
-            })
-            .unwrap();
+        let best = brute_force_maximum(&image, &edt, m.label);
         assert_eq!(m.voxel, best);
         assert_eq!(m.distance, edt[best]);
     }
@@ -443,13 +448,7 @@ fn fused_sweep_gives_the_control_points_and_brute_force_maxima() {
             let labels: Vec<u32> = image.label_counts().into_iter().map(|(l, _)| l).collect();
             assert_eq!(maxima.iter().map(|m| m.label).collect::<Vec<_>>(), labels);
             for m in &maxima {
-                let best = (0..image.len())
-                    .filter(|&v| image.label(v) == m.label)
-                    .fold(None::<usize>, |b, v| match b {
-                        Some(b) if edt[b] >= edt[v] => Some(b),
-                        _ => Some(v),
-                    })
-                    .unwrap();
+                let best = brute_force_maximum(&image, &edt, m.label);
                 assert_eq!((m.voxel, m.distance), (best, edt[best]), "{shape:?} label {}", m.label);
                 assert_eq!(m.position, image.position(image.voxel(best)));
             }

@@ -500,15 +500,5 @@ pub fn label_maxima(image: &LabelImage, edt: &[f32]) -> Vec<LabelMaximum> {
                 .or_insert(cand);
         }
     }
-    let mut out: Vec<LabelMaximum> = merged
-        .into_iter()
-        .map(|(label, (distance, voxel))| LabelMaximum {
-            label,
-            voxel,
-            distance,
-            position: image.position(image.voxel(voxel)),
-        })
-        .collect();
-    out.sort_by_key(|m| m.label);
-    out
+    sorted_maxima(image, merged)
 }

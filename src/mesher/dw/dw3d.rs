@@ -42,7 +42,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::graph::{facet_weight, triangle_samples};
-use super::subvoxel3d::{InterfaceFits, refine_3d};
+use super::subvoxel3d::{InterfaceFits, refine_3d_with_fits};
 use super::watershed::{place_seeds, seeded_msf};
 use super::{DwError, DwOptions, StageTimings, SubvoxelReport};
 use crate::delaunay3::delaunay3;
@@ -207,7 +207,7 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
     let (mesh, subvoxel) = match &options.subvoxel {
         Some(sub) => {
             let clock = Instant::now();
-            let (refined, report) = refine_3d(&mesh, image, sub, fits.as_ref());
+            let (refined, report) = refine_3d_with_fits(&mesh, image, sub, fits.as_ref());
             if report.reverted {
                 warnings.push("sub-voxel placement reverted: the moved mesh failed validation; vertices left on voxel centres".into());
             }

@@ -569,6 +569,16 @@ pub fn refine_3d(
     mesh: &MultiMaterialMesh,
     image: &LabelImage,
     options: &SubvoxelOptions,
+) -> (MultiMaterialMesh, SubvoxelReport) {
+    refine_3d_with_fits(mesh, image, options, None)
+}
+
+/// [`refine_3d`], reusing the interface fits made ahead (`ahead`, see [`InterfaceFits`]); the
+/// result is the same.
+pub(crate) fn refine_3d_with_fits(
+    mesh: &MultiMaterialMesh,
+    image: &LabelImage,
+    options: &SubvoxelOptions,
     ahead: Option<&InterfaceFits>,
 ) -> (MultiMaterialMesh, SubvoxelReport) {
     // The connectivity rounds on one merge structure, each round's plan read off the junction
@@ -576,11 +586,11 @@ pub fn refine_3d(
     // check fail, the rounds are redone on whole meshes with a `validate()` per round and its
     // fallback ([`checked_connectivity_rounds`]). Either way the mesh handed to the placement is
     // valid or the checked rounds' result.
-    let cells = |m: &MultiMaterialMesh| m.topology().cells.iter().map(|c| c.label).collect::<Vec<_>>();
-    // The rounds are sequential: the other threads meanwhile fit the junction lines.
+    // The rounds are sequential: the other threads meanwhile fit the junction lines. Both read
+    // the lattice mesh's topology, built here once rather than by whichever side comes first.
     let _ = mesh.topology();
     let (fast, ahead_lines) = rayon::join(
-        || rounds_on_junctions(mesh).filter(|m| cells(m) == cells(mesh) && m.validate().is_valid()),
+        || rounds_on_junctions(mesh).filter(|m| cell_labels(m) == cell_labels(mesh) && m.validate().is_valid()),
         || LineFits::ahead(mesh, image, options),
     );
     let current = fast.unwrap_or_else(|| checked_connectivity_rounds(mesh));
@@ -618,7 +628,7 @@ fn interface_fit(
 /// boundary control point's vertex are, as a rule, its voxel's label and the other label of its
 /// face neighbours. The placement uses a fit when the vertex's materials are the guessed pair and
 /// computes it otherwise, so the result is the same with or without them.
-pub struct InterfaceFits {
+pub(crate) struct InterfaceFits {
     /// Voxel index of every control point, ascending.
     voxels: Vec<usize>,
     /// Per control point: the guessed pair and its fitted surface (`None` for a point not fitted,
@@ -630,7 +640,7 @@ impl InterfaceFits {
     /// The fits of the boundary control points (`points` physical, at the centres of `voxels`,
     /// ascending; `boundary[c]` whether point `c` is a boundary point) whose voxel has face
     /// neighbours of exactly one other label; in parallel.
-    pub fn ahead(image: &LabelImage, points: &[V3], voxels: &[usize], boundary: &[bool], options: &SubvoxelOptions) -> Self {
+    pub(crate) fn ahead(image: &LabelImage, points: &[V3], voxels: &[usize], boundary: &[bool], options: &SubvoxelOptions) -> Self {
         let [sz, sy, sx] = image.spacing;
         let [nz, ny, nx] = image.shape;
         let grid = Grid { image, s: [sx, sy, sz], n: [nx, ny, nz] };
@@ -810,9 +820,7 @@ impl LineFits {
                     if skip[v as usize] {
                         return None;
                     }
-                    let mut materials: Vec<Label> = topo.vertex_triangles(v).iter().flat_map(|&t| mats[t as usize]).collect();
-                    materials.sort_unstable();
-                    materials.dedup();
+                    let materials = vertex_materials(topo, mats, v);
                     if materials.len() < 3 || materials.len() > 64 {
                         return None;
                     }
@@ -833,6 +841,14 @@ impl LineFits {
         let (m, fit) = &self.fits[at];
         (m.as_slice() == materials).then(|| fit.clone())
     }
+}
+
+/// The materials of the triangles around vertex `v`, ascending.
+fn vertex_materials(topo: &crate::mesh::Topology, materials: &[[Label; 2]], v: u32) -> Vec<Label> {
+    let mut m: Vec<Label> = topo.vertex_triangles(v).iter().flat_map(|&t| materials[t as usize]).collect();
+    m.sort_unstable();
+    m.dedup();
+    m
 }
 
 /// The voxel whose centre is exactly `p`, if any.
@@ -915,10 +931,14 @@ fn checked_connectivity_rounds(mesh: &MultiMaterialMesh) -> MultiMaterialMesh {
     current
 }
 
+/// The labels of the mesh's cells, ascending.
+fn cell_labels(mesh: &MultiMaterialMesh) -> Vec<Label> {
+    mesh.topology().cells.iter().map(|c| c.label).collect()
+}
+
 /// The round's result when it keeps every cell and passes `validate()`.
 fn accept_round(cleaned: Option<MultiMaterialMesh>, before: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
-    let cells = |m: &MultiMaterialMesh| m.topology().cells.iter().map(|c| c.label).collect::<Vec<_>>();
-    cleaned.filter(|m| cells(m) == cells(before) && m.validate().is_valid())
+    cleaned.filter(|m| cell_labels(m) == cell_labels(before) && m.validate().is_valid())
 }
 
 /// Rounds of [`collapse_line_fragments`] (a collapse can leave a shorter fragment next to it).
@@ -936,7 +956,7 @@ const FRAGMENT_MAX_EDGES: usize = 2;
 /// the end whose junction point has more materials (then the smaller vertex index), or the other
 /// end when the first merge onto it is refused; its other vertices are merged into that end. Each
 /// merge is checked locally as in [`dissolve_staircase`] (fragments sharing a vertex wait for
-/// the next round), the result globally (as there, per `check`), with the same fallback.
+/// the next round), the result globally (as there), with the same fallback.
 /// Returns `None` when nothing was collapsed.
 fn collapse_line_fragments(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
     let plans = fragment_plans(mesh);
@@ -1033,8 +1053,8 @@ const STAIRCASE_ROUNDS: usize = 3;
 /// cell, duplicate a triangle, make a zero-area triangle, empty a cell or turn its volume
 /// non-positive is skipped, and the others are kept — so one bad merge (e.g. where two staircase
 /// steps share a neighbourhood) no longer costs its neighbours theirs. The result is then checked
-/// once more globally (every cell present, and `validate()` when `check` is
-/// the slow path of [`refine_3d`]); should that ever fail, the round falls back to
+/// once more globally (every cell present, and `validate()`: this is the slow path of
+/// [`refine_3d`]); should that ever fail, the round falls back to
 /// [`dissolve_staircase_by_halving`]. Returns `None` when no merge could be kept.
 fn dissolve_staircase(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
     let merges = staircase_merges(mesh);
@@ -1452,8 +1472,7 @@ fn apply_merges(mesh: &MultiMaterialMesh, merges: &[(u32, u32)]) -> Option<Multi
     let cleaned = MultiMaterialMesh::new(x.to_vec(), triangles, materials).ok()?.without_unused_vertices();
     // Every cell must survive (a tiny cell could otherwise fold away entirely); a sliver
     // interface along a line may go.
-    let cells = |m: &MultiMaterialMesh| m.topology().cells.iter().map(|c| c.label).collect::<Vec<_>>();
-    (cells(&cleaned) == cells(mesh) && cleaned.validate().is_valid()).then_some(cleaned)
+    (cell_labels(&cleaned) == cell_labels(mesh) && cleaned.validate().is_valid()).then_some(cleaned)
 }
 
 /// Vertex placement and smoothing on a fixed connectivity (see the module documentation).
@@ -1505,9 +1524,7 @@ fn place(
         .into_par_iter()
         .map(|v| {
             let around = topo.vertex_triangles(v);
-            let mut m: Vec<Label> = around.iter().flat_map(|&t| mats[t as usize]).collect();
-            m.sort_unstable();
-            m.dedup();
+            let m = vertex_materials(topo, mats, v);
             let mut nb: Vec<u32> = around.iter().flat_map(|&t| tris[t as usize]).filter(|&w| w != v).collect();
             nb.sort_unstable();
             nb.dedup();
@@ -1864,24 +1881,17 @@ mod tests {
             .map(|q| image.index((q[2] / sz).round() as usize, (q[1] / sy).round() as usize, (q[0] / sx).round() as usize))
             .collect();
         let ahead = InterfaceFits::ahead(image, lattice.vertices(), &voxels, &vec![true; voxels.len()], &options);
-        let (with, _) = refine_3d(&lattice, image, &options, Some(&ahead));
-        let (without, _) = refine_3d(&lattice, image, &options, None);
+        let (with, _) = refine_3d_with_fits(&lattice, image, &options, Some(&ahead));
+        let (without, _) = refine_3d(&lattice, image, &options);
         assert_eq!(with.vertices(), without.vertices());
         assert_eq!(with.triangles(), without.triangles());
         // Most two-material vertices of the lattice mesh find their fit.
-        let mut pairs: Vec<Vec<Label>> = vec![Vec::new(); lattice.num_vertices()];
-        for (tri, mat) in lattice.triangles().iter().zip(lattice.materials()) {
-            for &v in tri {
-                pairs[v as usize].extend(mat);
-            }
-        }
         let (mut interface, mut found) = (0, 0);
-        for (v, m) in pairs.iter_mut().enumerate() {
-            m.sort_unstable();
-            m.dedup();
+        for v in 0..lattice.num_vertices() as u32 {
+            let m = vertex_materials(lattice.topology(), lattice.materials(), v);
             if m.len() == 2 {
                 interface += 1;
-                found += usize::from(ahead.get(image, lattice.vertices()[v], m).is_some());
+                found += usize::from(ahead.get(image, lattice.vertices()[v as usize], &m).is_some());
             }
         }
         assert!(found * 10 > interface * 9, "{found} of {interface} interface vertices fitted ahead");
@@ -1895,9 +1905,7 @@ mod tests {
         let topo = rounded.topology();
         let (mut line_vertices, mut found) = (0, 0);
         for v in 0..rounded.num_vertices() as u32 {
-            let mut m: Vec<Label> = topo.vertex_triangles(v).iter().flat_map(|&t| rounded.materials()[t as usize]).collect();
-            m.sort_unstable();
-            m.dedup();
+            let m = vertex_materials(topo, rounded.materials(), v);
             if m.len() >= 3 {
                 line_vertices += 1;
                 found += usize::from(lines.get(image, rounded.vertices()[v as usize], &m).is_some());
