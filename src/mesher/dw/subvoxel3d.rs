@@ -336,6 +336,15 @@ impl Grid<'_> {
 
 /// No material of the window's list ([`MaterialWindow::index`]).
 const NOT_LISTED: u8 = u8::MAX;
+/// Bytes per word of the window's eight-voxels-at-a-time scans.
+const WORD: usize = 8;
+
+/// The high bit of every non-zero byte of `v` (the others are 0).
+#[inline(always)]
+fn nonzero_bytes(v: u64) -> u64 {
+    const LOW: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+    (((v & LOW) + LOW) | v) & !LOW
+}
 
 /// The labels of a voxel window around a vertex, as indices into the vertex's short material list
 /// (`NOT_LISTED` for any other label). The site searches below scan the window once for all
@@ -373,6 +382,8 @@ impl MaterialWindow {
                 }
             }
         }
+        // Padding, so that `word` may read 8 bytes from one past any voxel of the window.
+        self.index.extend([NOT_LISTED; WORD + 1]);
     }
 
     /// Appends the material indices of one row of labels.
@@ -388,25 +399,41 @@ impl MaterialWindow {
         }));
     }
 
-    /// The voxels `dk` of row `(dj, di)` that can own a site within `r` of `p`. Every site of a
-    /// voxel (interface midpoint or junction-square centre) lies in the box from its centre `c`
-    /// to `c + ½·spacing`, so voxels whose box is farther than `r` are skipped; a margin of one
-    /// voxel on each side keeps the range conservative (the exact distance test stays), so the
-    /// sites are exactly those of a full scan — the ball is about half the window's cube.
-    fn row_range(&self, grid: &Grid, p: V3, r: f64, dj: usize, di: usize) -> std::ops::Range<usize> {
-        let c = self.centre(grid, 0, dj, di);
-        let gap = |a: usize| (c[a] - p[a]).max(p[a] - c[a] - 0.5 * grid.s[a]).max(0.0);
-        let rest = r * r * (1.0 + 1e-9) - gap(1).powi(2) - gap(2).powi(2);
-        if !(rest >= 0.0) {
-            return 0..0;
+    /// The 8 material indices from flat position `at` on, as the bytes of a little-endian word
+    /// (the window is padded, so `at` may be any voxel's position plus one).
+    #[inline(always)]
+    fn word(&self, at: usize) -> u64 {
+        let bytes: [u8; WORD] = self.index[at..at + WORD].try_into().expect("8 bytes");
+        u64::from_le_bytes(bytes)
+    }
+
+    /// Calls `visit(dk)`, in ascending order, for every listed voxel `dk` of row `(dj, di)` that
+    /// differs from at least one of its forward neighbours (x, y, z): only those can own an
+    /// interface site, or a junction site of three or more materials. A neighbour outside the
+    /// window counts as equal; the last voxel of a row may be visited without (its word compares
+    /// it with the next row's first voxel), the caller's exact checks decide. Eight voxels per step: most of a
+    /// window lies inside one material.
+    #[inline(always)]
+    fn for_each_changing(&self, dj: usize, di: usize, mut visit: impl FnMut(usize)) {
+        let [lx, ly, lz] = self.len;
+        let here = (di * ly + dj) * lx;
+        // A missing neighbour row is replaced by the row itself: equal everywhere.
+        let up_y = if dj + 1 < ly { here + lx } else { here };
+        let up_z = if di + 1 < lz { here + lx * ly } else { here };
+        let mut c = 0;
+        while c < lx {
+            let a = self.word(here + c);
+            let changes = (a ^ self.word(here + c + 1)) | (a ^ self.word(up_y + c)) | (a ^ self.word(up_z + c));
+            let mut hits = nonzero_bytes(changes) & nonzero_bytes(!a);
+            if lx - c < WORD {
+                hits &= (1u64 << (8 * (lx - c))) - 1;
+            }
+            while hits != 0 {
+                visit(c + (hits.trailing_zeros() / 8) as usize);
+                hits &= hits - 1;
+            }
+            c += WORD;
         }
-        let reach = rest.sqrt();
-        // Voxel centres x with x ≥ p − ½s − reach and x ≤ p + reach, one voxel of margin.
-        let x0 = self.lo[0] as f64 * grid.s[0];
-        let lo = floor((p[0] - 0.5 * grid.s[0] - reach - x0) / grid.s[0]) - 1.0;
-        let hi = ceil((p[0] + reach - x0) / grid.s[0]) + 2.0;
-        let clamp = |v: f64| v.clamp(0.0, self.len[0] as f64) as usize;
-        clamp(lo)..clamp(hi)
     }
 
     /// Whether the window holds every voxel of `grid.window(p, r)` (the voxels a search within
@@ -437,7 +464,7 @@ impl MaterialWindow {
             return; // four voxels cannot hold five materials
         }
         let full: u64 = (1u64 << self.count) - 1;
-        let [ly, lz] = [self.len[1], self.len[2]];
+        let [lx, ly, lz] = self.len;
         for di in 0..lz {
             for dj in 0..ly {
                 let here = self.row(dj, di);
@@ -446,16 +473,12 @@ impl MaterialWindow {
                 let up_y: &[u8] = if dj + 1 < ly { self.row(dj + 1, di) } else { &[] };
                 let up_z: &[u8] = if di + 1 < lz { self.row(dj, di + 1) } else { &[] };
                 let up_yz: &[u8] = if dj + 1 < ly && di + 1 < lz { self.row(dj + 1, di + 1) } else { &[] };
-                for dk in self.row_range(grid, p, r, dj, di) {
+                let mut visit = |dk: usize| {
                     let a = here[dk];
                     if a == NOT_LISTED {
-                        continue;
+                        return;
                     }
                     let (x, y, z) = (here.get(dk + 1), up_y.get(dk), up_z.get(dk));
-                    let repeats = |n: Option<&u8>| n.is_none_or(|&b| b == a);
-                    if self.count >= 3 && repeats(x) && repeats(y) && repeats(z) {
-                        continue;
-                    }
                     // The squares in SQUARE_SIDES order: (y, z), (x, z), (x, y); each as its three
                     // voxels besides this one, `None` when one lies outside the window.
                     let squares = [
@@ -480,6 +503,13 @@ impl MaterialWindow {
                             out.push(q);
                         }
                     }
+                };
+                if self.count >= 3 {
+                    // A square of three or more materials holds as many distinct voxels, so a
+                    // voxel whose forward neighbours all repeat its material owns none.
+                    self.for_each_changing(dj, di, &mut visit);
+                } else {
+                    (0..lx).for_each(&mut visit);
                 }
             }
         }
@@ -500,11 +530,9 @@ impl MaterialWindow {
                 let here = self.row(dj, di);
                 let up_y: &[u8] = if dj + 1 < ly { self.row(dj + 1, di) } else { &[] };
                 let up_z: &[u8] = if di + 1 < lz { self.row(dj, di + 1) } else { &[] };
-                for dk in self.row_range(grid, p, r, dj, di) {
+                // A site lies between a voxel and a forward neighbour of another material.
+                self.for_each_changing(dj, di, |dk| {
                     let a = here[dk];
-                    if a == NOT_LISTED {
-                        continue;
-                    }
                     // Forward neighbours only (x, y, z), so each pair of voxels is seen once.
                     let forward = [here.get(dk + 1), up_y.get(dk), up_z.get(dk)];
                     for (axis, b) in forward.into_iter().enumerate() {
@@ -520,7 +548,7 @@ impl MaterialWindow {
                             out[x * m + y].push(q);
                         }
                     }
-                }
+                });
             }
         }
     }
