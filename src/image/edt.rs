@@ -380,9 +380,69 @@ pub fn interpolate(field: &[f32], image: &LabelImage, point: [f64; 3]) -> f64 {
     }
 }
 
+/// [`interpolate`] for many points of one 3D field, with the per-image constants computed once:
+/// the same value, bit for bit. A spacing that is a power of two is applied by multiplying by its
+/// (exact) reciprocal, any other by dividing, as [`interpolate`] does.
+pub struct FieldSampler<'a> {
+    field: &'a [f32],
+    n: [usize; 3],
+    spacing: [f64; 3],
+    reciprocal: [Option<f64>; 3],
+}
+
+impl<'a> FieldSampler<'a> {
+    /// A sampler of `field` (one value per voxel of the 3D `image`); `None` when the image is 2D
+    /// or the field has another length.
+    pub fn new(field: &'a [f32], image: &LabelImage) -> Option<Self> {
+        let [nz, ny, nx] = image.shape;
+        if image.dims == 2 || nz == 1 || field.len() != nz * ny * nx {
+            return None;
+        }
+        let [sz, sy, sx] = image.spacing;
+        let spacing = [sx, sy, sz];
+        // p / s == p · (1/s) exactly when s is a power of two (1/s is then exact too).
+        let reciprocal = spacing.map(|s| {
+            let r = 1.0 / s;
+            (s.is_finite() && s > 0.0 && r.is_normal() && s.to_bits() & ((1u64 << 52) - 1) == 0).then_some(r)
+        });
+        Some(Self { field, n: [nx, ny, nz], spacing, reciprocal })
+    }
+
+    /// The trilinear value at physical point `(x, y, z)` (see [`interpolate`]).
+    #[inline(always)]
+    pub fn at(&self, point: [f64; 3]) -> f64 {
+        let [nx, ny, nz] = self.n;
+        let coord = |a: usize| -> (usize, usize, f64) {
+            let n = self.n[a];
+            let scaled = match self.reciprocal[a] {
+                Some(r) => point[a] * r,
+                None => point[a] / self.spacing[a],
+            };
+            let u = scaled.clamp(0.0, (n - 1) as f64);
+            let lo = (u as usize).min(n - 1);
+            (lo, usize::from(lo + 1 < n), u - lo as f64)
+        };
+        let (k0, dk, tx) = coord(0);
+        let (j0, dj, ty) = coord(1);
+        let (i0, di, tz) = coord(2);
+        let field = self.field;
+        let plane = |base: usize| {
+            let row = |r: usize| {
+                let (lo, hi) = (field[r] as f64, field[r + dk] as f64);
+                lo * (1.0 - tx) + hi * tx
+            };
+            row(base) * (1.0 - ty) + row(base + dj * nx) * ty
+        };
+        let base = (i0 * ny + j0) * nx + k0;
+        let _ = nz;
+        plane(base) * (1.0 - tz) + plane(base + di * ny * nx) * tz
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mesh::Label;
 
     /// The straightforward lower envelope (Felzenszwalb & Huttenlocher), all in f64, with the
     /// same intersection formula: the reference the optimised [`Envelope::run`] must reproduce
@@ -528,6 +588,37 @@ mod tests {
                 assert!((got[v] as f64 - exact).abs() <= 4e-7 * exact, "{shape:?} voxel {v}: {} vs {exact}", got[v]);
             }
         }
+    }
+
+    /// The sampler gives [`interpolate`]'s value bit for bit (power-of-two spacings take the
+    /// reciprocal path, others divide), inside and outside the box, and reproduces a linear field
+    /// (which trilinear interpolation does exactly) within rounding.
+    #[test]
+    fn field_sampler_equals_interpolate() {
+        let mut rng = Rng(0x1234_5678_9ABC_DEF1);
+        for spacing in [[1.0, 1.0, 1.0], [2.0, 0.5, 0.25], [0.7, 1.3, 1.0], [3.0, 1.0, 0.1]] {
+            let shape = [5, 7, 9];
+            let image = LabelImage::new((0..5 * 7 * 9).map(|v| (v % 2) as Label).collect(), shape, spacing).expect("image");
+            let [sz, sy, sx] = spacing;
+            // Linear in physical (x, y, z) at the voxel centres.
+            let linear = |x: f64, y: f64, z: f64| 0.5 + 0.25 * x - 0.125 * y + 0.375 * z;
+            let field: Vec<f32> = (0..5 * 7 * 9)
+                .map(|v| {
+                    let (i, j, k) = (v / 63, (v / 9) % 7, v % 9);
+                    linear(k as f64 * sx, j as f64 * sy, i as f64 * sz) as f32
+                })
+                .collect();
+            let sampler = FieldSampler::new(&field, &image).expect("3D sampler");
+            for _ in 0..2000 {
+                let p = [(rng.unit() * 11.0 - 1.0) * sx, (rng.unit() * 9.0 - 1.0) * sy, (rng.unit() * 7.0 - 1.0) * sz];
+                let got = sampler.at(p);
+                assert_eq!(got.to_bits(), interpolate(&field, &image, p).to_bits(), "{spacing:?} {p:?}");
+                let inside = [p[0].clamp(0.0, 8.0 * sx), p[1].clamp(0.0, 6.0 * sy), p[2].clamp(0.0, 4.0 * sz)];
+                assert!((got - linear(inside[0], inside[1], inside[2])).abs() < 1e-5, "{spacing:?} {p:?}");
+            }
+        }
+        let flat = LabelImage::new((0..12).map(|v| (v % 2) as Label).collect(), [1, 3, 4], [1.0; 3]).expect("image");
+        assert!(FieldSampler::new(&[0.0; 12], &flat).is_none());
     }
 
     /// The f32 square root of [`finish`] equals the f64 root rounded to f32 (sampled over all

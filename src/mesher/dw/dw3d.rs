@@ -41,7 +41,8 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::graph::{facet_weight, triangle_samples};
+use super::graph::{facet_weight, triangle_samples, triangle_weight};
+use crate::image::edt::FieldSampler;
 use super::subvoxel3d::{InterfaceFits, refine_3d_with_fits};
 use super::watershed::{place_seeds, seeded_msf};
 use super::{DwError, DwOptions, StageTimings, SubvoxelReport};
@@ -119,13 +120,26 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
     let faces: Vec<(u32, u32, [u32; 3])> = tess.interior_faces().collect();
     let pattern = triangle_samples();
     let links: Vec<[u32; 2]> = faces.iter().map(|&(t, u, _)| [t, u]).collect();
-    let weights: Vec<f64> = faces
+    // The faces are sampled block by block of the image (by their first corner's voxel), so
+    // that the EDT reads of nearby faces hit the cache; each weight is a function of its face
+    // alone, so the order of evaluation changes no value.
+    let by_block = faces_by_block(&faces, &cp.voxels, image.shape);
+    let sampler = FieldSampler::new(&edt, image);
+    let sampled: Vec<f64> = by_block
         .par_iter()
-        .map(|&(_, _, f)| {
+        .map(|&n| {
+            let f = faces[n as usize].2;
             let corners = [x[f[0] as usize], x[f[1] as usize], x[f[2] as usize]];
-            facet_weight(&edt, image, &corners, &pattern)
+            match &sampler {
+                Some(sampler) => triangle_weight(sampler, &corners, &pattern),
+                None => facet_weight(&edt, image, &corners, &pattern),
+            }
         })
         .collect();
+    let mut weights = vec![0.0; faces.len()];
+    for (&n, w) in by_block.iter().zip(sampled) {
+        weights[n as usize] = w;
+    }
     // The EDT (4 bytes per voxel) is not needed past the weights: freed before the watershed,
     // extraction and sub-voxel stages allocate.
     drop(edt);
@@ -229,4 +243,35 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
         timings,
         warnings,
     })
+}
+
+/// Edge of the cubic image blocks by which [`faces_by_block`] groups faces (voxels): 16³ f32
+/// EDT values are 16 KiB.
+const FACE_BLOCK: usize = 16;
+
+/// The indices of `faces` grouped by the [`FACE_BLOCK`]³ block of their first corner's voxel
+/// (`voxels[point]`), blocks in (z, y, x) order, faces in index order within a block (a counting
+/// sort: linear time).
+fn faces_by_block(faces: &[(u32, u32, [u32; 3])], voxels: &[usize], shape: [usize; 3]) -> Vec<u32> {
+    let [nz, ny, nx] = shape;
+    let blocks = |n: usize| n.div_ceil(FACE_BLOCK);
+    let (bz, by, bx) = (blocks(nz), blocks(ny), blocks(nx));
+    let block_of = |v: usize| {
+        let (i, j, k) = (v / (ny * nx), (v / nx) % ny, v % nx);
+        ((i / FACE_BLOCK) * by + j / FACE_BLOCK) * bx + k / FACE_BLOCK
+    };
+    let keys: Vec<u32> = faces.iter().map(|&(_, _, f)| block_of(voxels[f[0] as usize]) as u32).collect();
+    let mut start = vec![0u32; bz * by * bx + 1];
+    for &b in &keys {
+        start[b as usize + 1] += 1;
+    }
+    for b in 1..start.len() {
+        start[b] += start[b - 1];
+    }
+    let mut order = vec![0u32; faces.len()];
+    for (n, &b) in keys.iter().enumerate() {
+        order[start[b as usize] as usize] = n as u32;
+        start[b as usize] += 1;
+    }
+    order
 }

@@ -9,7 +9,7 @@
 use rayon::prelude::*;
 
 use crate::image::LabelImage;
-use crate::image::edt::interpolate;
+use crate::image::edt::{FieldSampler, interpolate};
 
 /// Dual graph: `links[e] = [a, b]` (node indices, a ≠ b) with `weights[e]` ≥ 0.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -72,6 +72,22 @@ pub fn facet_weight<const N: usize>(
             }
         }
         sum += interpolate(field, image, p);
+    }
+    sum / pattern.len() as f64
+}
+
+/// [`facet_weight`] of a triangle in a 3D field through a [`FieldSampler`] (the same value).
+#[inline]
+pub fn triangle_weight(sampler: &FieldSampler, corners: &[[f64; 3]; 3], pattern: &[[f64; 3]; 9]) -> f64 {
+    let mut sum = 0.0;
+    for w in pattern {
+        let mut p = [0.0; 3];
+        for (c, wv) in corners.iter().zip(w) {
+            for a in 0..3 {
+                p[a] += wv * c[a];
+            }
+        }
+        sum += sampler.at(p);
     }
     sum / pattern.len() as f64
 }
