@@ -65,13 +65,7 @@ pub fn facet_weight<const N: usize>(
 ) -> f64 {
     let mut sum = 0.0;
     for w in pattern {
-        let mut p = [0.0; 3];
-        for (c, wv) in corners.iter().zip(w) {
-            for a in 0..3 {
-                p[a] += wv * c[a];
-            }
-        }
-        sum += interpolate(field, image, p);
+        sum += interpolate(field, image, barycentric_point(corners, w));
     }
     sum / pattern.len() as f64
 }
@@ -81,15 +75,21 @@ pub fn facet_weight<const N: usize>(
 pub fn triangle_weight(sampler: &FieldSampler, corners: &[[f64; 3]; 3], pattern: &[[f64; 3]; 9]) -> f64 {
     let mut sum = 0.0;
     for w in pattern {
-        let mut p = [0.0; 3];
-        for (c, wv) in corners.iter().zip(w) {
-            for a in 0..3 {
-                p[a] += wv * c[a];
-            }
-        }
-        sum += sampler.at(p);
+        sum += sampler.at(barycentric_point(corners, w));
     }
     sum / pattern.len() as f64
+}
+
+/// `Σ_v w_v · corners[v]`, summed in vertex order.
+#[inline(always)]
+fn barycentric_point<const N: usize>(corners: &[[f64; 3]; N], w: &[f64; N]) -> [f64; 3] {
+    let mut p = [0.0; 3];
+    for (c, wv) in corners.iter().zip(w) {
+        for a in 0..3 {
+            p[a] += wv * c[a];
+        }
+    }
+    p
 }
 
 /// Weights of all links in parallel: `weight(e)` for each link index (order kept).
