@@ -96,9 +96,8 @@ pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwEr
     timings.push("dual_graph", clock.elapsed().as_secs_f64());
 
     let clock = Instant::now();
-    let centroid_labels: Vec<Label> = centroids.iter().map(|&c| image.label_at(c)).collect();
     let targets: Vec<(Label, [f64; 3])> = maxima.iter().map(|m| (m.label, m.position)).collect();
-    let seeds = place_seeds(&centroids, &centroid_labels, &targets)
+    let seeds = place_seeds(&centroids, |n| image.label_at(centroids[n]), &targets)
         .ok_or(DwError::TooFewSimplices { simplices: num_nodes, labels: targets.len() })?;
     let node_labels = seeded_msf(graph.num_nodes, &graph.links, &graph.weights, &seeds, 0);
     timings.push("watershed", clock.elapsed().as_secs_f64());

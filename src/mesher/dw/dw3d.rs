@@ -159,19 +159,18 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
             c
         })
         .collect();
-    let centroid_labels: Vec<Label> = centroids.par_iter().map(|&c| image.label_at(c)).collect();
     let targets: Vec<(Label, [f64; 3])> = maxima.iter().map(|m| (m.label, m.position)).collect();
-    let seeds = place_seeds(&centroids, &centroid_labels, &targets)
+    let centroid_label = |n: usize| image.label_at(centroids[n]);
+    let seeds = place_seeds(&centroids, centroid_label, &targets)
         .ok_or(DwError::TooFewSimplices { simplices: num_nodes, labels: targets.len() })?;
     for &(node, label) in &seeds {
-        if centroid_labels[node as usize] != label {
+        if centroid_label(node as usize) != label {
             warnings.push(format!(
                 "label {label}: no free tetrahedron has its centroid inside the label, seeded at the nearest free one ({node}); lower --min-distance for small cells"
             ));
         }
     }
     drop(centroids);
-    drop(centroid_labels);
     let node_labels = seeded_msf(num_nodes, &links, &weights, &seeds, 0);
     drop(links);
     drop(weights);

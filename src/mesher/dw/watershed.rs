@@ -12,27 +12,54 @@ use crate::mesh::Label;
 /// (centroid voxel not of this label, squared distance to the point, node index). A label thus
 /// gets the nearest free simplex whose centroid lies in its own region, and only when none is
 /// free, the nearest free simplex at all — so no cell can vanish because two seeds fall in the
-/// same simplex. Returns `(node, label)` pairs in target order, or `None` when there are fewer
-/// nodes than labels.
+/// same simplex. `centroid_label(n)` is the label of the voxel at node `n`'s centroid; it is
+/// asked for the nearest free node, and for every node only when that one is not of the label
+/// (the nearest node of the label then wins; otherwise the nearest one already has the least
+/// key). Returns `(node, label)` pairs in target order, or `None` when there are fewer nodes than
+/// labels.
 pub fn place_seeds(
     centroids: &[[f64; 3]],
-    centroid_labels: &[Label],
+    centroid_label: impl Fn(usize) -> Label + Sync,
     targets: &[(Label, [f64; 3])],
 ) -> Option<Vec<(u32, Label)>> {
     let mut taken = vec![false; centroids.len()];
     let mut seeds = Vec::with_capacity(targets.len());
+    let d2 = |c: &[f64; 3], p: [f64; 3]| (c[0] - p[0]).powi(2) + (c[1] - p[1]).powi(2) + (c[2] - p[2]).powi(2);
+    const CHUNK: usize = 8192;
     for &(label, p) in targets {
-        let best = centroids
-            .par_iter()
+        // The free node of least (squared distance, index).
+        let nearest = centroids
+            .par_chunks(CHUNK)
             .enumerate()
-            .filter(|(n, _)| !taken[*n])
-            .map(|(n, c)| {
-                let d2 = (c[0] - p[0]).powi(2) + (c[1] - p[1]).powi(2) + (c[2] - p[2]).powi(2);
-                (centroid_labels[n] != label, d2, n)
+            .filter_map(|(chunk, cs)| {
+                let mut best: Option<(f64, usize)> = None;
+                for (o, c) in cs.iter().enumerate() {
+                    let n = chunk * CHUNK + o;
+                    if taken[n] {
+                        continue;
+                    }
+                    let d = d2(c, p);
+                    // Strictly less: the first (least index) of equal distances stays.
+                    if best.is_none_or(|(bd, _)| d.total_cmp(&bd).is_lt()) {
+                        best = Some((d, n));
+                    }
+                }
+                best
             })
-            .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)))?;
-        taken[best.2] = true;
-        seeds.push((best.2 as u32, label));
+            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))?;
+        let best = if centroid_label(nearest.1) == label {
+            nearest.1
+        } else {
+            centroids
+                .par_iter()
+                .enumerate()
+                .filter(|(n, _)| !taken[*n])
+                .map(|(n, c)| (centroid_label(n) != label, d2(c, p), n))
+                .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)))?
+                .2
+        };
+        taken[best] = true;
+        seeds.push((best as u32, label));
     }
     Some(seeds)
 }
@@ -135,16 +162,57 @@ mod tests {
         assert_eq!(want[..3], [9, 7, 3]);
     }
 
+    /// The seeds equal the documented rule evaluated by brute force (every free node keyed by
+    /// (not of the label, squared distance, index)), on lattice centroids full of distance ties,
+    /// with labels that often miss their nearest node.
+    #[test]
+    fn seeds_follow_the_key_on_ties() {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for trial in 0..50 {
+            let n = 20_000 + (next() % 5000) as usize;
+            let centroids: Vec<[f64; 3]> =
+                (0..n).map(|_| [(next() % 12) as f64, (next() % 12) as f64, (next() % 12) as f64]).collect();
+            let labels: Vec<Label> = (0..n).map(|_| (next() % 5) as Label).collect();
+            let targets: Vec<(Label, [f64; 3])> = (0..6)
+                .map(|t| (t as Label, [(next() % 12) as f64 + 0.5 * (trial % 2) as f64, (next() % 12) as f64, 3.0]))
+                .collect();
+            let got = place_seeds(&centroids, |k| labels[k], &targets).unwrap();
+            let mut taken = vec![false; n];
+            for (&(label, p), &(node, seed_label)) in targets.iter().zip(&got) {
+                let want = (0..n)
+                    .filter(|&k| !taken[k])
+                    .min_by(|&a, &b| {
+                        let key = |k: usize| {
+                            let c = centroids[k];
+                            (labels[k] != label, (c[0] - p[0]).powi(2) + (c[1] - p[1]).powi(2) + (c[2] - p[2]).powi(2))
+                        };
+                        let (ka, kb) = (key(a), key(b));
+                        ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1)).then(a.cmp(&b))
+                    })
+                    .unwrap();
+                assert_eq!((node as usize, seed_label), (want, label), "trial {trial}");
+                taken[want] = true;
+            }
+        }
+    }
+
     #[test]
     fn seeds_never_collide() {
         let centroids = [[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [20.0, 0.0, 0.0]];
         let labels = [1, 1, 2];
         // Both targets nearest to node 0; label 2's own region is node 2.
-        let seeds = place_seeds(&centroids, &labels, &[(1, [0.0; 3]), (2, [0.0; 3])]).unwrap();
+        let label_of = |n: usize| labels[n];
+        let seeds = place_seeds(&centroids, label_of, &[(1, [0.0; 3]), (2, [0.0; 3])]).unwrap();
         assert_eq!(seeds, vec![(0, 1), (2, 2)]);
         // A label with no node of its own takes the nearest free one.
-        let seeds = place_seeds(&centroids, &labels, &[(1, [0.0; 3]), (5, [0.0; 3])]).unwrap();
+        let seeds = place_seeds(&centroids, label_of, &[(1, [0.0; 3]), (5, [0.0; 3])]).unwrap();
         assert_eq!(seeds, vec![(0, 1), (1, 5)]);
-        assert!(place_seeds(&centroids[..1], &labels[..1], &[(1, [0.0; 3]), (2, [0.0; 3])]).is_none());
+        assert!(place_seeds(&centroids[..1], label_of, &[(1, [0.0; 3]), (2, [0.0; 3])]).is_none());
     }
 }
