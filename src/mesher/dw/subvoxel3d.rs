@@ -377,8 +377,8 @@ impl MaterialWindow {
         for i in i0..=i1 {
             for j in j0..=j1 {
                 match grid.image.labels.run((i * ny + j) * nx + k0, k1 + 1 - k0) {
-                    LabelRun::Narrow(row) => self.extend_row(row.iter().map(|&l| l as Label), materials),
-                    LabelRun::Wide(row) => self.extend_row(row.iter().copied(), materials),
+                    LabelRun::Narrow(row) => self.extend_row(row, materials),
+                    LabelRun::Wide(row) => self.extend_row(row, materials),
                 }
             }
         }
@@ -386,17 +386,20 @@ impl MaterialWindow {
         self.index.extend([NOT_LISTED; WORD + 1]);
     }
 
-    /// Appends the material indices of one row of labels.
-    fn extend_row(&mut self, row: impl Iterator<Item = Label>, materials: &[Label]) {
-        // Labels come in runs: look each run's label up once.
-        let (mut last, mut last_index) = (None, NOT_LISTED);
-        self.index.extend(row.map(|l| {
-            if last != Some(l) {
-                last = Some(l);
-                last_index = materials.iter().position(|&m| m == l).map_or(NOT_LISTED, |x| x as u8);
+    /// Appends the material indices of one row of labels: one compare-and-select pass over the
+    /// row per material (the materials are distinct, so at most one matches a voxel), which the
+    /// compiler vectorises; a material that does not fit the row's label type matches nothing.
+    fn extend_row<T: Copy + PartialEq + TryFrom<Label>>(&mut self, row: &[T], materials: &[Label]) {
+        let start = self.index.len();
+        self.index.resize(start + row.len(), NOT_LISTED);
+        let out = &mut self.index[start..];
+        for (x, &m) in materials.iter().enumerate() {
+            let Ok(m) = T::try_from(m) else { continue };
+            let x = x as u8;
+            for (o, &l) in out.iter_mut().zip(row) {
+                *o = if l == m { x } else { *o };
             }
-            last_index
-        }));
+        }
     }
 
     /// The 8 material indices from flat position `at` on, as the bytes of a little-endian word
