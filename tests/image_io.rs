@@ -106,6 +106,16 @@ fn npy_bad_inputs_give_one_clear_error_each() {
     );
     expect_err(&p, None, |e| matches!(e, ImageError::NegativeLabel { value: -3, index: 2, .. }));
 
+    // Past the first read chunk (65 536 elements), big-endian: the index is still the C index.
+    let p = tmp("neg-far.npy");
+    let values: Vec<i32> = (0..300 * 300).map(|v| if v == 70_123 { -9 } else { v % 3 }).collect();
+    write_raw_npy(
+        &p,
+        "{'descr': '>i4', 'fortran_order': False, 'shape': (300, 300), }",
+        &values.iter().flat_map(|v| v.to_be_bytes()).collect::<Vec<_>>(),
+    );
+    expect_err(&p, None, |e| matches!(e, ImageError::NegativeLabel { value: -9, index: 70_123, .. }));
+
     let p = tmp("float.npy");
     write_raw_npy(&p, "{'descr': '<f4', 'fortran_order': False, 'shape': (2, 2), }", &[0u8; 16]);
     expect_err(&p, None, |e| matches!(e, ImageError::FloatPixels { .. }));

@@ -26,7 +26,8 @@ impl LabelData {
     /// Stores `labels`, narrowed to 16 bits when the largest is ≤ 65 535 (the conversion holds
     /// both vectors briefly: 6 bytes per voxel).
     pub fn new(labels: Vec<Label>) -> Self {
-        if labels.iter().all(|&l| l <= u16::MAX as Label) {
+        // The largest label by a fold (vectorised; no early exit needed on label images).
+        if labels.iter().fold(0, |m, &l| m.max(l)) <= u16::MAX as Label {
             Self::Narrow(labels.iter().map(|&l| l as u16).collect())
         } else {
             Self::Wide(labels)

@@ -112,6 +112,54 @@ fn parse_header(path: &Path, text: &str) -> Result<Header, ImageError> {
     Ok(Header { dtype, fortran_order, shape })
 }
 
+/// Appends the labels encoded in `bytes` (whole elements of `dtype`) to `values`. The first
+/// value outside `0..=Label::MAX` is returned as the error, `values` then holding the ones before
+/// it. One loop per element type and byte order, which the compiler vectorises.
+fn decode_chunk(dtype: Dtype, bytes: &[u8], values: &mut Vec<Label>) -> Result<(), i128> {
+    macro_rules! decode_as {
+        ($t:ty) => {{
+            const N: usize = std::mem::size_of::<$t>();
+            let element = |b: &[u8]| -> [u8; N] { b.try_into().expect("chunks of N bytes") };
+            let elements: Vec<$t> = if dtype.big_endian {
+                bytes.chunks_exact(N).map(|b| <$t>::from_be_bytes(element(b))).collect()
+            } else {
+                bytes.chunks_exact(N).map(|b| <$t>::from_le_bytes(element(b))).collect()
+            };
+            match elements.iter().position(|&v| Label::try_from(v).is_err()) {
+                None => {
+                    values.extend(elements.iter().map(|&v| v as Label));
+                    Ok(())
+                }
+                Some(bad) => {
+                    values.extend(elements[..bad].iter().map(|&v| v as Label));
+                    Err(elements[bad] as i128)
+                }
+            }
+        }};
+    }
+    match (dtype.signed, dtype.bytes) {
+        (false, 1) => decode_as!(u8),
+        (false, 2) => decode_as!(u16),
+        (false, 4) => decode_as!(u32),
+        (false, 8) => decode_as!(u64),
+        (true, 1) => decode_as!(i8),
+        (true, 2) => decode_as!(i16),
+        (true, 4) => decode_as!(i32),
+        (true, 8) => decode_as!(i64),
+        // `parse_header` admits only the sizes above; decode anything else element by element.
+        _ => {
+            for b in bytes.chunks_exact(dtype.bytes) {
+                let v = decode(dtype, b);
+                if !(0..=Label::MAX as i128).contains(&v) {
+                    return Err(v);
+                }
+                values.push(v as Label);
+            }
+            Ok(())
+        }
+    }
+}
+
 /// Decodes one element of `dtype` from `bytes` into an `i128` (wide enough for u8..i64).
 #[inline]
 fn decode(dtype: Dtype, b: &[u8]) -> i128 {
@@ -200,19 +248,15 @@ pub fn read_npy(path: &Path) -> Result<RawLabels, ImageError> {
         let n = remaining.min(65536);
         let bytes = &mut chunk[..n * item];
         r.read_exact(bytes).map_err(io_err)?;
-        for b in bytes.chunks_exact(item) {
-            let v = decode(header.dtype, b);
+        if let Err(v) = decode_chunk(header.dtype, bytes, &mut values) {
+            // A Fortran-ordered file reports the file position; convert to the C index.
             let index = values.len();
-            if v < 0 {
-                // A Fortran-ordered file reports the file position; convert to the C index.
-                let index = if header.fortran_order { fortran_to_c(index, shape) } else { index };
-                return Err(ImageError::NegativeLabel { path: path.to_path_buf(), value: v as i64, index });
-            }
-            if v > Label::MAX as i128 {
-                let index = if header.fortran_order { fortran_to_c(index, shape) } else { index };
-                return Err(ImageError::LabelTooLarge { path: path.to_path_buf(), value: v as u64, index });
-            }
-            values.push(v as Label);
+            let index = if header.fortran_order { fortran_to_c(index, shape) } else { index };
+            return Err(if v < 0 {
+                ImageError::NegativeLabel { path: path.to_path_buf(), value: v as i64, index }
+            } else {
+                ImageError::LabelTooLarge { path: path.to_path_buf(), value: v as u64, index }
+            });
         }
         remaining -= n;
     }
