@@ -134,8 +134,13 @@ impl LocalSurface {
             if !(det > 1e-12) {
                 break;
             }
-            u += (a22 * b1 - a12 * b2) / det;
-            v += (a11 * b2 - a12 * b1) / det;
+            let (du, dv) = ((a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det);
+            u += du;
+            v += dv;
+            // A zero step is a fixed point: the remaining iterations would repeat it exactly.
+            if du == 0.0 && dv == 0.0 {
+                break;
+            }
         }
         let (tu, tv) = self.tangents(u, v);
         let n = cross(tu, tv);
