@@ -193,15 +193,23 @@ fn fit_surface(points: &[V3]) -> Option<LocalSurface> {
     let e2 = cross(n, e1);
     let mut surface = LocalSurface { centre, e1, e2, n, c: [0.0; 6] };
     if points.len() >= 12 {
-        let mut a = SMatrix::<f64, 6, 6>::zeros();
-        let mut b = SVector::<f64, 6>::zeros();
+        // Normal equations, the upper triangle accumulated and mirrored (b_r·b_c = b_c·b_r
+        // exactly, so the matrix is that of the full outer products).
+        let mut upper = [[0.0f64; 6]; 6];
+        let mut rhs = [0.0f64; 6];
         for p in points {
             let d = sub(*p, centre);
             let (u, v, h) = (dot(d, e1), dot(d, e2), dot(d, n));
-            let basis = SVector::<f64, 6>::from([1.0, u, v, u * u, u * v, v * v]);
-            a += basis * basis.transpose();
-            b += basis * h;
+            let basis = [1.0, u, v, u * u, u * v, v * v];
+            for r in 0..6 {
+                for c in r..6 {
+                    upper[r][c] += basis[r] * basis[c];
+                }
+                rhs[r] += basis[r] * h;
+            }
         }
+        let a = SMatrix::<f64, 6, 6>::from_fn(|r, c| upper[r.min(c)][r.max(c)]);
+        let b = SVector::<f64, 6>::from(rhs);
         if let Some(x) = a.cholesky().map(|ch| ch.solve(&b)) {
             if x.iter().all(|c| c.is_finite()) {
                 surface.c = [x[0], x[1], x[2], x[3], x[4], x[5]];
@@ -455,6 +463,17 @@ impl MaterialWindow {
         [(k0 + dk) as f64 * grid.s[0], (j0 + dj) as f64 * grid.s[1], (i0 + di) as f64 * grid.s[2]]
     }
 
+    /// Whether row `(dj, di)` can own a site within `r` of `p`: every site of a voxel (interface
+    /// midpoint or junction-square centre) lies in the box from its centre `c` to
+    /// `c + ½·spacing`, so a row whose boxes are farther than `r` from `p` across y and z alone
+    /// owns none (with a relative margin of 1e-9; the exact distance test stays with the
+    /// caller, so the sites are exactly those of a full scan).
+    fn row_reaches(&self, grid: &Grid, p: V3, r: f64, dj: usize, di: usize) -> bool {
+        let c = self.centre(grid, 0, dj, di);
+        let gap = |a: usize| (c[a] - p[a]).max(p[a] - c[a] - 0.5 * grid.s[a]).max(0.0);
+        gap(1) * gap(1) + gap(2) * gap(2) <= r * r * (1.0 + 1e-9)
+    }
+
     /// Row `(dj, di)` of the window's material indices.
     fn row(&self, dj: usize, di: usize) -> &[u8] {
         let start = (di * self.len[1] + dj) * self.len[0];
@@ -475,6 +494,9 @@ impl MaterialWindow {
         let [lx, ly, lz] = self.len;
         for di in 0..lz {
             for dj in 0..ly {
+                if !self.row_reaches(grid, p, r, dj, di) {
+                    continue;
+                }
                 let here = self.row(dj, di);
                 // Rows of the forward neighbours along y and z and of the diagonal one (empty
                 // outside the window: no square reaches there).
@@ -535,6 +557,9 @@ impl MaterialWindow {
         let [ly, lz] = [self.len[1], self.len[2]];
         for di in 0..lz {
             for dj in 0..ly {
+                if !self.row_reaches(grid, p, r, dj, di) {
+                    continue;
+                }
                 let here = self.row(dj, di);
                 let up_y: &[u8] = if dj + 1 < ly { self.row(dj + 1, di) } else { &[] };
                 let up_z: &[u8] = if di + 1 < lz { self.row(dj, di + 1) } else { &[] };
