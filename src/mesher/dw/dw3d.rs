@@ -125,21 +125,24 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
     // alone, so the order of evaluation changes no value.
     let by_block = faces_by_block(&faces, &cp.voxels, image.shape);
     let sampler = FieldSampler::new(&edt, image);
-    let sampled: Vec<f64> = by_block
-        .par_iter()
-        .map(|&n| {
-            let f = faces[n as usize].2;
-            let corners = [x[f[0] as usize], x[f[1] as usize], x[f[2] as usize]];
-            match &sampler {
-                Some(sampler) => triangle_weight(sampler, &corners, &pattern),
-                None => facet_weight(&edt, image, &corners, &pattern),
-            }
-        })
-        .collect();
+    let weight = |n: u32| {
+        let f = faces[n as usize].2;
+        let corners = [x[f[0] as usize], x[f[1] as usize], x[f[2] as usize]];
+        match &sampler {
+            Some(sampler) => triangle_weight(sampler, &corners, &pattern),
+            None => facet_weight(&edt, image, &corners, &pattern),
+        }
+    };
+    // In batches, each sampled in parallel and scattered: only one batch of weights in block
+    // order is alive at a time (8 bytes per face less at the stage's peak).
     let mut weights = vec![0.0; faces.len()];
-    for (&n, w) in by_block.iter().zip(sampled) {
-        weights[n as usize] = w;
+    for batch in by_block.chunks(WEIGHT_BATCH) {
+        let sampled: Vec<f64> = batch.par_iter().map(|&n| weight(n)).collect();
+        for (&n, w) in batch.iter().zip(sampled) {
+            weights[n as usize] = w;
+        }
     }
+    drop(by_block);
     // The EDT (4 bytes per voxel) is not needed past the weights: freed before the watershed,
     // extraction and sub-voxel stages allocate.
     drop(edt);
@@ -243,6 +246,9 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
         warnings,
     })
 }
+
+/// Faces per batch of the dual-graph sampling (512 KiB of weights in block order).
+const WEIGHT_BATCH: usize = 1 << 16;
 
 /// Edge of the cubic image blocks by which [`faces_by_block`] groups faces (voxels): 16³ f32
 /// EDT values are 16 KiB.
