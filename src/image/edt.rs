@@ -349,55 +349,32 @@ pub fn distance_to_boundaries(image: &LabelImage) -> Vec<f32> {
 
 /// Multilinear interpolation of a voxel field at physical point `(x, y, z)`: bilinear in 2D
 /// (z ignored), trilinear in 3D, between the voxel centres; points outside the grid are clamped
-/// to its box.
+/// to its box. One point; for many points of one field build a [`FieldSampler`] once (the same
+/// value). Panics if `field` does not hold one value per voxel (a caller bug).
 pub fn interpolate(field: &[f32], image: &LabelImage, point: [f64; 3]) -> f64 {
-    let [nz, ny, nx] = image.shape;
-    let [sz, sy, sx] = image.spacing;
-    // Lower corner and fraction per axis. `u` is clamped to [0, n − 1], so truncation is the
-    // floor (no libm call; this runs 9 times per dual-graph link); the upper corner repeats the
-    // lower one on the last sample.
-    let coord = |p: f64, s: f64, n: usize| -> (usize, usize, f64) {
-        let u = (p / s).clamp(0.0, (n - 1) as f64);
-        let lo = (u as usize).min(n - 1);
-        (lo, usize::from(lo + 1 < n), u - lo as f64)
-    };
-    let (k0, dk, tx) = coord(point[0], sx, nx);
-    let (j0, dj, ty) = coord(point[1], sy, ny);
-    let plane = |base: usize| {
-        let row = |r: usize| {
-            let (lo, hi) = (field[r] as f64, field[r + dk] as f64);
-            lo * (1.0 - tx) + hi * tx
-        };
-        row(base) * (1.0 - ty) + row(base + dj * nx) * ty
-    };
-    let base = j0 * nx + k0;
-    if image.dims == 2 || nz == 1 {
-        plane(base)
-    } else {
-        let (i0, di, tz) = coord(point[2], sz, nz);
-        let base = i0 * ny * nx + base;
-        plane(base) * (1.0 - tz) + plane(base + di * ny * nx) * tz
-    }
+    FieldSampler::new(field, image).at(point)
 }
 
-/// [`interpolate`] for many points of one 3D field, with the per-image constants computed once:
-/// the same value, bit for bit. A spacing that is a power of two is applied by multiplying by its
-/// (exact) reciprocal, any other by dividing, as [`interpolate`] does.
+/// Multilinear interpolation of one voxel field of `image` (see [`interpolate`]), with the
+/// per-image constants computed once. A spacing that is a power of two is applied by multiplying
+/// by its reciprocal (exact, so equal to dividing), any other by dividing.
 pub struct FieldSampler<'a> {
     field: &'a [f32],
+    /// `(nx, ny, nz)`.
     n: [usize; 3],
+    /// `(sx, sy, sz)`.
     spacing: [f64; 3],
     reciprocal: [Option<f64>; 3],
+    /// 2D image (or a single slice): bilinear in (x, y), z ignored.
+    flat: bool,
 }
 
 impl<'a> FieldSampler<'a> {
-    /// A sampler of `field` (one value per voxel of the 3D `image`); `None` when the image is 2D
-    /// or the field has another length.
-    pub fn new(field: &'a [f32], image: &LabelImage) -> Option<Self> {
+    /// A sampler of `field`, one value per voxel of `image` (C order). Panics otherwise: the
+    /// field is derived from the image by the caller, never read from a file.
+    pub fn new(field: &'a [f32], image: &LabelImage) -> Self {
         let [nz, ny, nx] = image.shape;
-        if image.dims == 2 || nz == 1 || field.len() != nz * ny * nx {
-            return None;
-        }
+        assert_eq!(field.len(), nz * ny * nx, "the field must hold one value per voxel");
         let [sz, sy, sx] = image.spacing;
         let spacing = [sx, sy, sz];
         // p / s == p · (1/s) exactly when s is a power of two (1/s is then exact too).
@@ -405,13 +382,16 @@ impl<'a> FieldSampler<'a> {
             let r = 1.0 / s;
             (s.is_finite() && s > 0.0 && r.is_normal() && s.to_bits() & ((1u64 << 52) - 1) == 0).then_some(r)
         });
-        Some(Self { field, n: [nx, ny, nz], spacing, reciprocal })
+        Self { field, n: [nx, ny, nz], spacing, reciprocal, flat: image.dims == 2 || nz == 1 }
     }
 
-    /// The trilinear value at physical point `(x, y, z)` (see [`interpolate`]).
+    /// The multilinear value at physical point `(x, y, z)`.
     #[inline(always)]
     pub fn at(&self, point: [f64; 3]) -> f64 {
-        let [nx, ny, nz] = self.n;
+        let [nx, ny, _] = self.n;
+        // Lower corner and fraction per axis. `u` is clamped to [0, n − 1], so truncation is the
+        // floor (no libm call; this runs 9 times per dual-graph link); the upper corner repeats
+        // the lower one on the last sample.
         let coord = |a: usize| -> (usize, usize, f64) {
             let n = self.n[a];
             let scaled = match self.reciprocal[a] {
@@ -424,7 +404,6 @@ impl<'a> FieldSampler<'a> {
         };
         let (k0, dk, tx) = coord(0);
         let (j0, dj, ty) = coord(1);
-        let (i0, di, tz) = coord(2);
         let field = self.field;
         let plane = |base: usize| {
             let row = |r: usize| {
@@ -433,9 +412,14 @@ impl<'a> FieldSampler<'a> {
             };
             row(base) * (1.0 - ty) + row(base + dj * nx) * ty
         };
-        let base = (i0 * ny + j0) * nx + k0;
-        let _ = nz;
-        plane(base) * (1.0 - tz) + plane(base + di * ny * nx) * tz
+        let base = j0 * nx + k0;
+        if self.flat {
+            plane(base)
+        } else {
+            let (i0, di, tz) = coord(2);
+            let base = i0 * ny * nx + base;
+            plane(base) * (1.0 - tz) + plane(base + di * ny * nx) * tz
+        }
     }
 }
 
@@ -590,35 +574,71 @@ mod tests {
         }
     }
 
-    /// The sampler gives [`interpolate`]'s value bit for bit (power-of-two spacings take the
-    /// reciprocal path, others divide), inside and outside the box, and reproduces a linear field
-    /// (which trilinear interpolation does exactly) within rounding.
+    /// Straightforward multilinear interpolation, dividing by the spacing on every axis: the
+    /// reference of [`FieldSampler`].
+    fn reference_interpolate(field: &[f32], shape: [usize; 3], spacing: [f64; 3], flat: bool, p: [f64; 3]) -> f64 {
+        let [nz, ny, nx] = shape;
+        let [sz, sy, sx] = spacing;
+        let axis = |p: f64, s: f64, n: usize| {
+            let u = (p / s).clamp(0.0, (n - 1) as f64);
+            let lo = (u.floor() as usize).min(n - 1);
+            (lo, (lo + 1).min(n - 1), u - lo as f64)
+        };
+        let (k0, k1, tx) = axis(p[0], sx, nx);
+        let (j0, j1, ty) = axis(p[1], sy, ny);
+        let at = |i: usize, j: usize, k: usize| field[(i * ny + j) * nx + k] as f64;
+        let plane = |i: usize| {
+            (at(i, j0, k0) * (1.0 - tx) + at(i, j0, k1) * tx) * (1.0 - ty)
+                + (at(i, j1, k0) * (1.0 - tx) + at(i, j1, k1) * tx) * ty
+        };
+        if flat {
+            return plane(0);
+        }
+        let (i0, i1, tz) = axis(p[2], sz, nz);
+        plane(i0) * (1.0 - tz) + plane(i1) * tz
+    }
+
+    /// The sampler equals the straightforward reference bit for bit (power-of-two spacings take
+    /// the reciprocal path, others divide), inside and outside the box, in 3D and 2D, and
+    /// reproduces a linear field (which multilinear interpolation does exactly) within rounding.
     #[test]
-    fn field_sampler_equals_interpolate() {
+    fn field_sampler_equals_the_reference() {
         let mut rng = Rng(0x1234_5678_9ABC_DEF1);
-        for spacing in [[1.0, 1.0, 1.0], [2.0, 0.5, 0.25], [0.7, 1.3, 1.0], [3.0, 1.0, 0.1]] {
-            let shape = [5, 7, 9];
-            let image = LabelImage::new((0..5 * 7 * 9).map(|v| (v % 2) as Label).collect(), shape, spacing).expect("image");
+        for (shape, spacing) in [
+            ([5, 7, 9], [1.0, 1.0, 1.0]),
+            ([5, 7, 9], [2.0, 0.5, 0.25]),
+            ([5, 7, 9], [0.7, 1.3, 1.0]),
+            ([5, 7, 9], [3.0, 1.0, 0.1]),
+            ([1, 7, 9], [1.0, 0.3, 2.0]),
+        ] {
+            let [nz, ny, nx] = shape;
+            let voxels = nz * ny * nx;
+            let image = LabelImage::new((0..voxels).map(|v| (v % 2) as Label).collect(), shape, spacing).expect("image");
+            let flat = nz == 1;
             let [sz, sy, sx] = spacing;
             // Linear in physical (x, y, z) at the voxel centres.
-            let linear = |x: f64, y: f64, z: f64| 0.5 + 0.25 * x - 0.125 * y + 0.375 * z;
-            let field: Vec<f32> = (0..5 * 7 * 9)
+            let linear = |x: f64, y: f64, z: f64| 0.5 + 0.25 * x - 0.125 * y + if flat { 0.0 } else { 0.375 * z };
+            let field: Vec<f32> = (0..voxels)
                 .map(|v| {
-                    let (i, j, k) = (v / 63, (v / 9) % 7, v % 9);
+                    let (i, j, k) = (v / (ny * nx), (v / nx) % ny, v % nx);
                     linear(k as f64 * sx, j as f64 * sy, i as f64 * sz) as f32
                 })
                 .collect();
-            let sampler = FieldSampler::new(&field, &image).expect("3D sampler");
+            let sampler = FieldSampler::new(&field, &image);
             for _ in 0..2000 {
                 let p = [(rng.unit() * 11.0 - 1.0) * sx, (rng.unit() * 9.0 - 1.0) * sy, (rng.unit() * 7.0 - 1.0) * sz];
                 let got = sampler.at(p);
-                assert_eq!(got.to_bits(), interpolate(&field, &image, p).to_bits(), "{spacing:?} {p:?}");
-                let inside = [p[0].clamp(0.0, 8.0 * sx), p[1].clamp(0.0, 6.0 * sy), p[2].clamp(0.0, 4.0 * sz)];
+                let want = reference_interpolate(&field, shape, spacing, flat, p);
+                assert_eq!(got.to_bits(), want.to_bits(), "{spacing:?} {p:?}");
+                assert_eq!(interpolate(&field, &image, p).to_bits(), want.to_bits());
+                let inside = [
+                    p[0].clamp(0.0, (nx - 1) as f64 * sx),
+                    p[1].clamp(0.0, (ny - 1) as f64 * sy),
+                    p[2].clamp(0.0, (nz - 1) as f64 * sz),
+                ];
                 assert!((got - linear(inside[0], inside[1], inside[2])).abs() < 1e-5, "{spacing:?} {p:?}");
             }
         }
-        let flat = LabelImage::new((0..12).map(|v| (v % 2) as Label).collect(), [1, 3, 4], [1.0; 3]).expect("image");
-        assert!(FieldSampler::new(&[0.0; 12], &flat).is_none());
     }
 
     /// The f32 square root of [`finish`] equals the f64 root rounded to f32 (sampled over all

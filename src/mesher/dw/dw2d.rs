@@ -18,6 +18,7 @@ use super::watershed::{place_seeds, seeded_msf};
 use super::{DwError, DwOptions, StageTimings};
 use crate::curves::MultiMaterialCurves;
 use crate::image::LabelImage;
+use crate::image::edt::FieldSampler;
 use crate::mesh::Label;
 
 /// A control point in the triangulation, remembering its index in the control-point list.
@@ -89,7 +90,8 @@ pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwEr
         }
     }
     let pattern = edge_samples();
-    let weights = compute_weights(links.len(), |e| facet_weight(&edt, image, &link_ends[e], &pattern));
+    let sampler = FieldSampler::new(&edt, image);
+    let weights = compute_weights(links.len(), |e| facet_weight(&sampler, &link_ends[e], &pattern));
     let graph = DualGraph { num_nodes, links, weights };
     drop(link_ends);
     drop(edt); // not needed past the weights

@@ -41,14 +41,13 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::graph::{facet_weight, triangle_samples, triangle_weight};
-use crate::image::edt::FieldSampler;
+use super::graph::{facet_weight, triangle_samples};
 use super::subvoxel3d::{InterfaceFits, refine_3d_with_fits};
 use super::watershed::{place_seeds, seeded_msf};
 use super::{DwError, DwOptions, StageTimings, SubvoxelReport};
 use crate::delaunay3::delaunay3;
-use crate::image::LabelImage;
-use crate::image::ControlPointKind;
+use crate::image::edt::FieldSampler;
+use crate::image::{ControlPointKind, LabelImage};
 use crate::mesh::{Label, MultiMaterialMesh};
 
 /// Result of [`mesh_3d`]: the mesh and what was built on the way.
@@ -123,15 +122,11 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
     // The faces are sampled block by block of the image (by their first corner's voxel), so
     // that the EDT reads of nearby faces hit the cache; each weight is a function of its face
     // alone, so the order of evaluation changes no value.
-    let by_block = faces_by_block(&faces, &cp.voxels, image.shape);
+    let by_block = faces_by_block(&faces, &cp.voxels, image);
     let sampler = FieldSampler::new(&edt, image);
     let weight = |n: u32| {
         let f = faces[n as usize].2;
-        let corners = [x[f[0] as usize], x[f[1] as usize], x[f[2] as usize]];
-        match &sampler {
-            Some(sampler) => triangle_weight(sampler, &corners, &pattern),
-            None => facet_weight(&edt, image, &corners, &pattern),
-        }
+        facet_weight(&sampler, &[x[f[0] as usize], x[f[1] as usize], x[f[2] as usize]], &pattern)
     };
     // In batches, each sampled in parallel and scattered: only one batch of weights in block
     // order is alive at a time (8 bytes per face less at the stage's peak).
@@ -257,12 +252,10 @@ const FACE_BLOCK: usize = 16;
 /// The indices of `faces` grouped by the [`FACE_BLOCK`]³ block of their first corner's voxel
 /// (`voxels[point]`), blocks in (z, y, x) order, faces in index order within a block (a counting
 /// sort: linear time).
-fn faces_by_block(faces: &[(u32, u32, [u32; 3])], voxels: &[usize], shape: [usize; 3]) -> Vec<u32> {
-    let [nz, ny, nx] = shape;
-    let blocks = |n: usize| n.div_ceil(FACE_BLOCK);
-    let (bz, by, bx) = (blocks(nz), blocks(ny), blocks(nx));
+fn faces_by_block(faces: &[(u32, u32, [u32; 3])], voxels: &[usize], image: &LabelImage) -> Vec<u32> {
+    let [bz, by, bx] = image.shape.map(|n| n.div_ceil(FACE_BLOCK));
     let block_of = |v: usize| {
-        let (i, j, k) = (v / (ny * nx), (v / nx) % ny, v % nx);
+        let [i, j, k] = image.voxel(v);
         ((i / FACE_BLOCK) * by + j / FACE_BLOCK) * bx + k / FACE_BLOCK
     };
     let keys: Vec<u32> = faces.iter().map(|&(_, _, f)| block_of(voxels[f[0] as usize]) as u32).collect();

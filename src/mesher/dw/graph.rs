@@ -8,8 +8,7 @@
 
 use rayon::prelude::*;
 
-use crate::image::LabelImage;
-use crate::image::edt::{FieldSampler, interpolate};
+use crate::image::edt::FieldSampler;
 
 /// Dual graph: `links[e] = [a, b]` (node indices, a ≠ b) with `weights[e]` ≥ 0.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -55,24 +54,10 @@ pub fn triangle_samples() -> [[f64; 3]; 9] {
     ]
 }
 
-/// Mean of `field` (multilinear interpolation, see [`interpolate`]) over the points
+/// Mean of the sampled field (multilinear interpolation, see [`FieldSampler`]) over the points
 /// `Σ_v w_v · corners[v]` for each weight row `w` of `pattern`.
-pub fn facet_weight<const N: usize>(
-    field: &[f32],
-    image: &LabelImage,
-    corners: &[[f64; 3]; N],
-    pattern: &[[f64; N]],
-) -> f64 {
-    let mut sum = 0.0;
-    for w in pattern {
-        sum += interpolate(field, image, barycentric_point(corners, w));
-    }
-    sum / pattern.len() as f64
-}
-
-/// [`facet_weight`] of a triangle in a 3D field through a [`FieldSampler`] (the same value).
 #[inline]
-pub fn triangle_weight(sampler: &FieldSampler, corners: &[[f64; 3]; 3], pattern: &[[f64; 3]; 9]) -> f64 {
+pub fn facet_weight<const N: usize>(sampler: &FieldSampler, corners: &[[f64; 3]; N], pattern: &[[f64; N]]) -> f64 {
     let mut sum = 0.0;
     for w in pattern {
         sum += sampler.at(barycentric_point(corners, w));

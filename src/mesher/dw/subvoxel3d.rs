@@ -426,9 +426,9 @@ impl MaterialWindow {
     /// Calls `visit(dk)`, in ascending order, for every listed voxel `dk` of row `(dj, di)` that
     /// differs from at least one of its forward neighbours (x, y, z): only those can own an
     /// interface site, or a junction site of three or more materials. A neighbour outside the
-    /// window counts as equal; the last voxel of a row may be visited without (its word compares
-    /// it with the next row's first voxel), the caller's exact checks decide. Eight voxels per step: most of a
-    /// window lies inside one material.
+    /// window counts as equal; the last voxel of a row may be visited without differing (its
+    /// word compares it with the next row's first voxel), the caller's exact checks decide.
+    /// Eight voxels per step: most of a window lies inside one material.
     #[inline(always)]
     fn for_each_changing(&self, dj: usize, di: usize, mut visit: impl FnMut(usize)) {
         let [lx, ly, lz] = self.len;
