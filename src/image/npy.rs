@@ -20,8 +20,28 @@ const MAGIC: &[u8; 6] = b"\x93NUMPY";
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Dtype {
     signed: bool,
-    bytes: usize,
+    width: Width,
     big_endian: bool,
+}
+
+/// Bytes per element: the four integer widths accepted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Width {
+    One,
+    Two,
+    Four,
+    Eight,
+}
+
+impl Width {
+    fn bytes(self) -> usize {
+        match self {
+            Width::One => 1,
+            Width::Two => 2,
+            Width::Four => 4,
+            Width::Eight => 8,
+        }
+    }
 }
 
 /// Parsed `.npy` header.
@@ -76,20 +96,23 @@ fn parse_header(path: &Path, text: &str) -> Result<Header, ImageError> {
     };
     let kind = code.chars().next().unwrap_or('?');
     let bytes: usize = code.get(1..).and_then(|s| s.parse().ok()).unwrap_or(0);
-    match kind {
-        'f' | 'c' => {
+    let width = match (kind, bytes) {
+        ('f' | 'c', _) => {
             return Err(ImageError::FloatPixels { path: path.to_path_buf(), found: descr.to_string() });
         }
-        'u' | 'i' if matches!(bytes, 1 | 2 | 4 | 8) => {}
+        ('u' | 'i', 1) => Width::One,
+        ('u' | 'i', 2) => Width::Two,
+        ('u' | 'i', 4) => Width::Four,
+        ('u' | 'i', 8) => Width::Eight,
         _ => {
             return Err(ImageError::UnsupportedPixelType {
                 path: path.to_path_buf(),
                 found: format!("numpy dtype '{descr}'"),
             });
         }
-    }
+    };
     let big_endian = order == '>' || (order == '=' && cfg!(target_endian = "big"));
-    let dtype = Dtype { signed: kind == 'i', bytes, big_endian };
+    let dtype = Dtype { signed: kind == 'i', width, big_endian };
     let fortran = dict_value(text, "fortran_order").ok_or_else(|| npy_err(path, "header has no 'fortran_order'"))?;
     let fortran_order = match fortran {
         "True" => true,
@@ -137,46 +160,15 @@ fn decode_chunk(dtype: Dtype, bytes: &[u8], values: &mut Vec<Label>) -> Result<(
             }
         }};
     }
-    match (dtype.signed, dtype.bytes) {
-        (false, 1) => decode_as!(u8),
-        (false, 2) => decode_as!(u16),
-        (false, 4) => decode_as!(u32),
-        (false, 8) => decode_as!(u64),
-        (true, 1) => decode_as!(i8),
-        (true, 2) => decode_as!(i16),
-        (true, 4) => decode_as!(i32),
-        (true, 8) => decode_as!(i64),
-        // `parse_header` admits only the sizes above; decode anything else element by element.
-        _ => {
-            for b in bytes.chunks_exact(dtype.bytes) {
-                let v = decode(dtype, b);
-                if !(0..=Label::MAX as i128).contains(&v) {
-                    return Err(v);
-                }
-                values.push(v as Label);
-            }
-            Ok(())
-        }
-    }
-}
-
-/// Decodes one element of `dtype` from `bytes` into an `i128` (wide enough for u8..i64).
-#[inline]
-fn decode(dtype: Dtype, b: &[u8]) -> i128 {
-    let mut buf = [0u8; 8];
-    if dtype.big_endian {
-        for (dst, src) in buf.iter_mut().zip(b.iter().rev()) {
-            *dst = *src;
-        }
-    } else {
-        buf[..dtype.bytes].copy_from_slice(b);
-    }
-    let raw = u64::from_le_bytes(buf);
-    if dtype.signed {
-        let shift = 64 - 8 * dtype.bytes as u32;
-        (((raw << shift) as i64) >> shift) as i128
-    } else {
-        raw as i128
+    match (dtype.signed, dtype.width) {
+        (false, Width::One) => decode_as!(u8),
+        (false, Width::Two) => decode_as!(u16),
+        (false, Width::Four) => decode_as!(u32),
+        (false, Width::Eight) => decode_as!(u64),
+        (true, Width::One) => decode_as!(i8),
+        (true, Width::Two) => decode_as!(i16),
+        (true, Width::Four) => decode_as!(i32),
+        (true, Width::Eight) => decode_as!(i64),
     }
 }
 
@@ -227,7 +219,7 @@ pub fn read_npy(path: &Path) -> Result<RawLabels, ImageError> {
         return Err(ImageError::Empty { shape });
     }
     let count = shape.iter().try_fold(1u64, |acc, &n| acc.checked_mul(n as u64));
-    let expected = count.and_then(|c| c.checked_mul(header.dtype.bytes as u64));
+    let expected = count.and_then(|c| c.checked_mul(header.dtype.width.bytes() as u64));
     let found = file_len - data_start;
     match expected {
         Some(e) if e <= found => {}
@@ -241,7 +233,7 @@ pub fn read_npy(path: &Path) -> Result<RawLabels, ImageError> {
     }
     let count = count.unwrap_or(0) as usize;
     let mut values: Vec<Label> = Vec::with_capacity(count);
-    let item = header.dtype.bytes;
+    let item = header.dtype.width.bytes();
     let mut chunk = vec![0u8; item * 65536];
     let mut remaining = count;
     while remaining > 0 {
@@ -354,11 +346,16 @@ mod tests {
 
     #[test]
     fn decode_signed_and_big_endian() {
-        let d = Dtype { signed: true, bytes: 2, big_endian: true };
-        assert_eq!(decode(d, &[0xff, 0xfe]), -2);
-        let d = Dtype { signed: false, bytes: 4, big_endian: false };
-        assert_eq!(decode(d, &[1, 0, 0, 0x80]), 0x8000_0001);
-        let d = Dtype { signed: true, bytes: 8, big_endian: false };
-        assert_eq!(decode(d, &(-5i64).to_le_bytes()), -5);
+        let mut values = Vec::new();
+        let d = Dtype { signed: true, width: Width::Two, big_endian: true };
+        assert_eq!(decode_chunk(d, &[0x00, 0x07, 0xff, 0xfe], &mut values), Err(-2));
+        assert_eq!(values, [7]);
+        let d = Dtype { signed: false, width: Width::Four, big_endian: false };
+        assert_eq!(decode_chunk(d, &[1, 0, 0, 0x80], &mut values), Ok(()));
+        assert_eq!(values, [7, 0x8000_0001]);
+        let d = Dtype { signed: true, width: Width::Eight, big_endian: false };
+        assert_eq!(decode_chunk(d, &(-5i64).to_le_bytes(), &mut values), Err(-5));
+        assert_eq!(decode_chunk(d, &(1i64 << 33).to_le_bytes(), &mut values), Err(1 << 33));
+        assert_eq!(values, [7, 0x8000_0001]);
     }
 }
