@@ -57,12 +57,16 @@ pub fn triangle_samples() -> [[f64; 3]; 9] {
 /// Mean of the sampled field (multilinear interpolation, see [`FieldSampler`]) over the points
 /// `Σ_v w_v · corners[v]` for each weight row `w` of `pattern`.
 #[inline]
-pub fn facet_weight<const N: usize>(sampler: &FieldSampler, corners: &[[f64; 3]; N], pattern: &[[f64; N]]) -> f64 {
+pub fn facet_weight<const N: usize, const S: usize>(
+    sampler: &FieldSampler,
+    corners: &[[f64; 3]; N],
+    pattern: &[[f64; N]; S],
+) -> f64 {
     let mut sum = 0.0;
     for w in pattern {
         sum += sampler.at(barycentric_point(corners, w));
     }
-    sum / pattern.len() as f64
+    sum / S as f64
 }
 
 /// `Σ_v w_v · corners[v]`, summed in vertex order.
