@@ -23,7 +23,8 @@ fn main() {
 #[cfg(feature = "cgal")]
 mod bench {
     use mechatlas::image::LabelImage;
-    use mechatlas::mesh::{Label, MultiMaterialMesh};
+    use mechatlas::core::Label;
+    use mechatlas::mesh::MultiMaterialMesh;
     use mechatlas::mesher::cgal::{cgal_version, mesh_labels, CgalParams};
     use std::collections::BTreeMap;
     use std::f64::consts::PI;

@@ -27,6 +27,7 @@
 //! (29: a finer mesh resolves, and must transition, shorter lines).
 
 use mechatlas::mesh::builders::Doublet;
+use mechatlas::core::rng;
 use mechatlas::sim::*;
 use std::collections::BTreeMap;
 use std::time::Instant;

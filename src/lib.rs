@@ -4,6 +4,7 @@
 //! [`mesh::MultiMaterialMesh`] → [`geometry`] → [`inference`] (tensions, pressures, stress) →
 //! export. Each stage is a plain function over plain data.
 
+pub mod core;
 pub mod curves;
 pub mod delaunay3;
 pub mod geometry;
@@ -12,7 +13,6 @@ pub mod inference;
 pub mod io;
 pub mod mesh;
 pub mod mesher;
-pub mod rng;
 pub mod sim;
 pub mod study;
 pub mod summary;

@@ -3,7 +3,8 @@
 //! plain serialisable data (the `info` command's JSON) and as text.
 
 use crate::geometry::MeshGeometry;
-use crate::mesh::{Label, MultiMaterialMesh, ValidationReport};
+use crate::core::Label;
+use crate::mesh::{MultiMaterialMesh, ValidationReport};
 use serde::Serialize;
 use std::fmt::Write;
 

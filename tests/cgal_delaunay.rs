@@ -2,23 +2,10 @@
 //! (empty circumspheres, positive orientation, volume of the convex hull).
 #![cfg(feature = "cgal")]
 
+use mechatlas::core::rng::SplitMix64;
+use mechatlas::core::vector::{det3, sub};
 use mechatlas::mesher::cgal::{delaunay3_reference, CgalError};
 
-/// Deterministic uniform numbers in [0, 1) (SplitMix64).
-fn uniform(state: &mut u64) -> f64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn det3(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
-    a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])
-}
 fn signed_volume(p: &[[f64; 3]], t: [u32; 4]) -> f64 {
     let [a, b, c, d] = t.map(|i| p[i as usize]);
     det3(sub(b, a), sub(c, a), sub(d, a)) / 6.0
@@ -43,7 +30,7 @@ fn in_sphere(p: &[[f64; 3]], t: [u32; 4], q: [f64; 3]) -> f64 {
 
 #[test]
 fn random_points_give_the_empty_sphere_triangulation_of_the_cube() {
-    let mut s = 7u64;
+    let mut s = SplitMix64::new(7);
     let mut points: Vec<[f64; 3]> = Vec::new();
     for x in [0.0, 1.0] {
         for y in [0.0, 1.0] {
@@ -53,7 +40,7 @@ fn random_points_give_the_empty_sphere_triangulation_of_the_cube() {
         }
     }
     for _ in 0..150 {
-        points.push([uniform(&mut s), uniform(&mut s), uniform(&mut s)]);
+        points.push([s.uniform(), s.uniform(), s.uniform()]);
     }
     let tets = delaunay3_reference(&points).expect("delaunay");
     assert!(tets.len() > 150);

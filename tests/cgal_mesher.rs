@@ -4,7 +4,8 @@
 #![cfg(feature = "cgal")]
 
 use mechatlas::image::LabelImage;
-use mechatlas::mesh::{Label, MultiMaterialMesh};
+use mechatlas::core::Label;
+use mechatlas::mesh::MultiMaterialMesh;
 use mechatlas::mesher::cgal::{feature_detection_available, mesh_labels, CgalError, CgalMeshOutput, CgalParams};
 use std::collections::BTreeMap;
 use std::f64::consts::PI;

@@ -3,7 +3,9 @@
 //! central finite differences).
 
 use mechatlas::curves::geometry::{self, VertexGradient};
-use mechatlas::curves::{Label, MultiMaterialCurves, Violation};
+use mechatlas::core::rng::SplitMix64;
+use mechatlas::core::Label;
+use mechatlas::curves::{MultiMaterialCurves, Violation};
 use std::f64::consts::{PI, TAU};
 
 /// Builds curves from polylines, each given with the material on its left and on its right.
@@ -32,21 +34,9 @@ impl Builder {
     }
 }
 
-/// Splitmix64: a small deterministic generator for perturbations.
-struct Rng(u64);
-impl Rng {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Uniform in [−1, 1).
-    fn signed(&mut self) -> f64 {
-        2.0 * self.next_f64() - 1.0
-    }
+/// Uniform in [−1, 1): the perturbations' random numbers.
+fn signed(rng: &mut SplitMix64) -> f64 {
+    2.0 * rng.uniform() - 1.0
 }
 
 /// Regular n-gon of radius `r` around `centre`, rotated by `phase`, with `inside` to the left of
@@ -210,9 +200,9 @@ fn relative_error(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
 }
 
 fn perturbed(curves: &MultiMaterialCurves, amplitude: f64, seed: u64) -> MultiMaterialCurves {
-    let mut rng = Rng(seed);
+    let mut rng = SplitMix64::new(seed);
     let moved =
-        curves.vertices().iter().map(|p| [p[0] + amplitude * rng.signed(), p[1] + amplitude * rng.signed()]).collect();
+        curves.vertices().iter().map(|p| [p[0] + amplitude * signed(&mut rng), p[1] + amplitude * signed(&mut rng)]).collect();
     curves.with_vertices(moved).expect("finite")
 }
 

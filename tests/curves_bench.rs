@@ -1,7 +1,9 @@
 //! A grid of unit square cells: the geometry checked against the squares' exact values, and
 //! timed on a large grid (`cargo test --release --test curves_bench -- --ignored --nocapture`).
 
-use mechatlas::curves::{Label, MultiMaterialCurves, geometry};
+use mechatlas::core::Label;
+
+use mechatlas::curves::{MultiMaterialCurves, geometry};
 use std::time::Instant;
 
 /// `k × k` unit squares (labels 1..=k², exterior 0), each side split in `s` edges. Vertices are

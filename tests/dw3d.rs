@@ -6,7 +6,8 @@
 use mechatlas::geometry::{AngleEstimator, MeshGeometry};
 use mechatlas::image::LabelImage;
 use mechatlas::image::phantoms::{self, PhantomTruth};
-use mechatlas::mesh::{Label, MultiMaterialMesh};
+use mechatlas::core::Label;
+use mechatlas::mesh::MultiMaterialMesh;
 use mechatlas::mesher::dw::{DwError, DwOptions, DwOutput, mesh, mesh_3d};
 
 fn check_valid(m: &MultiMaterialMesh) {

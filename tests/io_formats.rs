@@ -10,18 +10,10 @@ mod common;
 use common::vtk_written::{VTK_WRITTEN_51_ASCII_VTK, VTK_WRITTEN_APPENDED_B64_VTP};
 use std::path::{Path, PathBuf};
 
+use mechatlas::core::vector::{cross, dot, sub};
 use mechatlas::io::{self, Field, IoError, MeshData, MeshFormat};
 use mechatlas::mesh::{MeshError, MultiMaterialMesh};
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
 
 /// Two tetrahedra glued on the face (0,1,2) in z = 0: cell 1 above (apex 3), cell 2 below
 /// (apex 4). Returns vertices, triangles (wound so the normal points into the cell named

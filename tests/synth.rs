@@ -3,7 +3,8 @@
 //! noise model against its moments, bad inputs.
 
 use mechatlas::mesh::builders::{Cap, Doublet, icosphere};
-use mechatlas::mesh::{Label, MultiMaterialMesh};
+use mechatlas::core::Label;
+use mechatlas::mesh::MultiMaterialMesh;
 use mechatlas::synth::rasterise::point_triangle_distance2;
 use mechatlas::synth::*;
 use std::f64::consts::PI;

@@ -4,7 +4,8 @@
 
 use mechatlas::image::LabelImage;
 use mechatlas::mesh::builders::{Cap, Doublet};
-use mechatlas::mesh::{Label, MultiMaterialMesh};
+use mechatlas::core::Label;
+use mechatlas::mesh::MultiMaterialMesh;
 use mechatlas::synth::*;
 use std::collections::BTreeMap;
 

@@ -4,7 +4,7 @@
 //! gives the same labels.
 
 use mechatlas::image::LabelImage;
-use mechatlas::mesh::Label;
+use mechatlas::core::Label;
 use mechatlas::sim::{SceneSpec, simulate};
 use mechatlas::synth::*;
 use std::collections::BTreeMap;

@@ -10,6 +10,7 @@
 use super::args::{MeshArgs, MesherName};
 use super::infer::{AngleChoice, InferArgs, PressureChoice, infer_input, write_outputs};
 use anyhow::{Context, Result};
+use mechatlas::core::LabelPair;
 use mechatlas::image::phantoms::asymmetric_doublet_general;
 use mechatlas::inference::report::TensionsReport;
 use std::path::Path;
@@ -62,7 +63,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
         }
         println!("{:>12}", "truth");
         for (pair, gamma) in truth {
-            print!("  {:<12}", format!("{}-{}", pair[0], pair[1]));
+            print!("  {:<12}", LabelPair::key_of(*pair));
             for (_, r) in results {
                 print!("{:>12}", r.get(*pair).map_or("-".to_string(), |v| format!("{v:.4}")));
             }

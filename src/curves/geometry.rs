@@ -15,7 +15,8 @@
 //! and collect in order, so results do not depend on the thread count.
 
 use super::topology::{Cell, InterfaceChain};
-use super::{Label, MultiMaterialCurves};
+use crate::core::Label;
+use super::MultiMaterialCurves;
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 use std::f64::consts::TAU;

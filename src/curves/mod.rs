@@ -18,7 +18,7 @@ pub mod validate;
 
 use std::sync::OnceLock;
 
-pub use crate::mesh::{EXTERIOR, Label};
+use crate::core::Label;
 pub use topology::{Cell, Interface, InterfaceChain, JunctionPoint, Topology};
 pub use validate::{ValidationReport, Violation};
 

@@ -13,7 +13,7 @@
 //!   neither junction points nor vertices where the interface branches or ends (interface degree
 //!   ≠ 2). A chain either runs between two such break vertices or is a closed loop.
 
-use super::Label;
+use crate::core::{EXTERIOR, Label};
 
 /// One interface: the edges between two materials.
 #[derive(Debug, Clone, PartialEq)]
@@ -128,7 +128,7 @@ impl Topology {
         labels.dedup();
         let mut cells: Vec<Cell> = labels
             .iter()
-            .filter(|&&l| l != super::EXTERIOR)
+            .filter(|&&l| l != EXTERIOR)
             .map(|&label| Cell { label, edges: Vec::new(), reversed: Vec::new() })
             .collect();
         for (e, pair) in materials.iter().enumerate() {

@@ -9,7 +9,9 @@
 //! but not a simple polygon), a vertex with three or more edges but only two materials (a pinched
 //! interface).
 
-use super::{Label, MultiMaterialCurves};
+use crate::core::Label;
+
+use super::MultiMaterialCurves;
 use serde::Serialize;
 
 /// One violated invariant.

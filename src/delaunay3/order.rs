@@ -12,6 +12,8 @@
 
 use rayon::prelude::*;
 
+use crate::core::rng::{GOLDEN_GAMMA, mix64};
+
 /// Bits per axis of the Hilbert key.
 const HILBERT_BITS: u32 = 19;
 
@@ -62,13 +64,10 @@ pub fn hilbert_index(mut x: [u32; 3], bits: u32) -> u64 {
     key
 }
 
-/// SplitMix64 finaliser: a fixed bijective scramble of the index.
+/// SplitMix64's output for state `z + γ`: a fixed bijective scramble of the index.
 #[inline]
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+fn mix(z: u64) -> u64 {
+    mix64(z.wrapping_add(GOLDEN_GAMMA))
 }
 
 /// A fixed scramble of the coordinates' bits: equal points get equal hashes, so duplicates

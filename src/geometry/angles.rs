@@ -18,8 +18,9 @@
 //!   `φ(r) = φ₀ + arcsin(κ r / 2)`, so the fit removes the first-order term. Where no second-ring
 //!   vertex exists (open boundary, another junction) the first-ring direction is kept.
 
-use super::vector::*;
-use crate::mesh::{Label, MultiMaterialMesh};
+use crate::core::vector::*;
+use crate::core::Label;
+use crate::mesh::MultiMaterialMesh;
 use rayon::prelude::*;
 use std::f64::consts::TAU;
 

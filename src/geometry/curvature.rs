@@ -14,7 +14,7 @@
 //! Vertices on a junction line, or on an open boundary of the interface, are left out.
 
 use super::gradients::{VertexGradients, others};
-use super::vector::*;
+use crate::core::vector::*;
 use crate::mesh::MultiMaterialMesh;
 use rayon::prelude::*;
 

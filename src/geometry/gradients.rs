@@ -8,8 +8,9 @@
 //! contributions in that fixed order, so no two threads ever add into the same entry and the
 //! result is bit-identical for any thread count.
 
-use super::vector::*;
-use crate::mesh::{EXTERIOR, MultiMaterialMesh, Topology};
+use crate::core::vector::*;
+use crate::core::EXTERIOR;
+use crate::mesh::{MultiMaterialMesh, Topology};
 use rayon::prelude::*;
 
 /// Sparse vertex-major gradients: the entries of vertex `v` are

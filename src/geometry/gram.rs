@@ -4,7 +4,7 @@
 //! variational Laplace (eq. 33/44) equations.
 
 use super::gradients::VertexGradients;
-use super::vector::dot;
+use crate::core::vector::dot;
 use crate::mesh::MultiMaterialMesh;
 use faer::Mat;
 use rayon::prelude::*;

@@ -11,12 +11,11 @@ pub mod angles;
 pub mod curvature;
 pub mod gradients;
 pub mod gram;
-pub mod vector;
 
 use crate::mesh::{Cell, MultiMaterialMesh};
 use rayon::prelude::*;
 use std::sync::OnceLock;
-use vector::*;
+use crate::core::vector::*;
 
 pub use angles::{AngleEstimator, EdgeAngles, LineAngles};
 pub use curvature::{InterfaceCurvature, VertexCurvature};

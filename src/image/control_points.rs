@@ -40,7 +40,7 @@ use rayon::prelude::*;
 
 use super::{LabelData, LabelImage};
 use super::boundary::for_each_face_neighbour;
-use crate::mesh::Label;
+use crate::core::Label;
 
 /// Why a control point was chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -426,7 +426,7 @@ impl<'a> FieldSampler<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::Label;
+    use crate::core::Label;
 
     /// The straightforward lower envelope (Felzenszwalb & Huttenlocher), all in f64, with the
     /// same intersection formula: the reference the optimised [`Envelope::run`] must reproduce

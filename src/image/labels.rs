@@ -4,7 +4,7 @@
 //! (issue 4). Values are always handed out as [`Label`] (`u32`); the width is invisible to callers
 //! except through [`LabelData::bytes_per_voxel`].
 
-use crate::mesh::Label;
+use crate::core::Label;
 
 /// Labels in C order (x fastest), narrowed to `u16` when the largest fits.
 #[derive(Debug, Clone, PartialEq, Eq)]

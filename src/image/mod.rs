@@ -20,7 +20,7 @@ pub mod tiff_io;
 
 use std::path::{Path, PathBuf};
 
-use crate::mesh::Label;
+use crate::core::Label;
 
 pub use boundary::boundaries;
 pub use control_points::{

@@ -12,7 +12,7 @@ use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::Path;
 
 use super::{ImageError, LabelImage, RawLabels};
-use crate::mesh::Label;
+use crate::core::Label;
 
 const MAGIC: &[u8; 6] = b"\x93NUMPY";
 

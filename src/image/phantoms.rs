@@ -18,7 +18,7 @@
 use rayon::prelude::*;
 
 use super::{ImageError, LabelImage};
-use crate::mesh::Label;
+use crate::core::Label;
 
 /// Angles of the materials meeting at one junction.
 #[derive(Debug, Clone, PartialEq)]

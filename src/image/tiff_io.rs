@@ -24,7 +24,7 @@ use tiff::encoder::{Rational, TiffEncoder, colortype};
 use tiff::tags::{ResolutionUnit, Tag};
 
 use super::{ImageError, LabelImage, RawLabels};
-use crate::mesh::Label;
+use crate::core::Label;
 
 fn tiff_err(path: &Path, e: impl std::fmt::Display) -> ImageError {
     ImageError::Tiff { path: path.to_path_buf(), message: e.to_string() }

@@ -10,7 +10,8 @@ use crate::geometry::{AngleEstimator, MeshGeometry};
 use super::pressures::{Dimension, InterfaceCurvature, LaplaceInput};
 use super::stress::{CellStressInput, InterfaceAreaTensor};
 use super::tensions::GramBlocks;
-use super::{HigherOrderJunction, JunctionData, TripleJunction, interface_name};
+use super::{HigherOrderJunction, JunctionData, TripleJunction};
+use crate::core::LabelPair;
 
 /// Junction lines as plain data: every triple line with its plain mean region angles
 /// (SN §A.4.4: the average over the line's edges) from the chosen estimator
@@ -69,7 +70,7 @@ pub fn laplace_input(geometry: &MeshGeometry<'_>, length_unit: &str, area_weight
             }
             _ => warnings.push(format!(
                 "interface {} has no vertex off the junctions: no curvature, left out of Laplace's law",
-                interface_name(i.labels)
+                LabelPair::key_of(i.labels)
             )),
         }
     }

@@ -21,7 +21,8 @@ use std::f64::consts::TAU;
 use crate::curves::MultiMaterialCurves;
 
 use super::pressures::{Dimension, InterfaceCurvature, LaplaceInput};
-use super::{HigherOrderJunction, JunctionData, Label, TripleJunction, interface_name};
+use super::{HigherOrderJunction, JunctionData, TripleJunction};
+use crate::core::{Label, LabelPair};
 
 fn incident_edges(curves: &MultiMaterialCurves) -> Vec<Vec<u32>> {
     let mut inc = vec![Vec::new(); curves.vertices().len()];
@@ -140,7 +141,7 @@ pub fn laplace_input_2d(curves: &MultiMaterialCurves, length_unit: &str, area_we
         if count == 0 {
             warnings.push(format!(
                 "interface {} has no interior vertex: no curvature, left out of Laplace's law",
-                interface_name(pair)
+                LabelPair::key_of(pair)
             ));
             continue;
         }

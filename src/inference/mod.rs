@@ -45,8 +45,7 @@ pub use tensions::{
 
 use serde::{Deserialize, Serialize};
 
-/// Label of a region (cell or exterior medium 0).
-pub type Label = u32;
+use crate::core::{Label, LabelPair};
 
 /// One triple junction line (3D) or point (2D): the three materials meeting there, each
 /// material's interior dihedral angle θ (radians, `θ_i + θ_j + θ_k = 2π`; averaged along the
@@ -90,11 +89,6 @@ pub struct JunctionData {
     pub higher_order_junctions: Vec<HigherOrderJunction>,
 }
 
-/// `"a-b"`, the interface key used in every output.
-pub fn interface_name(pair: [Label; 2]) -> String {
-    format!("{}-{}", pair[0], pair[1])
-}
-
 /// Errors of force inference: each names the offending item and what is accepted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum InferenceError {
@@ -128,49 +122,8 @@ pub(crate) fn index_interfaces(
             return Err(InferenceError::InterfaceNotOrdered { a, b });
         }
         if index.insert([a, b], m).is_some() {
-            return Err(InferenceError::DuplicateInterface(interface_name([a, b])));
+            return Err(InferenceError::DuplicateInterface(LabelPair::key_of([a, b])));
         }
     }
     Ok(index)
-}
-
-/// Union–find over `n` items (connected components of the interface graph).
-pub(crate) struct UnionFind(Vec<usize>);
-
-impl UnionFind {
-    pub(crate) fn new(n: usize) -> Self {
-        Self((0..n).collect())
-    }
-    pub(crate) fn find(&mut self, mut i: usize) -> usize {
-        while self.0[i] != i {
-            self.0[i] = self.0[self.0[i]];
-            i = self.0[i];
-        }
-        i
-    }
-    pub(crate) fn union(&mut self, a: usize, b: usize) {
-        let (ra, rb) = (self.find(a), self.find(b));
-        // Smaller root wins: components are then labelled deterministically.
-        if ra < rb {
-            self.0[rb] = ra;
-        } else {
-            self.0[ra] = rb;
-        }
-    }
-    /// Component index (0, 1, … in order of first appearance) of each item.
-    pub(crate) fn components(&mut self) -> (Vec<usize>, usize) {
-        let n = self.0.len();
-        let mut id = vec![usize::MAX; n];
-        let mut comp = vec![0; n];
-        let mut count = 0;
-        for i in 0..n {
-            let r = self.find(i);
-            if id[r] == usize::MAX {
-                id[r] = count;
-                count += 1;
-            }
-            comp[i] = id[r];
-        }
-        (comp, count)
-    }
 }

@@ -8,7 +8,8 @@ use serde::{Deserialize, Serialize};
 use super::lstsq::{mul, solve_constrained_lstsq};
 use super::report::LabelledValues;
 use super::tensions::{GramBlocks, ILL_CONDITIONED, TensionEstimate};
-use super::{InferenceError, Label, index_interfaces, interface_name};
+use super::{InferenceError, index_interfaces};
+use crate::core::{Label, LabelPair};
 
 /// Dimension of the scene: sets the Laplace factor (`2H` in 3D, `κ` in 2D).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -125,7 +126,7 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
             return Err(InferenceError::NonFinite {
                 what: format!(
                     "interface {}: area {} and curvature {} must be finite, area ≥ 0",
-                    interface_name(i.pair),
+                    LabelPair::key_of(i.pair),
                     i.area,
                     i.curvature
                 ),
@@ -143,7 +144,7 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
             Some(g) => used.push((m, g)),
             None => warnings.push(format!(
                 "interface {} left out of Laplace's law: its tension is undetermined",
-                interface_name(i.pair)
+                LabelPair::key_of(i.pair)
             )),
         }
     }
@@ -195,7 +196,7 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
         warnings.push(format!("laplace: the pressure system is ill-conditioned (condition number {c:.3e})"));
     }
     let equation_residuals = LabelledValues(
-        used.iter().enumerate().map(|(r, &(m, _))| (interface_name(input.interfaces[m].pair), sol.residuals[(r, 0)])).collect(),
+        used.iter().enumerate().map(|(r, &(m, _))| (LabelPair::key_of(input.interfaces[m].pair), sol.residuals[(r, 0)])).collect(),
     );
     Ok(PressureResult {
         method: PressureMethod::Laplace,
@@ -265,7 +266,7 @@ pub fn variational_pressures(
         } else if let Some(m) = missing {
             warnings.push(format!(
                 "cell {cell}: its variational pressure depends on the undetermined tension of {}; pressure undetermined",
-                interface_name(gram.interfaces[m])
+                LabelPair::key_of(gram.interfaces[m])
             ));
             undetermined.push(cell.to_string());
         } else {

@@ -11,7 +11,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use super::pressures::PressureResult;
 use super::stress::CellStress;
 use super::tensions::TensionResult;
-use super::Label;
+use crate::core::Label;
 
 /// An ordered `name → number` map (serialised as a JSON object in insertion order, so interfaces
 /// and cells appear in label order rather than string order).

@@ -8,7 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use super::pressures::PressureEstimate;
 use super::tensions::TensionEstimate;
-use super::{InferenceError, Label, interface_name};
+use super::InferenceError;
+use crate::core::{Label, LabelPair};
 
 /// `Σ_{t ∈ m} A_t (I − n_t n_tᵀ)` over the triangles of one interface `m` of the cell
 /// (symmetric 3×3, row-major). Independent of the normal's orientation.
@@ -63,20 +64,20 @@ pub fn cell_stresses(
             let [a, b] = iface.pair;
             if a != cell && b != cell {
                 return Err(InferenceError::UnknownLabel {
-                    what: format!("cell {cell}'s stress input lists interface {}", interface_name(iface.pair)),
+                    what: format!("cell {cell}'s stress input lists interface {}", LabelPair::key_of(iface.pair)),
                     label: cell,
                     among: "labels of that interface".into(),
                 });
             }
             if iface.tensor.iter().flatten().any(|v| !v.is_finite()) {
                 return Err(InferenceError::NonFinite {
-                    what: format!("cell {cell}: area tensor of interface {}", interface_name(iface.pair)),
+                    what: format!("cell {cell}: area tensor of interface {}", LabelPair::key_of(iface.pair)),
                 });
             }
             let Some(g) = tensions.get(iface.pair) else {
                 warnings.push(format!(
                     "cell {cell}: tension of interface {} undetermined, no stress tensor",
-                    interface_name(iface.pair)
+                    LabelPair::key_of(iface.pair)
                 ));
                 continue 'cells;
             };

@@ -24,7 +24,8 @@ use serde::{Deserialize, Serialize};
 
 use super::lstsq::{LstsqSolution, mul, solve_constrained_lstsq};
 use super::report::LabelledValues;
-use super::{InferenceError, JunctionData, Label, UnionFind, index_interfaces, interface_name};
+use super::{InferenceError, JunctionData, index_interfaces};
+use crate::core::{Label, LabelPair, UnionFind};
 
 /// Below this sine a junction is refused by Lami and Lami-log (angle within ~1e-9 rad of 0 or
 /// 180°, or beyond): the coefficient 1/sin θ or ln sin θ would be unbounded.
@@ -328,7 +329,7 @@ pub fn infer_tensions(
             let pair = [a.min(b), a.max(b)];
             index.get(&pair).copied().ok_or_else(|| InferenceError::MissingInterface {
                 junction: name.clone(),
-                interface: interface_name(pair),
+                interface: LabelPair::key_of(pair),
             })
         };
         let idx = [lookup(i, j)?, lookup(i, k)?, lookup(j, k)?];
@@ -368,7 +369,7 @@ pub fn infer_tensions(
     let mut undetermined = Vec::new();
     for (m, &t) in touched.iter().enumerate() {
         if !t {
-            let name = interface_name(data.interfaces[m]);
+            let name = LabelPair::key_of(data.interfaces[m]);
             warnings.push(format!("interface {name} touches no usable triple junction: tension undetermined"));
             undetermined.push(name);
         }
@@ -386,8 +387,8 @@ pub fn infer_tensions(
         let [i, j, k] = data.triple_junctions[jn].materials;
         let col = |a: Label, b: Label| unknown_of[index[&[a.min(b), a.max(b)]]].expect("touched");
         let (c0, c1, c2) = (col(i, j), col(i, k), col(j, k));
-        uf.union(c0, c1);
-        uf.union(c0, c2);
+        uf.union_keep_smaller(c0 as u32, c1 as u32);
+        uf.union_keep_smaller(c0 as u32, c2 as u32);
     }
     let (component, n_comp) = uf.components();
 
@@ -509,7 +510,7 @@ fn assemble_result(
     let mut std = vec![None; n_all];
     for (u, &m) in unknowns.iter().enumerate() {
         if !sol.determined[u] {
-            let name = interface_name(interfaces[m]);
+            let name = LabelPair::key_of(interfaces[m]);
             warnings.push(format!("interface {name}: tension not fixed by the equations (undetermined)"));
             undetermined.push(name);
             continue;
@@ -521,7 +522,7 @@ fn assemble_result(
             // (e.g. a junction measured past 180°). The value is kept, the result flagged.
             warnings.push(format!(
                 "interface {}: negative tension {value:.4} (unphysical; the junction angles are beyond 180° or inconsistent)",
-                interface_name(interfaces[m])
+                LabelPair::key_of(interfaces[m])
             ));
         }
         values[m] = Some(value);
@@ -548,7 +549,7 @@ fn assemble_result(
             interfaces
                 .iter()
                 .zip(vals)
-                .filter_map(|(&p, v)| v.map(|v| (interface_name(p), v)))
+                .filter_map(|(&p, v)| v.map(|v| (LabelPair::key_of(p), v)))
                 .collect(),
         )
     };
@@ -669,7 +670,7 @@ pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, Inferenc
         .filter(|&m| {
             let keep = gram.g_gamma[(m, m)] > 0.0;
             if !keep {
-                let name = interface_name(gram.interfaces[m]);
+                let name = LabelPair::key_of(gram.interfaces[m]);
                 warnings.push(format!("interface {name} has no area gradient: tension undetermined"));
                 undetermined.push(name);
             }
@@ -688,19 +689,19 @@ pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, Inferenc
     for l in 0..nm {
         for m in 0..nm {
             if gram.g_gamma[(l, m)] != 0.0 {
-                uf.union(l, m);
+                uf.union_keep_smaller(l as u32, m as u32);
             }
         }
         for k in 0..nc {
             if gram.b_p[(l, k)] != 0.0 {
-                uf.union(l, nm + k);
+                uf.union_keep_smaller(l as u32, (nm + k) as u32);
             }
         }
     }
     for a in 0..nc {
         for b in 0..nc {
             if gram.g_p[(a, b)] != 0.0 {
-                uf.union(nm + a, nm + b);
+                uf.union_keep_smaller((nm + a) as u32, (nm + b) as u32);
             }
         }
     }
@@ -736,7 +737,7 @@ pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, Inferenc
         }
     }
     let interface_residuals = LabelledValues(
-        unknowns.iter().enumerate().map(|(u, &m)| (interface_name(gram.interfaces[m]), sol.residuals[(u, 0)])).collect(),
+        unknowns.iter().enumerate().map(|(u, &m)| (LabelPair::key_of(gram.interfaces[m]), sol.residuals[(u, 0)])).collect(),
     );
     Ok(assemble_result(
         TensionMethod::Variational,

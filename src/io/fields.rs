@@ -2,7 +2,8 @@
 //! conversion of the arrays a reader found (labels, indices, other arrays) into [`MeshData`].
 
 use super::{Field, IoError, MeshData};
-use crate::mesh::{Label, MeshError, MultiMaterialMesh};
+use crate::core::Label;
+use crate::mesh::{MeshError, MultiMaterialMesh};
 
 /// Names of the two label arrays this crate writes.
 pub const LABEL_A: &str = "label_a";

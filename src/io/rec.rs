@@ -25,7 +25,7 @@ use std::io::{Read, Write};
 use super::bytes::{Cursor, Endian, Scalar};
 use super::fields::{assemble, index_from_i64};
 use super::{IoError, MeshData};
-use crate::mesh::Label;
+use crate::core::Label;
 
 const FORMAT: &str = ".rec";
 

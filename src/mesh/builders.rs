@@ -2,8 +2,10 @@
 //! junction circle) and fans of half-planes. They are the independent truth of the geometry and
 //! inference tests, and initial shapes for simulations; each comes with its exact quantities.
 
-use super::{Label, MultiMaterialMesh};
-use crate::geometry::vector::*;
+use crate::core::Label;
+
+use super::MultiMaterialMesh;
+use crate::core::vector::*;
 use std::f64::consts::PI;
 
 /// A sphere of radius `radius` centred at `centre`, from an icosahedron subdivided `level` times

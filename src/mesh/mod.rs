@@ -16,14 +16,11 @@ pub mod validate;
 
 use std::sync::OnceLock;
 
+use crate::core::Label;
+
 pub use topology::{Cell, Interface, JunctionLine, JunctionPoint, Topology};
 pub use validate::{ValidationReport, Violation};
 
-/// A region label. `0` is the exterior medium ([`EXTERIOR`]).
-pub type Label = u32;
-
-/// The label of the exterior medium.
-pub const EXTERIOR: Label = 0;
 
 /// Errors raised while building a mesh from raw arrays.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]

@@ -15,7 +15,7 @@
 //! - a **junction point** is a vertex where junction edges of more than one line meet, or an end
 //!   of an open line.
 
-use super::Label;
+use crate::core::{EXTERIOR, Label, UnionFind};
 use rayon::prelude::*;
 
 /// One interface: the triangles between two materials.
@@ -133,7 +133,7 @@ impl Topology {
         labels.dedup();
         let mut cells: Vec<Cell> = labels
             .iter()
-            .filter(|&&l| l != super::EXTERIOR)
+            .filter(|&&l| l != EXTERIOR)
             .map(|&label| Cell { label, triangles: Vec::new(), reversed: Vec::new() })
             .collect();
         let cell_index = |label: Label, cells: &[Cell]| cells.binary_search_by_key(&label, |c| c.label).ok();
@@ -370,26 +370,16 @@ fn connected_edge_components(group: &[u32], edges: &[[u32; 2]]) -> Vec<Vec<u32>>
     let mut verts: Vec<u32> = group.iter().flat_map(|&e| edges[e as usize]).collect();
     verts.sort_unstable();
     verts.dedup();
-    let idx = |v: u32| verts.binary_search(&v).unwrap_or(0);
-    let mut parent: Vec<usize> = (0..verts.len()).collect();
-    fn find(p: &mut [usize], mut x: usize) -> usize {
-        while p[x] != x {
-            p[x] = p[p[x]];
-            x = p[x];
-        }
-        x
-    }
+    let idx = |v: u32| verts.binary_search(&v).unwrap_or(0) as u32;
+    let mut sets = UnionFind::new(verts.len());
     for &e in group {
         let [u, v] = edges[e as usize];
-        let (ru, rv) = (find(&mut parent, idx(u)), find(&mut parent, idx(v)));
-        if ru != rv {
-            parent[ru.max(rv)] = ru.min(rv);
-        }
+        sets.union_keep_smaller(idx(u), idx(v));
     }
-    let mut tagged: Vec<(usize, u32)> = group.iter().map(|&e| (find(&mut parent, idx(edges[e as usize][0])), e)).collect();
+    let mut tagged: Vec<(u32, u32)> = group.iter().map(|&e| (sets.find(idx(edges[e as usize][0])), e)).collect();
     tagged.sort_unstable();
     let mut comps: Vec<Vec<u32>> = Vec::new();
-    let mut last = usize::MAX;
+    let mut last = u32::MAX;
     for (root, e) in tagged {
         if root != last {
             comps.push(Vec::new());

@@ -8,7 +8,10 @@
 
 use rayon::prelude::*;
 
-use super::{Label, MultiMaterialMesh};
+use crate::core::Label;
+
+use super::MultiMaterialMesh;
+use crate::core::vector::{cross, dot, sub};
 use serde::Serialize;
 
 /// One violated invariant.
@@ -246,12 +249,3 @@ pub(super) fn validate(mesh: &MultiMaterialMesh) -> ValidationReport {
     ValidationReport { violations }
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}

@@ -16,8 +16,9 @@
 //! face the fourth label, repeated until none is left (at most 50 rounds).
 
 use super::SimError;
-use crate::geometry::vector::*;
-use crate::mesh::{Label, MultiMaterialMesh};
+use crate::core::vector::*;
+use crate::core::Label;
+use crate::mesh::MultiMaterialMesh;
 use rayon::prelude::*;
 use std::collections::HashMap;
 

@@ -28,8 +28,9 @@
 use super::remesh::{self, RemeshOptions};
 use super::shell::Shell;
 use super::{SimError, Tensions, Volumes};
-use crate::geometry::vector::*;
-use crate::mesh::{EXTERIOR, Label, MultiMaterialMesh};
+use crate::core::vector::*;
+use crate::core::{EXTERIOR, Label};
+use crate::mesh::MultiMaterialMesh;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use std::collections::{BTreeMap, VecDeque};

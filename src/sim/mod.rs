@@ -19,13 +19,14 @@ pub mod lattice;
 pub mod minimise;
 pub mod remesh;
 pub mod resample;
-pub mod rng;
 pub mod scene;
 pub mod shell;
 pub mod transition;
 pub mod truth;
 
-use crate::mesh::{Label, MeshError};
+use crate::core::Label;
+
+use crate::mesh::MeshError;
 use std::collections::BTreeMap;
 
 pub use minimise::{Descent, LineCollapse, Motion, RelaxOptions, RelaxOutcome, Relaxed, relax, relax_or_collapse};

@@ -25,7 +25,7 @@
 //! [`super::RelaxOutcome::LineCollapse`]).
 
 use super::SimError;
-use crate::geometry::vector::*;
+use crate::core::vector::*;
 use crate::mesh::MultiMaterialMesh;
 use rayon::prelude::*;
 use std::collections::HashSet;

@@ -31,8 +31,9 @@ use super::SimError;
 use super::lattice::{Lattice, lattice_mesh};
 use super::remesh::{line_length, smooth_laplacian};
 use super::transition::{TransitionRecord, fourth_material};
-use crate::geometry::vector::*;
-use crate::mesh::{EXTERIOR, Label, MultiMaterialMesh};
+use crate::core::vector::*;
+use crate::core::{EXTERIOR, Label};
+use crate::mesh::MultiMaterialMesh;
 use rayon::prelude::*;
 
 /// The label of every vertex of `lattice`: the cell of `mesh` containing it, `0` (the

@@ -46,13 +46,14 @@ use super::minimise::{RelaxOptions, RelaxOutcome, Relaxed, relax_or_collapse};
 use super::resample::resampled_transition;
 use super::transition::{TransitionRecord, t1_transition};
 use super::remesh::{RemeshOptions, remesh, smooth_laplacian};
-use super::rng::SplitMix64;
+use crate::core::rng::SplitMix64;
 use super::shell::Shell;
 use super::truth::Truth;
 use super::{SimError, Tensions, Volumes};
-use crate::geometry::vector::*;
+use crate::core::vector::*;
 use crate::geometry::MeshGeometry;
-use crate::mesh::{Label, MultiMaterialMesh};
+use crate::core::Label;
+use crate::mesh::MultiMaterialMesh;
 use super::lattice::{Lattice, lattice_mesh};
 
 /// A scene to simulate.
@@ -172,7 +173,7 @@ const COARSENING_PASSES: usize = 8;
 /// first attempt's stream shifted by a few draws, and the "new" attempt rebuilt nearly the same
 /// cluster — measured: attempts 0, 2, 4, 6, 8 of a 10-cell scene failed on the same line.)
 fn attempt_seed(seed: u64, k: usize) -> u64 {
-    if k == 0 { seed } else { crate::rng::mix64(seed ^ crate::rng::mix64(k as u64)) }
+    if k == 0 { seed } else { crate::core::rng::mix64(seed ^ crate::core::rng::mix64(k as u64)) }
 }
 
 /// Builds the scene, relaxes it and returns the equilibrium with its truth (module docs).

@@ -5,7 +5,7 @@
 //! `x_S`). Eq. 15 as printed multiplies the squared distance by the normal; we use the energy of
 //! eq. 16 and its exact gradient, so the descent minimises a consistent energy.
 
-use crate::geometry::vector::*;
+use crate::core::vector::*;
 
 /// An axis-aligned ellipsoid with centre `centre` and semi-axes `semi_axes` (all > 0).
 #[derive(Debug, Clone, Copy, PartialEq)]

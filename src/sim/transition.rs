@@ -38,8 +38,9 @@
 
 use super::SimError;
 use super::remesh::{line_length, smooth_laplacian_where, split_edges, triangle_quality};
-use crate::geometry::vector::*;
-use crate::mesh::{Label, MultiMaterialMesh};
+use crate::core::vector::*;
+use crate::core::Label;
+use crate::mesh::MultiMaterialMesh;
 use serde::Serialize;
 use std::collections::BTreeMap;
 

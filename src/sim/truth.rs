@@ -7,6 +7,7 @@ use super::remesh::min_quality;
 use super::shell::Shell;
 use super::transition::TransitionRecord;
 use super::{Tensions, Volumes};
+use crate::core::LabelPair;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -72,7 +73,6 @@ pub struct Truth {
 impl Truth {
     /// Builds the truth of a relaxation from its inputs and result.
     pub fn new(relaxed: &Relaxed, tensions: &Tensions, targets: &Volumes, options: &RelaxOptions) -> Self {
-        let key = |[a, b]: [u32; 2]| format!("{}-{}", a.min(b), a.max(b));
         let topo = relaxed.mesh.topology();
         let present: Vec<[u32; 2]> = topo.interfaces.iter().map(|i| i.labels).collect();
         let mut pressures: BTreeMap<String, f64> = relaxed.pressures.iter().map(|(k, p)| (k.to_string(), *p)).collect();
@@ -81,7 +81,7 @@ impl Truth {
             seed: None,
             attempt: None,
             transitions: Vec::new(),
-            tensions: tensions.iter().filter(|(k, _)| present.contains(k)).map(|(k, g)| (key(*k), *g)).collect(),
+            tensions: tensions.iter().filter(|(k, _)| present.contains(k)).map(|(&[a, b], g)| (LabelPair::key_unordered(a, b), *g)).collect(),
             pressures,
             target_volumes: targets.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
             volumes: relaxed.volumes.iter().map(|(k, v)| (k.to_string(), *v)).collect(),

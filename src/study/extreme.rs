@@ -58,9 +58,10 @@ use crate::inference::{
     TensionsReport, TripleJunction, adapter, infer, infer_tensions,
 };
 use crate::mesh::builders::Doublet;
-use crate::mesh::{Label, MultiMaterialMesh};
+use crate::core::Label;
+use crate::mesh::MultiMaterialMesh;
 use crate::mesher::{Mesher, dw::DwOptions, mesh_image};
-use crate::sim::rng::SplitMix64;
+use crate::core::rng::SplitMix64;
 
 /// Largest tension error (relative to the mean tension) still called accurate.
 pub const TENSION_TOLERANCE: f64 = 0.1;

@@ -3,10 +3,11 @@
 //! tensions imply, and mesh quality against the truth mesh (minimum triangle angle, junction-
 //! line position error, symmetric Hausdorff distance).
 
-use super::scene::{SceneTruth, equilibrium_angles, pair_key};
-use crate::geometry::vector::*;
+use super::scene::{SceneTruth, equilibrium_angles};
+use crate::core::vector::*;
 use crate::geometry::{AngleEstimator, MeshGeometry};
-use crate::mesh::{Label, MultiMaterialMesh};
+use crate::core::{Label, LabelPair};
+use crate::mesh::MultiMaterialMesh;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -46,7 +47,7 @@ pub fn tension_errors(inferred: &[([Label; 2], f64)], truth: &SceneTruth) -> Val
     let mut common = Vec::new();
     let mut spurious = Vec::new();
     for &([a, b], g) in inferred {
-        let key = pair_key(a, b);
+        let key = LabelPair::key_unordered(a, b);
         match truth.tensions.get(&key) {
             Some(&t) if g.is_finite() => common.push((key, g, t)),
             Some(_) => {}

@@ -3,7 +3,8 @@
 //! equilibrium contact angles that those tensions imply.
 
 use crate::mesh::builders::{Cap, Doublet};
-use crate::mesh::{Label, MultiMaterialMesh};
+use crate::core::{Label, LabelPair};
+use crate::mesh::MultiMaterialMesh;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -33,20 +34,8 @@ pub struct SceneTruth {
 impl SceneTruth {
     /// The tension of interface `[a, b]`, if the truth has it.
     pub fn tension(&self, a: Label, b: Label) -> Option<f64> {
-        self.tensions.get(&pair_key(a, b)).copied()
+        self.tensions.get(&LabelPair::key_unordered(a, b)).copied()
     }
-}
-
-/// `"a-b"` with a < b.
-pub fn pair_key(a: Label, b: Label) -> String {
-    format!("{}-{}", a.min(b), a.max(b))
-}
-
-/// Parses `"a-b"`.
-pub fn parse_pair(key: &str) -> Option<[Label; 2]> {
-    let (a, b) = key.split_once('-')?;
-    let (a, b): (Label, Label) = (a.trim().parse().ok()?, b.trim().parse().ok()?);
-    Some([a.min(b), a.max(b)])
 }
 
 /// Equilibrium interior angles of the three regions at a triple junction of materials

@@ -27,7 +27,8 @@ use super::StudyError;
 use super::scene::{SceneKind, SceneTruth, double_bubble, symmetric_doublet};
 use crate::image::LabelImage;
 use crate::io::{MeshData, read_mesh, write_mesh};
-use crate::mesh::{Label, MultiMaterialMesh};
+use crate::core::Label;
+use crate::mesh::MultiMaterialMesh;
 use crate::sim::{SceneSpec, simulate};
 use crate::synth::{
     Grid, GridSpec, MembraneSpec, OpticsSpec, SegmentSpec, apply_optics, membrane_image, rasterise_labels, segment,
@@ -530,7 +531,7 @@ mod tests {
         assert!(r.missing.is_empty());
         assert!((r.dice["1"] - 1.0).abs() < 1e-12);
         assert!((r.dice["2"] - 2.0 / 3.0).abs() < 1e-12);
-        assert_eq!(crate::study::scene::pair_key(2, 1), "1-2");
+        assert_eq!(crate::core::LabelPair::key_unordered(2, 1), "1-2");
     }
 
     #[test]

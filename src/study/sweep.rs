@@ -28,7 +28,8 @@ use crate::inference::{
 };
 use crate::inference::{PressureResult, infer_tensions};
 use crate::io::{MeshData, write_mesh};
-use crate::mesh::{Label, MultiMaterialMesh};
+use crate::core::{Label, LabelPair};
+use crate::mesh::MultiMaterialMesh;
 use crate::mesher::{Mesher, dw::DwOptions, mesh_image};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -649,7 +650,7 @@ fn peer_case(
         let outcome = match &m.values {
             Some(map) => {
                 let pairs: Vec<([Label; 2], f64)> =
-                    map.iter().filter_map(|(k, v)| Some((super::scene::parse_pair(k)?, (*v)?))).collect();
+                    map.iter().filter_map(|(k, v)| Some((k.parse::<LabelPair>().ok()?.labels(), (*v)?))).collect();
                 let errors = tension_errors(&pairs, truth);
                 if ours == "yd" {
                     yd_scale = Some(errors.scale);

@@ -33,7 +33,8 @@
 use super::{Grid, Image3, SynthError};
 use crate::image::LabelImage;
 use crate::mesh::validate::Violation;
-use crate::mesh::{Label, MultiMaterialMesh};
+use crate::core::Label;
+use crate::mesh::MultiMaterialMesh;
 use rayon::prelude::*;
 use robust::{Coord, orient2d};
 

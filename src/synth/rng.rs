@@ -2,7 +2,7 @@
 //! own stream, a pure function of `(seed, voxel index)`, so the noisy image is identical for a
 //! given seed whatever the thread count or the order voxels are visited in.
 //!
-//! Streams are the crate's SplitMix64 ([`crate::rng`]) started at state
+//! Streams are the crate's SplitMix64 ([`crate::core::rng`]) started at state
 //! `s₀ = mix(seed ⊕ mix(index + γ))`: then `sₙ₊₁ = sₙ + γ` (γ = 0x9E3779B97F4A7C15) and output
 //! `mix(sₙ₊₁)` with the MurmurHash3-style finaliser. Poisson variates use inversion (sequential
 //! search of the CDF) for means below 10 and Hörmann's PTRS transformed rejection (1993) above,
@@ -10,7 +10,7 @@
 //! ([`PoissonTable`]) for a mean used at every voxel; normal variates use the ziggurat method of
 //! Marsaglia & Tsang (2000) with 128 layers ([`Ziggurat`]).
 
-use crate::rng::{GOLDEN_GAMMA, SplitMix64, mix64};
+use crate::core::rng::{GOLDEN_GAMMA, SplitMix64, mix64};
 
 /// `1/k` for `k = 0..=100` (entry 0 unused): the inversion loop multiplies instead of dividing.
 const RECIPROCALS: [f64; 101] = {

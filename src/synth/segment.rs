@@ -35,7 +35,7 @@ use super::lines::map_lines;
 use super::optics::gaussian_kernel;
 use super::{Image3, SynthError, check_spacing};
 use crate::image::LabelImage;
-use crate::mesh::Label;
+use crate::core::{Label, UnionFind};
 use rayon::prelude::*;
 
 /// Histogram bins of Otsu's threshold.
@@ -718,36 +718,23 @@ fn distance_seeds(
 
     const NONE: u32 = u32::MAX;
     let mut basin = vec![NONE; grid.len];
-    let mut parent: Vec<u32> = Vec::new();
+    let mut basins = UnionFind::default();
     let mut peak: Vec<f32> = Vec::new();
-    fn find(parent: &mut [u32], mut b: u32) -> u32 {
-        let mut root = b;
-        while parent[root as usize] != root {
-            root = parent[root as usize];
-        }
-        while parent[b as usize] != root {
-            let next = parent[b as usize];
-            parent[b as usize] = root;
-            b = next;
-        }
-        root
-    }
     let mut roots: Vec<u32> = Vec::with_capacity(6);
     for &(v, level) in &order {
         let v = v as usize;
         roots.clear();
         for w in grid.neighbours(v) {
             if basin[w] != NONE {
-                let r = find(&mut parent, basin[w]);
+                let r = basins.find(basin[w]);
                 if !roots.contains(&r) {
                     roots.push(r);
                 }
             }
         }
         let Some(&first) = roots.first() else {
-            parent.push(parent.len() as u32);
+            basin[v] = basins.push();
             peak.push(level);
-            basin[v] = (parent.len() - 1) as u32;
             continue;
         };
         // The basin with the highest peak (lowest id on ties) absorbs the insignificant others.
@@ -759,7 +746,7 @@ fn distance_seeds(
         }
         for &r in &roots {
             if r != best && ((peak[r as usize] - level) as f64) < min_dynamic {
-                parent[r as usize] = best;
+                basins.attach(r, best);
             }
         }
         // Quantised order may visit a slightly higher voxel after its basin started.
@@ -768,13 +755,13 @@ fn distance_seeds(
     }
     lap("seed basins");
     // Number the surviving basins in raster order of their first voxel.
-    let mut number = vec![0 as Label; parent.len()];
+    let mut number = vec![0 as Label; basins.len()];
     let mut count: Label = 0;
     for v in 0..grid.len {
         if basin[v] == NONE {
             continue;
         }
-        let r = find(&mut parent, basin[v]) as usize;
+        let r = basins.find(basin[v]) as usize;
         if (peak[r] as f64) < min_radius {
             continue;
         }

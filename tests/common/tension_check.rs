@@ -1,6 +1,7 @@
 //! The tension check shared by the simulator cross-check tests: median, and relative errors of
 //! inferred tensions against the drawn ones rescaled to mean 1 (the gauge of SN eq. 18).
 
+use mechatlas::core::LabelPair;
 use mechatlas::sim::Tensions;
 
 pub fn median(mut v: Vec<f64>) -> f64 {
@@ -14,8 +15,8 @@ pub fn errors(values: &mechatlas::inference::report::LabelledValues, truth: &Ten
     let mean = truth.values().sum::<f64>() / truth.len() as f64;
     truth
         .iter()
-        .map(|([a, b], g)| {
-            let inferred = values.get(&format!("{a}-{b}")).expect("every interface inferred");
+        .map(|(&pair, g)| {
+            let inferred = values.get(&LabelPair::key_of(pair)).expect("every interface inferred");
             (inferred - g / mean).abs() / (g / mean)
         })
         .collect()

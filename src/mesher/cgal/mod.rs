@@ -18,7 +18,8 @@
 mod ffi;
 
 use crate::image::LabelImage;
-use crate::mesh::{Label, MeshError, MultiMaterialMesh};
+use crate::core::Label;
+use crate::mesh::{MeshError, MultiMaterialMesh};
 use std::time::Instant;
 
 /// Parameters of [`mesh_labels`]. Lengths are in physical units; `None` means "the default in

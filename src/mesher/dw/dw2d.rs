@@ -19,7 +19,7 @@ use super::{DwError, DwOptions, StageTimings};
 use crate::curves::MultiMaterialCurves;
 use crate::image::LabelImage;
 use crate::image::edt::FieldSampler;
-use crate::mesh::Label;
+use crate::core::Label;
 
 /// A control point in the triangulation, remembering its index in the control-point list.
 #[derive(Debug, Clone, Copy)]

@@ -48,7 +48,8 @@ use super::{DwError, DwOptions, StageTimings, SubvoxelReport};
 use crate::delaunay3::delaunay3;
 use crate::image::edt::FieldSampler;
 use crate::image::{ControlPointKind, LabelImage};
-use crate::mesh::{Label, MultiMaterialMesh};
+use crate::core::Label;
+use crate::mesh::MultiMaterialMesh;
 
 /// Result of [`mesh_3d`]: the mesh and what was built on the way.
 #[derive(Debug, Clone)]

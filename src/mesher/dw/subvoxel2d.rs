@@ -31,7 +31,7 @@ use std::collections::HashMap;
 
 use crate::curves::MultiMaterialCurves;
 use crate::image::LabelImage;
-use crate::mesh::Label;
+use crate::core::Label;
 
 /// Options of the sub-voxel pass.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -60,20 +60,13 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use rayon::prelude::*;
 
 use super::{SubvoxelOptions, SubvoxelReport};
+use crate::core::vector::{cross, dot, sub};
 use crate::image::{LabelImage, LabelRun};
-use crate::mesh::{Label, MultiMaterialMesh};
+use crate::core::Label;
+use crate::mesh::MultiMaterialMesh;
 
 type V3 = [f64; 3];
 
-fn sub(a: V3, b: V3) -> V3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn dot(a: V3, b: V3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn cross(a: V3, b: V3) -> V3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
 fn axpy(a: f64, x: V3, y: V3) -> V3 {
     [a * x[0] + y[0], a * x[1] + y[1], a * x[2] + y[2]]
 }

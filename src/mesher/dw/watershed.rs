@@ -4,7 +4,7 @@
 
 use rayon::prelude::*;
 
-use crate::mesh::Label;
+use crate::core::{Label, UnionFind};
 
 /// Chooses one seed node per target `(label, point)`: the node whose centroid is nearest to the
 /// label's EDT maximum (SN §A.3.5), with **no collision**: labels are served in the order given,
@@ -64,23 +64,6 @@ pub fn place_seeds(
     Some(seeds)
 }
 
-/// Union–find over nodes with the seed label of each root.
-struct Forest {
-    parent: Vec<u32>,
-    label: Vec<Option<Label>>,
-}
-
-impl Forest {
-    fn root(&mut self, mut a: u32) -> u32 {
-        while self.parent[a as usize] != a {
-            let grand = self.parent[self.parent[a as usize] as usize];
-            self.parent[a as usize] = grand;
-            a = grand;
-        }
-        a
-    }
-}
-
 /// Link indices by decreasing weight, ties by increasing index — the order of
 /// `weights[b].total_cmp(&weights[a]).then(a.cmp(&b))`. Sorting (key, index) pairs with the
 /// weight as an integer key is cache-friendly and needs no indirection in the comparisons; the
@@ -110,30 +93,32 @@ pub fn seeded_msf(
     unreached: Label,
 ) -> Vec<Label> {
     let order = decreasing_weight_order(weights);
-    let mut forest = Forest { parent: (0..num_nodes as u32).collect(), label: vec![None; num_nodes] };
+    // The trees of the forest, and the seed label each root carries.
+    let mut forest = UnionFind::new(num_nodes);
+    let mut root_label: Vec<Option<Label>> = vec![None; num_nodes];
     for &(node, label) in seeds {
-        forest.label[node as usize] = Some(label);
+        root_label[node as usize] = Some(label);
     }
     for e in order {
         let [a, b] = links[e as usize];
-        let (ra, rb) = (forest.root(a), forest.root(b));
+        let (ra, rb) = (forest.find(a), forest.find(b));
         if ra == rb {
             continue;
         }
-        let (la, lb) = (forest.label[ra as usize], forest.label[rb as usize]);
+        let (la, lb) = (root_label[ra as usize], root_label[rb as usize]);
         if la.is_some() && lb.is_some() {
             continue;
         }
         // Attach the unseeded tree under the other root (deterministic: no rank heuristic needed
         // for correctness; path halving keeps it fast).
         let (child, parent) = if la.is_some() { (rb, ra) } else { (ra, rb) };
-        forest.parent[child as usize] = parent;
-        forest.label[parent as usize] = la.or(lb);
+        forest.attach(child, parent);
+        root_label[parent as usize] = la.or(lb);
     }
     (0..num_nodes as u32)
         .map(|n| {
-            let r = forest.root(n);
-            forest.label[r as usize].unwrap_or(unreached)
+            let r = forest.find(n);
+            root_label[r as usize].unwrap_or(unreached)
         })
         .collect()
 }

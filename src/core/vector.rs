@@ -1,27 +1,33 @@
-//! Small fixed-size vector arithmetic on `[f64; 3]`, the coordinate type of the mesh.
-//! Plain functions (inlined) keep the hot loops free of conversions; nalgebra is used where
-//! matrices are needed (stress tensors, eigen-decompositions).
+//! Small fixed-size vector arithmetic on `[f64; 3]`, the coordinate type of meshes, meshers and
+//! the simulator. Plain functions (inlined) keep the hot loops free of conversions; nalgebra is
+//! used where matrices are needed (stress tensors, eigen-decompositions).
 
+/// `a + b`.
 #[inline]
 pub fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
+/// `a − b`.
 #[inline]
 pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
+/// `s·a`.
 #[inline]
 pub fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
     [a[0] * s, a[1] * s, a[2] * s]
 }
+/// `a · b = Σ aᵢbᵢ`.
 #[inline]
 pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
+/// `a × b` (right-handed).
 #[inline]
 pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
+/// `|a| = √(a · a)`.
 #[inline]
 pub fn norm(a: [f64; 3]) -> f64 {
     dot(a, a).sqrt()

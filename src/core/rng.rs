@@ -1,7 +1,7 @@
 //! The crate's one small deterministic random number generator, SplitMix64 (Steele, Lea &
-//! Flood 2014), shared by the foam simulator's scene generation ([`crate::sim`]) and the noise
-//! streams of synthetic microscopy ([`crate::synth::rng`]): the same seed gives the same numbers
-//! on every platform and thread count, with no dependency.
+//! Flood 2014): the foam simulator's scene generation, the noise streams of synthetic microscopy
+//! and the insertion order of the Delaunay triangulation all draw from it, so the same seed gives
+//! the same numbers on every platform and thread count, with no dependency.
 
 /// The Weyl increment of SplitMix64: ⌊2⁶⁴/φ⌋ (odd), φ the golden ratio.
 pub const GOLDEN_GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;

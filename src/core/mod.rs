@@ -1,0 +1,12 @@
+//! The ground floor: the vocabulary every other module shares — region labels and the label
+//! pairs naming interfaces, small `[f64; 3]` vector arithmetic, a union–find, and the crate's
+//! deterministic random numbers. It imports nothing else of the crate.
+
+pub mod label;
+pub mod rng;
+pub mod union_find;
+pub mod vector;
+
+pub use label::{EXTERIOR, Label, LabelPair, LabelPairError};
+pub use rng::SplitMix64;
+pub use union_find::UnionFind;
