@@ -97,6 +97,7 @@ fn bench_inference_on_a_100k_triangle_50_cell_mesh() {
     let request = InferenceRequest {
         tensions: TensionMethod::ALL.to_vec(),
         pressure: Some(PressureMethod::Laplace),
+        stress: true,
         ..Default::default()
     };
     let (dt, (_, timings)) = best_of(3, || {
@@ -255,6 +256,7 @@ fn bench_inference_on_a_cgal_meshed_50_cell_aggregate() {
     let request = InferenceRequest {
         tensions: TensionMethod::ALL.to_vec(),
         pressure: Some(PressureMethod::Laplace),
+        stress: true,
         length_unit: "voxel".into(),
         ..Default::default()
     };

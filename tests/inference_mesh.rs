@@ -122,7 +122,12 @@ fn pipeline_computes_only_what_is_requested() {
     };
     let (_, s) = stages(&with_var);
     assert_eq!(s, vec!["geometry_gram", "tension_variational", "tensions_wall", "pressure"]);
-    let full = InferenceRequest { tensions: TensionMethod::ALL.to_vec(), ..Default::default() };
+    let full = InferenceRequest {
+        tensions: TensionMethod::ALL.to_vec(),
+        pressure: Some(PressureMethod::Laplace),
+        stress: true,
+        ..Default::default()
+    };
     let (report, s) = stages(&full);
     assert!(s.contains(&"geometry_curvature".to_string()) && s.contains(&"geometry_stress".to_string()));
     let v = serde_json::to_value(&report).unwrap();
@@ -138,7 +143,12 @@ fn pipeline_computes_only_what_is_requested() {
 #[test]
 fn pipeline_output_independent_of_thread_count() {
     let mesh = Doublet::symmetric(R, D).mesh(64);
-    let request = InferenceRequest { tensions: TensionMethod::ALL.to_vec(), ..Default::default() };
+    let request = InferenceRequest {
+        tensions: TensionMethod::ALL.to_vec(),
+        pressure: Some(PressureMethod::Laplace),
+        stress: true,
+        ..Default::default()
+    };
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {

@@ -9,7 +9,7 @@ use std::f64::consts::PI;
 use std::sync::OnceLock;
 
 use mechatlas::geometry::{MeshGeometry, cell_volume};
-use mechatlas::inference::{InferenceRequest, TensionMethod, TensionsReport, infer};
+use mechatlas::inference::{InferenceRequest, PressureMethod, TensionMethod, TensionsReport, infer};
 use mechatlas::mesh::builders::Doublet;
 use mechatlas::study::extreme::*;
 
@@ -238,7 +238,12 @@ fn infer_with_every_method_survives_a_refusing_method() {
     // single (180°) junction of a sphere split by a plane; now the refusal is a warning.
     let mesh = Doublet::symmetric(1.0, 0.0).mesh(48);
     let geometry = MeshGeometry::new(&mesh);
-    let request = InferenceRequest { tensions: TensionMethod::ALL.to_vec(), ..InferenceRequest::default() };
+    let request = InferenceRequest {
+        tensions: TensionMethod::ALL.to_vec(),
+        pressure: Some(PressureMethod::Laplace),
+        stress: true,
+        ..InferenceRequest::default()
+    };
     let (report, _) = infer(&geometry, &request).expect("the other methods still run");
     let Some(TensionsReport::ByMethod(results)) = &report.tensions else { panic!("expected results by method") };
     let names: Vec<&str> = results.iter().map(|(n, _)| n.as_str()).collect();

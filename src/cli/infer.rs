@@ -40,7 +40,7 @@ pub struct InferArgs {
     #[arg(long)]
     pub no_weights: bool,
     /// Pressure method (exterior pressure 0).
-    #[arg(long, value_enum, default_value_t = PressureChoice::Variational)]
+    #[arg(long, value_enum, default_value_t = PressureChoice::of(InferenceRequest::default().pressure))]
     pub pressure: PressureChoice,
     /// Turn off the area weighting of Laplace's law (SN eq. 46).
     #[arg(long)]
@@ -50,10 +50,10 @@ pub struct InferArgs {
     pub stress: bool,
     /// How junction angles are measured: first-ring (SN eq. 10; best on meshes of label images)
     /// or extrapolated (second order; best on smooth meshes such as simulated foams).
-    #[arg(long, value_enum, default_value_t = AngleChoice::FirstRing)]
+    #[arg(long, value_enum, default_value_t = AngleChoice::of(InferenceRequest::default().angle_estimator))]
     pub angles: AngleChoice,
     /// Length unit of the mesh coordinates (the image spacing's unit), carried into pressures.
-    #[arg(long, default_value = "µm")]
+    #[arg(long, default_value_t = InferenceRequest::default().length_unit)]
     pub length_unit: String,
     /// Write the JSON result here.
     #[arg(long)]
@@ -64,6 +64,27 @@ pub struct InferArgs {
     /// Write the atlas mesh (.vtp, .vtk or .ply) with per-triangle tension and pressures.
     #[arg(short = 'o', long = "output")]
     pub atlas: Option<PathBuf>,
+}
+
+// The flags' defaults are the library's `InferenceRequest::default()`, so that the command line
+// and a library user get the same inference when neither chooses.
+impl PressureChoice {
+    fn of(method: Option<PressureMethod>) -> Self {
+        match method {
+            Some(PressureMethod::Laplace) => PressureChoice::Laplace,
+            Some(PressureMethod::Variational) => PressureChoice::Variational,
+            None => PressureChoice::None,
+        }
+    }
+}
+
+impl AngleChoice {
+    fn of(estimator: AngleEstimator) -> Self {
+        match estimator {
+            AngleEstimator::Extrapolated => AngleChoice::Extrapolated,
+            AngleEstimator::FirstRing => AngleChoice::FirstRing,
+        }
+    }
 }
 
 impl InferArgs {

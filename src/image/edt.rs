@@ -40,6 +40,8 @@ struct Envelope {
 impl Envelope {
     /// `out[q] = (min_p ((q − p)·h)² + f[p]) as f32` over the finite `f[p]` (+∞ when none), the
     /// intersections `s = ((f_q + x_q²) − (f_p + x_p²)) / (2(x_q − x_p))` and the values in f64.
+    // Unchecked stack indexing in the hot loop; each access carries its SAFETY bound.
+    #[allow(unsafe_code)]
     fn run(&mut self, f: &[f32], out: &mut [f32], h: f64) {
         let n = f.len();
         assert_eq!(out.len(), n, "one output per sample");
@@ -118,7 +120,9 @@ struct SharedField(*mut f32);
 // SAFETY: used only in `transform_blocks` callers, where the tasks read and write disjoint sets
 // of voxels (distinct y rows in the z pass, distinct column blocks in the 2D y pass), so no two
 // threads touch the same element.
+#[allow(unsafe_code)]
 unsafe impl Send for SharedField {}
+#[allow(unsafe_code)]
 unsafe impl Sync for SharedField {}
 
 /// Per-thread scratch of a column pass.
@@ -136,6 +140,7 @@ struct ColumnScratch {
 /// # Safety
 /// `field` must be valid for every index `base + c + t·stride` (c < width, t < len), and no other
 /// thread may access those elements during the call.
+#[allow(unsafe_code)]
 unsafe fn transform_block(
     field: SharedField,
     [base, stride, len, width]: [usize; 4],
@@ -250,6 +255,7 @@ fn zeroed_field(len: usize) -> Vec<f32> {
 }
 
 #[cfg(target_os = "linux")]
+#[allow(unsafe_code)]
 fn advise_huge_pages(field: &[f32]) {
     const HUGE_PAGE: usize = 2 << 20;
     let start = field.as_ptr() as usize;
@@ -269,6 +275,8 @@ fn advise_huge_pages(_field: &[f32]) {}
 
 /// As [`distance_transform`], with the sites given row by row: `row_sites(r, out)` fills
 /// `out[k]` (length nx) for the row `r = i·ny + j`, so no full-volume mask is needed.
+// Column passes write disjoint blocks of one field from rayon tasks through a raw pointer.
+#[allow(unsafe_code)]
 pub fn distance_transform_of_rows(
     shape: [usize; 3],
     spacing: [f64; 3],

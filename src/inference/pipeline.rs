@@ -17,7 +17,9 @@ use super::stress::cell_stresses;
 use super::tensions::{GramBlocks, TensionMethod, TensionOptions, TensionResult, infer_tensions, variational_tensions};
 use super::{InferenceError, JunctionData};
 
-/// What to infer.
+/// What to infer. [`Default`] is the `mechatlas infer` command's default: Young–Dupré tensions
+/// (SN eq. 10) with junction-length weighting, first-ring angles, variational pressures (SN
+/// §B.3), no stress, lengths in µm.
 #[derive(Debug, Clone, PartialEq)]
 pub struct InferenceRequest {
     /// Tension methods, in output order; pressures and stress use the first one that succeeds.
@@ -26,9 +28,12 @@ pub struct InferenceRequest {
     pub length_weighting: bool,
     /// How junction angles are measured (see [`AngleEstimator`]).
     pub angle_estimator: AngleEstimator,
+    /// Pressure method (exterior pressure 0), solved from the first successful tension method;
+    /// `None` skips pressures (and so stress).
     pub pressure: Option<PressureMethod>,
     /// Area weighting of Laplace's law (SN eq. 46).
     pub area_weighting: bool,
+    /// Per-cell stress tensors (SN eq. 53); needs pressures.
     pub stress: bool,
     /// Length unit of the mesh coordinates (e.g. "µm"), carried into pressure units.
     pub length_unit: String,
@@ -40,9 +45,9 @@ impl Default for InferenceRequest {
             tensions: vec![TensionMethod::YoungDupre],
             length_weighting: true,
             angle_estimator: AngleEstimator::default(),
-            pressure: Some(PressureMethod::Laplace),
+            pressure: Some(PressureMethod::Variational),
             area_weighting: true,
-            stress: true,
+            stress: false,
             length_unit: "µm".into(),
         }
     }

@@ -15,6 +15,9 @@
 //!
 //! Licence: CGAL's Mesh_3 is GPL-3.0-or-later, so a binary built with the `cgal` feature is too.
 
+// SAFETY: the `unsafe extern "C++"` block is cxx's declaration of the C++ functions; cxx checks
+// the signatures against `cpp/bridge.h` at build time and exposes them as safe Rust functions.
+#[allow(unsafe_code)]
 mod ffi;
 
 use crate::image::LabelImage;
