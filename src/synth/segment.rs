@@ -13,8 +13,8 @@
 //!    exterior medium, label 0. The rest of the non-membrane voxels is the *cell interior mask*.
 //! 4. **Seeds** ([`SeedRule`]). Default: from the exact anisotropic Euclidean distance transform
 //!    `D` of the interior mask (distance from each interior voxel centre to the nearest
-//!    non-interior voxel centre, physical units; Felzenszwalb–Huttenlocher lower envelopes per
-//!    axis). Interior voxels are flooded in decreasing `D` (ties by index); basins of `D` are
+//!    non-interior voxel centre, physical units: the mesher's own transform,
+//!    [`crate::image::edt`]). Interior voxels are flooded in decreasing `D` (ties by index); basins of `D` are
 //!    merged where they meet when the lower one's peak exceeds the meeting level by less than
 //!    `min_dynamic` (h-maxima / dynamics criterion), and a final basin whose peak is below
 //!    `min_radius` seeds nothing. Each surviving basin — all its interior voxels — is one seed,
@@ -31,10 +31,10 @@
 //! the border (keep a margin; a cell cut by the border would be taken for exterior where its
 //! interior reaches the border). A membrane with gaps lets the exterior leak into a cell.
 
-use super::lines::map_lines;
 use super::optics::gaussian_kernel;
 use super::{Image3, SynthError, check_spacing};
 use crate::image::LabelImage;
+use crate::image::edt::distance_transform_of_rows;
 use crate::core::{Label, UnionFind};
 use rayon::prelude::*;
 
@@ -543,115 +543,6 @@ fn flood_exterior(grid: &Padded, membrane: &[bool], labels: &mut [Label]) {
     }
 }
 
-/// Squared exact Euclidean distance transform, in place: `d[v]` = 0 at sites, otherwise any
-/// value ≥ `f32::INFINITY` marks a voxel to compute; on return `d[v] = min_s |x_v − x_s|²`
-/// (physical units) over sites `s`, or infinity when there is no site. Separable
-/// (Felzenszwalb & Huttenlocher 2012): a lower envelope of parabolas `w (q − p)² + f(p)` per
-/// line, `w` the squared spacing of the axis.
-pub fn squared_edt(d: &mut [f32], shape: [usize; 3], spacing: [f64; 3]) {
-    let mut first = true;
-    for axis in (0..3).rev() {
-        if shape[axis] == 1 {
-            continue;
-        }
-        let w = spacing[axis] * spacing[axis];
-        if first {
-            // The input is binary (site or not): along the first axis the distance is that to
-            // the nearest site of the line, found by two scans.
-            map_lines(d, shape, axis, || (), |(), line| nearest_site_along(line, w));
-            first = false;
-            continue;
-        }
-        map_lines(
-            d,
-            shape,
-            axis,
-            || (Vec::<usize>::new(), Vec::<f64>::new(), Vec::<f64>::new()),
-            |(v, z, out), line| lower_envelope(line, w, v, z, out),
-        );
-    }
-}
-
-/// First pass of [`squared_edt`]: `line[q] ← w (q − p)²` for the nearest `p` with `line[p] = 0`
-/// (sites stay 0; a line without sites keeps its infinities). Returns whether a value changed.
-fn nearest_site_along(line: &mut [f64], w: f64) -> bool {
-    let n = line.len();
-    // Forward: distance (in samples) to the previous site.
-    let mut previous: Option<usize> = None;
-    for q in 0..n {
-        if line[q] == 0.0 {
-            previous = Some(q);
-        } else if let Some(p) = previous {
-            line[q] = (q - p) as f64;
-        }
-    }
-    if previous.is_none() {
-        return false;
-    }
-    let mut changed = false;
-    // Backward: the next site, when nearer.
-    let mut next: Option<usize> = None;
-    for q in (0..n).rev() {
-        if line[q] == 0.0 {
-            next = Some(q);
-        } else {
-            if let Some(p) = next {
-                line[q] = line[q].min((p - q) as f64);
-            }
-            line[q] = w * line[q] * line[q];
-            changed = true;
-        }
-    }
-    changed
-}
-
-/// One line of [`squared_edt`]: `line[q] ← min_p w (q − p)² + line[p]` over finite `line[p]`.
-/// Returns false when the line is left as it was (all sites, or no finite value).
-fn lower_envelope(line: &mut [f64], w: f64, v: &mut Vec<usize>, z: &mut Vec<f64>, out: &mut Vec<f64>) -> bool {
-    // All sites (most lines outside the cells): nothing changes.
-    if line.iter().all(|&f| f == 0.0) {
-        return false;
-    }
-    let n = line.len();
-    v.clear();
-    z.clear();
-    let key = |q: usize, f: f64| f + w * (q as f64) * (q as f64);
-    for q in 0..n {
-        let fq = line[q];
-        if !fq.is_finite() {
-            continue;
-        }
-        let mut s = f64::NEG_INFINITY;
-        while let Some(&p) = v.last() {
-            s = (key(q, fq) - key(p, line[p])) / (2.0 * w * (q as f64 - p as f64));
-            if s <= *z.last().unwrap_or(&f64::NEG_INFINITY) {
-                v.pop();
-                z.pop();
-                s = f64::NEG_INFINITY;
-            } else {
-                break;
-            }
-        }
-        v.push(q);
-        z.push(s);
-    }
-    if v.is_empty() {
-        return false;
-    }
-    out.clear();
-    let mut idx = 0;
-    for q in 0..n {
-        while idx + 1 < v.len() && z[idx + 1] < q as f64 {
-            idx += 1;
-        }
-        let p = v[idx];
-        let d = q as f64 - p as f64;
-        out.push(w * d * d + line[p]);
-    }
-    line.copy_from_slice(out);
-    true
-}
-
 /// Seeds from the distance transform of the interior mask (non-membrane, not yet labelled):
 /// writes labels 1, 2, … into `labels` for the voxels of every surviving basin and returns how
 /// many there are. See the module documentation. The flooding order sorts voxels by their
@@ -667,10 +558,10 @@ fn distance_seeds(
     lap: &mut dyn FnMut(&'static str),
 ) -> usize {
     let interior = |v: usize| !membrane[v] && labels[v] == UNSET;
-    let mut dist: Vec<f32> =
-        (0..grid.len).into_par_iter().map(|v| if interior(v) { f32::INFINITY } else { 0.0 }).collect();
-    squared_edt(&mut dist, grid.shape(), spacing);
-    dist.par_iter_mut().for_each(|d| *d = d.sqrt());
+    let nx = grid.shape()[2];
+    let dist = distance_transform_of_rows(grid.shape(), spacing, 3, |row, sites| {
+        sites.iter_mut().enumerate().for_each(|(k, site)| *site = !interior(row * nx + k));
+    });
     lap("distance transform");
 
     let quantum = spacing.iter().cloned().fold(f64::INFINITY, f64::min) / 16.0;
@@ -839,38 +730,6 @@ fn watershed(grid: &Padded, value: &[f32], lo: f64, hi: f64, labels: &mut [Label
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The exact EDT against brute force over all sites, anisotropic spacing.
-    #[test]
-    fn edt_matches_brute_force() {
-        let shape = [5, 7, 9];
-        let spacing = [2.0, 0.7, 1.3];
-        let n = shape.iter().product::<usize>();
-        let mut state = 99u64;
-        let sites: Vec<bool> = (0..n)
-            .map(|_| {
-                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                (state >> 60) == 0
-            })
-            .collect();
-        let mut d: Vec<f32> = sites.iter().map(|&s| if s { 0.0 } else { f32::INFINITY }).collect();
-        squared_edt(&mut d, shape, spacing);
-        let pos = |v: usize| {
-            let (i, j, k) = (v / (shape[1] * shape[2]), (v / shape[2]) % shape[1], v % shape[2]);
-            [i as f64 * spacing[0], j as f64 * spacing[1], k as f64 * spacing[2]]
-        };
-        for v in 0..n {
-            let p = pos(v);
-            let best = (0..n)
-                .filter(|&s| sites[s])
-                .map(|s| {
-                    let q = pos(s);
-                    (0..3).map(|a| (p[a] - q[a]) * (p[a] - q[a])).sum::<f64>()
-                })
-                .fold(f64::INFINITY, f64::min);
-            assert!((d[v] as f64 - best).abs() <= 1e-5 * best.max(1.0), "voxel {v}: {} vs {best}", d[v]);
-        }
-    }
 
     /// Otsu on a two-level histogram puts the threshold between the levels.
     #[test]
