@@ -1,8 +1,9 @@
 //! The ground floor: the vocabulary every other module shares — region labels and the label
-//! pairs naming interfaces, small `[f64; 3]` vector arithmetic, a union–find, and the crate's
-//! deterministic random numbers. It imports nothing else of the crate.
+//! pairs naming interfaces, the grouping of elements by material pair, small `[f64; 3]` vector
+//! arithmetic, a union–find, and the crate's deterministic random numbers. It imports nothing else of the crate.
 
 pub mod label;
+pub mod material_groups;
 pub mod rng;
 pub mod union_find;
 pub mod vector;

@@ -13,7 +13,7 @@
 //!   neither junction points nor vertices where the interface branches or ends (interface degree
 //!   ≠ 2). A chain either runs between two such break vertices or is a closed loop.
 
-use crate::core::{EXTERIOR, Label};
+use crate::core::{Label, material_groups};
 
 /// One interface: the edges between two materials.
 #[derive(Debug, Clone, PartialEq)]
@@ -105,59 +105,17 @@ impl Topology {
     /// [`MultiMaterialCurves::new`](super::MultiMaterialCurves::new) guarantees, and every index
     /// must be below `num_vertices`.
     pub fn build(num_vertices: usize, edges: &[[u32; 2]], materials: &[[Label; 2]]) -> Self {
-        let ne = edges.len();
-
-        // Interfaces: edge indices grouped by their pair.
-        let mut order: Vec<u32> = (0..ne as u32).collect();
-        order.sort_unstable_by_key(|&e| (materials[e as usize], e));
-        let mut interfaces: Vec<Interface> = Vec::new();
-        let mut edge_interface = vec![0u32; ne];
-        for &e in &order {
-            let pair = materials[e as usize];
-            if interfaces.last().map(|i| i.labels) != Some(pair) {
-                interfaces.push(Interface { labels: pair, edges: Vec::new() });
-            }
-            let id = interfaces.len() - 1;
-            interfaces[id].edges.push(e);
-            edge_interface[e as usize] = id as u32;
-        }
-
-        // Labels and cells.
-        let mut labels: Vec<Label> = interfaces.iter().flat_map(|i| i.labels).collect();
-        labels.sort_unstable();
-        labels.dedup();
-        let mut cells: Vec<Cell> = labels
-            .iter()
-            .filter(|&&l| l != EXTERIOR)
-            .map(|&label| Cell { label, edges: Vec::new(), reversed: Vec::new() })
+        // Interfaces (edges grouped by their pair), labels, cells and the vertex → edge
+        // incidence, as for surface meshes.
+        let (groups, edge_interface) = material_groups::group_by_pair(materials);
+        let labels = material_groups::labels_of(&groups);
+        let interfaces: Vec<Interface> =
+            groups.into_iter().map(|g| Interface { labels: g.labels, edges: g.elements }).collect();
+        let cells: Vec<Cell> = material_groups::cell_groups(&labels, materials)
+            .into_iter()
+            .map(|c| Cell { label: c.label, edges: c.elements, reversed: c.reversed })
             .collect();
-        for (e, pair) in materials.iter().enumerate() {
-            for (side, &label) in pair.iter().enumerate() {
-                if let Ok(c) = cells.binary_search_by_key(&label, |c| c.label) {
-                    cells[c].edges.push(e as u32);
-                    cells[c].reversed.push(side == 1);
-                }
-            }
-        }
-
-        // Vertex → edge incidence (counting sort, ascending edge index per vertex).
-        let mut vertex_offsets = vec![0u32; num_vertices + 1];
-        for edge in edges {
-            for &v in edge {
-                vertex_offsets[v as usize + 1] += 1;
-            }
-        }
-        for i in 0..num_vertices {
-            vertex_offsets[i + 1] += vertex_offsets[i];
-        }
-        let mut fill = vertex_offsets.clone();
-        let mut vertex_incidence = vec![0u32; 2 * ne];
-        for (e, edge) in edges.iter().enumerate() {
-            for &v in edge {
-                vertex_incidence[fill[v as usize] as usize] = e as u32;
-                fill[v as usize] += 1;
-            }
-        }
+        let (vertex_offsets, vertex_incidence) = material_groups::vertex_incidence(num_vertices, edges);
 
         let mut topo = Topology {
             labels,

@@ -13,32 +13,23 @@
 //!   convention (a circular cell `c` in the medium has `κ = −1/R` on `[0, c]`). The interface
 //!   value is the plain mean over its interior vertices; junction vertices are left out.
 //!
+//! Edge and interface lengths come from [`crate::curves::geometry`], the vertex incidence and the
+//! interfaces from the curves' topology. The region angles and the vertex curvatures are this
+//! module's own: a junction here is every vertex of three or more edges (so that one whose
+//! regions are not distinct is reported, not skipped), its polar angles are taken in `[0, 2π)`,
+//! and a curvature vertex is any vertex of exactly two consistently oriented edges of one
+//! interface — conventions that [`geometry::junction_angles`](crate::curves::geometry::junction_angles)
+//! and [`geometry::vertex_curvatures`](crate::curves::geometry::vertex_curvatures) do not share.
+//!
 //! [`MultiMaterialCurves`]: crate::curves::MultiMaterialCurves
 
-use std::collections::BTreeMap;
 use std::f64::consts::TAU;
 
-use crate::curves::MultiMaterialCurves;
+use crate::curves::{MultiMaterialCurves, geometry};
 
 use super::pressures::{Dimension, InterfaceCurvature, LaplaceInput};
 use super::{HigherOrderJunction, JunctionData, TripleJunction};
 use crate::core::{Label, LabelPair};
-
-fn incident_edges(curves: &MultiMaterialCurves) -> Vec<Vec<u32>> {
-    let mut inc = vec![Vec::new(); curves.vertices().len()];
-    for (e, &[p, q]) in curves.edges().iter().enumerate() {
-        inc[p as usize].push(e as u32);
-        inc[q as usize].push(e as u32);
-    }
-    inc
-}
-
-fn interfaces_of(curves: &MultiMaterialCurves) -> Vec<[Label; 2]> {
-    let mut pairs: Vec<[Label; 2]> = curves.materials().to_vec();
-    pairs.sort_unstable();
-    pairs.dedup();
-    pairs
-}
 
 /// Junction points (vertices with three or more edges) as plain data: triple points with their
 /// region angles and weight 1 ([`TripleJunction::point`]); points of four or more materials as
@@ -47,9 +38,12 @@ pub fn junction_data_2d(curves: &MultiMaterialCurves) -> (JunctionData, Vec<Stri
     let x = curves.vertices();
     let edges = curves.edges();
     let mats = curves.materials();
-    let mut data = JunctionData { interfaces: interfaces_of(curves), ..Default::default() };
+    let topo = curves.topology();
+    let interfaces = topo.interfaces.iter().map(|i| i.labels).collect();
+    let mut data = JunctionData { interfaces, ..Default::default() };
     let mut warnings = Vec::new();
-    for (v, inc) in incident_edges(curves).iter().enumerate() {
+    for v in 0..x.len() {
+        let inc = topo.vertex_edges(v as u32);
         if inc.len() < 3 {
             continue;
         }
@@ -103,16 +97,14 @@ pub fn laplace_input_2d(curves: &MultiMaterialCurves, length_unit: &str, area_we
     let x = curves.vertices();
     let edges = curves.edges();
     let mats = curves.materials();
-    let length = |e: u32| {
-        let [p, q] = edges[e as usize];
-        (x[q as usize][0] - x[p as usize][0]).hypot(x[q as usize][1] - x[p as usize][1])
-    };
-    let mut per_interface: BTreeMap<[Label; 2], (f64, f64, usize)> = BTreeMap::new();
-    for (e, pair) in mats.iter().enumerate() {
-        per_interface.entry(*pair).or_insert((0.0, 0.0, 0)).0 += length(e as u32);
-    }
-    for (v, inc) in incident_edges(curves).iter().enumerate() {
-        let &[e0, e1] = inc.as_slice() else { continue };
+    let topo = curves.topology();
+    let length = |e: u32| geometry::edge_length(x, edges[e as usize]);
+    // Per interface (in topology order): length, curvature sum, interior vertices.
+    let mut per_interface: Vec<(f64, f64, usize)> =
+        geometry::interface_lengths(curves).into_iter().map(|len| (len, 0.0, 0)).collect();
+    for v in 0..x.len() {
+        let inc = topo.vertex_edges(v as u32);
+        let &[e0, e1] = inc else { continue };
         if mats[e0 as usize] != mats[e1 as usize] {
             continue;
         }
@@ -130,14 +122,15 @@ pub fn laplace_input_2d(curves: &MultiMaterialCurves, length_unit: &str, area_we
         let turn = (a[0] * b[1] - a[1] * b[0]).atan2(a[0] * b[0] + a[1] * b[1]);
         let half = 0.5 * (length(e_in) + length(e_out));
         if half > 0.0 {
-            let entry = per_interface.get_mut(&mats[e0 as usize]).expect("every pair is listed");
+            let entry = &mut per_interface[topo.edge_interface[e0 as usize] as usize];
             entry.1 += turn / half;
             entry.2 += 1;
         }
     }
     let mut warnings = Vec::new();
     let mut interfaces = Vec::new();
-    for (pair, (len, ksum, count)) in per_interface {
+    for (interface, (len, ksum, count)) in topo.interfaces.iter().zip(per_interface) {
+        let pair = interface.labels;
         if count == 0 {
             warnings.push(format!(
                 "interface {} has no interior vertex: no curvature, left out of Laplace's law",

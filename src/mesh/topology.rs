@@ -15,7 +15,7 @@
 //! - a **junction point** is a vertex where junction edges of more than one line meet, or an end
 //!   of an open line.
 
-use crate::core::{EXTERIOR, Label, UnionFind};
+use crate::core::{Label, UnionFind, material_groups};
 use rayon::prelude::*;
 
 /// One interface: the triangles between two materials.
@@ -112,58 +112,17 @@ impl Topology {
     pub fn build(num_vertices: usize, triangles: &[[u32; 3]], materials: &[[Label; 2]]) -> Self {
         let nt = triangles.len();
 
-        // Interfaces: sort triangle indices by their pair.
-        let mut order: Vec<u32> = (0..nt as u32).collect();
-        order.par_sort_unstable_by_key(|&t| (materials[t as usize], t));
-        let mut interfaces: Vec<Interface> = Vec::new();
-        let mut triangle_interface = vec![0u32; nt];
-        for &t in &order {
-            let pair = materials[t as usize];
-            if interfaces.last().map(|i| i.labels) != Some(pair) {
-                interfaces.push(Interface { labels: pair, triangles: Vec::new() });
-            }
-            let id = interfaces.len() - 1;
-            interfaces[id].triangles.push(t);
-            triangle_interface[t as usize] = id as u32;
-        }
-
-        // Labels and cells.
-        let mut labels: Vec<Label> = interfaces.iter().flat_map(|i| i.labels).collect();
-        labels.sort_unstable();
-        labels.dedup();
-        let mut cells: Vec<Cell> = labels
-            .iter()
-            .filter(|&&l| l != EXTERIOR)
-            .map(|&label| Cell { label, triangles: Vec::new(), reversed: Vec::new() })
+        // Interfaces (triangles grouped by their pair), labels, cells and the vertex → triangle
+        // incidence, as for curves.
+        let (groups, triangle_interface) = material_groups::group_by_pair(materials);
+        let labels = material_groups::labels_of(&groups);
+        let interfaces: Vec<Interface> =
+            groups.into_iter().map(|g| Interface { labels: g.labels, triangles: g.elements }).collect();
+        let cells: Vec<Cell> = material_groups::cell_groups(&labels, materials)
+            .into_iter()
+            .map(|c| Cell { label: c.label, triangles: c.elements, reversed: c.reversed })
             .collect();
-        let cell_index = |label: Label, cells: &[Cell]| cells.binary_search_by_key(&label, |c| c.label).ok();
-        for (t, pair) in materials.iter().enumerate() {
-            for (side, &label) in pair.iter().enumerate() {
-                if let Some(c) = cell_index(label, &cells) {
-                    cells[c].triangles.push(t as u32);
-                    cells[c].reversed.push(side == 1);
-                }
-            }
-        }
-
-        // Vertex → triangle incidence (counting sort, ascending triangle index per vertex).
-        let mut vertex_offsets = vec![0u32; num_vertices + 1];
-        for tri in triangles {
-            for &v in tri {
-                vertex_offsets[v as usize + 1] += 1;
-            }
-        }
-        for i in 0..num_vertices {
-            vertex_offsets[i + 1] += vertex_offsets[i];
-        }
-        let mut fill = vertex_offsets.clone();
-        let mut vertex_incidence = vec![0u32; 3 * nt];
-        for (t, tri) in triangles.iter().enumerate() {
-            for &v in tri {
-                vertex_incidence[fill[v as usize] as usize] = t as u32;
-                fill[v as usize] += 1;
-            }
-        }
+        let (vertex_offsets, vertex_incidence) = material_groups::vertex_incidence(num_vertices, triangles);
 
         // Edges, from each vertex to its larger neighbours: sorting a vertex's few sides replaces
         // a global sort of all 3·n_t sides. Fixed blocks keep the numbering thread-independent;
