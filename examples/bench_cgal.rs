@@ -171,7 +171,7 @@ mod bench {
             fs,
             features: out.features_used,
             cpu_seconds,
-            seconds: out.timings.total,
+            seconds: out.timings.total(),
             triangles: mesh.num_triangles(),
             volume_error,
             length_ratio: length / shape.length,

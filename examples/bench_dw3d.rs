@@ -73,7 +73,7 @@ pub fn angle_errors(
 
 fn run(label: &str, image: &LabelImage, truth: Option<&phantoms::PhantomTruth>, options: &DwOptions) -> String {
     let out = mesh_3d(image, options).expect("mesh_3d");
-    let stages: Vec<String> = out.timings.0.iter().map(|(s, t)| format!("\"{s}\": {t:.4}")).collect();
+    let stages: Vec<String> = out.timings.iter().map(|(s, t)| format!("\"{s}\": {t:.4}")).collect();
     let (mean_err, max_err, n) =
         truth.map_or((f64::NAN, f64::NAN, 0), |t| angle_errors(&out.mesh, t, AngleEstimator::FirstRing));
     let (ext_mean, ext_max, _) =

@@ -4,20 +4,9 @@
 
 use crate::geometry::MeshGeometry;
 use crate::core::Label;
-use crate::mesh::{MultiMaterialMesh, ValidationReport};
+use crate::mesh::{MeshCounts, MultiMaterialMesh, ValidationReport};
 use serde::Serialize;
 use std::fmt::Write;
-
-#[derive(Debug, Clone, Serialize)]
-pub struct Counts {
-    pub vertices: usize,
-    pub triangles: usize,
-    pub cells: usize,
-    pub interfaces: usize,
-    pub triple_lines: usize,
-    pub higher_order_lines: usize,
-    pub junction_points: usize,
-}
 
 #[derive(Debug, Clone, Serialize)]
 pub struct CellSummary {
@@ -53,7 +42,7 @@ pub struct LineSummary {
 
 #[derive(Debug, Clone, Serialize)]
 pub struct MeshSummary {
-    pub mesh: Counts,
+    pub mesh: MeshCounts,
     pub cells: Vec<CellSummary>,
     pub interfaces: Vec<InterfaceSummary>,
     pub lines: Vec<LineSummary>,
@@ -68,15 +57,7 @@ pub fn summarise(mesh: &MultiMaterialMesh) -> MeshSummary {
     let validation = mesh.validate();
     let curv = g.interface_curvatures();
     MeshSummary {
-        mesh: Counts {
-            vertices: mesh.num_vertices(),
-            triangles: mesh.num_triangles(),
-            cells: topo.cells.len(),
-            interfaces: topo.interfaces.len(),
-            triple_lines: topo.lines.iter().filter(|l| l.is_triple()).count(),
-            higher_order_lines: topo.lines.iter().filter(|l| !l.is_triple()).count(),
-            junction_points: topo.points.len(),
-        },
+        mesh: MeshCounts::of(mesh),
         cells: topo
             .cells
             .iter()

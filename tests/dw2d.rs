@@ -299,7 +299,7 @@ fn timing_2d() {
             mesh.control_points,
             mesh.triangles,
             mesh.curves.vertices().len(),
-            mesh.timings.0.iter().map(|(k, v)| format!("{k} {v:.3}")).collect::<Vec<_>>()
+            mesh.timings.iter().map(|(k, v)| format!("{k} {v:.3}")).collect::<Vec<_>>()
         );
     }
 }

@@ -1,22 +1,29 @@
 //! Options shared by the subcommands that mesh a label image (`mesh`, `infer`).
 
 use anyhow::{Result, bail};
+use clap::builder::PossibleValue;
 use clap::{Args, ValueEnum};
-use mechatlas::mesher::{Mesher, dw::DwOptions};
+use mechatlas::mesher::{Mesher, MesherKind, dw::DwOptions};
 
-#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
-pub enum MesherName {
-    /// Native Delaunay-watershed (SN §A.3).
-    Dw,
-    /// CGAL Mesh_3 baseline (SN §A.2; feature `cgal`).
-    Cgal,
+/// The command line's view of [`MesherKind`]: its names and help as clap's possible values.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct MesherArg(pub MesherKind);
+
+impl ValueEnum for MesherArg {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[MesherArg(MesherKind::Dw), MesherArg(MesherKind::Cgal)]
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(self.0.as_str()).help(self.0.description()))
+    }
 }
 
 #[derive(Args, Debug, Clone)]
 pub struct MeshArgs {
     /// Mesher for label images.
-    #[arg(long, value_enum, default_value_t = MesherName::Dw)]
-    pub mesher: MesherName,
+    #[arg(long, value_enum, default_value_t = MesherArg(MesherKind::Dw))]
+    pub mesher: MesherArg,
     /// Voxel spacing Z,Y,X in physical units (overrides the file's metadata).
     #[arg(long, value_parser = parse_triple)]
     pub spacing: Option<[f64; 3]>,
@@ -62,17 +69,15 @@ pub fn parse_triple(s: &str) -> Result<[f64; 3], String> {
 impl MeshArgs {
     /// The mesher with its options, lengths in voxel units scaled by `spacing`.
     pub fn mesher(&self, spacing: [f64; 3]) -> Result<Mesher> {
-        Ok(match self.mesher {
-            MesherName::Dw => {
+        Ok(match self.mesher.0 {
+            MesherKind::Dw => {
                 if self.min_distance == 0 {
                     bail!("--min-distance must be at least 1 voxel");
                 }
-                let mut o = if self.no_subvoxel { DwOptions::lattice() } else { DwOptions::default() };
-                o.min_distance = self.min_distance;
-                Mesher::Dw(o)
+                Mesher::Dw(DwOptions::with_min_distance(self.min_distance, !self.no_subvoxel))
             }
             #[cfg(feature = "cgal")]
-            MesherName::Cgal => {
+            MesherKind::Cgal => {
                 use mechatlas::mesher::cgal::CgalParams;
                 let p = CgalParams {
                     facet_angle: self.facet_angle,
@@ -83,7 +88,7 @@ impl MeshArgs {
                 Mesher::Cgal(p.with_voxel_lengths(spacing, self.facet_size, self.facet_distance, None))
             }
             #[cfg(not(feature = "cgal"))]
-            MesherName::Cgal => bail!("this binary was built without the `cgal` feature; use --mesher dw"),
+            MesherKind::Cgal => bail!("this binary was built without the `cgal` feature; use --mesher dw"),
         })
     }
 }

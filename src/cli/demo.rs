@@ -7,10 +7,11 @@
 //! tensors, writes the atlas, the JSON, one CSV per quantity, and prints the inferred tensions
 //! next to the truth.
 
-use super::args::{MeshArgs, MesherName};
+use super::args::{MeshArgs, MesherArg};
 use super::infer::{AngleChoice, InferArgs, PressureChoice, infer_input, write_outputs};
 use anyhow::{Context, Result};
 use mechatlas::core::LabelPair;
+use mechatlas::mesher::MesherKind;
 use mechatlas::image::phantoms::asymmetric_doublet_general;
 use mechatlas::inference::report::TensionsReport;
 use std::path::Path;
@@ -24,7 +25,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
     let labels = out.join("labels.tif");
     mechatlas::image::write_labels(&labels, &phantom.image, true).with_context(|| format!("cannot write {}", labels.display()))?;
     let mesh_args = MeshArgs {
-        mesher: MesherName::Dw,
+        mesher: MesherArg(MesherKind::Dw),
         spacing: None,
         min_distance: 3,
         no_subvoxel: false,

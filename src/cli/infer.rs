@@ -6,11 +6,12 @@ use super::args::{MeshArgs, is_mesh_path};
 use super::progress::Stage;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
+use mechatlas::core::StageTimings;
 use mechatlas::geometry::{AngleEstimator, MeshGeometry, cell_centroid};
 use mechatlas::inference::report::TensionsReport;
 use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, TensionMethod, infer};
 use mechatlas::io::{Field, MeshData, read_mesh, write_mesh, write_points_vtp};
-use mechatlas::mesh::MultiMaterialMesh;
+use mechatlas::mesh::{MeshCounts, MultiMaterialMesh};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -133,22 +134,20 @@ pub struct InferOutcome {
 
 pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) -> Result<InferOutcome> {
     let request = args.request()?;
-    let mut timings = serde_json::Map::new();
+    let mut timings = StageTimings::default();
     let mut warnings: Vec<String> = Vec::new();
     let (mesh, mesher, spacing) = if is_mesh_path(input) {
         let t = Instant::now();
         let data = read_mesh(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
-        timings.insert("read".into(), t.elapsed().as_secs_f64().into());
+        timings.push("read", t.elapsed().as_secs_f64());
         (data.mesh, serde_json::Value::Null, serde_json::Value::Null)
     } else {
         let (spacing, meshed, t_read) = super::mesh::mesh_labels(input, mesh_args, quiet)?;
-        timings.insert("read".into(), t_read.into());
-        timings.insert("mesh".into(), meshed.timings.iter().map(|x| x.1).sum::<f64>().into());
-        for (k, v) in &meshed.timings {
-            timings.insert(format!("mesh_{k}"), (*v).into());
-        }
+        timings.push("read", t_read);
+        timings.push("mesh", meshed.timings.total());
+        timings.extend_prefixed("mesh_", &meshed.timings);
         warnings.extend(meshed.warnings.iter().map(|w| format!("mesh: {w}")));
-        (meshed.mesh, mesh_args.mesher.name().into(), serde_json::json!(spacing))
+        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing))
     };
     let report = mesh.validate();
     if !report.is_valid() {
@@ -161,27 +160,16 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     let (inference, stages) = infer(&geometry, &request).with_context(|| format!("cannot infer forces on {}", input.display()))?;
     let t_infer = t.elapsed().as_secs_f64();
     stage.finish();
-    let mut geometry_time = 0.0;
-    for (k, v) in stages.iter() {
-        if k.starts_with("geometry") {
-            geometry_time += v;
-        }
-        timings.insert(k.to_string(), v.into());
-    }
-    timings.insert("geometry".into(), geometry_time.into());
-    let tension_time: f64 = stages.iter().filter(|(k, _)| *k == "tensions_wall").map(|x| x.1).sum();
-    timings.insert("tension".into(), tension_time.into());
-    timings.insert("pressure".into(), stages.get("pressure").unwrap_or(0.0).into());
-    timings.insert("inference_total".into(), t_infer.into());
-    let topo = mesh.topology();
+    // The inference's stages under their own names, then two totals: all geometry stages, and
+    // the whole inference.
+    timings.extend_prefixed("", &stages);
+    timings.push("geometry", stages.total_of("geometry"));
+    timings.push("inference_total", t_infer);
     let mut value = serde_json::json!({
         "input": input.display().to_string(),
         "mesher": mesher,
         "spacing": spacing,
-        "mesh": {
-            "vertices": mesh.num_vertices(), "triangles": mesh.num_triangles(), "cells": topo.cells.len(),
-            "interfaces": topo.interfaces.len(), "triple_lines": topo.lines.iter().filter(|l| l.is_triple()).count(),
-        },
+        "mesh": super::mesh::counts_json(&MeshCounts::of(&mesh)),
         "timings_s": timings,
         "angles": match args.angles { AngleChoice::Extrapolated => "extrapolated", AngleChoice::FirstRing => "first-ring" },
     });

@@ -3,8 +3,10 @@
 use super::args::MeshArgs;
 use super::progress::Stage;
 use anyhow::{Context, Result};
+use mechatlas::core::StageTimings;
 use mechatlas::image::read_labels;
 use mechatlas::io::{MeshData, write_mesh};
+use mechatlas::mesh::MeshCounts;
 use mechatlas::mesher::{MeshedImage, mesh_image};
 use std::path::Path;
 use std::time::Instant;
@@ -34,24 +36,17 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
     write_mesh(output, &data).with_context(|| format!("cannot write mesh {}", output.display()))?;
     let t_write = t.elapsed().as_secs_f64();
     if let Some(json) = json {
-        let topo = data.mesh.topology();
-        let mut timings = serde_json::Map::new();
-        timings.insert("read".into(), t_read.into());
-        for (k, v) in &meshed.timings {
-            timings.insert(format!("mesh_{k}"), (*v).into());
-        }
-        timings.insert("mesh".into(), meshed.timings.iter().map(|x| x.1).sum::<f64>().into());
-        timings.insert("write".into(), t_write.into());
+        let mut timings = StageTimings::default();
+        timings.push("read", t_read);
+        timings.extend_prefixed("mesh_", &meshed.timings);
+        timings.push("mesh", meshed.timings.total());
+        timings.push("write", t_write);
         let value = serde_json::json!({
             "input": labels.display().to_string(),
             "output": output.display().to_string(),
-            "mesher": args.mesher.name(),
+            "mesher": args.mesher.0.as_str(),
             "spacing": spacing,
-            "mesh": {
-                "vertices": data.mesh.num_vertices(), "triangles": data.mesh.num_triangles(),
-                "cells": topo.cells.len(), "interfaces": topo.interfaces.len(),
-                "triple_lines": topo.lines.iter().filter(|l| l.is_triple()).count(),
-            },
+            "mesh": counts_json(&MeshCounts::of(&data.mesh)),
             "timings_s": timings,
             "warnings": meshed.warnings,
         });
@@ -60,11 +55,11 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
     Ok(())
 }
 
-impl super::args::MesherName {
-    pub fn name(self) -> &'static str {
-        match self {
-            super::args::MesherName::Dw => "dw",
-            super::args::MesherName::Cgal => "cgal",
-        }
-    }
+/// The `mesh` object of the `mesh` and `infer` JSON: the counts of the command-line contract
+/// (vertices, triangles, cells, interfaces, triple lines).
+pub fn counts_json(counts: &MeshCounts) -> serde_json::Value {
+    serde_json::json!({
+        "vertices": counts.vertices, "triangles": counts.triangles, "cells": counts.cells,
+        "interfaces": counts.interfaces, "triple_lines": counts.triple_lines,
+    })
 }

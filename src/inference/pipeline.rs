@@ -12,7 +12,8 @@ use crate::geometry::{AngleEstimator, MeshGeometry};
 
 use super::adapter;
 use super::pressures::{PressureMethod, laplace_pressures, variational_pressures};
-use super::report::{InferenceReport, LabelledValues};
+use super::report::InferenceReport;
+use crate::core::StageTimings;
 use super::stress::cell_stresses;
 use super::tensions::{GramBlocks, TensionMethod, TensionOptions, TensionResult, infer_tensions, variational_tensions};
 use super::{InferenceError, JunctionData};
@@ -59,11 +60,11 @@ impl Default for InferenceRequest {
 /// keyed `geometry_junctions`, `geometry_gram`, `geometry_curvature`, `geometry_stress`,
 /// `tension_<method>` (each method's own time; they run in parallel), `tensions_wall`,
 /// `pressure`, `stress` (only the stages that ran).
-pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<(InferenceReport, LabelledValues), InferenceError> {
-    let mut timings = LabelledValues::default();
+pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<(InferenceReport, StageTimings), InferenceError> {
+    let mut timings = StageTimings::default();
     let mut lap = Instant::now();
-    let mut mark = |name: &str, timings: &mut LabelledValues| {
-        timings.0.push((name.to_string(), lap.elapsed().as_secs_f64()));
+    let mut mark = |name: &'static str, timings: &mut StageTimings| {
+        timings.push(name, lap.elapsed().as_secs_f64());
         lap = Instant::now();
     };
     let mut extra_warnings = Vec::new();
@@ -108,7 +109,7 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
     let mut first_error = None;
     let several = request.tensions.len() > 1;
     for (&method, (dt, result)) in request.tensions.iter().zip(solved) {
-        timings.0.push((format!("tension_{}", method.name()), dt));
+        timings.push(format!("tension_{}", method.name()), dt);
         match result {
             Ok(t) => tensions.push(t),
             Err(e) if several => {

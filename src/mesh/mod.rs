@@ -11,6 +11,7 @@
 //! coordinates; it is computed once on first request and cached inside the mesh.
 
 pub mod builders;
+pub mod counts;
 pub mod topology;
 pub mod validate;
 
@@ -18,6 +19,7 @@ use std::sync::OnceLock;
 
 use crate::core::Label;
 
+pub use counts::MeshCounts;
 pub use topology::{Cell, Interface, JunctionLine, JunctionPoint, Topology};
 pub use validate::{ValidationReport, Violation};
 

@@ -6,6 +6,7 @@
 pub mod cgal;
 pub mod dw;
 
+use crate::core::StageTimings;
 use crate::image::LabelImage;
 use crate::mesh::MultiMaterialMesh;
 
@@ -20,21 +21,77 @@ pub enum Mesher {
 }
 
 impl Mesher {
-    /// `"dw"` or `"cgal"`.
-    pub fn name(&self) -> &'static str {
+    /// Which mesher this is.
+    pub fn kind(&self) -> MesherKind {
         match self {
-            Mesher::Dw(_) => "dw",
+            Mesher::Dw(_) => MesherKind::Dw,
             #[cfg(feature = "cgal")]
-            Mesher::Cgal(_) => "cgal",
+            Mesher::Cgal(_) => MesherKind::Cgal,
+        }
+    }
+
+    /// `"dw"` or `"cgal"` ([`MesherKind::as_str`]).
+    pub fn name(&self) -> &'static str {
+        self.kind().as_str()
+    }
+}
+
+/// The name of a mesher, as the command line, reports and study files spell it: `dw` or `cgal`.
+/// Both names exist in every build; whether CGAL can run depends on the `cgal` feature.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum MesherKind {
+    /// The native Delaunay-watershed mesher (SN §A.3).
+    Dw,
+    /// The CGAL Mesh_3 baseline (SN §A.2; feature `cgal`).
+    Cgal,
+}
+
+impl MesherKind {
+    /// Every mesher, in the order the command line lists them.
+    pub const ALL: [MesherKind; 2] = [MesherKind::Dw, MesherKind::Cgal];
+
+    /// `"dw"` or `"cgal"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            MesherKind::Dw => "dw",
+            MesherKind::Cgal => "cgal",
+        }
+    }
+
+    /// One line on what the mesher is (the command line's help for the name).
+    pub fn description(self) -> &'static str {
+        match self {
+            MesherKind::Dw => "Native Delaunay-watershed (SN §A.3)",
+            MesherKind::Cgal => "CGAL Mesh_3 baseline (SN §A.2; feature `cgal`)",
         }
     }
 }
 
-/// A meshed 3D image: the mesh, wall seconds per stage (in order), non-fatal findings.
+impl std::fmt::Display for MesherKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// A mesher name other than `dw` and `cgal`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown mesher `{0}` (expected dw or cgal)")]
+pub struct UnknownMesher(pub String);
+
+impl std::str::FromStr for MesherKind {
+    type Err = UnknownMesher;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        MesherKind::ALL.into_iter().find(|k| k.as_str() == s).ok_or_else(|| UnknownMesher(s.to_string()))
+    }
+}
+
+/// A meshed 3D image: the mesh, wall seconds per stage (in order, named by the mesher), non-fatal
+/// findings.
 #[derive(Debug, Clone)]
 pub struct MeshedImage {
     pub mesh: MultiMaterialMesh,
-    pub timings: Vec<(String, f64)>,
+    pub timings: StageTimings,
     pub warnings: Vec<String>,
 }
 
@@ -58,26 +115,12 @@ pub fn mesh_image(image: &LabelImage, mesher: &Mesher) -> Result<MeshedImage, Me
     match mesher {
         Mesher::Dw(options) => {
             let out = dw::mesh_3d(image, options)?;
-            let timings = out.timings.0.iter().map(|(k, v)| (k.to_string(), *v)).collect();
-            Ok(MeshedImage { mesh: out.mesh, timings, warnings: out.warnings })
+            Ok(MeshedImage { mesh: out.mesh, timings: out.timings, warnings: out.warnings })
         }
         #[cfg(feature = "cgal")]
         Mesher::Cgal(params) => {
             let out = cgal::mesh_labels(image, params)?;
-            let t = &out.timings;
-            let timings = [
-                ("image", t.image),
-                ("features", t.features),
-                ("domain", t.domain),
-                ("init", t.init),
-                ("refine", t.refine),
-                ("extract", t.extract),
-                ("convert", t.convert),
-            ]
-            .into_iter()
-            .map(|(k, v)| (k.to_string(), v))
-            .collect();
-            Ok(MeshedImage { mesh: out.mesh, timings, warnings: out.warnings })
+            Ok(MeshedImage { mesh: out.mesh, timings: out.timings, warnings: out.warnings })
         }
     }
 }

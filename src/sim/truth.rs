@@ -8,6 +8,7 @@ use super::shell::Shell;
 use super::transition::TransitionRecord;
 use super::{Tensions, Volumes};
 use crate::core::LabelPair;
+use crate::mesh::MeshCounts;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -25,7 +26,8 @@ pub struct Residuals {
     pub converged: bool,
 }
 
-/// Mesh size summary.
+/// Mesh size summary: counts of [`MeshCounts`] and the relaxed mesh's edge length and quality,
+/// the fields of the truth file.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct MeshSummary {
     pub vertices: usize,
@@ -74,6 +76,7 @@ impl Truth {
     /// Builds the truth of a relaxation from its inputs and result.
     pub fn new(relaxed: &Relaxed, tensions: &Tensions, targets: &Volumes, options: &RelaxOptions) -> Self {
         let topo = relaxed.mesh.topology();
+        let counts = MeshCounts::of(&relaxed.mesh);
         let present: Vec<[u32; 2]> = topo.interfaces.iter().map(|i| i.labels).collect();
         let mut pressures: BTreeMap<String, f64> = relaxed.pressures.iter().map(|(k, p)| (k.to_string(), *p)).collect();
         pressures.insert("0".to_string(), 0.0);
@@ -98,11 +101,11 @@ impl Truth {
             remesh_passes: relaxed.remesh_passes,
             seconds: relaxed.seconds,
             mesh: MeshSummary {
-                vertices: relaxed.mesh.num_vertices(),
-                triangles: relaxed.mesh.num_triangles(),
-                cells: topo.cells.len(),
-                interfaces: topo.interfaces.len(),
-                junction_lines: topo.lines.len(),
+                vertices: counts.vertices,
+                triangles: counts.triangles,
+                cells: counts.cells,
+                interfaces: counts.interfaces,
+                junction_lines: counts.junction_lines(),
                 mean_edge_length: relaxed.mean_edge_length,
                 min_triangle_quality: min_quality(&relaxed.mesh),
             },

@@ -59,8 +59,8 @@ use crate::inference::{
 };
 use crate::mesh::builders::Doublet;
 use crate::core::Label;
-use crate::mesh::MultiMaterialMesh;
-use crate::mesher::{Mesher, dw::DwOptions, mesh_image};
+use crate::mesh::{MeshCounts, MultiMaterialMesh};
+use crate::mesher::{Mesher, MesherKind, dw::DwOptions, mesh_image};
 use crate::core::rng::SplitMix64;
 
 mod cases;
@@ -144,7 +144,8 @@ pub struct CaseTruth {
     pub relation: String,
 }
 
-/// What a mesh source produced (absent when meshing failed).
+/// What a mesh source produced (absent when meshing failed): counts of [`MeshCounts`] and the
+/// validation verdict, the fields of the suite's report.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct MeshSummary {
     pub vertices: usize,
@@ -635,13 +636,13 @@ fn run_method(
 
 /// Inference on one mesh: measured angles against the truth, every method.
 fn evaluate_mesh(mesh: &MultiMaterialMesh, truth: &CaseTruth, estimator: AngleEstimator, run: &mut SourceRun) {
-    let topo = mesh.topology();
+    let counts = MeshCounts::of(mesh);
     run.mesh = Some(MeshSummary {
-        vertices: mesh.vertices().len(),
-        triangles: mesh.triangles().len(),
-        interfaces: topo.interfaces.len(),
-        triple_lines: topo.lines.iter().filter(|l| l.materials.len() == 3).count(),
-        higher_order_lines: topo.lines.iter().filter(|l| l.materials.len() > 3).count(),
+        vertices: counts.vertices,
+        triangles: counts.triangles,
+        interfaces: counts.interfaces,
+        triple_lines: counts.triple_lines,
+        higher_order_lines: counts.higher_order_lines,
         valid: mesh.validate().is_valid(),
     });
     let geometry = MeshGeometry::new(mesh);
@@ -863,10 +864,10 @@ pub fn run_extreme_suite(options: &ExtremeOptions) -> ExtremeReport {
     let cases: Vec<CaseReport> =
         specs().iter().filter(|s| !options.quick || s.quick).map(|s| run_case(s, options)).collect();
     #[allow(unused_mut)]
-    let mut meshers = vec!["dw".to_string()];
+    let mut meshers = vec![MesherKind::Dw.to_string()];
     #[cfg(feature = "cgal")]
     if options.cgal.is_some() {
-        meshers.push("cgal".into());
+        meshers.push(MesherKind::Cgal.to_string());
     }
     ExtremeReport {
         quick: options.quick,

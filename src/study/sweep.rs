@@ -30,7 +30,7 @@ use crate::inference::{PressureResult, infer_tensions};
 use crate::io::{MeshData, write_mesh};
 use crate::core::{Label, LabelPair};
 use crate::mesh::MultiMaterialMesh;
-use crate::mesher::{Mesher, dw::DwOptions, mesh_image};
+use crate::mesher::{Mesher, MesherKind, dw::DwOptions, mesh_image};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -60,10 +60,10 @@ impl MesherSetting {
         }
     }
 
-    fn mesher_name(&self) -> &'static str {
+    fn mesher_kind(&self) -> MesherKind {
         match self {
-            MesherSetting::Dw { .. } => "dw",
-            MesherSetting::Cgal { .. } => "cgal",
+            MesherSetting::Dw { .. } => MesherKind::Dw,
+            MesherSetting::Cgal { .. } => MesherKind::Cgal,
         }
     }
 
@@ -71,9 +71,7 @@ impl MesherSetting {
     fn mesher(&self, spacing: [f64; 3]) -> Option<Mesher> {
         match self {
             MesherSetting::Dw { min_distance, subvoxel } => {
-                let mut o = if *subvoxel { DwOptions::default() } else { DwOptions::lattice() };
-                o.min_distance = *min_distance;
-                Some(Mesher::Dw(o))
+                Some(Mesher::Dw(DwOptions::with_min_distance(*min_distance, *subvoxel)))
             }
             #[cfg(feature = "cgal")]
             MesherSetting::Cgal { facet_size_voxels, features } => {
@@ -352,7 +350,7 @@ fn run_case(
     truth: &SceneTruth,
     spec: &SweepSpec,
 ) -> Result<CaseRecord, StudyError> {
-    let mut record = CaseRecord::new(scene, input, setting.mesher_name(), setting.label());
+    let mut record = CaseRecord::new(scene, input, setting.mesher_kind().as_str(), setting.label());
     let t = Instant::now();
     let meshed = match mesh_image(image, mesher) {
         Ok(m) => m,
@@ -363,8 +361,8 @@ fn run_case(
         }
     };
     record.seconds.insert("mesh".into(), t.elapsed().as_secs_f64());
-    for (stage, s) in &meshed.timings {
-        record.seconds.insert(format!("mesh:{stage}"), *s);
+    for (stage, s) in meshed.timings.iter() {
+        record.seconds.insert(format!("mesh:{stage}"), s);
     }
     record.warnings.extend(meshed.warnings.iter().cloned());
     let mesh = match to_truth_frame(&meshed.mesh, scene.grid.origin) {

@@ -21,7 +21,7 @@
 mod ffi;
 
 use crate::image::LabelImage;
-use crate::core::Label;
+use crate::core::{Label, StageTimings};
 use crate::mesh::{MeshError, MultiMaterialMesh};
 use std::time::Instant;
 
@@ -114,34 +114,19 @@ pub struct ResolvedCriteria {
     pub edge_size: f64,
 }
 
-/// Wall-clock seconds spent in each stage of [`mesh_labels`].
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
-pub struct CgalTimings {
-    /// Checking the image and copying it (padded) into a CGAL image.
-    pub image: f64,
-    /// `Detect_features_in_image` (0 without features).
-    pub features: f64,
-    /// Building the labelled mesh domain (with its feature polylines).
-    pub domain: f64,
-    /// `initialize_triangulation_from_labeled_image` (seeds every connected component;
-    /// inserts the protecting balls of the features).
-    pub init: f64,
-    /// `refine_mesh_3`.
-    pub refine: f64,
-    /// Facets of the complex → labelled triangles.
-    pub extract: f64,
-    /// Building and validating the [`MultiMaterialMesh`].
-    pub convert: f64,
-    /// The whole call.
-    pub total: f64,
-}
-
 /// The result of [`mesh_labels`].
 #[derive(Debug, Clone)]
 pub struct CgalMeshOutput {
     /// The multimaterial surface (validated; see `warnings`).
     pub mesh: MultiMaterialMesh,
-    pub timings: CgalTimings,
+    /// Wall seconds per stage, in order: `image` (checking the image and copying it, padded,
+    /// into a CGAL image), `features` (`Detect_features_in_image`; 0 without features), `domain`
+    /// (the labelled mesh domain with its feature polylines), `init`
+    /// (`initialize_triangulation_from_labeled_image`: seeds every connected component, inserts
+    /// the protecting balls of the features), `refine` (`refine_mesh_3`), `extract` (facets of
+    /// the complex → labelled triangles), `convert` (building and validating the
+    /// [`MultiMaterialMesh`]).
+    pub timings: StageTimings,
     /// Non-fatal findings: features requested but unavailable, cells of the image missing from
     /// the mesh, `validate()` warnings (a few non-manifold cell edges near junctions).
     pub warnings: Vec<String>,
@@ -325,15 +310,16 @@ pub fn mesh_labels(image: &LabelImage, params: &CgalParams) -> Result<CgalMeshOu
 
     Ok(CgalMeshOutput {
         mesh,
-        timings: CgalTimings {
-            image: image_checked + raw.t_image,
-            features: raw.t_features,
-            domain: raw.t_domain,
-            init: raw.t_init,
-            refine: raw.t_refine,
-            extract: raw.t_extract,
-            convert,
-            total: start.elapsed().as_secs_f64(),
+        timings: {
+            let mut t = StageTimings::default();
+            t.push("image", image_checked + raw.t_image);
+            t.push("features", raw.t_features);
+            t.push("domain", raw.t_domain);
+            t.push("init", raw.t_init);
+            t.push("refine", raw.t_refine);
+            t.push("extract", raw.t_extract);
+            t.push("convert", convert);
+            t
         },
         warnings,
         cgal_version: cgal_version(),

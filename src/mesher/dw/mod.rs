@@ -20,6 +20,7 @@ pub use dw2d::{Dw2dMesh, mesh_2d};
 pub use dw3d::{Dw3dMesh, mesh_3d};
 pub use subvoxel2d::{SubvoxelOptions, SubvoxelReport};
 
+use crate::core::StageTimings;
 use crate::curves::CurvesError;
 use crate::delaunay3::DelaunayError;
 use crate::image::LabelImage;
@@ -61,6 +62,13 @@ impl DwOptions {
     pub fn lattice() -> Self {
         Self { subvoxel: None, ..Self::default() }
     }
+
+    /// The options at resolution `min_distance` (voxels along the finest axis, so the same for
+    /// any spacing), with the default sub-voxel placement when `subvoxel`, else on the lattice.
+    pub fn with_min_distance(min_distance: usize, subvoxel: bool) -> Self {
+        let base = if subvoxel { Self::default() } else { Self::lattice() };
+        Self { min_distance, ..base }
+    }
 }
 
 /// The stages both dimensions share (SN §A.3.1–A.3.2): the distance transform to the label
@@ -78,19 +86,6 @@ fn control_stage(
     let (cp, maxima) = crate::image::control_points_and_maxima(image, &edt, options.min_distance);
     timings.push("control_points", clock.elapsed().as_secs_f64());
     (edt, cp, maxima)
-}
-
-/// Wall time of each stage, in order, in seconds.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct StageTimings(pub Vec<(&'static str, f64)>);
-
-impl StageTimings {
-    pub fn push(&mut self, stage: &'static str, seconds: f64) {
-        self.0.push((stage, seconds));
-    }
-    pub fn total(&self) -> f64 {
-        self.0.iter().map(|s| s.1).sum()
-    }
 }
 
 /// Errors of the Delaunay-watershed mesher.
