@@ -124,3 +124,18 @@ pub fn mesh_image(image: &LabelImage, mesher: &Mesher) -> Result<MeshedImage, Me
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mesher_names_parse_and_print() {
+        assert_eq!("dw".parse::<MesherKind>(), Ok(MesherKind::Dw));
+        assert_eq!("cgal".parse::<MesherKind>(), Ok(MesherKind::Cgal));
+        assert_eq!("DW".parse::<MesherKind>(), Err(UnknownMesher("DW".into())));
+        assert_eq!(MesherKind::Dw.to_string(), "dw");
+        assert_eq!(MesherKind::Cgal.to_string(), "cgal");
+        assert_eq!(Mesher::Dw(dw::DwOptions::default()).name(), "dw");
+    }
+}
