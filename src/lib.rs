@@ -2,8 +2,9 @@
 //!
 //! Data flow (DESIGN.md): label image → mesher (Delaunay-watershed or CGAL) →
 //! [`mesh::MultiMaterialMesh`] → [`geometry`] → [`inference`] (tensions, pressures, stress) →
-//! export. Each stage is a plain function over plain data.
+//! export ([`atlas`]) → pictures ([`render`]). Each stage is a plain function over plain data.
 
+pub mod atlas;
 pub mod core;
 pub mod curves;
 pub mod delaunay3;
@@ -13,6 +14,7 @@ pub mod inference;
 pub mod io;
 pub mod mesh;
 pub mod mesher;
+pub mod render;
 pub mod sim;
 pub mod study;
 pub mod summary;

@@ -58,6 +58,8 @@ enum Command {
         #[command(flatten)]
         infer: cli::infer::InferArgs,
     },
+    /// Draw an atlas as a PNG: interfaces by tension, cells by pressure, or stress axes.
+    Render(cli::render::RenderArgs),
     /// Simulate a foam cluster at equilibrium for random tensions (ground truth mesh + truth JSON).
     Simulate(cli::simulate::SimulateArgs),
     /// Synthetic microscopy of a mesh: membrane image (PSF, noise) and the exact label image.
@@ -77,6 +79,7 @@ fn main() -> ExitCode {
         Command::Convert { input, output } => cli::convert::run(&input, &output),
         Command::Mesh { labels, output, mesh, json } => cli::mesh::run(&labels, &output, &mesh, json.as_deref(), cli.quiet),
         Command::Infer { input, mesh, infer } => cli::infer::run(&input, &mesh, &infer, cli.quiet),
+        Command::Render(args) => cli::render::run(&args),
         Command::Simulate(args) => cli::simulate::run(&args),
         Command::Synth(args) => cli::synth::run_synth(&args),
         Command::Segment(args) => cli::synth::run_segment(&args),

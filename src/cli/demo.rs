@@ -4,7 +4,7 @@
 //! at mechanical equilibrium, rasterised into a 96³ label image (`image::phantoms`), whose
 //! tensions follow from force balance at its junction (Lami). The demo meshes it with the
 //! Delaunay-watershed mesher, runs all six tension methods, variational pressures and the stress
-//! tensors, writes the atlas, the JSON, one CSV per quantity, and prints the inferred tensions
+//! tensors, writes the atlas, its picture (`atlas.png`, interfaces coloured by tension), the JSON, one CSV per quantity, and prints the inferred tensions
 //! next to the truth.
 
 use super::args::{MeshArgs, MesherName};
@@ -13,6 +13,7 @@ use anyhow::{Context, Result};
 use mechatlas::core::LabelPair;
 use mechatlas::image::phantoms::asymmetric_doublet_general;
 use mechatlas::inference::report::TensionsReport;
+use mechatlas::render::RenderOptions;
 use std::path::Path;
 use std::time::Instant;
 
@@ -48,6 +49,9 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
     };
     let outcome = infer_input(&labels, &mesh_args, &args, quiet)?;
     write_outputs(&outcome, &args)?;
+    let picture = out.join("atlas.png");
+    let atlas = mechatlas::atlas::Atlas::from_report(&outcome.mesh, &outcome.report);
+    super::render::render_atlas(&atlas, &out.join("atlas.vtp"), &args.length_unit, &RenderOptions::default(), &picture)?;
     let summary = mechatlas::summary::summarise(&outcome.mesh);
     println!("bundled scene: asymmetric doublet at equilibrium, 96³ voxels → {}", labels.display());
     println!(
@@ -76,7 +80,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
     }
     println!("warnings: {}", outcome.report.warnings.len());
     println!(
-        "wrote {} (atlas), atlas_stress.vtp, result.json, tensions.csv, pressures.csv, stress.csv, labels.tif in {:.2} s",
+        "wrote {} (atlas), atlas_stress.vtp, atlas.png, result.json, tensions.csv, pressures.csv, stress.csv, labels.tif in {:.2} s",
         out.join("atlas.vtp").display(),
         start.elapsed().as_secs_f64()
     );

@@ -6,10 +6,11 @@ use super::args::{MeshArgs, is_mesh_path};
 use super::progress::Stage;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use mechatlas::geometry::{AngleEstimator, MeshGeometry, cell_centroid};
+use mechatlas::atlas::Atlas;
+use mechatlas::geometry::{AngleEstimator, MeshGeometry};
 use mechatlas::inference::report::TensionsReport;
 use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, TensionMethod, infer};
-use mechatlas::io::{Field, MeshData, read_mesh, write_mesh, write_points_vtp};
+use mechatlas::io::read_mesh;
 use mechatlas::mesh::MultiMaterialMesh;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -204,13 +205,6 @@ pub fn write_outputs(outcome: &InferOutcome, args: &InferArgs) -> Result<()> {
     Ok(())
 }
 
-fn first_tensions(report: &InferenceReport) -> Option<&mechatlas::inference::TensionResult> {
-    match report.tensions.as_ref()? {
-        TensionsReport::Single(t) => Some(t),
-        TensionsReport::ByMethod(v) => v.first().map(|x| &x.1),
-    }
-}
-
 fn write_csv(dir: &Path, report: &InferenceReport) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let mut t = String::from("method,interface,tension,std_error\n");
@@ -256,69 +250,8 @@ fn write_csv(dir: &Path, report: &InferenceReport) -> Result<()> {
     Ok(())
 }
 
-/// The atlas: per-triangle `tension` (first method; 0 where undetermined, flagged by
-/// `tension_determined` = 0), `pressure_a` / `pressure_b` (pressures of the two sides; 0 for the
-/// exterior and where undetermined, flagged likewise), and a companion `<stem>_stress.vtp`.
+/// The atlas (per-triangle tension and pressures, and the companion `<stem>_stress.vtp`; see
+/// [`mechatlas::atlas`]).
 fn write_atlas(path: &Path, mesh: &MultiMaterialMesh, report: &InferenceReport) -> Result<()> {
-    let mats = mesh.materials();
-    let n = mats.len();
-    let mut fields = Vec::new();
-    if let Some(t) = first_tensions(report) {
-        let mut tension = vec![0.0; n];
-        let mut known = vec![0.0; n];
-        for (i, pair) in mats.iter().enumerate() {
-            if let Some(v) = t.get(*pair) {
-                tension[i] = v;
-                known[i] = 1.0;
-            }
-        }
-        fields.push(Field { name: "tension".into(), components: 1, values: tension });
-        fields.push(Field { name: "tension_determined".into(), components: 1, values: known });
-    }
-    if let Some(p) = &report.pressures {
-        for (side, name) in [(0usize, "pressure_a"), (1, "pressure_b")] {
-            let mut values = vec![0.0; n];
-            let mut known = vec![0.0; n];
-            for (i, pair) in mats.iter().enumerate() {
-                if let Some(v) = p.estimate.get(pair[side]) {
-                    values[i] = v;
-                    known[i] = 1.0;
-                }
-            }
-            fields.push(Field { name: name.into(), components: 1, values });
-            fields.push(Field { name: format!("{name}_determined"), components: 1, values: known });
-        }
-    }
-    let data = MeshData { mesh: mesh.clone(), point_fields: Vec::new(), triangle_fields: fields };
-    write_mesh(path, &data).with_context(|| format!("cannot write atlas {}", path.display()))?;
-    if let Some(stress) = &report.stress {
-        let topo = mesh.topology();
-        let mut points = Vec::new();
-        let mut tensor = Vec::new();
-        let mut principal = Vec::new();
-        let mut axes = [Vec::new(), Vec::new(), Vec::new()];
-        let mut labels = Vec::new();
-        for (cell, c) in stress {
-            let Some(k) = topo.cell_index(*cell) else { continue };
-            points.push(cell_centroid(mesh, &topo.cells[k]));
-            labels.push(*cell as f64);
-            tensor.extend(c.tensor.iter().flatten());
-            principal.extend(c.eigenvalues);
-            for (a, v) in axes.iter_mut().zip(c.eigenvectors) {
-                a.extend(v);
-            }
-        }
-        let mut fields = vec![
-            Field { name: "label".into(), components: 1, values: labels },
-            Field { name: "stress".into(), components: 9, values: tensor },
-            Field { name: "principal_stresses".into(), components: 3, values: principal },
-        ];
-        for (i, a) in axes.into_iter().enumerate() {
-            fields.push(Field { name: format!("principal_axis_{}", i + 1), components: 3, values: a });
-        }
-        let stem = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| "atlas".into());
-        let stress_path = path.with_file_name(format!("{stem}_stress.vtp"));
-        write_points_vtp(&stress_path, &points, &fields).with_context(|| format!("cannot write {}", stress_path.display()))?;
-    }
-    Ok(())
+    Atlas::from_report(mesh, report).write(path).with_context(|| format!("cannot write atlas {}", path.display()))
 }

@@ -7,6 +7,7 @@ pub mod infer;
 pub mod info;
 pub mod mesh;
 pub mod progress;
+pub mod render;
 pub mod simulate;
 pub mod study;
 pub mod synth;

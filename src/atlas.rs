@@ -1,0 +1,177 @@
+//! The atlas: the mesh of an inference with its results attached as data fields — per triangle
+//! the tension of its interface and the pressures of its two sides, per cell (at its centroid)
+//! the stress tensor with its principal stresses and axes — built from an
+//! [`InferenceReport`], written and read as a mesh file plus a companion point file
+//! `<stem>_stress.vtp`, and drawn by [`crate::render`].
+//!
+//! Undetermined values are stored as 0 with a `<field>_determined` flag of 0, never as NaN.
+
+use std::path::{Path, PathBuf};
+
+use crate::geometry::cell_centroid;
+use crate::inference::report::TensionsReport;
+use crate::inference::{InferenceReport, TensionResult};
+use crate::io::{Field, IoError, MeshData, read_mesh, write_mesh, write_points_vtp};
+use crate::core::Label;
+use crate::mesh::MultiMaterialMesh;
+
+/// Per-triangle tension of the triangle's interface (first tension method of the report).
+pub const TENSION: &str = "tension";
+/// Per-triangle pressure of the triangle's first material `a` (0 for the exterior).
+pub const PRESSURE_A: &str = "pressure_a";
+/// Per-triangle pressure of the triangle's second material `b`.
+pub const PRESSURE_B: &str = "pressure_b";
+/// Suffix of the 0/1 flag that says whether a field's value is determined.
+pub const DETERMINED_SUFFIX: &str = "_determined";
+/// Per-point cell label of the stress file.
+pub const STRESS_LABEL: &str = "label";
+/// Per-point 3×3 stress tensor (row-major) of the stress file (SN eq. 53).
+pub const STRESS_TENSOR: &str = "stress";
+/// Per-point principal stresses, ascending, of the stress file.
+pub const PRINCIPAL_STRESSES: &str = "principal_stresses";
+/// Per-point unit principal axis `k` (1-based) of the stress file: `principal_axis_k`.
+pub const PRINCIPAL_AXIS_PREFIX: &str = "principal_axis_";
+
+/// The cells' stress tensors as a point cloud: one point per cell, at its centroid, with the
+/// fields [`STRESS_LABEL`], [`STRESS_TENSOR`], [`PRINCIPAL_STRESSES`] and three principal axes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StressPoints {
+    pub points: Vec<[f64; 3]>,
+    pub fields: Vec<Field>,
+}
+
+/// An atlas: the mesh with its per-triangle fields, and the per-cell stress when inferred.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Atlas {
+    pub mesh: MeshData,
+    pub stress: Option<StressPoints>,
+}
+
+/// The first tension method's result (the one pressures and stress were computed from).
+pub fn first_tensions(report: &InferenceReport) -> Option<&TensionResult> {
+    match report.tensions.as_ref()? {
+        TensionsReport::Single(t) => Some(t),
+        TensionsReport::ByMethod(v) => v.first().map(|x| &x.1),
+    }
+}
+
+/// Where the companion stress file of the atlas `path` lives: `<stem>_stress.vtp` beside it.
+pub fn stress_path(path: &Path) -> PathBuf {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| "atlas".into());
+    path.with_file_name(format!("{stem}_stress.vtp"))
+}
+
+fn flagged(name: &str, values: Vec<Option<f64>>) -> [Field; 2] {
+    let known = values.iter().map(|v| if v.is_some() { 1.0 } else { 0.0 }).collect();
+    let values = values.into_iter().map(|v| v.unwrap_or(0.0)).collect();
+    [Field::new(name, 1, values), Field::new(format!("{name}{DETERMINED_SUFFIX}"), 1, known)]
+}
+
+impl Atlas {
+    /// The atlas of `report` on `mesh`: [`TENSION`] (first method), [`PRESSURE_A`] and
+    /// [`PRESSURE_B`] per triangle, each with its `_determined` flag, and the stress points of
+    /// the cells whose stress was inferred.
+    pub fn from_report(mesh: &MultiMaterialMesh, report: &InferenceReport) -> Self {
+        let mats = mesh.materials();
+        let mut fields = Vec::new();
+        if let Some(t) = first_tensions(report) {
+            fields.extend(flagged(TENSION, mats.iter().map(|&pair| t.get(pair)).collect()));
+        }
+        if let Some(p) = &report.pressures {
+            for (side, name) in [(0usize, PRESSURE_A), (1, PRESSURE_B)] {
+                fields.extend(flagged(name, mats.iter().map(|pair| p.estimate.get(pair[side])).collect()));
+            }
+        }
+        let stress = report.stress.as_ref().map(|stress| {
+            let topo = mesh.topology();
+            let mut points = Vec::new();
+            let (mut labels, mut tensor, mut principal) = (Vec::new(), Vec::new(), Vec::new());
+            let mut axes = [Vec::new(), Vec::new(), Vec::new()];
+            for (cell, c) in stress {
+                let Some(k) = topo.cell_index(*cell) else { continue };
+                points.push(cell_centroid(mesh, &topo.cells[k]));
+                labels.push(*cell as f64);
+                tensor.extend(c.tensor.iter().flatten());
+                principal.extend(c.eigenvalues);
+                for (a, v) in axes.iter_mut().zip(c.eigenvectors) {
+                    a.extend(v);
+                }
+            }
+            let mut fields = vec![
+                Field::new(STRESS_LABEL, 1, labels),
+                Field::new(STRESS_TENSOR, 9, tensor),
+                Field::new(PRINCIPAL_STRESSES, 3, principal),
+            ];
+            for (i, a) in axes.into_iter().enumerate() {
+                fields.push(Field::new(format!("{PRINCIPAL_AXIS_PREFIX}{}", i + 1), 3, a));
+            }
+            StressPoints { points, fields }
+        });
+        Self { mesh: MeshData { mesh: mesh.clone(), point_fields: Vec::new(), triangle_fields: fields }, stress }
+    }
+
+    /// Writes the mesh to `path` (format by extension) and the stress points, when present, to
+    /// [`stress_path`]`(path)`.
+    pub fn write(&self, path: &Path) -> Result<(), IoError> {
+        write_mesh(path, &self.mesh)?;
+        if let Some(s) = &self.stress {
+            write_points_vtp(&stress_path(path), &s.points, &s.fields)?;
+        }
+        Ok(())
+    }
+
+    /// Reads an atlas mesh and, when [`stress_path`]`(path)` exists, its stress points.
+    pub fn read(path: &Path) -> Result<Self, IoError> {
+        let mesh = read_mesh(path)?;
+        let companion = stress_path(path);
+        let stress = if companion.is_file() {
+            let points = read_mesh(&companion)?;
+            let (vertices, _, _) = points.mesh.into_parts();
+            Some(StressPoints { points: vertices, fields: points.point_fields })
+        } else {
+            None
+        };
+        Ok(Self { mesh, stress })
+    }
+
+    /// The per-triangle field `name`, if the atlas has it with one component.
+    pub fn triangle_field(&self, name: &str) -> Option<&[f64]> {
+        self.mesh.triangle_fields.iter().find(|f| f.name == name && f.components == 1).map(|f| f.values.as_slice())
+    }
+
+    /// The per-triangle values of `name` with undetermined ones (flag 0, or non-finite) as
+    /// `None`; a missing flag means every finite value is determined.
+    pub fn determined_values(&self, name: &str) -> Option<Vec<Option<f64>>> {
+        let values = self.triangle_field(name)?;
+        let flags = self.triangle_field(&format!("{name}{DETERMINED_SUFFIX}"));
+        Some(
+            values
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| {
+                    let known = flags.is_none_or(|f| f[i] != 0.0);
+                    (known && v.is_finite()).then_some(v)
+                })
+                .collect(),
+        )
+    }
+
+    /// Pressure of each cell from the per-triangle pressure fields (the exterior, label 0, is
+    /// left out; a cell whose pressure is undetermined is absent).
+    pub fn cell_pressures(&self) -> Option<Vec<(Label, f64)>> {
+        let a = self.determined_values(PRESSURE_A)?;
+        let b = self.determined_values(PRESSURE_B)?;
+        let mut out: Vec<(Label, f64)> = Vec::new();
+        for (t, pair) in self.mesh.mesh.materials().iter().enumerate() {
+            for (label, value) in [(pair[0], a[t]), (pair[1], b[t])] {
+                if let (true, Some(v)) = (label != 0, value)
+                    && !out.iter().any(|(l, _)| *l == label)
+                {
+                    out.push((label, v));
+                }
+            }
+        }
+        out.sort_by_key(|x| x.0);
+        Some(out)
+    }
+}
