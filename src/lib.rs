@@ -19,3 +19,17 @@ pub mod sim;
 pub mod study;
 pub mod summary;
 pub mod synth;
+
+// The public API used by the Python bindings (`python/`): every name they need, at the root.
+pub use atlas::Atlas;
+pub use geometry::{AngleEstimator, MeshGeometry};
+pub use image::{ImageError, LabelData, LabelImage, read_labels};
+pub use inference::report::TensionsReport;
+pub use inference::{InferenceError, InferenceReport, InferenceRequest, PressureMethod, TensionMethod, TensionResult, infer, interface_name};
+pub use io::{Field, IoError, MeshData, read_mesh, write_mesh};
+pub use mesh::{Label, MeshError, MultiMaterialMesh};
+#[cfg(feature = "cgal")]
+pub use mesher::cgal::CgalParams;
+pub use mesher::dw::DwOptions;
+pub use mesher::{MeshedImage, Mesher, MesherError, mesh_image};
+pub use render::{AtlasScene, Quantity, RenderError, RenderOptions, View, render};
