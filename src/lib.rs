@@ -25,9 +25,10 @@ pub use atlas::Atlas;
 pub use geometry::{AngleEstimator, MeshGeometry};
 pub use image::{ImageError, LabelData, LabelImage, read_labels};
 pub use inference::report::TensionsReport;
-pub use inference::{InferenceError, InferenceReport, InferenceRequest, PressureMethod, TensionMethod, TensionResult, infer, interface_name};
+pub use inference::{InferenceError, InferenceReport, InferenceRequest, PressureMethod, TensionMethod, TensionResult, infer};
 pub use io::{Field, IoError, MeshData, read_mesh, write_mesh};
-pub use mesh::{Label, MeshError, MultiMaterialMesh};
+pub use core::{Label, LabelPair};
+pub use mesh::{MeshError, MultiMaterialMesh};
 #[cfg(feature = "cgal")]
 pub use mesher::cgal::CgalParams;
 pub use mesher::dw::DwOptions;

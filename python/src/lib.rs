@@ -10,7 +10,7 @@
 use mechatlas::{
     AngleEstimator, Atlas, AtlasScene, DwOptions, Field, ImageError, InferenceReport, InferenceRequest, IoError, Label,
     LabelData, LabelImage, TensionResult, MeshData, MeshGeometry, Mesher, MultiMaterialMesh, PressureMethod, Quantity, RenderOptions, TensionMethod,
-    TensionsReport, View, infer as infer_forces, interface_name, mesh_image, read_labels as read_label_file, render,
+    TensionsReport, View, infer as infer_forces, LabelPair, mesh_image, read_labels as read_label_file, render,
 };
 use numpy::ndarray::{Array1, Array2, Array3, ArrayView2};
 use numpy::{IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
@@ -330,7 +330,7 @@ fn tension_dicts<'py>(py: Python<'py>, t: &TensionResult) -> PyResult<(Bound<'py
         if let Some(v) = v {
             values.set_item(pair_key(py, *pair)?, v)?;
         }
-        if let Some(se) = t.std_errors.get(&interface_name(*pair)) {
+        if let Some(se) = t.std_errors.get(&LabelPair::key_of(*pair)) {
             errors.set_item(pair_key(py, *pair)?, se)?;
         }
     }
@@ -422,7 +422,7 @@ impl Result {
                 a.push(pair[0]);
                 b.push(pair[1]);
                 tension.push(v.unwrap_or(f64::NAN));
-                se.push(t.std_errors.get(&interface_name(*pair)).unwrap_or(f64::NAN));
+                se.push(t.std_errors.get(&LabelPair::key_of(*pair)).unwrap_or(f64::NAN));
             }
         }
         let columns = PyDict::new(py);
