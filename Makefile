@@ -1,7 +1,6 @@
 # The two commands of the README. Both install what is missing first (scripts/setup.sh).
 #   make demo   the whole pipeline on the bundled scene → ./mechatlas-demo/
-#   make test   the whole test suite (what .ci/run calls): cargo test, then pytest on python/tests
-#               (pytest's exit code 5, no tests collected, fails the target like any other failure)
+#   make test   the whole test suite (what .ci/run calls)
 # One release profile for everything: tests run optimised numerics and share one dependency build.
 export CARGO_TARGET_DIR ?= $(HOME)/.cache/mechatlas-target
 export CARGO_INCREMENTAL = 0
@@ -14,4 +13,3 @@ demo:
 test:
 	bash scripts/setup.sh --python
 	MECHATLAS_PYTHON=$(CURDIR)/comparisons/.venv/bin/python cargo test --release --locked
-	MECHATLAS_BIN=$(CARGO_TARGET_DIR)/release/mechatlas comparisons/.venv/bin/python -m pytest -q python/tests

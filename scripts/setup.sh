@@ -1,8 +1,7 @@
 #!/usr/bin/env bash
 # Installs what mechatlas needs on a fresh Debian 12 machine and is a no-op when all is there.
 #   scripts/setup.sh            system packages (CGAL, GMP, MPFR, Boost) and CGAL ≥ 5.6 headers
-#   scripts/setup.sh --python   the same, plus the Python venv of comparisons/ (pyvista, numpy, pytest,
-#                               maturin) with the `mechatlas` Python package (python/) installed in it
+#   scripts/setup.sh --python   the same, plus the Python venv of comparisons/ (pyvista, numpy)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -40,18 +39,6 @@ if [ "${1:-}" = "--python" ]; then
       [ "$(id -u)" -eq 0 ] && apt-get install -y -qq python3-venv >/dev/null && python3 -m venv $venv
     }
     $venv/bin/pip install -q --disable-pip-version-check -r comparisons/requirements.txt
-    echo "$want" > $stamp
-  fi
-  # The Python package, built by maturin into the cargo target dir the tests use (so its
-  # dependencies are shared with the main crate's build) and reinstalled when its sources change.
-  stamp=$venv/.mechatlas-python.sha
-  want=$(find Cargo.toml Cargo.lock src python/Cargo.toml python/pyproject.toml python/src python/mechatlas -type f -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
-  if [ "$(cat $stamp 2>/dev/null)" != "$want" ] || ! $venv/bin/python -c "import mechatlas" 2>/dev/null; then
-    echo "setup: building and installing the mechatlas Python package into $venv" >&2
-    wheels=$(mktemp -d)
-    $venv/bin/maturin build --release --locked --quiet -m python/Cargo.toml -i $venv/bin/python -o "$wheels"
-    $venv/bin/pip install -q --disable-pip-version-check --no-deps --force-reinstall "$wheels"/mechatlas-*.whl
-    rm -rf "$wheels"
     echo "$want" > $stamp
   fi
 fi
