@@ -8,7 +8,8 @@
 //! cell's stress tensor (SN eq. 53).
 //!
 //! Data flow: [`read_labels`] → [`mesh_image`] → [`MultiMaterialMesh`] → [`MeshGeometry`] →
-//! [`infer`] ([`InferenceRequest`] → [`InferenceReport`]) → [`write_mesh`]. Each stage is a plain
+//! [`infer`] ([`InferenceRequest`] → [`InferenceReport`]) → [`Atlas`] → [`write_mesh`], and a
+//! picture of the atlas ([`render()`]). Each stage is a plain
 //! function over plain data; the types a library user needs are re-exported here, and the modules
 //! remain as namespaces for method developers.
 //!
@@ -61,6 +62,7 @@
 
 #![deny(unsafe_code)]
 
+pub mod atlas;
 pub mod core;
 pub mod curves;
 pub mod delaunay3;
@@ -70,6 +72,7 @@ pub mod inference;
 pub mod io;
 pub mod mesh;
 pub mod mesher;
+pub mod render;
 pub mod sim;
 pub mod study;
 pub mod summary;
@@ -106,3 +109,7 @@ pub use crate::synth::{
     Grid, GridSpec, MembraneSpec, OpticsSpec, SegmentSpec, SynthError, apply_optics, membrane_image, rasterise_labels,
     segment,
 };
+
+// The atlas (mesh + fields) and its picture.
+pub use crate::atlas::Atlas;
+pub use crate::render::{AtlasScene, Quantity, RenderError, RenderOptions, View, render};
