@@ -24,6 +24,7 @@
 
 pub mod adapter;
 pub mod curves2d;
+pub mod labelled_values;
 pub mod lstsq;
 pub mod pipeline;
 pub mod pressures;
@@ -36,7 +37,8 @@ pub use pressures::{
     laplace_pressures, variational_pressures,
 };
 pub use pipeline::{InferenceRequest, infer};
-pub use report::{InferenceReport, LabelledValues, TensionsReport};
+pub use labelled_values::LabelledValues;
+pub use report::{InferenceReport, TensionsReport};
 pub use stress::{CellStress, CellStressInput, InterfaceAreaTensor, cell_stresses};
 pub use tensions::{
     GramBlocks, TensionEstimate, TensionMethod, TensionOptions, TensionResult, infer_tensions,

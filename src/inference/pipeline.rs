@@ -12,7 +12,8 @@ use crate::geometry::{AngleEstimator, MeshGeometry};
 
 use super::adapter;
 use super::pressures::{PressureMethod, laplace_pressures, variational_pressures};
-use super::report::{InferenceReport, LabelledValues};
+use super::labelled_values::LabelledValues;
+use super::report::InferenceReport;
 use super::stress::cell_stresses;
 use super::tensions::{GramBlocks, TensionMethod, TensionOptions, TensionResult, infer_tensions, variational_tensions};
 use super::{InferenceError, JunctionData};

@@ -6,7 +6,7 @@ use faer::Mat;
 use serde::{Deserialize, Serialize};
 
 use super::lstsq::{mul, solve_constrained_lstsq};
-use super::report::LabelledValues;
+use super::labelled_values::LabelledValues;
 use super::tensions::{GramBlocks, ILL_CONDITIONED, TensionEstimate};
 use super::{InferenceError, index_interfaces};
 use crate::core::{Label, LabelPair};

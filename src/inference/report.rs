@@ -2,66 +2,13 @@
 //! method, or an object keyed by method for `--tension all`), `"pressures"`, `"stress"` keyed by
 //! cell label, and one top-level `"warnings"` list gathering every stage's warnings.
 
-use std::fmt;
-
-use serde::de::{MapAccess, Visitor};
 use serde::ser::SerializeMap;
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use serde::{Serialize, Serializer};
 
 use super::pressures::PressureResult;
 use super::stress::CellStress;
 use super::tensions::TensionResult;
 use crate::core::Label;
-
-/// An ordered `name → number` map (serialised as a JSON object in insertion order, so interfaces
-/// and cells appear in label order rather than string order).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct LabelledValues(pub Vec<(String, f64)>);
-
-impl LabelledValues {
-    pub fn get(&self, name: &str) -> Option<f64> {
-        self.0.iter().find(|(k, _)| k == name).map(|&(_, v)| v)
-    }
-    pub fn len(&self) -> usize {
-        self.0.len()
-    }
-    pub fn is_empty(&self) -> bool {
-        self.0.is_empty()
-    }
-    pub fn iter(&self) -> impl Iterator<Item = (&str, f64)> {
-        self.0.iter().map(|(k, v)| (k.as_str(), *v))
-    }
-}
-
-impl Serialize for LabelledValues {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut map = s.serialize_map(Some(self.0.len()))?;
-        for (k, v) in &self.0 {
-            map.serialize_entry(k, v)?;
-        }
-        map.end()
-    }
-}
-
-impl<'de> Deserialize<'de> for LabelledValues {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V;
-        impl<'de> Visitor<'de> for V {
-            type Value = LabelledValues;
-            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-                f.write_str("an object of numbers")
-            }
-            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
-                let mut out = Vec::new();
-                while let Some((k, v)) = map.next_entry::<String, f64>()? {
-                    out.push((k, v));
-                }
-                Ok(LabelledValues(out))
-            }
-        }
-        d.deserialize_map(V)
-    }
-}
 
 /// `"tensions"`: a single method's result, or all requested methods keyed by name.
 #[derive(Debug, Clone, Serialize)]

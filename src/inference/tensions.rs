@@ -23,7 +23,7 @@ use faer::Mat;
 use serde::{Deserialize, Serialize};
 
 use super::lstsq::{LstsqSolution, mul, solve_constrained_lstsq};
-use super::report::LabelledValues;
+use super::labelled_values::LabelledValues;
 use super::{InferenceError, JunctionData, index_interfaces};
 use crate::core::{Label, LabelPair, UnionFind};
 

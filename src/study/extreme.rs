@@ -52,7 +52,7 @@ use serde::{Deserialize, Serialize};
 use crate::geometry::{AngleEstimator, MeshGeometry};
 use crate::image::LabelImage;
 use crate::image::phantoms::rasterise;
-use crate::inference::report::LabelledValues;
+use crate::inference::LabelledValues;
 use crate::inference::{
     InferenceReport, InferenceRequest, JunctionData, PressureMethod, TensionMethod, TensionOptions, TensionResult,
     TensionsReport, TripleJunction, adapter, infer, infer_tensions,

@@ -11,7 +11,7 @@ pub fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Relative errors of inferred tensions against the truth rescaled to mean 1.
-pub fn errors(values: &mechatlas::inference::report::LabelledValues, truth: &Tensions) -> Vec<f64> {
+pub fn errors(values: &mechatlas::inference::LabelledValues, truth: &Tensions) -> Vec<f64> {
     let mean = truth.values().sum::<f64>() / truth.len() as f64;
     truth
         .iter()
