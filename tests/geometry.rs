@@ -340,7 +340,7 @@ fn every_quantity_is_bit_identical_for_any_thread_count() {
     let g = MeshGeometry::new(&mesh);
     for (cell, &v) in mesh.topology().cells.iter().zip(g.cell_volumes()) {
         assert!(cell.triangles.len() > 20_000);
-        assert_eq!(v.to_bits(), mechatlas::geometry::cell_volume_at(mesh.vertices(), mesh.triangles(), cell).to_bits());
+        assert_eq!(v.to_bits(), mechatlas::mesh::volume::cell_volume_at(mesh.vertices(), mesh.triangles(), cell).to_bits());
     }
     let one = all_quantities_bits(&mesh, 1);
     assert!(one == all_quantities_bits(&mesh, 2), "1 vs 2 threads");

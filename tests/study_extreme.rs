@@ -8,7 +8,8 @@
 use std::f64::consts::PI;
 use std::sync::OnceLock;
 
-use mechatlas::geometry::{MeshGeometry, cell_volume};
+use mechatlas::geometry::MeshGeometry;
+use mechatlas::mesh::volume::cell_volume_at;
 use mechatlas::inference::{InferenceRequest, PressureMethod, TensionMethod, TensionsReport, infer};
 use mechatlas::mesh::builders::Doublet;
 use mechatlas::study::extreme::*;
@@ -70,7 +71,7 @@ fn doublet_from_tensions_has_the_neumann_angles_and_exact_volumes() {
         let (v1, v2) = d.scaled(10.0).volumes();
         let topo = mesh.topology();
         for (cell, v) in topo.cells.iter().zip([v1, v2]) {
-            let got = cell_volume(&mesh, cell);
+            let got = cell_volume_at(mesh.vertices(), mesh.triangles(), cell);
             assert!((got - v).abs() < 0.01 * v, "{gammas:?} cell {}: mesh volume {got} vs {v}", cell.label);
         }
     }

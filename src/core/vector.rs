@@ -43,3 +43,10 @@ pub fn normalize(a: [f64; 3]) -> [f64; 3] {
 pub fn det3(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
     dot(a, cross(b, c))
 }
+
+/// Non-unit normal of triangle `(a, b, c)`: `N = (b − a) × (c − a)` (SN eq. 2); `|N| = 2 A`,
+/// the area `A` of the triangle.
+#[inline]
+pub fn triangle_normal(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> [f64; 3] {
+    cross(sub(b, a), sub(c, a))
+}

@@ -77,25 +77,25 @@ impl LineAngles {
     }
 }
 
-/// Region angles around every junction edge, in the order of `topology().junction_edges`.
-pub fn junction_edge_angles(mesh: &MultiMaterialMesh) -> Vec<EdgeAngles> {
+/// Region angles around every junction edge at positions `x`, in the order of
+/// `topology().junction_edges`.
+pub fn junction_edge_angles(mesh: &MultiMaterialMesh, x: &[[f64; 3]]) -> Vec<EdgeAngles> {
     let topo = mesh.topology();
     let on_junction = topo.junction_vertex_mask();
-    let curvature = junction_edge_curvatures(mesh);
+    let curvature = junction_edge_curvatures(mesh, x);
     topo.junction_edges
         .par_iter()
         .zip(curvature.par_iter())
-        .map(|(&e, &k)| edge_angles(mesh, e, &on_junction, k))
+        .map(|(&e, &k)| edge_angles(mesh, x, e, &on_junction, k))
         .collect()
 }
 
 /// Curvature vector of the junction line at every junction edge (order of
 /// `topology().junction_edges`): the mean of the discrete curvature vectors
 /// `k = (t_out − t_in) / (½(|e_in| + |e_out|))` at the edge's two vertices along its line. Zero
-/// at the ends of open lines and on branching lines.
-pub fn junction_edge_curvatures(mesh: &MultiMaterialMesh) -> Vec<[f64; 3]> {
+/// at the ends of open lines and on branching lines. `x` are the vertex positions.
+pub fn junction_edge_curvatures(mesh: &MultiMaterialMesh, x: &[[f64; 3]]) -> Vec<[f64; 3]> {
     let topo = mesh.topology();
-    let x = mesh.vertices();
     let mut out = vec![[0.0; 3]; topo.junction_edges.len()];
     for line in &topo.lines {
         let n = line.vertices.len();
@@ -123,13 +123,12 @@ pub fn junction_edge_curvatures(mesh: &MultiMaterialMesh) -> Vec<[f64; 3]> {
     out
 }
 
-/// Region angles around edge `e` (see the module documentation).
+/// Region angles around edge `e` at positions `x` (see the module documentation).
 /// `on_junction` is [`Topology::junction_vertex_mask`](crate::mesh::Topology::junction_vertex_mask).
 /// `line_curvature` is the junction line's curvature vector at the edge
 /// ([`junction_edge_curvatures`]; zero when unknown).
-pub fn edge_angles(mesh: &MultiMaterialMesh, e: u32, on_junction: &[bool], line_curvature: [f64; 3]) -> EdgeAngles {
+pub fn edge_angles(mesh: &MultiMaterialMesh, x: &[[f64; 3]], e: u32, on_junction: &[bool], line_curvature: [f64; 3]) -> EdgeAngles {
     let topo = mesh.topology();
-    let x = mesh.vertices();
     let tris = mesh.triangles();
     let mats = mesh.materials();
     let [u, v] = topo.edges[e as usize];
@@ -238,10 +237,10 @@ fn regions_from(mut directions: Vec<(f64, u32)>, mats: &[[Label; 2]]) -> Vec<(La
     regions
 }
 
-/// Per-line averages of the edge angles: plain mean and edge-length-weighted mean.
-pub fn line_angles(mesh: &MultiMaterialMesh, edge_angles: &[EdgeAngles]) -> Vec<LineAngles> {
+/// Per-line averages of the edge angles: plain mean and edge-length-weighted mean (edge lengths
+/// at positions `x`).
+pub fn line_angles(mesh: &MultiMaterialMesh, x: &[[f64; 3]], edge_angles: &[EdgeAngles]) -> Vec<LineAngles> {
     let topo = mesh.topology();
-    let x = mesh.vertices();
     let position = |e: u32| topo.junction_edges.binary_search(&e).ok();
     topo.lines
         .par_iter()

@@ -99,15 +99,15 @@ fn off_interior_vertices(mesh: &MultiMaterialMesh) -> Vec<bool> {
 }
 
 /// Vertex and interface mean curvatures (see the module documentation). `normals` and `areas`
-/// are the triangles' non-unit normals `N_t` and areas `A_t` (SN eq. 2, 3).
+/// are the triangles' non-unit normals `N_t` and areas `A_t` (SN eq. 2, 3) at positions `x`.
 pub fn curvatures(
     mesh: &MultiMaterialMesh,
+    x: &[[f64; 3]],
     normals: &[[f64; 3]],
     areas: &[f64],
     area_gradients: &VertexGradients,
 ) -> (Vec<VertexCurvature>, Vec<InterfaceCurvature>) {
     let topo = mesh.topology();
-    let x = mesh.vertices();
     let tris = mesh.triangles();
     let n = mesh.num_vertices();
     let off = off_interior_vertices(mesh);

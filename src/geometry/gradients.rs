@@ -51,6 +51,12 @@ trait Contributions: Sync {
     /// Calls `emit(quantity, ∂Q/∂x_v)` once per contribution of every triangle at vertex `v`,
     /// in ascending triangle order.
     fn visit(&self, v: u32, emit: impl FnMut(u32, [f64; 3]));
+
+    /// Whether each sum starts from `+0` rather than from its first contribution. The two agree
+    /// except for a sum whose terms are all `−0` (`+0` from zero, `−0` otherwise). Volume
+    /// gradients sum from zero, area gradients from their first term; each family keeps its
+    /// convention so that everything computed from it stays bit-stable.
+    const SUMS_FROM_ZERO: bool = false;
 }
 
 /// The summed contributions of one vertex, one entry per quantity in order of first
@@ -70,16 +76,18 @@ impl VertexSums {
         Self { len: 0, inline: [(0, [0.0; 3]); INLINE], spill: Vec::new() }
     }
 
-    /// Adds `g` to quantity `q`'s sum (the first contribution is stored as is).
+    /// Adds `g` to quantity `q`'s sum (the first contribution is stored as is, or added to `+0`
+    /// when `from_zero`).
     #[inline(always)]
-    fn add(&mut self, q: u32, g: [f64; 3]) {
+    fn add(&mut self, q: u32, g: [f64; 3], from_zero: bool) {
+        let first = |g| if from_zero { add([0.0; 3], g) } else { g };
         if self.len <= INLINE {
             if let Some(e) = self.inline[..self.len].iter_mut().find(|e| e.0 == q) {
                 e.1 = add(e.1, g);
                 return;
             }
             if self.len < INLINE {
-                self.inline[self.len] = (q, g);
+                self.inline[self.len] = (q, first(g));
                 self.len += 1;
                 return;
             }
@@ -89,7 +97,7 @@ impl VertexSums {
         }
         match self.spill.iter_mut().find(|e| e.0 == q) {
             Some(e) => e.1 = add(e.1, g),
-            None => self.spill.push((q, g)),
+            None => self.spill.push((q, first(g))),
         }
     }
 
@@ -119,7 +127,7 @@ impl VertexSums {
 /// the output. Within a vertex the contributions of one quantity are summed in triangle order.
 /// (Measured on the 1 M-triangle bench: sizing the output first with a coordinate-free counting
 /// pass, to write in place, was slower than this copy.)
-fn vertex_major(num_vertices: usize, c: &impl Contributions) -> VertexGradients {
+fn vertex_major<C: Contributions>(num_vertices: usize, c: &C) -> VertexGradients {
     type Block = (Vec<u32>, Vec<u32>, Vec<[f64; 3]>);
     let blocks: Vec<Block> = (0..num_vertices.div_ceil(BLOCK))
         .into_par_iter()
@@ -130,7 +138,7 @@ fn vertex_major(num_vertices: usize, c: &impl Contributions) -> VertexGradients 
             let mut vectors = Vec::with_capacity(2 * range.len());
             let mut sums = VertexSums::new();
             for v in range {
-                c.visit(v as u32, |q, g| sums.add(q, g));
+                c.visit(v as u32, |q, g| sums.add(q, g, C::SUMS_FROM_ZERO));
                 let entries = sums.take_sorted();
                 counts.push(entries.len() as u32);
                 for &(q, g) in entries {
@@ -207,9 +215,9 @@ impl Contributions for AreaContributions<'_> {
 /// `∂𝒜_m/∂x_α = Σ_{t∈m, α∈t} ½ n_t × (x_γ − x_β)` (SN eq. 1 and 4), for every vertex and
 /// interface; quantity index = interface index.
 /// `normals` and `areas` are the non-unit triangle normals `N_t` and the areas
-/// `A_t = ½ |N_t|` (SN eq. 2, 3).
-pub fn interface_area_gradients(mesh: &MultiMaterialMesh, normals: &[[f64; 3]], areas: &[f64]) -> VertexGradients {
-    let c = AreaContributions { topo: mesh.topology(), x: mesh.vertices(), tris: mesh.triangles(), normals, areas };
+/// `A_t = ½ |N_t|` (SN eq. 2, 3) at positions `x`.
+pub fn interface_area_gradients(mesh: &MultiMaterialMesh, x: &[[f64; 3]], normals: &[[f64; 3]], areas: &[f64]) -> VertexGradients {
+    let c = AreaContributions { topo: mesh.topology(), x, tris: mesh.triangles(), normals, areas };
     vertex_major(mesh.num_vertices(), &c)
 }
 
@@ -222,17 +230,38 @@ struct VolumeContributions<'a> {
     tris: &'a [[u32; 3]],
     /// `[cell of a, cell of b]` of every interface `(a, b)`, or [`NO_CELL`].
     interface_cells: Vec<[u32; 2]>,
-    origin: [f64; 3],
+    origin: Origin<'a>,
+}
+
+/// The origin `o` of the volume gradients, resolved for one evaluation.
+enum Origin<'a> {
+    Fixed([f64; 3]),
+    /// `o = x_α`: `(x_β − x_α) × (x_γ − x_α)` is the triangle's normal `N_t`.
+    EachVertex { normals: &'a [[f64; 3]] },
+}
+
+/// Where [`cell_volume_gradients`] puts the origin `o` of SN eq. 7. For a closed cell the
+/// gradient does not depend on it; the rounding does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VolumeOrigin {
+    /// The centre of the mesh's bounding box: one origin for every vertex.
+    BoundingBoxCentre,
+    /// Each vertex itself, `o = x_α`: the terms are `N_t / 6`, the already computed triangle
+    /// normals (SN eq. 2), so no cross product is evaluated.
+    EachVertex,
 }
 
 impl Contributions for VolumeContributions<'_> {
     #[inline]
     fn visit(&self, v: u32, mut emit: impl FnMut(u32, [f64; 3])) {
         for &t in self.topo.vertex_triangles(v) {
-            let (b, c) = others(self.tris[t as usize], v);
-            let b = sub(self.x[b as usize], self.origin);
-            let c = sub(self.x[c as usize], self.origin);
-            let g = scale(cross(b, c), 1.0 / 6.0);
+            let g = match self.origin {
+                Origin::Fixed(o) => {
+                    let (b, c) = others(self.tris[t as usize], v);
+                    scale(cross(sub(self.x[b as usize], o), sub(self.x[c as usize], o)), 1.0 / 6.0)
+                }
+                Origin::EachVertex { normals } => scale(normals[t as usize], 1.0 / 6.0),
+            };
             // The stored winding is outward for `a` and inward for `b`.
             let [ca, cb] = self.interface_cells[self.topo.triangle_interface[t as usize] as usize];
             if ca != NO_CELL {
@@ -243,28 +272,33 @@ impl Contributions for VolumeContributions<'_> {
             }
         }
     }
+
+    const SUMS_FROM_ZERO: bool = true;
 }
 
 /// `∂𝒱_k/∂x_α = 1/6 Σ (x_β − o) × (x_γ − o)` over the outward triangles `(α, β, γ)` of cell k
-/// around α (SN eq. 7); quantity index = cell index. The origin `o` (the mesh's bounding-box
-/// centre) drops out for closed cells and limits rounding error.
-pub fn cell_volume_gradients(mesh: &MultiMaterialMesh) -> VertexGradients {
+/// around α (SN eq. 7) at positions `x`; quantity index = cell index. The origin `o` (see
+/// [`VolumeOrigin`]) drops out for closed cells and limits rounding error. `normals` are the
+/// triangles' non-unit normals `N_t` at `x` (SN eq. 2), read for [`VolumeOrigin::EachVertex`].
+pub fn cell_volume_gradients(mesh: &MultiMaterialMesh, x: &[[f64; 3]], normals: &[[f64; 3]], origin: VolumeOrigin) -> VertexGradients {
     let topo = mesh.topology();
     let cell_of = |label| match label {
         EXTERIOR => NO_CELL,
         l => topo.cell_index(l).map_or(NO_CELL, |c| c as u32),
     };
     let interface_cells = topo.interfaces.iter().map(|i| i.labels.map(cell_of)).collect();
-    let x = mesh.vertices();
-    let c = VolumeContributions { topo, x, tris: mesh.triangles(), interface_cells, origin: bounding_box_centre(x) };
+    let origin = match origin {
+        VolumeOrigin::BoundingBoxCentre => Origin::Fixed(bounding_box_centre(x)),
+        VolumeOrigin::EachVertex => Origin::EachVertex { normals },
+    };
+    let c = VolumeContributions { topo, x, tris: mesh.triangles(), interface_cells, origin };
     vertex_major(mesh.num_vertices(), &c)
 }
 
 /// `∂ℒ_l/∂x_α = Σ (x_α − x_β)/|x_α − x_β|` over the edges `(α, β)` of line l (SN eq. 9);
-/// quantity index = line index.
-pub fn line_length_gradients(mesh: &MultiMaterialMesh) -> VertexGradients {
+/// quantity index = line index; at positions `x`.
+pub fn line_length_gradients(mesh: &MultiMaterialMesh, x: &[[f64; 3]]) -> VertexGradients {
     let topo = mesh.topology();
-    let x = mesh.vertices();
     let mut entries: Vec<(u32, u32, [f64; 3])> = Vec::new();
     for (l, line) in topo.lines.iter().enumerate() {
         for &e in &line.edges {

@@ -2,9 +2,12 @@
 //! areas, cell volumes, junction-line lengths, contact angles, mean curvature, their vertex
 //! gradients, the membrane tensors of SN §D and the Gram blocks of SN §B.4.3.
 //!
-//! [`MeshGeometry`] borrows a mesh and computes each quantity once, on first request, caching it
-//! (geometry-central's "quantities as cached properties"): a caller that only needs contact
-//! angles never pays for curvature or gradients. All arithmetic is `f64`. Every parallel
+//! [`MeshGeometry`] is the geometry of a connectivity at given vertex positions (geometry-central's
+//! `VertexPositionGeometry`): the mesh supplies the triangles and topology, the positions are its
+//! own ([`MeshGeometry::new`]) or any others ([`MeshGeometry::at`], e.g. a trial step of the
+//! simulator). Each quantity is computed once, on first request, and cached ("quantities as
+//! cached properties"): a caller that only needs contact angles never pays for curvature or
+//! gradients. All arithmetic is `f64`. Every parallel
 //! reduction has a fixed chunking, so results are bit-identical for any thread count.
 
 pub mod angles;
@@ -12,6 +15,7 @@ pub mod curvature;
 pub mod gradients;
 pub mod gram;
 
+use crate::mesh::volume::{SUM_CHUNK, volume_partial};
 use crate::mesh::{Cell, MultiMaterialMesh};
 use rayon::prelude::*;
 use std::sync::OnceLock;
@@ -19,14 +23,10 @@ use crate::core::vector::*;
 
 pub use angles::{AngleEstimator, EdgeAngles, LineAngles};
 pub use curvature::{InterfaceCurvature, VertexCurvature};
-pub use gradients::VertexGradients;
+pub use gradients::{VertexGradients, VolumeOrigin};
 pub use gram::GramBlocks;
 
-/// Non-unit normal of triangle `(a, b, c)`: `N = (b − a) × (c − a)` (SN eq. 2); `|N| = 2 A`.
-#[inline]
-pub fn triangle_normal(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> [f64; 3] {
-    cross(sub(b, a), sub(c, a))
-}
+pub use crate::core::vector::triangle_normal;
 
 /// Area of triangle `(a, b, c)`: `A = ½ |N|` (SN eq. 3).
 #[inline]
@@ -47,51 +47,23 @@ pub fn triangle_area_gradient(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> [[f64; 3
     ]
 }
 
-/// Volume of one cell by the divergence theorem (SN eq. 6):
-/// `V = 1/6 Σ_t det(x_α − o, x_β − o, x_γ − o)` over the cell's outward triangles.
-/// The origin `o` (the cell's first vertex) cancels for a closed surface and keeps the
-/// determinants small, which avoids cancellation far from the coordinate origin.
-pub fn cell_volume(mesh: &MultiMaterialMesh, cell: &Cell) -> f64 {
-    cell_volume_at(mesh.vertices(), mesh.triangles(), cell)
-}
-
-/// [`cell_volume`] for positions `x` other than the mesh's own (a trial step of a simulation);
-/// `triangles` are the mesh's.
-pub fn cell_volume_at(x: &[[f64; 3]], tris: &[[u32; 3]], cell: &Cell) -> f64 {
-    let Some(&first) = cell.triangles.first() else { return 0.0 };
-    let o = x[tris[first as usize][0] as usize];
-    let partials = cell.triangles.chunks(SUM_CHUNK).zip(cell.reversed.chunks(SUM_CHUNK));
-    partials.map(|(t, r)| volume_partial(x, tris, o, t, r)).fold(0.0, |v, p| v + p) / 6.0
-}
-
-/// Triangles per partial sum of a cell volume or interface area. Each such sum is
-/// `Σ_chunks (Σ_{t ∈ chunk} …)` in order: a fixed association, so the sequential
-/// [`cell_volume_at`] and the parallel [`MeshGeometry::cell_volumes`] agree bit for bit, for
-/// any thread count.
-const SUM_CHUNK: usize = 1 << 14;
-
-/// `Σ ±det(x_α − o, x_β − o, x_γ − o)` over one chunk of a cell's triangles (SN eq. 6).
-fn volume_partial(x: &[[f64; 3]], tris: &[[u32; 3]], o: [f64; 3], triangles: &[u32], reversed: &[bool]) -> f64 {
-    let mut v = 0.0;
-    for (&t, &rev) in triangles.iter().zip(reversed) {
-        let [a, b, c] = tris[t as usize];
-        let d = det3(sub(x[a as usize], o), sub(x[b as usize], o), sub(x[c as usize], o));
-        v += if rev { -d } else { d };
-    }
-    v
-}
-
 /// Triangles per parallel task of the per-triangle passes: big enough that scheduling is
 /// negligible next to the work, small enough to balance two to a few dozen threads.
 const TRIANGLE_CHUNK: usize = 1 << 13;
 
-/// Geometry of one mesh, each quantity computed on first request and cached.
+/// Vertices per parallel task of the per-vertex passes (same reasoning as [`TRIANGLE_CHUNK`]).
+const VERTEX_CHUNK: usize = 1 << 11;
+
+/// Geometry of one mesh's connectivity at one set of vertex positions, each quantity computed on
+/// first request and cached.
 ///
 /// Indices follow the mesh's [`Topology`](crate::mesh::Topology): interface `m` is
 /// `topology().interfaces[m]`, cell `k` is `topology().cells[k]`, line `l` is
 /// `topology().lines[l]`.
 pub struct MeshGeometry<'m> {
     mesh: &'m MultiMaterialMesh,
+    /// One position per vertex of `mesh`.
+    positions: &'m [[f64; 3]],
     triangle_normals: OnceLock<Vec<[f64; 3]>>,
     triangle_areas: OnceLock<Vec<f64>>,
     interface_areas: OnceLock<Vec<f64>>,
@@ -108,9 +80,19 @@ pub struct MeshGeometry<'m> {
 }
 
 impl<'m> MeshGeometry<'m> {
+    /// The geometry of `mesh` at its own vertex positions.
     pub fn new(mesh: &'m MultiMaterialMesh) -> Self {
+        Self::at(mesh, mesh.vertices())
+    }
+
+    /// The geometry of `mesh`'s connectivity at `positions`, one per vertex of `mesh` (for
+    /// example a trial step of a descent). Panics if the counts differ: positions belong to a
+    /// connectivity by construction, so a mismatch is a programming error, not bad input.
+    pub fn at(mesh: &'m MultiMaterialMesh, positions: &'m [[f64; 3]]) -> Self {
+        assert_eq!(positions.len(), mesh.num_vertices(), "one position per mesh vertex");
         Self {
             mesh,
+            positions,
             triangle_normals: OnceLock::new(),
             triangle_areas: OnceLock::new(),
             interface_areas: OnceLock::new(),
@@ -127,14 +109,20 @@ impl<'m> MeshGeometry<'m> {
         }
     }
 
+    /// The mesh whose connectivity this geometry evaluates.
     pub fn mesh(&self) -> &'m MultiMaterialMesh {
         self.mesh
+    }
+
+    /// The vertex positions this geometry evaluates (the mesh's own for [`MeshGeometry::new`]).
+    pub fn positions(&self) -> &'m [[f64; 3]] {
+        self.positions
     }
 
     /// Non-unit normal `N_t` of every triangle (SN eq. 2), pointing from `a` into `b`.
     pub fn triangle_normals(&self) -> &[[f64; 3]] {
         self.triangle_normals.get_or_init(|| {
-            let x = self.mesh.vertices();
+            let x = self.positions;
             self.mesh
                 .triangles()
                 .par_iter()
@@ -151,7 +139,7 @@ impl<'m> MeshGeometry<'m> {
             if let Some(normals) = self.triangle_normals.get() {
                 return normals.par_iter().with_min_len(TRIANGLE_CHUNK).map(|n| 0.5 * norm(*n)).collect();
             }
-            let x = self.mesh.vertices();
+            let x = self.positions;
             let (normals, areas): (Vec<[f64; 3]>, Vec<f64>) = self
                 .mesh
                 .triangles()
@@ -191,7 +179,7 @@ impl<'m> MeshGeometry<'m> {
     /// Volume of every cell (SN eq. 6).
     pub fn cell_volumes(&self) -> &[f64] {
         self.cell_volumes.get_or_init(|| {
-            let (x, tris) = (self.mesh.vertices(), self.mesh.triangles());
+            let (x, tris) = (self.positions, self.mesh.triangles());
             // cell_volume_at's partial sums, computed in parallel and added in the same order.
             self.mesh
                 .topology()
@@ -216,7 +204,7 @@ impl<'m> MeshGeometry<'m> {
     pub fn line_lengths(&self) -> &[f64] {
         self.line_lengths.get_or_init(|| {
             let topo = self.mesh.topology();
-            let x = self.mesh.vertices();
+            let x = self.positions;
             topo.lines
                 .par_iter()
                 .map(|l| {
@@ -232,30 +220,75 @@ impl<'m> MeshGeometry<'m> {
         })
     }
 
+    /// Mean length of the mesh's edges, `h̄ = Σ_e |x_u − x_v| / #edges` (0 without edges): the
+    /// length scale of the simulator's force residual and remeshing.
+    pub fn mean_edge_length(&self) -> f64 {
+        let edges = &self.mesh.topology().edges;
+        if edges.is_empty() {
+            return 0.0;
+        }
+        let x = self.positions;
+        let s: f64 = edges.iter().map(|[u, v]| norm(sub(x[*u as usize], x[*v as usize]))).sum();
+        s / edges.len() as f64
+    }
+
+    /// `∇_α Σ_t w_t A_t = Σ_{t∋α} w_t ½ n_t × (x_γ − x_β)` at every vertex α (SN eq. 4, with
+    /// `(α, β, γ)` in winding order and `n_t` the unit normal), for one weight `w_t` per triangle:
+    /// the gradient of a surface energy `Σ_m γ_m 𝒜_m` (SN eq. 12) when `w_t` is the tension of
+    /// triangle t's interface. Each vertex sums from zero over its triangles in ascending order.
+    pub fn weighted_area_gradient(&self, weights: &[f64]) -> Vec<[f64; 3]> {
+        let topo = self.mesh.topology();
+        let (x, tris, normals) = (self.positions, self.mesh.triangles(), self.triangle_normals());
+        (0..self.mesh.num_vertices() as u32)
+            .into_par_iter()
+            .with_min_len(VERTEX_CHUNK)
+            .map(|v| {
+                let mut g = [0.0; 3];
+                for &t in topo.vertex_triangles(v) {
+                    let (b, c) = gradients::others(tris[t as usize], v);
+                    let n = normalize(normals[t as usize]);
+                    g = add(g, scale(cross(n, sub(x[c as usize], x[b as usize])), 0.5 * weights[t as usize]));
+                }
+                g
+            })
+            .collect()
+    }
+
     /// Region angles around every junction edge (SN eq. 10), in the order of
     /// `topology().junction_edges`.
     pub fn edge_angles(&self) -> &[EdgeAngles] {
-        self.edge_angles.get_or_init(|| angles::junction_edge_angles(self.mesh))
+        self.edge_angles.get_or_init(|| angles::junction_edge_angles(self.mesh, self.positions))
     }
 
     /// Per-line mean region angles (plain and length-weighted), one entry per junction line.
     pub fn line_angles(&self) -> &[LineAngles] {
-        self.line_angles.get_or_init(|| angles::line_angles(self.mesh, self.edge_angles()))
+        self.line_angles.get_or_init(|| angles::line_angles(self.mesh, self.positions, self.edge_angles()))
     }
 
     /// `∂𝒜_m/∂x_α` for every vertex α and interface m (SN eq. 1, 4); quantity = interface index.
     pub fn area_gradients(&self) -> &VertexGradients {
-        self.area_gradients.get_or_init(|| gradients::interface_area_gradients(self.mesh, self.triangle_normals(), self.triangle_areas()))
+        self.area_gradients.get_or_init(|| gradients::interface_area_gradients(self.mesh, self.positions, self.triangle_normals(), self.triangle_areas()))
     }
 
-    /// `∂𝒱_k/∂x_α` for every vertex α and cell k (SN eq. 7); quantity = cell index.
+    /// `∂𝒱_k/∂x_α` for every vertex α and cell k (SN eq. 7), about the bounding-box centre;
+    /// quantity = cell index.
     pub fn volume_gradients(&self) -> &VertexGradients {
-        self.volume_gradients.get_or_init(|| gradients::cell_volume_gradients(self.mesh))
+        self.volume_gradients.get_or_init(|| self.volume_gradients_about(VolumeOrigin::BoundingBoxCentre))
+    }
+
+    /// [`MeshGeometry::volume_gradients`] about the chosen origin, computed afresh and owned by
+    /// the caller (who may project them in place, as the simulator does).
+    pub fn volume_gradients_about(&self, origin: VolumeOrigin) -> VertexGradients {
+        let normals = match origin {
+            VolumeOrigin::EachVertex => self.triangle_normals(),
+            VolumeOrigin::BoundingBoxCentre => &[],
+        };
+        gradients::cell_volume_gradients(self.mesh, self.positions, normals, origin)
     }
 
     /// `∂ℒ_l/∂x_α` for every vertex α and junction line l (SN eq. 9); quantity = line index.
     pub fn length_gradients(&self) -> &VertexGradients {
-        self.length_gradients.get_or_init(|| gradients::line_length_gradients(self.mesh))
+        self.length_gradients.get_or_init(|| gradients::line_length_gradients(self.mesh, self.positions))
     }
 
     /// Mean curvature at every (vertex, interface) pair off the junctions, from the cotangent
@@ -271,7 +304,7 @@ impl<'m> MeshGeometry<'m> {
     }
 
     fn curvature_pair(&self) -> &(Vec<VertexCurvature>, Vec<InterfaceCurvature>) {
-        self.curvature.get_or_init(|| curvature::curvatures(self.mesh, self.triangle_normals(), self.triangle_areas(), self.area_gradients()))
+        self.curvature.get_or_init(|| curvature::curvatures(self.mesh, self.positions, self.triangle_normals(), self.triangle_areas(), self.area_gradients()))
     }
 
     /// `Σ_{t∈m} A_t (I − n_t ⊗ n_t)` for every interface m (SN eq. 52), the membrane part of the

@@ -299,7 +299,7 @@ impl Doublet {
             }
             // Orient the whole cap from the apex fan's normal.
             let t = triangles[triangles.len() - 1];
-            let n = crate::geometry::triangle_normal(vertices[t[0] as usize], vertices[t[1] as usize], vertices[t[2] as usize]);
+            let n = triangle_normal(vertices[t[0] as usize], vertices[t[1] as usize], vertices[t[2] as usize]);
             let flip = n[0] * apex_sign < 0.0;
             for tri in &mut triangles[first..] {
                 if flip {

@@ -13,6 +13,7 @@
 pub mod builders;
 pub mod topology;
 pub mod validate;
+pub mod volume;
 
 use std::sync::OnceLock;
 

@@ -201,7 +201,7 @@ pub(super) fn validate(mesh: &MultiMaterialMesh) -> ValidationReport {
             });
         }
         if tally.odd == 0 && tally.unoriented == 0 {
-            let volume = crate::geometry::cell_volume(mesh, cell);
+            let volume = super::volume::cell_volume_at(mesh.vertices(), mesh.triangles(), cell);
             if !(volume > 0.0) {
                 violations.push(Violation::NonPositiveVolume { label, volume });
             }

@@ -29,7 +29,8 @@ use super::remesh::{self, RemeshOptions};
 use super::shell::Shell;
 use super::{SimError, Tensions, Volumes};
 use crate::core::vector::*;
-use crate::core::{EXTERIOR, Label};
+use crate::core::Label;
+use crate::geometry::{MeshGeometry, VertexGradients, VolumeOrigin};
 use crate::mesh::MultiMaterialMesh;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
@@ -240,7 +241,7 @@ pub fn relax_or_collapse(
         .remesh
         .as_ref()
         .and_then(|r| r.target_edge_length)
-        .unwrap_or_else(|| mean_edge_length(&mesh, mesh.vertices()));
+        .unwrap_or_else(|| MeshGeometry::new(&mesh).mean_edge_length());
     let mut iterations = 0usize;
     let mut remesh_passes = 0usize;
     let mut remeshing = options.remesh.is_some();
@@ -296,7 +297,7 @@ pub fn relax_or_collapse(
     let mesh = mesh.with_vertices(x)?;
     let problem = Problem::new(&mesh, tensions, target_volumes, options.shell, options.motion)?;
     let eval = problem.evaluate(mesh.vertices().to_vec())?;
-    let h = mean_edge_length(&mesh, mesh.vertices());
+    let h = MeshGeometry::new(&mesh).mean_edge_length();
     let residual = problem.residual(&eval, h);
     let full_force_residual = if options.motion == Motion::Full {
         residual
@@ -330,24 +331,14 @@ pub fn relax_or_collapse(
     }))
 }
 
-/// Mean length of the mesh's edges at positions `x`.
-pub fn mean_edge_length(mesh: &MultiMaterialMesh, x: &[[f64; 3]]) -> f64 {
-    let edges = &mesh.topology().edges;
-    if edges.is_empty() {
-        return 0.0;
-    }
-    let s: f64 = edges.iter().map(|[u, v]| norm(sub(x[*u as usize], x[*v as usize]))).sum();
-    s / edges.len() as f64
-}
-
 /// One iterate: positions and everything the descent needs there.
 pub(crate) struct Eval {
     pub x: Vec<[f64; 3]>,
     pub energy: f64,
     pub shell_energy: f64,
     pub volumes: Vec<f64>,
-    /// Volume gradients in the vertex → cell layout of [`Problem`].
-    pub grad_volume: Vec<[f64; 3]>,
+    /// Volume gradients about each vertex, projected on the allowed motions.
+    pub grad_volume: VertexGradients,
     pub gram: DMatrix<f64>,
     pub pressures: Vec<f64>,
     /// Projected vertex forces `∇_α E − Σ_k p_k ∇_α𝒱_k` (eq. 14).
@@ -365,12 +356,7 @@ struct DescentOutcome {
 pub(crate) struct Problem<'a> {
     mesh: &'a MultiMaterialMesh,
     triangle_tension: Vec<f64>,
-    /// Cell index of each triangle's `a` and `b` side (`u32::MAX` for the exterior).
-    triangle_cells: Vec<[u32; 2]>,
     targets: Vec<f64>,
-    /// Vertex → cells layout (CSR) of the volume gradients.
-    cell_offsets: Vec<u32>,
-    cell_slots: Vec<u32>,
     mean_tension: f64,
     shell: Option<Shell>,
     motion: Vec<VertexMotion>,
@@ -425,24 +411,9 @@ impl<'a> Problem<'a> {
                 triangle_tension[t as usize] = g;
             }
         }
-        let cell_of = |l: Label| if l == EXTERIOR { u32::MAX } else { topo.cell_index(l).map_or(u32::MAX, |c| c as u32) };
-        let triangle_cells = mesh.materials().iter().map(|[a, b]| [cell_of(*a), cell_of(*b)]).collect::<Vec<_>>();
         let mut targets = Vec::with_capacity(topo.cells.len());
         for c in &topo.cells {
             targets.push(*volumes.get(&c.label).ok_or(SimError::MissingVolume { label: c.label })?);
-        }
-        let mut cell_offsets = vec![0u32];
-        let mut cell_slots = Vec::new();
-        let mut list: Vec<u32> = Vec::new();
-        for v in 0..mesh.num_vertices() {
-            list.clear();
-            for &t in topo.vertex_triangles(v as u32) {
-                list.extend(triangle_cells[t as usize].iter().filter(|&&c| c != u32::MAX));
-            }
-            list.sort_unstable();
-            list.dedup();
-            cell_slots.extend_from_slice(&list);
-            cell_offsets.push(cell_slots.len() as u32);
         }
         let mean_tension = if topo.interfaces.is_empty() { 1.0 } else { sum / topo.interfaces.len() as f64 };
         let motion = match motion {
@@ -461,120 +432,52 @@ impl<'a> Problem<'a> {
                     .collect()
             }
         };
-        Ok(Self { mesh, triangle_tension, triangle_cells, targets, cell_offsets, cell_slots, mean_tension, shell, motion })
+        Ok(Self { mesh, triangle_tension, targets, mean_tension, shell, motion })
     }
 
     fn num_cells(&self) -> usize {
         self.targets.len()
     }
 
-    fn slots(&self, v: usize) -> std::ops::Range<usize> {
-        self.cell_offsets[v] as usize..self.cell_offsets[v + 1] as usize
-    }
-
-    fn normals(&self, x: &[[f64; 3]]) -> Vec<[f64; 3]> {
-        self.mesh
-            .triangles()
-            .par_iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| x[i as usize]);
-                cross(sub(b, a), sub(c, a))
-            })
-            .collect()
-    }
-
-    /// Cell volumes (SN eq. 6), each relative to the cell's first vertex.
+    /// Cell volumes at `x` (SN eq. 6).
     fn volumes(&self, x: &[[f64; 3]]) -> Vec<f64> {
-        let tris = self.mesh.triangles();
-        self.mesh
-            .topology()
-            .cells
-            .par_iter()
-            .map(|cell| crate::geometry::cell_volume_at(x, tris, cell))
-            .collect()
+        MeshGeometry::at(self.mesh, x).cell_volumes().to_vec()
     }
 
-    /// `∂𝒱_k/∂x_α = 1/6 Σ_{t∋α} ±N_t` (SN eq. 7 with the origin at `x_α`, exact for closed
-    /// cells), in the vertex → cell layout.
-    fn volume_gradients(&self, normals: &[[f64; 3]]) -> Vec<[f64; 3]> {
-        let topo = self.mesh.topology();
-        let n = self.mesh.num_vertices();
-        let blocks: Vec<Vec<[f64; 3]>> = (0..n.div_ceil(BLOCK))
-            .into_par_iter()
-            .map(|b| {
-                let lo = b * BLOCK;
-                let hi = ((b + 1) * BLOCK).min(n);
-                let mut out = vec![[0.0; 3]; self.cell_offsets[hi] as usize - self.cell_offsets[lo] as usize];
-                let base = self.cell_offsets[lo] as usize;
-                for v in lo..hi {
-                    let r = self.slots(v);
-                    let cells = &self.cell_slots[r.clone()];
-                    for &t in topo.vertex_triangles(v as u32) {
-                        let g = scale(normals[t as usize], 1.0 / 6.0);
-                        let [ca, cb] = self.triangle_cells[t as usize];
-                        for (c, sign) in [(ca, 1.0), (cb, -1.0)] {
-                            if c == u32::MAX {
-                                continue;
-                            }
-                            let k = cells.iter().position(|&q| q == c).unwrap_or(0);
-                            let slot = &mut out[r.start - base + k];
-                            *slot = add(*slot, scale(g, sign));
-                        }
-                    }
-                }
-                out
-            })
-            .collect();
-        blocks.concat()
-    }
-
-    /// Energy (eq. 12, 16) and its gradient `Σ_m γ_m ∇𝒜_m` (eq. 4) plus the shell penalty's.
-    fn energy_gradient(&self, x: &[[f64; 3]], normals: &[[f64; 3]]) -> (f64, f64, Vec<[f64; 3]>) {
-        let topo = self.mesh.topology();
-        let tris = self.mesh.triangles();
-        let n = self.mesh.num_vertices();
-        let nt = tris.len();
+    /// Energy (eq. 12, 16) and its gradient `Σ_m γ_m ∇𝒜_m` (eq. 4) plus the shell penalty's,
+    /// at the positions of `geometry`.
+    fn energy_gradient(&self, geometry: &MeshGeometry<'_>) -> (f64, f64, Vec<[f64; 3]>) {
+        let areas = geometry.triangle_areas();
+        let nt = areas.len();
         let area_energy: f64 = (0..nt.div_ceil(BLOCK))
             .into_par_iter()
-            .map(|b| {
-                (b * BLOCK..((b + 1) * BLOCK).min(nt)).map(|t| 0.5 * self.triangle_tension[t] * norm(normals[t])).sum::<f64>()
-            })
+            .map(|b| (b * BLOCK..((b + 1) * BLOCK).min(nt)).map(|t| self.triangle_tension[t] * areas[t]).sum::<f64>())
             .collect::<Vec<f64>>()
             .iter()
             .sum();
-        let parts: Vec<(f64, Vec<[f64; 3]>)> = (0..n.div_ceil(BLOCK))
-            .into_par_iter()
-            .map(|b| {
+        let mut grad = geometry.weighted_area_gradient(&self.triangle_tension);
+        let x = geometry.positions();
+        let shell_parts: Vec<f64> = grad
+            .par_chunks_mut(BLOCK)
+            .enumerate()
+            .map(|(b, chunk)| {
                 let mut shell_energy = 0.0;
-                let grads = (b * BLOCK..((b + 1) * BLOCK).min(n))
-                    .map(|v| {
-                        let mut g = [0.0; 3];
-                        for &t in topo.vertex_triangles(v as u32) {
-                            let tri = tris[t as usize];
-                            let k = tri.iter().position(|&p| p as usize == v).unwrap_or(0);
-                            let pb = x[tri[(k + 1) % 3] as usize];
-                            let pc = x[tri[(k + 2) % 3] as usize];
-                            let nn = normalize(normals[t as usize]);
-                            g = add(g, scale(cross(nn, sub(pc, pb)), 0.5 * self.triangle_tension[t as usize]));
-                        }
-                        if let Some(shell) = &self.shell {
-                            let (e, gs) = shell.penalty(x[v]);
-                            shell_energy += e;
-                            g = add(g, gs);
-                        }
-                        g
-                    })
-                    .collect();
-                (shell_energy, grads)
+                if let Some(shell) = &self.shell {
+                    for (i, g) in chunk.iter_mut().enumerate() {
+                        let (e, gs) = shell.penalty(x[b * BLOCK + i]);
+                        shell_energy += e;
+                        *g = add(*g, gs);
+                    }
+                }
+                shell_energy
             })
             .collect();
-        let shell_energy: f64 = parts.iter().map(|p| p.0).sum();
-        let grad = parts.into_iter().flat_map(|p| p.1).collect();
+        let shell_energy: f64 = shell_parts.iter().sum();
         (area_energy + shell_energy, shell_energy, grad)
     }
 
     /// `G_P[k][q] = Σ_α ∇_α𝒱_k · ∇_α𝒱_q` (SN §B.2.1).
-    fn gram(&self, gv: &[[f64; 3]]) -> DMatrix<f64> {
+    fn gram(&self, gv: &VertexGradients) -> DMatrix<f64> {
         let nc = self.num_cells();
         let n = self.mesh.num_vertices();
         let parts: Vec<Vec<f64>> = (0..n.div_ceil(BLOCK))
@@ -582,10 +485,10 @@ impl<'a> Problem<'a> {
             .map(|b| {
                 let mut g = vec![0.0; nc * nc];
                 for v in b * BLOCK..((b + 1) * BLOCK).min(n) {
-                    let r = self.slots(v);
+                    let r = slots(gv, v);
                     for i in r.clone() {
                         for j in r.clone() {
-                            g[self.cell_slots[i] as usize * nc + self.cell_slots[j] as usize] += dot(gv[i], gv[j]);
+                            g[gv.quantities[i] as usize * nc + gv.quantities[j] as usize] += dot(gv.vectors[i], gv.vectors[j]);
                         }
                     }
                 }
@@ -600,7 +503,7 @@ impl<'a> Problem<'a> {
     }
 
     /// `c_k = Σ_α ∇_α𝒱_k · w_α`.
-    fn project_coefficients(&self, gv: &[[f64; 3]], w: &[[f64; 3]]) -> DVector<f64> {
+    fn project_coefficients(&self, gv: &VertexGradients, w: &[[f64; 3]]) -> DVector<f64> {
         let nc = self.num_cells();
         let n = self.mesh.num_vertices();
         let parts: Vec<Vec<f64>> = (0..n.div_ceil(BLOCK))
@@ -608,8 +511,8 @@ impl<'a> Problem<'a> {
             .map(|b| {
                 let mut c = vec![0.0; nc];
                 for v in b * BLOCK..((b + 1) * BLOCK).min(n) {
-                    for i in self.slots(v) {
-                        c[self.cell_slots[i] as usize] += dot(gv[i], w[v]);
+                    for i in slots(gv, v) {
+                        c[gv.quantities[i] as usize] += dot(gv.vectors[i], w[v]);
                     }
                 }
                 c
@@ -623,12 +526,12 @@ impl<'a> Problem<'a> {
     }
 
     /// `w_α ← w_α + Σ_k λ_k ∇_α𝒱_k`.
-    fn add_volume_combination(&self, gv: &[[f64; 3]], lambda: &DVector<f64>, w: &mut [[f64; 3]]) {
+    fn add_volume_combination(&self, gv: &VertexGradients, lambda: &DVector<f64>, w: &mut [[f64; 3]]) {
         w.par_chunks_mut(BLOCK).enumerate().for_each(|(b, chunk)| {
             for (i, wv) in chunk.iter_mut().enumerate() {
                 let v = b * BLOCK + i;
-                for s in self.slots(v) {
-                    *wv = add(*wv, scale(gv[s], lambda[self.cell_slots[s] as usize]));
+                for s in slots(gv, v) {
+                    *wv = add(*wv, scale(gv.vectors[s], lambda[gv.quantities[s] as usize]));
                 }
             }
         });
@@ -642,9 +545,11 @@ impl<'a> Problem<'a> {
         if sol.iter().all(|v| v.is_finite()) { Ok(sol) } else { Err(SimError::SingularVolumeGram) }
     }
 
-    /// The projector of every vertex at `x` (identity everywhere for [`Motion::Full`]).
-    fn projectors(&self, x: &[[f64; 3]], normals: &[[f64; 3]]) -> Vec<Projector> {
+    /// The projector of every vertex at the positions of `geometry` (identity everywhere for
+    /// [`Motion::Full`]).
+    fn projectors(&self, geometry: &MeshGeometry<'_>) -> Vec<Projector> {
         let topo = self.mesh.topology();
+        let (x, normals) = (geometry.positions(), geometry.triangle_normals());
         self.motion
             .par_iter()
             .enumerate()
@@ -663,15 +568,15 @@ impl<'a> Problem<'a> {
     }
 
     /// Applies the projectors to a vertex field and to the volume gradients.
-    fn project_fields(&self, proj: &[Projector], w: &mut [[f64; 3]], gv: &mut [[f64; 3]]) {
+    fn project_fields(&self, proj: &[Projector], w: &mut [[f64; 3]], gv: &mut VertexGradients) {
         if self.motion.iter().all(|m| *m == VertexMotion::Free) {
             return;
         }
         w.par_iter_mut().zip(proj.par_iter()).for_each(|(x, p)| *x = p.apply(*x));
         for (v, p) in proj.iter().enumerate() {
             if *p != Projector::Identity {
-                for s in self.slots(v) {
-                    gv[s] = p.apply(gv[s]);
+                for s in slots(gv, v) {
+                    gv.vectors[s] = p.apply(gv.vectors[s]);
                 }
             }
         }
@@ -688,8 +593,9 @@ impl<'a> Problem<'a> {
     pub fn restore_volumes(&self, x: &mut [[f64; 3]]) -> Result<f64, SimError> {
         let mut previous = f64::INFINITY;
         for it in 0..30 {
-            let vols = self.volumes(x);
-            let err = self.volume_error(&vols);
+            let geometry = MeshGeometry::at(self.mesh, x);
+            let vols = geometry.cell_volumes();
+            let err = self.volume_error(vols);
             if !err.is_finite() {
                 return Err(SimError::NonFinite);
             }
@@ -703,13 +609,13 @@ impl<'a> Problem<'a> {
                 return Err(SimError::VolumeRestore { error: err, iterations: it });
             }
             previous = err;
-            let normals = self.normals(x);
-            let mut gv = self.volume_gradients(&normals);
-            let proj = self.projectors(x, &normals);
+            let mut gv = geometry.volume_gradients_about(VolumeOrigin::EachVertex);
+            let proj = self.projectors(&geometry);
             self.project_fields(&proj, &mut [], &mut gv);
             let gram = self.gram(&gv);
-            let rhs = DVector::from_iterator(self.num_cells(), self.targets.iter().zip(&vols).map(|(t, v)| t - v));
+            let rhs = DVector::from_iterator(self.num_cells(), self.targets.iter().zip(vols).map(|(t, v)| t - v));
             let lambda = Self::solve(&gram, rhs)?;
+            drop(geometry);
             self.add_volume_combination(&gv, &lambda, x);
         }
         let err = self.volume_error(&self.volumes(x));
@@ -721,11 +627,12 @@ impl<'a> Problem<'a> {
         if !x.iter().all(|p| p.iter().all(|c| c.is_finite())) {
             return Err(SimError::NonFinite);
         }
-        let normals = self.normals(&x);
-        let (energy, shell_energy, mut force) = self.energy_gradient(&x, &normals);
-        let volumes = self.volumes(&x);
-        let mut grad_volume = self.volume_gradients(&normals);
-        let proj = self.projectors(&x, &normals);
+        let geometry = MeshGeometry::at(self.mesh, &x);
+        let (energy, shell_energy, mut force) = self.energy_gradient(&geometry);
+        let volumes = geometry.cell_volumes().to_vec();
+        let mut grad_volume = geometry.volume_gradients_about(VolumeOrigin::EachVertex);
+        let proj = self.projectors(&geometry);
+        drop(geometry);
         self.project_fields(&proj, &mut force, &mut grad_volume);
         let gram = self.gram(&grad_volume);
         let b = self.project_coefficients(&grad_volume, &force);
@@ -788,7 +695,7 @@ impl<'a> Problem<'a> {
     /// Descent from `x` for at most `max_iterations`, stopping once the residual is ≤ `goal`.
     fn descend(&self, mut x: Vec<[f64; 3]>, max_iterations: usize, goal: f64, descent: Descent) -> Result<DescentOutcome, SimError> {
         self.restore_volumes(&mut x)?;
-        let h = mean_edge_length(self.mesh, &x);
+        let h = MeshGeometry::at(self.mesh, &x).mean_edge_length();
         let max_move = 0.25 * h;
         let mut cur = self.evaluate(x)?;
         let mut residual = self.residual(&cur, h);
@@ -868,6 +775,11 @@ impl<'a> Problem<'a> {
     }
 }
 
+/// The entries of vertex `v` in the vertex-major volume gradients.
+fn slots(gv: &VertexGradients, v: usize) -> std::ops::Range<usize> {
+    gv.offsets[v] as usize..gv.offsets[v + 1] as usize
+}
+
 /// The L-BFGS two-loop recursion: `d = −H g` with `H₀ = (s·y)/(y·y)` of the newest pair.
 fn lbfgs_direction(g: &[[f64; 3]], memory: &VecDeque<(Vec<[f64; 3]>, Vec<[f64; 3]>, f64)>) -> Vec<[f64; 3]> {
     let mut q = g.to_vec();
@@ -920,9 +832,9 @@ mod tests {
         let v: Volumes = BTreeMap::from([(1, 1.0), (2, 1.0)]);
         let p = Problem::new(&mesh, &t, &v, None, Motion::Full).expect("problem");
         let x = mesh.vertices().to_vec();
-        let normals = p.normals(&x);
-        let (_, _, ge) = p.energy_gradient(&x, &normals);
-        let gv = p.volume_gradients(&normals);
+        let geometry = MeshGeometry::at(&mesh, &x);
+        let (_, _, ge) = p.energy_gradient(&geometry);
+        let gv = geometry.volume_gradients_about(VolumeOrigin::EachVertex);
         let h = 1e-6;
         for vtx in [0usize, 3, 17, x.len() - 1] {
             for d in 0..3 {
@@ -930,13 +842,13 @@ mod tests {
                 let mut xm = x.clone();
                 xp[vtx][d] += h;
                 xm[vtx][d] -= h;
-                let (ep, _, _) = p.energy_gradient(&xp, &p.normals(&xp));
-                let (em, _, _) = p.energy_gradient(&xm, &p.normals(&xm));
+                let (ep, _, _) = p.energy_gradient(&MeshGeometry::at(&mesh, &xp));
+                let (em, _, _) = p.energy_gradient(&MeshGeometry::at(&mesh, &xm));
                 assert!(((ep - em) / (2.0 * h) - ge[vtx][d]).abs() < 1e-6, "energy, vertex {vtx} axis {d}");
                 let (vp, vm) = (p.volumes(&xp), p.volumes(&xm));
-                for (slot, &cell) in p.cell_slots[p.slots(vtx)].iter().enumerate() {
+                for (slot, &cell) in gv.quantities[slots(&gv, vtx)].iter().enumerate() {
                     let fd = (vp[cell as usize] - vm[cell as usize]) / (2.0 * h);
-                    assert!((fd - gv[p.cell_offsets[vtx] as usize + slot][d]).abs() < 1e-6, "volume, vertex {vtx}");
+                    assert!((fd - gv.vectors[gv.offsets[vtx] as usize + slot][d]).abs() < 1e-6, "volume, vertex {vtx}");
                 }
             }
         }

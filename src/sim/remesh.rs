@@ -189,7 +189,7 @@ pub fn shortest_line_below(mesh: &MultiMaterialMesh, limit: f64) -> Option<(usiz
 /// whose result would fail [`MultiMaterialMesh::validate`] is discarded (the input is returned
 /// with an empty report), so the relaxation never continues from an invalid mesh.
 pub fn remesh(mesh: &MultiMaterialMesh, options: &RemeshOptions) -> Result<(MultiMaterialMesh, RemeshReport), SimError> {
-    let target = options.target_edge_length.unwrap_or_else(|| super::minimise::mean_edge_length(mesh, mesh.vertices()));
+    let target = options.target_edge_length.unwrap_or_else(|| crate::geometry::MeshGeometry::new(mesh).mean_edge_length());
     if !(target.is_finite() && target > 0.0) {
         return Err(SimError::InvalidMesh(format!("target edge length {target} must be finite and > 0")));
     }

@@ -294,7 +294,7 @@ pub fn vertex_to_surface_distances(from: &MultiMaterialMesh, to: &MultiMaterialM
         return vec![f64::INFINITY; from.vertices().len()];
     }
     // Cells of two mean edge lengths; a degenerate (zero-length) mesh falls back to unit cells.
-    let edge = crate::sim::minimise::mean_edge_length(to, to.vertices());
+    let edge = crate::geometry::MeshGeometry::new(to).mean_edge_length();
     let grid = PrimitiveGrid::new(&triangle_boxes(to), if edge > 0.0 { 2.0 * edge } else { 1.0 });
     let tv = to.vertices();
     let tt = to.triangles();
