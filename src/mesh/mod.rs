@@ -14,6 +14,7 @@ pub mod builders;
 pub mod counts;
 pub mod topology;
 pub mod validate;
+pub mod volume;
 
 use std::sync::OnceLock;
 
