@@ -6,6 +6,7 @@ use super::args::{MeshArgs, is_mesh_path};
 use super::progress::Stage;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
+use mechatlas::geometry::annulus_angles::AnnulusSpec;
 use mechatlas::geometry::{AngleEstimator, MeshGeometry, cell_centroid};
 use mechatlas::inference::report::TensionsReport;
 use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, TensionMethod, infer};
@@ -24,11 +25,21 @@ pub enum PressureChoice {
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
 pub enum AngleChoice {
+    /// Annulus fits on meshes of label images (the voxel size is known), first-ring on mesh
+    /// inputs (no voxel size to scale the annulus).
+    Auto,
+    /// Each interface fitted over an annulus around its junction line and carried to the line:
+    /// beyond the distortion a segmentation leaves near junctions (see `--annulus`).
+    Annulus,
     /// Second-order: first- and second-ring vertices extrapolated to the junction.
     Extrapolated,
     /// SN eq. 10 as printed: the first ring of triangles (first order in the mesh size).
     FirstRing,
 }
+
+/// Default annulus (inner, outer radius, slab half-width) in voxels, chosen on segmented and
+/// exact images of simulated equilibria (`examples/segmented_accuracy.rs`).
+pub const DEFAULT_ANNULUS_VOXELS: [f64; 3] = [3.0, 16.0, 6.0];
 
 #[derive(Args, Debug, Clone)]
 pub struct InferArgs {
@@ -48,10 +59,18 @@ pub struct InferArgs {
     /// Per-cell stress tensors (SN eq. 53); needs pressures.
     #[arg(long)]
     pub stress: bool,
-    /// How junction angles are measured: first-ring (SN eq. 10; best on meshes of label images)
-    /// or extrapolated (second order; best on smooth meshes such as simulated foams).
-    #[arg(long, value_enum, default_value_t = AngleChoice::FirstRing)]
+    /// How junction angles are measured: auto (annulus on label images, first-ring on meshes),
+    /// annulus (fits beyond the junction's segmentation distortion), first-ring (SN eq. 10) or
+    /// extrapolated (second order; best on smooth meshes such as simulated foams).
+    #[arg(long, value_enum, default_value_t = AngleChoice::Auto)]
     pub angles: AngleChoice,
+    /// The annulus of `--angles annulus|auto`: inner radius, outer radius and slab half-width
+    /// along the line, in voxels (the image's largest spacing; `--voxel-size` for mesh inputs).
+    #[arg(long, value_delimiter = ',', num_args = 3, default_values_t = DEFAULT_ANNULUS_VOXELS)]
+    pub annulus: Vec<f64>,
+    /// Voxel size in mesh units, for `--angles annulus` on a mesh input.
+    #[arg(long)]
+    pub voxel_size: Option<f64>,
     /// Length unit of the mesh coordinates (the image spacing's unit), carried into pressures.
     #[arg(long, default_value = "µm")]
     pub length_unit: String,
@@ -89,8 +108,9 @@ impl InferArgs {
             length_weighting: !self.no_weights,
             angle_estimator: match self.angles {
                 AngleChoice::Extrapolated => AngleEstimator::Extrapolated,
-                AngleChoice::FirstRing => AngleEstimator::FirstRing,
+                AngleChoice::FirstRing | AngleChoice::Auto | AngleChoice::Annulus => AngleEstimator::FirstRing,
             },
+            annulus: None,
             pressure: match self.pressure {
                 PressureChoice::Laplace => Some(PressureMethod::Laplace),
                 PressureChoice::Variational => Some(PressureMethod::Variational),
@@ -110,8 +130,35 @@ pub struct InferOutcome {
     pub json: serde_json::Value,
 }
 
+/// The annulus of `args` for an input whose voxel size is `voxel` (None for meshes), and the
+/// JSON that reports the choice.
+fn choose_angles(args: &InferArgs, voxel: Option<f64>) -> Result<(Option<AnnulusSpec>, serde_json::Value)> {
+    let [inner, outer, slab] = match args.annulus[..] {
+        [a, b, c] if a > 0.0 && b > a && c > 0.0 && b.is_finite() && c.is_finite() => [a, b, c],
+        _ => bail!("--annulus {:?}: expected three numbers INNER,OUTER,SLAB with 0 < INNER < OUTER and SLAB > 0 (voxels)", args.annulus),
+    };
+    let voxel = args.voxel_size.or(voxel);
+    let annulus_json = |h: f64, why: &str| {
+        serde_json::json!({"estimator": "annulus", "annulus_voxels": [inner, outer, slab], "voxel_size": h, "fallback": "first-ring", "chosen_because": why})
+    };
+    Ok(match (args.angles, voxel) {
+        (AngleChoice::Annulus, None) => bail!("--angles annulus on a mesh input needs --voxel-size (the voxel size in mesh units) to scale the annulus"),
+        (AngleChoice::Annulus, Some(h)) => (Some(AnnulusSpec::scaled(h, inner, outer, slab)), annulus_json(h, "requested")),
+        (AngleChoice::Auto, Some(h)) => (
+            Some(AnnulusSpec::scaled(h, inner, outer, slab)),
+            annulus_json(h, "auto: a label image (or --voxel-size) gives the voxel scale; annulus fits read the angles beyond the junction's segmentation distortion"),
+        ),
+        (AngleChoice::Auto, None) => (
+            None,
+            serde_json::json!({"estimator": "first-ring", "chosen_because": "auto: a mesh input has no voxel size to scale an annulus (give --voxel-size to use one)"}),
+        ),
+        (AngleChoice::FirstRing, _) => (None, serde_json::json!({"estimator": "first-ring", "chosen_because": "requested"})),
+        (AngleChoice::Extrapolated, _) => (None, serde_json::json!({"estimator": "extrapolated", "chosen_because": "requested"})),
+    })
+}
+
 pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) -> Result<InferOutcome> {
-    let request = args.request()?;
+    let mut request = args.request()?;
     let mut timings = serde_json::Map::new();
     let mut warnings: Vec<String> = Vec::new();
     let (mesh, mesher, spacing) = if is_mesh_path(input) {
@@ -129,6 +176,11 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
         warnings.extend(meshed.warnings.iter().map(|w| format!("mesh: {w}")));
         (meshed.mesh, mesh_args.mesher.name().into(), serde_json::json!(spacing))
     };
+    // The annulus scales with the coarsest voxel axis: the distortion near a junction spans a
+    // few voxels of the axis with the widest blur.
+    let voxel = spacing.as_array().and_then(|s| s.iter().filter_map(|v| v.as_f64()).reduce(f64::max));
+    let (annulus, angles_json) = choose_angles(args, voxel)?;
+    request.annulus = annulus;
     let report = mesh.validate();
     if !report.is_valid() {
         let first = report.errors().next().map(|v| v.to_string()).unwrap_or_default();
@@ -162,7 +214,7 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
             "interfaces": topo.interfaces.len(), "triple_lines": topo.lines.iter().filter(|l| l.is_triple()).count(),
         },
         "timings_s": timings,
-        "angles": match args.angles { AngleChoice::Extrapolated => "extrapolated", AngleChoice::FirstRing => "first-ring" },
+        "angles": angles_json,
     });
     let mut inference_json = serde_json::to_value(&inference)?;
     if let (Some(obj), Some(inf)) = (value.as_object_mut(), inference_json.as_object_mut()) {

@@ -214,7 +214,7 @@ fn linear_intercept(samples: &[(f64, f64)]) -> Option<f64> {
 }
 
 /// Regions between consecutive half-planes sorted by polar angle.
-fn regions_from(mut directions: Vec<(f64, u32)>, mats: &[[Label; 2]]) -> Vec<(Label, f64)> {
+pub(crate) fn regions_from(mut directions: Vec<(f64, u32)>, mats: &[[Label; 2]]) -> Vec<(Label, f64)> {
     directions.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let n = directions.len();
     let mut regions = Vec::with_capacity(n);

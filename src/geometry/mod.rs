@@ -8,6 +8,7 @@
 //! reduction has a fixed chunking, so results are bit-identical for any thread count.
 
 pub mod angles;
+pub mod annulus_angles;
 pub mod curvature;
 pub mod gradients;
 pub mod gram;

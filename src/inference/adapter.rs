@@ -5,7 +5,8 @@
 //!
 //! [`MultiMaterialMesh`]: crate::mesh::MultiMaterialMesh
 
-use crate::geometry::{AngleEstimator, MeshGeometry};
+use crate::geometry::annulus_angles::{AnnulusSpec, annulus_line_angles};
+use crate::geometry::{AngleEstimator, LineAngles, MeshGeometry};
 
 use super::pressures::{Dimension, InterfaceCurvature, LaplaceInput};
 use super::stress::{CellStressInput, InterfaceAreaTensor};
@@ -20,8 +21,66 @@ use crate::core::LabelPair;
 /// materials as [`HigherOrderJunction`]s. Also returns warnings for lines whose angles could
 /// not be measured (no well-formed edge), which are left out.
 pub fn junction_data(geometry: &MeshGeometry<'_>, estimator: AngleEstimator) -> (JunctionData, Vec<String>) {
+    junction_data_from(geometry, |_, line| <[f64; 3]>::try_from(line.means(estimator)).ok())
+}
+
+/// [`junction_data`] with the angles of each triple line fitted over an annulus around it
+/// ([`annulus_line_angles`], which reads them beyond the junction's segmentation distortion);
+/// a line the annulus cannot fit (its interfaces too small or too short) keeps the angles of
+/// `fallback`. Returns the data, the warnings and how many triple lines were fitted.
+pub fn junction_data_annulus(
+    geometry: &MeshGeometry<'_>,
+    spec: &AnnulusSpec,
+    fallback: AngleEstimator,
+) -> (JunctionData, Vec<String>, AnnulusCoverage) {
+    let fitted = annulus_line_angles(geometry.mesh(), spec);
+    let mut coverage = AnnulusCoverage::default();
+    let (data, mut warnings) = junction_data_from(geometry, |l, line| match fitted[l] {
+        Some(theta) => {
+            coverage.fitted += 1;
+            Some(theta)
+        }
+        None => {
+            let fallback = <[f64; 3]>::try_from(line.means(fallback)).ok();
+            coverage.fallback += usize::from(fallback.is_some());
+            fallback
+        }
+    });
+    if coverage.fallback > 0 {
+        warnings.push(format!(
+            "{} of {} triple lines could not be fitted over the annulus [{:.4}, {:.4}] and keep their {} angles",
+            coverage.fallback,
+            coverage.fitted + coverage.fallback,
+            spec.inner,
+            spec.outer,
+            estimator_name(fallback)
+        ));
+    }
+    (data, warnings, coverage)
+}
+
+/// How many triple lines [`junction_data_annulus`] fitted, and how many kept the fallback angles.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct AnnulusCoverage {
+    pub fitted: usize,
+    pub fallback: usize,
+}
+
+fn estimator_name(e: AngleEstimator) -> &'static str {
+    match e {
+        AngleEstimator::FirstRing => "first-ring",
+        AngleEstimator::Extrapolated => "extrapolated",
+    }
+}
+
+/// The junction data with the angles of each triple line `l` given by `angles(l, line_angles)`
+/// (`None`: the line is left out with a warning).
+fn junction_data_from(
+    geometry: &MeshGeometry<'_>,
+    mut angles: impl FnMut(usize, &LineAngles) -> Option<[f64; 3]>,
+) -> (JunctionData, Vec<String>) {
     let topo = geometry.mesh().topology();
-    let angles = geometry.line_angles();
+    let line_angles = geometry.line_angles();
     let lengths = geometry.line_lengths();
     let mut data = JunctionData {
         interfaces: topo.interfaces.iter().map(|i| i.labels).collect(),
@@ -37,18 +96,17 @@ pub fn junction_data(geometry: &MeshGeometry<'_>, estimator: AngleEstimator) -> 
         if line.materials.len() < 3 {
             continue; // a non-manifold edge of one interface, not a junction of regions
         }
-        let a = angles[l].means(estimator);
-        if a.len() != 3 {
+        let Some(a) = angles(l, &line_angles[l]) else {
             let names: Vec<String> = line.materials.iter().map(|m| m.to_string()).collect();
             warnings.push(format!(
                 "junction line {} has no edge with a well-formed neighbourhood: left out",
                 names.join("-")
             ));
             continue;
-        }
+        };
         data.triple_junctions.push(TripleJunction {
             materials: [line.materials[0], line.materials[1], line.materials[2]],
-            angles: [a[0], a[1], a[2]],
+            angles: a,
             length: lengths[l],
         });
     }

@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use crate::geometry::annulus_angles::AnnulusSpec;
 use crate::geometry::{AngleEstimator, MeshGeometry};
 
 use super::adapter;
@@ -24,8 +25,13 @@ pub struct InferenceRequest {
     pub tensions: Vec<TensionMethod>,
     /// Junction-length weighting of the angle methods (SN eq. 42).
     pub length_weighting: bool,
-    /// How junction angles are measured (see [`AngleEstimator`]).
+    /// How junction angles are measured (see [`AngleEstimator`]); with `annulus`, only on the
+    /// lines the annulus cannot fit.
     pub angle_estimator: AngleEstimator,
+    /// Read the junction angles of the angle methods from fits over this annulus around each
+    /// line ([`crate::geometry::annulus_angles`]: beyond the distortion a segmentation leaves
+    /// near junctions). `None`: the angles of `angle_estimator` everywhere.
+    pub annulus: Option<AnnulusSpec>,
     pub pressure: Option<PressureMethod>,
     /// Area weighting of Laplace's law (SN eq. 46).
     pub area_weighting: bool,
@@ -40,6 +46,7 @@ impl Default for InferenceRequest {
             tensions: vec![TensionMethod::YoungDupre],
             length_weighting: true,
             angle_estimator: AngleEstimator::default(),
+            annulus: None,
             pressure: Some(PressureMethod::Laplace),
             area_weighting: true,
             stress: true,
@@ -67,7 +74,13 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
     let needs_gram = request.tensions.contains(&TensionMethod::Variational)
         || request.pressure == Some(PressureMethod::Variational);
     let junctions: Option<JunctionData> = needs_angles.then(|| {
-        let (data, w) = adapter::junction_data(geometry, request.angle_estimator);
+        let (data, w) = match &request.annulus {
+            Some(spec) => {
+                let (data, w, _) = adapter::junction_data_annulus(geometry, spec, request.angle_estimator);
+                (data, w)
+            }
+            None => adapter::junction_data(geometry, request.angle_estimator),
+        };
         extra_warnings.extend(w.into_iter().map(|w| format!("geometry: {w}")));
         data
     });
