@@ -124,7 +124,11 @@ fn main() -> anyhow::Result<()> {
                     let meshed = mesh_image(labels, &Mesher::Dw(DwOptions::default()))?;
                     let mesh_s = t.elapsed().as_secs_f64();
                     let m = &meshed.mesh;
+                    let only = std::env::var("ACC_ONLY").ok();
                     for (name, approach) in approaches(bands) {
+                        if only.as_ref().is_some_and(|o| !o.split(';').any(|o| name == o)) {
+                            continue;
+                        }
                         let geometry = MeshGeometry::new(m);
                         let t = Instant::now();
                         let junctions = approach(&geometry, [h, h * zf.max(1.0)]);

@@ -9,10 +9,13 @@ Usage (any venv with scikit-image and tifffile, e.g. the peers' one):
 Steps: Gaussian smoothing (sigma in voxels) -> Otsu threshold = membrane mask -> the aggregate
 is the membrane mask with its holes filled -> cell markers are the connected components of the
 aggregate's non-membrane voxels after a binary erosion (components under 0.1 % of the aggregate
-are dropped), plus one marker for the exterior -> watershed of the smoothed intensity from those
-markers (membrane ridges become the cell boundaries) -> the exterior marker becomes label 0.
-The spacing (the TIFF's ImageJ metadata or --spacing) only scales the erosion; labels are
-written as a uint16 ImageJ TIFF with the same spacing.
+are dropped), plus one marker for the exterior -> watershed from those markers on the *distance
+to the non-membrane voxels* (so each boundary is the medial surface of the thresholded membrane,
+not its intensity ridge: a different placement rule from `synth::segment`, whose watershed runs
+on the intensity and gives, on these images, the same labels voxel for voxel as an intensity
+watershed here) -> the exterior marker becomes label 0. The spacing (the TIFF's ImageJ metadata
+or --spacing) scales the erosion and the distance; labels are written as a uint16 ImageJ TIFF
+with the same spacing.
 """
 from __future__ import annotations
 
@@ -65,7 +68,8 @@ def segment(image: np.ndarray, sigma: float, spacing: list[float]) -> np.ndarray
     markers = remap[markers]
     exterior = int(keep.sum()) + 1
     markers[ndi.binary_erosion(~aggregate, iterations=2)] = exterior
-    labels = watershed(smooth, markers)
+    elevation = ndi.distance_transform_edt(membrane, sampling=spacing)
+    labels = watershed(elevation, markers)
     labels[labels == exterior] = 0
     return labels.astype(np.uint16)
 

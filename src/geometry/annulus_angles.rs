@@ -86,8 +86,16 @@ fn line_angles(
     let window = spec.outer.max(spec.slab);
     let mut sum = [0.0; 3];
     let mut used = 0usize;
+    // Neighbouring edges share most of their slab: edges closer than half a slab to one
+    // already fitted add little but time.
+    let mut fitted_at: Vec<[f64; 3]> = Vec::new();
     for &e in &line.edges {
         let [u, v] = topo.edges[e as usize];
+        let mid = scale(add(x[u as usize], x[v as usize]), 0.5);
+        if fitted_at.iter().any(|m| norm(sub(*m, mid)) < 0.5 * spec.slab) {
+            continue;
+        }
+        fitted_at.push(mid);
         let Some(frame) = local_line(&points, x[u as usize], x[v as usize], window) else { continue };
         if let Some(theta) = edge_angles(mesh, e, &frame, spec, on_junction, &line.materials) {
             for r in 0..3 {
@@ -177,7 +185,7 @@ fn edge_angles(
     let helper = if frame.t[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
     let e1 = normalize(sub(helper, scale(frame.t, dot(helper, frame.t))));
     let e2 = cross(frame.t, e1);
-    let reach = (spec.outer * spec.outer + spec.slab * spec.slab).sqrt() * 1.5;
+    let reach = (spec.outer * spec.outer + spec.slab * spec.slab).sqrt() * 1.2;
     let mut fits = Vec::with_capacity(3);
     for &t0 in around {
         let interface = topo.triangle_interface[t0 as usize];
@@ -247,11 +255,13 @@ fn interface_samples(
     while let Some(v) = queue.pop() {
         let p = x[v as usize];
         let d = sub(p, frame.o);
-        if norm(d) > reach {
+        let sigma = dot(d, frame.t);
+        // The walk stays in a strip a little wider than the slab: the samples are reached
+        // through it without visiting the whole interface.
+        if norm(d) > reach || sigma.abs() > 1.5 * spec.slab {
             continue;
         }
         if !on_junction[v as usize] {
-            let sigma = dot(d, frame.t);
             if sigma.abs() <= spec.slab {
                 let q = sub(sub(d, scale(frame.t, sigma)), scale(frame.k, 0.5 * sigma * sigma));
                 let r = norm(q);
