@@ -171,6 +171,16 @@ fn simulate_synth_segment_infer_road() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(r["mesh"]["cells"], 3);
+    // `--angles auto` (the default) chooses annulus fits on a label image, scaled by its voxel
+    // size, and first-ring angles on a mesh input, and says so.
+    assert_eq!(r["angles"]["estimator"], "annulus", "{}", r["angles"]);
+    assert!((r["angles"]["voxel_size"].as_f64().unwrap() - 0.06).abs() < 1e-9);
+    let o = mechatlas(&["infer", &p("foam.vtp"), "--tension", "yd", "--pressure", "none"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(m["angles"]["estimator"], "first-ring", "{}", m["angles"]);
+    let o = mechatlas(&["infer", &p("foam.vtp"), "--angles", "annulus"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--voxel-size"));
     // Bad input: a PSF σ of 0 is refused with a clear error.
     let o = mechatlas(&["synth", &p("foam.vtp"), "-o", &p("x.tif"), "--labels", &p("y.tif"), "--psf-sigma", "0,1,1"]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("> 0"));

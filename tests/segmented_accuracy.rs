@@ -73,7 +73,7 @@ fn annulus_angles_recover_a_segmented_four_cell_equilibrium() {
     let (segmented, record) = match_labels(&exact, &segmented);
     assert!(record.missing.is_empty() && record.extra == 0, "{record:?}");
 
-    let annulus = Some(AnnulusSpec::scaled(h, 3.0, 16.0, 6.0));
+    let annulus = Some(AnnulusSpec::default_for_voxel(h));
     let (t_exact, p_exact) = errors(&exact, &truth, annulus);
     let (t_seg, p_seg) = errors(&segmented, &truth, annulus);
     let (t_seg_first_ring, _) = errors(&segmented, &truth, None);
@@ -90,7 +90,7 @@ fn annulus_angles_match_the_analytic_doublet() {
     let scene = symmetric_doublet("doublet", 1.0, 1.2, 200);
     let truth = &scene.truth;
     let expected = equilibrium_angles(truth.tension(0, 1).unwrap(), truth.tension(0, 2).unwrap(), truth.tension(1, 2).unwrap()).unwrap();
-    let angles = annulus_line_angles(&scene.mesh, &AnnulusSpec::scaled(0.02, 3.0, 16.0, 6.0));
+    let angles = annulus_line_angles(&scene.mesh, &AnnulusSpec::default_for_voxel(0.02));
     let topo = scene.mesh.topology();
     let mut checked = 0;
     for (line, theta) in topo.lines.iter().zip(&angles) {

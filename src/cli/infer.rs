@@ -37,9 +37,8 @@ pub enum AngleChoice {
     FirstRing,
 }
 
-/// Default annulus (inner, outer radius, slab half-width) in voxels, chosen on segmented and
-/// exact images of simulated equilibria (`examples/segmented_accuracy.rs`).
-pub const DEFAULT_ANNULUS_VOXELS: [f64; 3] = [3.0, 16.0, 6.0];
+/// Default annulus (inner, outer radius, slab half-width) in voxels.
+pub const DEFAULT_ANNULUS_VOXELS: [f64; 3] = AnnulusSpec::DEFAULT_VOXELS;
 
 #[derive(Args, Debug, Clone)]
 pub struct InferArgs {

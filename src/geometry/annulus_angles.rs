@@ -42,6 +42,19 @@ pub struct AnnulusSpec {
 }
 
 impl AnnulusSpec {
+    /// Default `(inner, outer, slab)` in voxels, chosen on segmented and exact images of six
+    /// simulated equilibria at 128³–256³ (`examples/segmented_accuracy.rs`): beyond the 2–3
+    /// voxels a segmentation distorts near a junction, short enough for the curvature of cells
+    /// of 20 voxels and more, and the one of the measured annuli whose error falls with resolution
+    /// on both exact and segmented labels.
+    pub const DEFAULT_VOXELS: [f64; 3] = [3.0, 18.0, 8.0];
+
+    /// [`Self::DEFAULT_VOXELS`] for a voxel size `h`.
+    pub fn default_for_voxel(h: f64) -> Self {
+        let [inner, outer, slab] = Self::DEFAULT_VOXELS;
+        Self::scaled(h, inner, outer, slab)
+    }
+
     /// The annulus in multiples of a length `h` (a voxel size): `r₁ = inner·h`, `r₂ = outer·h`,
     /// slab half-width `slab·h`, quadratic fits.
     pub fn scaled(h: f64, inner: f64, outer: f64, slab: f64) -> Self {

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# dw3d 0.7.0 (defaults) + foambryo 0.7.0 (Young-Dupré; variational and Laplace pressures) on every
+# segmented label image LABELS_DIR/<tag>_segmented.tif written by
+# `examples/segmented_accuracy.rs --save-labels LABELS_DIR`, sequentially, results in
+# PEERS_DIR/<tag>/{mesh.rec,dw3d.json,foambryo.json}; a folder with foambryo.json is skipped.
+# Usage: bash comparisons/independent_segmentation/run_peers.sh LABELS_DIR PEERS_DIR
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+py="$here/../.venv-peers/bin/python"
+labels="$1"; peers="$2"
+for f in "$labels"/*_segmented.tif; do
+    tag=$(basename "$f" _segmented.tif)
+    out="$peers/$tag"
+    [[ -f "$out/foambryo.json" ]] && continue
+    mkdir -p "$out"
+    start=$(date +%s)
+    "$py" "$here/../peers/run_dw3d.py" "$f" --out "$out/mesh.rec" --json "$out/dw3d.json" > "$out/dw3d.log" 2>&1
+    "$py" "$here/../peers/run_foambryo.py" "$out/mesh.rec" --json "$out/foambryo.json" \
+        --method YoungDupre,ProjectionYoungDupre,InvLami --pressure Variational,Laplace > "$out/foambryo.log" 2>&1
+    echo "$tag: $(( $(date +%s) - start )) s"
+done
