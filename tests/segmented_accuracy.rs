@@ -5,9 +5,9 @@
 //! within bounds on both the exact and the segmented labels, and beat the first-ring angles on
 //! the segmented ones by a wide margin. Also the annulus estimator alone on an analytic doublet.
 //!
-//! Bounds: measured (examples/segmented_accuracy.rs, same seeds) 0.8 % (exact) and 1.4 %
-//! (segmented) median tension error with the annulus, 8.5 % with first-ring angles on the
-//! segmented labels; pressures 3.8–4.1 %. The bounds leave about a factor of two.
+//! Bounds: measured (examples/segmented_accuracy.rs, same seeds) 1.2 % (exact) and 1.2 %
+//! (segmented) median tension error with the default annulus, 8.5 % with first-ring angles on
+//! the segmented labels; pressures 4.2–4.3 %. The bounds leave a margin of 1.5–2.5×.
 
 use mechatlas::geometry::annulus_angles::{AnnulusSpec, annulus_line_angles};
 use mechatlas::geometry::{AngleEstimator, MeshGeometry};
