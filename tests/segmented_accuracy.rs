@@ -17,7 +17,8 @@ use mechatlas::inference::{InferenceRequest, PressureMethod, infer};
 use mechatlas::mesher::{Mesher, dw::DwOptions, mesh_image};
 use mechatlas::sim::{SceneSpec, simulate};
 use mechatlas::study::metrics::{pressure_errors, tension_errors};
-use mechatlas::study::scene::{SceneKind, SceneTruth, equilibrium_angles, parse_pair, symmetric_doublet};
+use mechatlas::core::LabelPair;
+use mechatlas::study::scene::{SceneKind, SceneTruth, equilibrium_angles, symmetric_doublet};
 use mechatlas::study::set::match_labels;
 use mechatlas::synth::{Grid, GridSpec, MembraneSpec, OpticsSpec, SegmentSpec, apply_optics, membrane_image, rasterise_labels, segment, to_u16};
 
@@ -34,7 +35,7 @@ fn errors(labels: &LabelImage, truth: &SceneTruth, annulus: Option<AnnulusSpec>)
     };
     let (report, _) = infer(&geometry, &request).expect("infers");
     let Some(TensionsReport::Single(t)) = &report.tensions else { panic!("one tension method") };
-    let pairs: Vec<([u32; 2], f64)> = t.values.iter().map(|(k, v)| (parse_pair(k).unwrap(), v)).collect();
+    let pairs: Vec<([u32; 2], f64)> = t.values.iter().map(|(k, v)| (k.parse::<LabelPair>().unwrap().labels(), v)).collect();
     let te = tension_errors(&pairs, truth);
     let p = report.pressures.as_ref().expect("pressures");
     let cells: Vec<(u32, f64)> = p.values.iter().map(|(k, v)| (k.parse().unwrap(), v)).collect();

@@ -23,8 +23,9 @@
 //!    [`super::angles`]); a line's angles are the plain mean over its edges that could be fitted.
 
 use super::angles::regions_from;
-use super::vector::*;
-use crate::mesh::{Label, MultiMaterialMesh};
+use crate::core::vector::*;
+use crate::core::Label;
+use crate::mesh::MultiMaterialMesh;
 use rayon::prelude::*;
 use std::f64::consts::TAU;
 
