@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use crate::geometry::annulus_angles::AnnulusSpec;
 use crate::geometry::{AngleEstimator, MeshGeometry};
 
 use super::adapter;
@@ -27,8 +28,13 @@ pub struct InferenceRequest {
     pub tensions: Vec<TensionMethod>,
     /// Junction-length weighting of the angle methods (SN eq. 42).
     pub length_weighting: bool,
-    /// How junction angles are measured (see [`AngleEstimator`]).
+    /// How junction angles are measured (see [`AngleEstimator`]); with `annulus`, only on the
+    /// lines the annulus cannot fit.
     pub angle_estimator: AngleEstimator,
+    /// Read the junction angles of the angle methods from fits over this annulus around each
+    /// line ([`crate::geometry::annulus_angles`]: beyond the distortion a segmentation leaves
+    /// near junctions). `None`: the angles of `angle_estimator` everywhere.
+    pub annulus: Option<AnnulusSpec>,
     /// Pressure method (exterior pressure 0), solved from the first successful tension method;
     /// `None` skips pressures (and so stress).
     pub pressure: Option<PressureMethod>,
@@ -46,6 +52,7 @@ impl Default for InferenceRequest {
             tensions: vec![TensionMethod::YoungDupre],
             length_weighting: true,
             angle_estimator: AngleEstimator::default(),
+            annulus: None,
             pressure: Some(PressureMethod::Variational),
             area_weighting: true,
             stress: false,
@@ -73,7 +80,13 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
     let needs_gram = request.tensions.contains(&TensionMethod::Variational)
         || request.pressure == Some(PressureMethod::Variational);
     let junctions: Option<JunctionData> = needs_angles.then(|| {
-        let (data, w) = adapter::junction_data(geometry, request.angle_estimator);
+        let (data, w) = match &request.annulus {
+            Some(spec) => {
+                let (data, w, _) = adapter::junction_data_annulus(geometry, spec, request.angle_estimator);
+                (data, w)
+            }
+            None => adapter::junction_data(geometry, request.angle_estimator),
+        };
         extra_warnings.extend(w.into_iter().map(|w| format!("geometry: {w}")));
         data
     });
