@@ -36,7 +36,7 @@ pub struct LineSummary {
     /// (plain per-edge mean, SN §A.4.4). Empty when no edge is usable.
     pub mean_angles_deg: Vec<f64>,
     /// The same from the second-order estimator (`geometry::AngleEstimator::Extrapolated`, what
-    /// `infer` uses by default).
+    /// `infer --angles extrapolated` uses; its default on a mesh is the first ring).
     pub extrapolated_angles_deg: Vec<f64>,
 }
 

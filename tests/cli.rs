@@ -45,7 +45,7 @@ fn demo_runs_the_pipeline_and_writes_every_output() {
         let got = json["cells"][i]["volume"].as_f64().unwrap();
         assert!((got - v).abs() / v < 0.02, "cell {label}: volume {got} vs analytic {v}");
     }
-    // The JSON of DESIGN.md: all six methods keyed by name, interface keys "a-b", finite numbers.
+    // The JSON of docs/design.md: all six methods keyed by name, interface keys "a-b", finite numbers.
     let text = std::fs::read_to_string(dir.join("result.json")).unwrap();
     assert!(!text.contains("NaN") && !text.contains("Infinity"), "non-finite number in result.json");
     let result: serde_json::Value = serde_json::from_str(&text).unwrap();

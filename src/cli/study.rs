@@ -1,4 +1,4 @@
-//! `mechatlas study generate|sweep`: the comparison study's benchmark set and sweep (issue 9),
+//! `mechatlas study generate|sweep`: the comparison study's benchmark set and sweep,
 //! over `mechatlas::study`. The report (tables and plots) is drawn from the sweep's
 //! `cases.jsonl` by `comparisons/study/report.py`; `comparisons/study/run.sh` runs it all.
 

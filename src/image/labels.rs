@@ -1,7 +1,7 @@
 //! Label storage of a [`super::LabelImage`]: 16 bits per voxel when every label fits (the usual
 //! case — a segmentation rarely has 65 535 cells), else 32 bits. Halving the labels is what keeps
 //! the Delaunay-watershed mesher's peak at labels + f32 EDT + tessellation ≤ 8 bytes per voxel
-//! (issue 4). Values are always handed out as [`Label`] (`u32`); the width is invisible to callers
+//! (the mesher's memory budget). Values are always handed out as [`Label`] (`u32`); the width is invisible to callers
 //! except through [`LabelData::bytes_per_voxel`].
 
 use crate::core::Label;

@@ -77,7 +77,7 @@ impl PressureEstimate {
     }
 }
 
-/// One pressure solve (JSON shape of DESIGN.md plus diagnostics).
+/// One pressure solve (JSON shape of docs/design.md plus diagnostics).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PressureResult {
     pub method: PressureMethod,

@@ -1,4 +1,4 @@
-//! Serialisable results of force inference in the JSON shape of DESIGN.md: `"tensions"` (one
+//! Serialisable results of force inference in the JSON shape of docs/design.md: `"tensions"` (one
 //! method, or an object keyed by method for `--tension all`), `"pressures"`, `"stress"` keyed by
 //! cell label, and one top-level `"warnings"` list gathering every stage's warnings.
 

@@ -140,7 +140,7 @@ pub struct JunctionResidual {
     pub residual: f64,
 }
 
-/// One tension solve: values, standard errors and diagnostics (JSON shape of DESIGN.md).
+/// One tension solve: values, standard errors and diagnostics (JSON shape of docs/design.md).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TensionResult {
     pub method: TensionMethod,

@@ -1,6 +1,6 @@
 //! The multimaterial non-manifold triangle mesh shared by both meshers and everything downstream.
 //!
-//! Conventions (DESIGN.md, "The shared mesh type"):
+//! Conventions (docs/design.md, "Conventions"):
 //! - `vertices` are in **physical units**, axis order **(x, y, z)**, x along the last array axis of
 //!   a (z, y, x) image: the vertex of voxel index (i, j, k) sits at (k·sx, j·sy, i·sz).
 //! - `triangles[t]` holds three vertex indices; `materials[t] = [a, b]` with **a < b**, wound so
@@ -164,7 +164,7 @@ impl MultiMaterialMesh {
         (self.vertices, self.triangles, self.materials)
     }
 
-    /// Checks every invariant of DESIGN.md and reports each violation found.
+    /// Checks every invariant of docs/design.md and reports each violation found.
     pub fn validate(&self) -> ValidationReport {
         validate::validate(self)
     }

@@ -1,4 +1,4 @@
-//! `validate()`: every invariant of DESIGN.md checked on a mesh, each violation reported.
+//! `validate()`: every invariant of docs/design.md checked on a mesh, each violation reported.
 //!
 //! Errors: an open cell surface (some edge used an odd number of times by one cell), an
 //! inconsistently oriented cell (directed edges of its outward triangles do not cancel), a cell

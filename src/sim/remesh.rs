@@ -1,4 +1,4 @@
-//! Mesh maintenance during the relaxation, without topology change (issue 7, item 2): the cells,
+//! Mesh maintenance during the relaxation, without topology change: the cells,
 //! interfaces and junction lines keep their connectivity; only the triangulation inside them
 //! changes.
 //!

@@ -1,5 +1,5 @@
 //! Topological transitions of a relaxing foam: the T1 (edge-to-face) transition performed when a
-//! triple junction line shrinks towards zero length (issue 7, item 2's open case).
+//! triple junction line shrinks towards zero length: the case a fixed-topology relaxation cannot finish.
 //!
 //! **When.** A random initial packing rarely has the topology of the equilibrium: the descent of
 //! [`super::minimise`] then drives some junction line — shared by cells `a, b, c` and ending at

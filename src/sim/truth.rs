@@ -1,4 +1,4 @@
-//! The truth file of a simulated foam (DESIGN.md key conventions): γ per interface keyed `"a-b"`
+//! The truth file of a simulated foam (docs/design.md, "Conventions"): γ per interface keyed `"a-b"`
 //! (a < b), p per cell keyed by label with the exterior `"0"` at 0, target and final volumes,
 //! the final residuals against their tolerances, iterations and time.
 

@@ -1,4 +1,4 @@
-//! The named suite of stiff and extreme cases (issue 9, item 5): every tension method (six) and
+//! The named suite of stiff and extreme cases: every tension method (six) and
 //! pressure method (two) run on scenes chosen to break them — tension ratios 1:10 and 1:20, a
 //! cell 50× smaller than its neighbour, a near-flat interface, contact angles near 0° and 180°,
 //! a doublet's single triple line, cells cut by the image border, anisotropic voxels and noisy

@@ -1,4 +1,4 @@
-//! Sub-voxel vertex placement for the 2D mesher (issue 4, item 8): the Delaunay-watershed
+//! Sub-voxel vertex placement for the 2D mesher: the Delaunay-watershed
 //! vertices sit on pixel centres of the two-pixel-thick boundary band, so a cell's outline zig-zags
 //! by ±½ pixel around the true interface, which biases contact angles. This pass moves them onto
 //! the label boundary itself:
