@@ -181,6 +181,18 @@ fn simulate_synth_segment_infer_road() {
     assert_eq!(m["angles"]["estimator"], "first-ring", "{}", m["angles"]);
     let o = mechatlas(&["infer", &p("foam.vtp"), "--angles", "annulus"]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--voxel-size"));
+    // `--annulus INNER,OUTER,SLAB` in the documented comma form reaches the JSON as given;
+    // an inverted annulus or a voxel size that is not positive is refused with the reason.
+    let o = mechatlas(&["infer", &p("foam.vtp"), "--tension", "yd", "--pressure", "none", "--angles", "annulus", "--annulus", "4,20,8", "--voxel-size", "0.06"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let a: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(a["angles"]["annulus_voxels"], serde_json::json!([4.0, 20.0, 8.0]), "{}", a["angles"]);
+    let o = mechatlas(&["infer", &p("exact.tif"), "--annulus", "5,2,1"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("INNER < OUTER"), "{}", String::from_utf8_lossy(&o.stderr));
+    for bad in ["--voxel-size=-1", "--voxel-size=nan", "--voxel-size=0"] {
+        let o = mechatlas(&["infer", &p("foam.vtp"), "--angles", "annulus", bad]);
+        assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("expected a finite voxel size > 0"), "{bad}: {}", String::from_utf8_lossy(&o.stderr));
+    }
     // Bad input: a PSF σ of 0 is refused with a clear error.
     let o = mechatlas(&["synth", &p("foam.vtp"), "-o", &p("x.tif"), "--labels", &p("y.tif"), "--psf-sigma", "0,1,1"]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("> 0"));

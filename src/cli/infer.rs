@@ -67,7 +67,7 @@ pub struct InferArgs {
     pub angles: AngleChoice,
     /// The annulus of `--angles annulus|auto`: inner radius, outer radius and slab half-width
     /// along the line, in voxels (the image's largest spacing; `--voxel-size` for mesh inputs).
-    #[arg(long, value_delimiter = ',', num_args = 3, default_values_t = DEFAULT_ANNULUS_VOXELS)]
+    #[arg(long, value_delimiter = ',', default_values_t = DEFAULT_ANNULUS_VOXELS)]
     pub annulus: Vec<f64>,
     /// Voxel size in mesh units, for `--angles annulus` on a mesh input.
     #[arg(long)]
@@ -150,6 +150,11 @@ fn choose_angles(args: &InferArgs, voxel: Option<f64>) -> Result<(Option<Annulus
         [a, b, c] if a > 0.0 && b > a && c > 0.0 && b.is_finite() && c.is_finite() => [a, b, c],
         _ => bail!("--annulus {:?}: expected three numbers INNER,OUTER,SLAB with 0 < INNER < OUTER and SLAB > 0 (voxels)", args.annulus),
     };
+    if let Some(h) = args.voxel_size
+        && !(h.is_finite() && h > 0.0)
+    {
+        bail!("--voxel-size {h}: expected a finite voxel size > 0 in mesh units");
+    }
     let voxel = args.voxel_size.or(voxel);
     let annulus_json = |h: f64, why: &str| {
         serde_json::json!({"estimator": "annulus", "annulus_voxels": [inner, outer, slab], "voxel_size": h, "fallback": "first-ring", "chosen_because": why})
