@@ -13,6 +13,7 @@
 //! are foambryo's inference on that mesh, the truth to ~1e-4). `--bands` adds narrow annuli
 //! (linear fits) to measure how far from the junction the segmentation distorts the tangents.
 
+use mechatlas::core::vector::bounding_box;
 use mechatlas::geometry::annulus_angles::{AnnulusSpec, annulus_line_angles};
 use mechatlas::geometry::{AngleEstimator, MeshGeometry};
 use mechatlas::image::LabelImage;
@@ -60,7 +61,7 @@ fn main() -> anyhow::Result<()> {
         let (mesh, truth) = load_scene(scene)?;
         for &b in &boxes {
             for &zf in &zfactors {
-                let (lo, hi) = bounding_box(&mesh);
+                let (lo, hi) = bounding_box(mesh.vertices());
                 let extent = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max);
                 let margin = 10usize;
                 let h = extent / (b - 1 - 2 * margin) as f64;
@@ -270,14 +271,3 @@ fn load_scene(scene: &str) -> anyhow::Result<(MultiMaterialMesh, SceneTruth)> {
     Ok((r.relaxed.mesh, truth))
 }
 
-fn bounding_box(mesh: &MultiMaterialMesh) -> ([f64; 3], [f64; 3]) {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in mesh.vertices() {
-        for a in 0..3 {
-            lo[a] = lo[a].min(p[a]);
-            hi[a] = hi[a].max(p[a]);
-        }
-    }
-    (lo, hi)
-}

@@ -50,3 +50,17 @@ pub fn det3(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
 pub fn triangle_normal(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> [f64; 3] {
     cross(sub(b, a), sub(c, a))
 }
+
+/// The axis-aligned bounding box `(lo, hi)` of `points`, `lo_a = min_p p_a`, `hi_a = max_p p_a`;
+/// `(+∞, −∞)` on every axis when there are no points.
+pub fn bounding_box(points: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in points {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    (lo, hi)
+}

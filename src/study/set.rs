@@ -23,6 +23,7 @@
 //! σ = (2h, h, h) (z coarser, as in a confocal stack), the default photon count and read noise,
 //! seeded by the scene seed; segmentation by [`crate::synth::segment`] with its defaults.
 
+use crate::core::vector::bounding_box;
 use super::StudyError;
 use super::scene::{SceneKind, SceneTruth, double_bubble, symmetric_doublet};
 use crate::image::LabelImage;
@@ -405,7 +406,7 @@ fn image_scene(
     let TruthSource { mesh, .. } = read_truth(dir, source)?;
     let folder = dir.join("scenes").join(name);
     std::fs::create_dir_all(&folder).map_err(|e| StudyError::File { path: folder.clone(), reason: e.to_string() })?;
-    let (lo, hi) = bounding_box(&mesh);
+    let (lo, hi) = bounding_box(mesh.vertices());
     let extent = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max);
     let h = extent / (box_voxels - 1 - 2 * spec.margin_voxels) as f64;
     let spacing = [h; 3];
@@ -453,18 +454,6 @@ fn image_scene(
     };
     write_json(&folder.join("scene.json"), &record)?;
     Ok(record)
-}
-
-fn bounding_box(mesh: &MultiMaterialMesh) -> ([f64; 3], [f64; 3]) {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in mesh.vertices() {
-        for a in 0..3 {
-            lo[a] = lo[a].min(p[a]);
-            hi[a] = hi[a].max(p[a]);
-        }
-    }
-    (lo, hi)
 }
 
 /// Relabels a segmentation to the truth's labels: the pairs (truth label, segmented label) are
