@@ -42,7 +42,7 @@ mod bench {
                 }
             }
         }
-        LabelImage { labels: mechatlas::image::LabelData::new(data), shape: [n; 3], spacing: [1.0; 3], dims: 3 }
+        LabelImage::new(data, [n; 3], [1.0; 3]).expect("a valid phantom")
     }
 
     /// The analytic shape: its image, the materials of its triple line, the line's length and
@@ -141,7 +141,7 @@ mod bench {
         let cpu_seconds = thread_cpu_seconds() - cpu0;
         let mesh = &out.mesh;
         let mut voxels: BTreeMap<Label, f64> = BTreeMap::new();
-        for l in shape.image.labels.iter().filter(|&l| l != 0) {
+        for l in shape.image.labels().iter().filter(|&l| l != 0) {
             *voxels.entry(l).or_insert(0.0) += 1.0;
         }
         let volumes = cell_volumes(mesh);

@@ -127,7 +127,7 @@ fn main() {
             // dw3d's mesh: columns (z, y, x) in voxel units, swapped to (x, y, z) and scaled; the
             // swap is a reflection, so the winding is reversed too (comparisons/peers/CONVENTIONS.md).
             let data = mechatlas::io::read_mesh(&PathBuf::from(&peer)).expect("read peer mesh");
-            let [sz, sy, sx] = image.spacing;
+            let [sz, sy, sx] = image.spacing();
             let (v, t, m) = data.mesh.into_parts();
             let v = v.into_iter().map(|p| [p[2] * sx, p[1] * sy, p[0] * sz]).collect();
             let t = t.into_iter().map(|t| [t[0], t[2], t[1]]).collect();
@@ -196,7 +196,7 @@ fn print_lines(mesh: &MultiMaterialMesh) {
 /// opposite its edges to their interface's true surface, with the mean angles.
 #[allow(dead_code)]
 fn diag_sectors(mesh: &MultiMaterialMesh, image: &LabelImage, bounds: &[f64], radius: f64) {
-    let c = phantoms::box_centre(image.shape, image.spacing);
+    let c = phantoms::box_centre(image.shape(), image.spacing());
     let topo = mesh.topology();
     let v = mesh.vertices();
     let geometry = MeshGeometry::new(mesh);

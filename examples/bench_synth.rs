@@ -114,13 +114,13 @@ fn main() {
     let mut worst = 1.0f64;
     for &(cell, size) in cells.iter().filter(|(l, _)| *l != 0) {
         let mut hits = std::collections::BTreeMap::<u32, usize>::new();
-        for (a, b) in truth.labels.iter().zip(labels.labels.iter()) {
+        for (a, b) in truth.labels().iter().zip(labels.labels().iter()) {
             if a == cell {
                 *hits.entry(b).or_default() += 1;
             }
         }
         let (&best, &common) = hits.iter().max_by_key(|(_, c)| **c).expect("cell present");
-        let predicted = labels.labels.iter().filter(|&l| l == best).count();
+        let predicted = labels.labels().iter().filter(|&l| l == best).count();
         worst = worst.min(2.0 * common as f64 / (size + predicted) as f64);
     }
     let stages = [
@@ -154,7 +154,7 @@ trait Counts {
 impl Counts for mechatlas::image::LabelImage {
     fn label_counts_simple(&self) -> Vec<(u32, usize)> {
         let mut map = std::collections::BTreeMap::<u32, usize>::new();
-        for l in self.labels.iter() {
+        for l in self.labels().iter() {
             *map.entry(l).or_default() += 1;
         }
         map.into_iter().collect()

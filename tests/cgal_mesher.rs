@@ -25,7 +25,7 @@ fn rasterise(shape: [usize; 3], spacing: [f64; 3], label: impl Fn([f64; 3]) -> L
             }
         }
     }
-    LabelImage { labels: mechatlas::image::LabelData::new(data), shape, spacing, dims: 3 }
+    LabelImage::new(data, shape, spacing).unwrap()
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -135,9 +135,9 @@ fn cell_volumes(mesh: &MultiMaterialMesh) -> BTreeMap<Label, f64> {
 }
 
 fn voxel_volumes(image: &LabelImage) -> BTreeMap<Label, f64> {
-    let voxel = image.spacing.iter().product::<f64>();
+    let voxel = image.spacing().iter().product::<f64>();
     let mut volumes = BTreeMap::new();
-    for &l in image.labels.to_vec().iter().filter(|&&l| l != 0) {
+    for &l in image.labels().to_vec().iter().filter(|&&l| l != 0) {
         *volumes.entry(l).or_insert(0.0) += voxel;
     }
     volumes
@@ -296,24 +296,19 @@ fn bad_inputs_are_clear_errors() {
     let (good, _) = two_balls([12; 3], [1.0; 3], 12.0);
     let p = CgalParams::default();
 
-    let flat = LabelImage { labels: mechatlas::image::LabelData::new(vec![0, 1, 1, 0]), shape: [1, 2, 2], spacing: [1.0; 3], dims: 2 };
+    let flat = LabelImage::new(vec![0, 1, 1, 0], [1, 2, 2], [1.0; 3]).unwrap();
     assert!(matches!(mesh_labels(&flat, &p), Err(CgalError::NotThreeD(2))));
 
-    let empty = LabelImage { labels: mechatlas::image::LabelData::new(vec![]), shape: [0, 4, 4], spacing: [1.0; 3], dims: 3 };
-    assert!(matches!(mesh_labels(&empty, &p), Err(CgalError::EmptyImage { .. })));
+    // An empty grid, a single label, a short buffer or a bad spacing cannot reach the mesher:
+    // `LabelImage::new` is the only way to build an image and refuses each.
+    assert!(LabelImage::new(vec![], [0, 4, 4], [1.0; 3]).is_err());
+    assert!(LabelImage::new(vec![0; 64], [4, 4, 4], [1.0; 3]).is_err());
+    assert!(LabelImage::new(vec![0; 10], good.shape(), good.spacing()).is_err());
+    assert!(LabelImage::new(good.labels().to_vec(), good.shape(), [1.0, 0.0, 1.0]).is_err());
 
-    let zeros = LabelImage { labels: mechatlas::image::LabelData::new(vec![0; 64]), shape: [4, 4, 4], spacing: [1.0; 3], dims: 3 };
-    assert!(matches!(mesh_labels(&zeros, &p), Err(CgalError::TooFewLabels(1))));
-
-    let short = LabelImage { labels: mechatlas::image::LabelData::new(vec![0; 10]), ..good.clone() };
-    assert!(matches!(mesh_labels(&short, &p), Err(CgalError::ShapeMismatch { .. })));
-
-    let bad_spacing = LabelImage { spacing: [1.0, 0.0, 1.0], ..good.clone() };
-    assert!(matches!(mesh_labels(&bad_spacing, &p), Err(CgalError::BadSpacing(_))));
-
-    let mut raw = good.labels.to_vec();
+    let mut raw = good.labels().to_vec();
     raw[0] = u32::MAX;
-    let huge = LabelImage { labels: mechatlas::image::LabelData::new(raw), ..good.clone() };
+    let huge = LabelImage::new(raw, good.shape(), good.spacing()).unwrap();
     assert!(matches!(mesh_labels(&huge, &p), Err(CgalError::LabelTooLarge(u32::MAX))));
 
     for params in [

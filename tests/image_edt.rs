@@ -53,7 +53,7 @@ fn random_image(rng: &mut Rng, shape: [usize; 3], spacing: [f64; 3], labels: u32
 }
 
 fn brute_boundaries(image: &LabelImage) -> Vec<bool> {
-    let [nz, ny, nx] = image.shape;
+    let [nz, ny, nx] = image.shape();
     let mut out = vec![false; image.len()];
     for i in 0..nz as isize {
         for j in 0..ny as isize {
@@ -81,7 +81,7 @@ fn brute_edt(image: &LabelImage, sites: &[bool]) -> Vec<f64> {
             let p = image.voxel(v);
             site_voxels
                 .iter()
-                .map(|s| (0..3).map(|a| ((p[a] as f64 - s[a] as f64) * image.spacing[a]).powi(2)).sum::<f64>())
+                .map(|s| (0..3).map(|a| ((p[a] as f64 - s[a] as f64) * image.spacing()[a]).powi(2)).sum::<f64>())
                 .fold(f64::INFINITY, f64::min)
                 .sqrt()
         })
@@ -145,7 +145,7 @@ fn interpolation_reproduces_affine_fields() {
         let box_max = [(nx - 1) as f64 * spacing[2], (ny - 1) as f64 * spacing[1], (nz - 1) as f64 * spacing[0]];
         for p in [[0.3, 0.2, 1.1], [8.99, 2.5, 7.9], [0.0, 0.0, 0.0], [box_max[0], box_max[1], box_max[2]], [-3.0, 9.0, 50.0]] {
             let q: Vec<f64> = (0..3).map(|a| p[a].clamp(0.0, box_max[a])).collect();
-            let z = if image.dims == 2 { 0.0 } else { q[2] };
+            let z = if image.dims() == 2 { 0.0 } else { q[2] };
             let want = affine(q[0], q[1], z);
             let got = interpolate(&field, &image, p);
             assert!((got - want).abs() < 1e-6, "{shape:?} at {p:?}: {got} vs {want}");
@@ -174,7 +174,7 @@ fn check_control_points(image: &LabelImage, d: usize) {
     let edt = distance_to_boundaries(image);
     let cp = control_points(image, &edt, d);
     let (block, half) = resolution_sizes(image, d);
-    let [nz, ny, nx] = image.shape;
+    let [nz, ny, nx] = image.shape();
     // sorted, unique, positions are the voxel centres
     assert!(cp.voxels.windows(2).all(|w| w[0] < w[1]));
     for (n, &v) in cp.voxels.iter().enumerate() {
@@ -202,7 +202,7 @@ fn check_control_points(image: &LabelImage, d: usize) {
     chosen_blocks.sort();
     chosen_blocks.dedup();
     assert_eq!(chosen_blocks.len(), n_boundary, "two boundary points in one block");
-    if image.dims == 2 {
+    if image.dims() == 2 {
         assert_eq!(chosen_blocks, blocks_with_boundary);
     } else {
         check_junction_thinning(image, &cp, block, &blocks_with_boundary, &chosen_blocks);
@@ -215,7 +215,7 @@ fn check_control_points(image: &LabelImage, d: usize) {
         }
         let [i, j, k] = image.voxel(p);
         let mut is_max = true;
-        for qi in i.saturating_sub(if image.dims == 3 { half[0] } else { 0 })..=(i + if image.dims == 3 {
+        for qi in i.saturating_sub(if image.dims() == 3 { half[0] } else { 0 })..=(i + if image.dims() == 3 {
             half[0]
         } else {
             0
@@ -239,7 +239,7 @@ fn check_control_points(image: &LabelImage, d: usize) {
         cp.voxels.iter().zip(&cp.kinds).filter(|(_, k)| **k == ControlPointKind::Interior).map(|(&v, _)| v).collect();
     assert_eq!(interior, expected_interior);
     // every box corner is a control point
-    let zs: Vec<usize> = if image.dims == 3 { vec![0, nz - 1] } else { vec![0] };
+    let zs: Vec<usize> = if image.dims() == 3 { vec![0, nz - 1] } else { vec![0] };
     for &i in &zs {
         for j in [0, ny - 1] {
             for k in [0, nx - 1] {
@@ -261,13 +261,13 @@ fn check_control_points(image: &LabelImage, d: usize) {
 
 /// Labels among voxel `p` and its face neighbours (brute force) and whether `p` is on the border.
 fn face_labels(image: &LabelImage, p: [usize; 3]) -> (usize, bool) {
-    let [nz, ny, nx] = image.shape;
+    let [nz, ny, nx] = image.shape();
     let mut labels = vec![image.label(image.index(p[0], p[1], p[2]))];
     for a in 0..3 {
         for step in [-1i64, 1] {
             let mut q = p.map(|c| c as i64);
             q[a] += step;
-            if q.iter().zip(image.shape).all(|(&c, n)| c >= 0 && c < n as i64) {
+            if q.iter().zip(image.shape()).all(|(&c, n)| c >= 0 && c < n as i64) {
                 labels.push(image.label(image.index(q[0] as usize, q[1] as usize, q[2] as usize)));
             }
         }
@@ -440,7 +440,7 @@ fn fused_sweep_gives_the_control_points_and_brute_force_maxima() {
         } else {
             base
         };
-        assert_eq!(image.labels.bytes_per_voxel(), if wide { 4 } else { 2 });
+        assert_eq!(image.labels().bytes_per_voxel(), if wide { 4 } else { 2 });
         let edt = distance_to_boundaries(&image);
         for d in [2, 3] {
             let (cp, maxima) = control_points_and_maxima(&image, &edt, d);

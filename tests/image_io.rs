@@ -64,9 +64,9 @@ fn npy_dtypes_byte_orders_and_fortran_order() {
             let f = if fortran { "True" } else { "False" };
             write_raw_npy(&path, &format!("{{'descr': '{descr}', 'fortran_order': {f}, 'shape': (2, 3), }}"), &payload);
             let image = read_labels(&path, None).unwrap_or_else(|e| panic!("{descr} fortran={fortran}: {e}"));
-            assert_eq!(image.shape, [1, 2, 3]);
-            assert_eq!(image.dims, 2);
-            assert_eq!(image.labels.to_vec(), expected, "{descr} fortran={fortran}");
+            assert_eq!(image.shape(), [1, 2, 3]);
+            assert_eq!(image.dims(), 2);
+            assert_eq!(image.labels().to_vec(), expected, "{descr} fortran={fortran}");
         }
     }
     // u1 and u2 small types, 3D Fortran (2, 2, 2): element (i, j, k) = 4i + 2j + k stored i fastest.
@@ -81,9 +81,9 @@ fn npy_dtypes_byte_orders_and_fortran_order() {
     let path = tmp("u1-f.npy");
     write_raw_npy(&path, "{'descr': '|u1', 'fortran_order': True, 'shape': (2, 2, 2), }", &payload);
     let image = read_labels(&path, Some([2.0, 0.5, 0.5])).unwrap();
-    assert_eq!(image.labels.to_vec(), (0..8).collect::<Vec<u32>>());
-    assert_eq!(image.spacing, [2.0, 0.5, 0.5]);
-    assert_eq!(image.dims, 3);
+    assert_eq!(image.labels().to_vec(), (0..8).collect::<Vec<u32>>());
+    assert_eq!(image.spacing(), [2.0, 0.5, 0.5]);
+    assert_eq!(image.dims(), 3);
 }
 
 fn expect_err(path: &Path, spacing: Option<[f64; 3]>, check: impl Fn(&ImageError) -> bool) {
@@ -183,21 +183,21 @@ fn tiff_round_trip_with_anisotropic_spacing() {
         let path = tmp(&format!("rt-{narrow}-{}.tif", shape[0]));
         write_labels(&path, &image, narrow).unwrap();
         let back = read_labels(&path, None).unwrap();
-        assert_eq!(back.labels.to_vec(), image.labels.to_vec());
-        assert_eq!(back.shape, image.shape);
-        assert_eq!(back.dims, image.dims);
+        assert_eq!(back.labels().to_vec(), image.labels().to_vec());
+        assert_eq!(back.shape(), image.shape());
+        assert_eq!(back.dims(), image.dims());
         for a in 0..3 {
             if a == 0 && shape[0] == 1 {
                 continue;
             }
-            assert!((back.spacing[a] - spacing[a]).abs() < 1e-7 * spacing[a], "axis {a}: {:?}", back.spacing);
+            assert!((back.spacing()[a] - spacing[a]).abs() < 1e-7 * spacing[a], "axis {a}: {:?}", back.spacing());
         }
         let overridden = read_labels(&path, Some([1.0, 2.0, 3.0])).unwrap();
-        assert_eq!(overridden.spacing, [1.0, 2.0, 3.0]);
+        assert_eq!(overridden.spacing(), [1.0, 2.0, 3.0]);
     }
     // u16 cannot hold a label above 65535.
     let wide = sample_image([2, 2, 2], [1.0; 3], 70000);
-    let err = write_labels(&tmp("wide.tif"), &LabelImage { labels: mechatlas::image::LabelData::new(vec![0, 1, 2, 3, 4, 5, 6, 70000]), ..wide }, true);
+    let err = write_labels(&tmp("wide.tif"), &LabelImage::new(vec![0, 1, 2, 3, 4, 5, 6, 70000], wide.shape(), wide.spacing()).unwrap(), true);
     assert!(matches!(err, Err(ImageError::LabelsTooWideForFormat { max: 70000, .. })));
 }
 
@@ -231,15 +231,15 @@ fn tiff_metadata_and_bad_inputs() {
     let ome = r#"<?xml version="1.0"?><OME><Image ID="Image:0"><Pixels DimensionOrder="XYZCT" SizeX="3" SizeY="2" SizeZ="2" SizeC="1" SizeT="1" PhysicalSizeX="0.125" PhysicalSizeY="0.25" PhysicalSizeZ="1.5" Type="uint8"/></Image></OME>"#;
     write_pages::<Gray8>(&p, &[page(1), page(2)], 3, 2, Some(ome));
     let image = read_labels(&p, None).unwrap();
-    assert_eq!(image.shape, [2, 2, 3]);
-    assert_eq!(image.spacing, [1.5, 0.25, 0.125]);
-    assert_eq!(image.labels.to_vec()[..6], [0, 1, 1, 0, 0, 1]);
+    assert_eq!(image.shape(), [2, 2, 3]);
+    assert_eq!(image.spacing(), [1.5, 0.25, 0.125]);
+    assert_eq!(image.labels().to_vec()[..6], [0, 1, 1, 0, 0, 1]);
 
     // No metadata: spacing 1.
     let p = tmp("plain.tif");
     write_pages::<Gray8>(&p, &[page(1)], 3, 2, None);
     let image = read_labels(&p, None).unwrap();
-    assert_eq!((image.dims, image.spacing), (2, [1.0; 3]));
+    assert_eq!((image.dims(), image.spacing()), (2, [1.0; 3]));
 
     // ImageJ hyperstack with two channels: 4D.
     let p = tmp("channels.tif");
@@ -291,6 +291,6 @@ fn constructor_validates() {
         Err(ImageError::InvalidSpacing { .. })
     ));
     let ok = LabelImage::new(vec![1, 2, 1, u32::MAX], [1, 2, 2], [1.0; 3]).unwrap();
-    assert_eq!(ok.dims, 2);
+    assert_eq!(ok.dims(), 2);
     assert_eq!(ok.label_counts(), vec![(1, 2), (2, 1), (u32::MAX, 1)]);
 }

@@ -86,7 +86,7 @@ fn extrapolated_angles(ph: &Phantom, point: [f64; 2], eps: f64) -> Vec<(u32, f64
 
 fn measured_angles(ph: &Phantom, point: [f64; 2], r_in: f64, r_out: f64) -> Vec<(u32, f64)> {
     let img = &ph.image;
-    let [_, ny, nx] = img.shape;
+    let [_, ny, nx] = img.shape();
     let mut counts: Vec<(u32, usize)> = Vec::new();
     let mut total = 0;
     for j in 0..ny {
@@ -115,7 +115,7 @@ fn angle_formulas_match_a_direct_measurement() {
     let ph = phantoms::asymmetric_doublet_general([1, 1601, 2401], [1.0; 3], r1, r2, d, r3).unwrap();
     let x0 = (d * d + r1 * r1 - r2 * r2) / (2.0 * d);
     let rho: f64 = (r1 * r1 - x0 * x0).sqrt();
-    let c = phantoms::box_centre(ph.image.shape, ph.image.spacing);
+    let c = phantoms::box_centre(ph.image.shape(), ph.image.spacing());
     let junction = [c[0] - d / 2.0 + x0, c[1] + rho];
     let measured = extrapolated_angles(&ph, junction, 10.0);
     let truth = &ph.truth.junctions[0].angles;
@@ -129,7 +129,7 @@ fn angle_formulas_match_a_direct_measurement() {
     // Symmetric doublet (even nx, so that no pixel column lies on the bisector plane).
     let (r, d) = (600.0, 840.0);
     let ph = phantoms::symmetric_doublet([1, 1601, 2000], [1.0; 3], r, d).unwrap();
-    let c = phantoms::box_centre(ph.image.shape, ph.image.spacing);
+    let c = phantoms::box_centre(ph.image.shape(), ph.image.spacing());
     let rho = (r * r - d * d / 4.0).sqrt();
     let measured = extrapolated_angles(&ph, [c[0], c[1] + rho], 10.0);
     for ((l, m), (_, t)) in measured.iter().zip(&ph.truth.junctions[0].angles) {
@@ -142,7 +142,7 @@ fn angle_formulas_match_a_direct_measurement() {
     // Three unequal sectors of a disk: the central junction angles are the sector angles.
     let angles = [100.0 * deg, 110.0 * deg, 150.0 * deg];
     let ph = phantoms::sectors([1, 401, 401], [1.0; 3], 150.0, 0.4, &angles).unwrap();
-    let c = phantoms::box_centre(ph.image.shape, ph.image.spacing);
+    let c = phantoms::box_centre(ph.image.shape(), ph.image.spacing());
     let measured = measured_angles(&ph, [c[0], c[1]], 20.0, 40.0);
     for ((l, m), a) in measured.iter().zip(&angles) {
         assert!((m - a).abs() < 2.0 * deg, "sector {l}: {:.2}° vs {:.2}°", m / deg, a / deg);

@@ -237,7 +237,7 @@ fn bench_inference_on_a_cgal_meshed_50_cell_aggregate() {
             }
         }
     }
-    let image = LabelImage { labels: mechatlas::image::LabelData::new(data), shape: [n; 3], spacing: [1.0; 3], dims: 3 };
+    let image = LabelImage::new(data, [n; 3], [1.0; 3]).unwrap();
     let facet: f64 = std::env::var("BENCH_FACET").ok().and_then(|s| s.parse().ok()).unwrap_or(1.2);
     let t = Instant::now();
     let out = mesh_labels(&image, &CgalParams { facet_size: Some(facet), ..Default::default() }).unwrap();

@@ -103,9 +103,9 @@ fn icosphere_voxel_volume_within_one_percent() {
         let grid = Grid::fit(&mesh, &GridSpec { margin: 2.0, ..Default::default() }).unwrap();
         let (image, report) = rasterise_labels_with_report(&mesh, &grid).unwrap();
         assert_eq!(report.inconsistent_rows, 0);
-        let volume = count(&image.labels.to_vec(), 1) as f64;
+        let volume = count(&image.labels().to_vec(), 1) as f64;
         assert!((volume / exact - 1.0).abs() < 0.01, "centre {centre:?}: voxel volume {volume}, exact {exact}");
-        assert_eq!(count(&image.labels.to_vec(), 0) + count(&image.labels.to_vec(), 1), image.len());
+        assert_eq!(count(&image.labels().to_vec(), 0) + count(&image.labels().to_vec(), 1), image.len());
     }
 }
 
@@ -117,7 +117,7 @@ fn icosphere_anisotropic_volume() {
     let spacing = [2.0, 0.8, 0.5];
     let grid = Grid::fit(&mesh, &GridSpec { spacing, margin: 2.0, ..Default::default() }).unwrap();
     let image = rasterise_labels(&mesh, &grid).unwrap();
-    let volume = count(&image.labels.to_vec(), 7) as f64 * spacing.iter().product::<f64>();
+    let volume = count(&image.labels().to_vec(), 7) as f64 * spacing.iter().product::<f64>();
     assert!((volume / exact - 1.0).abs() < 0.01, "voxel volume {volume}, exact {exact}");
 }
 
@@ -158,7 +158,7 @@ fn doublet_labels_and_volumes() {
     let grid = Grid::fit(&mesh, &GridSpec { margin: 3.0, ..Default::default() }).unwrap();
     let image = rasterise_labels(&mesh, &grid).unwrap();
     for (label, exact) in [(1, v1), (2, v2)] {
-        let volume = count(&image.labels.to_vec(), label) as f64;
+        let volume = count(&image.labels().to_vec(), label) as f64;
         assert!((volume / exact - 1.0).abs() < 0.01, "cell {label}: voxel volume {volume}, exact {exact}");
     }
     // Places: the apex sides and the interface bulge.

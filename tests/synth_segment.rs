@@ -27,11 +27,11 @@ fn two_doublets(first: Doublet, second: Doublet, gap: f64) -> MultiMaterialMesh 
 /// Dice of every true cell against its best-overlapping predicted label; also checks that the
 /// matching is one to one and that the exterior of the truth stays 0 in the prediction.
 fn dice_per_cell(truth: &LabelImage, predicted: &LabelImage) -> BTreeMap<Label, f64> {
-    assert_eq!(truth.shape, predicted.shape);
+    assert_eq!(truth.shape(), predicted.shape());
     let mut overlap: BTreeMap<(Label, Label), usize> = BTreeMap::new();
     let mut size_t: BTreeMap<Label, usize> = BTreeMap::new();
     let mut size_p: BTreeMap<Label, usize> = BTreeMap::new();
-    for (&a, &b) in truth.labels.to_vec().iter().zip(&predicted.labels.to_vec()) {
+    for (&a, &b) in truth.labels().to_vec().iter().zip(&predicted.labels().to_vec()) {
         *overlap.entry((a, b)).or_default() += 1;
         *size_t.entry(a).or_default() += 1;
         *size_p.entry(b).or_default() += 1;
@@ -119,8 +119,8 @@ fn known_centre_seeds_keep_the_given_labels() {
     let labels = segment(&image, &spec).unwrap();
     let dice = dice_per_cell(&truth, &labels);
     for cell in [1, 2] {
-        let same = truth.labels.to_vec().iter().zip(&labels.labels.to_vec()).filter(|(a, b)| **a == cell && **b == cell).count();
-        let n = truth.labels.to_vec().iter().filter(|&&a| a == cell).count();
+        let same = truth.labels().to_vec().iter().zip(&labels.labels().to_vec()).filter(|(a, b)| **a == cell && **b == cell).count();
+        let n = truth.labels().to_vec().iter().filter(|&&a| a == cell).count();
         assert!(same as f64 > 0.93 * n as f64, "cell {cell} keeps its label");
         assert!(dice[&cell] >= 0.95, "cell {cell}: Dice {}", dice[&cell]);
     }
@@ -151,11 +151,11 @@ fn stacks_round_trip_through_files() {
         );
     }
     let labels_back = mechatlas::image::read_labels(&labels_path, None).unwrap();
-    assert_eq!(labels_back.labels.to_vec(), truth.labels.to_vec());
+    assert_eq!(labels_back.labels().to_vec(), truth.labels().to_vec());
     // Segmenting the file gives the same labels as segmenting the stack in memory.
     assert_eq!(
-        segment(&back, &SegmentSpec::default()).unwrap().labels.to_vec(),
-        segment(&stack, &SegmentSpec::default()).unwrap().labels.to_vec()
+        segment(&back, &SegmentSpec::default()).unwrap().labels().to_vec(),
+        segment(&stack, &SegmentSpec::default()).unwrap().labels().to_vec()
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }

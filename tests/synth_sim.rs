@@ -14,7 +14,7 @@ fn dice_per_cell(truth: &LabelImage, predicted: &LabelImage) -> BTreeMap<Label, 
     let mut overlap: BTreeMap<(Label, Label), usize> = BTreeMap::new();
     let mut size_t: BTreeMap<Label, usize> = BTreeMap::new();
     let mut size_p: BTreeMap<Label, usize> = BTreeMap::new();
-    for (&a, &b) in truth.labels.to_vec().iter().zip(&predicted.labels.to_vec()) {
+    for (&a, &b) in truth.labels().to_vec().iter().zip(&predicted.labels().to_vec()) {
         *overlap.entry((a, b)).or_default() += 1;
         *size_t.entry(a).or_default() += 1;
         *size_p.entry(b).or_default() += 1;
@@ -61,7 +61,7 @@ fn simulated_four_cell_cluster_is_recovered() {
     assert_eq!(report.inconsistent_rows, 0);
     let voxel = spacing.iter().product::<f64>();
     for (&label, &volume) in &result.relaxed.volumes {
-        let counted = raster.labels.to_vec().iter().filter(|&&l| l == label).count() as f64 * voxel;
+        let counted = raster.labels().to_vec().iter().filter(|&&l| l == label).count() as f64 * voxel;
         assert!((counted / volume - 1.0).abs() < 0.02, "cell {label}: voxel volume {counted}, mesh volume {volume}");
     }
     let (truth, labels) = run(5);

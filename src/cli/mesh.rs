@@ -18,11 +18,11 @@ pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<([f64; 3
     let image = read_labels(path, args.spacing).with_context(|| format!("cannot read label image {}", path.display()))?;
     let t_read = t.elapsed().as_secs_f64();
     stage.finish();
-    let mesher = args.mesher(image.spacing)?;
+    let mesher = args.mesher(image.spacing())?;
     let stage = Stage::start(&format!("meshing ({})", mesher.name()), quiet);
     let meshed = mesh_image(&image, &mesher).with_context(|| format!("cannot mesh {}", path.display()))?;
     stage.finish();
-    Ok((image.spacing, meshed, t_read))
+    Ok((image.spacing(), meshed, t_read))
 }
 
 pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, quiet: bool) -> Result<()> {

@@ -93,14 +93,15 @@ pub enum ImageError {
 /// every label fits ([`LabelData`]), read as `u32`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LabelImage {
+    // Private to the crate so that every image outside it went through `LabelImage::new`'s checks.
     /// Labels, C-order over `shape` (x fastest).
-    pub labels: LabelData,
+    pub(crate) labels: LabelData,
     /// `(nz, ny, nx)`; `nz == 1` for a 2D image.
-    pub shape: [usize; 3],
+    pub(crate) shape: [usize; 3],
     /// Voxel size `(sz, sy, sx)` in physical units, each finite and > 0.
-    pub spacing: [f64; 3],
+    pub(crate) spacing: [f64; 3],
     /// 2 or 3.
-    pub dims: usize,
+    pub(crate) dims: usize,
 }
 
 impl LabelImage {
@@ -128,6 +129,35 @@ impl LabelImage {
     pub(crate) fn relabelled(&self, labels: Vec<Label>) -> Self {
         assert_eq!(labels.len(), self.len(), "one label per voxel");
         Self { labels: LabelData::new(labels), shape: self.shape, spacing: self.spacing, dims: self.dims }
+    }
+
+    /// The same labels with another voxel size `(sz, sy, sx)` (each finite and > 0), e.g. a
+    /// user's override of the file's metadata.
+    pub fn with_spacing(mut self, spacing: [f64; 3]) -> Result<Self, ImageError> {
+        validate_spacing(spacing)?;
+        self.spacing = spacing;
+        Ok(self)
+    }
+
+    /// The labels, C-order over [`LabelImage::shape`] (x fastest).
+    #[inline]
+    pub fn labels(&self) -> &LabelData {
+        &self.labels
+    }
+    /// `(nz, ny, nx)`; `nz == 1` for a 2D image.
+    #[inline]
+    pub fn shape(&self) -> [usize; 3] {
+        self.shape
+    }
+    /// Voxel size `(sz, sy, sx)` in physical units, each finite and > 0.
+    #[inline]
+    pub fn spacing(&self) -> [f64; 3] {
+        self.spacing
+    }
+    /// 2 for a single-slice image (`nz == 1`), else 3.
+    #[inline]
+    pub fn dims(&self) -> usize {
+        self.dims
     }
 
     /// Label of voxel `index` (C order, see [`LabelImage::index`]).
