@@ -33,8 +33,10 @@
 //! let image = read_labels(&labels, None)?; // voxel spacing from the file's metadata
 //! let meshed = mesh_image(&image, &Mesher::Dw(DwOptions::default()))?;
 //! let geometry = MeshGeometry::new(&meshed.mesh);
-//! // Young–Dupré tensions and variational pressures, as `mechatlas infer` does by default.
-//! let (report, _stage_seconds) = infer(&geometry, &InferenceRequest::default())?;
+//! // Young–Dupré tensions from annulus angles at the voxel scale, variational pressures: what
+//! // `mechatlas infer` does by default on a label image.
+//! let request = InferenceRequest::for_label_image(image.spacing());
+//! let (report, _stage_seconds) = infer(&geometry, &request)?;
 //!
 //! let Some(TensionsReport::Single(tensions)) = &report.tensions else { return Err("no tensions".into()) };
 //! for (interface, tension) in tensions.values.iter() {

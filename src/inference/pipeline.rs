@@ -19,9 +19,10 @@ use super::stress::cell_stresses;
 use super::tensions::{GramBlocks, TensionMethod, TensionOptions, TensionResult, infer_tensions, variational_tensions};
 use super::{InferenceError, JunctionData};
 
-/// What to infer. [`Default`] is the `mechatlas infer` command's default: Young–Dupré tensions
-/// (SN eq. 10) with junction-length weighting, first-ring angles, variational pressures (SN
-/// §B.3), no stress, lengths in µm.
+/// What to infer. [`Default`] is the `mechatlas infer` command's default on a mesh input:
+/// Young–Dupré tensions (SN eq. 10) with junction-length weighting, first-ring angles,
+/// variational pressures (SN §B.3), no stress, lengths in µm. On a label image the command's
+/// default is [`InferenceRequest::for_label_image`] (annulus angles at the voxel scale).
 #[derive(Debug, Clone, PartialEq)]
 pub struct InferenceRequest {
     /// Tension methods, in output order; pressures and stress use the first one that succeeds.
@@ -58,6 +59,18 @@ impl Default for InferenceRequest {
             stress: false,
             length_unit: "µm".into(),
         }
+    }
+}
+
+impl InferenceRequest {
+    /// The `mechatlas infer` default for a mesh made from a label image with voxel spacing
+    /// `spacing` `(sz, sy, sx)`: [`Default`] with the junction angles of the angle methods read
+    /// from annulus fits ([`AnnulusSpec::default_for_voxel`]) scaled by the coarsest voxel side —
+    /// the distortion a segmentation leaves near a junction spans a few voxels of the axis with
+    /// the widest blur — and first-ring angles on the lines the annulus cannot fit.
+    pub fn for_label_image(spacing: [f64; 3]) -> Self {
+        let coarsest = spacing.into_iter().fold(0.0, f64::max);
+        Self { annulus: Some(AnnulusSpec::default_for_voxel(coarsest)), ..Self::default() }
     }
 }
 
