@@ -46,7 +46,7 @@ pub const DEFAULT_ANNULUS_VOXELS: [f64; 3] = AnnulusSpec::DEFAULT_VOXELS;
 pub struct InferArgs {
     /// Tension methods, comma-separated: yd, pyd, lami, ilami, loglami, variational, or all.
     /// Pressures and stress use the first one.
-    #[arg(long, default_value = "yd", value_delimiter = ',')]
+    #[arg(long, default_values_t = InferenceRequest::default().tensions.iter().map(|m| m.name().to_string()), value_delimiter = ',')]
     pub tension: Vec<String>,
     /// Turn off the junction-length weighting of the angle methods (SN eq. 42).
     #[arg(long)]

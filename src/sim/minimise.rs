@@ -11,9 +11,9 @@
 //!
 //! Descent: L-BFGS by default, Polak–Ribière+ conjugate gradient (the SN's choice) on request.
 //! L-BFGS is the default because on these ill-conditioned area functionals (condition number
-//! ∝ (R/h)²) it needs far fewer iterations for the same Armijo line search: on the symmetric
-//! doublet of `examples/bench_sim.rs` (3.2 k triangles) L-BFGS reaches a residual of 1e-6 in
-//! 507 iterations (2.7 s), PR+ CG stalls at 2e-6 after 20 000 (18 s). Memory: 8 vector pairs.
+//! ∝ (R/h)²) it needs far fewer iterations for the same Armijo line search, and PR+ CG stalls
+//! short of the default residual on the doublet of `examples/bench_sim.rs` (the measurement is
+//! in docs/benchmarks.md). Memory: 8 vector pairs.
 //!
 //! Degrees of freedom: see [`Motion`] — by default the descent moves interface vertices along
 //! their normals and junction-line vertices across their lines (the remesher places vertices
