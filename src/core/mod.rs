@@ -4,7 +4,7 @@
 //! every computation reports. It imports nothing else of the crate.
 
 pub mod label;
-pub mod material_groups;
+pub(crate) mod material_groups;
 pub mod rng;
 pub mod timings;
 pub mod union_find;

@@ -33,60 +33,193 @@ pub use labels::{LabelData, LabelRun};
 /// problem and what would be accepted.
 #[derive(Debug, thiserror::Error)]
 pub enum ImageError {
+    /// A label file could not be opened or read.
     #[error("cannot read {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        /// The file that could not be read.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// A label file could not be created or written.
     #[error("cannot write {path}: {source}")]
-    Write { path: PathBuf, source: std::io::Error },
+    Write {
+        /// The file that could not be written.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// The TIFF decoder refused the file (corrupt, or a layout it does not read).
     #[error("{path} is not a readable TIFF ({message}); a multipage greyscale TIFF stack is accepted")]
-    Tiff { path: PathBuf, message: String },
+    Tiff {
+        /// The TIFF file.
+        path: PathBuf,
+        /// The decoder's description of the problem.
+        message: String,
+    },
+    /// The `.npy` header or layout is malformed or not supported (e.g. Fortran order, a non-integer
+    /// dtype string).
     #[error("{path} is not a valid .npy file ({message}); NumPy format versions 1–3 are accepted")]
-    Npy { path: PathBuf, message: String },
+    Npy {
+        /// The `.npy` file.
+        path: PathBuf,
+        /// What is wrong with the header or layout.
+        message: String,
+    },
+    /// The file ends before all the pixel data its header declares.
     #[error("{path} is truncated: {expected} bytes of pixel data expected, {found} present")]
-    Truncated { path: PathBuf, expected: u64, found: u64 },
+    Truncated {
+        /// The truncated file.
+        path: PathBuf,
+        /// Bytes of pixel data the header declares.
+        expected: u64,
+        /// Bytes of pixel data actually present.
+        found: u64,
+    },
+    /// The path's extension is none of `.tif`, `.tiff`, `.npy`.
     #[error("{path}: unknown file extension; .tif, .tiff and .npy are accepted")]
-    UnsupportedExtension { path: PathBuf },
+    UnsupportedExtension {
+        /// The path with the unknown extension.
+        path: PathBuf,
+    },
+    /// The pixels are floating point (a probability map or raw intensities, not labels).
     #[error(
         "{path}: pixels are floating point ({found}); label images must hold integers (u8, u16, u32, or signed/64-bit integers with values in 0..=4294967295)"
     )]
-    FloatPixels { path: PathBuf, found: String },
+    FloatPixels {
+        /// The file.
+        path: PathBuf,
+        /// The pixel type found, e.g. `f32`.
+        found: String,
+    },
+    /// The pixels are not greyscale integers (RGB, complex, bit-packed, ...).
     #[error(
         "{path}: unsupported pixel type {found}; greyscale integers (u8, u16, u32, i8–i64 with values in 0..=4294967295) are accepted"
     )]
-    UnsupportedPixelType { path: PathBuf, found: String },
+    UnsupportedPixelType {
+        /// The file.
+        path: PathBuf,
+        /// The pixel type or colour layout found.
+        found: String,
+    },
+    /// The array is neither 2D nor 3D (a `.npy` of 1 or ≥ 4 axes).
     #[error(
         "{path}: the image has {dims} dimensions (shape {shape:?}); only 2D (y, x) and 3D (z, y, x) label images are accepted"
     )]
-    WrongDimensionality { path: PathBuf, dims: usize, shape: Vec<usize> },
+    WrongDimensionality {
+        /// The file.
+        path: PathBuf,
+        /// Number of axes found.
+        dims: usize,
+        /// The array's shape as stored, slowest axis first.
+        shape: Vec<usize>,
+    },
+    /// The TIFF's OME or ImageJ metadata declares more than one channel or time point (a 4D or 5D
+    /// hyperstack).
     #[error(
         "{path} declares {count} {what}: the stack is 4D or more; only 2D (y, x) and 3D (z, y, x) label images are accepted (save a single channel and time point)"
     )]
-    ExtraDimensions { path: PathBuf, what: &'static str, count: usize },
+    ExtraDimensions {
+        /// The file.
+        path: PathBuf,
+        /// Which axis, and the metadata entry that declares it, e.g. `"channels (ImageJ channels=)"`.
+        what: &'static str,
+        /// How many the metadata declares (> 1).
+        count: usize,
+    },
+    /// A signed-integer image holds a negative value.
     #[error("{path}: negative label {value} at voxel {index}; labels must be ≥ 0 (0 = exterior)")]
-    NegativeLabel { path: PathBuf, value: i64, index: usize },
+    NegativeLabel {
+        /// The file.
+        path: PathBuf,
+        /// The negative value found.
+        value: i64,
+        /// Linear C-order index of the first such voxel.
+        index: usize,
+    },
+    /// A 64-bit image holds a value above `u32::MAX`.
     #[error("{path}: label {value} at voxel {index} exceeds 4294967295; labels must fit in u32")]
-    LabelTooLarge { path: PathBuf, value: u64, index: usize },
+    LabelTooLarge {
+        /// The file.
+        path: PathBuf,
+        /// The value found.
+        value: u64,
+        /// Linear C-order index of the first such voxel.
+        index: usize,
+    },
+    /// [`LabelImage::new`] was given a shape with a zero-length axis.
     #[error("the image is empty (shape {shape:?}); at least one voxel along every axis is required")]
-    Empty { shape: [usize; 3] },
+    Empty {
+        /// The shape `(nz, ny, nx)` given.
+        shape: [usize; 3],
+    },
+    /// Every voxel holds the same label, so there is no interface to mesh.
     #[error(
         "the image holds a single label ({label}); at least two labels (e.g. a cell and the exterior 0) are required"
     )]
-    SingleLabel { label: Label },
+    SingleLabel {
+        /// The one label present.
+        label: Label,
+    },
+    /// A voxel spacing is zero, negative, NaN or infinite.
     #[error("voxel spacing {spacing:?} (z, y, x) is invalid; every spacing must be a finite number > 0")]
-    InvalidSpacing { spacing: [f64; 3] },
+    InvalidSpacing {
+        /// The spacing `(sz, sy, sx)` given.
+        spacing: [f64; 3],
+    },
+    /// The number of labels given to [`LabelImage::new`] is not `nz·ny·nx`.
     #[error("{len} labels do not fill shape {shape:?} ({expected} voxels)")]
-    ShapeMismatch { len: usize, shape: [usize; 3], expected: usize },
+    ShapeMismatch {
+        /// Number of labels given.
+        len: usize,
+        /// The shape `(nz, ny, nx)` given.
+        shape: [usize; 3],
+        /// `nz·ny·nx` (`usize::MAX` if the product overflows).
+        expected: usize,
+    },
+    /// A page of a TIFF stack has another size than page 0.
     #[error(
         "{path}: page {page} is {found:?} (width, height) but page 0 is {expected:?}; all pages of a stack must have the same size"
     )]
-    InconsistentPages { path: PathBuf, page: usize, found: (u32, u32), expected: (u32, u32) },
+    InconsistentPages {
+        /// The file.
+        path: PathBuf,
+        /// Index of the first page of another size.
+        page: usize,
+        /// That page's `(width, height)` in pixels.
+        found: (u32, u32),
+        /// Page 0's `(width, height)` in pixels.
+        expected: (u32, u32),
+    },
+    /// The ImageJ metadata's plane count disagrees with the file's page count (ImageJ's raw layout
+    /// for stacks over 4 GiB).
     #[error(
         "{path}: the ImageJ metadata declares {declared} planes but the file has {found} pages (ImageJ's raw layout for stacks over 4 GiB is not supported); save the stack as a standard multipage TIFF or .npy"
     )]
-    PageCountMismatch { path: PathBuf, declared: usize, found: usize },
+    PageCountMismatch {
+        /// The file.
+        path: PathBuf,
+        /// Planes the ImageJ `images=` entry declares.
+        declared: usize,
+        /// Pages the TIFF actually holds.
+        found: usize,
+    },
+    /// A [`phantoms`] builder was given parameters with no valid scene (e.g. radii that do not fit
+    /// the grid).
     #[error("invalid phantom geometry: {reason}")]
-    InvalidPhantom { reason: String },
+    InvalidPhantom {
+        /// Which parameter is wrong and why.
+        reason: String,
+    },
+    /// The image does not fit the format chosen for writing: a label > 65535 as a 16-bit TIFF, or a
+    /// page wider or taller than a TIFF can hold.
     #[error("cannot write labels up to {max} as {format}; use a wider pixel type (u32 holds every label)")]
-    LabelsTooWideForFormat { max: Label, format: &'static str },
+    LabelsTooWideForFormat {
+        /// The largest label of the image (0 when the page size is the problem).
+        max: Label,
+        /// The format that was asked for, e.g. `"16-bit TIFF"`.
+        format: &'static str,
+    },
 }
 
 /// A validated label image: one label per voxel (`0` = exterior medium), stored in 16 bits when
@@ -196,6 +329,7 @@ impl LabelImage {
     pub fn len(&self) -> usize {
         self.labels.len()
     }
+    /// Whether the image has no voxel (never true for an image built by [`LabelImage::new`]).
     pub fn is_empty(&self) -> bool {
         self.labels.is_empty()
     }
@@ -256,7 +390,7 @@ pub fn read_labels(path: &Path, spacing_override: Option<[f64; 3]>) -> Result<La
 
 /// Labels read from a file before validation of their content (label count, spacing).
 #[derive(Debug, Clone, PartialEq)]
-pub struct RawLabels {
+pub(crate) struct RawLabels {
     pub data: Vec<Label>,
     /// `(nz, ny, nx)`, `nz == 1` for 2D.
     pub shape: [usize; 3],

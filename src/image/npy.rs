@@ -174,7 +174,7 @@ fn decode_chunk(dtype: Dtype, bytes: &[u8], values: &mut Vec<Label>) -> Result<(
 
 /// Reads a `.npy` label array (see the module documentation for what is accepted). Spacing is
 /// `(1, 1, 1)`: the format carries none.
-pub fn read_npy(path: &Path) -> Result<RawLabels, ImageError> {
+pub(crate) fn read_npy(path: &Path) -> Result<RawLabels, ImageError> {
     let io_err = |source| ImageError::Io { path: path.to_path_buf(), source };
     let file = File::open(path).map_err(io_err)?;
     let file_len = file.metadata().map_err(io_err)?.len();

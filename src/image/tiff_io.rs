@@ -169,7 +169,7 @@ fn append_page(path: &Path, page: DecodingResult, out: &mut Vec<Label>) -> Resul
 
 /// Reads a TIFF stack: one greyscale integer page per z slice (a single page is a 2D image).
 /// Spacing from the metadata as described in the module documentation.
-pub fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
+pub(crate) fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
     let file = File::open(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
     let mut decoder = Decoder::new(BufReader::new(file)).map_err(|e| tiff_err(path, e))?;
     let meta = read_metadata(&mut decoder);

@@ -62,7 +62,9 @@ pub fn junction_data_annulus(
 /// How many triple lines [`junction_data_annulus`] fitted, and how many kept the fallback angles.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct AnnulusCoverage {
+    /// Triple lines whose angles come from the annulus fit.
     pub fitted: usize,
+    /// Triple lines the annulus could not fit, which kept the fallback estimator's angles.
     pub fallback: usize,
 }
 

@@ -14,15 +14,19 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 pub struct LabelledValues(pub Vec<(String, f64)>);
 
 impl LabelledValues {
+    /// Value of `name` (an interface `"a-b"` or a cell label), if present.
     pub fn get(&self, name: &str) -> Option<f64> {
         self.0.iter().find(|(k, _)| k == name).map(|&(_, v)| v)
     }
+    /// Number of entries.
     pub fn len(&self) -> usize {
         self.0.len()
     }
+    /// Whether there is no entry.
     pub fn is_empty(&self) -> bool {
         self.0.is_empty()
     }
+    /// The `(name, value)` pairs in insertion order.
     pub fn iter(&self) -> impl Iterator<Item = (&str, f64)> {
         self.0.iter().map(|(k, v)| (k.as_str(), *v))
     }

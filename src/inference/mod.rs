@@ -54,8 +54,11 @@ use crate::core::{Label, LabelPair};
 /// line, SN §A.4.4) and the line's length (the weight of its equations, SN eq. 42).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TripleJunction {
+    /// The three materials `(i, j, k)` meeting there (labels, `0` the exterior).
     pub materials: [Label; 3],
+    /// Interior angle θ of each material in `materials` order, radians, `θ_i + θ_j + θ_k = 2π`.
     pub angles: [f64; 3],
+    /// Length of the junction line (1 for a 2D point): the weight `L` of its equations (SN eq. 42).
     pub length: f64,
 }
 
@@ -78,7 +81,9 @@ impl TripleJunction {
 /// like any other vertex.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HigherOrderJunction {
+    /// The four or more materials meeting there, ascending.
     pub materials: Vec<Label>,
+    /// Length of the junction line (physical units; 1 for a 2D point).
     pub length: f64,
 }
 
@@ -87,31 +92,86 @@ pub struct HigherOrderJunction {
 pub struct JunctionData {
     /// The unknowns: one tension per interface, in this order (pairs `a < b`, no duplicates).
     pub interfaces: Vec<[Label; 2]>,
+    /// The triple junctions: three interfaces each, their angles and weights.
     pub triple_junctions: Vec<TripleJunction>,
+    /// Junctions of four or more materials: reported, not used by the angle methods.
     pub higher_order_junctions: Vec<HigherOrderJunction>,
 }
 
 /// Errors of force inference: each names the offending item and what is accepted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum InferenceError {
+    /// An interface `[a, b]` of the input has `a ≥ b`.
     #[error("interface {a}-{b} is not an ordered pair of distinct labels; interfaces must be [a, b] with a < b")]
-    InterfaceNotOrdered { a: Label, b: Label },
+    InterfaceNotOrdered {
+        /// The pair's first label.
+        a: Label,
+        /// The pair's second label.
+        b: Label,
+    },
+    /// The interface list holds the same pair twice (the `"a-b"` key of the pair).
     #[error("interface {0} is listed twice; each interface must appear once")]
     DuplicateInterface(String),
+    /// A junction's data are malformed (repeated materials, angles not finite or not summing to 2π,
+    /// a non-positive length, ...).
     #[error("junction {junction}: {problem}")]
-    BadJunction { junction: String, problem: String },
+    BadJunction {
+        /// The junction, as `"i-j-k"`.
+        junction: String,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// A junction names an interface that is not in the interface list (so it has no unknown).
     #[error("junction {junction} needs interface {interface}, which is not in the interface list")]
-    MissingInterface { junction: String, interface: String },
+    MissingInterface {
+        /// The junction, as `"i-j-k"`.
+        junction: String,
+        /// The missing interface, as `"a-b"`.
+        interface: String,
+    },
+    /// An input matrix or vector has the wrong size (e.g. Gram blocks that do not match their label
+    /// lists).
     #[error("{what} has size {found}, expected {expected}")]
-    DimensionMismatch { what: String, expected: usize, found: usize },
+    DimensionMismatch {
+        /// Which input.
+        what: String,
+        /// The size it must have.
+        expected: usize,
+        /// The size it has.
+        found: usize,
+    },
+    /// An input or intermediate value is NaN, infinite or otherwise invalid (e.g. a non-positive
+    /// volume).
     #[error("non-finite or invalid value: {what}")]
-    NonFinite { what: String },
+    NonFinite {
+        /// Which value, with its owner.
+        what: String,
+    },
+    /// A tension method has no equation to solve: no triple junction survives its checks (e.g.
+    /// Lami-log needs every angle < π).
     #[error("tension inference impossible with {method}: {reason}")]
-    NoUsableJunction { method: String, reason: String },
+    NoUsableJunction {
+        /// The method's CLI name (see [`TensionMethod::name`]).
+        method: String,
+        /// Why no junction could be used.
+        reason: String,
+    },
+    /// An input refers to a label that is not among the known cells or interfaces.
     #[error("{what} refers to label {label}, which is not among the {among}")]
-    UnknownLabel { what: String, label: Label, among: String },
+    UnknownLabel {
+        /// The input that refers to it.
+        what: String,
+        /// The unknown label.
+        label: Label,
+        /// The set it was looked up in, e.g. `"cells of the Gram blocks"`.
+        among: String,
+    },
+    /// The least-squares solver (SVD or QR) did not converge or returned non-finite values.
     #[error("linear solver failed: {what}")]
-    SolverFailed { what: String },
+    SolverFailed {
+        /// Which solve, and what went wrong.
+        what: String,
+    },
 }
 
 /// Checks an interface list (ordered pairs, no duplicates) and returns a lookup `pair → index`.

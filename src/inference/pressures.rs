@@ -14,7 +14,9 @@ use crate::core::{Label, LabelPair};
 /// Dimension of the scene: sets the Laplace factor (`2H` in 3D, `κ` in 2D).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Dimension {
+    /// A 2D scene (curves): Laplace's law with the curve curvature κ.
     Two,
+    /// A 3D scene (surfaces): Laplace's law with twice the mean curvature, `2H`.
     Three,
 }
 
@@ -32,6 +34,7 @@ impl Dimension {
 /// One interface for Laplace's law.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct InterfaceCurvature {
+    /// The interface `[a, b]`, `a < b`.
     pub pair: [Label; 2],
     /// Area (3D) or length (2D): the weight of its equation (SN eq. 46).
     pub area: f64,
@@ -43,7 +46,9 @@ pub struct InterfaceCurvature {
 /// Inputs of [`laplace_pressures`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LaplaceInput {
+    /// One entry per interface: its area and mean curvature.
     pub interfaces: Vec<InterfaceCurvature>,
+    /// 2D or 3D: the Laplace factor ([`Dimension::laplace_factor`]).
     pub dimension: Dimension,
     /// Length unit of the mesh coordinates, e.g. "µm"; carried into the result's units.
     pub length_unit: String,
@@ -54,8 +59,11 @@ pub struct LaplaceInput {
 /// Pressure methods.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum PressureMethod {
+    /// Laplace's law per interface, `p_a − p_b = 2γ H` (3D) or `γ κ` (2D), solved in least squares
+    /// over the cells with the exterior at 0 (SN §C.5, eq. 46 for the area weights).
     #[serde(rename = "laplace")]
     Laplace,
+    /// Variational Laplace from the mesh's area and volume gradients, `G_P P = B_Γ Γ` (SN eq. 44).
     #[serde(rename = "variational")]
     Variational,
 }
@@ -63,7 +71,9 @@ pub enum PressureMethod {
 /// Pressures as numbers for downstream stages (stress): one optional value per cell.
 #[derive(Debug, Clone, Default)]
 pub struct PressureEstimate {
+    /// The cells (labels ≠ 0); the order of `values`.
     pub cells: Vec<Label>,
+    /// Pressure of each cell in `cells` order, exterior at 0; `None` when undetermined.
     pub values: Vec<Option<f64>>,
 }
 
@@ -80,26 +90,34 @@ impl PressureEstimate {
 /// One pressure solve (JSON shape of docs/design.md plus diagnostics).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PressureResult {
+    /// The method that produced these pressures.
     pub method: PressureMethod,
     /// Pressure per cell label; undetermined ones are absent.
     pub values: LabelledValues,
     /// Standard error per cell (see each method); absent when it cannot be estimated.
     pub std_errors: LabelledValues,
+    /// Length unit of the mesh coordinates, e.g. `"µm"` (empty when unknown).
     pub length_unit: String,
     /// e.g. "tension / µm": pressures scale with the gauge tension over the length unit.
     pub unit: String,
     /// Norm of the minimised (weighted) residual, in pressure units.
     pub residual: f64,
+    /// Numerical rank of the pressure system.
     pub rank: usize,
+    /// Condition number of the pressure system (`null` if nothing was solved).
     pub condition_number: Option<f64>,
+    /// Equations (rows) used.
     pub equations: usize,
+    /// `equations − rank`: the redundancy behind the standard errors.
     pub degrees_of_freedom: usize,
     /// Residual of each interface's equation (Laplace) or cell's equation (variational).
     pub equation_residuals: LabelledValues,
     /// Cells whose pressure is undetermined (also in `warnings`).
     pub undetermined: Vec<String>,
+    /// Human-readable warnings; collected into the report's top-level list.
     #[serde(skip_serializing, default)]
     pub warnings: Vec<String>,
+    /// The same pressures as numbers for the stress stage (not serialised).
     #[serde(skip)]
     pub estimate: PressureEstimate,
 }

@@ -14,7 +14,10 @@ use crate::core::Label;
 #[derive(Debug, Clone, Serialize)]
 #[serde(untagged)]
 pub enum TensionsReport {
+    /// One tension method was requested: its result (the JSON `"tensions"` object itself).
     Single(Box<TensionResult>),
+    /// Several methods: `(CLI name, result)` in request order (the JSON `"tensions"` keyed by
+    /// method name).
     ByMethod(#[serde(serialize_with = "ordered_results")] Vec<(String, TensionResult)>),
 }
 
@@ -38,12 +41,17 @@ fn ordered_stress<S: Serializer>(v: &Option<Vec<(Label, CellStress)>>, s: S) -> 
 /// The inference part of the `infer` JSON (the CLI adds input, mesh and timings around it).
 #[derive(Debug, Clone, Serialize)]
 pub struct InferenceReport {
+    /// The tensions, when requested.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tensions: Option<TensionsReport>,
+    /// The pressures, when requested (solved from the first tension method that succeeded).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pressures: Option<PressureResult>,
+    /// The stress tensor of each cell whose pressure and tensions are all determined, when
+    /// requested; serialised as a map keyed by label.
     #[serde(skip_serializing_if = "Option::is_none", serialize_with = "ordered_stress")]
     pub stress: Option<Vec<(Label, CellStress)>>,
+    /// Every stage's warnings, in pipeline order.
     pub warnings: Vec<String>,
 }
 

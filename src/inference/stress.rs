@@ -15,15 +15,20 @@ use crate::core::{Label, LabelPair};
 /// (symmetric 3×3, row-major). Independent of the normal's orientation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct InterfaceAreaTensor {
+    /// The interface `[a, b]`, `a < b`; one of them is the cell.
     pub pair: [Label; 2],
+    /// `Σ_{t ∈ m} A_t (I − n_t n_tᵀ)`, symmetric, row-major; units of area.
     pub tensor: [[f64; 3]; 3],
 }
 
 /// Stress inputs of one cell: its volume and the area tensor of each of its interfaces.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CellStressInput {
+    /// The cell's label (≠ 0).
     pub cell: Label,
+    /// The cell's volume `V_a`, physical units, > 0.
     pub volume: f64,
+    /// The area tensor of each interface of the cell.
     pub interfaces: Vec<InterfaceAreaTensor>,
 }
 
@@ -32,8 +37,12 @@ pub struct CellStressInput {
 /// fixed so its largest-magnitude component is positive (deterministic output).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CellStress {
+    /// Mean stress `σ_a` (SN eq. 53), symmetric, row-major; units of the pressures.
     pub tensor: [[f64; 3]; 3],
+    /// Principal stresses, ascending (most compressive first).
     pub eigenvalues: [f64; 3],
+    /// `eigenvectors[r]`: unit principal axis of `eigenvalues[r]`, largest-magnitude component
+    /// positive.
     pub eigenvectors: [[f64; 3]; 3],
 }
 

@@ -45,16 +45,25 @@ pub const VARIATIONAL_RESIDUAL_WARNING: f64 = 0.02;
 /// The six tension inference methods (CLI names in `serde`/[`Self::name`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum TensionMethod {
+    /// Young–Dupré force balance, three equations per triple junction (SN eqs. 19–21); CLI `yd`.
     #[serde(rename = "yd")]
     YoungDupre,
+    /// Young–Dupré projected on and normal to one interface, two equations per junction (SN eqs.
+    /// 22–23); CLI `pyd`.
     #[serde(rename = "pyd")]
     ProjectionYoungDupre,
+    /// Lami's theorem `γ_ij / sin α_ij` equal at each junction (SN eq. 24); CLI `lami`.
     #[serde(rename = "lami")]
     Lami,
+    /// Lami's theorem multiplied out, `γ_ij sin α_ik = γ_ik sin α_ij` (SN eqs. 25–27); CLI `ilami`.
     #[serde(rename = "ilami")]
     InverseLami,
+    /// Lami's theorem in logarithms, `log γ_ij − log sin α_ij` equal (SN eq. 28), solved for `log
+    /// γ`; CLI `loglami`.
     #[serde(rename = "loglami")]
     LamiLog,
+    /// Variational Young–Dupré from the area and volume gradients of the mesh, `K Γ = 0` with `K =
+    /// G_Γ − B_P G_P⁺ B_Γ` (SN eq. 35); uses no junction angle; CLI `variational`.
     #[serde(rename = "variational")]
     Variational,
 }
@@ -113,7 +122,9 @@ impl Default for TensionOptions {
 /// interface (absent = undetermined) and, when it could be estimated, their covariance.
 #[derive(Debug, Clone, Default)]
 pub struct TensionEstimate {
+    /// The interfaces, ordered pairs `a < b`; the order of `values`.
     pub interfaces: Vec<[Label; 2]>,
+    /// Tension of each interface in `interfaces` order; `None` when undetermined.
     pub values: Vec<Option<f64>>,
     /// `n × n` covariance over `interfaces` (rows/columns of undetermined ones are zero).
     pub covariance: Option<Mat<f64>>,
@@ -135,14 +146,18 @@ impl TensionEstimate {
 /// Residual of one junction's equations (unweighted, in tension units; log units for Lami-log).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JunctionResidual {
+    /// The junction, as `"i-j-k"`.
     pub junction: String,
+    /// The junction's length (its weight when length weighting is on).
     pub length: f64,
+    /// Norm of the junction's unweighted equation residuals at the solution.
     pub residual: f64,
 }
 
 /// One tension solve: values, standard errors and diagnostics (JSON shape of docs/design.md).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TensionResult {
+    /// The method that produced these tensions.
     pub method: TensionMethod,
     /// How the scale is fixed, e.g. "arithmetic mean = 1 per connected component".
     pub gauge: String,
@@ -167,12 +182,16 @@ pub struct TensionResult {
     pub components: usize,
     /// `equations − rank`: redundancy behind the standard errors.
     pub degrees_of_freedom: usize,
+    /// Residual of each junction's equations (angle methods; empty for the variational method).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub junction_residuals: Vec<JunctionResidual>,
+    /// Residual of each interface's equation (variational method: the rows of `K Γ`); empty for the
+    /// angle methods.
     #[serde(default, skip_serializing_if = "LabelledValues::is_empty")]
     pub interface_residuals: LabelledValues,
     /// Interfaces whose tension could not be determined (also named in `warnings`).
     pub undetermined: Vec<String>,
+    /// Junctions the method left out, each with the reason (e.g. an angle ≥ π for Lami-log).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub refused_junctions: Vec<String>,
     /// Human-readable warnings; collected into the report's top-level list.
@@ -581,10 +600,15 @@ fn assemble_result(
 /// `G_P[n][k] = Σ_i ∇_i V_n · ∇_i V_k`.
 #[derive(Debug, Clone)]
 pub struct GramBlocks {
+    /// The interfaces, ordered pairs `a < b`: rows and columns of `g_gamma`, rows of `b_p`.
     pub interfaces: Vec<[Label; 2]>,
+    /// The cells (labels ≠ 0): columns of `b_p`, rows and columns of `g_p`.
     pub cells: Vec<Label>,
+    /// `G_Γ`, `interfaces × interfaces`: `G_Γ[l][m] = Σ_i ∇_i A_l · ∇_i A_m`.
     pub g_gamma: Mat<f64>,
+    /// `B_P`, `interfaces × cells`: `B_P[l][k] = Σ_i ∇_i A_l · ∇_i V_k`.
     pub b_p: Mat<f64>,
+    /// `G_P`, `cells × cells`: `G_P[n][k] = Σ_i ∇_i V_n · ∇_i V_k`.
     pub g_p: Mat<f64>,
 }
 

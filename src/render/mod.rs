@@ -16,7 +16,7 @@
 
 pub mod camera;
 pub mod colour;
-pub mod legend;
+pub(crate) mod legend;
 pub mod picture;
 pub mod raster;
 

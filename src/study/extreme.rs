@@ -148,10 +148,15 @@ pub struct CaseTruth {
 /// validation verdict, the fields of the suite's report.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct MeshSummary {
+    /// Number of mesh vertices.
     pub vertices: usize,
+    /// Number of triangles.
     pub triangles: usize,
+    /// Number of interfaces (distinct material pairs).
     pub interfaces: usize,
+    /// Junction lines where exactly three materials meet.
     pub triple_lines: usize,
+    /// Junction lines where four or more materials meet.
     pub higher_order_lines: usize,
     /// Whether `MultiMaterialMesh::validate` passes.
     pub valid: bool,
@@ -162,15 +167,20 @@ pub struct MeshSummary {
 pub struct PressureOutcome {
     /// `"laplace"` or `"variational"`.
     pub method: String,
+    /// Pressures as returned, cell label → pressure (the tension method's gauge).
     pub values: LabelledValues,
     /// `max |p̂ − k p| / max |k p|` (see the module documentation); `None` when a cell is
     /// undetermined or the solve was refused.
     pub error: Option<f64>,
+    /// Condition number of the pressure system, when the solve ran.
     pub condition_number: Option<f64>,
+    /// Numerical rank of the pressure system, when the solve ran.
     pub rank: Option<usize>,
     /// The explicit error, if the solve refused.
     pub refusal: Option<String>,
+    /// The solver's and the pipeline's warnings.
     pub warnings: Vec<String>,
+    /// Every returned pressure and metric is finite.
     pub finite: bool,
 }
 
@@ -178,15 +188,24 @@ pub struct PressureOutcome {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Verdict {
+    /// Tension error ≤ [`TENSION_TOLERANCE`].
     Accurate,
+    /// The method returned an explicit error.
     Refused,
+    /// A larger error that the condition number times the angle error, a warning or a large
+    /// relative residual accounts for.
     Explained,
+    /// A large error nothing flags: silent garbage.
     Silent,
+    /// A NaN or ∞ somewhere in the method's output.
     NonFinite,
+    /// The method panicked (the panic was caught).
     Crashed,
 }
 
 impl Verdict {
+    /// The verdict as printed in the report: lower case when sound, upper case (`SILENT`,
+    /// `NON-FINITE`, `CRASHED`) when not.
     pub fn name(self) -> &'static str {
         match self {
             Verdict::Accurate => "accurate",
@@ -210,26 +229,38 @@ pub struct MethodOutcome {
     pub method: String,
     /// Tensions as returned (the method's own gauge).
     pub values: LabelledValues,
+    /// Standard error of each tension, same keys as `values` (empty when the method gives none).
     pub std_errors: LabelledValues,
     /// Largest `|γ̂ − γ|` after both are normalised to mean 1; `None` if refused or a truth
     /// interface is undetermined.
     pub error: Option<f64>,
+    /// Relative residual of the tension system (see the module documentation for each method's
+    /// definition).
     pub relative_residual: Option<f64>,
+    /// Condition number of the tension system.
     pub condition_number: Option<f64>,
+    /// Numerical rank of the tension system.
     pub rank: Option<usize>,
+    /// Number of unknown tensions.
     pub unknowns: Option<usize>,
+    /// Number of equations (rows) of the tension system.
     pub equations: Option<usize>,
+    /// Junctions the method left out, with the reason.
     pub refused_junctions: Vec<String>,
+    /// Interfaces (`"a-b"`) whose tension the system does not determine.
     pub undetermined: Vec<String>,
     /// The explicit error when the method refused, or the panic message.
     pub refusal: Option<String>,
+    /// The method's and the pipeline's warnings.
     pub warnings: Vec<String>,
+    /// Both pressure methods (Laplace, variational) run after this tension method.
     pub pressures: Vec<PressureOutcome>,
     /// Why a large error is `explained` (or what is missing for a `silent` one).
     pub explanation: Option<String>,
     /// Every number of this method's output (tensions, errors, residual, condition, pressures)
     /// is finite.
     pub finite: bool,
+    /// The verdict on this method (see the module documentation).
     pub verdict: Verdict,
 }
 
@@ -238,6 +269,7 @@ pub struct MethodOutcome {
 pub struct SourceRun {
     /// e.g. `analytic mesh (64 segments)` or `dw on 54×30×30 voxels, spacing (z,y,x) [2, 1, 1]`.
     pub source: String,
+    /// Counts and validity of the mesh; `None` when meshing failed.
     pub mesh: Option<MeshSummary>,
     /// The mesher's error or panic, when no mesh came out.
     pub failure: Option<String>,
@@ -249,33 +281,48 @@ pub struct SourceRun {
     pub angle_error_deg: Option<f64>,
     /// Length of that line over the truth's `2πr` (a line off the true junction shows here).
     pub junction_length_ratio: Option<f64>,
+    /// Each tension method run on this mesh.
     pub methods: Vec<MethodOutcome>,
+    /// Wall time of the run (meshing and every method), seconds.
     pub seconds: f64,
 }
 
 /// One named case.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CaseReport {
+    /// Short identifier of the case, e.g. `ratio-1-10`.
     pub name: String,
+    /// What the case stresses, in one sentence.
     pub description: String,
+    /// The truth every run is compared against.
     pub truth: CaseTruth,
+    /// One run per mesh source (analytic mesh, each mesher on the image).
     pub runs: Vec<SourceRun>,
     /// No crash, no NaN, no silent garbage in any run.
     pub sound: bool,
+    /// The case's verdict as printed: the runs grouped by verdict, or `FAIL: ...` when the scene
+    /// could not be built.
     pub verdict: String,
 }
 
 /// The whole suite.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ExtremeReport {
+    /// Whether the quick suite ran ([`ExtremeOptions::quick`]).
     pub quick: bool,
+    /// Cell radius in voxels of the case images ([`ExtremeOptions::radius_voxels`]).
     pub radius_voxels: f64,
+    /// Segments around the axis of the analytic meshes ([`ExtremeOptions::analytic_segments`]).
     pub analytic_segments: usize,
+    /// Names of the meshers run on the images (`dw`, and `cgal` when requested).
     pub meshers: Vec<String>,
+    /// The `accurate` threshold used ([`TENSION_TOLERANCE`]).
     pub tension_tolerance: f64,
+    /// One report per named case.
     pub cases: Vec<CaseReport>,
     /// Every case sound.
     pub sound: bool,
+    /// Wall time of the whole suite, seconds.
     pub seconds: f64,
 }
 

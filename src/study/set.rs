@@ -196,13 +196,13 @@ pub struct SetRecord {
 
 /// A truth mesh and its truth, as stored under `truth/<source>`.
 #[derive(Debug, Clone)]
-pub struct TruthSource {
+pub(crate) struct TruthSource {
     pub mesh: MultiMaterialMesh,
     pub truth: SceneTruth,
 }
 
 /// Reads `truth/<source>` of a set folder.
-pub fn read_truth(dir: &Path, source: &str) -> Result<TruthSource, StudyError> {
+pub(crate) fn read_truth(dir: &Path, source: &str) -> Result<TruthSource, StudyError> {
     let folder = dir.join("truth").join(source);
     let mesh = read_mesh(&folder.join("mesh.vtp"))?.mesh;
     let truth: SceneTruth = read_json(&folder.join("truth.json"))?;

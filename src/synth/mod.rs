@@ -80,42 +80,125 @@ pub const DEFAULT_MEMORY_LIMIT: u64 = 8 << 30;
 /// accepted.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum SynthError {
+    /// [`rasterise_labels`] or [`membrane_image`] was given a mesh that fails
+    /// [`MultiMaterialMesh::validate`] (a cell not closed or not oriented outward).
     #[error(
         "the mesh is not a closed, consistently oriented multimaterial surface ({count} problem(s), first: {first}); rasterisation needs every cell closed and oriented outward (see MultiMaterialMesh::validate)"
     )]
-    InvalidMesh { count: usize, first: String },
+    InvalidMesh {
+        /// Number of validation errors.
+        count: usize,
+        /// The first validation error, as text.
+        first: String,
+    },
+    /// The mesh has no triangle, so there is no bounding box to fit a grid to and nothing to
+    /// rasterise.
     #[error("the mesh has no triangles; at least one closed cell is required")]
     EmptyMesh,
+    /// A voxel spacing is zero, negative, NaN or infinite.
     #[error("voxel spacing {spacing:?} (z, y, x) is invalid; every spacing must be a finite number > 0")]
-    InvalidSpacing { spacing: [f64; 3] },
+    InvalidSpacing {
+        /// The spacing `(sz, sy, sx)` given.
+        spacing: [f64; 3],
+    },
+    /// A point-spread-function σ of [`OpticsSpec::psf_sigma`] is not finite and > 0.
     #[error("PSF sigma {sigma:?} (z, y, x) is invalid; every sigma must be a finite number > 0 (physical units)")]
-    InvalidPsfSigma { sigma: [f64; 3] },
+    InvalidPsfSigma {
+        /// The σ `(z, y, x)` given, physical units.
+        sigma: [f64; 3],
+    },
+    /// A scalar option is out of its range (a negative margin, photon count or noise level, a
+    /// threshold fraction outside (0, 1), ...).
     #[error("{name} = {value} is invalid; {accepted}")]
-    InvalidParameter { name: &'static str, value: f64, accepted: &'static str },
+    InvalidParameter {
+        /// The option's field name, e.g. `"margin"`.
+        name: &'static str,
+        /// The value given (NaN when the problem is not one value).
+        value: f64,
+        /// What would be accepted, as a sentence.
+        accepted: &'static str,
+    },
+    /// A stage's buffers would exceed the memory limit (or the segmentation's 2³² voxel index
+    /// range); refused before anything is allocated.
     #[error(
         "the {what} of shape {shape:?} (z, y, x) would need {bytes} bytes ({gib:.2} GiB), more than the limit of {limit} bytes; use a coarser spacing, a smaller margin, or raise memory_limit"
     )]
-    TooLarge { what: &'static str, shape: [u128; 3], bytes: u128, gib: f64, limit: u64 },
+    TooLarge {
+        /// The buffer or stage refused, e.g. `"label image"`.
+        what: &'static str,
+        /// Its shape `(nz, ny, nx)`, in `u128` so that absurd grids do not overflow.
+        shape: [u128; 3],
+        /// Bytes it would need.
+        bytes: u128,
+        /// The same in GiB (2³⁰ bytes), for the message.
+        gib: f64,
+        /// The memory limit in bytes ([`GridSpec::memory_limit`] or [`SegmentSpec::memory_limit`]).
+        limit: u64,
+    },
+    /// [`Image3::new`] (or a stage given an image) found a data length other than `nz·ny·nx`.
     #[error("image data hold {len} values but shape {shape:?} needs {expected}")]
-    ShapeMismatch { len: usize, shape: [usize; 3], expected: u128 },
+    ShapeMismatch {
+        /// Number of values given.
+        len: usize,
+        /// The shape `(nz, ny, nx)` given.
+        shape: [usize; 3],
+        /// `nz·ny·nx`, in `u128` so that the product cannot overflow.
+        expected: u128,
+    },
+    /// An image shape has a zero-length axis.
     #[error("the image is empty (shape {shape:?}); at least one voxel along every axis is required")]
-    EmptyImage { shape: [usize; 3] },
+    EmptyImage {
+        /// The shape `(nz, ny, nx)` given.
+        shape: [usize; 3],
+    },
+    /// The image to segment holds a NaN or infinite intensity.
     #[error("the image holds a non-finite value at voxel {index}; intensities must be finite numbers")]
-    NonFiniteIntensity { index: usize },
+    NonFiniteIntensity {
+        /// Linear C-order index of the first such voxel.
+        index: usize,
+    },
+    /// A seed point of [`SeedRule::Points`] lies outside the image (more than half a voxel beyond
+    /// the outermost voxel centres).
     #[error(
         "seed {index} at {position:?} lies outside the image (physical extent {extent:?}, x, y, z); seed points must lie inside the image"
     )]
-    SeedOutsideImage { index: usize, position: [f64; 3], extent: [f64; 3] },
+    SeedOutsideImage {
+        /// Position of the seed in the list.
+        index: usize,
+        /// The seed's physical position `(x, y, z)` in the image frame.
+        position: [f64; 3],
+        /// Physical `(x, y, z)` of the last voxel centre; centres span `0..=extent`.
+        extent: [f64; 3],
+    },
+    /// A seed label of [`SeedRule::Points`] is 0, repeated, or one of the labels reserved for the
+    /// border.
     #[error(
         "seed {index} has label {label}; seed labels must be distinct, ≥ 1 (0 is the exterior) and below 4294967294 (reserved)"
     )]
-    InvalidSeedLabel { index: usize, label: u32 },
+    InvalidSeedLabel {
+        /// Position of the seed in the list.
+        index: usize,
+        /// The label given.
+        label: u32,
+    },
+    /// An image file of [`io`] could not be read or written (the file error, as text, so that the
+    /// enum stays `Clone`).
     #[error("image file: {message}")]
-    Io { message: String },
+    Io {
+        /// The underlying error, as text.
+        message: String,
+    },
+    /// Segmentation found no interior region: the threshold leaves no basin whose
+    /// distance-transform peak reaches the minimum seed radius.
     #[error(
         "no cell was found: the threshold {threshold} leaves no interior region with a distance-transform peak ≥ {min_radius} (min_seed_radius); lower min_seed_radius or choose another threshold"
     )]
-    NoCells { threshold: f64, min_radius: f64 },
+    NoCells {
+        /// The intensity threshold used, in the image's units.
+        threshold: f64,
+        /// The minimum seed radius used, physical units.
+        min_radius: f64,
+    },
 }
 
 /// A 3D image of values of type `T`, C-order over `shape = (nz, ny, nx)` (x fastest), voxel size
@@ -123,8 +206,11 @@ pub enum SynthError {
 /// the [`LabelImage`](crate::image::LabelImage) convention.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Image3<T> {
+    /// Values, C-order over `shape` (x fastest); `data.len() == nz·ny·nx`.
     pub data: Vec<T>,
+    /// `(nz, ny, nx)`, each ≥ 1.
     pub shape: [usize; 3],
+    /// Voxel size `(sz, sy, sx)`, physical units, each finite and > 0.
     pub spacing: [f64; 3],
 }
 
@@ -146,9 +232,11 @@ impl<T> Image3<T> {
     pub fn index(&self, i: usize, j: usize, k: usize) -> usize {
         (i * self.shape[1] + j) * self.shape[2] + k
     }
+    /// Number of voxels (`nz·ny·nx`).
     pub fn len(&self) -> usize {
         self.data.len()
     }
+    /// Whether the image has no voxel (never true for an image built by [`Image3::new`]).
     pub fn is_empty(&self) -> bool {
         self.data.is_empty()
     }
@@ -180,10 +268,14 @@ impl Default for GridSpec {
 /// (z, y, x) order).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
+    /// `(nz, ny, nx)` of the grid, each ≥ 1.
     pub shape: [usize; 3],
+    /// Voxel size `(sz, sy, sx)`, physical units of the mesh (from [`GridSpec::spacing`]).
     pub spacing: [f64; 3],
     /// Physical (x, y, z) centre of voxel (0, 0, 0).
     pub origin: [f64; 3],
+    /// Largest number of bytes one stage on this grid may allocate (from
+    /// [`GridSpec::memory_limit`]).
     pub memory_limit: u64,
 }
 

@@ -223,6 +223,8 @@ impl Default for Ziggurat {
 }
 
 impl Ziggurat {
+    /// Builds the tables described on the type: layer edges `X_i` and heights `f_i` of the 128
+    /// layers.
     pub fn new() -> Self {
         let f = |x: f64| (-0.5 * x * x).exp();
         let mut x = [0.0; 129];

@@ -60,7 +60,14 @@ pub enum SeedRule {
     /// Basins of the interior mask's distance transform (see the module documentation).
     /// `min_dynamic` (default 2 × the largest spacing) and `min_radius` (default 2 × the largest
     /// spacing) are physical lengths, finite and ≥ 0.
-    DistanceMaxima { min_dynamic: Option<f64>, min_radius: Option<f64> },
+    DistanceMaxima {
+        /// Basins shallower than this merge into their neighbour (physical length; `None`: 2 × the
+        /// largest spacing).
+        min_dynamic: Option<f64>,
+        /// Basins whose peak distance is below this seed nothing (physical length; `None`: 2 × the
+        /// largest spacing).
+        min_radius: Option<f64>,
+    },
     /// One seed per known cell: `(label, distinct, in 1..=4294967293; physical (x, y, z) position in the image
     /// frame, i.e. voxel (i, j, k) at (k·sx, j·sy, i·sz))`; the nearest voxel is seeded.
     Points(Vec<(Label, [f64; 3])>),

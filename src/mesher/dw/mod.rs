@@ -11,7 +11,7 @@
 
 pub mod dw2d;
 pub mod dw3d;
-pub mod graph;
+pub(crate) mod graph;
 pub mod subvoxel2d;
 pub mod subvoxel3d;
 pub mod watershed;
