@@ -90,19 +90,25 @@ impl std::str::FromStr for MesherKind {
 /// findings.
 #[derive(Debug, Clone)]
 pub struct MeshedImage {
+    /// The multimaterial surface mesh.
     pub mesh: MultiMaterialMesh,
+    /// Wall seconds per stage, in order, named by the mesher.
     pub timings: StageTimings,
+    /// Non-fatal findings of the mesher and of the mesh's validation.
     pub warnings: Vec<String>,
 }
 
 /// Errors of [`mesh_image`].
 #[derive(Debug, thiserror::Error)]
 pub enum MesherError {
+    /// The Delaunay-watershed mesher failed.
     #[error(transparent)]
     Dw(#[from] dw::DwError),
+    /// The CGAL mesher failed.
     #[cfg(feature = "cgal")]
     #[error(transparent)]
     Cgal(#[from] cgal::CgalError),
+    /// The image is 2D: [`mesh_image`] makes surface meshes only.
     #[error("the image is 2D; surface meshes need a 3D image (2D images give curves: mechatlas::mesher::dw::mesh_2d)")]
     NotThreeD,
 }

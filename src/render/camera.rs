@@ -42,9 +42,13 @@ impl View {
 /// An axis-aligned rectangle of pixels: columns `x..x + width`, rows `y..y + height`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Rect {
+    /// First column, pixels from the left.
     pub x: u32,
+    /// First row, pixels from the top.
     pub y: u32,
+    /// Number of columns.
     pub width: u32,
+    /// Number of rows.
     pub height: u32,
 }
 
@@ -53,8 +57,11 @@ pub struct Rect {
 /// (larger is farther).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
+    /// Unit viewing direction (depth grows along it).
     pub forward: [f64; 3],
+    /// Unit direction of growing pixel columns.
     pub right: [f64; 3],
+    /// Unit direction of decreasing pixel rows.
     pub up: [f64; 3],
     /// World point at the centre of the fitted rectangle.
     pub origin: [f64; 3],

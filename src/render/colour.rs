@@ -64,7 +64,9 @@ impl ColourMap {
 /// The value range a colour map spans, `lo < hi`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ValueRange {
+    /// Value at the low end of the map.
     pub lo: f64,
+    /// Value at the high end of the map (> `lo`).
     pub hi: f64,
 }
 

@@ -37,8 +37,11 @@ use raster::Canvas;
 /// Which result a picture shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Quantity {
+    /// Every interface in the colour of its tension.
     Tension,
+    /// Every cell in the colour of its pressure.
     Pressure,
+    /// Each cell's principal stress axes as coloured segments through its centroid.
     Stress,
 }
 
@@ -57,20 +60,26 @@ impl Quantity {
 /// One cell's principal stresses (ascending) and unit axes, at its centroid.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StressGlyph {
+    /// The cell's label.
     pub cell: Label,
+    /// The cell's centroid `(x, y, z)`, mesh coordinates.
     pub centre: [f64; 3],
+    /// Principal stresses `σ_k`, ascending, units of the pressures.
     pub principal: [f64; 3],
+    /// `axes[k]`: unit principal axis of `principal[k]`.
     pub axes: [[f64; 3]; 3],
 }
 
 /// What a picture is drawn from: the mesh and the results as plain per-triangle and per-cell data.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AtlasScene<'a> {
+    /// The atlas mesh.
     pub mesh: &'a MultiMaterialMesh,
     /// Tension of each triangle's interface, `None` where undetermined.
     pub tensions: Option<Vec<Option<f64>>>,
     /// Pressure of each cell whose pressure is determined.
     pub pressures: Option<Vec<(Label, f64)>>,
+    /// Stress glyph of each cell whose stress is known.
     pub stress: Option<Vec<StressGlyph>>,
     /// Length unit of the coordinates, for the pressure and stress unit "tension / unit".
     pub length_unit: String,
@@ -79,9 +88,13 @@ pub struct AtlasScene<'a> {
 /// Picture size and viewpoint.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RenderOptions {
+    /// Which result to draw. Default tension.
     pub quantity: Quantity,
+    /// Viewpoint. Default [`View::Iso`].
     pub view: View,
+    /// Picture width in pixels, within `MIN_SIZE[0]..=8192`. Default 1200.
     pub width: u32,
+    /// Picture height in pixels, within `MIN_SIZE[1]..=8192`. Default 800.
     pub height: u32,
 }
 
@@ -95,25 +108,53 @@ impl Default for RenderOptions {
 /// camera (so that a caller can find where a point of the scene is drawn).
 #[derive(Debug, Clone)]
 pub struct Rendering {
+    /// The picture.
     pub picture: Picture,
+    /// Where the scene is drawn, in pixels.
     pub plot: Rect,
+    /// Where the colour bar is drawn, in pixels.
     pub bar: Rect,
+    /// The colour map used.
     pub map: ColourMap,
+    /// The value range the colour bar spans.
     pub range: ValueRange,
+    /// The camera that maps scene points to pixels of `plot`.
     pub camera: Camera,
 }
 
 /// Errors of drawing an atlas.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum RenderError {
+    /// The requested picture is smaller than [`MIN_SIZE`] or larger than 8192 pixels on a side.
     #[error("picture size {width}×{height} is not accepted; width and height must be within {min_w}..=8192 and {min_h}..=8192 pixels", min_w = MIN_SIZE[0], min_h = MIN_SIZE[1])]
-    BadSize { width: u32, height: u32 },
+    BadSize {
+        /// Requested width, pixels.
+        width: u32,
+        /// Requested height, pixels.
+        height: u32,
+    },
+    /// The atlas lacks the field the requested quantity is drawn from.
     #[error("the atlas has no {what}, so its {quantity} cannot be drawn; write the atlas with `mechatlas infer … -o ATLAS.vtp`{hint}")]
-    MissingData { quantity: &'static str, what: String, hint: &'static str },
+    MissingData {
+        /// The quantity asked for: `"tension"`, `"pressure"` or `"stress"`.
+        quantity: &'static str,
+        /// The field or file that is missing.
+        what: String,
+        /// The `infer` option that writes it, appended to the message (may be empty).
+        hint: &'static str,
+    },
+    /// The atlas mesh has no triangle.
     #[error("the atlas mesh has no triangles; there is nothing to draw")]
     Empty,
+    /// A field of the companion stress file is missing or has the wrong size or number of
+    /// components.
     #[error("the stress file's field `{name}`: {problem}")]
-    BadStressField { name: String, problem: String },
+    BadStressField {
+        /// The field's name.
+        name: String,
+        /// What is wrong with it.
+        problem: String,
+    },
 }
 
 /// Smallest accepted picture, width × height.

@@ -9,18 +9,28 @@ use std::path::Path;
 /// An RGB picture, row-major from the top-left pixel, 8 bits per channel.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Picture {
+    /// Width in pixels.
     pub width: u32,
+    /// Height in pixels.
     pub height: u32,
+    /// `width × height` colours, row-major from the top-left pixel.
     pub pixels: Vec<Rgb>,
 }
 
 /// Errors of writing a picture.
 #[derive(Debug, thiserror::Error)]
 pub enum PictureError {
+    /// The PNG encoder failed.
     #[error("cannot encode the PNG: {0}")]
     Encode(#[from] png::EncodingError),
+    /// The PNG file could not be created or written.
     #[error("cannot write {path}: {source}")]
-    Write { path: std::path::PathBuf, source: std::io::Error },
+    Write {
+        /// The file that could not be written.
+        path: std::path::PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
 }
 
 impl Picture {

@@ -13,6 +13,7 @@ use super::picture::Picture;
 /// A picture being drawn, with one depth per pixel (∞ where nothing opaque was drawn).
 #[derive(Debug, Clone)]
 pub struct Canvas {
+    /// The picture drawn so far.
     pub picture: Picture,
     depth: Vec<f64>,
     /// Drawing is clipped to this rectangle.
@@ -27,7 +28,12 @@ pub enum Paint {
     /// Glass: blended where nearer than the opaque surface, depth unchanged, with weight
     /// `face + (edge − face)(1 − |cos φ|)` — more transparent where seen face-on, more opaque
     /// where seen edge-on, so that outlines read.
-    Translucent { face: f64, edge: f64 },
+    Translucent {
+        /// Opacity where the triangle is seen face-on, in `[0, 1]`.
+        face: f64,
+        /// Opacity where the triangle is seen edge-on, in `[0, 1]`.
+        edge: f64,
+    },
 }
 
 /// `(b − a) × (p − a)`: positive when `p` is to one side of the directed edge `a → b`.

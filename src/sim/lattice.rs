@@ -29,8 +29,11 @@ pub const MAX_LATTICE_VERTICES: usize = 20_000_000;
 /// `origin + spacing · (i, j, k)` and has the linear index `(i · dims[1] + j) · dims[2] + k`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Lattice {
+    /// Position `(x, y, z)` of vertex `(0, 0, 0)`.
     pub origin: [f64; 3],
+    /// Vertices along x, y, z.
     pub dims: [usize; 3],
+    /// Distance between neighbouring vertices, > 0.
     pub spacing: f64,
 }
 
@@ -58,6 +61,7 @@ impl Lattice {
         self.dims[0] * self.dims[1] * self.dims[2]
     }
 
+    /// Whether the lattice has no vertex.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }

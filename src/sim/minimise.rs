@@ -44,7 +44,10 @@ const BLOCK: usize = 2048;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Descent {
     /// Limited-memory BFGS keeping `memory` vector pairs (default 8).
-    Lbfgs { memory: usize },
+    Lbfgs {
+        /// Number of vector pairs kept (≥ 1).
+        memory: usize,
+    },
     /// Nonlinear conjugate gradient, Polak–Ribière+ with restarts (SN §B.2.1).
     ConjugateGradient,
 }
@@ -58,6 +61,7 @@ pub struct RelaxOptions {
     pub volume_tolerance: f64,
     /// Total descent iterations allowed (default 20 000).
     pub max_iterations: usize,
+    /// The descent method (default L-BFGS with memory 8).
     pub descent: Descent,
     /// Mesh maintenance during the motion; `None` keeps the input connectivity throughout.
     pub remesh: Option<RemeshOptions>,
@@ -87,7 +91,10 @@ pub struct RelaxOptions {
 /// (the plain eq. 14 on all components).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Motion {
+    /// Interface vertices along their normal, junction-line vertices orthogonal to their line,
+    /// junction points freely (the default).
     Normal,
+    /// Every vertex along all three components.
     Full,
 }
 
@@ -215,10 +222,13 @@ pub struct LineCollapse {
     pub mesh: MultiMaterialMesh,
     /// The shortest line below the limit: an index into `mesh.topology().lines`.
     pub line: usize,
+    /// Length of that line, mesh units.
     pub length: f64,
+    /// The limit it fell below, mesh units.
     pub limit: f64,
     /// Descent iterations and remeshing passes spent until then.
     pub iterations: usize,
+    /// See `iterations`: remeshing passes.
     pub remesh_passes: usize,
 }
 

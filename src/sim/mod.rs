@@ -44,33 +44,83 @@ pub type Volumes = BTreeMap<Label, f64>;
 /// Errors of the simulator. Each names the problem and what is accepted.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum SimError {
+    /// An interface of the mesh has no entry in the tension map.
     #[error("interface {a}-{b} has no tension; every interface of the mesh needs a finite γ > 0")]
-    MissingTension { a: Label, b: Label },
+    MissingTension {
+        /// The interface's smaller label.
+        a: Label,
+        /// The interface's larger label.
+        b: Label,
+    },
+    /// A tension is zero, negative, NaN or infinite.
     #[error("interface {a}-{b} has tension {value}; tensions must be finite and strictly positive")]
-    BadTension { a: Label, b: Label, value: f64 },
+    BadTension {
+        /// The interface's smaller label.
+        a: Label,
+        /// The interface's larger label.
+        b: Label,
+        /// The tension given.
+        value: f64,
+    },
+    /// A cell of the mesh has no target volume.
     #[error("cell {label} has no target volume; every cell of the mesh needs a finite volume > 0")]
-    MissingVolume { label: Label },
+    MissingVolume {
+        /// The cell's label.
+        label: Label,
+    },
+    /// A target volume is zero, negative, NaN or infinite.
     #[error("cell {label} has target volume {value}; volumes must be finite and strictly positive")]
-    BadVolume { label: Label, value: f64 },
+    BadVolume {
+        /// The cell's label.
+        label: Label,
+        /// The volume given.
+        value: f64,
+    },
+    /// The input mesh fails
+    /// [`MultiMaterialMesh::validate`](crate::mesh::MultiMaterialMesh::validate) (its first error,
+    /// as text).
     #[error("the input mesh is invalid ({0}); the simulator needs closed, consistently oriented cells")]
     InvalidMesh(String),
+    /// Building a mesh (scene construction, remeshing, a transition) failed.
     #[error("mesh construction failed: {0}")]
     Mesh(#[from] MeshError),
+    /// A junction line became shorter than the remesher's limit: the topology must change (a T1),
+    /// which [`relax`] does not do.
     #[error(
         "junction line {materials:?} shrank to length {length:.3e} (below {limit:.3e}, a fraction of the target edge length): \
          a topological transition (T1) is needed (relax keeps the topology; simulate performs it)"
     )]
-    JunctionCollapse { materials: Vec<Label>, length: f64, limit: f64 },
+    JunctionCollapse {
+        /// The materials of the line, ascending.
+        materials: Vec<Label>,
+        /// Its length, mesh units.
+        length: f64,
+        /// The limit it fell below, mesh units (`min_line_length · L`).
+        limit: f64,
+    },
+    /// The Newton projection back onto the target volumes did not converge.
     #[error("the volume constraints could not be restored (relative error {error:.3e} after {iterations} Newton steps)")]
-    VolumeRestore { error: f64, iterations: usize },
+    VolumeRestore {
+        /// Largest relative volume error `max_k |𝒱_k − 𝒱_k⁰| / 𝒱_k⁰` reached.
+        error: f64,
+        /// Newton steps taken.
+        iterations: usize,
+    },
+    /// The Gram matrix `G_P` of the volume gradients is singular (SN §B.4.4 proves it invertible
+    /// for cells of positive area).
     #[error("the Gram matrix of the volume gradients G_P is singular (a cell with no area?)")]
     SingularVolumeGram,
+    /// A vertex position became NaN or infinite during the descent.
     #[error("a vertex became non-finite during the descent (step too large for the mesh)")]
     NonFinite,
+    /// A scene specification is invalid (cell count, tension range, lattice size, ...); the
+    /// problem, as text.
     #[error("invalid scene: {0}")]
     Scene(String),
+    /// The shell is invalid (non-finite centre, semi-axes or stiffness ≤ 0); the problem, as text.
     #[error("invalid shell: {0}")]
     Shell(String),
+    /// A T1 transition could not be carried out; the reason, as text.
     #[error("topological transition failed: {0}")]
     Transition(String),
 }

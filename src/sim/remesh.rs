@@ -43,6 +43,8 @@ pub struct RemeshOptions {
     pub rounds: usize,
     /// Tangential relaxation sweeps per pass (default 3) and their step (default 0.5).
     pub smoothing_sweeps: usize,
+    /// See `smoothing_sweeps`: the step of each Jacobi sweep towards the tangential target (default
+    /// 0.5).
     pub smoothing_step: f64,
     /// Error out when a junction line is shorter than this multiple of `L` (default 0.3).
     pub min_line_length: f64,
@@ -65,8 +67,11 @@ impl Default for RemeshOptions {
 /// What one pass did.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RemeshReport {
+    /// Edges split.
     pub splits: usize,
+    /// Edges collapsed.
     pub collapses: usize,
+    /// Edges flipped.
     pub flips: usize,
     /// Smallest triangle quality after the pass (see [`triangle_quality`]).
     pub min_quality: f64,

@@ -112,13 +112,17 @@ impl Default for SceneSpec {
 /// A simulated foam and its ground truth.
 #[derive(Debug, Clone)]
 pub struct SimulationResult {
+    /// The relaxed foam: mesh, pressures, volumes, residuals.
     pub relaxed: Relaxed,
+    /// The tension of each interface the scene drew.
     pub tensions: Tensions,
+    /// The target volume of each cell.
     pub target_volumes: Volumes,
     /// The attempt that succeeded (0 = first).
     pub attempt: usize,
     /// The T1 transitions of that attempt, in order.
     pub transitions: Vec<TransitionRecord>,
+    /// The ground truth as written to the truth file.
     pub truth: Truth,
 }
 

@@ -10,7 +10,9 @@ use crate::core::vector::*;
 /// An axis-aligned ellipsoid with centre `centre` and semi-axes `semi_axes` (all > 0).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ellipsoid {
+    /// Centre `(x, y, z)`.
     pub centre: [f64; 3],
+    /// Semi-axes along x, y, z, each > 0.
     pub semi_axes: [f64; 3],
 }
 
@@ -22,7 +24,10 @@ pub const DEFAULT_SHELL_STIFFNESS: f64 = 30.0;
 /// A rigid shell: the ellipsoid and its stiffness κ (energy per squared length per vertex).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Shell {
+    /// The ellipsoid the cells are held in.
     pub ellipsoid: Ellipsoid,
+    /// Penalty stiffness κ, energy per squared length per vertex, > 0 (default
+    /// [`DEFAULT_SHELL_STIFFNESS`]).
     pub stiffness: f64,
 }
 

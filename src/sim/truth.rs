@@ -17,12 +17,17 @@ use std::collections::BTreeMap;
 pub struct Residuals {
     /// `max_α |F_α| / (γ̄ h̄)`.
     pub force: f64,
+    /// The force tolerance the run was held to
+    /// ([`RelaxOptions::force_tolerance`](super::RelaxOptions::force_tolerance)).
     pub force_tolerance: f64,
     /// The same over all three components of every vertex (see `Motion`).
     pub force_all_components: f64,
     /// `max_k |𝒱_k − 𝒱_k⁰| / 𝒱_k⁰`.
     pub volume: f64,
+    /// The volume tolerance the run was held to
+    /// ([`RelaxOptions::volume_tolerance`](super::RelaxOptions::volume_tolerance)).
     pub volume_tolerance: f64,
+    /// Whether both residuals ended below their tolerances.
     pub converged: bool,
 }
 
@@ -30,11 +35,17 @@ pub struct Residuals {
 /// the fields of the truth file.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct MeshSummary {
+    /// Number of vertices of the relaxed mesh.
     pub vertices: usize,
+    /// Number of triangles.
     pub triangles: usize,
+    /// Number of cells (labels ≠ 0).
     pub cells: usize,
+    /// Number of interfaces (distinct material pairs).
     pub interfaces: usize,
+    /// Number of junction lines (three or more materials).
     pub junction_lines: usize,
+    /// Mean edge length `h̄`, mesh units.
     pub mean_edge_length: f64,
     /// Smallest `4√3 A / Σℓ²` over the triangles.
     pub min_triangle_quality: f64,
@@ -43,10 +54,15 @@ pub struct MeshSummary {
 /// The shell of the run and how far the worst vertex ended outside it.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ShellSummary {
+    /// The shell ellipsoid's centre `(x, y, z)`.
     pub centre: [f64; 3],
+    /// Its semi-axes along x, y, z (> 0).
     pub semi_axes: [f64; 3],
+    /// Its stiffness κ (energy per squared length per vertex).
     pub stiffness: f64,
+    /// Largest distance of a vertex outside the shell at the end, mesh units.
     pub max_outside_distance: f64,
+    /// The shell's penalty energy at the end.
     pub penalty_energy: f64,
 }
 
@@ -55,20 +71,31 @@ pub struct ShellSummary {
 pub struct Truth {
     /// Scene seed and the attempt that succeeded (None for a plain relaxation).
     pub seed: Option<u64>,
+    /// The attempt that succeeded (0 = first); `None` for a plain relaxation.
     pub attempt: Option<usize>,
     /// T1 transitions performed on the way (empty for a plain relaxation).
     pub transitions: Vec<TransitionRecord>,
+    /// Tension per interface present in the mesh, keyed `"a-b"` (a < b).
     pub tensions: BTreeMap<String, f64>,
     /// Pressures with the exterior `"0"` at 0.
     pub pressures: BTreeMap<String, f64>,
+    /// Target volume per cell, keyed by label.
     pub target_volumes: BTreeMap<String, f64>,
+    /// Final volume per cell, keyed by label.
     pub volumes: BTreeMap<String, f64>,
+    /// Final surface energy `Σ_m γ_m A_m`.
     pub energy: f64,
+    /// Final force and volume residuals and their tolerances.
     pub residuals: Residuals,
+    /// Descent iterations of the run.
     pub iterations: usize,
+    /// Remeshing passes of the run.
     pub remesh_passes: usize,
+    /// Wall time of the relaxation, seconds.
     pub seconds: f64,
+    /// Size and quality of the relaxed mesh.
     pub mesh: MeshSummary,
+    /// The shell and how far the mesh ended outside it, when there was one.
     pub shell: Option<ShellSummary>,
 }
 

@@ -16,7 +16,9 @@ use std::collections::BTreeMap;
 pub struct ValueErrors {
     /// Median relative error `|s·x̂ − x| / |x|` over the matched items (`None` if none).
     pub median: Option<f64>,
+    /// Mean relative error over the matched items (`None` if none).
     pub mean: Option<f64>,
+    /// Largest relative error over the matched items (`None` if none).
     pub max: Option<f64>,
     /// Every matched item's relative error, keyed like the truth (`"a-b"` or the cell label).
     pub errors: BTreeMap<String, f64>,

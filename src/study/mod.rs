@@ -14,16 +14,27 @@ use std::path::PathBuf;
 /// not errors: they are recorded in the case (see [`sweep`]).
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
+    /// The set or sweep specification is inconsistent (e.g. cell counts out of order).
     #[error("study specification: {0}")]
     Spec(String),
+    /// A record or image file of the set folder could not be read, parsed or written.
     #[error("{path}: {reason}")]
-    File { path: PathBuf, reason: String },
+    File {
+        /// The file.
+        path: PathBuf,
+        /// The I/O or parse error, as text.
+        reason: String,
+    },
+    /// The simulation of a truth scene failed (the source and the simulator's error, as text).
     #[error("simulation: {0}")]
     Simulation(String),
+    /// Reading or writing a mesh failed.
     #[error(transparent)]
     Io(#[from] crate::io::IoError),
+    /// Reading or writing a label image failed.
     #[error(transparent)]
     Image(#[from] crate::image::ImageError),
+    /// Rasterisation, synthetic optics or segmentation failed.
     #[error(transparent)]
     Synth(#[from] crate::synth::SynthError),
 }

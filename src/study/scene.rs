@@ -21,8 +21,11 @@ pub enum SceneKind {
 /// Ground truth of one scene, in the truth mesh's units.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SceneTruth {
+    /// The scene's name.
     pub name: String,
+    /// What kind of scene it is.
     pub kind: SceneKind,
+    /// Number of cells (labels ≠ 0).
     pub cells: usize,
     /// Absolute tension per interface, keyed `"a-b"` (a < b).
     pub tensions: BTreeMap<String, f64>,
@@ -58,7 +61,9 @@ pub fn equilibrium_angles(g_ij: f64, g_ik: f64, g_jk: f64) -> Option<[f64; 3]> {
 /// plane x = 0 around the x axis) and its truth.
 #[derive(Debug, Clone)]
 pub struct AnalyticScene {
+    /// The analytic mesh.
     pub mesh: MultiMaterialMesh,
+    /// Its exact tensions, pressures and angles.
     pub truth: SceneTruth,
 }
 

@@ -165,28 +165,40 @@ pub struct SegmentationRecord {
 /// it was made.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SceneRecord {
+    /// The scene's name, also its folder `scenes/<name>`, e.g. `cluster-04-s4001`.
     pub name: String,
+    /// What kind of scene it is.
     pub kind: SceneKind,
     /// The truth source (`truth/<source>`).
     pub source: String,
+    /// Number of cells.
     pub cells: usize,
     /// Voxels along the longest axis.
     pub box_voxels: usize,
+    /// The simulation and noise seed of a simulated cluster; `None` for an analytic scene.
     pub seed: Option<u64>,
+    /// The voxel grid the images were rasterised on.
     pub grid: GridRecord,
+    /// The exact label image (rasterised truth mesh), relative to the set folder.
     pub labels_exact: String,
+    /// The synthetic membrane stack, relative to the set folder, when optics were simulated.
     pub image: Option<String>,
+    /// The segmentation of that stack, relabelled to match the truth, relative to the set folder.
     pub labels_segmented: Option<String>,
+    /// How well the segmentation's regions match the truth cells.
     pub segmentation: Option<SegmentationRecord>,
     /// Wall seconds per generation stage.
     pub seconds: BTreeMap<String, f64>,
+    /// The set specification the scene was made with (to tell a cached scene from a stale one).
     pub spec: SetSpec,
 }
 
 /// The whole set.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SetRecord {
+    /// The specification the set was made with.
     pub spec: SetSpec,
+    /// Names of the scenes, in generation order.
     pub scenes: Vec<String>,
     /// `(cells, seed, reason)` of every simulation that did not converge.
     pub failed_simulations: Vec<(usize, u64, String)>,

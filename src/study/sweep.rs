@@ -41,9 +41,20 @@ use std::time::Instant;
 #[serde(tag = "mesher", rename_all = "kebab-case")]
 pub enum MesherSetting {
     /// The native Delaunay-watershed mesher with resolution knob `d`, sub-voxel placement on/off.
-    Dw { min_distance: usize, subvoxel: bool },
+    Dw {
+        /// The DW mesher's resolution knob `d`
+        /// ([`DwOptions::min_distance`](crate::DwOptions::min_distance)), voxels.
+        min_distance: usize,
+        /// Whether sub-voxel vertex placement is on (off: vertices on the voxel lattice).
+        subvoxel: bool,
+    },
     /// CGAL Mesh_3 with facet size (and facet distance = size / 4) in voxels, junction features on/off.
-    Cgal { facet_size_voxels: f64, features: bool },
+    Cgal {
+        /// CGAL facet size in voxels (facet distance is a quarter of it).
+        facet_size_voxels: f64,
+        /// Whether junction lines are protected as features.
+        features: bool,
+    },
 }
 
 impl MesherSetting {
@@ -154,27 +165,37 @@ impl SweepSpec {
 /// Size and validity of a case's mesh.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MeshStats {
+    /// Number of mesh vertices.
     pub vertices: usize,
+    /// Number of triangles.
     pub triangles: usize,
+    /// Number of cells (labels ≠ 0).
     pub cells: usize,
+    /// Number of interfaces (distinct material pairs).
     pub interfaces: usize,
+    /// Junction lines where exactly three materials meet.
     pub triple_lines: usize,
+    /// Whether `MultiMaterialMesh::validate` reports no error.
     pub valid: bool,
+    /// Number of validation errors (warnings not counted).
     pub violations: usize,
 }
 
 /// Geometric quality of a case's mesh against the truth mesh (lengths in voxels).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Quality {
+    /// Smallest triangle angle of the mesh, degrees.
     pub min_angle_deg: f64,
     /// Mean / max distance of the mesh's triple-line vertices to the truth's lines of the same
     /// materials, voxels.
     pub junction_position_mean: Option<f64>,
+    /// See `junction_position_mean`: the largest distance, voxels.
     pub junction_position_max: Option<f64>,
     /// Junction lines of the mesh whose materials the truth has no line for.
     pub unmatched_lines: usize,
     /// Symmetric vertex-to-surface Hausdorff distance, and the mean distance, voxels.
     pub hausdorff: f64,
+    /// See `hausdorff`: the mean vertex-to-surface distance, voxels.
     pub mean_distance: f64,
     /// Mean |θ − θ*| over the triple lines' regions, degrees, per angle estimator; θ* from the
     /// true tensions.
@@ -186,11 +207,17 @@ pub struct Quality {
 pub struct MethodOutcome {
     /// Errors against the truth, or `None` when the method failed (see `failure`).
     pub errors: Option<ValueErrors>,
+    /// The method's error when it refused or failed.
     pub failure: Option<String>,
+    /// Condition number of the method's system, when known.
     pub condition_number: Option<f64>,
+    /// Numerical rank of the method's system, when known.
     pub rank: Option<usize>,
+    /// Norm of the minimised residual, when known.
     pub residual: Option<f64>,
+    /// The method's warnings.
     pub warnings: Vec<String>,
+    /// Wall time of the method, seconds.
     pub seconds: f64,
 }
 
@@ -209,27 +236,36 @@ impl MethodOutcome {
 /// One case of the sweep.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CaseRecord {
+    /// Name of the scene ([`SceneRecord::name`](super::set::SceneRecord::name)).
     pub scene: String,
+    /// What kind of scene it is.
     pub kind: super::scene::SceneKind,
+    /// Number of cells of the scene.
     pub cells: usize,
+    /// Voxels along the longest axis of the scene's image.
     pub box_voxels: usize,
     /// `exact` or `segmented`.
     pub input: String,
     /// `dw`, `cgal` or `dw3d+foambryo`.
     pub mesher: String,
+    /// The mesher setting's label ([`MesherSetting::label`]).
     pub setting: String,
     /// The mesher's failure, if it failed (then no mesh, quality or methods).
     pub failure: Option<String>,
     /// Wall seconds: `mesh` (the whole mesher call), `mesh:<stage>`, `geometry:<what>`,
     /// `tension:<key>`, `pressure:<key>`.
     pub seconds: BTreeMap<String, f64>,
+    /// Counts and validity of the mesh, when meshing succeeded.
     pub mesh: Option<MeshStats>,
+    /// Geometric quality against the truth mesh, when meshing succeeded.
     pub quality: Option<Quality>,
     /// Keyed `<method>/<weighted|unweighted>/<estimator>` (`variational` alone).
     pub tensions: BTreeMap<String, MethodOutcome>,
     /// Keyed `<laplace|laplace-area|variational>/<estimator>`.
     pub pressures: BTreeMap<String, MethodOutcome>,
+    /// The exported mesh, relative to the set folder, when meshes are exported.
     pub mesh_file: Option<String>,
+    /// The mesher's and the geometry's warnings.
     pub warnings: Vec<String>,
 }
 

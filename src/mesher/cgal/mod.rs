@@ -108,9 +108,13 @@ pub const DEFAULT_FACET_DISTANCE_VOXELS: f64 = 0.5;
 /// The criteria actually used, in physical units (defaults resolved).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct ResolvedCriteria {
+    /// CGAL `facet_size`: upper bound on the surface Delaunay balls' radius, physical units.
     pub facet_size: f64,
+    /// CGAL `facet_distance`: upper bound on a facet's distance to its interface, physical units.
     pub facet_distance: f64,
+    /// CGAL `facet_angle`: lower bound on facet angles, degrees.
     pub facet_angle: f64,
+    /// CGAL `edge_size`: upper bound on the protected junction segments, physical units.
     pub edge_size: f64,
 }
 
@@ -138,36 +142,72 @@ pub struct CgalMeshOutput {
     /// Number of junction polylines detected and protected (0 without features, or when no
     /// three labels meet anywhere, e.g. disjoint cells).
     pub feature_polylines: usize,
+    /// The meshing criteria actually used, in physical units.
     pub criteria: ResolvedCriteria,
 }
 
 /// Errors of the CGAL mesher and the Delaunay reference.
 #[derive(Debug, thiserror::Error)]
 pub enum CgalError {
+    /// The image is 2D (CGAL Mesh_3 meshes volumes).
     #[error("the CGAL mesher needs a 3D image; this image has dims = {0} (3 is accepted)")]
     NotThreeD(usize),
+    /// The image shape has a zero-length axis.
     #[error("the image is empty (shape {shape:?}); every dimension must be at least 1 voxel")]
-    EmptyImage { shape: [usize; 3] },
+    EmptyImage {
+        /// The shape `(nz, ny, nx)` given.
+        shape: [usize; 3],
+    },
+    /// The number of labels is not `nz·ny·nx`.
     #[error("the image holds {len} labels but its shape {shape:?} needs {expected}")]
-    ShapeMismatch { shape: [usize; 3], len: usize, expected: usize },
+    ShapeMismatch {
+        /// The shape `(nz, ny, nx)` given.
+        shape: [usize; 3],
+        /// Number of labels given.
+        len: usize,
+        /// `nz·ny·nx`.
+        expected: usize,
+    },
+    /// A voxel spacing `(sz, sy, sx)` is zero, negative, NaN or infinite.
     #[error("spacing {0:?} is invalid; each voxel size must be finite and > 0")]
     BadSpacing([f64; 3]),
+    /// The image holds fewer than two distinct labels (the count found).
     #[error("the image has {0} distinct label(s); at least two (e.g. exterior 0 and one cell) are required")]
     TooFewLabels(usize),
+    /// A label does not fit CGAL's `int` subdomain index (the label found).
     #[error("label {0} is too large; CGAL subdomain indices accept labels up to 2147483647")]
     LabelTooLarge(Label),
+    /// A field of [`CgalParams`] is out of its accepted range.
     #[error("parameter {name} = {value} is invalid; accepted: {accepted}")]
-    BadParameter { name: &'static str, value: f64, accepted: &'static str },
+    BadParameter {
+        /// The parameter's field name, e.g. `"facet_size"`.
+        name: &'static str,
+        /// The value given (after resolving the voxel-unit defaults).
+        value: f64,
+        /// What would be accepted.
+        accepted: &'static str,
+    },
+    /// A point given to the Delaunay reference has a NaN or infinite coordinate.
     #[error("point {index} has a non-finite coordinate {coords:?}; coordinates must be finite")]
-    NonFinitePoint { index: usize, coords: [f64; 3] },
+    NonFinitePoint {
+        /// Position of the point in the input.
+        index: usize,
+        /// Its coordinates `(x, y, z)`.
+        coords: [f64; 3],
+    },
+    /// More points than `u32` indices address were given to the Delaunay reference (the count).
     #[error("{0} points given; at most 2^32 − 1 are supported")]
     TooManyPoints(usize),
+    /// CGAL threw a C++ exception, or the C++ side returned inconsistent arrays (the message).
     #[error("CGAL failed: {0}")]
     Cgal(String),
+    /// CGAL's labelled facets do not form a [`MultiMaterialMesh`].
     #[error("CGAL produced an unusable surface: {0}")]
     Mesh(#[from] MeshError),
+    /// CGAL returned no facet at all (cells smaller than the facet criteria).
     #[error("CGAL produced no surface at all; the cells may be smaller than the facet criteria (try a smaller facet size)")]
     EmptyMesh,
+    /// The mesh fails [`MultiMaterialMesh::validate`] (its errors, joined).
     #[error("CGAL produced an invalid mesh: {0}")]
     Invalid(String),
 }

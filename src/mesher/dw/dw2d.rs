@@ -39,6 +39,7 @@ impl HasPosition for Site {
 /// Result of [`mesh_2d`]: the curves and what was built on the way.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dw2dMesh {
+    /// The multimaterial curves.
     pub curves: MultiMaterialCurves,
     /// Number of control points triangulated.
     pub control_points: usize,
@@ -48,6 +49,7 @@ pub struct Dw2dMesh {
     pub seeds: Vec<(Label, u32)>,
     /// What the sub-voxel pass did (`None` when it was off).
     pub subvoxel: Option<SubvoxelReport>,
+    /// Wall seconds per stage, in order.
     pub timings: StageTimings,
 }
 

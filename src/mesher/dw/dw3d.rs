@@ -55,6 +55,7 @@ use crate::mesh::MultiMaterialMesh;
 /// Result of [`mesh_3d`]: the mesh and what was built on the way.
 #[derive(Debug, Clone)]
 pub struct Dw3dMesh {
+    /// The multimaterial surface mesh.
     pub mesh: MultiMaterialMesh,
     /// Number of control points tessellated.
     pub control_points: usize,

@@ -29,7 +29,9 @@ use crate::mesh::MeshError;
 /// Output of [`mesh`]: curves for a 2D image, a surface mesh for a 3D one.
 #[derive(Debug, Clone)]
 pub enum DwOutput {
+    /// A 2D image's multimaterial curves.
     TwoD(Dw2dMesh),
+    /// A 3D image's multimaterial surface mesh.
     ThreeD(Dw3dMesh),
 }
 
@@ -91,24 +93,52 @@ fn control_stage(
 /// Errors of the Delaunay-watershed mesher.
 #[derive(Debug, thiserror::Error)]
 pub enum DwError {
+    /// [`mesh_2d`] was given a 3D image.
     #[error("the 2D mesher needs a 2D image (nz = 1), got shape {shape:?}")]
-    NotTwoDimensional { shape: [usize; 3] },
+    NotTwoDimensional {
+        /// The image's shape `(nz, ny, nx)`.
+        shape: [usize; 3],
+    },
+    /// [`mesh_3d`] was given a 2D image.
     #[error("the 3D mesher needs a 3D image (nz > 1), got shape {shape:?}")]
-    NotThreeDimensional { shape: [usize; 3] },
+    NotThreeDimensional {
+        /// The image's shape `(nz, ny, nx)`.
+        shape: [usize; 3],
+    },
+    /// The 3D Delaunay tessellation of the control points failed.
     #[error("the tetrahedralisation of the control points failed: {0}")]
     Tetrahedralization(DelaunayError),
+    /// The extracted triangles do not form a valid
+    /// [`MultiMaterialMesh`](crate::mesh::MultiMaterialMesh).
     #[error("the extracted mesh is inconsistent: {0}")]
     Mesh(MeshError),
+    /// The 2D Delaunay triangulation of the control points failed.
     #[error("the triangulation failed: {message}")]
-    Triangulation { message: String },
+    Triangulation {
+        /// The triangulator's error, as text.
+        message: String,
+    },
+    /// The 2D control points are collinear, so there is no triangle.
     #[error(
         "the {points} control points are collinear (image one voxel thick?); a 2D image needs at least 2 voxels along x and y"
     )]
-    Degenerate { points: usize },
+    Degenerate {
+        /// Number of control points.
+        points: usize,
+    },
+    /// The tessellation has fewer simplices than there are labels, so some label gets no watershed
+    /// seed.
     #[error(
         "{labels} labels (exterior included) but only {simplices} simplices: every label needs a simplex of its own; lower --min-distance, or the image is too small for this many labels"
     )]
-    TooFewSimplices { simplices: usize, labels: usize },
+    TooFewSimplices {
+        /// Number of simplices (dual-graph nodes).
+        simplices: usize,
+        /// Number of labels, exterior included.
+        labels: usize,
+    },
+    /// The extracted edges do not form valid
+    /// [`MultiMaterialCurves`](crate::curves::MultiMaterialCurves).
     #[error("the extracted curves are inconsistent: {0}")]
     Curves(CurvesError),
 }
