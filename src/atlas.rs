@@ -36,14 +36,18 @@ pub const PRINCIPAL_AXIS_PREFIX: &str = "principal_axis_";
 /// fields [`STRESS_LABEL`], [`STRESS_TENSOR`], [`PRINCIPAL_STRESSES`] and three principal axes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StressPoints {
+    /// Centroid `(x, y, z)` of each cell, one point per cell.
     pub points: Vec<[f64; 3]>,
+    /// Per-point fields: label, tensor, principal stresses and axes.
     pub fields: Vec<Field>,
 }
 
 /// An atlas: the mesh with its per-triangle fields, and the per-cell stress when inferred.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Atlas {
+    /// The mesh with its per-triangle fields.
     pub mesh: MeshData,
+    /// The per-cell stress point cloud, when stress was inferred.
     pub stress: Option<StressPoints>,
 }
 

@@ -8,17 +8,25 @@ use crate::mesh::{MeshCounts, MultiMaterialMesh, ValidationReport};
 use serde::Serialize;
 use std::fmt::Write;
 
+/// One cell of a [`MeshSummary`].
 #[derive(Debug, Clone, Serialize)]
 pub struct CellSummary {
+    /// The cell's label (≠ 0).
     pub label: Label,
+    /// The cell's volume, cubic mesh units.
     pub volume: f64,
+    /// Number of triangles of its surface.
     pub triangles: usize,
 }
 
+/// One interface of a [`MeshSummary`].
 #[derive(Debug, Clone, Serialize)]
 pub struct InterfaceSummary {
+    /// The interface `[a, b]`, `a < b`.
     pub labels: [Label; 2],
+    /// Its area, square mesh units.
     pub area: f64,
+    /// Number of its triangles.
     pub triangles: usize,
     /// Mean curvature (SN §A.4.5; positive when bulging into `labels[1]`), absent when the
     /// interface has no vertex off the junctions.
@@ -26,11 +34,16 @@ pub struct InterfaceSummary {
     pub mean_curvature: Option<f64>,
 }
 
+/// One junction line of a [`MeshSummary`].
 #[derive(Debug, Clone, Serialize)]
 pub struct LineSummary {
+    /// The materials meeting along the line, ascending.
     pub materials: Vec<Label>,
+    /// Its length, mesh units.
     pub length: f64,
+    /// Number of its edges.
     pub edges: usize,
+    /// Whether the line is a closed loop (no end points).
     pub closed: bool,
     /// Mean interior angle of each material along the line, degrees, same order as `materials`
     /// (plain per-edge mean, SN §A.4.4). Empty when no edge is usable.
@@ -40,13 +53,21 @@ pub struct LineSummary {
     pub extrapolated_angles_deg: Vec<f64>,
 }
 
+/// What `mechatlas info` prints about a mesh: counts, each cell, interface and junction line, and
+/// the validation report.
 #[derive(Debug, Clone, Serialize)]
 pub struct MeshSummary {
+    /// How many vertices, triangles, cells, interfaces and lines.
     pub mesh: MeshCounts,
+    /// Each cell, by label.
     pub cells: Vec<CellSummary>,
+    /// Each interface, by pair.
     pub interfaces: Vec<InterfaceSummary>,
+    /// Each junction line.
     pub lines: Vec<LineSummary>,
+    /// Whether the mesh passes [`MultiMaterialMesh::validate`] (warnings allowed).
     pub valid: bool,
+    /// The full validation report.
     pub validation: ValidationReport,
 }
 

@@ -26,8 +26,10 @@ pub struct LabelPair {
 /// Why a text or a pair of labels is not a [`LabelPair`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum LabelPairError {
+    /// The text is not two non-negative integers joined by `-` (the text).
     #[error("label pair {0:?} is not of the form \"a-b\" with a and b non-negative integer labels")]
     Malformed(String),
+    /// Both labels are equal (the label).
     #[error("label pair {0}-{0} names one region twice; an interface separates two different labels")]
     SameLabel(Label),
 }

@@ -189,6 +189,7 @@ pub struct Sector {
 /// The regions' interior angles around one junction point, counter-clockwise.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JunctionAngles {
+    /// The junction point's vertex index.
     pub vertex: u32,
     /// One sector per incident edge, in counter-clockwise order; their angles sum to 2π.
     pub sectors: Vec<Sector>,
@@ -276,9 +277,11 @@ pub fn junction_angles(curves: &MultiMaterialCurves) -> Vec<JunctionAngles> {
 /// The discrete curvature of an interface at one of its chain-interior vertices.
 #[derive(Debug, Clone, PartialEq)]
 pub struct VertexCurvature {
+    /// The vertex index.
     pub vertex: u32,
     /// Index into `Topology::chains` and `Topology::interfaces`.
     pub chain: u32,
+    /// Index into `Topology::interfaces` (equal to `chain`'s interface).
     pub interface: u32,
     /// Signed turning angle `φ ∈ (−π, π]` between the incoming and outgoing edge, positive for a
     /// left (counter-clockwise) turn along the edge direction.
@@ -338,6 +341,7 @@ fn chain_curvatures(x: &[[f64; 2]], c: u32, chain: &InterfaceChain, out: &mut Ve
 /// Mean curvature of one interface over its chain-interior vertices (never its junction points).
 #[derive(Debug, Clone, PartialEq)]
 pub struct InterfaceCurvature {
+    /// The interface `[a, b]`, `a < b`.
     pub labels: [Label; 2],
     /// Number of vertices averaged over.
     pub vertices: usize,

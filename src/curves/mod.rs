@@ -25,22 +25,62 @@ pub use validate::{ValidationReport, Violation};
 /// Errors raised while building curves from raw arrays.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum CurvesError {
+    /// The edge and material lists given to [`MultiMaterialCurves::new`] differ in length.
     #[error("edges ({edges}) and material pairs ({materials}) differ in number; one pair per edge is required")]
-    LengthMismatch { edges: usize, materials: usize },
+    LengthMismatch {
+        /// Number of edges given.
+        edges: usize,
+        /// Number of material pairs given.
+        materials: usize,
+    },
+    /// A vertex coordinate is NaN or infinite.
     #[error("vertex {vertex} has a non-finite coordinate {coords:?}; coordinates must be finite numbers")]
-    NonFiniteVertex { vertex: usize, coords: [f64; 2] },
+    NonFiniteVertex {
+        /// Index of the vertex.
+        vertex: usize,
+        /// Its coordinates `(x, y)`.
+        coords: [f64; 2],
+    },
+    /// An edge refers to a vertex index ≥ the vertex count.
     #[error("edge {edge} refers to vertex {index}, but there are {vertices} vertices (indices 0..{vertices} are accepted)")]
-    IndexOutOfRange { edge: usize, index: u64, vertices: usize },
+    IndexOutOfRange {
+        /// Index of the edge.
+        edge: usize,
+        /// The index it refers to (`u64` so that any input index fits).
+        index: u64,
+        /// Number of vertices.
+        vertices: usize,
+    },
+    /// An edge joins a vertex to itself.
     #[error("edge {edge} joins vertex {vertex} to itself; an edge needs two distinct vertices")]
-    RepeatedVertex { edge: usize, vertex: u32 },
+    RepeatedVertex {
+        /// Index of the edge.
+        edge: usize,
+        /// The vertex it joins to itself.
+        vertex: u32,
+    },
+    /// An edge has the same label on both sides.
     #[error("edge {edge} has the same material on both sides ({label}); an interface separates two different labels")]
-    SameMaterial { edge: usize, label: Label },
+    SameMaterial {
+        /// Index of the edge.
+        edge: usize,
+        /// The label on both sides.
+        label: Label,
+    },
+    /// More vertices than `u32` indices address (the count given).
     #[error("the curves have {0} vertices; at most 2^32 − 1 are supported")]
     TooManyVertices(usize),
+    /// More edges than 2³¹ − 1 (the count given).
     #[error("the curves have {0} edges; at most 2^31 − 1 are supported")]
     TooManyEdges(usize),
+    /// New vertex positions do not match the vertex count of the curves.
     #[error("{given} vertices were given to replace {expected}; new positions must keep the vertex count")]
-    VertexCountChanged { expected: usize, given: usize },
+    VertexCountChanged {
+        /// Number of vertices of the curves.
+        expected: usize,
+        /// Number of positions given.
+        given: usize,
+    },
 }
 
 /// Multimaterial curves in 2D (see the module documentation for conventions).
@@ -132,9 +172,11 @@ impl MultiMaterialCurves {
     pub fn materials(&self) -> &[[Label; 2]] {
         &self.materials
     }
+    /// Number of vertices.
     pub fn num_vertices(&self) -> usize {
         self.vertices.len()
     }
+    /// Number of edges.
     pub fn num_edges(&self) -> usize {
         self.edges.len()
     }

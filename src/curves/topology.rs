@@ -27,6 +27,7 @@ pub struct Interface {
 /// One cell (label ≠ 0): the closed polygon(s) made of every edge that carries its label.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Cell {
+    /// The cell's label (≠ 0).
     pub label: Label,
     /// Edge indices, ascending.
     pub edges: Vec<u32>,
@@ -48,6 +49,7 @@ impl Cell {
 /// A vertex where at least three materials meet.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JunctionPoint {
+    /// The vertex index.
     pub vertex: u32,
     /// Union of the materials of the incident edges, ascending (three for a triple point).
     pub materials: Vec<Label>,
@@ -76,6 +78,7 @@ pub struct InterfaceChain {
     /// `reversed[i]` is true when `edges[i]` runs against the chain direction. The chain is
     /// directed along its edges (all false) whenever they agree, i.e. on valid curves.
     pub reversed: Vec<bool>,
+    /// Whether the chain is a closed loop (its last vertex joins its first) rather than an open path.
     pub closed: bool,
 }
 
@@ -135,6 +138,7 @@ impl Topology {
         topo
     }
 
+    /// Number of vertices of the curves.
     pub fn num_vertices(&self) -> usize {
         self.vertex_offsets.len() - 1
     }

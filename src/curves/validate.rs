@@ -19,20 +19,59 @@ use serde::Serialize;
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Violation {
     /// Cell `label` has `vertices` vertices carrying an odd number of its edges; `example` is one.
-    OpenCellBoundary { label: Label, vertices: usize, example: u32 },
+    OpenCellBoundary {
+        /// The cell.
+        label: Label,
+        /// Number of such vertices.
+        vertices: usize,
+        /// One of them.
+        example: u32,
+    },
     /// Cell `label` is closed but at `vertices` vertices its counter-clockwise edges do not come
     /// in and go out equally often (some edge runs the wrong way); `example` is one.
-    InconsistentOrientation { label: Label, vertices: usize, example: u32 },
+    InconsistentOrientation {
+        /// The cell.
+        label: Label,
+        /// Number of such vertices.
+        vertices: usize,
+        /// One of them.
+        example: u32,
+    },
     /// Cell `label` is closed and consistently oriented but its signed area is ≤ 0.
-    NonPositiveArea { label: Label, area: f64 },
+    NonPositiveArea {
+        /// The cell.
+        label: Label,
+        /// Its signed area with counter-clockwise orientation.
+        area: f64,
+    },
     /// Edge `edge` has (near) zero length relative to the extent of the curves.
-    DegenerateEdge { edge: u32 },
+    DegenerateEdge {
+        /// Index of the edge.
+        edge: u32,
+    },
     /// Edges `first` and `second` join the same two vertices.
-    DuplicateEdge { first: u32, second: u32 },
+    DuplicateEdge {
+        /// Index of the first edge.
+        first: u32,
+        /// Index of the later one with the same vertices.
+        second: u32,
+    },
     /// Warning: the boundary of cell `label` passes `vertices` vertices more than once.
-    NonManifoldCellVertex { label: Label, vertices: usize, example: u32 },
+    NonManifoldCellVertex {
+        /// The cell.
+        label: Label,
+        /// Number of such vertices.
+        vertices: usize,
+        /// One of them.
+        example: u32,
+    },
     /// Warning: `vertices` vertices carry three or more edges but only two materials.
-    PinchedInterfaceVertex { vertices: usize, example: u32 },
+    PinchedInterfaceVertex {
+        /// Number of such vertices.
+        vertices: usize,
+        /// One of them.
+        example: u32,
+    },
 }
 
 impl Violation {
@@ -75,6 +114,7 @@ impl std::fmt::Display for Violation {
 /// The outcome of [`MultiMaterialCurves::validate`].
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct ValidationReport {
+    /// Every violation found, errors and warnings ([`Violation::is_warning`]).
     pub violations: Vec<Violation>,
 }
 
@@ -83,9 +123,11 @@ impl ValidationReport {
     pub fn is_valid(&self) -> bool {
         self.violations.iter().all(Violation::is_warning)
     }
+    /// The violations that make the curves invalid.
     pub fn errors(&self) -> impl Iterator<Item = &Violation> {
         self.violations.iter().filter(|v| !v.is_warning())
     }
+    /// The violations that are only warnings.
     pub fn warnings(&self) -> impl Iterator<Item = &Violation> {
         self.violations.iter().filter(|v| v.is_warning())
     }

@@ -58,18 +58,48 @@ pub const MAX_POINTS: usize = 1 << 27;
 /// Why a point set has no 3D Delaunay tessellation.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum DelaunayError {
+    /// An input point has a NaN or infinite coordinate.
     #[error("point {index} has a non-finite coordinate {point:?}; all coordinates must be finite")]
-    NonFinite { index: usize, point: [f64; 3] },
+    NonFinite {
+        /// Position of the point in the input.
+        index: usize,
+        /// Its coordinates `(x, y, z)`.
+        point: [f64; 3],
+    },
+    /// Fewer than four distinct points were given.
     #[error("only {distinct} distinct points were given; a 3D Delaunay tessellation needs at least 4 that are not coplanar")]
-    TooFewPoints { distinct: usize },
+    TooFewPoints {
+        /// Number of distinct points.
+        distinct: usize,
+    },
+    /// Every distinct point lies in one plane, so there is no tetrahedron.
     #[error("all {distinct} distinct points are coplanar (or collinear); a 3D Delaunay tessellation needs 4 points that are not coplanar")]
-    Coplanar { distinct: usize },
+    Coplanar {
+        /// Number of distinct points.
+        distinct: usize,
+    },
+    /// A coordinate exceeds the range the exact predicates handle.
     #[error("point {index} has a coordinate of magnitude above {max:e} ({point:?}); scale the input into |x| ≤ {max:e}")]
-    CoordinateTooLarge { index: usize, point: [f64; 3], max: f64 },
+    CoordinateTooLarge {
+        /// Position of the point in the input.
+        index: usize,
+        /// Its coordinates `(x, y, z)`.
+        point: [f64; 3],
+        /// The largest accepted magnitude.
+        max: f64,
+    },
+    /// More points than the `u32` vertex indices address.
     #[error("{count} points given; at most {max} are accepted")]
-    TooManyPoints { count: usize, max: usize },
+    TooManyPoints {
+        /// Number of points given.
+        count: usize,
+        /// The largest accepted count.
+        max: usize,
+    },
+    /// The tessellation outgrew the 2³⁰ tetrahedron index limit.
     #[error("the tessellation would exceed 2^30 tetrahedra (the index limit); split the input")]
     TooManyTetrahedra,
+    /// A broken invariant of the builder (a bug); the input reproduces it.
     #[error("internal error of the Delaunay builder (broken invariant); please report this input")]
     Internal,
 }

@@ -65,7 +65,12 @@ pub enum Exact {
     /// Fixed-width integer arithmetic (64/128-bit up to 62 bits, else 384/640/1280-bit) on the
     /// coordinates times `2^shift`, which must all be integers of at most `bits ≤ 253`
     /// magnitude bits ([`super::fixed::fixed_shift`]).
-    FixedPoint { shift: i32, bits: i32 },
+    FixedPoint {
+        /// The coordinates are multiplied by `2^shift` to make them integers.
+        shift: i32,
+        /// Magnitude bits of the largest scaled coordinate (≤ 253): picks the integer width.
+        bits: i32,
+    },
 }
 
 /// Coordinate differences must stay below this for [`Exact::SmallInteger`].

@@ -21,7 +21,9 @@ use rayon::prelude::*;
 /// Mean curvature at one vertex of one interface.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VertexCurvature {
+    /// The vertex index.
     pub vertex: u32,
+    /// Index of the interface in [`Topology::interfaces`](crate::mesh::Topology::interfaces).
     pub interface: u32,
     /// `H` with the sign convention of the module documentation.
     pub mean_curvature: f64,

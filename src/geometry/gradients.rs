@@ -17,8 +17,11 @@ use rayon::prelude::*;
 /// `quantities[offsets[v]..offsets[v+1]]` (ascending quantity index) with matching `vectors`.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct VertexGradients {
+    /// `num_vertices + 1` offsets into `quantities` and `vectors`, ascending.
     pub offsets: Vec<u32>,
+    /// Quantity index (interface or cell) of each entry.
     pub quantities: Vec<u32>,
+    /// Gradient `∂Q/∂x_v` of each entry.
     pub vectors: Vec<[f64; 3]>,
 }
 

@@ -60,13 +60,16 @@ pub struct ControlPoints {
     pub points: Vec<[f64; 3]>,
     /// Linear voxel index (C order).
     pub voxels: Vec<usize>,
+    /// Why each point was chosen.
     pub kinds: Vec<ControlPointKind>,
 }
 
 impl ControlPoints {
+    /// Number of control points.
     pub fn len(&self) -> usize {
         self.points.len()
     }
+    /// Whether there is no control point.
     pub fn is_empty(&self) -> bool {
         self.points.is_empty()
     }
@@ -444,6 +447,7 @@ fn sorted_maxima(image: &LabelImage, best: HashMap<Label, (f32, usize)>) -> Vec<
 /// The EDT maximum of one label region: the seed target of the watershed (SN §A.3.5).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LabelMaximum {
+    /// The label of the region.
     pub label: Label,
     /// Linear index of the voxel (largest EDT of the label; ties → smallest index).
     pub voxel: usize,

@@ -18,7 +18,9 @@ pub enum LabelData {
 /// A row (or any contiguous run) of labels, borrowed in its storage width.
 #[derive(Debug, Clone, Copy)]
 pub enum LabelRun<'a> {
+    /// Labels stored as `u16`.
     Narrow(&'a [u16]),
+    /// Labels stored as `u32`.
     Wide(&'a [u32]),
 }
 
@@ -43,10 +45,12 @@ impl LabelData {
         }
     }
 
+    /// Number of labels.
     pub fn len(&self) -> usize {
         self.all().len()
     }
 
+    /// Whether there is no label.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -94,6 +98,7 @@ impl LabelData {
 }
 
 impl LabelRun<'_> {
+    /// Number of labels in the run.
     pub fn len(&self) -> usize {
         match self {
             Self::Narrow(v) => v.len(),
@@ -101,10 +106,12 @@ impl LabelRun<'_> {
         }
     }
 
+    /// Whether the run is empty.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
 
+    /// Label `k` of the run, widened to [`Label`]; panics if `k ≥ len()`.
     #[inline]
     pub fn get(&self, k: usize) -> Label {
         match self {

@@ -46,7 +46,9 @@ pub struct PhantomTruth {
 /// A label image and its truth.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Phantom {
+    /// The label image.
     pub image: LabelImage,
+    /// Its exact tensions, pressures and geometry.
     pub truth: PhantomTruth,
 }
 

@@ -43,8 +43,11 @@ use crate::mesh::{MeshError, MultiMaterialMesh};
 /// A 9-component field is a 3×3 tensor stored row by row (VTK's `TENSORS` convention).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Field {
+    /// The field's name in the file, e.g. `"tension"`.
     pub name: String,
+    /// Values per element, ≥ 1 (1 scalar, 3 vector, 9 tensor).
     pub components: usize,
+    /// Flat values, element-major: `n · components` of them for `n` elements.
     pub values: Vec<f64>,
 }
 
@@ -61,8 +64,11 @@ impl Field {
 /// mesh's triangle order). The labels are not fields: they are the mesh's material pairs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeshData {
+    /// The multimaterial mesh.
     pub mesh: MultiMaterialMesh,
+    /// Fields with one entry per vertex.
     pub point_fields: Vec<Field>,
+    /// Fields with one entry per triangle.
     pub triangle_fields: Vec<Field>,
 }
 
@@ -117,28 +123,58 @@ impl MeshFormat {
 pub enum IoError {
     /// The file could not be opened, read, created or written.
     #[error("cannot {action} {path}: {source}")]
-    Access { action: &'static str, path: PathBuf, source: std::io::Error },
+    Access {
+        /// What was attempted, e.g. `"read"` or `"write"`.
+        action: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
     /// A read from or write to a stream failed.
     #[error("stream error: {0}")]
     Stream(#[from] std::io::Error),
     /// The content does not follow the format.
     #[error("malformed {format} data: {message}")]
-    Malformed { format: &'static str, message: String },
+    Malformed {
+        /// The format being read, e.g. `"VTP"`.
+        format: &'static str,
+        /// What does not follow the format, and where.
+        message: String,
+    },
     /// The content is valid for the format but uses a feature this reader does not support.
     #[error("unsupported {format} content: {message}")]
-    Unsupported { format: &'static str, message: String },
+    Unsupported {
+        /// The format being read, e.g. `"VTP"`.
+        format: &'static str,
+        /// The feature met that this reader does not support.
+        message: String,
+    },
     /// The arrays read do not make a valid multimaterial mesh.
     #[error("invalid mesh: {0}")]
     Mesh(#[from] MeshError),
     /// A data field cannot be written or does not match the mesh.
     #[error("invalid field `{name}`: {message}")]
-    InvalidField { name: String, message: String },
+    InvalidField {
+        /// The field's name.
+        name: String,
+        /// What is wrong with it (size, components, name).
+        message: String,
+    },
     /// The extension names no supported format.
     #[error("cannot tell the mesh format of {path} from its extension; accepted: .vtk, .vtp, .ply, .rec (binary), .arec or .txt.rec (text)")]
-    UnknownFormat { path: PathBuf },
+    UnknownFormat {
+        /// The path with the unknown extension.
+        path: PathBuf,
+    },
     /// Any of the above, in a named file.
     #[error("{path}: {source}")]
-    InFile { path: PathBuf, source: Box<IoError> },
+    InFile {
+        /// The file.
+        path: PathBuf,
+        /// The error met in it.
+        source: Box<IoError>,
+    },
 }
 
 impl IoError {

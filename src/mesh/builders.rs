@@ -55,6 +55,7 @@ pub fn icosphere(centre: [f64; 3], radius: f64, level: u32, label: Label) -> Mul
 /// flat disc. Radius of curvature `ρ = (r² + h²) / (2|h|)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Cap {
+    /// Signed sagitta `h`: the apex's offset along x from the junction plane (0: a flat disc).
     pub sagitta: f64,
 }
 
@@ -108,9 +109,13 @@ impl Cap {
 /// `(1, 2)` cap `interface` through the same junction circle (`x = 0`, radius `r`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Doublet {
+    /// Radius of the junction circle (in the plane `x = 0`), > 0.
     pub r: f64,
+    /// Cell 1's outer cap, on the −x side (sagitta < 0).
     pub outer_1: Cap,
+    /// Cell 2's outer cap, on the +x side (sagitta > 0).
     pub outer_2: Cap,
+    /// The cap of the interface `(1, 2)` between the cells.
     pub interface: Cap,
 }
 

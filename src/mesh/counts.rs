@@ -9,7 +9,9 @@ use super::MultiMaterialMesh;
 /// `triple_lines + higher_order_lines` is the number of junction lines.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct MeshCounts {
+    /// Number of vertices.
     pub vertices: usize,
+    /// Number of triangles.
     pub triangles: usize,
     /// Cells (labels other than the exterior).
     pub cells: usize,
@@ -19,6 +21,7 @@ pub struct MeshCounts {
     pub triple_lines: usize,
     /// Junction lines of four or more materials.
     pub higher_order_lines: usize,
+    /// Junction points: vertices where junction lines meet or an open line ends.
     pub junction_points: usize,
 }
 

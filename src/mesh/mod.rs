@@ -28,16 +28,49 @@ pub use validate::{ValidationReport, Violation};
 /// Errors raised while building a mesh from raw arrays.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum MeshError {
+    /// The triangle and material lists given to [`MultiMaterialMesh::new`] differ in length.
     #[error("triangles ({triangles}) and material pairs ({materials}) differ in number; one pair per triangle is required")]
-    LengthMismatch { triangles: usize, materials: usize },
+    LengthMismatch {
+        /// Number of triangles given.
+        triangles: usize,
+        /// Number of material pairs given.
+        materials: usize,
+    },
+    /// A vertex coordinate is NaN or infinite.
     #[error("vertex {vertex} has a non-finite coordinate {coords:?}; coordinates must be finite numbers")]
-    NonFiniteVertex { vertex: usize, coords: [f64; 3] },
+    NonFiniteVertex {
+        /// Index of the vertex.
+        vertex: usize,
+        /// Its coordinates `(x, y, z)`.
+        coords: [f64; 3],
+    },
+    /// A triangle refers to a vertex index ≥ the vertex count.
     #[error("triangle {triangle} refers to vertex {index}, but the mesh has {vertices} vertices (indices 0..{vertices} are accepted)")]
-    IndexOutOfRange { triangle: usize, index: u64, vertices: usize },
+    IndexOutOfRange {
+        /// Index of the triangle.
+        triangle: usize,
+        /// The index it refers to (`u64` so that any input index fits).
+        index: u64,
+        /// Number of vertices.
+        vertices: usize,
+    },
+    /// A triangle uses one vertex twice.
     #[error("triangle {triangle} repeats a vertex ({indices:?}); a triangle needs three distinct vertices")]
-    RepeatedVertex { triangle: usize, indices: [u32; 3] },
+    RepeatedVertex {
+        /// Index of the triangle.
+        triangle: usize,
+        /// Its three vertex indices.
+        indices: [u32; 3],
+    },
+    /// A triangle has the same label on both sides.
     #[error("triangle {triangle} has the same material on both sides ({label}); an interface separates two different labels")]
-    SameMaterial { triangle: usize, label: Label },
+    SameMaterial {
+        /// Index of the triangle.
+        triangle: usize,
+        /// The label on both sides.
+        label: Label,
+    },
+    /// More vertices than `u32` indices address (the count given).
     #[error("the mesh has {0} vertices; at most 2^32 − 1 are supported")]
     TooManyVertices(usize),
 }
@@ -130,9 +163,11 @@ impl MultiMaterialMesh {
     pub fn materials(&self) -> &[[Label; 2]] {
         &self.materials
     }
+    /// Number of vertices.
     pub fn num_vertices(&self) -> usize {
         self.vertices.len()
     }
+    /// Number of triangles.
     pub fn num_triangles(&self) -> usize {
         self.triangles.len()
     }

@@ -30,6 +30,7 @@ pub struct Interface {
 /// One cell (label ≠ 0): the closed surface of all triangles that carry its label.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Cell {
+    /// The cell's label (≠ 0).
     pub label: Label,
     /// Triangle indices, ascending.
     pub triangles: Vec<u32>,
@@ -66,6 +67,7 @@ impl JunctionLine {
 /// A vertex where several junction lines meet, or where an open line ends.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JunctionPoint {
+    /// The vertex index.
     pub vertex: u32,
     /// Union of the materials of the junction edges at this vertex, ascending.
     pub materials: Vec<Label>,

@@ -19,19 +19,58 @@ use serde::Serialize;
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Violation {
     /// Cell `label` uses `edges` edges an odd number of times (an open surface); `example` is one.
-    OpenCellSurface { label: Label, edges: usize, example: [u32; 2] },
+    OpenCellSurface {
+        /// The cell.
+        label: Label,
+        /// Number of such edges.
+        edges: usize,
+        /// One of them, as its two vertex indices.
+        example: [u32; 2],
+    },
     /// Cell `label` is closed but its outward triangles disagree in orientation along `edges` edges.
-    InconsistentOrientation { label: Label, edges: usize, example: [u32; 2] },
+    InconsistentOrientation {
+        /// The cell.
+        label: Label,
+        /// Number of such edges.
+        edges: usize,
+        /// One of them, as its two vertex indices.
+        example: [u32; 2],
+    },
     /// Cell `label` has volume ≤ 0 with outward orientation (it is inside out or flat).
-    NonPositiveVolume { label: Label, volume: f64 },
+    NonPositiveVolume {
+        /// The cell.
+        label: Label,
+        /// Its signed volume with outward orientation.
+        volume: f64,
+    },
     /// Triangle `triangle` has (near) zero area relative to its longest edge squared.
-    DegenerateTriangle { triangle: u32 },
+    DegenerateTriangle {
+        /// Index of the triangle.
+        triangle: u32,
+    },
     /// Triangles `first` and `second` use the same three vertices.
-    DuplicateTriangle { first: u32, second: u32 },
+    DuplicateTriangle {
+        /// Index of the first triangle.
+        first: u32,
+        /// Index of the later one with the same vertices.
+        second: u32,
+    },
     /// Warning: cell `label` uses `edges` edges four or more times (non-manifold but closed).
-    NonManifoldCellEdge { label: Label, edges: usize, example: [u32; 2] },
+    NonManifoldCellEdge {
+        /// The cell.
+        label: Label,
+        /// Number of such edges.
+        edges: usize,
+        /// One of them, as its two vertex indices.
+        example: [u32; 2],
+    },
     /// Warning: `edges` edges carry three or more triangles of a single interface.
-    PinchedInterfaceEdge { edges: usize, example: [u32; 2] },
+    PinchedInterfaceEdge {
+        /// Number of such edges.
+        edges: usize,
+        /// One of them, as its two vertex indices.
+        example: [u32; 2],
+    },
 }
 
 impl Violation {
@@ -70,6 +109,7 @@ impl std::fmt::Display for Violation {
 /// The outcome of [`MultiMaterialMesh::validate`].
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct ValidationReport {
+    /// Every violation found, errors and warnings ([`Violation::is_warning`]).
     pub violations: Vec<Violation>,
 }
 
@@ -78,9 +118,11 @@ impl ValidationReport {
     pub fn is_valid(&self) -> bool {
         self.violations.iter().all(Violation::is_warning)
     }
+    /// The violations that make the mesh invalid.
     pub fn errors(&self) -> impl Iterator<Item = &Violation> {
         self.violations.iter().filter(|v| !v.is_warning())
     }
+    /// The violations that are only warnings.
     pub fn warnings(&self) -> impl Iterator<Item = &Violation> {
         self.violations.iter().filter(|v| v.is_warning())
     }
