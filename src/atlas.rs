@@ -52,7 +52,7 @@ pub struct Atlas {
 }
 
 /// The first tension method's result (the one pressures and stress were computed from).
-pub fn first_tensions(report: &InferenceReport) -> Option<&TensionResult> {
+pub(crate) fn first_tensions(report: &InferenceReport) -> Option<&TensionResult> {
     match report.tensions.as_ref()? {
         TensionsReport::Single(t) => Some(t),
         TensionsReport::ByMethod(v) => v.first().map(|x| &x.1),

@@ -7,7 +7,7 @@ pub mod label;
 pub(crate) mod material_groups;
 pub mod rng;
 pub mod timings;
-pub mod union_find;
+pub(crate) mod union_find;
 pub mod vector;
 
 pub use label::{EXTERIOR, Label, LabelPair, LabelPairError};

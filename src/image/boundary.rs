@@ -19,7 +19,7 @@ pub const FACE_NEIGHBOURS: [[isize; 3]; 6] = [[0, 0, -1], [0, 0, 1], [0, -1, 0],
 /// Calls `f(neighbour_index)` for each face neighbour of voxel `(i, j, k)` inside the image
 /// (4 in 2D, 6 in 3D).
 #[inline]
-pub fn for_each_face_neighbour(image: &LabelImage, [i, j, k]: [usize; 3], mut f: impl FnMut(usize)) {
+pub(crate) fn for_each_face_neighbour(image: &LabelImage, [i, j, k]: [usize; 3], mut f: impl FnMut(usize)) {
     let [nz, ny, nx] = image.shape;
     let idx = image.index(i, j, k);
     if k > 0 {
@@ -56,7 +56,7 @@ pub fn is_boundary(image: &LabelImage, voxel: [usize; 3]) -> bool {
 /// The boundary flags of row `(i, j, ·)`: `out[k] = is_boundary(image, [i, j, k])` (length nx),
 /// by whole-row comparisons with the row's x neighbours and the four neighbouring rows — the
 /// per-voxel test's bounds checks and index arithmetic cost more than the comparisons.
-pub fn boundary_row(image: &LabelImage, [i, j]: [usize; 2], out: &mut [bool]) {
+pub(crate) fn boundary_row(image: &LabelImage, [i, j]: [usize; 2], out: &mut [bool]) {
     let [nz, ny, nx] = image.shape;
     assert_eq!(out.len(), nx, "one flag per voxel of the row");
     let start = (i * ny + j) * nx;

@@ -277,7 +277,7 @@ fn advise_huge_pages(_field: &[f32]) {}
 /// `out[k]` (length nx) for the row `r = i·ny + j`, so no full-volume mask is needed.
 // Column passes write disjoint blocks of one field from rayon tasks through a raw pointer.
 #[allow(unsafe_code)]
-pub fn distance_transform_of_rows(
+pub(crate) fn distance_transform_of_rows(
     shape: [usize; 3],
     spacing: [f64; 3],
     dims: usize,

@@ -6,7 +6,7 @@
 //! `(i, j, k)` has its centre at physical `(x, y, z) = (k·sx, j·sy, i·sz)`. A 2D image has
 //! `shape[0] == 1` and `dims == 2`.
 //!
-//! Submodules: [`npy`] and [`tiff_io`] (file formats), [`boundary`] (which voxels lie on a label
+//! Submodules: [`npy`] and `tiff_io` (file formats), [`boundary`] (which voxels lie on a label
 //! boundary), [`edt`] (exact anisotropic Euclidean distance transform), [`control_points`]
 //! (SN §A.3.2 sampling), [`phantoms`] (analytic test scenes with their truth).
 
@@ -16,7 +16,7 @@ pub mod edt;
 pub mod labels;
 pub mod npy;
 pub mod phantoms;
-pub mod tiff_io;
+pub(crate) mod tiff_io;
 
 use std::path::{Path, PathBuf};
 
@@ -366,13 +366,13 @@ impl LabelImage {
 }
 
 /// Checks that every spacing is finite and > 0.
-pub fn validate_spacing(spacing: [f64; 3]) -> Result<(), ImageError> {
+pub(crate) fn validate_spacing(spacing: [f64; 3]) -> Result<(), ImageError> {
     if spacing.iter().all(|s| s.is_finite() && *s > 0.0) { Ok(()) } else { Err(ImageError::InvalidSpacing { spacing }) }
 }
 
 /// Reads a label image from a `.tif`/`.tiff` stack or a `.npy` array, chosen by extension
 /// (case-insensitive). Spacing comes from the file's metadata when present (see
-/// [`tiff_io::read_tiff`]; `.npy` carries none and defaults to 1), and `spacing_override`
+/// `tiff_io::read_tiff`; `.npy` carries none and defaults to 1), and `spacing_override`
 /// `(sz, sy, sx)` replaces it when given. The result is validated by [`LabelImage::new`].
 pub fn read_labels(path: &Path, spacing_override: Option<[f64; 3]>) -> Result<LabelImage, ImageError> {
     if let Some(s) = spacing_override {

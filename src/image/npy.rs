@@ -291,7 +291,7 @@ fn transpose_fortran(values: &[Label], shape: [usize; 3], ndim: usize) -> Vec<La
 
 /// Element type written by [`write_npy`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum NpyWriteType {
+pub(crate) enum NpyWriteType {
     /// `<u2`: every label must be ≤ 65535.
     U2,
     /// `<u4`.
@@ -300,7 +300,7 @@ pub enum NpyWriteType {
 
 /// Writes `image` as a version-1.0, C-order `.npy` array of shape `(ny, nx)` (2D) or
 /// `(nz, ny, nx)` (3D).
-pub fn write_npy(path: &Path, image: &LabelImage, dtype: NpyWriteType) -> Result<(), ImageError> {
+pub(crate) fn write_npy(path: &Path, image: &LabelImage, dtype: NpyWriteType) -> Result<(), ImageError> {
     let max = image.labels.max();
     if dtype == NpyWriteType::U2 && max > u16::MAX as Label {
         return Err(ImageError::LabelsTooWideForFormat { max, format: "npy <u2" });

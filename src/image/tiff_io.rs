@@ -278,7 +278,7 @@ where
 
 /// Writes a stack of u16 pages (every label must be ≤ 65535) with ImageJ spacing metadata
 /// (`spacing=sz`, X/YResolution = 1/sx, 1/sy pixels per unit).
-pub fn write_tiff_u16(path: &Path, image: &LabelImage) -> Result<(), ImageError> {
+pub(crate) fn write_tiff_u16(path: &Path, image: &LabelImage) -> Result<(), ImageError> {
     let max = image.labels.max();
     if max > u16::MAX as Label {
         return Err(ImageError::LabelsTooWideForFormat { max, format: "16-bit TIFF" });
@@ -287,7 +287,7 @@ pub fn write_tiff_u16(path: &Path, image: &LabelImage) -> Result<(), ImageError>
 }
 
 /// Writes a stack of u32 pages with ImageJ spacing metadata.
-pub fn write_tiff_u32(path: &Path, image: &LabelImage) -> Result<(), ImageError> {
+pub(crate) fn write_tiff_u32(path: &Path, image: &LabelImage) -> Result<(), ImageError> {
     write_stack::<colortype::Gray32>(path, image, |s| s.to_vec())
 }
 

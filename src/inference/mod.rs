@@ -24,7 +24,7 @@
 
 pub mod adapter;
 pub mod curves2d;
-pub mod labelled_values;
+pub(crate) mod labelled_values;
 pub mod lstsq;
 pub mod pipeline;
 pub mod pressures;

@@ -14,7 +14,7 @@ pub const MESHIO_LABELS: [&str; 2] = ["label1", "label2"];
 
 /// Checks that every field has a non-empty unique name different from the label arrays, at least
 /// one component, and `count × components` values (`what` names the elements: "point", "triangle").
-pub fn check_fields(fields: &[Field], count: usize, what: &str) -> Result<(), IoError> {
+pub(crate) fn check_fields(fields: &[Field], count: usize, what: &str) -> Result<(), IoError> {
     for (i, f) in fields.iter().enumerate() {
         let bad = |message: String| Err(IoError::InvalidField { name: f.name.clone(), message });
         if f.name.is_empty() {

@@ -10,7 +10,7 @@ use crate::core::vector::{det3, sub};
 /// [`cell_volume_at`] and the parallel
 /// [`MeshGeometry::cell_volumes`](crate::geometry::MeshGeometry::cell_volumes) agree bit for bit,
 /// for any thread count.
-pub const SUM_CHUNK: usize = 1 << 14;
+pub(crate) const SUM_CHUNK: usize = 1 << 14;
 
 /// Volume of one cell at positions `x` by the divergence theorem (SN eq. 6):
 /// `V = 1/6 Σ_t det(x_α − o, x_β − o, x_γ − o)` over the cell's outward triangles; `tris` are
@@ -25,7 +25,7 @@ pub fn cell_volume_at(x: &[[f64; 3]], tris: &[[u32; 3]], cell: &Cell) -> f64 {
 
 /// `Σ ±det(x_α − o, x_β − o, x_γ − o)` over one chunk of a cell's triangles (SN eq. 6), minus
 /// where `reversed` says the triangle faces into the cell.
-pub fn volume_partial(x: &[[f64; 3]], tris: &[[u32; 3]], o: [f64; 3], triangles: &[u32], reversed: &[bool]) -> f64 {
+pub(crate) fn volume_partial(x: &[[f64; 3]], tris: &[[u32; 3]], o: [f64; 3], triangles: &[u32], reversed: &[bool]) -> f64 {
     let mut v = 0.0;
     for (&t, &rev) in triangles.iter().zip(reversed) {
         let [a, b, c] = tris[t as usize];

@@ -1,6 +1,6 @@
 //! Pictures of an atlas without a GUI or GPU: an orthographic camera ([`camera`]), a software
 //! rasteriser with a depth buffer and headlight shading ([`raster`]), colour maps ([`colour`]),
-//! a colour bar with round ticks and its unit ([`legend`]) and PNG output ([`picture`]).
+//! a colour bar with round ticks and its unit (`legend`) and PNG output ([`picture`]).
 //!
 //! Three pictures of one atlas ([`Quantity`]):
 //! - **tension**: every interface in the colour of its tension; cell–medium interfaces are
@@ -318,7 +318,7 @@ pub fn render(scene: &AtlasScene<'_>, options: &RenderOptions) -> Result<Renderi
 /// (oriented from `a` into `b`) of the triangles of the same interface around that vertex, so
 /// that shading is smooth across an interface and breaks at junctions. A corner whose mean
 /// vanishes keeps its triangle's normal.
-pub fn corner_normals(mesh: &MultiMaterialMesh) -> Vec<[[f64; 3]; 3]> {
+pub(crate) fn corner_normals(mesh: &MultiMaterialMesh) -> Vec<[[f64; 3]; 3]> {
     use std::collections::HashMap;
     let verts = mesh.vertices();
     let face: Vec<[f64; 3]> = mesh
@@ -367,7 +367,7 @@ fn cell_radius(mesh: &MultiMaterialMesh, label: Label) -> Option<f64> {
 }
 
 /// Share of a cell's radius the half-length of its largest principal axis takes.
-pub const GLYPH_REACH: f64 = 0.85;
+pub(crate) const GLYPH_REACH: f64 = 0.85;
 
 fn draw_stress_glyphs(canvas: &mut Canvas, mesh: &MultiMaterialMesh, glyphs: &[StressGlyph], camera: &Camera, map: ColourMap, range: ValueRange, zoom: u32) {
     let mut segments = Vec::new();

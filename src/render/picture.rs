@@ -101,7 +101,7 @@ impl Picture {
 }
 
 /// Width in pixels of `text` drawn at `zoom`.
-pub fn text_width(text: &str, zoom: u32) -> i64 {
+pub(crate) fn text_width(text: &str, zoom: u32) -> i64 {
     text.chars().count() as i64 * 8 * zoom.max(1) as i64
 }
 

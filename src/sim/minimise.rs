@@ -152,7 +152,7 @@ pub struct Relaxed {
 
 /// Checks the inputs of a relaxation: a valid mesh, a positive tension for every interface and a
 /// positive target volume for every cell.
-pub fn check_inputs(mesh: &MultiMaterialMesh, tensions: &Tensions, volumes: &Volumes) -> Result<(), SimError> {
+pub(crate) fn check_inputs(mesh: &MultiMaterialMesh, tensions: &Tensions, volumes: &Volumes) -> Result<(), SimError> {
     let report = mesh.validate();
     if !report.is_valid() {
         let first = report.violations.iter().find(|v| !v.is_warning()).map(|v| v.to_string()).unwrap_or_default();

@@ -161,7 +161,7 @@ fn edge_length(x: &[[f64; 3]], e: [u32; 2]) -> f64 {
 }
 
 /// Fails with [`SimError::JunctionCollapse`] when a junction line is shorter than `limit`.
-pub fn check_line_lengths(mesh: &MultiMaterialMesh, limit: f64) -> Result<(), SimError> {
+pub(crate) fn check_line_lengths(mesh: &MultiMaterialMesh, limit: f64) -> Result<(), SimError> {
     match shortest_line_below(mesh, limit) {
         Some((line, length)) => {
             let materials = mesh.topology().lines[line].materials.clone();
@@ -179,7 +179,7 @@ pub fn line_length(mesh: &MultiMaterialMesh, line: usize) -> f64 {
 
 /// The shortest junction line (index into `topology().lines`, and its length `Σ |edge|`) when
 /// it is shorter than `limit`; ties go to the lower index.
-pub fn shortest_line_below(mesh: &MultiMaterialMesh, limit: f64) -> Option<(usize, f64)> {
+pub(crate) fn shortest_line_below(mesh: &MultiMaterialMesh, limit: f64) -> Option<(usize, f64)> {
     let mut best: Option<(usize, f64)> = None;
     for l in 0..mesh.topology().lines.len() {
         let length = line_length(mesh, l);

@@ -288,7 +288,7 @@ fn target_edge_length(mesh: &MultiMaterialMesh, triangles: usize) -> f64 {
 }
 
 /// Seeded random aggregation of `n` cell centres (module docs), centred on their centroid.
-pub fn place_centres(n: usize, r: f64, rng: &mut SplitMix64) -> Vec<[f64; 3]> {
+pub(crate) fn place_centres(n: usize, r: f64, rng: &mut SplitMix64) -> Vec<[f64; 3]> {
     let mut centres: Vec<[f64; 3]> = vec![[0.0; 3]];
     let mut strict = true;
     while centres.len() < n {
@@ -400,7 +400,7 @@ pub fn draw_tensions(
 /// transition) from the same distributions as [`draw_tensions`], repeated (deterministically)
 /// until every triple line of `mesh` satisfies the strict triangle inequality with the 5 %
 /// margin; the tensions already drawn are kept.
-pub fn draw_new_tensions(
+pub(crate) fn draw_new_tensions(
     mesh: &MultiMaterialMesh,
     tensions: &mut Tensions,
     cell_range: [f64; 2],

@@ -293,7 +293,7 @@ impl CaseRecord {
 }
 
 /// Name of an angle estimator in keys.
-pub fn estimator_name(e: AngleEstimator) -> &'static str {
+pub(crate) fn estimator_name(e: AngleEstimator) -> &'static str {
     match e {
         AngleEstimator::FirstRing => "first-ring",
         AngleEstimator::Extrapolated => "extrapolated",

@@ -21,7 +21,7 @@ const GROUP: usize = 256;
 /// `axis` (0 = z, 1 = y, 2 = x). `line` has length `shape[axis]` and is transformed in place;
 /// `f` returns whether it changed the line (lines left unchanged are not written back, which
 /// saves the strided writes); `init` makes one scratch state per worker.
-pub fn map_lines<S, I, F>(data: &mut [f32], shape: [usize; 3], axis: usize, init: I, f: F)
+pub(crate) fn map_lines<S, I, F>(data: &mut [f32], shape: [usize; 3], axis: usize, init: I, f: F)
 where
     I: Fn() -> S + Sync + Send,
     F: Fn(&mut S, &mut [f64]) -> bool + Sync + Send,

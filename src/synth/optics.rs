@@ -31,7 +31,7 @@ use realfft::num_complex::Complex;
 use std::sync::Arc;
 
 /// Truncation radius of the Gaussian kernel, in standard deviations.
-pub const TRUNCATE: f64 = 4.0;
+pub(crate) const TRUNCATE: f64 = 4.0;
 
 /// Microscope and camera parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -201,7 +201,7 @@ pub fn gaussian_kernel(s: f64) -> Vec<f64> {
 }
 
 /// The smallest length ≥ `n` whose prime factors are 2, 3, 5 and 7 (fast FFT sizes).
-pub fn fft_length(n: usize) -> usize {
+pub(crate) fn fft_length(n: usize) -> usize {
     let mut m = n.max(1);
     loop {
         let mut r = m;

@@ -58,7 +58,7 @@ pub struct RasterReport {
 ///
 /// The returned [`LabelImage`] has `shape = grid.shape`, `spacing = grid.spacing` and the image
 /// frame of the [`super`] module documentation (mesh point = image point + `grid.origin`).
-/// Fails when the mesh is not closed and consistently oriented (see [`check_closed`]) or the
+/// Fails when the mesh is not closed and consistently oriented (see `check_closed`) or the
 /// image would exceed `grid.memory_limit`.
 pub fn rasterise_labels(mesh: &MultiMaterialMesh, grid: &Grid) -> Result<LabelImage, SynthError> {
     rasterise_labels_with_report(mesh, grid).map(|(image, _)| image)
@@ -148,7 +148,7 @@ pub fn rasterise_labels_with_report(
 /// open cell, an inconsistently oriented cell, a non-positive volume, a duplicate triangle)
 /// except degenerate triangles, which the exact crossing test handles (a zero-area projection is
 /// never crossed). Warnings (non-manifold but closed cells) are accepted.
-pub fn check_closed(mesh: &MultiMaterialMesh) -> Result<(), SynthError> {
+pub(crate) fn check_closed(mesh: &MultiMaterialMesh) -> Result<(), SynthError> {
     if mesh.num_triangles() == 0 {
         return Err(SynthError::EmptyMesh);
     }

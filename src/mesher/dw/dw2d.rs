@@ -2,7 +2,7 @@
 //!
 //! Stages (SN §A.3): boundaries and EDT → control points → Delaunay triangulation (spade
 //! `bulk_load`) → dual graph of triangles weighted by the mean EDT on their shared edge
-//! ([`super::graph::edge_samples`]) → seeded watershed ([`super::watershed`]) → extraction of the
+//! (`graph::edge_samples`) → seeded watershed ([`super::watershed`]) → extraction of the
 //! edges between differently labelled triangles, plus the hull edges of non-exterior triangles
 //! (closing cells cut by the image box), oriented per the [`MultiMaterialCurves`] convention →
 //! optionally ([`DwOptions::subvoxel`], on by default) sub-pixel vertex placement

@@ -1,7 +1,7 @@
 //! Native Delaunay-watershed mesher (SN §A.3): label image → multimaterial mesh (3D) or
 //! multimaterial curves (2D).
 //!
-//! Shared pieces: [`graph`] (dual graph of a tessellation as plain arrays, facet sample
+//! Shared pieces: `graph` (dual graph of a tessellation as plain arrays, facet sample
 //! patterns for 2D edges and 3D triangles) and [`watershed`] (seed placement without
 //! collisions, maximum-spanning-forest flood), both dimension-agnostic (nodes are indices,
 //! centroids are `[f64; 3]`). [`dw2d`] is the 2D mesher over spade's triangulation and
