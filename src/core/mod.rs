@@ -1,13 +1,14 @@
 //! The ground floor: the vocabulary every other module shares — region labels and the label
 //! pairs naming interfaces, the grouping of elements by material pair, small `[f64; 3]` vector
-//! arithmetic, a union–find, the crate's deterministic random numbers, and the stage timings
-//! every computation reports. It imports nothing else of the crate.
+//! arithmetic, a union–find, the crate's deterministic random numbers, the stage timings
+//! every computation reports, and the report of a validation. It imports nothing else of the crate.
 
 pub mod label;
 pub mod material_groups;
 pub mod rng;
 pub mod timings;
 pub mod union_find;
+pub mod validation;
 pub mod vector;
 
 pub use label::{EXTERIOR, Label, LabelPair, LabelPairError};

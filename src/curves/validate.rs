@@ -72,22 +72,12 @@ impl std::fmt::Display for Violation {
     }
 }
 
-/// The outcome of [`MultiMaterialCurves::validate`].
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
-pub struct ValidationReport {
-    pub violations: Vec<Violation>,
-}
+/// The outcome of [`MultiMaterialCurves::validate`]: every violation found.
+pub type ValidationReport = crate::core::validation::ValidationReport<Violation>;
 
-impl ValidationReport {
-    /// True when no violation other than a warning was found.
-    pub fn is_valid(&self) -> bool {
-        self.violations.iter().all(Violation::is_warning)
-    }
-    pub fn errors(&self) -> impl Iterator<Item = &Violation> {
-        self.violations.iter().filter(|v| !v.is_warning())
-    }
-    pub fn warnings(&self) -> impl Iterator<Item = &Violation> {
-        self.violations.iter().filter(|v| v.is_warning())
+impl crate::core::validation::Finding for Violation {
+    fn is_warning(&self) -> bool {
+        Violation::is_warning(self)
     }
 }
 
