@@ -219,7 +219,7 @@ fn image_meshes_of_the_quick_subset_are_valid_and_sound_or_flagged() {
         for run in c.runs.iter().filter(|r| !r.source.starts_with("analytic") && !r.source.starts_with("exact")) {
             let mesh = run.mesh.as_ref().expect("mesh");
             assert!(mesh.valid, "{} / {}", c.name, run.source);
-            assert!(mesh.triple_lines >= 1, "{} / {}", c.name, run.source);
+            assert!(mesh.counts.triple_lines >= 1, "{} / {}", c.name, run.source);
         }
     }
     let run = case(quick_report(), "doublet").runs.iter().find(|r| r.source.starts_with("dw")).unwrap();

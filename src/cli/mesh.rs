@@ -55,11 +55,8 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
     Ok(())
 }
 
-/// The `mesh` object of the `mesh` and `infer` JSON: the counts of the command-line contract
-/// (vertices, triangles, cells, interfaces, triple lines).
+/// The `mesh` object of the `mesh` and `infer` JSON: every count of [`MeshCounts`], the same
+/// fields as in the truth files and the `info` summary.
 pub fn counts_json(counts: &MeshCounts) -> serde_json::Value {
-    serde_json::json!({
-        "vertices": counts.vertices, "triangles": counts.triangles, "cells": counts.cells,
-        "interfaces": counts.interfaces, "triple_lines": counts.triple_lines,
-    })
+    serde_json::to_value(counts).unwrap_or_default()
 }

@@ -30,11 +30,10 @@ pub struct Residuals {
 /// the fields of the truth file.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct MeshSummary {
-    pub vertices: usize,
-    pub triangles: usize,
-    pub cells: usize,
-    pub interfaces: usize,
-    pub junction_lines: usize,
+    /// The relaxed mesh's sizes (flattened into this object in JSON).
+    #[serde(flatten)]
+    pub counts: MeshCounts,
+    /// Mean edge length of the relaxed mesh (mesh units).
     pub mean_edge_length: f64,
     /// Smallest `4√3 A / Σℓ²` over the triangles.
     pub min_triangle_quality: f64,
@@ -101,11 +100,7 @@ impl Truth {
             remesh_passes: relaxed.remesh_passes,
             seconds: relaxed.seconds,
             mesh: MeshSummary {
-                vertices: counts.vertices,
-                triangles: counts.triangles,
-                cells: counts.cells,
-                interfaces: counts.interfaces,
-                junction_lines: counts.junction_lines(),
+                counts,
                 mean_edge_length: relaxed.mean_edge_length,
                 min_triangle_quality: min_quality(&relaxed.mesh),
             },

@@ -148,11 +148,9 @@ pub struct CaseTruth {
 /// validation verdict, the fields of the suite's report.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct MeshSummary {
-    pub vertices: usize,
-    pub triangles: usize,
-    pub interfaces: usize,
-    pub triple_lines: usize,
-    pub higher_order_lines: usize,
+    /// The mesh's sizes (flattened into this object in JSON).
+    #[serde(flatten)]
+    pub counts: MeshCounts,
     /// Whether `MultiMaterialMesh::validate` passes.
     pub valid: bool,
 }
@@ -636,15 +634,7 @@ fn run_method(
 
 /// Inference on one mesh: measured angles against the truth, every method.
 fn evaluate_mesh(mesh: &MultiMaterialMesh, truth: &CaseTruth, estimator: AngleEstimator, run: &mut SourceRun) {
-    let counts = MeshCounts::of(mesh);
-    run.mesh = Some(MeshSummary {
-        vertices: counts.vertices,
-        triangles: counts.triangles,
-        interfaces: counts.interfaces,
-        triple_lines: counts.triple_lines,
-        higher_order_lines: counts.higher_order_lines,
-        valid: mesh.validate().is_valid(),
-    });
+    run.mesh = Some(MeshSummary { counts: MeshCounts::of(mesh), valid: mesh.validate().is_valid() });
     let geometry = MeshGeometry::new(mesh);
     let (data, w) = adapter::junction_data(&geometry, estimator);
     run.warnings.extend(w);
@@ -931,7 +921,7 @@ impl ExtremeReport {
                 if let Some(m) = &run.mesh {
                     s.push_str(&format!(
                         ": {} vertices, {} triangles, {} interfaces, {} triple lines, {} higher-order lines, valid {}",
-                        m.vertices, m.triangles, m.interfaces, m.triple_lines, m.higher_order_lines, m.valid
+                        m.counts.vertices, m.counts.triangles, m.counts.interfaces, m.counts.triple_lines, m.counts.higher_order_lines, m.valid
                     ));
                 }
                 if let (Some(a), Some(e)) = (run.measured_angles_deg, run.angle_error_deg) {
