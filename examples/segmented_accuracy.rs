@@ -117,6 +117,8 @@ fn main() -> anyhow::Result<()> {
                             };
                             let (matched, rec) = match_labels(&exact, &read);
                             eprintln!("{other}: min Dice {:.4}, missing {:?}, extra {}", rec.dice.values().copied().fold(1.0, f64::min), rec.missing, rec.extra);
+                            // Relabelled to the truth's labels, for the peers to run on the same labels.
+                            mechatlas::synth::write_label_image(&Path::new(dir).join(format!("{tag}_{other}_matched.tif")), &matched)?;
                             external = matched;
                             &external
                         }
@@ -204,7 +206,7 @@ fn approaches(bands: bool) -> Vec<Approach> {
     let mut v: Vec<Approach> = vec![
         ("first-ring".into(), Box::new(|g: &MeshGeometry<'_>, _h: [f64; 2]| junction_data(g, AngleEstimator::FirstRing).0)),
     ];
-    let annuli: &[(f64, f64, f64, bool)] = &[(3.0, 14.0, 7.0, false), (3.0, 16.0, 6.0, false), (3.0, 18.0, 8.0, false), (4.0, 18.0, 6.0, false), (3.0, 16.0, 6.0, true), (4.0, 18.0, 6.0, true)];
+    let annuli: &[(f64, f64, f64, bool)] = &[(3.0, 14.0, 7.0, false), (3.0, 16.0, 6.0, false), (3.0, 18.0, 8.0, false), (4.0, 18.0, 6.0, false), (3.0, 16.0, 6.0, true), (3.0, 18.0, 8.0, true), (4.0, 18.0, 6.0, true)];
     for &(r1, r2, slab, by_max) in annuli {
         v.push((
             format!("annulus[{r1},{r2}]s{slab}{}", if by_max { "@max" } else { "" }),

@@ -3,13 +3,15 @@
 # segmented label image LABELS_DIR/<tag>_segmented.tif written by
 # `examples/segmented_accuracy.rs --save-labels LABELS_DIR`, sequentially, results in
 # PEERS_DIR/<tag>/{mesh.rec,dw3d.json,foambryo.json}; a folder with foambryo.json is skipped.
-# Usage: bash comparisons/independent_segmentation/run_peers.sh LABELS_DIR PEERS_DIR
+# With SUFFIX (default `segmented`), the label images LABELS_DIR/<tag>_SUFFIX.tif instead, e.g.
+# `skimage_matched` for the scikit-image segmentation relabelled to the truth's labels.
+# Usage: bash comparisons/independent_segmentation/run_peers.sh LABELS_DIR PEERS_DIR [SUFFIX]
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 py="$here/../.venv-peers/bin/python"
-labels="$1"; peers="$2"
-for f in "$labels"/*_segmented.tif; do
-    tag=$(basename "$f" _segmented.tif)
+labels="$1"; peers="$2"; suffix="${3:-segmented}"
+for f in "$labels"/*_"$suffix".tif; do
+    tag=$(basename "$f" _"$suffix".tif)
     out="$peers/$tag"
     [[ -f "$out/foambryo.json" ]] && continue
     mkdir -p "$out"

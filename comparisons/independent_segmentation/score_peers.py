@@ -6,6 +6,7 @@ Usage:
     python3 comparisons/independent_segmentation/score_peers.py LABELS_DIR PEERS_DIR [--jsonl OUT]
 
 PEERS_DIR/<tag>/foambryo.json is foambryo's result on dw3d's mesh of LABELS_DIR/<tag>_segmented.tif
+(or, with `--input skimage`, of LABELS_DIR/<tag>_skimage_matched.tif)
 (comparisons/peers/run_dw3d.py, then run_foambryo.py); the truth is LABELS_DIR/<scene>_*_truth.json.
 Tension error: s = sum(truth) / sum(inferred) over the common interfaces, median of
 |s g - g*| / g*. Pressures: foambryo's are per voxel (dw3d meshes in voxel units), so p / h is
@@ -39,6 +40,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("labels_dir", type=Path)
     ap.add_argument("peers_dir", type=Path)
     ap.add_argument("--jsonl", type=Path)
+    ap.add_argument("--input", default="segmented", help="the label images the peers ran on, for the table: segmented (ours) or skimage")
     args = ap.parse_args(argv)
     rows = []
     for folder in sorted(p for p in args.peers_dir.iterdir() if (p / "foambryo.json").is_file()):
@@ -61,7 +63,7 @@ def main(argv: list[str]) -> int:
             spacing = [v * ratio for v in spacing_source["spacing"]]
         result = json.loads((folder / "foambryo.json").read_text())
         dw3d = json.loads((folder / "dw3d.json").read_text())
-        row = {"scene": scene, "box": int(box), "input": "segmented", "approach": "peers dw3d+foambryo", **score(truth, spacing, result),
+        row = {"scene": scene, "box": int(box), "input": args.input, "approach": "peers dw3d+foambryo", **score(truth, spacing, result),
                "mesh_s": dw3d["timings_s"]["mesh_total"],
                "infer_s": result["timings_s"]["tension:YoungDupre"] + result["timings_s"]["pressure:Variational"]}
         rows.append(row)
