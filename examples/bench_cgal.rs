@@ -177,7 +177,7 @@ mod bench {
             length_ratio: length / shape.length,
             mean_distance,
             max_distance,
-            nonmanifold_warnings: out.warnings.iter().filter(|w| w.contains("non-manifold")).count(),
+            nonmanifold_warnings: out.warnings.iter().filter(|w| w.kind == "non_manifold_cell_edge").count(),
         }
     }
 

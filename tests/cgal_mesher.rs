@@ -188,7 +188,7 @@ fn features_expected(out: &CgalMeshOutput) -> bool {
         assert!(out.features_used && out.feature_polylines > 0, "features were not used: {:?}", out.warnings);
         true
     } else {
-        assert!(!out.features_used && out.warnings.iter().any(|w| w.contains("5.6")), "{:?}", out.warnings);
+        assert!(!out.features_used && out.warnings.iter().any(|w| w.kind == "features_unavailable" && w.message.contains("5.6")), "{:?}", out.warnings);
         false
     }
 }
@@ -224,7 +224,7 @@ fn many_small_disjoint_cells_are_all_meshed() {
     let out = run(&image, &params);
     let got = cell_volumes(&out.mesh);
     assert_eq!(got.len(), 27, "cells meshed: {:?}", got.keys().collect::<Vec<_>>());
-    assert!(out.warnings.iter().all(|w| !w.contains("missing")), "{:?}", out.warnings);
+    assert!(out.warnings.iter().all(|w| w.kind != "cells_missing"), "{:?}", out.warnings);
     // Small balls (a few hundred voxels) are coarse: only check the volume is the right one.
     for (label, want) in voxel_volumes(&image) {
         let err = (got[&label] - want).abs() / want;

@@ -179,7 +179,7 @@ fn lami_log_refuses_a_180_degree_junction() {
     };
     let r = infer_tensions(TensionMethod::LamiLog, &data, &TensionOptions::default()).unwrap();
     assert_eq!(r.refused_junctions, vec!["0-1-2".to_string()]);
-    assert!(r.warnings.iter().any(|w| w.contains("0-1-2") && w.contains("180")));
+    assert!(r.warnings.iter().any(|w| w.message.contains("0-1-2") && w.message.contains("180")));
     assert!(r.undetermined.contains(&"0-1".to_string()) && r.undetermined.contains(&"0-2".to_string()));
     assert!(r.values.get("0-1").is_none());
     assert_all_finite(&r);
@@ -296,7 +296,7 @@ fn gauge_per_component_undetermined_and_quadruple_lines() {
         assert_eq!(r.components, 2);
         assert_eq!(r.undetermined, vec!["5-6".to_string()]);
         assert!(r.values.get("5-6").is_none() && r.std_errors.get("5-6").is_none());
-        assert!(r.warnings.iter().any(|w| w.contains("0-1-2-5")));
+        assert!(r.warnings.iter().any(|w| w.subject.as_deref() == Some("junction 0-1-2-5")));
         let ea = gauged(method, &ga);
         let eb = gauged(method, &gb);
         for (pair, e) in [([0, 1], ea[0]), ([0, 2], ea[1]), ([1, 2], ea[2]), ([0, 3], eb[0]), ([0, 4], eb[1]), ([3, 4], eb[2])] {
@@ -481,7 +481,7 @@ fn laplace_cell_without_usable_equation() {
     assert_eq!(p.undetermined, vec!["3".to_string()]);
     assert!(p.values.get("3").is_none());
     assert!((p.values.get("1").unwrap() - 2.0).abs() < 1e-12);
-    assert!(p.warnings.iter().any(|w| w.contains("cell 3")));
+    assert!(p.warnings.iter().any(|w| w.subject.as_deref() == Some("cell 3")));
 }
 
 /// 2D: junction points (length 1) and Laplace with the curve curvature (p = γ κ): a lens
@@ -671,7 +671,7 @@ fn stress_of_sphere_and_box() {
     // An undetermined pressure gives no tensor and a named warning.
     let none = PressureEstimate { cells: vec![1], values: vec![None] };
     let (s, w) = cell_stresses(&[sphere_again(r)], &tensions, &none).unwrap();
-    assert!(s.is_empty() && w[0].contains("cell 1"));
+    assert!(s.is_empty() && w[0].subject.as_deref() == Some("cell 1"));
 }
 
 fn sphere_again(r: f64) -> CellStressInput {
@@ -717,9 +717,13 @@ fn json_report_has_the_design_shape() {
     assert_eq!(v["pressures"]["length_unit"], "µm");
     assert!(v["pressures"]["values"]["1"].is_number());
     assert!(v["stress"]["1"]["tensor"].is_array() && v["stress"]["1"]["eigenvectors"][2].is_array());
-    assert!(v["warnings"].is_array());
-    // pyd has 2 rows for 2 free unknowns: no redundancy → named in the warnings.
-    assert!(v["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().starts_with("tensions/pyd")));
+    // pyd has 2 rows for 2 free unknowns: no redundancy → named in the aggregated warnings,
+    // whose counts add up to the total.
+    let groups = v["warnings"]["by_kind"].as_array().unwrap();
+    assert!(groups.iter().any(|g| g["stage"] == "tensions/pyd" && g["kind"] == "no_redundancy" && g["severity"] == "info"));
+    let counted: u64 = groups.iter().map(|g| g["count"].as_u64().unwrap()).sum();
+    assert_eq!(counted, v["warnings"]["total"].as_u64().unwrap());
+    assert_eq!(v["warnings"]["all"].as_array().unwrap().len() as u64, counted);
     let text = serde_json::to_string(&report).unwrap();
     assert!(!text.contains("NaN") && !text.contains("null"), "{text}");
     // Keys keep label order (2 before 10), not string order.

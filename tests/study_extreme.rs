@@ -251,7 +251,7 @@ fn infer_with_every_method_survives_a_refusing_method() {
     assert_eq!(names, ["yd", "pyd", "ilami", "variational"]);
     for name in ["lami", "loglami"] {
         assert!(
-            report.warnings.iter().any(|w| w.starts_with(&format!("tensions/{name}: refused"))),
+            report.warnings.iter().any(|w| w.stage == format!("tensions/{name}") && w.kind == "method_refused"),
             "{:?}",
             report.warnings
         );
@@ -306,14 +306,14 @@ fn a_negative_tension_is_flagged() {
     let g01 = t.get([0, 1]).unwrap();
     assert!((g12 / g01 - 2.0 * 92f64.to_radians().cos()).abs() < 1e-9, "γ_12/γ_01 = {}", g12 / g01);
     assert!(g12 < 0.0);
-    assert!(t.warnings.iter().any(|w| w.contains("interface 1-2: negative tension")), "{:?}", t.warnings);
+    assert!(t.warnings.iter().any(|w| w.kind == "negative_tension" && w.subject.as_deref() == Some("interface 1-2")), "{:?}", t.warnings);
     // Positive tensions carry no such warning.
     let fine = JunctionData {
         triple_junctions: vec![TripleJunction { materials: [0, 1, 2], angles: [2.0 * PI / 3.0; 3], length: 1.0 }],
         ..data
     };
     let t = infer_tensions(TensionMethod::YoungDupre, &fine, &TensionOptions::default()).unwrap();
-    assert!(!t.warnings.iter().any(|w| w.contains("negative")), "{:?}", t.warnings);
+    assert!(!t.warnings.iter().any(|w| w.kind == "negative_tension"), "{:?}", t.warnings);
 }
 
 #[test]
@@ -387,5 +387,5 @@ fn variational_stays_quiet_on_a_simulated_equilibrium() {
     let r = simulate(&SceneSpec { cells: 3, seed: 1, triangles: 4000, ..SceneSpec::default() }).expect("simulates");
     let geometry = MeshGeometry::new(&r.relaxed.mesh);
     let v = variational_tensions(&adapter::gram_blocks(&geometry)).expect("variational");
-    assert!(!v.warnings.iter().any(|w| w.contains("far from satisfied")), "{:?}", v.warnings);
+    assert!(!v.warnings.iter().any(|w| w.kind == "far_from_equilibrium"), "{:?}", v.warnings);
 }

@@ -81,7 +81,8 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
         let values: Vec<String> = p.values.iter().map(|(k, v)| format!("p_{k} = {v:.4}")).collect();
         println!("pressures ({}, {}): {}", serde_json::to_value(p.method)?.as_str().unwrap_or(""), p.unit, values.join(", "));
     }
-    println!("warnings: {}", outcome.report.warnings.len());
+    println!("warnings: {}", outcome.warnings.len());
+    super::warnings::print(&outcome.warnings, quiet);
     println!(
         "wrote {} (atlas), atlas_stress.vtp, atlas.png, result.json, tensions.csv, pressures.csv, stress.csv, labels.tif in {:.2} s",
         out.join("atlas.vtp").display(),

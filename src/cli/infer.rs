@@ -7,7 +7,7 @@ use super::progress::Stage;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use mechatlas::atlas::Atlas;
-use mechatlas::core::StageTimings;
+use mechatlas::core::{StageTimings, Warning, WarningsReport};
 use mechatlas::geometry::{AngleEstimator, MeshGeometry};
 use mechatlas::geometry::annulus_angles::AnnulusSpec;
 use mechatlas::inference::report::TensionsReport;
@@ -140,6 +140,8 @@ impl InferArgs {
 pub struct InferOutcome {
     pub mesh: MultiMaterialMesh,
     pub report: InferenceReport,
+    /// The mesher's warnings (stage `"mesh"`) followed by the inference's.
+    pub warnings: Vec<Warning>,
     pub json: serde_json::Value,
 }
 
@@ -178,7 +180,7 @@ fn choose_angles(args: &InferArgs, voxel: Option<f64>) -> Result<(Option<Annulus
 pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) -> Result<InferOutcome> {
     let mut request = args.request()?;
     let mut timings = StageTimings::default();
-    let mut warnings: Vec<String> = Vec::new();
+    let mut warnings: Vec<Warning> = Vec::new();
     let (mesh, mesher, spacing) = if is_mesh_path(input) {
         let t = Instant::now();
         let data = read_mesh(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
@@ -189,7 +191,7 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
         timings.push("read", t_read);
         timings.push("mesh", meshed.timings.total());
         timings.extend_prefixed("mesh_", &meshed.timings);
-        warnings.extend(meshed.warnings.iter().map(|w| format!("mesh: {w}")));
+        warnings.extend(meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")));
         (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing))
     };
     // The annulus scales with the coarsest voxel axis: the distortion near a junction spans a
@@ -222,17 +224,14 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
         "angles": angles_json,
     });
     let mut inference_json = serde_json::to_value(&inference)?;
+    warnings.extend(inference.warnings.iter().cloned());
     if let (Some(obj), Some(inf)) = (value.as_object_mut(), inference_json.as_object_mut()) {
-        let mut all_warnings: Vec<serde_json::Value> = warnings.into_iter().map(Into::into).collect();
-        if let Some(serde_json::Value::Array(w)) = inf.remove("warnings") {
-            all_warnings.extend(w);
-        }
         for (k, v) in std::mem::take(inf) {
             obj.insert(k, v);
         }
-        obj.insert("warnings".into(), all_warnings.into());
+        obj.insert("warnings".into(), serde_json::to_value(WarningsReport::of(&warnings))?);
     }
-    Ok(InferOutcome { mesh, report: inference, json: value })
+    Ok(InferOutcome { mesh, report: inference, warnings, json: value })
 }
 
 pub fn run(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) -> Result<()> {
@@ -240,6 +239,7 @@ pub fn run(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) ->
         mechatlas::io::MeshFormat::from_path(atlas).with_context(|| format!("cannot write atlas {}", atlas.display()))?;
     }
     let outcome = infer_input(input, mesh_args, args, quiet)?;
+    super::warnings::print(&outcome.warnings, quiet);
     write_outputs(&outcome, args)?;
     if args.json.is_none() {
         println!("{}", serde_json::to_string_pretty(&outcome.json)?);

@@ -28,9 +28,8 @@ pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<([f64; 3
 pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, quiet: bool) -> Result<()> {
     mechatlas::io::MeshFormat::from_path(output).with_context(|| format!("cannot write {}", output.display()))?;
     let (spacing, meshed, t_read) = mesh_labels(labels, args, quiet)?;
-    for w in &meshed.warnings {
-        eprintln!("warning: {w}");
-    }
+    let warnings: Vec<mechatlas::core::Warning> = meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")).collect();
+    super::warnings::print(&warnings, quiet);
     let t = Instant::now();
     let data = MeshData { mesh: meshed.mesh, point_fields: Vec::new(), triangle_fields: Vec::new() };
     write_mesh(output, &data).with_context(|| format!("cannot write mesh {}", output.display()))?;
@@ -48,7 +47,7 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
             "spacing": spacing,
             "mesh": counts_json(&MeshCounts::of(&data.mesh)),
             "timings_s": timings,
-            "warnings": meshed.warnings,
+            "warnings": mechatlas::core::WarningsReport::of(&warnings),
         });
         std::fs::write(json, serde_json::to_string_pretty(&value)?).with_context(|| format!("cannot write {}", json.display()))?;
     }

@@ -11,3 +11,4 @@ pub mod render;
 pub mod simulate;
 pub mod study;
 pub mod synth;
+pub mod warnings;

@@ -12,7 +12,7 @@ use super::pressures::{Dimension, InterfaceCurvature, LaplaceInput};
 use super::stress::{CellStressInput, InterfaceAreaTensor};
 use super::tensions::GramBlocks;
 use super::{HigherOrderJunction, JunctionData, TripleJunction};
-use crate::core::LabelPair;
+use crate::core::{LabelPair, Warning};
 
 /// Junction lines as plain data: every triple line with its plain mean region angles
 /// (SN §A.4.4: the average over the line's edges) from the chosen estimator
@@ -20,7 +20,7 @@ use crate::core::LabelPair;
 /// removes its first-order chord error) and its length; lines of four or more
 /// materials as [`HigherOrderJunction`]s. Also returns warnings for lines whose angles could
 /// not be measured (no well-formed edge), which are left out.
-pub fn junction_data(geometry: &MeshGeometry<'_>, estimator: AngleEstimator) -> (JunctionData, Vec<String>) {
+pub fn junction_data(geometry: &MeshGeometry<'_>, estimator: AngleEstimator) -> (JunctionData, Vec<Warning>) {
     junction_data_from(geometry, |_, line| <[f64; 3]>::try_from(line.means(estimator)).ok())
 }
 
@@ -32,7 +32,7 @@ pub fn junction_data_annulus(
     geometry: &MeshGeometry<'_>,
     spec: &AnnulusSpec,
     fallback: AngleEstimator,
-) -> (JunctionData, Vec<String>, AnnulusCoverage) {
+) -> (JunctionData, Vec<Warning>, AnnulusCoverage) {
     let fitted = annulus_line_angles(geometry.mesh(), spec);
     let mut coverage = AnnulusCoverage::default();
     let (data, mut warnings) = junction_data_from(geometry, |l, line| match fitted[l] {
@@ -47,13 +47,16 @@ pub fn junction_data_annulus(
         }
     });
     if coverage.fallback > 0 {
-        warnings.push(format!(
-            "{} of {} triple lines could not be fitted over the annulus [{:.4}, {:.4}] and keep their {} angles",
-            coverage.fallback,
-            coverage.fitted + coverage.fallback,
-            spec.inner,
-            spec.outer,
-            estimator_name(fallback)
+        warnings.push(Warning::info(
+            "annulus_fallback",
+            format!(
+                "{} of {} triple lines could not be fitted over the annulus [{:.4}, {:.4}] and keep their {} angles",
+                coverage.fallback,
+                coverage.fitted + coverage.fallback,
+                spec.inner,
+                spec.outer,
+                estimator_name(fallback)
+            ),
         ));
     }
     (data, warnings, coverage)
@@ -78,7 +81,7 @@ fn estimator_name(e: AngleEstimator) -> &'static str {
 fn junction_data_from(
     geometry: &MeshGeometry<'_>,
     mut angles: impl FnMut(usize, &LineAngles) -> Option<[f64; 3]>,
-) -> (JunctionData, Vec<String>) {
+) -> (JunctionData, Vec<Warning>) {
     let topo = geometry.mesh().topology();
     let line_angles = geometry.line_angles();
     let lengths = geometry.line_lengths();
@@ -98,10 +101,14 @@ fn junction_data_from(
         }
         let Some(a) = angles(l, &line_angles[l]) else {
             let names: Vec<String> = line.materials.iter().map(|m| m.to_string()).collect();
-            warnings.push(format!(
-                "junction line {} has no edge with a well-formed neighbourhood: left out",
-                names.join("-")
-            ));
+            let name = names.join("-");
+            warnings.push(
+                Warning::warning(
+                    "junction_left_out",
+                    format!("junction line {name} has no edge with a well-formed neighbourhood: left out"),
+                )
+                .about(format!("junction {name}")),
+            );
             continue;
         };
         data.triple_junctions.push(TripleJunction {
@@ -115,7 +122,7 @@ fn junction_data_from(
 
 /// Interface areas and mean curvatures for Laplace's law (3D). Interfaces without an interior
 /// vertex have no curvature: they are left out with a warning.
-pub fn laplace_input(geometry: &MeshGeometry<'_>, length_unit: &str, area_weighting: bool) -> (LaplaceInput, Vec<String>) {
+pub fn laplace_input(geometry: &MeshGeometry<'_>, length_unit: &str, area_weighting: bool) -> (LaplaceInput, Vec<Warning>) {
     let topo = geometry.mesh().topology();
     let areas = geometry.interface_areas();
     let curv = geometry.interface_curvatures();
@@ -126,10 +133,16 @@ pub fn laplace_input(geometry: &MeshGeometry<'_>, length_unit: &str, area_weight
             Some(h) if h.is_finite() => {
                 interfaces.push(InterfaceCurvature { pair: i.labels, area: areas[m], curvature: h })
             }
-            _ => warnings.push(format!(
-                "interface {} has no vertex off the junctions: no curvature, left out of Laplace's law",
-                LabelPair::key_of(i.labels)
-            )),
+            _ => {
+                let name = LabelPair::key_of(i.labels);
+                warnings.push(
+                    Warning::warning(
+                        "interface_left_out",
+                        format!("interface {name} has no vertex off the junctions: no curvature, left out of Laplace's law"),
+                    )
+                    .about(format!("interface {name}")),
+                )
+            }
         }
     }
     let input = LaplaceInput { interfaces, dimension: Dimension::Three, length_unit: length_unit.into(), area_weighting };

@@ -29,12 +29,12 @@ use crate::curves::{MultiMaterialCurves, geometry};
 
 use super::pressures::{Dimension, InterfaceCurvature, LaplaceInput};
 use super::{HigherOrderJunction, JunctionData, TripleJunction};
-use crate::core::{Label, LabelPair};
+use crate::core::{Label, LabelPair, Warning};
 
 /// Junction points (vertices with three or more edges) as plain data: triple points with their
 /// region angles and weight 1 ([`TripleJunction::point`]); points of four or more materials as
 /// [`HigherOrderJunction`]s; warnings for points whose neighbourhood is not a proper junction.
-pub fn junction_data_2d(curves: &MultiMaterialCurves) -> (JunctionData, Vec<String>) {
+pub fn junction_data_2d(curves: &MultiMaterialCurves) -> (JunctionData, Vec<Warning>) {
     let x = curves.vertices();
     let edges = curves.edges();
     let mats = curves.materials();
@@ -75,7 +75,13 @@ pub fn junction_data_2d(curves: &MultiMaterialCurves) -> (JunctionData, Vec<Stri
         }
         regions.sort_by_key(|r| r.0);
         if !proper || regions.windows(2).any(|w| w[0].0 == w[1].0) {
-            warnings.push(format!("vertex {v}: {n} edges meet but do not bound {n} distinct regions; left out"));
+            warnings.push(
+                Warning::warning(
+                    "improper_junction_left_out",
+                    format!("vertex {v}: {n} edges meet but do not bound {n} distinct regions; left out"),
+                )
+                .about(format!("vertex {v}")),
+            );
             continue;
         }
         if n == 3 {
@@ -93,7 +99,7 @@ pub fn junction_data_2d(curves: &MultiMaterialCurves) -> (JunctionData, Vec<Stri
 
 /// Interface lengths and mean curvatures for Laplace's law in 2D (see the module docs).
 /// Interfaces without an interior vertex are left out with a warning.
-pub fn laplace_input_2d(curves: &MultiMaterialCurves, length_unit: &str, area_weighting: bool) -> (LaplaceInput, Vec<String>) {
+pub fn laplace_input_2d(curves: &MultiMaterialCurves, length_unit: &str, area_weighting: bool) -> (LaplaceInput, Vec<Warning>) {
     let x = curves.vertices();
     let edges = curves.edges();
     let mats = curves.materials();
@@ -132,10 +138,14 @@ pub fn laplace_input_2d(curves: &MultiMaterialCurves, length_unit: &str, area_we
     for (interface, (len, ksum, count)) in topo.interfaces.iter().zip(per_interface) {
         let pair = interface.labels;
         if count == 0 {
-            warnings.push(format!(
-                "interface {} has no interior vertex: no curvature, left out of Laplace's law",
-                LabelPair::key_of(pair)
-            ));
+            let name = LabelPair::key_of(pair);
+            warnings.push(
+                Warning::warning(
+                    "interface_left_out",
+                    format!("interface {name} has no interior vertex: no curvature, left out of Laplace's law"),
+                )
+                .about(format!("interface {name}")),
+            );
             continue;
         }
         interfaces.push(InterfaceCurvature { pair, area: len, curvature: ksum / count as f64 });

@@ -14,7 +14,7 @@ use crate::geometry::{AngleEstimator, MeshGeometry};
 use super::adapter;
 use super::pressures::{PressureMethod, laplace_pressures, variational_pressures};
 use super::report::InferenceReport;
-use crate::core::StageTimings;
+use crate::core::{StageTimings, Warning};
 use super::stress::cell_stresses;
 use super::tensions::{GramBlocks, TensionMethod, TensionOptions, TensionResult, infer_tensions, variational_tensions};
 use super::{InferenceError, JunctionData};
@@ -87,7 +87,7 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
             }
             None => adapter::junction_data(geometry, request.angle_estimator),
         };
-        extra_warnings.extend(w.into_iter().map(|w| format!("geometry: {w}")));
+        extra_warnings.extend(w.into_iter().map(|w| w.in_stage("geometry")));
         data
     });
     if needs_angles {
@@ -126,7 +126,9 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
         match result {
             Ok(t) => tensions.push(t),
             Err(e) if several => {
-                extra_warnings.push(format!("tensions/{}: refused: {e}", method.name()));
+                extra_warnings.push(
+                    Warning::unreliable("method_refused", format!("refused: {e}")).in_stage(&format!("tensions/{}", method.name())),
+                );
                 first_error.get_or_insert(e);
             }
             Err(e) => return Err(e),
@@ -142,12 +144,13 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
     let pressures = match (request.pressure, tensions.first()) {
         (None, _) => None,
         (Some(_), None) => {
-            extra_warnings.push("pressures: no tension method requested, pressures skipped".into());
+            extra_warnings
+                .push(Warning::warning("stage_skipped", "no tension method requested, pressures skipped").in_stage("pressures"));
             None
         }
         (Some(PressureMethod::Laplace), Some(t)) => {
             let (input, w) = adapter::laplace_input(geometry, &request.length_unit, request.area_weighting);
-            extra_warnings.extend(w.into_iter().map(|w| format!("geometry: {w}")));
+            extra_warnings.extend(w.into_iter().map(|w| w.in_stage("geometry")));
             mark("geometry_curvature", &mut timings);
             let p = laplace_pressures(&input, &t.estimate)?;
             mark("pressure", &mut timings);
@@ -171,7 +174,7 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
             Some(s)
         }
         (true, _, _) => {
-            extra_warnings.push("stress: needs tensions and pressures; skipped".into());
+            extra_warnings.push(Warning::warning("stage_skipped", "needs tensions and pressures; skipped").in_stage("stress"));
             None
         }
     };

@@ -9,7 +9,7 @@ use super::lstsq::{mul, solve_constrained_lstsq};
 use super::labelled_values::LabelledValues;
 use super::tensions::{GramBlocks, ILL_CONDITIONED, TensionEstimate};
 use super::{InferenceError, index_interfaces};
-use crate::core::{Label, LabelPair};
+use crate::core::{Label, LabelPair, Warning};
 
 /// Dimension of the scene: sets the Laplace factor (`2H` in 3D, `κ` in 2D).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -98,8 +98,9 @@ pub struct PressureResult {
     pub equation_residuals: LabelledValues,
     /// Cells whose pressure is undetermined (also in `warnings`).
     pub undetermined: Vec<String>,
-    #[serde(skip_serializing, default)]
-    pub warnings: Vec<String>,
+    /// Non-fatal findings; collected into the report's top-level `"warnings"`.
+    #[serde(skip)]
+    pub warnings: Vec<Warning>,
     #[serde(skip)]
     pub estimate: PressureEstimate,
 }
@@ -142,10 +143,16 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
     for (m, i) in input.interfaces.iter().enumerate() {
         match tensions.get(i.pair) {
             Some(g) => used.push((m, g)),
-            None => warnings.push(format!(
-                "interface {} left out of Laplace's law: its tension is undetermined",
-                LabelPair::key_of(i.pair)
-            )),
+            None => {
+                let name = LabelPair::key_of(i.pair);
+                warnings.push(
+                    Warning::warning(
+                        "interface_left_out",
+                        format!("interface {name} left out of Laplace's law: its tension is undetermined"),
+                    )
+                    .about(format!("interface {name}")),
+                )
+            }
         }
     }
     let factor = input.dimension.laplace_factor();
@@ -167,7 +174,7 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
         if rms > 0.0 {
             Some(used.iter().map(|&(m, _)| input.interfaces[m].area / rms).collect::<Vec<f64>>())
         } else {
-            warnings.push("all interface areas are zero: area weighting skipped".into());
+            warnings.push(Warning::info("weighting_skipped", "all interface areas are zero: area weighting skipped"));
             None
         }
     } else {
@@ -183,17 +190,27 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
             values[k] = Some(sol.x[(k, 0)]);
             std[k] = cov.as_ref().map(|c| c[(k, k)].max(0.0).sqrt());
         } else {
-            warnings.push(format!(
-                "cell {cell}: no usable Laplace equation links it to the exterior; pressure undetermined"
-            ));
+            warnings.push(
+                Warning::warning(
+                    "undetermined",
+                    format!("cell {cell}: no usable Laplace equation links it to the exterior; pressure undetermined"),
+                )
+                .about(format!("cell {cell}")),
+            );
             undetermined.push(cell.to_string());
         }
     }
     if cov.is_none() && values.iter().any(Option::is_some) {
-        warnings.push("laplace: no redundant equation; pressure standard errors cannot be estimated".into());
+        warnings.push(Warning::info(
+            "no_redundancy",
+            "laplace: no redundant equation; pressure standard errors cannot be estimated",
+        ));
     }
     if let Some(c) = sol.condition_number.filter(|&c| c > ILL_CONDITIONED) {
-        warnings.push(format!("laplace: the pressure system is ill-conditioned (condition number {c:.3e})"));
+        warnings.push(Warning::unreliable(
+            "ill_conditioned",
+            format!("laplace: the pressure system is ill-conditioned (condition number {c:.3e})"),
+        ));
     }
     let equation_residuals = LabelledValues(
         used.iter().enumerate().map(|(r, &(m, _))| (LabelPair::key_of(input.interfaces[m].pair), sol.residuals[(r, 0)])).collect(),
@@ -251,7 +268,10 @@ pub fn variational_pressures(
         mul(jc.as_ref(), op.x.transpose())
     });
     if cov_p.is_none() {
-        warnings.push("variational pressures: tension covariance unavailable; no standard errors".into());
+        warnings.push(Warning::info(
+            "no_redundancy",
+            "variational pressures: tension covariance unavailable; no standard errors",
+        ));
     }
     let mut values = vec![None; nc];
     let mut std = vec![None; nc];
@@ -261,13 +281,22 @@ pub fn variational_pressures(
         let row_max = (0..nm).map(|m| op.x[(k, m)].abs()).fold(0.0, f64::max);
         let missing = (0..nm).find(|&m| gammas[m].is_none() && op.x[(k, m)].abs() > 1e-12 * row_max);
         if !op.determined[k] {
-            warnings.push(format!("cell {cell}: G_P is singular in its direction; pressure undetermined"));
+            warnings.push(
+                Warning::warning("undetermined", format!("cell {cell}: G_P is singular in its direction; pressure undetermined"))
+                    .about(format!("cell {cell}")),
+            );
             undetermined.push(cell.to_string());
         } else if let Some(m) = missing {
-            warnings.push(format!(
-                "cell {cell}: its variational pressure depends on the undetermined tension of {}; pressure undetermined",
-                LabelPair::key_of(gram.interfaces[m])
-            ));
+            warnings.push(
+                Warning::warning(
+                    "undetermined",
+                    format!(
+                        "cell {cell}: its variational pressure depends on the undetermined tension of {}; pressure undetermined",
+                        LabelPair::key_of(gram.interfaces[m])
+                    ),
+                )
+                .about(format!("cell {cell}")),
+            );
             undetermined.push(cell.to_string());
         } else {
             values[k] = Some(p[(k, 0)]);
@@ -275,7 +304,10 @@ pub fn variational_pressures(
         }
     }
     if let Some(c) = op.condition_number.filter(|&c| c > ILL_CONDITIONED) {
-        warnings.push(format!("variational pressures: G_P is ill-conditioned (condition number {c:.3e})"));
+        warnings.push(Warning::unreliable(
+            "ill_conditioned",
+            format!("variational pressures: G_P is ill-conditioned (condition number {c:.3e})"),
+        ));
     }
     Ok(PressureResult {
         method: PressureMethod::Variational,

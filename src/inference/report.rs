@@ -8,7 +8,7 @@ use serde::{Serialize, Serializer};
 use super::pressures::PressureResult;
 use super::stress::CellStress;
 use super::tensions::TensionResult;
-use crate::core::Label;
+use crate::core::{Label, Warning, WarningsReport};
 
 /// `"tensions"`: a single method's result, or all requested methods keyed by name.
 #[derive(Debug, Clone, Serialize)]
@@ -44,7 +44,16 @@ pub struct InferenceReport {
     pub pressures: Option<PressureResult>,
     #[serde(skip_serializing_if = "Option::is_none", serialize_with = "ordered_stress")]
     pub stress: Option<Vec<(Label, CellStress)>>,
-    pub warnings: Vec<String>,
+    /// Every stage's warnings, each with its stage set (`"tensions/yd"`, `"pressures/laplace"`,
+    /// `"stress"`, `"geometry"`); aggregate with [`crate::core::WarningsReport::of`] for output.
+    #[serde(serialize_with = "aggregated")]
+    pub warnings: Vec<Warning>,
+}
+
+/// `"warnings"` as the aggregated [`WarningsReport`] (groups by stage and kind; the full list
+/// only when short).
+fn aggregated<S: Serializer>(w: &[Warning], s: S) -> Result<S::Ok, S::Error> {
+    WarningsReport::of(w).serialize(s)
 }
 
 impl InferenceReport {
@@ -53,19 +62,21 @@ impl InferenceReport {
     pub fn new(
         tensions: Vec<TensionResult>,
         pressures: Option<PressureResult>,
-        stress: Option<(Vec<(Label, CellStress)>, Vec<String>)>,
+        stress: Option<(Vec<(Label, CellStress)>, Vec<Warning>)>,
     ) -> Self {
         let mut warnings = Vec::new();
         for t in &tensions {
-            warnings.extend(t.warnings.iter().map(|w| format!("tensions/{}: {w}", t.method.name())));
+            let stage = format!("tensions/{}", t.method.name());
+            warnings.extend(t.warnings.iter().map(|w| w.clone().in_stage(&stage)));
         }
         if let Some(p) = &pressures {
             let name = serde_json::to_value(p.method).ok().and_then(|v| v.as_str().map(String::from));
             let name = name.unwrap_or_default();
-            warnings.extend(p.warnings.iter().map(|w| format!("pressures/{name}: {w}")));
+            let stage = format!("pressures/{name}");
+            warnings.extend(p.warnings.iter().map(|w| w.clone().in_stage(&stage)));
         }
         let stress = stress.map(|(s, w)| {
-            warnings.extend(w.into_iter().map(|w| format!("stress: {w}")));
+            warnings.extend(w.into_iter().map(|w| w.in_stage("stress")));
             s
         });
         let tensions = match tensions.len() {

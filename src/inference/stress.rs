@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use super::pressures::PressureEstimate;
 use super::tensions::TensionEstimate;
 use super::InferenceError;
-use crate::core::{Label, LabelPair};
+use crate::core::{Label, LabelPair, Warning};
 
 /// `Σ_{t ∈ m} A_t (I − n_t n_tᵀ)` over the triangles of one interface `m` of the cell
 /// (symmetric 3×3, row-major). Independent of the normal's orientation.
@@ -45,7 +45,7 @@ pub fn cell_stresses(
     cells: &[CellStressInput],
     tensions: &TensionEstimate,
     pressures: &PressureEstimate,
-) -> Result<(Vec<(Label, CellStress)>, Vec<String>), InferenceError> {
+) -> Result<(Vec<(Label, CellStress)>, Vec<Warning>), InferenceError> {
     let mut out = Vec::with_capacity(cells.len());
     let mut warnings = Vec::new();
     'cells: for input in cells {
@@ -56,7 +56,10 @@ pub fn cell_stresses(
             });
         }
         let Some(p) = pressures.get(cell) else {
-            warnings.push(format!("cell {cell}: pressure undetermined, no stress tensor"));
+            warnings.push(
+                Warning::warning("undetermined", format!("cell {cell}: pressure undetermined, no stress tensor"))
+                    .about(format!("cell {cell}")),
+            );
             continue;
         };
         let mut sigma = -p * Matrix3::identity();
@@ -75,10 +78,13 @@ pub fn cell_stresses(
                 });
             }
             let Some(g) = tensions.get(iface.pair) else {
-                warnings.push(format!(
-                    "cell {cell}: tension of interface {} undetermined, no stress tensor",
-                    LabelPair::key_of(iface.pair)
-                ));
+                warnings.push(
+                    Warning::warning(
+                        "undetermined",
+                        format!("cell {cell}: tension of interface {} undetermined, no stress tensor", LabelPair::key_of(iface.pair)),
+                    )
+                    .about(format!("cell {cell}")),
+                );
                 continue 'cells;
             };
             // Each of two cells sharing an interface carries half its tension (SN eq. 47).

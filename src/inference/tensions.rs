@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use super::lstsq::{LstsqSolution, mul, solve_constrained_lstsq};
 use super::labelled_values::LabelledValues;
 use super::{InferenceError, JunctionData, index_interfaces};
-use crate::core::{Label, LabelPair, UnionFind};
+use crate::core::{Label, LabelPair, UnionFind, Warning};
 
 /// Below this sine a junction is refused by Lami and Lami-log (angle within ~1e-9 rad of 0 or
 /// 180°, or beyond): the coefficient 1/sin θ or ln sin θ would be unbounded.
@@ -175,9 +175,9 @@ pub struct TensionResult {
     pub undetermined: Vec<String>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub refused_junctions: Vec<String>,
-    /// Human-readable warnings; collected into the report's top-level list.
-    #[serde(skip_serializing, default)]
-    pub warnings: Vec<String>,
+    /// Non-fatal findings; collected into the report's top-level `"warnings"`.
+    #[serde(skip)]
+    pub warnings: Vec<Warning>,
     /// The numbers for downstream stages.
     #[serde(skip)]
     pub estimate: TensionEstimate,
@@ -285,11 +285,13 @@ pub fn infer_tensions(
     let mut warnings = Vec::new();
     for h in &data.higher_order_junctions {
         let names: Vec<String> = h.materials.iter().map(|l| l.to_string()).collect();
-        warnings.push(format!(
-            "junction line {} ({} materials) left out of the angle-based methods",
-            names.join("-"),
-            h.materials.len()
-        ));
+        warnings.push(
+            Warning::info(
+                "higher_order_junction_left_out",
+                format!("junction line {} ({} materials) left out of the angle-based methods", names.join("-"), h.materials.len()),
+            )
+            .about(format!("junction {}", names.join("-"))),
+        );
     }
 
     // Equations per junction.
@@ -320,10 +322,13 @@ pub fn infer_tensions(
         }
         let sum: f64 = junction.angles.iter().sum();
         if (sum - std::f64::consts::TAU).abs() > ANGLE_SUM_TOLERANCE {
-            warnings.push(format!(
-                "junction {name}: angles sum to {:.4} rad, not 2π; the angles are inconsistent",
-                sum
-            ));
+            warnings.push(
+                Warning::unreliable(
+                    "angle_sum_not_2pi",
+                    format!("junction {name}: angles sum to {sum:.4} rad, not 2π; the angles are inconsistent"),
+                )
+                .about(format!("junction {name}")),
+            );
         }
         let lookup = |a: Label, b: Label| {
             let pair = [a.min(b), a.max(b)];
@@ -342,7 +347,10 @@ pub fn infer_tensions(
                 used_junctions.push(jn);
             }
             Err(reason) => {
-                warnings.push(format!("junction {name} refused by {}: {reason}", method.name()));
+                warnings.push(
+                    Warning::warning("junction_refused", format!("junction {name} refused by {}: {reason}", method.name()))
+                        .about(format!("junction {name}")),
+                );
                 refused.push(name);
             }
         }
@@ -370,7 +378,10 @@ pub fn infer_tensions(
     for (m, &t) in touched.iter().enumerate() {
         if !t {
             let name = LabelPair::key_of(data.interfaces[m]);
-            warnings.push(format!("interface {name} touches no usable triple junction: tension undetermined"));
+            warnings.push(
+                Warning::warning("undetermined", format!("interface {name} touches no usable triple junction: tension undetermined"))
+                    .about(format!("interface {name}")),
+            );
             undetermined.push(name);
         }
     }
@@ -399,7 +410,7 @@ pub fn infer_tensions(
         if rms > 0.0 {
             Some(lengths.iter().map(|l| l / rms).collect::<Vec<f64>>())
         } else {
-            warnings.push("all junction lengths are zero: length weighting skipped".into());
+            warnings.push(Warning::info("weighting_skipped", "all junction lengths are zero: length weighting skipped"));
             None
         }
     } else {
@@ -407,10 +418,11 @@ pub fn infer_tensions(
     };
     for &jn in &used_junctions {
         if options.length_weighting && data.triple_junctions[jn].length == 0.0 {
-            warnings.push(format!(
-                "junction {} has zero length: its equations carry no weight",
-                data.triple_junctions[jn].name()
-            ));
+            let name = data.triple_junctions[jn].name();
+            warnings.push(
+                Warning::info("zero_length_junction", format!("junction {name} has zero length: its equations carry no weight"))
+                    .about(format!("junction {name}")),
+            );
         }
     }
 
@@ -484,26 +496,32 @@ fn assemble_result(
     interface_residuals: LabelledValues,
     mut undetermined: Vec<String>,
     refused_junctions: Vec<String>,
-    mut warnings: Vec<String>,
+    mut warnings: Vec<Warning>,
 ) -> TensionResult {
     let n_all = interfaces.len();
     let n = unknowns.len();
     if sol.rank < sol.free_unknowns {
-        warnings.push(format!(
-            "{}: the tension system is rank-deficient (rank {} of {} after the gauge)",
-            method.name(),
-            sol.rank,
-            sol.free_unknowns
+        warnings.push(Warning::unreliable(
+            "rank_deficient",
+            format!(
+                "{}: the tension system is rank-deficient (rank {} of {} after the gauge)",
+                method.name(),
+                sol.rank,
+                sol.free_unknowns
+            ),
         ));
     }
     if let Some(cond) = sol.condition_number.filter(|&c| c > ILL_CONDITIONED) {
-        warnings.push(format!("{}: the tension system is ill-conditioned (condition number {cond:.3e})", method.name()));
+        warnings.push(Warning::unreliable(
+            "ill_conditioned",
+            format!("{}: the tension system is ill-conditioned (condition number {cond:.3e})", method.name()),
+        ));
     }
     let cov_u = sol.covariance(0);
     if cov_u.is_none() {
-        warnings.push(format!(
-            "{}: as many independent equations as unknowns; standard errors cannot be estimated",
-            method.name()
+        warnings.push(Warning::info(
+            "no_redundancy",
+            format!("{}: as many independent equations as unknowns; standard errors cannot be estimated", method.name()),
         ));
     }
     let mut values = vec![None; n_all];
@@ -511,7 +529,10 @@ fn assemble_result(
     for (u, &m) in unknowns.iter().enumerate() {
         if !sol.determined[u] {
             let name = LabelPair::key_of(interfaces[m]);
-            warnings.push(format!("interface {name}: tension not fixed by the equations (undetermined)"));
+            warnings.push(
+                Warning::warning("undetermined", format!("interface {name}: tension not fixed by the equations (undetermined)"))
+                    .about(format!("interface {name}")),
+            );
             undetermined.push(name);
             continue;
         }
@@ -520,10 +541,14 @@ fn assemble_result(
         if value < 0.0 {
             // A surface tension cannot be negative: the angles lie beyond the equilibrium range
             // (e.g. a junction measured past 180°). The value is kept, the result flagged.
-            warnings.push(format!(
-                "interface {}: negative tension {value:.4} (unphysical; the junction angles are beyond 180° or inconsistent)",
-                LabelPair::key_of(interfaces[m])
-            ));
+            let name = LabelPair::key_of(interfaces[m]);
+            warnings.push(
+                Warning::unreliable(
+                    "negative_tension",
+                    format!("interface {name}: negative tension {value:.4} (unphysical; the junction angles are beyond 180° or inconsistent)"),
+                )
+                .about(format!("interface {name}")),
+            );
         }
         values[m] = Some(value);
         if let Some(cov) = &cov_u {
@@ -654,9 +679,9 @@ pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, Inferenc
     let mut warnings = Vec::new();
     let op = gram.pressure_operator()?;
     if op.rank < nc {
-        warnings.push(format!(
-            "variational: G_P is singular (rank {} of {nc}); its pseudo-inverse is used",
-            op.rank
+        warnings.push(Warning::warning(
+            "singular_pressure_block",
+            format!("variational: G_P is singular (rank {} of {nc}); its pseudo-inverse is used", op.rank),
         ));
     }
     // K = G_Γ − B_P J, symmetrised against rounding.
@@ -671,7 +696,10 @@ pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, Inferenc
             let keep = gram.g_gamma[(m, m)] > 0.0;
             if !keep {
                 let name = LabelPair::key_of(gram.interfaces[m]);
-                warnings.push(format!("interface {name} has no area gradient: tension undetermined"));
+                warnings.push(
+                    Warning::warning("undetermined", format!("interface {name} has no area gradient: tension undetermined"))
+                        .about(format!("interface {name}")),
+                );
                 undetermined.push(name);
             }
             keep
@@ -730,9 +758,12 @@ pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, Inferenc
     if k_norm > 0.0 && x_norm > 0.0 {
         let relative = sol.weighted_residual_norm[0] / (k_norm * x_norm);
         if relative > VARIATIONAL_RESIDUAL_WARNING {
-            warnings.push(format!(
-                "variational: the equations are far from satisfied (relative residual ‖KΓ‖/(‖K‖‖Γ‖) = {relative:.3} > \
-                 {VARIATIONAL_RESIDUAL_WARNING}): the mesh is far from a mechanical equilibrium; the tensions are unreliable"
+            warnings.push(Warning::unreliable(
+                "far_from_equilibrium",
+                format!(
+                    "variational: the equations are far from satisfied (relative residual ‖KΓ‖/(‖K‖‖Γ‖) = {relative:.3} > \
+                     {VARIATIONAL_RESIDUAL_WARNING}): the mesh is far from a mechanical equilibrium; the tensions are unreliable"
+                ),
             ));
         }
     }

@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 
-use crate::core::Label;
+use crate::core::{Label, Severity, Warning};
 
 use super::MultiMaterialMesh;
 use crate::core::vector::{cross, dot, sub};
@@ -38,6 +38,29 @@ impl Violation {
     /// Warnings do not make a mesh invalid.
     pub fn is_warning(&self) -> bool {
         matches!(self, Violation::NonManifoldCellEdge { .. } | Violation::PinchedInterfaceEdge { .. })
+    }
+
+    /// The violation as a structured [`Warning`]: its kind is the JSON tag (e.g.
+    /// `"non_manifold_cell_edge"`); a warning-level violation has [`Severity::Warning`], an
+    /// invalidating one [`Severity::Unreliable`].
+    pub fn as_warning(&self) -> Warning {
+        let (kind, subject) = match self {
+            Violation::OpenCellSurface { label, .. } => ("open_cell_surface", Some(format!("cell {label}"))),
+            Violation::InconsistentOrientation { label, .. } => ("inconsistent_orientation", Some(format!("cell {label}"))),
+            Violation::NonPositiveVolume { label, .. } => ("non_positive_volume", Some(format!("cell {label}"))),
+            Violation::DegenerateTriangle { triangle } => ("degenerate_triangle", Some(format!("triangle {triangle}"))),
+            Violation::DuplicateTriangle { first, .. } => ("duplicate_triangle", Some(format!("triangle {first}"))),
+            Violation::NonManifoldCellEdge { label, .. } => ("non_manifold_cell_edge", Some(format!("cell {label}"))),
+            Violation::PinchedInterfaceEdge { .. } => ("pinched_interface_edge", None),
+        };
+        let severity = if self.is_warning() { Severity::Warning } else { Severity::Unreliable };
+        let text = self.to_string();
+        let message = text.strip_prefix("warning: ").unwrap_or(&text).to_string();
+        let w = Warning::new(severity, kind, message);
+        match subject {
+            Some(s) => w.about(s),
+            None => w,
+        }
     }
 }
 

@@ -6,7 +6,7 @@
 pub mod cgal;
 pub mod dw;
 
-use crate::core::StageTimings;
+use crate::core::{StageTimings, Warning};
 use crate::image::LabelImage;
 use crate::mesh::MultiMaterialMesh;
 
@@ -92,7 +92,8 @@ impl std::str::FromStr for MesherKind {
 pub struct MeshedImage {
     pub mesh: MultiMaterialMesh,
     pub timings: StageTimings,
-    pub warnings: Vec<String>,
+    /// The mesher's non-fatal findings (stage not set: callers attribute them, e.g. `"mesh"`).
+    pub warnings: Vec<Warning>,
 }
 
 /// Errors of [`mesh_image`].

@@ -569,7 +569,7 @@ fn run_method(
         }
         Ok(Ok((report, _))) => report,
     };
-    out.warnings = report.warnings.clone();
+    out.warnings = report.warnings.iter().map(ToString::to_string).collect();
     let Some(t) = tension_result(&report) else {
         out.refusal = Some("no tension result in the report".into());
         out.verdict = Verdict::Refused;
@@ -603,12 +603,12 @@ fn run_method(
             }
             Ok(Err(e)) => po.refusal = Some(e.to_string()),
             Ok(Ok((r, _))) => match r.pressures {
-                None => po.refusal = Some(format!("no pressures: {}", r.warnings.join("; "))),
+                None => po.refusal = Some(format!("no pressures: {}", r.warnings.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "))),
                 Some(p) => {
                     po.values = p.values.clone();
                     po.condition_number = p.condition_number;
                     po.rank = Some(p.rank);
-                    po.warnings = p.warnings.clone();
+                    po.warnings = p.warnings.iter().map(ToString::to_string).collect();
                     po.finite = all_finite(p.values.0.iter().map(|x| &x.1))
                         && all_finite(p.std_errors.0.iter().map(|x| &x.1))
                         && p.residual.is_finite()
@@ -647,7 +647,7 @@ fn evaluate_mesh(mesh: &MultiMaterialMesh, truth: &CaseTruth, estimator: AngleEs
     });
     let geometry = MeshGeometry::new(mesh);
     let (data, w) = adapter::junction_data(&geometry, estimator);
-    run.warnings.extend(w);
+    run.warnings.extend(w.iter().map(ToString::to_string));
     let line = data
         .triple_junctions
         .iter()

@@ -364,7 +364,7 @@ fn run_case(
     for (stage, s) in meshed.timings.iter() {
         record.seconds.insert(format!("mesh:{stage}"), s);
     }
-    record.warnings.extend(meshed.warnings.iter().cloned());
+    record.warnings.extend(meshed.warnings.iter().map(ToString::to_string));
     let mesh = match to_truth_frame(&meshed.mesh, scene.grid.origin) {
         Ok(m) => m,
         Err(e) => {
@@ -459,7 +459,7 @@ fn tension_outcome(result: Result<TensionResult, crate::inference::InferenceErro
                 condition_number: r.condition_number,
                 rank: Some(r.rank),
                 residual: Some(r.residual),
-                warnings: r.warnings.clone(),
+                warnings: r.warnings.iter().map(ToString::to_string).collect(),
                 seconds,
             };
             (o, Some(r))
@@ -479,7 +479,7 @@ fn pressure_outcome(result: Result<PressureResult, crate::inference::InferenceEr
             condition_number: r.condition_number,
             rank: Some(r.rank),
             residual: Some(r.residual),
-            warnings: r.warnings.clone(),
+            warnings: r.warnings.iter().map(ToString::to_string).collect(),
             seconds,
         },
         Err(e) => MethodOutcome::failed(e.to_string(), Vec::new(), seconds),

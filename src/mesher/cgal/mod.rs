@@ -21,7 +21,7 @@
 mod ffi;
 
 use crate::image::LabelImage;
-use crate::core::{Label, StageTimings};
+use crate::core::{Label, StageTimings, Warning};
 use crate::mesh::{MeshError, MultiMaterialMesh};
 use std::time::Instant;
 
@@ -129,7 +129,7 @@ pub struct CgalMeshOutput {
     pub timings: StageTimings,
     /// Non-fatal findings: features requested but unavailable, cells of the image missing from
     /// the mesh, `validate()` warnings (a few non-manifold cell edges near junctions).
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
     /// The CGAL version the C++ was compiled against, e.g. "6.0.1".
     pub cgal_version: String,
     /// Whether junction-line detection ran (features requested and CGAL ≥ 5.6). The lines
@@ -249,10 +249,13 @@ pub fn mesh_labels(image: &LabelImage, params: &CgalParams) -> Result<CgalMeshOu
     let mut warnings = Vec::new();
     let available = feature_detection_available();
     if params.features && !available {
-        warnings.push(format!(
-            "feature detection needs CGAL >= 5.6 but this build uses CGAL {}; junction lines are not protected \
-             (run scripts/fetch-cgal.sh and rebuild)",
-            cgal_version()
+        warnings.push(Warning::warning(
+            "features_unavailable",
+            format!(
+                "feature detection needs CGAL >= 5.6 but this build uses CGAL {}; junction lines are not protected \
+                 (run scripts/fetch-cgal.sh and rebuild)",
+                cgal_version()
+            ),
         ));
     }
     let [nz, ny, nx] = image.shape;
@@ -294,10 +297,13 @@ pub fn mesh_labels(image: &LabelImage, params: &CgalParams) -> Result<CgalMeshOu
     let missing: Vec<Label> =
         labels_present.iter().copied().filter(|l| *l != 0 && present_in_mesh.binary_search(l).is_err()).collect();
     if !missing.is_empty() {
-        warnings.push(format!(
-            "{} cell(s) of the image are missing from the mesh (too small for the criteria?): {:?}",
-            missing.len(),
-            &missing[..missing.len().min(20)]
+        warnings.push(Warning::unreliable(
+            "cells_missing",
+            format!(
+                "{} cell(s) of the image are missing from the mesh (too small for the criteria?): {:?}",
+                missing.len(),
+                &missing[..missing.len().min(20)]
+            ),
         ));
     }
     let report = mesh.validate();
@@ -305,7 +311,7 @@ pub fn mesh_labels(image: &LabelImage, params: &CgalParams) -> Result<CgalMeshOu
         let errors: Vec<String> = report.errors().take(5).map(|v| v.to_string()).collect();
         return Err(CgalError::Invalid(errors.join("; ")));
     }
-    warnings.extend(report.warnings().map(|v| v.to_string()));
+    warnings.extend(report.warnings().map(|v| v.as_warning()));
     let convert = convert_start.elapsed().as_secs_f64();
 
     Ok(CgalMeshOutput {

@@ -45,7 +45,7 @@ use super::graph::{facet_weight, triangle_samples};
 use super::subvoxel3d::{InterfaceFits, refine_3d_with_fits};
 use super::watershed::{place_seeds, seeded_msf};
 use super::{DwError, DwOptions, SubvoxelReport};
-use crate::core::StageTimings;
+use crate::core::{StageTimings, Warning};
 use crate::delaunay3::delaunay3;
 use crate::image::edt::FieldSampler;
 use crate::image::{ControlPointKind, LabelImage};
@@ -70,7 +70,7 @@ pub struct Dw3dMesh {
     pub timings: StageTimings,
     /// Non-fatal findings (a cell whose seed had to leave its own region, a reverted sub-voxel
     /// pass, validation warnings), in the order found.
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 /// Meshes a 3D label image (see the module documentation). Vertices are physical
@@ -165,9 +165,15 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
         .ok_or(DwError::TooFewSimplices { simplices: num_nodes, labels: targets.len() })?;
     for &(node, label) in &seeds {
         if centroid_label(node as usize) != label {
-            warnings.push(format!(
-                "label {label}: no free tetrahedron has its centroid inside the label, seeded at the nearest free one ({node}); lower --min-distance for small cells"
-            ));
+            warnings.push(
+                Warning::warning(
+                    "seed_outside_label",
+                    format!(
+                        "label {label}: no free tetrahedron has its centroid inside the label, seeded at the nearest free one ({node}); lower --min-distance for small cells"
+                    ),
+                )
+                .about(format!("cell {label}")),
+            );
         }
     }
     drop(centroids);
@@ -222,7 +228,10 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
             let clock = Instant::now();
             let (refined, report) = refine_3d_with_fits(&mesh, image, sub, fits.as_ref());
             if report.reverted {
-                warnings.push("sub-voxel placement reverted: the moved mesh failed validation; vertices left on voxel centres".into());
+                warnings.push(Warning::warning(
+                    "subvoxel_reverted",
+                    "sub-voxel placement reverted: the moved mesh failed validation; vertices left on voxel centres",
+                ));
             }
             timings.push("subvoxel", clock.elapsed().as_secs_f64());
             (refined, Some(report))
