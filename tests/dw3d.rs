@@ -366,3 +366,61 @@ fn eight_fold_axis_is_one_line() {
         assert!(n >= 1 && e.to_degrees() < 12.0, "line [0, {lo}, {hi}]: {n} lines, mean error {:.2}°", e.to_degrees());
     }
 }
+
+/// Meshing runs in voxel units and scales at the end: a spacing `c·s` gives the mesh of spacing
+/// `s` with every vertex multiplied by `c` (same triangles, same materials, relative difference
+/// ≤ 1e-9 of the box size) for c from 1e-30 to 1e30, anisotropy kept; the inference on it gives
+/// the same tensions and pressures and stresses divided by `c` (pressure = tension / length).
+/// A subnormal spacing is refused with a clear error, not meshed into NaN.
+#[test]
+fn any_spacing_gives_the_same_mesh_up_to_scale() {
+    use mechatlas::inference::{InferenceRequest, TensionsReport, infer};
+    let base = phantoms::symmetric_doublet([20, 28, 36], [2.0, 1.0, 1.0], 8.0, 9.0).unwrap().image;
+    let at = |c: f64| {
+        let mut image = base.clone();
+        image.spacing = base.spacing.map(|s| s * c);
+        image
+    };
+    let request = InferenceRequest { stress: true, ..InferenceRequest::default() };
+    let run = |c: f64| {
+        let m = mesh_3d(&at(c), &DwOptions::default()).unwrap().mesh;
+        let (report, _) = infer(&MeshGeometry::new(&m), &request).unwrap();
+        let Some(TensionsReport::Single(t)) = &report.tensions else { panic!("one tension method") };
+        let tensions = t.values.0.clone();
+        let pressures = report.pressures.as_ref().unwrap().values.0.clone();
+        let stress: Vec<f64> = report.stress.as_ref().unwrap().iter().flat_map(|(_, s)| s.tensor.concat()).collect();
+        (m, tensions, pressures, stress)
+    };
+    let (m1, t1, p1, s1) = run(1.0);
+    check_valid(&m1);
+    assert_eq!(m1.topology().cells.len(), 2);
+    let size = 2.0 * 36.0;
+    for c in [1e-30, 1e-12, 1e-3, 7.0, 1e12, 1e30] {
+        let (m, t, p, s) = run(c);
+        assert_eq!(m.triangles(), m1.triangles(), "spacing × {c}: triangles");
+        assert_eq!(m.materials(), m1.materials(), "spacing × {c}: materials");
+        let worst = m
+            .vertices()
+            .iter()
+            .zip(m1.vertices())
+            .flat_map(|(a, b)| (0..3).map(move |k| (a[k] / c - b[k]).abs()))
+            .fold(0.0, f64::max);
+        assert!(worst <= 1e-9 * size, "spacing × {c}: vertices differ by {worst}");
+        for ((ka, a), (kb, b)) in t.iter().zip(&t1) {
+            assert_eq!(ka, kb);
+            assert!((a - b).abs() <= 1e-9 * b.abs(), "spacing × {c}: tension {ka} {a} vs {b}");
+        }
+        for ((ka, a), (_, b)) in p.iter().zip(&p1) {
+            assert!((a * c - b).abs() <= 1e-9 * b.abs(), "spacing × {c}: pressure {ka} {a} vs {b}/c");
+        }
+        let s_max = s1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (a, b) in s.iter().zip(&s1) {
+            assert!((a * c - b).abs() <= 1e-9 * s_max, "spacing × {c}: stress {a} vs {b}/c");
+        }
+    }
+    let denormal = at(1e-320);
+    match mesh_3d(&denormal, &DwOptions::default()) {
+        Err(e @ DwError::UnrepresentableSpacing { .. }) => assert!(e.to_string().contains("subnormal"), "{e}"),
+        other => panic!("subnormal spacing: {:?}", other.map(|m| m.mesh.num_triangles())),
+    }
+}

@@ -55,10 +55,27 @@ pub struct Dw2dMesh {
 /// points (voxel centres, physical `(x, y)`, moved off the lattice by the sub-voxel pass when it
 /// is on); unused ones are dropped, the rest keep the control points' order (by voxel index).
 /// Deterministic regardless of the thread count.
+///
+/// Built in pixel units (spacing over the finest of `sy`, `sx`; [`super::in_voxel_units`]) and
+/// scaled at the end, as [`super::mesh_3d`].
 pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwError> {
     if image.dims != 2 {
         return Err(DwError::NotTwoDimensional { shape: image.shape });
     }
+    let (voxel_image, scale) = super::in_voxel_units(image)?;
+    let mut out = mesh_2d_in_voxel_units(&voxel_image, options)?;
+    if scale != 1.0 {
+        let scaled: Vec<[f64; 2]> = out.curves.vertices().iter().map(|p| p.map(|c| c * scale)).collect();
+        out.curves = out.curves.with_vertices(scaled).map_err(DwError::Curves)?;
+        if let Some(report) = &mut out.subvoxel {
+            report.max_displacement *= scale;
+        }
+    }
+    Ok(out)
+}
+
+/// [`mesh_2d`] on an image whose finest pixel spacing is 1.
+fn mesh_2d_in_voxel_units(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwError> {
     let mut timings = StageTimings::default();
     let (edt, cp, maxima) = super::control_stage(image, options, &mut timings);
 

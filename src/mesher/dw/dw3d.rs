@@ -75,10 +75,29 @@ pub struct Dw3dMesh {
 
 /// Meshes a 3D label image (see the module documentation). Vertices are physical
 /// `(x, y, z) = (k·sx, j·sy, i·sz)`, on voxel centres unless the sub-voxel pass moves them.
+///
+/// Scale invariance: the mesh is built in voxel units (spacing divided by the finest spacing
+/// `s_min`, anisotropy kept; [`super::in_voxel_units`]) and its vertices are multiplied by
+/// `s_min` at the end, so spacings `s` and `c·s` give the same connectivity and vertices in the
+/// ratio `c` (to rounding), for any representable `c`.
 pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwError> {
     if image.dims != 3 {
         return Err(DwError::NotThreeDimensional { shape: image.shape });
     }
+    let (voxel_image, scale) = super::in_voxel_units(image)?;
+    let mut out = mesh_3d_in_voxel_units(&voxel_image, options)?;
+    if scale != 1.0 {
+        let scaled: Vec<[f64; 3]> = out.mesh.vertices().iter().map(|p| p.map(|c| c * scale)).collect();
+        out.mesh = out.mesh.with_vertices(scaled).map_err(DwError::Mesh)?;
+        if let Some(report) = &mut out.subvoxel {
+            report.max_displacement *= scale;
+        }
+    }
+    Ok(out)
+}
+
+/// [`mesh_3d`] on an image whose finest spacing is 1.
+fn mesh_3d_in_voxel_units(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwError> {
     let mut timings = StageTimings::default();
     let mut warnings = Vec::new();
 

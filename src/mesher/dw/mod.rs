@@ -20,6 +20,8 @@ pub use dw2d::{Dw2dMesh, mesh_2d};
 pub use dw3d::{Dw3dMesh, mesh_3d};
 pub use subvoxel2d::{SubvoxelOptions, SubvoxelReport};
 
+use std::borrow::Cow;
+
 use crate::core::StageTimings;
 use crate::curves::CurvesError;
 use crate::delaunay3::DelaunayError;
@@ -88,9 +90,38 @@ fn control_stage(
     (edt, cp, maxima)
 }
 
+/// The image in voxel units and the factor back to physical units: the spacing divided by the
+/// finest spacing `s_min` of the image's axes (y and x in 2D, where the z spacing is set to 1),
+/// so the finest axis has spacing exactly 1 and the anisotropy `s_a / s_min` is kept; returns
+/// `(image, s_min)`. Every length the mesher compares (EDT values, seed distances, the sub-voxel
+/// search radius and fits) is then of order one whatever the physical unit, so no absolute
+/// tolerance and no f32 EDT value can underflow or overflow. The image is borrowed when it is
+/// already in voxel units, else its labels are copied (2 or 4 bytes per voxel while meshing).
+pub(crate) fn in_voxel_units(image: &LabelImage) -> Result<(Cow<'_, LabelImage>, f64), DwError> {
+    let axes = if image.dims == 2 { 1..3 } else { 0..3 };
+    let s_min = axes.clone().map(|a| image.spacing[a]).fold(f64::INFINITY, f64::min);
+    let mut spacing = [1.0; 3];
+    for a in axes {
+        spacing[a] = image.spacing[a] / s_min;
+    }
+    if !(s_min.is_normal() && spacing.iter().all(|s| s.is_finite())) {
+        return Err(DwError::UnrepresentableSpacing { spacing: image.spacing });
+    }
+    if spacing == image.spacing {
+        return Ok((Cow::Borrowed(image), 1.0));
+    }
+    let mut scaled = image.clone();
+    scaled.spacing = spacing;
+    Ok((Cow::Owned(scaled), s_min))
+}
+
 /// Errors of the Delaunay-watershed mesher.
 #[derive(Debug, thiserror::Error)]
 pub enum DwError {
+    #[error(
+        "voxel spacing {spacing:?} (z, y, x) cannot be meshed: the finest spacing must be a normal (not subnormal) number and every spacing over the finest must be finite"
+    )]
+    UnrepresentableSpacing { spacing: [f64; 3] },
     #[error("the 2D mesher needs a 2D image (nz = 1), got shape {shape:?}")]
     NotTwoDimensional { shape: [usize; 3] },
     #[error("the 3D mesher needs a 3D image (nz > 1), got shape {shape:?}")]
