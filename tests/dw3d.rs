@@ -377,9 +377,7 @@ fn any_spacing_gives_the_same_mesh_up_to_scale() {
     use mechatlas::inference::{InferenceRequest, TensionsReport, infer};
     let base = phantoms::symmetric_doublet([20, 28, 36], [2.0, 1.0, 1.0], 8.0, 9.0).unwrap().image;
     let at = |c: f64| {
-        let mut image = base.clone();
-        image.spacing = base.spacing.map(|s| s * c);
-        image
+        base.clone().with_spacing(base.spacing().map(|s| s * c)).expect("a finite spacing > 0")
     };
     let request = InferenceRequest { stress: true, ..InferenceRequest::default() };
     let run = |c: f64| {
