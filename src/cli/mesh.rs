@@ -28,9 +28,8 @@ pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<([f64; 3
 pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, quiet: bool) -> Result<()> {
     mechatlas::io::MeshFormat::from_path(output).with_context(|| format!("cannot write {}", output.display()))?;
     let (spacing, meshed, t_read) = mesh_labels(labels, args, quiet)?;
-    for w in &meshed.warnings {
-        eprintln!("warning: {w}");
-    }
+    let warnings: Vec<mechatlas::core::Warning> = meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")).collect();
+    super::warnings::print(&warnings, quiet);
     let t = Instant::now();
     let data = MeshData { mesh: meshed.mesh, point_fields: Vec::new(), triangle_fields: Vec::new() };
     write_mesh(output, &data).with_context(|| format!("cannot write mesh {}", output.display()))?;
@@ -48,18 +47,15 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
             "spacing": spacing,
             "mesh": counts_json(&MeshCounts::of(&data.mesh)),
             "timings_s": timings,
-            "warnings": meshed.warnings,
+            "warnings": mechatlas::core::WarningsReport::of(&warnings),
         });
         std::fs::write(json, serde_json::to_string_pretty(&value)?).with_context(|| format!("cannot write {}", json.display()))?;
     }
     Ok(())
 }
 
-/// The `mesh` object of the `mesh` and `infer` JSON: the counts of the command-line contract
-/// (vertices, triangles, cells, interfaces, triple lines).
+/// The `mesh` object of the `mesh` and `infer` JSON: every count of [`MeshCounts`], the same
+/// fields as in the truth files and the `info` summary.
 pub fn counts_json(counts: &MeshCounts) -> serde_json::Value {
-    serde_json::json!({
-        "vertices": counts.vertices, "triangles": counts.triangles, "cells": counts.cells,
-        "interfaces": counts.interfaces, "triple_lines": counts.triple_lines,
-    })
+    serde_json::to_value(counts).unwrap_or_default()
 }

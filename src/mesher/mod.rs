@@ -6,7 +6,7 @@
 pub mod cgal;
 pub mod dw;
 
-use crate::core::StageTimings;
+use crate::core::{StageTimings, Warning};
 use crate::image::LabelImage;
 use crate::mesh::MultiMaterialMesh;
 
@@ -94,8 +94,8 @@ pub struct MeshedImage {
     pub mesh: MultiMaterialMesh,
     /// Wall seconds per stage, in order, named by the mesher.
     pub timings: StageTimings,
-    /// Non-fatal findings of the mesher and of the mesh's validation.
-    pub warnings: Vec<String>,
+    /// The mesher's non-fatal findings (stage not set: callers attribute them, e.g. `"mesh"`).
+    pub warnings: Vec<Warning>,
 }
 
 /// Errors of [`mesh_image`].

@@ -148,16 +148,9 @@ pub struct CaseTruth {
 /// validation verdict, the fields of the suite's report.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct MeshSummary {
-    /// Number of mesh vertices.
-    pub vertices: usize,
-    /// Number of triangles.
-    pub triangles: usize,
-    /// Number of interfaces (distinct material pairs).
-    pub interfaces: usize,
-    /// Junction lines where exactly three materials meet.
-    pub triple_lines: usize,
-    /// Junction lines where four or more materials meet.
-    pub higher_order_lines: usize,
+    /// The mesh's sizes (flattened into this object in JSON).
+    #[serde(flatten)]
+    pub counts: MeshCounts,
     /// Whether `MultiMaterialMesh::validate` passes.
     pub valid: bool,
 }
@@ -616,7 +609,7 @@ fn run_method(
         }
         Ok(Ok((report, _))) => report,
     };
-    out.warnings = report.warnings.clone();
+    out.warnings = report.warnings.iter().map(ToString::to_string).collect();
     let Some(t) = tension_result(&report) else {
         out.refusal = Some("no tension result in the report".into());
         out.verdict = Verdict::Refused;
@@ -650,12 +643,12 @@ fn run_method(
             }
             Ok(Err(e)) => po.refusal = Some(e.to_string()),
             Ok(Ok((r, _))) => match r.pressures {
-                None => po.refusal = Some(format!("no pressures: {}", r.warnings.join("; "))),
+                None => po.refusal = Some(format!("no pressures: {}", r.warnings.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "))),
                 Some(p) => {
                     po.values = p.values.clone();
                     po.condition_number = p.condition_number;
                     po.rank = Some(p.rank);
-                    po.warnings = p.warnings.clone();
+                    po.warnings = p.warnings.iter().map(ToString::to_string).collect();
                     po.finite = all_finite(p.values.0.iter().map(|x| &x.1))
                         && all_finite(p.std_errors.0.iter().map(|x| &x.1))
                         && p.residual.is_finite()
@@ -683,18 +676,10 @@ fn run_method(
 
 /// Inference on one mesh: measured angles against the truth, every method.
 fn evaluate_mesh(mesh: &MultiMaterialMesh, truth: &CaseTruth, estimator: AngleEstimator, run: &mut SourceRun) {
-    let counts = MeshCounts::of(mesh);
-    run.mesh = Some(MeshSummary {
-        vertices: counts.vertices,
-        triangles: counts.triangles,
-        interfaces: counts.interfaces,
-        triple_lines: counts.triple_lines,
-        higher_order_lines: counts.higher_order_lines,
-        valid: mesh.validate().is_valid(),
-    });
+    run.mesh = Some(MeshSummary { counts: MeshCounts::of(mesh), valid: mesh.validate().is_valid() });
     let geometry = MeshGeometry::new(mesh);
     let (data, w) = adapter::junction_data(&geometry, estimator);
-    run.warnings.extend(w);
+    run.warnings.extend(w.iter().map(ToString::to_string));
     let line = data
         .triple_junctions
         .iter()
@@ -978,7 +963,7 @@ impl ExtremeReport {
                 if let Some(m) = &run.mesh {
                     s.push_str(&format!(
                         ": {} vertices, {} triangles, {} interfaces, {} triple lines, {} higher-order lines, valid {}",
-                        m.vertices, m.triangles, m.interfaces, m.triple_lines, m.higher_order_lines, m.valid
+                        m.counts.vertices, m.counts.triangles, m.counts.interfaces, m.counts.triple_lines, m.counts.higher_order_lines, m.valid
                     ));
                 }
                 if let (Some(a), Some(e)) = (run.measured_angles_deg, run.angle_error_deg) {

@@ -45,7 +45,7 @@ use super::graph::{facet_weight, triangle_samples};
 use super::subvoxel3d::{InterfaceFits, refine_3d_with_fits};
 use super::watershed::{place_seeds, seeded_msf};
 use super::{DwError, DwOptions, SubvoxelReport};
-use crate::core::StageTimings;
+use crate::core::{StageTimings, Warning};
 use crate::delaunay3::delaunay3;
 use crate::image::edt::FieldSampler;
 use crate::image::{ControlPointKind, LabelImage};
@@ -71,15 +71,34 @@ pub struct Dw3dMesh {
     pub timings: StageTimings,
     /// Non-fatal findings (a cell whose seed had to leave its own region, a reverted sub-voxel
     /// pass, validation warnings), in the order found.
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 /// Meshes a 3D label image (see the module documentation). Vertices are physical
 /// `(x, y, z) = (k·sx, j·sy, i·sz)`, on voxel centres unless the sub-voxel pass moves them.
+///
+/// Scale invariance: the mesh is built in voxel units (spacing divided by the finest spacing
+/// `s_min`, anisotropy kept; [`super::in_voxel_units`]) and its vertices are multiplied by
+/// `s_min` at the end, so spacings `s` and `c·s` give the same connectivity and vertices in the
+/// ratio `c` (to rounding), for any representable `c`.
 pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwError> {
     if image.dims != 3 {
         return Err(DwError::NotThreeDimensional { shape: image.shape });
     }
+    let (voxel_image, scale) = super::in_voxel_units(image)?;
+    let mut out = mesh_3d_in_voxel_units(&voxel_image, options)?;
+    if scale != 1.0 {
+        let scaled: Vec<[f64; 3]> = out.mesh.vertices().iter().map(|p| p.map(|c| c * scale)).collect();
+        out.mesh = out.mesh.with_vertices(scaled).map_err(DwError::Mesh)?;
+        if let Some(report) = &mut out.subvoxel {
+            report.max_displacement *= scale;
+        }
+    }
+    Ok(out)
+}
+
+/// [`mesh_3d`] on an image whose finest spacing is 1.
+fn mesh_3d_in_voxel_units(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwError> {
     let mut timings = StageTimings::default();
     let mut warnings = Vec::new();
 
@@ -166,9 +185,15 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
         .ok_or(DwError::TooFewSimplices { simplices: num_nodes, labels: targets.len() })?;
     for &(node, label) in &seeds {
         if centroid_label(node as usize) != label {
-            warnings.push(format!(
-                "label {label}: no free tetrahedron has its centroid inside the label, seeded at the nearest free one ({node}); lower --min-distance for small cells"
-            ));
+            warnings.push(
+                Warning::warning(
+                    "seed_outside_label",
+                    format!(
+                        "label {label}: no free tetrahedron has its centroid inside the label, seeded at the nearest free one ({node}); lower --min-distance for small cells"
+                    ),
+                )
+                .about(format!("cell {label}")),
+            );
         }
     }
     drop(centroids);
@@ -223,7 +248,10 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
             let clock = Instant::now();
             let (refined, report) = refine_3d_with_fits(&mesh, image, sub, fits.as_ref());
             if report.reverted {
-                warnings.push("sub-voxel placement reverted: the moved mesh failed validation; vertices left on voxel centres".into());
+                warnings.push(Warning::warning(
+                    "subvoxel_reverted",
+                    "sub-voxel placement reverted: the moved mesh failed validation; vertices left on voxel centres",
+                ));
             }
             timings.push("subvoxel", clock.elapsed().as_secs_f64());
             (refined, Some(report))
