@@ -63,6 +63,7 @@
 //! ```
 
 #![deny(unsafe_code)]
+#![warn(missing_docs)]
 
 pub mod atlas;
 pub mod core;
