@@ -57,8 +57,8 @@ pub enum ImageError {
         /// The decoder's description of the problem.
         message: String,
     },
-    /// The `.npy` header or layout is malformed or not supported (e.g. Fortran order, a non-integer
-    /// dtype string).
+    /// The `.npy` preamble or header is malformed or truncated (no magic string, an unknown
+    /// format version, a missing key, a shape that is not a tuple of non-negative integers).
     #[error("{path} is not a valid .npy file ({message}); NumPy format versions 1–3 are accepted")]
     Npy {
         /// The `.npy` file.

@@ -112,8 +112,8 @@ pub enum InferenceError {
     /// The interface list holds the same pair twice (the `"a-b"` key of the pair).
     #[error("interface {0} is listed twice; each interface must appear once")]
     DuplicateInterface(String),
-    /// A junction's data are malformed (repeated materials, angles not finite or not summing to 2π,
-    /// a non-positive length, ...).
+    /// A junction's data are malformed: repeated materials, an angle outside `[0, 2π]`, a negative
+    /// or non-finite length.
     #[error("junction {junction}: {problem}")]
     BadJunction {
         /// The junction, as `"i-j-k"`.
@@ -147,8 +147,9 @@ pub enum InferenceError {
         /// Which value, with its owner.
         what: String,
     },
-    /// A tension method has no equation to solve: no triple junction survives its checks (e.g.
-    /// Lami-log needs every angle < π).
+    /// A tension method has no equation to solve: every triple junction was refused (e.g. Lami
+    /// and Lami-log refuse angles whose sine is near 0), or the variational method was asked of
+    /// the angle-based solver.
     #[error("tension inference impossible with {method}: {reason}")]
     NoUsableJunction {
         /// The method's CLI name (see [`TensionMethod::name`]).
@@ -163,10 +164,11 @@ pub enum InferenceError {
         what: String,
         /// The unknown label.
         label: Label,
-        /// The set it was looked up in, e.g. `"cells of the Gram blocks"`.
+        /// The set it was looked up in, e.g. `"labels of that interface"`.
         among: String,
     },
-    /// The least-squares solver (SVD or QR) did not converge or returned non-finite values.
+    /// The least-squares solver failed: the SVD did not converge, or the equality constraints are
+    /// inconsistent.
     #[error("linear solver failed: {what}")]
     SolverFailed {
         /// Which solve, and what went wrong.

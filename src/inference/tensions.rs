@@ -191,7 +191,7 @@ pub struct TensionResult {
     pub interface_residuals: LabelledValues,
     /// Interfaces whose tension could not be determined (also named in `warnings`).
     pub undetermined: Vec<String>,
-    /// Junctions the method left out, each with the reason (e.g. an angle ≥ π for Lami-log).
+    /// Junctions the method left out, as `"i-j-k"` (the reason of each is in `warnings`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub refused_junctions: Vec<String>,
     /// Non-fatal findings; collected into the report's top-level `"warnings"`.

@@ -76,7 +76,7 @@ pub struct Truth {
     pub target_volumes: BTreeMap<String, f64>,
     /// Final volume per cell, keyed by label.
     pub volumes: BTreeMap<String, f64>,
-    /// Final surface energy `Σ_m γ_m A_m`.
+    /// Final energy `Σ_m γ_m A_m`, plus the shell penalty if any ([`Relaxed::energy`](super::Relaxed::energy)).
     pub energy: f64,
     /// Final force and volume residuals and their tolerances.
     pub residuals: Residuals,

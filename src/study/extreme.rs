@@ -238,7 +238,7 @@ pub struct MethodOutcome {
     pub unknowns: Option<usize>,
     /// Number of equations (rows) of the tension system.
     pub equations: Option<usize>,
-    /// Junctions the method left out, with the reason.
+    /// Junctions the method left out, as `"i-j-k"`.
     pub refused_junctions: Vec<String>,
     /// Interfaces (`"a-b"`) whose tension the system does not determine.
     pub undetermined: Vec<String>,
