@@ -20,26 +20,26 @@ use serde::Serialize;
 pub enum Violation {
     /// Cell `label` has `vertices` vertices carrying an odd number of its edges; `example` is one.
     OpenCellBoundary {
-        /// The cell.
+        /// The cell's label.
         label: Label,
         /// Number of such vertices.
         vertices: usize,
-        /// One of them.
+        /// The index of one such vertex.
         example: u32,
     },
     /// Cell `label` is closed but at `vertices` vertices its counter-clockwise edges do not come
     /// in and go out equally often (some edge runs the wrong way); `example` is one.
     InconsistentOrientation {
-        /// The cell.
+        /// The cell's label.
         label: Label,
         /// Number of such vertices.
         vertices: usize,
-        /// One of them.
+        /// The index of one such vertex.
         example: u32,
     },
     /// Cell `label` is closed and consistently oriented but its signed area is ≤ 0.
     NonPositiveArea {
-        /// The cell.
+        /// The cell's label.
         label: Label,
         /// Its signed area with counter-clockwise orientation.
         area: f64,
@@ -58,18 +58,18 @@ pub enum Violation {
     },
     /// Warning: the boundary of cell `label` passes `vertices` vertices more than once.
     NonManifoldCellVertex {
-        /// The cell.
+        /// The cell's label.
         label: Label,
         /// Number of such vertices.
         vertices: usize,
-        /// One of them.
+        /// The index of one such vertex.
         example: u32,
     },
     /// Warning: `vertices` vertices carry three or more edges but only two materials.
     PinchedInterfaceVertex {
         /// Number of such vertices.
         vertices: usize,
-        /// One of them.
+        /// The index of one such vertex.
         example: u32,
     },
 }

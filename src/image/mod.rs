@@ -52,7 +52,7 @@ pub enum ImageError {
     /// The TIFF decoder refused the file (corrupt, or a layout it does not read).
     #[error("{path} is not a readable TIFF ({message}); a multipage greyscale TIFF stack is accepted")]
     Tiff {
-        /// The TIFF file.
+        /// The TIFF file being read.
         path: PathBuf,
         /// The decoder's description of the problem.
         message: String,
@@ -61,7 +61,7 @@ pub enum ImageError {
     /// format version, a missing key, a shape that is not a tuple of non-negative integers).
     #[error("{path} is not a valid .npy file ({message}); NumPy format versions 1–3 are accepted")]
     Npy {
-        /// The `.npy` file.
+        /// The `.npy` file being read.
         path: PathBuf,
         /// What is wrong with the header or layout.
         message: String,
@@ -87,7 +87,7 @@ pub enum ImageError {
         "{path}: pixels are floating point ({found}); label images must hold integers (u8, u16, u32, or signed/64-bit integers with values in 0..=4294967295)"
     )]
     FloatPixels {
-        /// The file.
+        /// The label file being read.
         path: PathBuf,
         /// The pixel type found, e.g. `f32`.
         found: String,
@@ -97,7 +97,7 @@ pub enum ImageError {
         "{path}: unsupported pixel type {found}; greyscale integers (u8, u16, u32, i8–i64 with values in 0..=4294967295) are accepted"
     )]
     UnsupportedPixelType {
-        /// The file.
+        /// The label file being read.
         path: PathBuf,
         /// The pixel type or colour layout found.
         found: String,
@@ -107,7 +107,7 @@ pub enum ImageError {
         "{path}: the image has {dims} dimensions (shape {shape:?}); only 2D (y, x) and 3D (z, y, x) label images are accepted"
     )]
     WrongDimensionality {
-        /// The file.
+        /// The label file being read.
         path: PathBuf,
         /// Number of axes found.
         dims: usize,
@@ -120,7 +120,7 @@ pub enum ImageError {
         "{path} declares {count} {what}: the stack is 4D or more; only 2D (y, x) and 3D (z, y, x) label images are accepted (save a single channel and time point)"
     )]
     ExtraDimensions {
-        /// The file.
+        /// The label file being read.
         path: PathBuf,
         /// Which axis, and the metadata entry that declares it, e.g. `"channels (ImageJ channels=)"`.
         what: &'static str,
@@ -130,7 +130,7 @@ pub enum ImageError {
     /// A signed-integer image holds a negative value.
     #[error("{path}: negative label {value} at voxel {index}; labels must be ≥ 0 (0 = exterior)")]
     NegativeLabel {
-        /// The file.
+        /// The label file being read.
         path: PathBuf,
         /// The negative value found.
         value: i64,
@@ -140,7 +140,7 @@ pub enum ImageError {
     /// A 64-bit image holds a value above `u32::MAX`.
     #[error("{path}: label {value} at voxel {index} exceeds 4294967295; labels must fit in u32")]
     LabelTooLarge {
-        /// The file.
+        /// The label file being read.
         path: PathBuf,
         /// The value found.
         value: u64,
@@ -182,7 +182,7 @@ pub enum ImageError {
         "{path}: page {page} is {found:?} (width, height) but page 0 is {expected:?}; all pages of a stack must have the same size"
     )]
     InconsistentPages {
-        /// The file.
+        /// The label file being read.
         path: PathBuf,
         /// Index of the first page of another size.
         page: usize,
@@ -197,7 +197,7 @@ pub enum ImageError {
         "{path}: the ImageJ metadata declares {declared} planes but the file has {found} pages (ImageJ's raw layout for stacks over 4 GiB is not supported); save the stack as a standard multipage TIFF or .npy"
     )]
     PageCountMismatch {
-        /// The file.
+        /// The label file being read.
         path: PathBuf,
         /// Planes the ImageJ `images=` entry declares.
         declared: usize,

@@ -126,7 +126,7 @@ pub enum IoError {
     Access {
         /// What was attempted, e.g. `"read"` or `"write"`.
         action: &'static str,
-        /// The file.
+        /// The file that could not be opened, read, created or written.
         path: PathBuf,
         /// The operating system's error.
         source: std::io::Error,
@@ -170,7 +170,7 @@ pub enum IoError {
     /// Any of the above, in a named file.
     #[error("{path}: {source}")]
     InFile {
-        /// The file.
+        /// The file being read or written when the error occurred.
         path: PathBuf,
         /// The error met in it.
         source: Box<IoError>,

@@ -20,7 +20,7 @@ use serde::Serialize;
 pub enum Violation {
     /// Cell `label` uses `edges` edges an odd number of times (an open surface); `example` is one.
     OpenCellSurface {
-        /// The cell.
+        /// The cell's label.
         label: Label,
         /// Number of such edges.
         edges: usize,
@@ -29,7 +29,7 @@ pub enum Violation {
     },
     /// Cell `label` is closed but its outward triangles disagree in orientation along `edges` edges.
     InconsistentOrientation {
-        /// The cell.
+        /// The cell's label.
         label: Label,
         /// Number of such edges.
         edges: usize,
@@ -38,7 +38,7 @@ pub enum Violation {
     },
     /// Cell `label` has volume ≤ 0 with outward orientation (it is inside out or flat).
     NonPositiveVolume {
-        /// The cell.
+        /// The cell's label.
         label: Label,
         /// Its signed volume with outward orientation.
         volume: f64,
@@ -57,7 +57,7 @@ pub enum Violation {
     },
     /// Warning: cell `label` uses `edges` edges four or more times (non-manifold but closed).
     NonManifoldCellEdge {
-        /// The cell.
+        /// The cell's label.
         label: Label,
         /// Number of such edges.
         edges: usize,

@@ -20,7 +20,7 @@ pub enum StudyError {
     /// A record or image file of the set folder could not be read, parsed or written.
     #[error("{path}: {reason}")]
     File {
-        /// The file.
+        /// The file of the set folder that could not be read, parsed or written.
         path: PathBuf,
         /// The I/O or parse error, as text.
         reason: String,
