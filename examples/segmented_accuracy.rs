@@ -206,7 +206,7 @@ fn approaches(bands: bool) -> Vec<Approach> {
     let mut v: Vec<Approach> = vec![
         ("first-ring".into(), Box::new(|g: &MeshGeometry<'_>, _h: [f64; 2]| junction_data(g, AngleEstimator::FirstRing).0)),
     ];
-    let annuli: &[(f64, f64, f64, bool)] = &[(3.0, 14.0, 7.0, false), (3.0, 16.0, 6.0, false), (3.0, 18.0, 8.0, false), (4.0, 18.0, 6.0, false), (3.0, 16.0, 6.0, true), (3.0, 18.0, 8.0, true), (4.0, 18.0, 6.0, true)];
+    let annuli: &[(f64, f64, f64, bool)] = &[(2.0, 8.0, 4.0, false), (3.0, 8.0, 4.0, false), (2.0, 10.0, 5.0, false), (3.0, 10.0, 5.0, false), (2.0, 12.0, 6.0, false), (3.0, 12.0, 6.0, false), (3.0, 14.0, 7.0, false), (3.0, 16.0, 6.0, false), (3.0, 18.0, 8.0, false), (4.0, 18.0, 6.0, false), (3.0, 16.0, 6.0, true), (3.0, 18.0, 8.0, true), (4.0, 18.0, 6.0, true)];
     for &(r1, r2, slab, by_max) in annuli {
         v.push((
             format!("annulus[{r1},{r2}]s{slab}{}", if by_max { "@max" } else { "" }),

@@ -159,7 +159,7 @@ fn choose_angles(args: &InferArgs, voxel: Option<f64>) -> Result<(Option<Annulus
     }
     let voxel = args.voxel_size.or(voxel);
     let annulus_json = |h: f64, why: &str| {
-        serde_json::json!({"estimator": "annulus", "annulus_voxels": [inner, outer, slab], "voxel_size": h, "fallback": "first-ring", "chosen_because": why})
+        serde_json::json!({"estimator": "annulus", "annulus_voxels": [inner, outer, slab], "voxel_size": h, "min_cell_radius": AnnulusSpec::scaled(h, inner, outer, slab).min_cell_radius, "fallback": "first-ring", "chosen_because": why})
     };
     Ok(match (args.angles, voxel) {
         (AngleChoice::Annulus, None) => bail!("--angles annulus on a mesh input needs --voxel-size (the voxel size in mesh units) to scale the annulus"),

@@ -26,6 +26,7 @@ use super::angles::regions_from;
 use crate::core::vector::*;
 use crate::core::Label;
 use crate::mesh::MultiMaterialMesh;
+use crate::mesh::volume::cell_volume_at;
 use rayon::prelude::*;
 use std::f64::consts::TAU;
 
@@ -40,6 +41,12 @@ pub struct AnnulusSpec {
     pub slab: f64,
     /// Fit each interface's cross-section with a quadratic (true) or a straight line.
     pub quadratic: bool,
+    /// A line next to a cell whose equivalent radius `(3|V|/4π)^{1/3}` is below this is not
+    /// fitted (`None`, so it keeps its first-order angles): an annulus reaching across most of
+    /// a small cell fits the cell's far side, not the interface near the line. `0` fits every
+    /// line.
+    #[serde(default)]
+    pub min_cell_radius: f64,
 }
 
 impl AnnulusSpec {
@@ -50,6 +57,14 @@ impl AnnulusSpec {
     /// on both exact and segmented labels.
     pub const DEFAULT_VOXELS: [f64; 3] = [3.0, 18.0, 8.0];
 
+    /// The smallest equivalent cell radius, as a multiple of the outer radius `r₂`, next to
+    /// which a line is fitted ([`Self::min_cell_radius`] of [`Self::scaled`]). On the six
+    /// equilibria of `examples/segmented_accuracy.rs` the default annulus is worse than the first
+    /// ring where cells have radii of 10–13 voxels (`r₂/R` ≈ 1.4–1.8) and better from about
+    /// 18 voxels (`r₂/R` ≲ 1); between, it is better on segmented labels and slightly worse on
+    /// exact ones (docs/benchmarks.md).
+    pub const MIN_CELL_RADIUS_PER_OUTER: f64 = 0.8;
+
     /// [`Self::DEFAULT_VOXELS`] for a voxel size `h`.
     pub fn default_for_voxel(h: f64) -> Self {
         let [inner, outer, slab] = Self::DEFAULT_VOXELS;
@@ -57,9 +72,11 @@ impl AnnulusSpec {
     }
 
     /// The annulus in multiples of a length `h` (a voxel size): `r₁ = inner·h`, `r₂ = outer·h`,
-    /// slab half-width `slab·h`, quadratic fits.
+    /// slab half-width `slab·h`, quadratic fits, lines fitted only next to cells of equivalent
+    /// radius ≥ [`Self::MIN_CELL_RADIUS_PER_OUTER`]` · r₂`.
     pub fn scaled(h: f64, inner: f64, outer: f64, slab: f64) -> Self {
-        Self { inner: inner * h, outer: outer * h, slab: slab * h, quadratic: true }
+        let outer = outer * h;
+        Self { inner: inner * h, outer, slab: slab * h, quadratic: true, min_cell_radius: Self::MIN_CELL_RADIUS_PER_OUTER * outer }
     }
 
     fn is_valid(&self) -> bool {
@@ -70,14 +87,33 @@ impl AnnulusSpec {
 /// Per-line mean region angles from the annulus fits, in the order of `topology().lines`:
 /// `Some(θ)` (ascending materials, as `JunctionLine::materials`, `Σθ = 2π`) for triple lines
 /// with at least one edge whose three interfaces could be fitted, `None` otherwise (and for
-/// every line when `spec` is not valid).
+/// every line when `spec` is not valid, and for lines next to a cell of equivalent radius below
+/// [`AnnulusSpec::min_cell_radius`]).
 pub fn annulus_line_angles(mesh: &MultiMaterialMesh, spec: &AnnulusSpec) -> Vec<Option<[f64; 3]>> {
     let topo = mesh.topology();
     if !spec.is_valid() {
         return vec![None; topo.lines.len()];
     }
+    let small = small_cells(mesh, spec.min_cell_radius);
     let on_junction = topo.junction_vertex_mask();
-    topo.lines.par_iter().map(|line| line_angles(mesh, line, spec, &on_junction)).collect()
+    topo.lines
+        .par_iter()
+        .map(|line| if line.materials.iter().any(|m| small.contains(m)) { None } else { line_angles(mesh, line, spec, &on_junction) })
+        .collect()
+}
+
+/// Labels of the cells whose equivalent radius `(3|V|/4π)^{1/3}` is below `radius`, ascending.
+fn small_cells(mesh: &MultiMaterialMesh, radius: f64) -> Vec<Label> {
+    if !(radius > 0.0) {
+        return Vec::new();
+    }
+    let topo = mesh.topology();
+    let equivalent_radius = |v: f64| (3.0 * v.abs() / (2.0 * TAU)).cbrt();
+    topo.cells
+        .iter()
+        .filter(|c| equivalent_radius(cell_volume_at(mesh.vertices(), mesh.triangles(), c)) < radius)
+        .map(|c| c.label)
+        .collect()
 }
 
 fn line_angles(

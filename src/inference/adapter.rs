@@ -26,7 +26,8 @@ pub fn junction_data(geometry: &MeshGeometry<'_>, estimator: AngleEstimator) -> 
 
 /// [`junction_data`] with the angles of each triple line fitted over an annulus around it
 /// ([`annulus_line_angles`], which reads them beyond the junction's segmentation distortion);
-/// a line the annulus cannot fit (its interfaces too small or too short) keeps the angles of
+/// a line the annulus cannot fit (its interfaces too short, or a cell next to it too small for
+/// the annulus, [`AnnulusSpec::min_cell_radius`]) keeps the angles of
 /// `fallback`. Returns the data, the warnings and how many triple lines were fitted.
 pub fn junction_data_annulus(
     geometry: &MeshGeometry<'_>,
@@ -50,11 +51,12 @@ pub fn junction_data_annulus(
         warnings.push(Warning::info(
             "annulus_fallback",
             format!(
-                "{} of {} triple lines could not be fitted over the annulus [{:.4}, {:.4}] and keep their {} angles",
+                "{} of {} triple lines could not be fitted over the annulus [{:.4}, {:.4}] (interfaces too short, or a cell of equivalent radius below {:.4}) and keep their {} angles",
                 coverage.fallback,
                 coverage.fitted + coverage.fallback,
                 spec.inner,
                 spec.outer,
+                spec.min_cell_radius,
                 estimator_name(fallback)
             ),
         ));
