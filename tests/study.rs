@@ -45,6 +45,10 @@ fn quick_study_recovers_the_truth_on_three_scenes() {
                 assert!(e.errors.values().all(|x| x.is_finite()), "{key}: non-finite error");
             }
         }
+        // The command's default angles (annulus fits, first-ring where a line cannot be fitted).
+        let annulus = c.tensions["yd/weighted/annulus"].errors.as_ref().expect("YD solved from annulus angles");
+        assert!(annulus.missing.is_empty(), "{} {}: interfaces {:?}", c.scene, c.input, annulus.missing);
+        assert!(annulus.median.unwrap() < bound, "{} {}: YD (annulus) median error {:?}", c.scene, c.input, annulus.median);
         let p = c.pressures["variational/first-ring"].errors.as_ref().expect("pressures");
         assert!(p.median.unwrap() < 0.12, "{} {}: variational pressure error {:?}", c.scene, c.input, p.median);
     }

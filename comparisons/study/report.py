@@ -252,7 +252,7 @@ def main():
         for (mesher, setting, i), cs in by.items():
             if i != inp or mesher == "dw3d+foambryo":
                 continue
-            for est in ["first-ring", "extrapolated"]:
+            for est in ["annulus", "first-ring", "extrapolated"]:
                 e, n, _ = pooled(cs, "tensions", lambda c: tension_key(c, "yd", True, est))
                 t = median_of(timed((mesher, setting, i), cs), mesh_seconds)
                 if e is not None and (out is None or e < out[0]):
@@ -269,20 +269,36 @@ def main():
     w("| input | ours: best YD error | setting | median mesh time | dw3d + foambryo YD error | dw3d median mesh time | time ratio |")
     w("|---|---|---|---|---|---|---|")
     for inp, peer in [("segmented", peer_seg), ("exact", peer_exact)]:
-        b = best(inp)
         pe, _, _ = pooled(peer, "tensions", lambda c: tension_key(c, "yd", True, "")) if peer else (None, 0, 0)
         pt = median_of(timed(("dw3d+foambryo", PEER, inp), peer), mesh_seconds) if peer else None
+        # The command's default (DW d = 3, annulus angles) first, then the best setting of the sweep.
+        default_cs = by.get(("dw", "dw-d3", inp), [])
+        rows = []
+        if default_cs:
+            e, _, _ = pooled(default_cs, "tensions", lambda c: tension_key(c, "yd", True, "annulus"))
+            rows.append((e, median_of(timed(("dw", "dw-d3", inp), default_cs), mesh_seconds), "default: dw-d3", "annulus"))
+        b = best(inp)
         if b:
-            ratio = (pt / b[1]) if (pt and b[1]) else None
-            w(f"| {inp} | {fmt(b[0])} % | {b[2]}, {b[3]} angles | {fmt(b[1], 3)} s | {fmt(pe)} % | {fmt(pt, 2)} s | {fmt(ratio)}× |")
+            rows.append(b)
+        for e, t, setting, est in rows:
+            if e is None:
+                continue
+            ratio = (pt / t) if (pt and t) else None
+            w(f"| {inp} | {fmt(e)} % | {setting}, {est} angles | {fmt(t, 3)} s | {fmt(pe)} % | {fmt(pt, 2)} s | {fmt(ratio)}× |")
     w("")
+    summary = Path(__file__).resolve().parent.parent / "independent_segmentation" / "SUMMARY.md"
+    if summary.exists():
+        # Measured by examples/segmented_accuracy.rs, not by this sweep: included as written.
+        w(summary.read_text().strip())
+        w("")
 
     # (a) SN tables.
     default_dw = "dw-d3"
     w("## (a) Tension and pressure errors next to the SN's")
     w("")
     w("Median relative error (%) pooled over the simulated clusters. SN: the published values (its own pipeline, "
-      "segmented synthetic images). Rows: our default mesher setting and the CGAL baseline with both angle estimators, "
+      "segmented synthetic images). Rows: our default mesher setting and the CGAL baseline with the annulus fits (the "
+      "command's default on label images) and both first-order angle estimators, "
       "and the peers on the same label images.")
     w("")
     header = "| row | input | " + " | ".join(l for _, l in METHODS) + " | " + " | ".join(l + " (unweighted)" for _, l in METHODS) + " | variational YD |"
@@ -291,7 +307,7 @@ def main():
     w("| SN | segmented | " + " | ".join(fmt(SN_WEIGHTED[m]) for m, _ in METHODS) + " | " + " | ".join(fmt(SN_UNWEIGHTED[m]) for m, _ in METHODS) + " | – |")
     rows = []
     for inp in ["segmented", "exact"]:
-        for setting, est in [(default_dw, "first-ring"), (default_dw, "extrapolated"), ("cgal-fs2", "first-ring"), ("cgal-fs2", "extrapolated")]:
+        for setting, est in [(default_dw, "annulus"), (default_dw, "first-ring"), (default_dw, "extrapolated"), ("cgal-fs2", "annulus"), ("cgal-fs2", "first-ring"), ("cgal-fs2", "extrapolated")]:
             mesher = "dw" if setting.startswith("dw") else "cgal"
             if (mesher, setting, inp) in by:
                 rows.append((f"{setting}, {est}", inp, by[(mesher, setting, inp)], est))
@@ -326,19 +342,20 @@ def main():
       "time, size and quality. Quality lengths in voxels; angle errors against the equilibrium angles of the true "
       "tensions; Hausdorff = symmetric vertex-to-surface distance to the truth mesh.")
     w("")
-    w("| input | setting | cases | YD first-ring | YD extrapolated | variational | p (variational, first-ring) | mesh s | triangles | min angle ° | junction offset | angle error ° | Hausdorff |")
-    w("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    w("| input | setting | cases | YD annulus | YD first-ring | YD extrapolated | variational | p (variational, annulus) | mesh s | triangles | min angle ° | junction offset | angle error ° | Hausdorff |")
+    w("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for key in sorted(by, key=setting_order):
         mesher, setting, inp = key
         cs = by[key]
         ok = [c for c in cs if not c.get("failure")]
         peer = mesher == "dw3d+foambryo"
+        yd0 = None if peer else pooled(cs, "tensions", lambda c: tension_key(c, "yd", True, "annulus"))[0]
         yd1 = pooled(cs, "tensions", lambda c: tension_key(c, "yd", True, "first-ring"))[0]
         yd2 = None if peer else pooled(cs, "tensions", lambda c: tension_key(c, "yd", True, "extrapolated"))[0]
         var = pooled(cs, "tensions", lambda c: "variational")[0]
-        pv = pooled(cs, "pressures", lambda c: pressure_key(c, "variational", "first-ring"))[0]
+        pv = pooled(cs, "pressures", lambda c: pressure_key(c, "variational", "annulus"))[0]
         q = lambda f: median_of(ok, lambda c: f(c["quality"]) if c.get("quality") else None)  # noqa: E731
-        w(f"| {inp} | {setting}{' (dw3d + foambryo)' if peer else ''} | {len(ok)}/{len(cs)} | {fmt(yd1)} | {fmt(yd2)} | {fmt(var)} | {fmt(pv)} | "
+        w(f"| {inp} | {setting}{' (dw3d + foambryo)' if peer else ''} | {len(ok)}/{len(cs)} | {fmt(yd0)} | {fmt(yd1)} | {fmt(yd2)} | {fmt(var)} | {fmt(pv)} | "
           f"{fmt(median_of(timed(key, ok), mesh_seconds), 3)} | {fmt(median_of(ok, lambda c: c['mesh']['triangles']), 0)} | "
           f"{fmt(q(lambda x: x['min_angle_deg']))} | {fmt(q(lambda x: x['junction_position_mean']), 2)} | "
           f"{fmt(q(lambda x: x['contact_angle_error_deg'].get('first-ring')), 2)} | {fmt(q(lambda x: x['hausdorff']), 2)} |")
@@ -349,7 +366,7 @@ def main():
     w("")
     for inp in ["segmented", "exact"]:
         p = plots / f"error_vs_time_{inp}.png"
-        plot_error_vs_time(by, inp, "first-ring", p, f"Simulated clusters, {inp} labels (first-ring angles; hollow: lattice DW / CGAL without features)")
+        plot_error_vs_time(by, inp, "annulus", p, f"Simulated clusters, {inp} labels (annulus angles; hollow: lattice DW / CGAL without features)")
         w(f"![error against time, {inp}]({rel(p)})")
         w("")
     # (c) resolution.
@@ -365,13 +382,13 @@ def main():
             rb[(c["setting"], c["box_voxels"])].append(c)
         boxes = sorted({c["box_voxels"] for c in ref})
         settings = sorted({c["setting"] for c in ref})
-        w("| setting | " + " | ".join(f"YD % / angle ° / mesh s at {b}³" for b in boxes) + " |")
+        w("| setting | " + " | ".join(f"YD (annulus) % / first-ring angle error ° / mesh s at {b}³" for b in boxes) + " |")
         w("|---|" + "---|" * len(boxes))
         for s in settings:
             cells = []
             for b in boxes:
                 cs = rb.get((s, b), [])
-                e = pooled(cs, "tensions", lambda c: tension_key(c, "yd", True, "first-ring"))[0]
+                e = pooled(cs, "tensions", lambda c: tension_key(c, "yd", True, "annulus"))[0]
                 a = median_of(cs, lambda c: (c["quality"] or {}).get("contact_angle_error_deg", {}).get("first-ring"))
                 t = median_of(cs, mesh_seconds)
                 cells.append(f"{fmt(e)} / {fmt(a)} / {fmt(t, 2)}")

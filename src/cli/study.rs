@@ -58,7 +58,7 @@ pub struct GenerateArgs {
 pub struct SweepArgs {
     /// The set folder made by `study generate`.
     pub set: PathBuf,
-    /// One DW setting and one angle estimator only (the test command's version).
+    /// One DW setting, first-ring and annulus angles only (the test command's version).
     #[arg(long)]
     pub quick: bool,
     /// Recompute cases whose files exist.

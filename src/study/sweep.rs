@@ -1,6 +1,7 @@
 //! The sweep of the comparison study: every scene of a set × input (exact labels, segmented
 //! labels) × mesher setting, each mesh scored against its truth with every tension method
-//! (length-weighted and not, both angle estimators), the variational method and both pressure
+//! (length-weighted and not, both angle estimators and the annulus fits of `mechatlas infer`'s
+//! default), the variational method and both pressure
 //! methods; plus the Python peers' results (dw3d 0.7.0 + foambryo 0.7.0) when
 //! `comparisons/study/run_peers.py` has left them in the set folder.
 //!
@@ -22,11 +23,12 @@ use super::scene::SceneTruth;
 use super::set::{SceneRecord, SetRecord, read_json, read_truth, write_json};
 use crate::geometry::{AngleEstimator, MeshGeometry};
 use crate::image::{LabelImage, read_labels};
-use crate::inference::adapter::{gram_blocks, junction_data, laplace_input};
+use crate::geometry::annulus_angles::AnnulusSpec;
+use crate::inference::adapter::{gram_blocks, junction_data, junction_data_annulus, laplace_input};
 use crate::inference::{
     TensionMethod, TensionOptions, TensionResult, laplace_pressures, variational_pressures, variational_tensions,
 };
-use crate::inference::{PressureResult, infer_tensions};
+use crate::inference::{InferenceRequest, PressureResult, infer_tensions};
 use crate::io::{MeshData, write_mesh};
 use crate::core::{Label, LabelPair};
 use crate::mesh::MultiMaterialMesh;
@@ -112,6 +114,11 @@ pub struct SweepSpec {
     pub reference_settings: Vec<MesherSetting>,
     /// Angle estimators of the angle-based methods.
     pub estimators: Vec<AngleEstimator>,
+    /// Also read the junction angles from annulus fits at the voxel scale, as `mechatlas infer`
+    /// does by default on label images ([`crate::inference::InferenceRequest::for_label_image`];
+    /// first-ring angles where a line cannot be fitted), under the estimator key `annulus`.
+    #[serde(default)]
+    pub annulus: bool,
     /// Write every mesh as `meshes/<case>.vtp` with its `meshes/<case>.info.json` (for the
     /// pyvista read-back).
     pub export_meshes: bool,
@@ -144,18 +151,20 @@ impl SweepSpec {
             cluster_settings,
             reference_settings,
             estimators: vec![AngleEstimator::FirstRing, AngleEstimator::Extrapolated],
+            annulus: true,
             export_meshes: true,
             force: false,
         }
     }
 
-    /// The test command's version: one DW setting.
+    /// The test command's version: one DW setting, first-ring and annulus angles.
     pub fn quick() -> Self {
         let s = vec![MesherSetting::Dw { min_distance: 3, subvoxel: true }];
         Self {
             cluster_settings: s.clone(),
             reference_settings: s,
             estimators: vec![AngleEstimator::FirstRing],
+            annulus: true,
             export_meshes: true,
             force: false,
         }
@@ -460,7 +469,7 @@ fn score_mesh(
         record.tensions = peer.tensions.clone();
         record.pressures = peer.pressures.clone();
     } else {
-        infer_all(record, &geometry, truth, spec);
+        infer_all(record, &geometry, truth, spec, spacing);
     }
 
     if spec.export_meshes {
@@ -523,7 +532,10 @@ fn pressure_outcome(result: Result<PressureResult, crate::inference::InferenceEr
 }
 
 /// Every tension and pressure method on one mesh.
-fn infer_all(record: &mut CaseRecord, geometry: &MeshGeometry<'_>, truth: &SceneTruth, spec: &SweepSpec) {
+/// Name of the annulus angles in keys (next to [`estimator_name`]'s).
+pub const ANNULUS_KEY: &str = "annulus";
+
+fn infer_all(record: &mut CaseRecord, geometry: &MeshGeometry<'_>, truth: &SceneTruth, spec: &SweepSpec, spacing: [f64; 3]) {
     let t = Instant::now();
     let gram = gram_blocks(geometry);
     record.seconds.insert("geometry:gram".into(), t.elapsed().as_secs_f64());
@@ -538,10 +550,17 @@ fn infer_all(record: &mut CaseRecord, geometry: &MeshGeometry<'_>, truth: &Scene
         (weighted, unweighted)
     };
     record.seconds.insert("geometry:curvature".into(), t.elapsed().as_secs_f64());
-    for &estimator in &spec.estimators {
-        let en = estimator_name(estimator);
+    // Each source of junction angles: the estimators asked for, then the annulus fits.
+    let mut sources: Vec<(&str, Option<AnnulusSpec>, AngleEstimator)> = spec.estimators.iter().map(|&e| (estimator_name(e), None, e)).collect();
+    if spec.annulus {
+        sources.push((ANNULUS_KEY, InferenceRequest::for_label_image(spacing).annulus, AngleEstimator::FirstRing));
+    }
+    for (en, annulus, estimator) in sources {
         let t = Instant::now();
-        let (junctions, _) = junction_data(geometry, estimator);
+        let junctions = match &annulus {
+            Some(a) => junction_data_annulus(geometry, a, estimator).0,
+            None => junction_data(geometry, estimator).0,
+        };
         record.seconds.insert(format!("geometry:junctions/{en}"), t.elapsed().as_secs_f64());
         let mut yd: Option<(TensionResult, f64)> = None;
         for method in TensionMethod::ANGLE_BASED {
