@@ -197,3 +197,57 @@ fn simulate_synth_segment_infer_road() {
     let o = mechatlas(&["synth", &p("foam.vtp"), "-o", &p("x.tif"), "--labels", &p("y.tif"), "--psf-sigma", "0,1,1"]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("> 0"));
 }
+
+/// Runs `args` expecting a refusal whose message contains `expect`.
+fn refused(args: &[&str], expect: &str) {
+    let o = mechatlas(args);
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && msg.contains(expect), "{args:?}: {msg}");
+    assert!(!msg.contains("panicked"), "{msg}");
+}
+
+#[test]
+fn outputs_never_replace_inputs_or_each_other_and_are_checked_before_the_work() {
+    let dir = scratch("outputs");
+    let p = |n: &str| dir.join(n).to_str().unwrap().to_string();
+    // Inputs whose bytes must survive: the refusal comes before the input is even read.
+    for name in ["s.vtp", "m.tif", "foam.vtp"] {
+        std::fs::write(dir.join(name), format!("the original {name}")).unwrap();
+    }
+    refused(&["infer", &p("s.vtp"), "--json", &p("s.vtp")], "same file");
+    refused(&["segment", &p("m.tif"), "-o", &p("m.tif")], "same file");
+    refused(&["synth", &p("foam.vtp"), "-o", &p("a.tif"), "--labels", &p("a.tif")], "same file");
+    refused(&["infer", &p("s.vtp"), "--json", &p("p.vtp"), "-o", &p("p.vtp")], "same file");
+    refused(&["convert", &p("s.vtp"), &p("s.vtp")], "same file");
+    // The same file through another spelling, a symlink and a hard link.
+    std::fs::create_dir_all(dir.join("sub")).unwrap();
+    refused(&["infer", &p("s.vtp"), "--json", &format!("{}/sub/../s.vtp", dir.display())], "same file");
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink(dir.join("s.vtp"), dir.join("link.vtp")).unwrap();
+        refused(&["convert", &p("link.vtp"), &p("s.vtp")], "same file");
+        std::fs::hard_link(dir.join("m.tif"), dir.join("hard.tif")).unwrap();
+        refused(&["segment", &p("m.tif"), "-o", &p("hard.tif")], "same file");
+    }
+    for name in ["s.vtp", "m.tif", "foam.vtp"] {
+        assert_eq!(std::fs::read_to_string(dir.join(name)).unwrap(), format!("the original {name}"));
+    }
+    assert!(!dir.join("a.tif").exists() && !dir.join("p.vtp").exists());
+    // A destination folder that does not exist is found before the work: nothing is written,
+    // not even the outputs whose folder exists.
+    let phantom = mechatlas::image::phantoms::symmetric_doublet([24, 24, 32], [1.0; 3], 7.0, 8.0).unwrap();
+    mechatlas::image::write_labels(&dir.join("doublet.npy"), &phantom.image, true).unwrap();
+    refused(&["infer", &p("doublet.npy"), "--json", &p("a.json"), "-o", &p("nodir/x.vtp")], "does not exist");
+    refused(&["infer", &p("doublet.npy"), "--json", &p("sub"), "--pressure", "none"], "is a folder");
+    assert!(!dir.join("a.json").exists());
+    // The same run with a real folder writes all three outputs and no temporary file remains.
+    let o = mechatlas(&["infer", &p("doublet.npy"), "--json", &p("a.json"), "-o", &p("sub/x.vtp"), "--csv", &p("csv")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dir.join("a.json").is_file() && dir.join("sub/x.vtp").is_file() && dir.join("csv/tensions.csv").is_file());
+    for folder in [dir.clone(), dir.join("sub"), dir.join("csv")] {
+        for entry in std::fs::read_dir(&folder).unwrap() {
+            let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+            assert!(!name.ends_with(".tmp") && !name.contains("probe"), "left behind: {name}");
+        }
+    }
+}

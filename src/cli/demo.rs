@@ -20,7 +20,9 @@ use std::time::Instant;
 
 pub fn run(out: &Path, quiet: bool) -> Result<()> {
     let start = Instant::now();
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
+    super::outputs::OutputPlan::new()
+        .folder("--out", out, &["labels.tif", "atlas.vtp", "atlas_stress.vtp", "atlas.png", "result.json", "tensions.csv", "pressures.csv", "stress.csv"])
+        .check()?;
     let phantom = asymmetric_doublet_general([96, 96, 96], [1.0, 1.0, 1.0], 30.0, 22.0, 36.0, 55.0)
         .context("cannot build the bundled scene")?;
     let labels = out.join("labels.tif");

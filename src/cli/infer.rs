@@ -3,6 +3,7 @@
 //! `<atlas>_stress.vtp` with each cell's stress tensor and principal axes at its centroid).
 
 use super::args::{MeshArgs, is_mesh_path};
+use super::outputs::{OutputPlan, write_text};
 use super::progress::Stage;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
@@ -234,10 +235,34 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     Ok(InferOutcome { mesh, report: inference, warnings, json: value })
 }
 
+/// The files `infer` reads and writes, for the checks made before any work.
+pub fn output_plan(input: &Path, args: &InferArgs) -> OutputPlan {
+    let mut plan = OutputPlan::new().input("the input", input).output_opt("--json", args.json.as_deref());
+    if let Some(atlas) = &args.atlas {
+        plan = plan.output("-o", atlas);
+        if args.stress {
+            plan = plan.output("the atlas's stress file", &mechatlas::atlas::stress_path(atlas));
+        }
+    }
+    if let Some(dir) = &args.csv {
+        let mut files = vec!["tensions.csv"];
+        if args.pressure != PressureChoice::None {
+            files.push("pressures.csv");
+        }
+        if args.stress {
+            files.push("stress.csv");
+        }
+        plan = plan.folder("--csv", dir, &files);
+    }
+    plan
+}
+
 pub fn run(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) -> Result<()> {
     if let Some(atlas) = &args.atlas {
         mechatlas::io::MeshFormat::from_path(atlas).with_context(|| format!("cannot write atlas {}", atlas.display()))?;
     }
+    args.request()?;
+    output_plan(input, args).check()?;
     let outcome = infer_input(input, mesh_args, args, quiet)?;
     super::warnings::print(&outcome.warnings, quiet);
     write_outputs(&outcome, args)?;
@@ -250,7 +275,7 @@ pub fn run(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) ->
 /// Writes the JSON, CSV and atlas outputs that `args` asks for.
 pub fn write_outputs(outcome: &InferOutcome, args: &InferArgs) -> Result<()> {
     if let Some(path) = &args.json {
-        std::fs::write(path, serde_json::to_string_pretty(&outcome.json)?).with_context(|| format!("cannot write {}", path.display()))?;
+        write_text(path, &serde_json::to_string_pretty(&outcome.json)?)?;
     }
     if let Some(dir) = &args.csv {
         write_csv(dir, &outcome.report)?;
@@ -277,7 +302,7 @@ fn write_csv(dir: &Path, report: &InferenceReport) -> Result<()> {
     }
     let write = |name: &str, body: &str| -> Result<()> {
         let p = dir.join(name);
-        std::fs::write(&p, body).with_context(|| format!("cannot write {}", p.display()))
+        write_text(&p, body)
     };
     write("tensions.csv", &t)?;
     if let Some(p) = &report.pressures {

@@ -1,6 +1,7 @@
 //! `mechatlas mesh LABELS -o OUT [--mesher dw|cgal] ...`: label image → multimaterial mesh.
 
 use super::args::MeshArgs;
+use super::outputs::{OutputPlan, write_text};
 use super::progress::Stage;
 use anyhow::{Context, Result};
 use mechatlas::core::StageTimings;
@@ -27,6 +28,7 @@ pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<([f64; 3
 
 pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, quiet: bool) -> Result<()> {
     mechatlas::io::MeshFormat::from_path(output).with_context(|| format!("cannot write {}", output.display()))?;
+    OutputPlan::new().input("the label image", labels).output("-o", output).output_opt("--json", json).check()?;
     let (spacing, meshed, t_read) = mesh_labels(labels, args, quiet)?;
     let warnings: Vec<mechatlas::core::Warning> = meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")).collect();
     super::warnings::print(&warnings, quiet);
@@ -49,7 +51,7 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
             "timings_s": timings,
             "warnings": mechatlas::core::WarningsReport::of(&warnings),
         });
-        std::fs::write(json, serde_json::to_string_pretty(&value)?).with_context(|| format!("cannot write {}", json.display()))?;
+        write_text(json, &serde_json::to_string_pretty(&value)?)?;
     }
     Ok(())
 }

@@ -89,6 +89,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if ext.as_deref() != Some("png") {
         bail!("{}: the picture is written as PNG; give an output name ending in .png", args.output.display());
     }
+    super::outputs::OutputPlan::new()
+        .input("the atlas", &args.atlas)
+        .input("the atlas's stress file", &stress_path(&args.atlas))
+        .output("-o", &args.output)
+        .check()?;
     let atlas = Atlas::read(&args.atlas).with_context(|| format!("cannot read atlas {}", args.atlas.display()))?;
     if args.field == FieldChoice::Stress && atlas.stress.is_none() {
         bail!(

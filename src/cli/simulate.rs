@@ -44,6 +44,7 @@ fn parse_pair(s: &str) -> Result<[f64; 2], String> {
 
 pub fn run(args: &SimulateArgs) -> Result<()> {
     mechatlas::io::MeshFormat::from_path(&args.output).with_context(|| format!("cannot write {}", args.output.display()))?;
+    super::outputs::OutputPlan::new().output("-o", &args.output).output("--truth", &args.truth).check()?;
     let spec = SceneSpec {
         cells: args.cells,
         seed: args.seed,
@@ -55,7 +56,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let result = simulate(&spec).context("simulation failed")?;
     let data = MeshData { mesh: result.relaxed.mesh.clone(), point_fields: Vec::new(), triangle_fields: Vec::new() };
     write_mesh(&args.output, &data).with_context(|| format!("cannot write {}", args.output.display()))?;
-    std::fs::write(&args.truth, result.truth.to_json()).with_context(|| format!("cannot write {}", args.truth.display()))?;
+    super::outputs::write_text(&args.truth, &result.truth.to_json())?;
     if !result.truth.residuals.converged {
         bail!("the simulation did not converge to its tolerances (see the residuals in {}); the mesh was written but is not an equilibrium", args.truth.display());
     }

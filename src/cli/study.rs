@@ -115,12 +115,12 @@ pub fn run(command: &StudyCommand, quiet: bool) -> Result<()> {
         StudyCommand::Extreme(args) => {
             use mechatlas::study::extreme::{ExtremeOptions, run_extreme_suite};
             let options = if args.quick { ExtremeOptions::quick() } else { ExtremeOptions::full() };
+            super::outputs::OutputPlan::new().folder("--out", &args.out, &["extreme.md", "extreme.json"]).check()?;
             let report = run_extreme_suite(&options);
-            std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
             let md = args.out.join("extreme.md");
-            std::fs::write(&md, report.to_markdown()).with_context(|| format!("cannot write {}", md.display()))?;
+            super::outputs::write_text(&md, &report.to_markdown())?;
             let js = args.out.join("extreme.json");
-            std::fs::write(&js, report.to_json()).with_context(|| format!("cannot write {}", js.display()))?;
+            super::outputs::write_text(&js, &report.to_json())?;
             println!("extreme suite → {} and {}", md.display(), js.display());
             Ok(())
         }

@@ -2,6 +2,7 @@
 //! labels), over `mechatlas::synth`.
 
 use super::args::parse_triple;
+use super::outputs::OutputPlan;
 use anyhow::{Context, Result};
 use clap::Args;
 use mechatlas::synth::*;
@@ -53,6 +54,7 @@ pub struct SegmentArgs {
 }
 
 pub fn run_synth(args: &SynthArgs) -> Result<()> {
+    OutputPlan::new().input("the mesh", &args.mesh).output("-o", &args.output).output("--labels", &args.labels).check()?;
     let mesh = mechatlas::io::read_mesh(&args.mesh).with_context(|| format!("cannot read mesh {}", args.mesh.display()))?.mesh;
     let grid = Grid::fit(&mesh, &GridSpec { spacing: args.spacing, margin: args.margin, ..GridSpec::default() })
         .with_context(|| format!("cannot fit a grid to {}", args.mesh.display()))?;
@@ -76,6 +78,7 @@ pub fn run_synth(args: &SynthArgs) -> Result<()> {
 }
 
 pub fn run_segment(args: &SegmentArgs) -> Result<()> {
+    OutputPlan::new().input("the membrane image", &args.image).output("-o", &args.output).check()?;
     let image = read_membrane_stack(&args.image, args.spacing).with_context(|| format!("cannot read membrane image {}", args.image.display()))?;
     let labels = segment(&image, &SegmentSpec { smoothing: args.smoothing, ..SegmentSpec::default() })
         .with_context(|| format!("cannot segment {}", args.image.display()))?;

@@ -1,9 +1,10 @@
 //! The ground floor: the vocabulary every other module shares — region labels and the label
 //! pairs naming interfaces, the grouping of elements by material pair, small `[f64; 3]` vector
 //! arithmetic, a union–find, the crate's deterministic random numbers, and the stage timings
-//! every computation reports, and the structured warnings every stage reports. It imports
-//! nothing else of the crate.
+//! every computation reports, the structured warnings every stage reports, and the atomic
+//! writing of output files. It imports nothing else of the crate.
 
+pub mod atomic_file;
 pub mod label;
 pub mod material_groups;
 pub mod rng;

@@ -8,7 +8,7 @@
 //! Write: version 1.0, C order, `<u2` or `<u4`.
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read, Write};
+use std::io::{BufReader, Read, Write};
 use std::path::Path;
 
 use super::{ImageError, LabelImage, RawLabels};
@@ -317,19 +317,20 @@ pub fn write_npy(path: &Path, image: &LabelImage, dtype: NpyWriteType) -> Result
     header.push_str(&" ".repeat((64 - unpadded % 64) % 64));
     header.push('\n');
     let werr = |source| ImageError::Write { path: path.to_path_buf(), source };
-    let mut w = BufWriter::new(File::create(path).map_err(werr)?);
-    w.write_all(MAGIC).map_err(werr)?;
-    w.write_all(&[1, 0]).map_err(werr)?;
-    w.write_all(&(header.len() as u16).to_le_bytes()).map_err(werr)?;
-    w.write_all(header.as_bytes()).map_err(werr)?;
-    for l in image.labels.iter() {
-        match dtype {
-            NpyWriteType::U2 => w.write_all(&(l as u16).to_le_bytes()),
-            NpyWriteType::U4 => w.write_all(&l.to_le_bytes()),
+    crate::core::atomic_file::write_atomically(path, |w| {
+        w.write_all(MAGIC)?;
+        w.write_all(&[1, 0])?;
+        w.write_all(&(header.len() as u16).to_le_bytes())?;
+        w.write_all(header.as_bytes())?;
+        for l in image.labels.iter() {
+            match dtype {
+                NpyWriteType::U2 => w.write_all(&(l as u16).to_le_bytes()),
+                NpyWriteType::U4 => w.write_all(&l.to_le_bytes()),
+            }?;
         }
-        .map_err(werr)?;
-    }
-    w.flush().map_err(werr)
+        Ok(())
+    })
+    .map_err(werr)
 }
 
 #[cfg(test)]

@@ -15,7 +15,7 @@
 //! `SizeC`/`SizeT` > 1) is 4D or more and rejected.
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter};
+use std::io::BufReader;
 use std::path::Path;
 
 use tiff::ColorType;
@@ -25,6 +25,7 @@ use tiff::tags::{ResolutionUnit, Tag};
 
 use super::{ImageError, LabelImage, RawLabels};
 use crate::core::Label;
+use crate::core::atomic_file::write_atomically;
 
 fn tiff_err(path: &Path, e: impl std::fmt::Display) -> ImageError {
     ImageError::Tiff { path: path.to_path_buf(), message: e.to_string() }
@@ -254,26 +255,40 @@ where
 {
     let werr =
         |e: tiff::TiffError| ImageError::Tiff { path: path.to_path_buf(), message: format!("writing failed: {e}") };
-    let file = File::create(path).map_err(|source| ImageError::Write { path: path.to_path_buf(), source })?;
-    let mut encoder = TiffEncoder::new(BufWriter::new(file)).map_err(werr)?;
     let [nz, ny, nx] = image.shape;
     let (w, h) = (
         u32::try_from(nx).map_err(|_| ImageError::LabelsTooWideForFormat { max: 0, format: "TIFF width > u32" })?,
         u32::try_from(ny).map_err(|_| ImageError::LabelsTooWideForFormat { max: 0, format: "TIFF height > u32" })?,
     );
     let description = imagej_description(image);
-    for z in 0..nz {
-        let slice: Vec<Label> = (z * nx * ny..(z + 1) * nx * ny).map(|v| image.label(v)).collect();
-        let mut page = encoder.new_image::<C>(w, h).map_err(werr)?;
-        if z == 0 {
-            page.encoder().write_tag(Tag::ImageDescription, description.as_str()).map_err(werr)?;
-        }
-        page.resolution_unit(ResolutionUnit::None);
-        page.x_resolution(to_rational(1.0 / image.spacing[2]));
-        page.y_resolution(to_rational(1.0 / image.spacing[1]));
-        page.write_data(&pages(&slice)).map_err(werr)?;
+    // The TIFF error of a failed page, carried through the io::Result of the atomic writer.
+    let mut tiff_error = None;
+    let written = write_atomically(path, |file| {
+        let encode = || -> Result<(), tiff::TiffError> {
+            let mut encoder = TiffEncoder::new(file)?;
+            for z in 0..nz {
+                let slice: Vec<Label> = (z * nx * ny..(z + 1) * nx * ny).map(|v| image.label(v)).collect();
+                let mut page = encoder.new_image::<C>(w, h)?;
+                if z == 0 {
+                    page.encoder().write_tag(Tag::ImageDescription, description.as_str())?;
+                }
+                page.resolution_unit(ResolutionUnit::None);
+                page.x_resolution(to_rational(1.0 / image.spacing[2]));
+                page.y_resolution(to_rational(1.0 / image.spacing[1]));
+                page.write_data(&pages(&slice))?;
+            }
+            Ok(())
+        };
+        encode().map_err(|e| {
+            tiff_error = Some(e);
+            std::io::Error::other("TIFF encoding failed")
+        })
+    });
+    match (written, tiff_error) {
+        (_, Some(e)) => Err(werr(e)),
+        (Err(source), None) => Err(ImageError::Write { path: path.to_path_buf(), source }),
+        (Ok(()), None) => Ok(()),
     }
-    Ok(())
 }
 
 /// Writes a stack of u16 pages (every label must be ≤ 65535) with ImageJ spacing metadata

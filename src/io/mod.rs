@@ -198,7 +198,8 @@ pub fn write_mesh_as(path: &Path, data: &MeshData, format: MeshFormat) -> Result
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
-    std::fs::write(path, bytes).map_err(|source| IoError::Access { action: "write", path: path.to_path_buf(), source })
+    crate::core::atomic_file::write_bytes_atomically(path, bytes)
+        .map_err(|source| IoError::Access { action: "write", path: path.to_path_buf(), source })
 }
 
 /// Writes a point cloud with per-point data as VTK XML PolyData (one vertex cell per point, so

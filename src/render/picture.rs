@@ -86,7 +86,8 @@ impl Picture {
     /// Writes the PNG encoding to `path`.
     pub fn write_png(&self, path: &Path) -> Result<(), PictureError> {
         let bytes = self.to_png()?;
-        std::fs::write(path, bytes).map_err(|source| PictureError::Write { path: path.to_path_buf(), source })
+        crate::core::atomic_file::write_bytes_atomically(path, &bytes)
+            .map_err(|source| PictureError::Write { path: path.to_path_buf(), source })
     }
 }
 

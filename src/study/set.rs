@@ -223,7 +223,7 @@ pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), StudyError> {
     if let Some(parent) = path.parent() {
         std::fs::create_dir_all(parent).map_err(|e| StudyError::File { path: parent.to_path_buf(), reason: e.to_string() })?;
     }
-    std::fs::write(path, bytes).map_err(|e| StudyError::File { path: path.to_path_buf(), reason: e.to_string() })
+    crate::core::atomic_file::write_bytes_atomically(path, bytes).map_err(|e| StudyError::File { path: path.to_path_buf(), reason: e.to_string() })
 }
 
 fn write_truth(dir: &Path, source: &str, mesh: &MultiMaterialMesh, truth: &SceneTruth) -> Result<(), StudyError> {
