@@ -19,11 +19,11 @@ pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<([f64; 3
     let image = read_labels(path, args.spacing).with_context(|| format!("cannot read label image {}", path.display()))?;
     let t_read = t.elapsed().as_secs_f64();
     stage.finish();
-    let mesher = args.mesher(image.spacing)?;
+    let mesher = args.mesher(image.spacing())?;
     let stage = Stage::start(&format!("meshing ({})", mesher.name()), quiet);
     let meshed = mesh_image(&image, &mesher).with_context(|| format!("cannot mesh {}", path.display()))?;
     stage.finish();
-    Ok((image.spacing, meshed, t_read))
+    Ok((image.spacing(), meshed, t_read))
 }
 
 pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, quiet: bool) -> Result<()> {
@@ -56,11 +56,8 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
     Ok(())
 }
 
-/// The `mesh` object of the `mesh` and `infer` JSON: the counts of the command-line contract
-/// (vertices, triangles, cells, interfaces, triple lines).
+/// The `mesh` object of the `mesh` and `infer` JSON: every count of [`MeshCounts`], the same
+/// fields as in the truth files and the `info` summary.
 pub fn counts_json(counts: &MeshCounts) -> serde_json::Value {
-    serde_json::json!({
-        "vertices": counts.vertices, "triangles": counts.triangles, "cells": counts.cells,
-        "interfaces": counts.interfaces, "triple_lines": counts.triple_lines,
-    })
+    serde_json::to_value(counts).unwrap_or_default()
 }

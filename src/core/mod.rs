@@ -1,8 +1,8 @@
 //! The ground floor: the vocabulary every other module shares — region labels and the label
 //! pairs naming interfaces, the grouping of elements by material pair, small `[f64; 3]` vector
-//! arithmetic, a union–find, the crate's deterministic random numbers, and the stage timings
-//! every computation reports, the structured warnings every stage reports, and the atomic
-//! writing of output files. It imports nothing else of the crate.
+//! arithmetic, a union–find, the crate's deterministic random numbers, the stage timings
+//! every computation reports, the structured warnings every stage reports, the report of a
+//! validation, and the atomic writing of output files. It imports nothing else of the crate.
 
 pub mod atomic_file;
 pub mod label;
@@ -10,6 +10,7 @@ pub mod material_groups;
 pub mod rng;
 pub mod timings;
 pub mod union_find;
+pub mod validation;
 pub mod vector;
 pub mod warning;
 
