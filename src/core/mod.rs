@@ -1,9 +1,10 @@
 //! The ground floor: the vocabulary every other module shares — region labels and the label
 //! pairs naming interfaces, the grouping of elements by material pair, small `[f64; 3]` vector
 //! arithmetic, a union–find, the crate's deterministic random numbers, the stage timings
-//! every computation reports, the structured warnings every stage reports, and the report of a
-//! validation. It imports nothing else of the crate.
+//! every computation reports, the structured warnings every stage reports, the report of a
+//! validation, and the atomic writing of output files. It imports nothing else of the crate.
 
+pub mod atomic_file;
 pub mod label;
 pub(crate) mod material_groups;
 pub mod rng;
