@@ -3,7 +3,7 @@
 use anyhow::{Result, bail};
 use clap::builder::PossibleValue;
 use clap::{Args, ValueEnum};
-use mechatlas::mesher::{Mesher, MesherKind, dw::DwOptions};
+use mechatlas::mesher::{BorderMode, Mesher, MesherKind, dw::DwOptions};
 
 /// The command line's view of [`MesherKind`]: its names and help as clap's possible values.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -19,11 +19,32 @@ impl ValueEnum for MesherArg {
     }
 }
 
+/// What lies beyond the border of a label image (`--border`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BorderArg(pub BorderMode);
+
+impl ValueEnum for BorderArg {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[BorderArg(BorderMode::Crop), BorderArg(BorderMode::Medium)]
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        let help = match self.0 {
+            BorderMode::Crop => "cells reaching the border are cut by it: their faces on the image box are crop faces, left out of inference; cut cells get no pressure or stress",
+            BorderMode::Medium => "the border is the medium (a sample wholly inside a padded image): faces on the box are cell–medium interfaces",
+        };
+        Some(PossibleValue::new(self.0.as_str()).help(help))
+    }
+}
+
 #[derive(Args, Debug, Clone)]
 pub struct MeshArgs {
     /// Mesher for label images.
     #[arg(long, value_enum, default_value_t = MesherArg(MesherKind::Dw))]
     pub mesher: MesherArg,
+    /// What lies beyond the image border (label images; a mesh file carries its own crop faces).
+    #[arg(long, value_enum, default_value_t = BorderArg(BorderMode::Crop))]
+    pub border: BorderArg,
     /// Voxel spacing Z,Y,X in physical units (overrides the file's metadata).
     #[arg(long, value_parser = parse_triple)]
     pub spacing: Option<[f64; 3]>,

@@ -7,7 +7,7 @@
 //! tensors, writes the atlas, its picture (`atlas.png`, interfaces coloured by tension), the JSON, one CSV per quantity, and prints the inferred tensions
 //! next to the truth.
 
-use super::args::{MeshArgs, MesherArg};
+use super::args::{BorderArg, MeshArgs, MesherArg};
 use super::infer::{AngleChoice, InferArgs, PressureChoice, infer_input, write_outputs};
 use anyhow::{Context, Result};
 use mechatlas::core::LabelPair;
@@ -27,6 +27,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
     mechatlas::image::write_labels(&labels, &phantom.image, true).with_context(|| format!("cannot write {}", labels.display()))?;
     let mesh_args = MeshArgs {
         mesher: MesherArg(MesherKind::Dw),
+        border: BorderArg(mechatlas::mesher::BorderMode::Crop),
         spacing: None,
         min_distance: 3,
         no_subvoxel: false,

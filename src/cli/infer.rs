@@ -179,18 +179,19 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     let mut request = args.request()?;
     let mut timings = StageTimings::default();
     let mut warnings: Vec<String> = Vec::new();
-    let (mesh, mesher, spacing) = if is_mesh_path(input) {
+    // `border`: how the image border was treated; a mesh file carries its own crop faces.
+    let (mesh, mesher, spacing, border) = if is_mesh_path(input) {
         let t = Instant::now();
         let data = read_mesh(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
         timings.push("read", t.elapsed().as_secs_f64());
-        (data.mesh, serde_json::Value::Null, serde_json::Value::Null)
+        (data.mesh, serde_json::Value::Null, serde_json::Value::Null, serde_json::json!("from the mesh file"))
     } else {
         let (spacing, meshed, t_read) = super::mesh::mesh_labels(input, mesh_args, quiet)?;
         timings.push("read", t_read);
         timings.push("mesh", meshed.timings.total());
         timings.extend_prefixed("mesh_", &meshed.timings);
         warnings.extend(meshed.warnings.iter().map(|w| format!("mesh: {w}")));
-        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing))
+        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing), serde_json::json!(mesh_args.border.0.as_str()))
     };
     // The annulus scales with the coarsest voxel axis: the distortion near a junction spans a
     // few voxels of the axis with the widest blur.
@@ -216,6 +217,7 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     let mut value = serde_json::json!({
         "input": input.display().to_string(),
         "mesher": mesher,
+        "border": border,
         "spacing": spacing,
         "mesh": super::mesh::counts_json(&MeshCounts::of(&mesh)),
         "timings_s": timings,

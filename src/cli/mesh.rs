@@ -7,7 +7,7 @@ use mechatlas::core::StageTimings;
 use mechatlas::image::read_labels;
 use mechatlas::io::{MeshData, write_mesh};
 use mechatlas::mesh::MeshCounts;
-use mechatlas::mesher::{MeshedImage, mesh_image};
+use mechatlas::mesher::{MeshedImage, mesh_image_with_border};
 use std::path::Path;
 use std::time::Instant;
 
@@ -20,7 +20,7 @@ pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<([f64; 3
     stage.finish();
     let mesher = args.mesher(image.spacing)?;
     let stage = Stage::start(&format!("meshing ({})", mesher.name()), quiet);
-    let meshed = mesh_image(&image, &mesher).with_context(|| format!("cannot mesh {}", path.display()))?;
+    let meshed = mesh_image_with_border(&image, &mesher, args.border.0).with_context(|| format!("cannot mesh {}", path.display()))?;
     stage.finish();
     Ok((image.spacing, meshed, t_read))
 }
@@ -45,6 +45,7 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
             "input": labels.display().to_string(),
             "output": output.display().to_string(),
             "mesher": args.mesher.0.as_str(),
+            "border": args.border.0.as_str(),
             "spacing": spacing,
             "mesh": counts_json(&MeshCounts::of(&data.mesh)),
             "timings_s": timings,
@@ -61,5 +62,6 @@ pub fn counts_json(counts: &MeshCounts) -> serde_json::Value {
     serde_json::json!({
         "vertices": counts.vertices, "triangles": counts.triangles, "cells": counts.cells,
         "interfaces": counts.interfaces, "triple_lines": counts.triple_lines,
+        "crop_faces": counts.crop_faces, "cut_cells": counts.cut_cells,
     })
 }

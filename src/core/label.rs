@@ -13,6 +13,19 @@ pub type Label = u32;
 /// The label of the exterior medium.
 pub const EXTERIOR: Label = 0;
 
+/// The reserved material on the far side of a **crop face**: a face made by the image border,
+/// where a cut cell goes on beyond the image (docs/design.md, "Crop faces"). It is neither the
+/// medium nor a cell: a mesh carries it as the pair `[cell, OUTSIDE_IMAGE]` (normal out of the
+/// cell), files store such a face as `(0, cell)` with a `crop_face` flag (see `crate::io`), and
+/// inference leaves it out of every equation. No input image may use this label.
+pub const OUTSIDE_IMAGE: Label = Label::MAX;
+
+/// True for a label that names a cell: neither the medium [`EXTERIOR`] nor [`OUTSIDE_IMAGE`].
+#[inline]
+pub fn is_cell(label: Label) -> bool {
+    label != EXTERIOR && label != OUTSIDE_IMAGE
+}
+
 /// The two distinct regions an interface separates, held in increasing order: `a < b`.
 ///
 /// Its text form, the key of every interface in the outputs, is `"a-b"` ([`fmt::Display`]);

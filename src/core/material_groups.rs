@@ -6,7 +6,7 @@
 
 use rayon::prelude::*;
 
-use super::label::{EXTERIOR, Label};
+use super::label::{Label, is_cell};
 
 /// The elements of one material pair.
 #[derive(Debug, Clone, PartialEq)]
@@ -17,7 +17,7 @@ pub struct PairGroup {
     pub elements: Vec<u32>,
 }
 
-/// The elements of one cell (a label other than [`EXTERIOR`]).
+/// The elements of one cell (a label other than the medium `0` and the outside of the image).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellGroup {
     pub label: Label,
@@ -56,12 +56,13 @@ pub fn labels_of(groups: &[PairGroup]) -> Vec<Label> {
     labels
 }
 
-/// The cells of `labels` (ascending; [`EXTERIOR`] skipped): every element with the cell's label
+/// The cells of `labels` (ascending; the medium `0` and the outside of the image skipped, see
+/// [`is_cell`]): every element with the cell's label
 /// on either side, in element order, and on which side.
 pub fn cell_groups(labels: &[Label], materials: &[[Label; 2]]) -> Vec<CellGroup> {
     let mut cells: Vec<CellGroup> = labels
         .iter()
-        .filter(|&&l| l != EXTERIOR)
+        .filter(|&&l| is_cell(l))
         .map(|&label| CellGroup { label, elements: Vec::new(), reversed: Vec::new() })
         .collect();
     for (t, pair) in materials.iter().enumerate() {

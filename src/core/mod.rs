@@ -10,7 +10,7 @@ pub mod timings;
 pub mod union_find;
 pub mod vector;
 
-pub use label::{EXTERIOR, Label, LabelPair, LabelPairError};
+pub use label::{EXTERIOR, Label, LabelPair, LabelPairError, OUTSIDE_IMAGE, is_cell};
 pub use rng::SplitMix64;
 pub use timings::StageTimings;
 pub use union_find::UnionFind;

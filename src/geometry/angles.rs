@@ -238,10 +238,12 @@ pub(crate) fn regions_from(mut directions: Vec<(f64, u32)>, mats: &[[Label; 2]])
 }
 
 /// Per-line averages of the edge angles: plain mean and edge-length-weighted mean (edge lengths
-/// at positions `x`).
+/// at positions `x`). Edges with a vertex on a crop face (the image border,
+/// [`MultiMaterialMesh::crop_face_vertices`]) are left out: the border closes the cells there.
 pub fn line_angles(mesh: &MultiMaterialMesh, x: &[[f64; 3]], edge_angles: &[EdgeAngles]) -> Vec<LineAngles> {
     let topo = mesh.topology();
     let position = |e: u32| topo.junction_edges.binary_search(&e).ok();
+    let on_crop_face = mesh.crop_face_vertices();
     topo.lines
         .par_iter()
         .map(|line| {
@@ -254,6 +256,9 @@ pub fn line_angles(mesh: &MultiMaterialMesh, x: &[[f64; 3]], edge_angles: &[Edge
             let mut used = 0usize;
             for &e in &line.edges {
                 let Some(p) = position(e) else { continue };
+                if topo.edges[e as usize].iter().any(|&v| on_crop_face[v as usize]) {
+                    continue;
+                }
                 let ea = &edge_angles[p];
                 if ea.regions.len() != k || ea.regions.iter().zip(&line.materials).any(|(r, m)| r.0 != *m) {
                     continue;

@@ -70,14 +70,16 @@ impl AnnulusSpec {
 /// Per-line mean region angles from the annulus fits, in the order of `topology().lines`:
 /// `Some(θ)` (ascending materials, as `JunctionLine::materials`, `Σθ = 2π`) for triple lines
 /// with at least one edge whose three interfaces could be fitted, `None` otherwise (and for
-/// every line when `spec` is not valid).
+/// every line when `spec` is not valid, for lines along crop faces, and edges with a vertex on a
+/// crop face are not fitted).
 pub fn annulus_line_angles(mesh: &MultiMaterialMesh, spec: &AnnulusSpec) -> Vec<Option<[f64; 3]>> {
     let topo = mesh.topology();
     if !spec.is_valid() {
         return vec![None; topo.lines.len()];
     }
     let on_junction = topo.junction_vertex_mask();
-    topo.lines.par_iter().map(|line| line_angles(mesh, line, spec, &on_junction)).collect()
+    let on_crop_face = mesh.crop_face_vertices();
+    topo.lines.par_iter().map(|line| line_angles(mesh, line, spec, &on_junction, &on_crop_face)).collect()
 }
 
 fn line_angles(
@@ -85,8 +87,9 @@ fn line_angles(
     line: &crate::mesh::topology::JunctionLine,
     spec: &AnnulusSpec,
     on_junction: &[bool],
+    on_crop_face: &[bool],
 ) -> Option<[f64; 3]> {
-    if line.materials.len() != 3 || line.edges.is_empty() {
+    if line.materials.len() != 3 || line.edges.is_empty() || line.materials.contains(&crate::core::OUTSIDE_IMAGE) {
         return None;
     }
     let topo = mesh.topology();
@@ -105,6 +108,9 @@ fn line_angles(
     let mut fitted_at: Vec<[f64; 3]> = Vec::new();
     for &e in &line.edges {
         let [u, v] = topo.edges[e as usize];
+        if on_crop_face[u as usize] || on_crop_face[v as usize] {
+            continue;
+        }
         let mid = scale(add(x[u as usize], x[v as usize]), 0.5);
         if fitted_at.iter().any(|m| norm(sub(*m, mid)) < 0.5 * spec.slab) {
             continue;

@@ -2,6 +2,11 @@
 //! `G_Γ[l][m] = Σ_α ∇_α𝒜_m · ∇_α𝒜_l`, `B_P[l][k] = Σ_α ∇_α𝒱_k · ∇_α𝒜_l` (`B_Γ = B_Pᵀ`),
 //! `G_P[n][k] = Σ_α ∇_α𝒱_k · ∇_α𝒱_n`. They feed the variational Young-Dupré (eq. 35) and
 //! variational Laplace (eq. 33/44) equations.
+//!
+//! The vertices of crop faces (faces on the image border, material
+//! [`OUTSIDE_IMAGE`](crate::core::OUTSIDE_IMAGE)) are left out of every sum: their force balance
+//! involves the part of the cell beyond the image, which the mesh does not hold. A crop
+//! interface's row and column are then zero; the inference adapter drops them.
 
 use super::gradients::VertexGradients;
 use crate::core::vector::dot;
@@ -28,11 +33,13 @@ impl GramBlocks {
 }
 
 /// Assembles the blocks from sparse vertex-major gradients, in fixed vertex blocks summed in
-/// order (deterministic for any thread count).
+/// order (deterministic for any thread count). Vertices of crop faces are skipped (module
+/// documentation).
 pub fn gram_blocks(area: &VertexGradients, volume: &VertexGradients, mesh: &MultiMaterialMesh) -> GramBlocks {
     let topo = mesh.topology();
     let (nm, nc) = (topo.interfaces.len(), topo.cells.len());
     let n = area.num_vertices().min(volume.num_vertices());
+    let on_crop_face = mesh.crop_face_vertices();
     const BLOCK: usize = 16384;
     let partials: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..n.div_ceil(BLOCK))
         .into_par_iter()
@@ -41,6 +48,9 @@ pub fn gram_blocks(area: &VertexGradients, volume: &VertexGradients, mesh: &Mult
             let mut bp = vec![0.0; nm * nc];
             let mut gp = vec![0.0; nc * nc];
             for v in b * BLOCK..((b + 1) * BLOCK).min(n) {
+                if on_crop_face[v] {
+                    continue;
+                }
                 for (l, gl) in area.of_vertex(v) {
                     for (m, gm) in area.of_vertex(v) {
                         gg[l as usize * nm + m as usize] += dot(gl, gm);

@@ -12,14 +12,21 @@ use super::pressures::{Dimension, InterfaceCurvature, LaplaceInput};
 use super::stress::{CellStressInput, InterfaceAreaTensor};
 use super::tensions::GramBlocks;
 use super::{HigherOrderJunction, JunctionData, TripleJunction};
-use crate::core::LabelPair;
+use crate::core::{LabelPair, OUTSIDE_IMAGE};
+
+/// True for an interface or junction that involves a crop face (the outside of the image): left
+/// out of every equation (docs/design.md, "Crop faces").
+fn on_crop(labels: &[crate::core::Label]) -> bool {
+    labels.contains(&OUTSIDE_IMAGE)
+}
 
 /// Junction lines as plain data: every triple line with its plain mean region angles
 /// (SN §A.4.4: the average over the line's edges) from the chosen estimator
 /// ([`AngleEstimator::FirstRing`] is SN eq. 10 as printed; [`AngleEstimator::Extrapolated`]
 /// removes its first-order chord error) and its length; lines of four or more
-/// materials as [`HigherOrderJunction`]s. Also returns warnings for lines whose angles could
-/// not be measured (no well-formed edge), which are left out.
+/// materials as [`HigherOrderJunction`]s. Crop interfaces and the lines along crop faces are left
+/// out. Also returns warnings for lines whose angles could not be measured (no well-formed
+/// edge), which are left out.
 pub fn junction_data(geometry: &MeshGeometry<'_>, estimator: AngleEstimator) -> (JunctionData, Vec<String>) {
     junction_data_from(geometry, |_, line| <[f64; 3]>::try_from(line.means(estimator)).ok())
 }
@@ -83,11 +90,14 @@ fn junction_data_from(
     let line_angles = geometry.line_angles();
     let lengths = geometry.line_lengths();
     let mut data = JunctionData {
-        interfaces: topo.interfaces.iter().map(|i| i.labels).collect(),
+        interfaces: topo.interfaces.iter().map(|i| i.labels).filter(|l| !on_crop(l)).collect(),
         ..Default::default()
     };
     let mut warnings = Vec::new();
     for (l, line) in topo.lines.iter().enumerate() {
+        if on_crop(&line.materials) {
+            continue;
+        }
         if line.materials.len() > 3 {
             data.higher_order_junctions
                 .push(HigherOrderJunction { materials: line.materials.clone(), length: lengths[l] });
@@ -114,7 +124,7 @@ fn junction_data_from(
 }
 
 /// Interface areas and mean curvatures for Laplace's law (3D). Interfaces without an interior
-/// vertex have no curvature: they are left out with a warning.
+/// vertex have no curvature: they are left out with a warning. Crop interfaces are left out.
 pub fn laplace_input(geometry: &MeshGeometry<'_>, length_unit: &str, area_weighting: bool) -> (LaplaceInput, Vec<String>) {
     let topo = geometry.mesh().topology();
     let areas = geometry.interface_areas();
@@ -122,6 +132,9 @@ pub fn laplace_input(geometry: &MeshGeometry<'_>, length_unit: &str, area_weight
     let mut warnings = Vec::new();
     let mut interfaces = Vec::with_capacity(topo.interfaces.len());
     for (m, i) in topo.interfaces.iter().enumerate() {
+        if on_crop(&i.labels) {
+            continue;
+        }
         match curv[m].mean {
             Some(h) if h.is_finite() => {
                 interfaces.push(InterfaceCurvature { pair: i.labels, area: areas[m], curvature: h })
@@ -136,27 +149,34 @@ pub fn laplace_input(geometry: &MeshGeometry<'_>, length_unit: &str, area_weight
     (input, warnings)
 }
 
-/// The Gram blocks of SN §B.4.3 labelled with the topology's interfaces and cells.
+/// The Gram blocks of SN §B.4.3 labelled with the topology's interfaces and cells, without the
+/// crop interfaces (the geometry already leaves the vertices of crop faces out of the sums).
 pub fn gram_blocks(geometry: &MeshGeometry<'_>) -> GramBlocks {
     let topo = geometry.mesh().topology();
     let g = geometry.gram_blocks();
+    let kept: Vec<usize> = (0..topo.interfaces.len()).filter(|&m| !on_crop(&topo.interfaces[m].labels)).collect();
+    let nc = topo.cells.len();
     GramBlocks {
-        interfaces: topo.interfaces.iter().map(|i| i.labels).collect(),
+        interfaces: kept.iter().map(|&m| topo.interfaces[m].labels).collect(),
         cells: topo.cells.iter().map(|c| c.label).collect(),
-        g_gamma: g.g_gamma.clone(),
-        b_p: g.b_p.clone(),
+        g_gamma: faer::Mat::from_fn(kept.len(), kept.len(), |i, j| g.g_gamma[(kept[i], kept[j])]),
+        b_p: faer::Mat::from_fn(kept.len(), nc, |i, k| g.b_p[(kept[i], k)]),
         g_p: g.g_p.clone(),
     }
 }
 
-/// Per-cell volume and `Σ_t A_t (I − n_t n_tᵀ)` of each of its interfaces (SN eq. 52).
+/// Per-cell volume and `Σ_t A_t (I − n_t n_tᵀ)` of each of its interfaces (SN eq. 52), for
+/// every cell not cut by the image border (a cut cell's volume and surface are only the part
+/// inside the image, so it has no stress).
 pub fn stress_inputs(geometry: &MeshGeometry<'_>) -> Vec<CellStressInput> {
     let topo = geometry.mesh().topology();
     let volumes = geometry.cell_volumes();
     let tensors = geometry.membrane_tensors();
+    let cut = geometry.mesh().cut_cells();
     topo.cells
         .iter()
         .zip(volumes)
+        .filter(|(cell, _)| cut.binary_search(&cell.label).is_err())
         .map(|(cell, &volume)| CellStressInput {
             cell: cell.label,
             volume,

@@ -112,6 +112,10 @@ pub enum InferenceError {
     UnknownLabel { what: String, label: Label, among: String },
     #[error("linear solver failed: {what}")]
     SolverFailed { what: String },
+    #[error("the mesh has no cell (only the medium{crop}); inference needs at least one cell, a label other than 0")]
+    NoCell { crop: &'static str },
+    #[error("all {cells} cells are cut by the image border ({examples}); no cell is wholly inside the image, so no pressure or stress can be inferred (use --border medium if the border is the medium)")]
+    AllCellsCut { cells: usize, examples: String },
 }
 
 /// Checks an interface list (ordered pairs, no duplicates) and returns a lookup `pair → index`.

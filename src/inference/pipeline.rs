@@ -67,7 +67,23 @@ impl Default for InferenceRequest {
 /// keyed `geometry_junctions`, `geometry_gram`, `geometry_curvature`, `geometry_stress`,
 /// `tension_<method>` (each method's own time; they run in parallel), `tensions_wall`,
 /// `pressure`, `stress` (only the stages that ran).
+///
+/// Crop faces (faces on the image border, docs/design.md "Crop faces") enter no equation; the
+/// cells they cut get no pressure and no stress (absent from the report) and are named in a
+/// warning. Errors when the mesh has no cell, or when every cell is cut.
 pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<(InferenceReport, StageTimings), InferenceError> {
+    let mesh = geometry.mesh();
+    let cells = mesh.topology().cells.len();
+    if cells == 0 {
+        let crop = if mesh.has_crop_faces() { " and crop faces" } else { "" };
+        return Err(InferenceError::NoCell { crop });
+    }
+    let cut = mesh.cut_cells();
+    if cut.len() == cells {
+        let shown: Vec<String> = cut.iter().take(10).map(|c| c.to_string()).collect();
+        let more = if cut.len() > 10 { ", …" } else { "" };
+        return Err(InferenceError::AllCellsCut { cells, examples: format!("{}{more}", shown.join(", ")) });
+    }
     let mut timings = StageTimings::default();
     let mut lap = Instant::now();
     let mut mark = |name: &'static str, timings: &mut StageTimings| {
@@ -75,6 +91,9 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
         lap = Instant::now();
     };
     let mut extra_warnings = Vec::new();
+    if let Some(finding) = mesh.cut_cells_finding() {
+        extra_warnings.push(format!("border: {finding}"));
+    }
 
     let needs_angles = request.tensions.iter().any(|m| *m != TensionMethod::Variational);
     let needs_gram = request.tensions.contains(&TensionMethod::Variational)
@@ -149,13 +168,13 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
             let (input, w) = adapter::laplace_input(geometry, &request.length_unit, request.area_weighting);
             extra_warnings.extend(w.into_iter().map(|w| format!("geometry: {w}")));
             mark("geometry_curvature", &mut timings);
-            let p = laplace_pressures(&input, &t.estimate)?;
+            let p = laplace_pressures(&input, &t.estimate)?.without_cells(&cut);
             mark("pressure", &mut timings);
             Some(p)
         }
         (Some(PressureMethod::Variational), Some(t)) => {
             let g = gram.as_ref().expect("Gram blocks are built for variational pressures");
-            let p = variational_pressures(g, &t.estimate, &request.length_unit)?;
+            let p = variational_pressures(g, &t.estimate, &request.length_unit)?.without_cells(&cut);
             mark("pressure", &mut timings);
             Some(p)
         }

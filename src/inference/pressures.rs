@@ -104,6 +104,27 @@ pub struct PressureResult {
     pub estimate: PressureEstimate,
 }
 
+impl PressureResult {
+    /// The same result with `cells` (ascending) taken out: their values, standard errors and
+    /// equation residuals absent, their estimates undetermined. For the cells cut by the image
+    /// border, whose pressure the mesh cannot give (docs/design.md, "Crop faces").
+    pub fn without_cells(mut self, cells: &[Label]) -> Self {
+        let gone = |name: &str| name.parse::<Label>().is_ok_and(|c| cells.binary_search(&c).is_ok());
+        self.values.0.retain(|(name, _)| !gone(name));
+        self.std_errors.0.retain(|(name, _)| !gone(name));
+        if self.method == PressureMethod::Variational {
+            self.equation_residuals.0.retain(|(name, _)| !gone(name));
+        }
+        self.undetermined.retain(|name| !gone(name));
+        for (cell, value) in self.estimate.cells.iter().zip(self.estimate.values.iter_mut()) {
+            if cells.binary_search(cell).is_ok() {
+                *value = None;
+            }
+        }
+        self
+    }
+}
+
 fn labelled_cells(cells: &[Label], vals: &[Option<f64>]) -> LabelledValues {
     LabelledValues(cells.iter().zip(vals).filter_map(|(c, v)| v.map(|v| (c.to_string(), v))).collect())
 }

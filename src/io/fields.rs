@@ -2,7 +2,7 @@
 //! conversion of the arrays a reader found (labels, indices, other arrays) into [`MeshData`].
 
 use super::{Field, IoError, MeshData};
-use crate::core::Label;
+use crate::core::{Label, OUTSIDE_IMAGE};
 use crate::mesh::{MeshError, MultiMaterialMesh};
 
 /// Names of the two label arrays this crate writes.
@@ -11,6 +11,31 @@ pub const LABEL_A: &str = "label_a";
 pub const LABEL_B: &str = "label_b";
 /// meshio's names for the same two arrays (the peers write these).
 pub const MESHIO_LABELS: [&str; 2] = ["label1", "label2"];
+/// The per-triangle flag of crop faces in files (1 = crop face, 0 = not; the peers' meshio
+/// writer uses the same name): a crop face is stored as the pair `(0, cell)` with the normal
+/// into the cell, and read back as `[cell, OUTSIDE_IMAGE]`
+/// ([`MultiMaterialMesh::with_crop_faces`]).
+pub const CROP_FACE: &str = "crop_face";
+
+/// The form of `data` that files store: unchanged without crop faces; otherwise every crop face
+/// written back as `(0, cell)` ([`MultiMaterialMesh::crop_faces_as_exterior`]) and the
+/// [`CROP_FACE`] flag added to the triangle fields. Fails when a triangle field already has that
+/// name.
+pub(crate) fn file_form(data: &MeshData) -> Result<std::borrow::Cow<'_, MeshData>, IoError> {
+    if !data.mesh.has_crop_faces() {
+        return Ok(std::borrow::Cow::Borrowed(data));
+    }
+    if data.triangle_fields.iter().any(|f| f.name == CROP_FACE) {
+        return Err(IoError::InvalidField {
+            name: CROP_FACE.into(),
+            message: "this name is reserved for the crop-face flag of a mesh that has crop faces".into(),
+        });
+    }
+    let (mesh, flags) = data.mesh.crop_faces_as_exterior();
+    let mut triangle_fields = data.triangle_fields.clone();
+    triangle_fields.push(Field::new(CROP_FACE, 1, flags.iter().map(|&f| f64::from(u8::from(f))).collect()));
+    Ok(std::borrow::Cow::Owned(MeshData { mesh, point_fields: data.point_fields.clone(), triangle_fields }))
+}
 
 /// Checks that every field has a non-empty unique name different from the label arrays, at least
 /// one component, and `count × components` values (`what` names the elements: "point", "triangle").
@@ -148,13 +173,14 @@ pub(crate) fn split_labels(
 }
 
 /// Builds the mesh (normalising label order and winding) and attaches the fields, checking
-/// their lengths.
+/// their lengths. A one-component triangle field [`CROP_FACE`] is not kept as a field: the
+/// triangles it flags (non-zero) become crop faces, and must be `(0, cell)` triangles.
 pub(crate) fn assemble(
     vertices: Vec<[f64; 3]>,
     triangles: Vec<[u32; 3]>,
     materials: Vec<[Label; 2]>,
     point_fields: Vec<Field>,
-    triangle_fields: Vec<Field>,
+    mut triangle_fields: Vec<Field>,
     format: &'static str,
 ) -> Result<MeshData, IoError> {
     let (nv, nt) = (vertices.len(), triangles.len());
@@ -168,6 +194,19 @@ pub(crate) fn assemble(
             }
         }
     }
-    let mesh = MultiMaterialMesh::new(vertices, triangles, materials)?;
+    if materials.iter().flatten().any(|&l| l == OUTSIDE_IMAGE) {
+        return Err(IoError::malformed(
+            format,
+            format!("label {OUTSIDE_IMAGE} is reserved for the outside of the image; files mark crop faces as (0, cell) triangles with a `{CROP_FACE}` flag"),
+        ));
+    }
+    let crop = triangle_fields.iter().position(|f| f.name == CROP_FACE && f.components == 1).map(|i| triangle_fields.remove(i));
+    let mut mesh = MultiMaterialMesh::new(vertices, triangles, materials)?;
+    if let Some(flags) = crop {
+        let flags: Vec<bool> = flags.values.iter().map(|&v| v != 0.0).collect();
+        if flags.contains(&true) {
+            mesh = mesh.with_crop_faces(&flags).map_err(|e| IoError::malformed(format, format!("`{CROP_FACE}`: {e}")))?;
+        }
+    }
     Ok(MeshData { mesh, point_fields, triangle_fields })
 }

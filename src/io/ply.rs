@@ -327,6 +327,8 @@ fn property_names(f: &Field) -> Vec<String> {
 
 /// Writes a `binary_little_endian` PLY mesh (see the module documentation for the layout).
 pub fn write_ply(mut w: impl Write, data: &MeshData) -> Result<(), IoError> {
+    // Crop faces are stored as (0, cell) triangles flagged by the `crop_face` field.
+    let data = &*super::fields::file_form(data)?;
     let mesh = &data.mesh;
     let (nv, nt) = (mesh.num_vertices(), mesh.num_triangles());
     check_fields(&data.point_fields, nv, "point")?;

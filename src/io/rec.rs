@@ -8,9 +8,14 @@
 //!   extensions `.rec` and `.arec`): a line `N`; `N` lines `x y z` (Python `str(float)`, i.e.
 //!   shortest round-trip decimal); a line `M`; `M` lines `i j k l1 l2`. The peers parse the
 //!   numbers whitespace-separated (`numpy.fromfile(sep=...)`), so this reader does too.
-//! - Both may be followed by the peers' optional metadata appendix: ASCII lines starting with
-//!   `#` (headed `# rec-appendix 1`). It is ignored here; anything else after the last triangle
-//!   is an error (it means the counts are wrong).
+//! - Both may be followed by the peers' optional metadata appendix: ASCII lines `# key = value`
+//!   headed `# rec-appendix 1` (in the binary layout directly after the last record). Its
+//!   `crop_faces = FIRST COUNT` line says that the last COUNT triangles (rows FIRST.., FIRST =
+//!   M − COUNT) are **crop faces**, stored `(0, cell)`: they are read back as crop faces
+//!   ([`MultiMaterialMesh::with_crop_faces`](crate::mesh::MultiMaterialMesh::with_crop_faces)),
+//!   and the writers put a mesh's crop faces last (each block in its order) with that line, as
+//!   dw3d 0.7.0 does. Other keys are ignored; anything after the last triangle that is not the
+//!   appendix is an error (it means the counts are wrong).
 //!
 //! The peers tell binary from text by trying to decode the whole file as UTF-8. This reader
 //! decides on the first 8 bytes ([`is_text_rec`]): a binary file starts with the little-endian
@@ -23,8 +28,8 @@
 use std::io::{Read, Write};
 
 use super::bytes::{Cursor, Endian, Scalar};
-use super::fields::{assemble, index_from_i64};
-use super::{IoError, MeshData};
+use super::fields::{CROP_FACE, assemble, index_from_i64};
+use super::{Field, IoError, MeshData};
 use crate::core::Label;
 
 const FORMAT: &str = ".rec";
@@ -51,19 +56,69 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
     if is_text_rec(bytes) { parse_text(bytes) } else { parse_binary(bytes) }
 }
 
-/// Anything after the mesh must be the peers' `#` appendix (or whitespace).
-fn check_trailer(c: &Cursor, text: bool) -> Result<(), IoError> {
+/// Anything after the mesh must be the peers' `#` appendix (or whitespace). Returns the
+/// [`CROP_FACE`] flags of its `crop_faces = FIRST COUNT` line, if any, for `m` triangles.
+fn read_trailer(c: &Cursor, text: bool, m: usize) -> Result<Option<Field>, IoError> {
     let rest = c.rest();
     let first = rest.iter().position(|b| !b.is_ascii_whitespace() || !text);
     match first {
-        None => Ok(()),
-        Some(i) if rest[i] == b'#' => Ok(()),
+        None => Ok(None),
+        Some(i) if rest[i] == b'#' => crop_range(&rest[i..], m).map_err(|message| c.error(message)),
         Some(i) => Err(c.error(format!(
             "{} unexpected bytes after the last triangle at offset {} (expected the end of the file or a `#` appendix): the vertex or triangle count is wrong",
             rest.len() - i,
             c.pos() + i
         ))),
     }
+}
+
+/// The crop-face flags of an appendix's `# crop_faces = FIRST COUNT` line (`None` without one);
+/// FIRST + COUNT must be the triangle count `m`.
+fn crop_range(appendix: &[u8], m: usize) -> Result<Option<Field>, String> {
+    let text = String::from_utf8_lossy(appendix);
+    let Some(value) = text
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix('#'))
+        .filter_map(|l| l.split_once('='))
+        .find(|(key, _)| key.trim() == "crop_faces")
+        .map(|(_, value)| value.trim().to_string())
+    else {
+        return Ok(None);
+    };
+    let numbers: Vec<usize> = value.split_whitespace().filter_map(|t| t.parse().ok()).collect();
+    match numbers[..] {
+        [first, count] if value.split_whitespace().count() == 2 && first.checked_add(count) == Some(m) => {
+            let values = (0..m).map(|t| if t >= first { 1.0 } else { 0.0 }).collect();
+            Ok(Some(Field::new(CROP_FACE, 1, values)))
+        }
+        _ => Err(format!(
+            "appendix line `crop_faces = {value}`: expected two integers FIRST COUNT with FIRST + COUNT = {m} (the crop faces are the last COUNT triangles)"
+        )),
+    }
+}
+
+/// The triangles and pairs as a `.rec` stores them: crop faces as `(0, cell)` (normal into the
+/// cell) after all other triangles, each block in mesh order, and the `(FIRST, COUNT)` of the
+/// crop block when there is one.
+fn rec_rows(data: &MeshData) -> (Vec<[u32; 3]>, Vec<[Label; 2]>, Option<(usize, usize)>) {
+    if !data.mesh.has_crop_faces() {
+        return (data.mesh.triangles().to_vec(), data.mesh.materials().to_vec(), None);
+    }
+    let (mesh, flags) = data.mesh.crop_faces_as_exterior();
+    let order: Vec<usize> = (0..flags.len()).filter(|&t| !flags[t]).chain((0..flags.len()).filter(|&t| flags[t])).collect();
+    let count = flags.iter().filter(|&&f| f).count();
+    let triangles = order.iter().map(|&t| mesh.triangles()[t]).collect();
+    let materials = order.iter().map(|&t| mesh.materials()[t]).collect();
+    (triangles, materials, Some((flags.len() - count, count)))
+}
+
+/// The appendix this crate writes after a mesh with crop faces (`None` without).
+fn appendix(crop: Option<(usize, usize)>) -> Option<String> {
+    let (first, count) = crop?;
+    Some(format!(
+        "# rec-appendix 1\n# written_by = mechatlas {}\n# crop_faces = {first} {count}\n",
+        env!("CARGO_PKG_VERSION")
+    ))
 }
 
 fn parse_binary(bytes: &[u8]) -> Result<MeshData, IoError> {
@@ -91,8 +146,8 @@ fn parse_binary(bytes: &[u8]) -> Result<MeshData, IoError> {
         triangles.push(tri);
         labels.push([label(l(0), t)?, label(l(1), t)?]);
     }
-    check_trailer(&c, false)?;
-    assemble(vertices, triangles, labels, Vec::new(), Vec::new(), "binary .rec")
+    let crop = read_trailer(&c, false, m)?;
+    assemble(vertices, triangles, labels, Vec::new(), crop.into_iter().collect(), "binary .rec")
 }
 
 fn label(v: i64, t: usize) -> Result<Label, IoError> {
@@ -126,13 +181,15 @@ fn parse_text(bytes: &[u8]) -> Result<MeshData, IoError> {
         let what = "a triangle label";
         labels.push([label(c.int_token(what)?, t)?, label(c.int_token(what)?, t)?]);
     }
-    check_trailer(&c, true)?;
-    assemble(vertices, triangles, labels, Vec::new(), Vec::new(), "text .rec")
+    let crop = read_trailer(&c, true, m)?;
+    assemble(vertices, triangles, labels, Vec::new(), crop.into_iter().collect(), "text .rec")
 }
 
-/// Writes the binary `.rec` layout (fields are not stored).
+/// Writes the binary `.rec` layout (fields are not stored; crop faces last, with the appendix
+/// line `crop_faces = FIRST COUNT`).
 pub fn write_rec_binary(mut w: impl Write, data: &MeshData) -> Result<(), IoError> {
     let mesh = &data.mesh;
+    let (triangles, materials, crop) = rec_rows(data);
     let mut buf = Vec::with_capacity(16 + 24 * mesh.num_vertices() + 32 * mesh.num_triangles());
     buf.extend_from_slice(&(mesh.num_vertices() as u64).to_le_bytes());
     for p in mesh.vertices() {
@@ -141,7 +198,7 @@ pub fn write_rec_binary(mut w: impl Write, data: &MeshData) -> Result<(), IoErro
         }
     }
     buf.extend_from_slice(&(mesh.num_triangles() as u64).to_le_bytes());
-    for (t, m) in mesh.triangles().iter().zip(mesh.materials()) {
+    for (t, m) in triangles.iter().zip(&materials) {
         for &i in t {
             buf.extend_from_slice(&(i as i64).to_le_bytes());
         }
@@ -150,14 +207,19 @@ pub fn write_rec_binary(mut w: impl Write, data: &MeshData) -> Result<(), IoErro
             buf.extend_from_slice(&l.to_le_bytes());
         }
     }
+    if let Some(a) = appendix(crop) {
+        buf.extend_from_slice(a.as_bytes());
+    }
     w.write_all(&buf)?;
     Ok(())
 }
 
-/// Writes the text `.rec` layout (fields are not stored). Coordinates are printed as the
-/// shortest decimal that reads back to the same f64, so the round trip is exact.
+/// Writes the text `.rec` layout (fields are not stored; crop faces last, with the appendix
+/// line `crop_faces = FIRST COUNT`). Coordinates are printed as the shortest decimal that reads
+/// back to the same f64, so the round trip is exact.
 pub fn write_rec_text(mut w: impl Write, data: &MeshData) -> Result<(), IoError> {
     let mesh = &data.mesh;
+    let (triangles, materials, crop) = rec_rows(data);
     let mut s = String::with_capacity(64 * mesh.num_vertices() + 32 * mesh.num_triangles() + 32);
     use std::fmt::Write as _;
     let _ = writeln!(s, "{}", mesh.num_vertices());
@@ -167,8 +229,11 @@ pub fn write_rec_text(mut w: impl Write, data: &MeshData) -> Result<(), IoError>
         let _ = writeln!(s, "{:?} {:?} {:?}", p[0], p[1], p[2]);
     }
     let _ = writeln!(s, "{}", mesh.num_triangles());
-    for (t, m) in mesh.triangles().iter().zip(mesh.materials()) {
+    for (t, m) in triangles.iter().zip(&materials) {
         let _ = writeln!(s, "{} {} {} {} {}", t[0], t[1], t[2], m[0], m[1]);
+    }
+    if let Some(a) = appendix(crop) {
+        s.push_str(&a);
     }
     w.write_all(s.as_bytes())?;
     Ok(())

@@ -486,6 +486,8 @@ fn put_attributes(out: &mut Vec<u8>, fields: &[Field]) {
 
 /// Writes a legacy `.vtk` POLYDATA file, BINARY (see the module documentation for the layout).
 pub fn write_vtk_legacy(mut w: impl Write, data: &MeshData) -> Result<(), IoError> {
+    // Crop faces are stored as (0, cell) triangles flagged by the `crop_face` field.
+    let data = &*super::fields::file_form(data)?;
     let mesh = &data.mesh;
     let (nv, nt) = (mesh.num_vertices(), mesh.num_triangles());
     check_fields(&data.point_fields, nv, "point")?;

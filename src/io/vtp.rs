@@ -369,6 +369,8 @@ const FOOTER: &str = "    </Piece>\n  </PolyData>\n</VTKFile>\n";
 
 /// Writes a `.vtp` mesh (see the module documentation for the layout).
 pub fn write_vtp(mut w: impl Write, data: &MeshData) -> Result<(), IoError> {
+    // Crop faces are stored as (0, cell) triangles flagged by the `crop_face` field.
+    let data = &*super::fields::file_form(data)?;
     let mesh = &data.mesh;
     let (nv, nt) = (mesh.num_vertices(), mesh.num_triangles());
     check_fields(&data.point_fields, nv, "point")?;

@@ -20,6 +20,11 @@ pub struct MeshCounts {
     /// Junction lines of four or more materials.
     pub higher_order_lines: usize,
     pub junction_points: usize,
+    /// Crop faces (faces made by the image border, [`super::crop`]); they are counted in
+    /// `triangles`, their interfaces in `interfaces` and the lines along them in the line counts.
+    pub crop_faces: usize,
+    /// Cells with at least one crop face.
+    pub cut_cells: usize,
 }
 
 impl MeshCounts {
@@ -35,6 +40,8 @@ impl MeshCounts {
             triple_lines,
             higher_order_lines: topo.lines.len() - triple_lines,
             junction_points: topo.points.len(),
+            crop_faces: mesh.num_crop_faces(),
+            cut_cells: mesh.cut_cells().len(),
         }
     }
 
@@ -64,6 +71,8 @@ mod tests {
                 triple_lines: 1,
                 higher_order_lines: 0,
                 junction_points: 0,
+                crop_faces: 0,
+                cut_cells: 0,
             }
         );
         assert_eq!(counts.junction_lines(), 1);

@@ -5,13 +5,16 @@
 //!   a (z, y, x) image: the vertex of voxel index (i, j, k) sits at (k·sx, j·sy, i·sz).
 //! - `triangles[t]` holds three vertex indices; `materials[t] = [a, b]` with **a < b**, wound so
 //!   that the right-hand normal `(x1 − x0) × (x2 − x0)` points **from a into b**.
-//! - Label `0` is the exterior medium; every other label is a cell. Labels are kept as given.
+//! - Label `0` is the exterior medium; every other label is a cell, except the reserved
+//!   [`OUTSIDE_IMAGE`](crate::core::OUTSIDE_IMAGE) on the far side of a crop face (a face made by
+//!   the image border, [`crop`]). Labels are kept as given.
 //!
 //! Connectivity (interfaces, cells, junction lines) lives in [`topology`] and never looks at
 //! coordinates; it is computed once on first request and cached inside the mesh.
 
 pub mod builders;
 pub mod counts;
+pub mod crop;
 pub mod topology;
 pub mod validate;
 pub mod volume;
@@ -40,6 +43,10 @@ pub enum MeshError {
     SameMaterial { triangle: usize, label: Label },
     #[error("the mesh has {0} vertices; at most 2^32 − 1 are supported")]
     TooManyVertices(usize),
+    #[error("{flags} crop-face flags for {triangles} triangles; one flag per triangle is required")]
+    CropFlagCount { flags: usize, triangles: usize },
+    #[error("triangle {triangle} is flagged as a crop face but separates {labels:?}; a crop face separates the medium 0 from a cell")]
+    CropFaceNotExterior { triangle: usize, labels: [Label; 2] },
 }
 
 /// A multimaterial triangle surface mesh (3D). See the module documentation for conventions.

@@ -1,10 +1,14 @@
 //! Meshers: label image → [`MultiMaterialMesh`]. `dw` is the native Delaunay-watershed mesher;
 //! `cgal` (feature `cgal`, GPL) is the CGAL Mesh_3 baseline. Both return the same mesh type with
-//! the same conventions; [`mesh_image`] runs either and reports per-stage timings uniformly.
+//! the same conventions; [`mesh_image`] runs either, marks the crop faces the image border made
+//! ([`border`]) and reports per-stage timings uniformly.
 
+pub mod border;
 #[cfg(feature = "cgal")]
 pub mod cgal;
 pub mod dw;
+
+pub use border::BorderMode;
 
 use crate::core::StageTimings;
 use crate::image::LabelImage;
@@ -105,24 +109,40 @@ pub enum MesherError {
     Cgal(#[from] cgal::CgalError),
     #[error("the image is 2D; surface meshes need a 3D image (2D images give curves: mechatlas::mesher::dw::mesh_2d)")]
     NotThreeD,
+    #[error(transparent)]
+    Border(#[from] border::BorderError),
 }
 
-/// Meshes a 3D label image with the chosen mesher.
+/// Meshes a 3D label image with the chosen mesher, the image border cutting the cells that
+/// reach it ([`BorderMode::Crop`], the default: see [`mesh_image_with_border`]).
 pub fn mesh_image(image: &LabelImage, mesher: &Mesher) -> Result<MeshedImage, MesherError> {
+    mesh_image_with_border(image, mesher, BorderMode::default())
+}
+
+/// Meshes a 3D label image with the chosen mesher, then treats the faces on the image box as
+/// `border` says ([`border::apply_border`]: crop faces for [`BorderMode::Crop`]; the cut cells
+/// are named in the warnings). The marking is timed as the stage `border`.
+pub fn mesh_image_with_border(image: &LabelImage, mesher: &Mesher, border: BorderMode) -> Result<MeshedImage, MesherError> {
     if image.dims != 3 {
         return Err(MesherError::NotThreeD);
     }
-    match mesher {
+    let mut meshed = match mesher {
         Mesher::Dw(options) => {
             let out = dw::mesh_3d(image, options)?;
-            Ok(MeshedImage { mesh: out.mesh, timings: out.timings, warnings: out.warnings })
+            MeshedImage { mesh: out.mesh, timings: out.timings, warnings: out.warnings }
         }
         #[cfg(feature = "cgal")]
         Mesher::Cgal(params) => {
             let out = cgal::mesh_labels(image, params)?;
-            Ok(MeshedImage { mesh: out.mesh, timings: out.timings, warnings: out.warnings })
+            MeshedImage { mesh: out.mesh, timings: out.timings, warnings: out.warnings }
         }
-    }
+    };
+    let clock = std::time::Instant::now();
+    let (mesh, finding) = border::apply_border(meshed.mesh, image, border)?;
+    meshed.mesh = mesh;
+    meshed.warnings.extend(finding);
+    meshed.timings.push("border", clock.elapsed().as_secs_f64());
+    Ok(meshed)
 }
 
 #[cfg(test)]
