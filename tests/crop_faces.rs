@@ -20,7 +20,7 @@ use mechatlas::mesher::{BorderMode, Mesher, dw::DwOptions, mesh_image_with_borde
 /// The image restricted to the voxels with `from ≤ index < to` along array axis `axis`
 /// (0 = z, 1 = y, 2 = x), same spacing.
 fn crop(image: &LabelImage, axis: usize, from: usize, to: usize) -> LabelImage {
-    let mut shape = image.shape;
+    let mut shape = image.shape();
     assert!(from < to && to <= shape[axis]);
     shape[axis] = to - from;
     let mut data = Vec::with_capacity(shape.iter().product());
@@ -33,12 +33,12 @@ fn crop(image: &LabelImage, axis: usize, from: usize, to: usize) -> LabelImage {
             }
         }
     }
-    LabelImage::new(data, shape, image.spacing).expect("a crop of a valid image")
+    LabelImage::new(data, shape, image.spacing()).expect("a crop of a valid image")
 }
 
 /// Cells with a voxel on the faces of the image box normal to `axis`.
 fn labels_on_faces(image: &LabelImage, axis: usize) -> Vec<u32> {
-    let shape = image.shape;
+    let shape = image.shape();
     let mut out = Vec::new();
     for i in 0..shape[0] {
         for j in 0..shape[1] {
@@ -74,7 +74,7 @@ fn run_with(image: &LabelImage, border: BorderMode, annulus: bool) -> Run {
     let geometry = MeshGeometry::new(&mesh);
     // Annulus angles, as `mechatlas infer` reads label images (the first ring of a voxel mesh
     // is off by several degrees, which the comparison of two junction sets would see).
-    let annulus = annulus.then(|| AnnulusSpec::default_for_voxel(image.spacing.iter().copied().fold(0.0, f64::max)));
+    let annulus = annulus.then(|| AnnulusSpec::default_for_voxel(image.spacing().iter().copied().fold(0.0, f64::max)));
     let request = InferenceRequest { stress: true, annulus, ..InferenceRequest::default() };
     let (report, _) = infer(&geometry, &request).expect("infers");
     let Some(TensionsReport::Single(t)) = &report.tensions else { panic!("one tension method") };
@@ -107,14 +107,15 @@ fn assert_cut_cells_reported(cut: &Run, image: &LabelImage, expected_cut: &[u32]
         assert!(stress.iter().all(|(l, _)| l != c), "cut cell {c} has a stress");
         assert!(cut.tensions.keys().all(|k| !k.contains(&OUTSIDE_IMAGE.to_string())), "a crop interface has a tension");
     }
-    let named = cut.report.warnings.iter().find(|w| w.contains("cut by the image border")).expect("a cut-cell warning");
+    let named = cut.report.warnings.iter().find(|w| w.kind == "cut_cells").expect("a cut-cell warning");
+    assert!(named.message.contains("cut by the image border"), "{named}");
     for c in expected_cut {
-        assert!(named.contains(&c.to_string()), "{named}");
+        assert!(named.message.contains(&c.to_string()), "{named}");
     }
     // Every crop face lies on a face of the image box (within a quarter voxel of the box of
     // voxel centres, or beyond it).
-    let [nz, ny, nx] = image.shape;
-    let [sz, sy, sx] = image.spacing;
+    let [nz, ny, nx] = image.shape();
+    let [sz, sy, sx] = image.spacing();
     let (n, s) = ([nx, ny, nz], [sx, sy, sz]);
     for (tri, m) in cut.mesh.triangles().iter().zip(cut.mesh.materials()) {
         if m[1] == OUTSIDE_IMAGE {
@@ -182,7 +183,7 @@ fn benchmark_mask() -> Option<LabelImage> {
 #[test]
 fn the_benchmark_mask_cut_in_half_keeps_the_uncut_interfaces() {
     let Some(image) = benchmark_mask() else { return };
-    let nx = image.shape[2];
+    let nx = image.shape()[2];
     let cut_image = crop(&image, 2, nx / 2, nx);
     let cut_cells = labels_on_faces(&cut_image, 2);
     assert_eq!(cut_cells, vec![1, 2, 5, 6]);
@@ -221,7 +222,7 @@ fn a_mesh_whose_cells_are_all_cut_is_refused() {
     let ph = phantoms::border_cell([32, 32, 32], [1.0; 3], 10.0, 3.0).expect("a border cell");
     let meshed = mesh_image_with_border(&ph.image, &Mesher::Dw(DwOptions::default()), BorderMode::Crop).expect("meshes");
     assert_eq!(meshed.mesh.cut_cells(), vec![1]);
-    assert!(meshed.warnings.iter().any(|w| w.contains("cut by the image border")), "{:?}", meshed.warnings);
+    assert!(meshed.warnings.iter().any(|w| w.kind == "cut_cells" && w.message.contains("cut by the image border")), "{:?}", meshed.warnings);
     let geometry = MeshGeometry::new(&meshed.mesh);
     let err = infer(&geometry, &InferenceRequest::default()).expect_err("no cell is whole");
     assert!(matches!(err, InferenceError::AllCellsCut { cells: 1, .. }), "{err}");

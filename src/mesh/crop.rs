@@ -95,21 +95,21 @@ impl MultiMaterialMesh {
         cells
     }
 
-    /// The warning that names the cut cells of the mesh (`None` without crop faces): how many, which
-    /// (the first 20), and what that means for their outputs.
-    pub fn cut_cells_finding(&self) -> Option<String> {
+    /// The warning (kind `cut_cells`) that names the cut cells of the mesh (`None` without crop
+    /// faces): how many, which (the first 20), and what that means for their outputs.
+    pub fn cut_cells_finding(&self) -> Option<crate::core::Warning> {
         let cut = self.cut_cells();
         if cut.is_empty() {
             return None;
         }
         let shown: Vec<String> = cut.iter().take(20).map(|c| c.to_string()).collect();
         let more = if cut.len() > 20 { format!(" and {} more", cut.len() - 20) } else { String::new() };
-        Some(format!(
+        Some(crate::core::Warning::warning("cut_cells", format!(
             "{} cell(s) cut by the image border ({} crop faces): {}{more}; crop faces are left out of inference, cut cells get no pressure and no stress, and their volumes are those of the part inside the image",
             cut.len(),
             self.num_crop_faces(),
             shown.join(", ")
-        ))
+        )))
     }
 }
 

@@ -82,8 +82,8 @@ pub enum BorderError {
 /// For each triangle of `mesh` (a mesh of `image`, vertices at `(k·sx, j·sy, i·sz)`), whether it
 /// is a crop face by the rule of the module documentation.
 pub fn crop_face_flags(mesh: &MultiMaterialMesh, image: &LabelImage) -> Vec<bool> {
-    let [sz, sy, sx] = image.spacing;
-    let [nz, ny, nx] = image.shape;
+    let [sz, sy, sx] = image.spacing();
+    let [nz, ny, nx] = image.shape();
     let spacing = [sx, sy, sz];
     let count = [nx, ny, nz];
     // Along axis a the image box is [−s/2, (n − 1/2)·s]; a vertex is "at" the low (high) plane
@@ -114,7 +114,7 @@ pub fn apply_border(
     mesh: MultiMaterialMesh,
     image: &LabelImage,
     mode: BorderMode,
-) -> Result<(MultiMaterialMesh, Option<String>), BorderError> {
+) -> Result<(MultiMaterialMesh, Option<crate::core::Warning>), BorderError> {
     if mesh.materials().iter().any(|m| m[1] == OUTSIDE_IMAGE) {
         return Err(BorderError::ReservedLabel { label: OUTSIDE_IMAGE });
     }

@@ -10,7 +10,7 @@ pub mod dw;
 
 pub use border::BorderMode;
 
-use crate::core::StageTimings;
+use crate::core::{StageTimings, Warning};
 use crate::image::LabelImage;
 use crate::mesh::MultiMaterialMesh;
 
@@ -96,7 +96,8 @@ impl std::str::FromStr for MesherKind {
 pub struct MeshedImage {
     pub mesh: MultiMaterialMesh,
     pub timings: StageTimings,
-    pub warnings: Vec<String>,
+    /// The mesher's non-fatal findings (stage not set: callers attribute them, e.g. `"mesh"`).
+    pub warnings: Vec<Warning>,
 }
 
 /// Errors of [`mesh_image`].
@@ -123,7 +124,7 @@ pub fn mesh_image(image: &LabelImage, mesher: &Mesher) -> Result<MeshedImage, Me
 /// `border` says ([`border::apply_border`]: crop faces for [`BorderMode::Crop`]; the cut cells
 /// are named in the warnings). The marking is timed as the stage `border`.
 pub fn mesh_image_with_border(image: &LabelImage, mesher: &Mesher, border: BorderMode) -> Result<MeshedImage, MesherError> {
-    if image.dims != 3 {
+    if image.dims() != 3 {
         return Err(MesherError::NotThreeD);
     }
     let mut meshed = match mesher {
