@@ -289,7 +289,7 @@ fn gauge_per_component_undetermined_and_quadruple_lines() {
             junction([0, 1, 2], neumann_angles(ga[0], ga[1], ga[2]), 1.0),
             junction([0, 3, 4], neumann_angles(gb[0], gb[1], gb[2]), 3.0),
         ],
-        higher_order_junctions: vec![HigherOrderJunction { materials: vec![0, 1, 2, 5], length: 0.1 }],
+        higher_order_junctions: vec![HigherOrderJunction { materials: vec![0, 1, 2, 5], length: 0.1, cycle: vec![], angles: vec![] }],
     };
     for method in TensionMethod::ANGLE_BASED {
         let r = infer_tensions(method, &data, &TensionOptions::default()).unwrap();

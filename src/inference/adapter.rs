@@ -28,7 +28,7 @@ fn on_crop(labels: &[crate::core::Label]) -> bool {
 /// out. Also returns warnings for lines whose angles could not be measured (no well-formed
 /// edge), which are left out.
 pub fn junction_data(geometry: &MeshGeometry<'_>, estimator: AngleEstimator) -> (JunctionData, Vec<Warning>) {
-    junction_data_from(geometry, |_, line| <[f64; 3]>::try_from(line.means(estimator)).ok())
+    junction_data_from(geometry, estimator, |_, line| <[f64; 3]>::try_from(line.means(estimator)).ok())
 }
 
 /// [`junction_data`] with the angles of each triple line fitted over an annulus around it
@@ -42,7 +42,7 @@ pub fn junction_data_annulus(
 ) -> (JunctionData, Vec<Warning>, AnnulusCoverage) {
     let fitted = annulus_line_angles(geometry.mesh(), spec);
     let mut coverage = AnnulusCoverage::default();
-    let (data, mut warnings) = junction_data_from(geometry, |l, line| match fitted[l] {
+    let (data, mut warnings) = junction_data_from(geometry, fallback, |l, line| match fitted[l] {
         Some(theta) => {
             coverage.fitted += 1;
             Some(theta)
@@ -84,9 +84,11 @@ fn estimator_name(e: AngleEstimator) -> &'static str {
 }
 
 /// The junction data with the angles of each triple line `l` given by `angles(l, line_angles)`
-/// (`None`: the line is left out with a warning).
+/// (`None`: the line is left out with a warning); lines of four or more materials get the mean
+/// angles of `estimator` and their cyclic order of regions ([`region_cycle`]).
 fn junction_data_from(
     geometry: &MeshGeometry<'_>,
+    estimator: AngleEstimator,
     mut angles: impl FnMut(usize, &LineAngles) -> Option<[f64; 3]>,
 ) -> (JunctionData, Vec<Warning>) {
     let topo = geometry.mesh().topology();
@@ -102,8 +104,23 @@ fn junction_data_from(
             continue;
         }
         if line.materials.len() > 3 {
-            data.higher_order_junctions
-                .push(HigherOrderJunction { materials: line.materials.clone(), length: lengths[l] });
+            let means = line_angles[l].means(estimator);
+            let (cycle, angles) = match region_cycle(geometry.mesh(), line) {
+                Some(cycle) if means.len() == line.materials.len() => {
+                    let angle_of = |m: &crate::core::Label| {
+                        line.materials.iter().position(|x| x == m).map_or(f64::NAN, |i| means[i])
+                    };
+                    let angles: Vec<f64> = cycle.iter().map(angle_of).collect();
+                    (cycle, angles)
+                }
+                _ => (Vec::new(), Vec::new()),
+            };
+            data.higher_order_junctions.push(HigherOrderJunction {
+                materials: line.materials.clone(),
+                length: lengths[l],
+                cycle,
+                angles,
+            });
             continue;
         }
         if line.materials.len() < 3 {
@@ -128,6 +145,45 @@ fn junction_data_from(
         });
     }
     (data, warnings)
+}
+
+/// The regions around a junction line in their cyclic order: from the first of its edges whose
+/// triangles' material pairs form one cycle through all the line's materials (each material in
+/// exactly two pairs), starting at the smallest material and going on to its smaller neighbour.
+/// `None` when no edge of the line has such a neighbourhood.
+pub fn region_cycle(mesh: &crate::mesh::MultiMaterialMesh, line: &crate::mesh::JunctionLine) -> Option<Vec<crate::core::Label>> {
+    let topo = mesh.topology();
+    let n = line.materials.len();
+    'edges: for &e in &line.edges {
+        let mut pairs: Vec<[crate::core::Label; 2]> =
+            topo.edge_triangles(e).iter().map(|&t| mesh.materials()[t as usize]).collect();
+        pairs.sort_unstable();
+        pairs.dedup();
+        if pairs.len() != n {
+            continue;
+        }
+        let neighbours = |m: crate::core::Label| -> Vec<crate::core::Label> {
+            pairs.iter().filter(|p| p.contains(&m)).map(|p| if p[0] == m { p[1] } else { p[0] }).collect()
+        };
+        if line.materials.iter().any(|&m| neighbours(m).len() != 2) {
+            continue;
+        }
+        let start = line.materials[0];
+        let first = neighbours(start);
+        let mut cycle = vec![start, first[0].min(first[1])];
+        while cycle.len() < n {
+            let (prev, here) = (cycle[cycle.len() - 2], cycle[cycle.len() - 1]);
+            let next = neighbours(here).into_iter().find(|&m| m != prev)?;
+            if cycle.contains(&next) {
+                continue 'edges;
+            }
+            cycle.push(next);
+        }
+        if neighbours(cycle[n - 1]).contains(&start) {
+            return Some(cycle);
+        }
+    }
+    None
 }
 
 /// Interface areas and mean curvatures for Laplace's law (3D). Interfaces without an interior

@@ -91,7 +91,7 @@ pub fn junction_data_2d(curves: &MultiMaterialCurves) -> (JunctionData, Vec<Warn
             ));
         } else {
             data.higher_order_junctions
-                .push(HigherOrderJunction { materials: regions.iter().map(|r| r.0).collect(), length: 1.0 });
+                .push(HigherOrderJunction { materials: regions.iter().map(|r| r.0).collect(), length: 1.0, cycle: Vec::new(), angles: Vec::new() });
         }
     }
     (data, warnings)

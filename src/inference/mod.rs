@@ -72,14 +72,55 @@ impl TripleJunction {
     }
 }
 
-/// A junction line where four or more materials meet. It is reported and left out of the
-/// angle-based methods (their equations are written for three interfaces); the variational
-/// method needs no special treatment because its vertices enter through the area gradients
-/// like any other vertex.
+/// A junction line where four or more materials meet. Young–Dupré's vector balance holds at any
+/// junction, `Σ_m γ_m t_m = 0` over its interfaces (`t_m` the unit tangent of interface m normal
+/// to the line, in the interface, pointing away from it), so Young–Dupré and projected
+/// Young–Dupré use it ([`Self::directions`] gives the `t_m` as polar angles); the Lami family,
+/// whose equations are written for three interfaces, refuse it. The variational method needs no
+/// special treatment: its vertices enter through the area gradients like any other.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HigherOrderJunction {
+    /// The materials, ascending.
     pub materials: Vec<Label>,
     pub length: f64,
+    /// The regions in their cyclic order around the line: consecutive regions (and the last and
+    /// the first) share an interface. Empty when the neighbourhood is not a simple cycle of
+    /// regions; the junction is then left out of every method.
+    #[serde(default)]
+    pub cycle: Vec<Label>,
+    /// The interior angle θ of each region of `cycle`, same order (radians, `Σθ = 2π`).
+    #[serde(default)]
+    pub angles: Vec<f64>,
+}
+
+impl HigherOrderJunction {
+    /// `"a-b-c-d"`, materials ascending.
+    pub fn name(&self) -> String {
+        self.materials.iter().map(|m| m.to_string()).collect::<Vec<_>>().join("-")
+    }
+
+    /// The interfaces around the line in cyclic order, `I_k = (cycle[k], cycle[k+1])` (pairs
+    /// sorted `a < b`), with the polar angle `φ_k` of each one's tangent in the plane normal to the
+    /// line: `φ_0 = 0`, `φ_k = φ_{k−1} + θ(cycle[k])` (region `cycle[k]` lies between `I_{k−1}`
+    /// and `I_k`). `None` without a cycle or when the angles do not match it.
+    pub fn directions(&self) -> Option<Vec<([Label; 2], f64)>> {
+        let n = self.cycle.len();
+        if n < 3 || self.angles.len() != n {
+            return None;
+        }
+        let mut phi = 0.0;
+        Some(
+            (0..n)
+                .map(|k| {
+                    if k > 0 {
+                        phi += self.angles[k];
+                    }
+                    let (a, b) = (self.cycle[k], self.cycle[(k + 1) % n]);
+                    ([a.min(b), a.max(b)], phi)
+                })
+                .collect(),
+        )
+    }
 }
 
 /// Inputs of the angle-based tension methods.

@@ -190,10 +190,123 @@ impl TensionResult {
     }
 }
 
-/// One equation: up to three `(interface index, coefficient)` terms and a right-hand side.
+/// One equation: `(interface index, coefficient)` terms (three for a triple junction, one per
+/// interface for a higher-order one) and a right-hand side.
 struct Row {
     terms: Vec<(usize, f64)>,
     rhs: f64,
+}
+
+/// A junction whose equations entered the system: its name, length (the weight of its rows)
+/// and the interfaces (indices into the interface list) its rows couple.
+struct UsedJunction {
+    name: String,
+    length: f64,
+    columns: Vec<usize>,
+}
+
+/// Rows of the junctions of four or more materials (pushed after the triple junctions'). For
+/// Young–Dupré, the vector balance `Σ_q γ_q t_q = 0` projected on each interface `p`,
+/// `Σ_q γ_q cos(φ_q − φ_p) = 0` (for three interfaces these are eq. 19–21); for projected
+/// Young–Dupré its two components along and across the first interface, `Σ_q γ_q cos φ_q = 0`
+/// and `Σ_q γ_q sin φ_q = 0` (eq. 22–23). `φ_q` are the tangent directions of
+/// [`HigherOrderJunction::directions`]. The Lami family's equations are written for three
+/// interfaces: they refuse these junctions, with one warning for all of them; a junction whose
+/// regions do not form a known cycle is left out of every method, with one warning.
+#[allow(clippy::too_many_arguments)]
+fn higher_order_rows(
+    method: TensionMethod,
+    data: &JunctionData,
+    index: &HashMap<[Label; 2], usize>,
+    rows: &mut Vec<Row>,
+    row_junction: &mut Vec<usize>,
+    used: &mut Vec<UsedJunction>,
+    refused: &mut Vec<String>,
+    warnings: &mut Vec<Warning>,
+) -> Result<(), InferenceError> {
+    let vector_balance = matches!(method, TensionMethod::YoungDupre | TensionMethod::ProjectionYoungDupre);
+    let (mut no_cycle, mut not_for_method) = (Vec::new(), Vec::new());
+    for h in &data.higher_order_junctions {
+        let name = h.name();
+        if !h.length.is_finite() || h.length < 0.0 {
+            return Err(InferenceError::BadJunction { junction: name, problem: format!("length {} must be finite and ≥ 0", h.length) });
+        }
+        if let Some(t) = h.angles.iter().find(|t| !t.is_finite() || **t < 0.0 || **t > std::f64::consts::TAU) {
+            return Err(InferenceError::BadJunction { junction: name, problem: format!("angle {t} is not in [0, 2π] radians") });
+        }
+        let Some(directions) = h.directions() else {
+            no_cycle.push(name);
+            continue;
+        };
+        if !vector_balance {
+            not_for_method.push(name);
+            continue;
+        }
+        let sum: f64 = h.angles.iter().sum();
+        if (sum - std::f64::consts::TAU).abs() > ANGLE_SUM_TOLERANCE {
+            warnings.push(
+                Warning::unreliable(
+                    "angle_sum_not_2pi",
+                    format!("junction {name}: angles sum to {sum:.4} rad, not 2π; the angles are inconsistent"),
+                )
+                .about(format!("junction {name}")),
+            );
+        }
+        let mut columns = Vec::with_capacity(directions.len());
+        for (pair, _) in &directions {
+            columns.push(*index.get(pair).ok_or_else(|| InferenceError::MissingInterface {
+                junction: name.clone(),
+                interface: LabelPair::key_of(*pair),
+            })?);
+        }
+        let terms = |f: &dyn Fn(f64) -> f64| -> Vec<(usize, f64)> {
+            columns.iter().zip(&directions).map(|(&c, &(_, phi))| (c, f(phi))).collect()
+        };
+        let new_rows: Vec<Row> = if method == TensionMethod::YoungDupre {
+            directions.iter().map(|&(_, phi_p)| Row { terms: terms(&|phi| (phi - phi_p).cos()), rhs: 0.0 }).collect()
+        } else {
+            vec![Row { terms: terms(&f64::cos), rhs: 0.0 }, Row { terms: terms(&f64::sin), rhs: 0.0 }]
+        };
+        for row in new_rows {
+            rows.push(row);
+            row_junction.push(used.len());
+        }
+        used.push(UsedJunction { name, length: h.length, columns });
+    }
+    let listed = |names: &[String]| {
+        let shown = names.iter().take(3).cloned().collect::<Vec<_>>().join(", ");
+        if names.len() > 3 { format!("{shown}, …") } else { shown }
+    };
+    let one_subject = |w: Warning, names: &[String]| if names.len() == 1 { w.about(format!("junction {}", names[0])) } else { w };
+    if !not_for_method.is_empty() {
+        warnings.push(one_subject(
+            Warning::info(
+                "higher_order_junction_refused",
+                format!(
+                    "{} junction line(s) of four or more materials refused by {} (its equations are written for three interfaces; yd and pyd use them): {}",
+                    not_for_method.len(),
+                    method.name(),
+                    listed(&not_for_method)
+                ),
+            ),
+            &not_for_method,
+        ));
+        refused.extend(not_for_method.iter().cloned());
+    }
+    if !no_cycle.is_empty() {
+        warnings.push(one_subject(
+            Warning::info(
+                "higher_order_junction_left_out",
+                format!(
+                    "{} junction line(s) of four or more materials left out of the angle-based methods (their regions do not form one cycle around the line): {}",
+                    no_cycle.len(),
+                    listed(&no_cycle)
+                ),
+            ),
+            &no_cycle,
+        ));
+    }
+    Ok(())
 }
 
 /// Rows of one junction for `method`, or the reason it is refused.
@@ -267,8 +380,9 @@ fn junction_rows(method: TensionMethod, idx: [usize; 3], theta: [f64; 3]) -> Res
 /// small aggregate). Lami-log's errors are carried to γ by the delta method, `se(γ) = γ se(ln γ)`.
 ///
 /// Interfaces that touch no used triple junction, and interfaces left free by a rank-deficient
-/// system, are absent from `values` and named in `undetermined` and `warnings`; higher-order
-/// junctions are left out with a warning.
+/// system, are absent from `values` and named in `undetermined` and `warnings`. Junctions of four
+/// or more materials enter Young–Dupré and projected Young–Dupré through the vector balance and
+/// are refused by the Lami family, with one warning ([`higher_order_rows`]).
 pub fn infer_tensions(
     method: TensionMethod,
     data: &JunctionData,
@@ -283,23 +397,13 @@ pub fn infer_tensions(
     let index = index_interfaces(&data.interfaces)?;
     let n_all = data.interfaces.len();
     let mut warnings = Vec::new();
-    for h in &data.higher_order_junctions {
-        let names: Vec<String> = h.materials.iter().map(|l| l.to_string()).collect();
-        warnings.push(
-            Warning::info(
-                "higher_order_junction_left_out",
-                format!("junction line {} ({} materials) left out of the angle-based methods", names.join("-"), h.materials.len()),
-            )
-            .about(format!("junction {}", names.join("-"))),
-        );
-    }
 
-    // Equations per junction.
+    // Equations per junction; `row_junction[r]` indexes `used`.
     let mut rows: Vec<Row> = Vec::new();
     let mut row_junction: Vec<usize> = Vec::new();
-    let mut used_junctions: Vec<usize> = Vec::new();
+    let mut used: Vec<UsedJunction> = Vec::new();
     let mut refused = Vec::new();
-    for (jn, junction) in data.triple_junctions.iter().enumerate() {
+    for junction in &data.triple_junctions {
         let name = junction.name();
         let [i, j, k] = junction.materials;
         if i == j || i == k || j == k {
@@ -342,9 +446,9 @@ pub fn infer_tensions(
             Ok(r) => {
                 for row in r {
                     rows.push(row);
-                    row_junction.push(jn);
+                    row_junction.push(used.len());
                 }
-                used_junctions.push(jn);
+                used.push(UsedJunction { name, length: junction.length, columns: idx.to_vec() });
             }
             Err(reason) => {
                 warnings.push(
@@ -355,14 +459,15 @@ pub fn infer_tensions(
             }
         }
     }
-    if used_junctions.is_empty() {
+    higher_order_rows(method, data, &index, &mut rows, &mut row_junction, &mut used, &mut refused, &mut warnings)?;
+    if used.is_empty() {
         let reason = if data.triple_junctions.is_empty() {
             format!(
                 "the mesh has no triple junction line ({} higher-order lines were left out)",
                 data.higher_order_junctions.len()
             )
         } else {
-            format!("all {} triple junctions were refused", data.triple_junctions.len())
+            format!("all {} junctions were refused", data.triple_junctions.len() + data.higher_order_junctions.len())
         };
         return Err(InferenceError::NoUsableJunction { method: method.name().into(), reason });
     }
@@ -394,18 +499,17 @@ pub fn infer_tensions(
 
     // Components: interfaces of one used junction are connected.
     let mut uf = UnionFind::new(n);
-    for &jn in &used_junctions {
-        let [i, j, k] = data.triple_junctions[jn].materials;
-        let col = |a: Label, b: Label| unknown_of[index[&[a.min(b), a.max(b)]]].expect("touched");
-        let (c0, c1, c2) = (col(i, j), col(i, k), col(j, k));
-        uf.union_keep_smaller(c0 as u32, c1 as u32);
-        uf.union_keep_smaller(c0 as u32, c2 as u32);
+    for junction in &used {
+        let col = |m: usize| unknown_of[m].expect("touched") as u32;
+        for &m in &junction.columns[1..] {
+            uf.union_keep_smaller(col(junction.columns[0]), col(m));
+        }
     }
     let (component, n_comp) = uf.components();
 
     // Weights (SN eq. 42), normalised to unit RMS.
     let weights = if options.length_weighting {
-        let lengths: Vec<f64> = row_junction.iter().map(|&jn| data.triple_junctions[jn].length).collect();
+        let lengths: Vec<f64> = row_junction.iter().map(|&u| used[u].length).collect();
         let rms = (lengths.iter().map(|l| l * l).sum::<f64>() / lengths.len() as f64).sqrt();
         if rms > 0.0 {
             Some(lengths.iter().map(|l| l / rms).collect::<Vec<f64>>())
@@ -416,9 +520,9 @@ pub fn infer_tensions(
     } else {
         None
     };
-    for &jn in &used_junctions {
-        if options.length_weighting && data.triple_junctions[jn].length == 0.0 {
-            let name = data.triple_junctions[jn].name();
+    for junction in &used {
+        if options.length_weighting && junction.length == 0.0 {
+            let name = &junction.name;
             warnings.push(
                 Warning::info("zero_length_junction", format!("junction {name} has zero length: its equations carry no weight"))
                     .about(format!("junction {name}")),
@@ -444,16 +548,15 @@ pub fn infer_tensions(
     let sol = solve_constrained_lstsq(a.as_ref(), b.as_ref(), weights.as_deref(), Some((c.as_ref(), d.as_ref())))?;
 
     // Per-junction residuals.
-    let mut junction_residuals = Vec::with_capacity(used_junctions.len());
+    let mut junction_residuals = Vec::with_capacity(used.len());
     let mut r = 0;
-    for &jn in &used_junctions {
+    for (u, junction) in used.iter().enumerate() {
         let mut s = 0.0;
-        while r < rows.len() && row_junction[r] == jn {
+        while r < rows.len() && row_junction[r] == u {
             s += sol.residuals[(r, 0)].powi(2);
             r += 1;
         }
-        let junction = &data.triple_junctions[jn];
-        junction_residuals.push(JunctionResidual { junction: junction.name(), length: junction.length, residual: s.sqrt() });
+        junction_residuals.push(JunctionResidual { junction: junction.name.clone(), length: junction.length, residual: s.sqrt() });
     }
 
     let gauge = if log {
