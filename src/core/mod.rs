@@ -5,10 +5,10 @@
 //! validation. It imports nothing else of the crate.
 
 pub mod label;
-pub mod material_groups;
+pub(crate) mod material_groups;
 pub mod rng;
 pub mod timings;
-pub mod union_find;
+pub(crate) mod union_find;
 pub mod validation;
 pub mod vector;
 pub mod warning;

@@ -73,8 +73,14 @@ impl std::str::FromStr for BorderMode {
 /// Errors of [`apply_border`].
 #[derive(Debug, thiserror::Error)]
 pub enum BorderError {
+    /// The image uses the label reserved for the outside of the image.
     #[error("the image uses label {label}, which is reserved for the outside of the image (crop faces); relabel it")]
-    ReservedLabel { label: crate::core::Label },
+    ReservedLabel {
+        /// The reserved label, [`OUTSIDE_IMAGE`].
+        label: crate::core::Label,
+    },
+    /// The flagged faces could not be made crop faces (a mesher bug: the rule only flags
+    /// cell–medium faces).
     #[error("marking the crop faces failed: {0}")]
     Mesh(#[from] MeshError),
 }

@@ -43,6 +43,8 @@ pub struct RemeshOptions {
     pub rounds: usize,
     /// Tangential relaxation sweeps per pass (default 3) and their step (default 0.5).
     pub smoothing_sweeps: usize,
+    /// See `smoothing_sweeps`: the step of each Jacobi sweep towards the tangential target (default
+    /// 0.5).
     pub smoothing_step: f64,
     /// Error out when a junction line is shorter than this multiple of `L` (default 0.3).
     pub min_line_length: f64,
@@ -65,8 +67,11 @@ impl Default for RemeshOptions {
 /// What one pass did.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RemeshReport {
+    /// Edges split.
     pub splits: usize,
+    /// Edges collapsed.
     pub collapses: usize,
+    /// Edges flipped.
     pub flips: usize,
     /// Smallest triangle quality after the pass (see [`triangle_quality`]).
     pub min_quality: f64,
@@ -156,7 +161,7 @@ fn edge_length(x: &[[f64; 3]], e: [u32; 2]) -> f64 {
 }
 
 /// Fails with [`SimError::JunctionCollapse`] when a junction line is shorter than `limit`.
-pub fn check_line_lengths(mesh: &MultiMaterialMesh, limit: f64) -> Result<(), SimError> {
+pub(crate) fn check_line_lengths(mesh: &MultiMaterialMesh, limit: f64) -> Result<(), SimError> {
     match shortest_line_below(mesh, limit) {
         Some((line, length)) => {
             let materials = mesh.topology().lines[line].materials.clone();
@@ -174,7 +179,7 @@ pub fn line_length(mesh: &MultiMaterialMesh, line: usize) -> f64 {
 
 /// The shortest junction line (index into `topology().lines`, and its length `Σ |edge|`) when
 /// it is shorter than `limit`; ties go to the lower index.
-pub fn shortest_line_below(mesh: &MultiMaterialMesh, limit: f64) -> Option<(usize, f64)> {
+pub(crate) fn shortest_line_below(mesh: &MultiMaterialMesh, limit: f64) -> Option<(usize, f64)> {
     let mut best: Option<(usize, f64)> = None;
     for l in 0..mesh.topology().lines.len() {
         let length = line_length(mesh, l);
