@@ -153,6 +153,49 @@ fn mesh_and_infer_on_a_label_image_with_both_meshers() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("flat.npy"));
 }
 
+/// A doublet whose box cuts both cells (at x = 0 and x = 39): with the default `--border crop`
+/// every mesher marks crop faces and `infer` refuses (no cell is whole); `--border medium` meshes
+/// closed cells in the medium and infers their pressures. The JSON records the border.
+#[test]
+fn border_crop_and_medium() {
+    let dir = scratch("border");
+    let phantom = mechatlas::image::phantoms::symmetric_doublet([48, 48, 40], [1.0; 3], 14.0, 16.0);
+    let Ok(phantom) = phantom else { panic!("phantom: {phantom:?}") };
+    let labels = dir.join("cut.npy");
+    mechatlas::image::write_labels(&labels, &phantom.image, true).unwrap();
+    let meshers: &[&str] = if cfg!(feature = "cgal") { &["dw", "cgal"] } else { &["dw"] };
+    for mesher in meshers {
+        for border in ["crop", "medium"] {
+            let out = dir.join(format!("{mesher}-{border}.vtp"));
+            let json = dir.join(format!("{mesher}-{border}.json"));
+            let mut args = vec!["mesh", labels.to_str().unwrap(), "-o", out.to_str().unwrap(), "--mesher", mesher];
+            args.extend(["--json", json.to_str().unwrap()]);
+            if border == "medium" {
+                args.extend(["--border", "medium"]);
+            }
+            let o = mechatlas(&args);
+            assert!(o.status.success(), "{mesher} {border}: {}", String::from_utf8_lossy(&o.stderr));
+            let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+            assert_eq!(j["border"], border, "{mesher}");
+            let (crop_faces, cut_cells) = (j["mesh"]["crop_faces"].as_u64().unwrap(), j["mesh"]["cut_cells"].as_u64().unwrap());
+            if border == "crop" {
+                assert!(crop_faces > 0 && cut_cells == 2, "{mesher}: {}", j["mesh"]);
+                // The file keeps the crop faces: inference on it refuses, naming the way out.
+                let o = mechatlas(&["infer", out.to_str().unwrap()]);
+                let err = String::from_utf8_lossy(&o.stderr);
+                assert!(!o.status.success() && err.contains("cut by the image border") && err.contains("--border medium"), "{mesher}: {err}");
+            } else {
+                assert!(crop_faces == 0 && cut_cells == 0, "{mesher}: {}", j["mesh"]);
+            }
+        }
+        let o = mechatlas(&["infer", labels.to_str().unwrap(), "--mesher", mesher, "--border", "medium"]);
+        assert!(o.status.success(), "{mesher}: {}", String::from_utf8_lossy(&o.stderr));
+        let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(r["border"], "medium");
+        assert!(r["pressures"]["values"]["1"].is_number() && r["pressures"]["values"]["2"].is_number(), "{mesher}: {}", r["pressures"]);
+    }
+}
+
 #[test]
 fn simulate_synth_segment_infer_road() {
     let dir = scratch("road");
