@@ -8,7 +8,7 @@ use mechatlas::core::StageTimings;
 use mechatlas::image::read_labels;
 use mechatlas::io::{MeshData, write_mesh};
 use mechatlas::mesh::MeshCounts;
-use mechatlas::mesher::{MeshedImage, mesh_image};
+use mechatlas::mesher::{MeshedImage, mesh_image_with_border};
 use std::path::Path;
 use std::time::Instant;
 
@@ -21,7 +21,7 @@ pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<([f64; 3
     stage.finish();
     let mesher = args.mesher(image.spacing())?;
     let stage = Stage::start(&format!("meshing ({})", mesher.name()), quiet);
-    let meshed = mesh_image(&image, &mesher).with_context(|| format!("cannot mesh {}", path.display()))?;
+    let meshed = mesh_image_with_border(&image, &mesher, args.border.0).with_context(|| format!("cannot mesh {}", path.display()))?;
     stage.finish();
     Ok((image.spacing(), meshed, t_read))
 }
@@ -46,6 +46,7 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
             "input": labels.display().to_string(),
             "output": output.display().to_string(),
             "mesher": args.mesher.0.as_str(),
+            "border": args.border.0.as_str(),
             "spacing": spacing,
             "mesh": counts_json(&MeshCounts::of(&data.mesh)),
             "timings_s": timings,

@@ -14,7 +14,7 @@ pub mod validation;
 pub mod vector;
 pub mod warning;
 
-pub use label::{EXTERIOR, Label, LabelPair, LabelPairError};
+pub use label::{EXTERIOR, Label, LabelPair, LabelPairError, OUTSIDE_IMAGE, is_cell};
 pub use rng::SplitMix64;
 pub use timings::StageTimings;
 pub use union_find::UnionFind;
