@@ -1,7 +1,7 @@
 //! Quickstart: a label image in; tensions and pressures printed; the atlas written.
 //!
 //! `cargo run --release --example quickstart -- LABELS.tif [ATLAS.vtp]`. Without arguments it
-//! first writes the library's phantom (an asymmetric doublet at equilibrium, 96³ voxels) to a
+//! first writes the library's phantom (an asymmetric doublet at equilibrium, 96 × 96 × 100 voxels, two voxels of medium between cell 1 and the border) to a
 //! temporary folder and runs on that. The atlas defaults to `atlas.vtp` next to the labels.
 
 use mechatlas::{
@@ -17,7 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         None => {
             let dir = std::env::temp_dir().join(format!("mechatlas-quickstart-{}", std::process::id()));
             std::fs::create_dir_all(&dir)?;
-            let phantom = mechatlas::image::phantoms::asymmetric_doublet_general([96; 3], [1.0; 3], 30.0, 22.0, 36.0, 55.0)?;
+            let phantom = mechatlas::image::phantoms::asymmetric_doublet_general([96, 96, 100], [1.0; 3], 30.0, 22.0, 36.0, 55.0)?;
             write_labels(&dir.join("labels.tif"), &phantom.image, true)?;
             dir.join("labels.tif")
         }

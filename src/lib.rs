@@ -26,7 +26,7 @@
 //! };
 //! # let dir = std::env::temp_dir().join(format!("mechatlas-doc-quickstart-{}", std::process::id()));
 //! # std::fs::create_dir_all(&dir)?;
-//! # let phantom = mechatlas::image::phantoms::asymmetric_doublet_general([96; 3], [1.0; 3], 30.0, 22.0, 36.0, 55.0)?;
+//! # let phantom = mechatlas::image::phantoms::asymmetric_doublet_general([96, 96, 100], [1.0; 3], 30.0, 22.0, 36.0, 55.0)?;
 //! # mechatlas::write_labels(&dir.join("labels.tif"), &phantom.image, true)?;
 //! # let (labels, atlas) = (dir.join("labels.tif"), dir.join("atlas.vtp"));
 //!

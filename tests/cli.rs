@@ -39,7 +39,7 @@ fn demo_runs_the_pipeline_and_writes_every_output() {
     assert_eq!(json["mesh"]["triple_lines"], 1);
     assert_eq!(json["valid"], true);
     // The bundled scene's analytic cell volumes (the phantom's truth, from sphere caps).
-    let phantom = mechatlas::image::phantoms::asymmetric_doublet_general([96, 96, 96], [1.0; 3], 30.0, 22.0, 36.0, 55.0).unwrap();
+    let phantom = mechatlas::image::phantoms::asymmetric_doublet_general([96, 96, 100], [1.0; 3], 30.0, 22.0, 36.0, 55.0).unwrap();
     for (i, (label, v)) in phantom.truth.volumes.iter().enumerate() {
         assert_eq!(json["cells"][i]["label"], *label);
         let got = json["cells"][i]["volume"].as_f64().unwrap();

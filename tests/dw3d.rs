@@ -215,9 +215,13 @@ fn degenerate_inputs() {
         make(&[([8, 8, 8], 2)], Some(1)),
         // Two cells touching at one voxel corner.
         make(&[([7, 7, 7], 1), ([8, 8, 8], 2)], None),
-        // Labels up to 2³² − 1.
-        make(&[([8, 8, 8], u32::MAX)], Some(u32::MAX - 1)),
+        // Labels up to 2³² − 2 (2³² − 1 is reserved for the outside of the image, crop faces).
+        make(&[([8, 8, 8], u32::MAX - 1)], Some(u32::MAX - 2)),
     ];
+    // The reserved label is refused by name.
+    let reserved = make(&[([8, 8, 8], u32::MAX)], Some(1));
+    let err = mechatlas::mesher::mesh_image(&reserved, &mechatlas::mesher::Mesher::Dw(DwOptions::default()));
+    assert!(err.is_err_and(|e| e.to_string().contains("reserved")));
     for image in &cases {
         for options in [DwOptions::default(), DwOptions::lattice(), DwOptions { min_distance: 1, ..DwOptions::default() }]
         {

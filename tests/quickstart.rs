@@ -29,7 +29,7 @@ fn example_binary() -> PathBuf {
 fn quickstart_recovers_the_phantom_tensions() {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("quickstart");
     std::fs::create_dir_all(&dir).unwrap();
-    let phantom = asymmetric_doublet_general([96; 3], [1.0; 3], 30.0, 22.0, 36.0, 55.0).unwrap();
+    let phantom = asymmetric_doublet_general([96, 96, 100], [1.0; 3], 30.0, 22.0, 36.0, 55.0).unwrap();
     let labels = dir.join("labels.tif");
     mechatlas::write_labels(&labels, &phantom.image, true).unwrap();
     let atlas = dir.join("atlas.vtp");
