@@ -129,6 +129,9 @@ fn mesh_and_infer_on_a_label_image_with_both_meshers() {
         assert!(o.status.success(), "{mesher}: {}", String::from_utf8_lossy(&o.stderr));
         let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
         assert_eq!(j["mesh"]["cells"], 2, "{mesher}");
+        // A .npy has no voxel size: spacing 1, the unit "voxel", and a warning saying so.
+        assert_eq!(j["unit"], "voxel", "{mesher}");
+        assert!(j["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("no voxel size")), "{mesher}: {}", j["warnings"]);
         assert!(j["timings_s"]["mesh"].as_f64().unwrap() > 0.0);
         let o = mechatlas(&["infer", out.to_str().unwrap(), "--tension", "yd,variational", "--pressure", "laplace", "--stress"]);
         assert!(o.status.success(), "{mesher}: {}", String::from_utf8_lossy(&o.stderr));
@@ -141,6 +144,17 @@ fn mesh_and_infer_on_a_label_image_with_both_meshers() {
             }
         }
         assert!(r["stress"]["1"]["tensor"].is_array(), "{mesher}");
+    }
+    // The label image's unit reaches the pressures; --unit names it.
+    for (extra, unit) in [(None, "voxel"), (Some("nm"), "nm")] {
+        let mut args = vec!["infer", labels.to_str().unwrap(), "--pressure", "laplace"];
+        if let Some(u) = extra {
+            args.extend(["--spacing", "2,2,2", "--unit", u]);
+        }
+        let o = mechatlas(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!((r["unit"].as_str(), r["pressures"]["length_unit"].as_str()), (Some(unit), Some(unit)));
     }
     // Bad arguments: one clear error each.
     let o = mechatlas(&["infer", labels.to_str().unwrap(), "--tension", "nope"]);

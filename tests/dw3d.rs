@@ -424,3 +424,107 @@ fn any_spacing_gives_the_same_mesh_up_to_scale() {
         other => panic!("subnormal spacing: {:?}", other.map(|m| m.mesh.num_triangles())),
     }
 }
+
+/// An image of `shape` whose label at voxel centre `(x, y, z)` is `f(x, y, z)`.
+fn image_of(shape: [usize; 3], f: impl Fn(f64, f64, f64) -> Label) -> LabelImage {
+    let [nz, ny, nx] = shape;
+    let mut data = Vec::with_capacity(nz * ny * nx);
+    for i in 0..nz {
+        for j in 0..ny {
+            for k in 0..nx {
+                data.push(f(k as f64, j as f64, i as f64));
+            }
+        }
+    }
+    LabelImage::new(data, shape, [1.0; 3]).unwrap()
+}
+
+/// Every piece of a label is meshed, and a cavity is kept: label 1 drawn as two disjoint balls,
+/// and label 2 as a hollow ball (radii 7 and 11: a shell around a cavity of medium). Each
+/// cell's mesh volume is within 8 % of its voxel count (the discretisation of balls of radius
+/// 7–8 voxels at d = 3 takes ≈ 6 %; keeping one ball of label 1 would give −47 %, filling the
+/// cavity +35 %), cell 1's surface has two connected components, and a warning names each label
+/// in several pieces.
+#[test]
+fn every_piece_and_every_cavity_is_meshed() {
+    let d2 = |x: f64, y: f64, z: f64, c: [f64; 3]| (x - c[0]).powi(2) + (y - c[1]).powi(2) + (z - c[2]).powi(2);
+    let image = image_of([36, 36, 64], |x, y, z| {
+        if d2(x, y, z, [12.0, 18.0, 18.0]) <= 64.0 || d2(x, y, z, [31.0, 18.0, 18.0]) <= 49.0 {
+            1
+        } else if (49.0..=121.0).contains(&d2(x, y, z, [50.0, 18.0, 18.0])) {
+            2
+        } else {
+            0
+        }
+    });
+    let out = mesh_3d(&image, &DwOptions::default()).unwrap();
+    check_valid(&out.mesh);
+    check_cells(&out.mesh, &image);
+    let e = worst_volume_error(&out.mesh, &image);
+    assert!(e < 0.08, "volume error {e}");
+    // Connected components of cell 1's surface (triangles sharing a vertex).
+    let mut uf = mechatlas::core::UnionFind::new(out.mesh.num_vertices());
+    for (t, m) in out.mesh.triangles().iter().zip(out.mesh.materials()) {
+        if m.contains(&1) {
+            uf.union_keep_smaller(t[0], t[1]);
+            uf.union_keep_smaller(t[0], t[2]);
+        }
+    }
+    let mut roots: Vec<u32> = out
+        .mesh
+        .triangles()
+        .iter()
+        .zip(out.mesh.materials())
+        .filter(|(_, m)| m.contains(&1))
+        .map(|(t, _)| uf.find(t[0]))
+        .collect();
+    roots.sort_unstable();
+    roots.dedup();
+    assert_eq!(roots.len(), 2, "cell 1 is two balls");
+    assert!(out.warnings.iter().any(|w| w.contains("label 1 is in 2 disconnected pieces")), "{:?}", out.warnings);
+    assert!(out.warnings.iter().any(|w| w.contains("medium (label 0) is in 2")), "{:?}", out.warnings);
+}
+
+/// The mesh report of the default DW mesh of a doublet: every contact present and none
+/// spurious (image contacts 0-1, 0-2, 1-2, counted from the image), volumes within the 10 %
+/// threshold; its non-manifold edges are the pinched edges `validate()` finds (the voxelised
+/// balls pinch at a few surface points), each finding a warning; the lattice mesh (no sub-voxel
+/// move) has no crossing triangles. Against an image whose label 2 is renamed 3, the contacts of
+/// 3 are missed (with their face counts from the image) and those of 2 are spurious.
+#[test]
+fn mesh_report_against_the_image() {
+    use mechatlas::image::adjacency::face_contacts;
+    use mechatlas::mesh::Violation;
+    use mechatlas::mesher::report::MeshReport;
+    let p = phantoms::symmetric_doublet([32, 32, 48], [1.0; 3], 10.0, 11.0).unwrap();
+    let mesh = mesh_3d(&p.image, &DwOptions::default()).unwrap().mesh;
+    let report = MeshReport::of(&mesh, Some(&p.image));
+    let contacts = report.contacts.as_ref().unwrap();
+    assert_eq!((contacts.image_contacts, contacts.mesh_interfaces), (3, 3));
+    assert!(contacts.missed.is_empty() && contacts.spurious.is_empty(), "{contacts:?}");
+    let cells = report.cells.as_ref().unwrap();
+    assert_eq!(cells.len(), 2);
+    assert!(cells.iter().all(|c| c.relative_difference.unwrap().abs() < 0.05), "{cells:?}");
+    let pinched: usize = mesh
+        .validate()
+        .warnings()
+        .map(|v| if let Violation::PinchedInterfaceEdge { edges, .. } = v { *edges } else { 0 })
+        .sum();
+    assert_eq!(report.non_manifold_edges, pinched);
+    let expected_warnings = (report.self_intersections > 0) as usize + (pinched > 0) as usize;
+    assert_eq!(report.warnings.len(), expected_warnings, "{:?}", report.warnings);
+    let lattice = mesh_3d(&p.image, &DwOptions::lattice()).unwrap().mesh;
+    assert_eq!(MeshReport::of(&lattice, None).self_intersections, 0);
+
+    let renamed = LabelImage::new(p.image.labels.iter().map(|l| if l == 2 { 3 } else { l }).collect(), p.image.shape, p.image.spacing).unwrap();
+    let faces = face_contacts(&renamed);
+    let report = MeshReport::of(&mesh, Some(&renamed));
+    let contacts = report.contacts.as_ref().unwrap();
+    let missed: Vec<(String, usize)> = contacts.missed.iter().map(|m| (m.pair.clone(), m.faces)).collect();
+    let want: Vec<(String, usize)> =
+        faces.iter().filter(|(pair, _)| pair.contains(&3)).map(|(pair, n)| (format!("{}-{}", pair[0], pair[1]), *n)).collect();
+    assert_eq!(missed, want);
+    assert_eq!(contacts.spurious, vec!["0-2".to_string(), "1-2".to_string()]);
+    assert!(report.cells.as_ref().unwrap().iter().any(|c| c.label == 2 && c.relative_difference.is_none()));
+    assert_eq!(report.warnings.len(), expected_warnings + 2, "{:?}", report.warnings);
+}

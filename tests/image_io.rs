@@ -294,3 +294,133 @@ fn constructor_validates() {
     assert_eq!(ok.dims, 2);
     assert_eq!(ok.label_counts(), vec![(1, 2), (2, 1), (u32::MAX, 1)]);
 }
+
+/// What a test writes into the first page's resolution tags.
+enum Resolution {
+    Rational(u32, u32),
+    Signed(i32, i32),
+    Double(f64),
+}
+
+/// Two 3×2 u8 pages (labels 0 and 1) with an ImageDescription and X/YResolution as given.
+fn write_with_metadata(path: &Path, description: Option<&str>, resolution: Option<(Resolution, Resolution)>, cm: bool) {
+    use tiff::encoder::{Rational, SRational, colortype::Gray8};
+    use tiff::tags::{ResolutionUnit, Tag};
+    let file = std::fs::File::create(path).unwrap();
+    let mut enc = tiff::encoder::TiffEncoder::new(file).unwrap();
+    for z in 0..2 {
+        let mut img = enc.new_image::<Gray8>(3, 2).unwrap();
+        if z == 0 {
+            if let Some(d) = description {
+                img.encoder().write_tag(Tag::ImageDescription, d).unwrap();
+            }
+            if cm {
+                img.resolution_unit(ResolutionUnit::Centimeter);
+            }
+            if let Some((x, y)) = &resolution {
+                for (tag, r) in [(Tag::XResolution, x), (Tag::YResolution, y)] {
+                    match *r {
+                        Resolution::Rational(n, d) => img.encoder().write_tag(tag, Rational { n, d }).unwrap(),
+                        Resolution::Signed(n, d) => img.encoder().write_tag(tag, SRational { n, d }).unwrap(),
+                        Resolution::Double(v) => img.encoder().write_tag(tag, v).unwrap(),
+                    }
+                }
+            }
+        }
+        img.write_data(&[0u8, 1, 1, 0, 0, 1]).unwrap();
+    }
+}
+
+/// The unit of the spacing is read from ImageJ `unit=` and OME `PhysicalSize*Unit` (parsed as
+/// XML, namespace prefixes and mixed units included) and normalised; a file without voxel size
+/// gets spacing 1, the unit "voxel" and a warning; an override without a unit is "unspecified".
+#[test]
+fn spacing_units_from_imagej_and_ome() {
+    use mechatlas::image::read_labels_with_unit;
+    let p = tmp("imagej-nm.tif");
+    let ij = "ImageJ=1.53t\nimages=2\nslices=2\nunit=nm\nspacing=40\nloop=false\n";
+    write_with_metadata(&p, Some(ij), Some((Resolution::Rational(1, 10), Resolution::Rational(1, 20))), false);
+    let f = read_labels_with_unit(&p, None, None).unwrap();
+    assert_eq!((f.image.spacing, f.unit.as_str(), f.warnings.len()), ([40.0, 20.0, 10.0], "nm", 0));
+    let p = tmp("imagej-micro.tif");
+    write_with_metadata(&p, Some("ImageJ=1.53t\nimages=2\nslices=2\nunit=\\u00B5m\nspacing=2\n"), Some((Resolution::Rational(4, 1), Resolution::Rational(4, 1))), false);
+    let f = read_labels_with_unit(&p, None, None).unwrap();
+    assert_eq!((f.image.spacing, f.unit.as_str()), ([2.0, 0.25, 0.25], "µm"));
+    // An explicit unit names the unit of the metadata's (or the override's) numbers.
+    assert_eq!(read_labels_with_unit(&p, None, Some("mm")).unwrap().unit, "mm");
+
+    // OME with a namespace prefix, x and y in nm, z in µm (a character reference: TIFF ASCII
+    // tags are 7-bit): z is converted to nm.
+    let p = tmp("ome-nm.tif");
+    let ome = r#"<?xml version="1.0" encoding="UTF-8"?><ome:OME xmlns:ome="http://www.openmicroscopy.org/Schemas/OME/2016-06"><ome:Image ID="Image:0"><ome:Pixels ID="Pixels:0" DimensionOrder="XYZCT" Type="uint8" SizeX="3" SizeY="2" SizeZ="2" SizeC="1" SizeT="1" PhysicalSizeX="50" PhysicalSizeXUnit="nm" PhysicalSizeY="100" PhysicalSizeYUnit="nm" PhysicalSizeZ="0.5" PhysicalSizeZUnit="&#181;m"/></ome:Image></ome:OME>"#;
+    write_with_metadata(&p, Some(ome), None, false);
+    let f = read_labels_with_unit(&p, None, None).unwrap();
+    assert_eq!(f.unit, "nm");
+    assert!(f.image.spacing.iter().zip([500.0, 100.0, 50.0]).all(|(a, b)| (a - b).abs() < 1e-9 * b), "{:?}", f.image.spacing);
+    assert!(f.warnings.is_empty(), "{:?}", f.warnings);
+    // OME sizes without a unit attribute are in µm (the schema's default); a missing z is 1
+    // with a warning naming the axis.
+    let p = tmp("ome-default.tif");
+    write_with_metadata(&p, Some(r#"<OME><Image><Pixels SizeC="1" PhysicalSizeX="0.2" PhysicalSizeY="0.2"/></Image></OME>"#), None, false);
+    let f = read_labels_with_unit(&p, None, None).unwrap();
+    assert_eq!((f.image.spacing, f.unit.as_str()), ([1.0, 0.2, 0.2], "µm"));
+    assert!(f.warnings.iter().any(|w| w.contains("along z")), "{:?}", f.warnings);
+    // Not well-formed OME-XML: an error, not a silent spacing 1.
+    let p = tmp("ome-broken.tif");
+    write_with_metadata(&p, Some(r#"<OME><Image><Pixels PhysicalSizeX="0.2"></Image></OME>"#), None, false);
+    expect_err(&p, None, |e| matches!(e, ImageError::Tiff { message, .. } if message.contains("OME-XML")));
+
+    // Centimetre resolution without ImageJ or OME: micrometres.
+    let p = tmp("cm.tif");
+    write_with_metadata(&p, None, Some((Resolution::Rational(20_000, 1), Resolution::Rational(10_000, 1))), true);
+    let f = read_labels_with_unit(&p, None, None).unwrap();
+    assert_eq!((f.image.spacing, f.unit.as_str()), ([1.0, 1.0, 0.5], "µm"));
+
+    // No voxel size: spacing 1, unit "voxel", a warning; the same for .npy.
+    let p = tmp("bare.tif");
+    write_with_metadata(&p, None, None, false);
+    let f = read_labels_with_unit(&p, None, None).unwrap();
+    assert_eq!((f.image.spacing, f.unit.as_str()), ([1.0; 3], "voxel"));
+    assert!(f.warnings.iter().any(|w| w.contains("no voxel size")), "{:?}", f.warnings);
+    let p = tmp("bare.npy");
+    write_labels(&p, &sample_image([2, 3, 4], [1.0; 3], 3), false).unwrap();
+    let f = read_labels_with_unit(&p, None, None).unwrap();
+    assert_eq!(f.unit, "voxel");
+    assert!(f.warnings.iter().any(|w| w.contains("no voxel size")), "{:?}", f.warnings);
+    let f = read_labels_with_unit(&p, Some([2.0, 1.0, 1.0]), None).unwrap();
+    assert_eq!((f.image.spacing, f.unit.as_str()), ([2.0, 1.0, 1.0], "unspecified"));
+    assert!(f.warnings.iter().any(|w| w.contains("--unit")), "{:?}", f.warnings);
+}
+
+/// A voxel size in the metadata that is NaN, 0, negative or infinite is an error naming the tag
+/// (not a silent spacing 1); `--spacing` overrides it.
+#[test]
+fn invalid_metadata_spacing_is_an_error_naming_the_tag() {
+    let ij = "ImageJ=1.53t\nimages=2\nslices=2\nunit=micron\nspacing=1\n";
+    let good = || Resolution::Rational(1, 1);
+    let cases: Vec<(&str, String, Option<(Resolution, Resolution)>, &str)> = vec![
+        ("x-zero", ij.into(), Some((Resolution::Rational(0, 1), good())), "XResolution"),
+        ("x-nan", ij.into(), Some((Resolution::Rational(1, 0), good())), "XResolution"),
+        ("y-negative", ij.into(), Some((good(), Resolution::Signed(-1, 1))), "YResolution"),
+        ("x-inf", ij.into(), Some((Resolution::Double(f64::INFINITY), good())), "XResolution"),
+        ("z-nan", ij.replace("spacing=1", "spacing=NaN"), Some((good(), good())), "ImageJ spacing="),
+        ("z-zero", ij.replace("spacing=1", "spacing=0"), Some((good(), good())), "ImageJ spacing="),
+        ("z-negative", ij.replace("spacing=1", "spacing=-1"), Some((good(), good())), "ImageJ spacing="),
+        ("z-inf", ij.replace("spacing=1", "spacing=inf"), Some((good(), good())), "ImageJ spacing="),
+        ("ome-negative", r#"<OME><Image><Pixels PhysicalSizeX="-1" PhysicalSizeY="1" PhysicalSizeZ="1"/></Image></OME>"#.into(), None, "OME PhysicalSizeX"),
+        ("ome-nan", r#"<OME><Image><Pixels PhysicalSizeX="1" PhysicalSizeY="1" PhysicalSizeZ="NaN"/></Image></OME>"#.into(), None, "OME PhysicalSizeZ"),
+    ];
+    for (name, description, resolution, tag) in cases {
+        let p = tmp(&format!("invalid-{name}.tif"));
+        write_with_metadata(&p, Some(&description), resolution, false);
+        match read_labels(&p, None) {
+            Err(e @ ImageError::InvalidSpacingMetadata { .. }) => {
+                let message = e.to_string();
+                assert!(message.contains(tag) && message.contains("--spacing"), "{name}: {message}");
+            }
+            other => panic!("{name}: {other:?}"),
+        }
+        let image = read_labels(&p, Some([1.0, 2.0, 3.0])).unwrap_or_else(|e| panic!("{name} overridden: {e}"));
+        assert_eq!(image.spacing, [1.0, 2.0, 3.0]);
+    }
+}

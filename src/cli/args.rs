@@ -27,6 +27,10 @@ pub struct MeshArgs {
     /// Voxel spacing Z,Y,X in physical units (overrides the file's metadata).
     #[arg(long, value_parser = parse_triple)]
     pub spacing: Option<[f64; 3]>,
+    /// Length unit of the spacing (e.g. µm, nm), carried into every output's unit fields
+    /// [default: the file's metadata unit (ImageJ unit=, OME PhysicalSize*Unit), else "voxel"].
+    #[arg(long)]
+    pub unit: Option<String>,
     /// DW: resolution knob d in voxels (block size of boundary points, window of interior maxima).
     #[arg(long, default_value_t = 3)]
     pub min_distance: usize,

@@ -28,6 +28,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
     let mesh_args = MeshArgs {
         mesher: MesherArg(MesherKind::Dw),
         spacing: None,
+        unit: Some("voxel".into()),
         min_distance: 3,
         no_subvoxel: false,
         facet_size: None,
@@ -45,7 +46,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
         angles: AngleChoice::Auto,
         annulus: super::infer::DEFAULT_ANNULUS_VOXELS.to_vec(),
         voxel_size: None,
-        length_unit: "voxel".into(),
+        length_unit: Some("voxel".into()),
         json: Some(out.join("result.json")),
         csv: Some(out.to_path_buf()),
         atlas: Some(out.join("atlas.vtp")),
@@ -54,7 +55,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
     write_outputs(&outcome, &args)?;
     let picture = out.join("atlas.png");
     let atlas = mechatlas::atlas::Atlas::from_report(&outcome.mesh, &outcome.report);
-    super::render::render_atlas(&atlas, &out.join("atlas.vtp"), &args.length_unit, &RenderOptions::default(), &picture)?;
+    super::render::render_atlas(&atlas, &out.join("atlas.vtp"), "voxel", &RenderOptions::default(), &picture)?;
     let summary = mechatlas::summary::summarise(&outcome.mesh);
     println!("bundled scene: asymmetric doublet at equilibrium, 96³ voxels → {}", labels.display());
     println!(

@@ -14,6 +14,7 @@ use mechatlas::inference::report::TensionsReport;
 use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, TensionMethod, infer};
 use mechatlas::io::read_mesh;
 use mechatlas::mesh::{MeshCounts, MultiMaterialMesh};
+use mechatlas::mesher::report::MeshReport;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -72,9 +73,10 @@ pub struct InferArgs {
     /// Voxel size in mesh units, for `--angles annulus` on a mesh input.
     #[arg(long)]
     pub voxel_size: Option<f64>,
-    /// Length unit of the mesh coordinates (the image spacing's unit), carried into pressures.
-    #[arg(long, default_value_t = InferenceRequest::default().length_unit)]
-    pub length_unit: String,
+    /// Length unit of the mesh coordinates, carried into pressures [default: a label image's
+    /// unit (see --unit), µm for a mesh input].
+    #[arg(long)]
+    pub length_unit: Option<String>,
     /// Write the JSON result here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -131,7 +133,7 @@ impl InferArgs {
             },
             area_weighting: !self.no_area_weights,
             stress: self.stress,
-            length_unit: self.length_unit.clone(),
+            length_unit: self.length_unit.clone().unwrap_or(InferenceRequest::default().length_unit),
         })
     }
 }
@@ -179,18 +181,24 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     let mut request = args.request()?;
     let mut timings = StageTimings::default();
     let mut warnings: Vec<String> = Vec::new();
-    let (mesh, mesher, spacing) = if is_mesh_path(input) {
+    let (mesh, mesher, spacing, mesh_report) = if is_mesh_path(input) {
         let t = Instant::now();
         let data = read_mesh(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
         timings.push("read", t.elapsed().as_secs_f64());
-        (data.mesh, serde_json::Value::Null, serde_json::Value::Null)
+        let report = MeshReport::of(&data.mesh, None);
+        warnings.extend(report.warnings.iter().map(|w| format!("mesh report: {w}")));
+        (data.mesh, serde_json::Value::Null, serde_json::Value::Null, report)
     } else {
-        let (spacing, meshed, t_read) = super::mesh::mesh_labels(input, mesh_args, quiet)?;
+        let super::mesh::MeshedLabels { spacing, unit, meshed, report, t_read } =
+            super::mesh::mesh_labels(input, mesh_args, quiet)?;
+        if args.length_unit.is_none() {
+            request.length_unit = unit;
+        }
         timings.push("read", t_read);
         timings.push("mesh", meshed.timings.total());
         timings.extend_prefixed("mesh_", &meshed.timings);
         warnings.extend(meshed.warnings.iter().map(|w| format!("mesh: {w}")));
-        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing))
+        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing), report)
     };
     // The annulus scales with the coarsest voxel axis: the distortion near a junction spans a
     // few voxels of the axis with the widest blur.
@@ -217,9 +225,11 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
         "input": input.display().to_string(),
         "mesher": mesher,
         "spacing": spacing,
+        "unit": request.length_unit,
         "mesh": super::mesh::counts_json(&MeshCounts::of(&mesh)),
         "timings_s": timings,
         "angles": angles_json,
+        "mesh_report": mesh_report,
     });
     let mut inference_json = serde_json::to_value(&inference)?;
     if let (Some(obj), Some(inf)) = (value.as_object_mut(), inference_json.as_object_mut()) {

@@ -6,15 +6,26 @@ use std::path::Path;
 pub fn run(path: &Path, json: bool) -> Result<()> {
     let data = mechatlas::io::read_mesh(path).with_context(|| format!("cannot read mesh {}", path.display()))?;
     let summary = mechatlas::summary::summarise(&data.mesh);
+    // A mesh file carries no label image: the report checks self-intersections and
+    // non-manifold edges only.
+    let report = mechatlas::mesher::report::MeshReport::of(&data.mesh, None);
     if json {
         let value = serde_json::json!({ "input": path.display().to_string(), "summary": &summary });
         let mut merged = serde_json::to_value(&summary)?;
         if let (Some(obj), Some(input)) = (merged.as_object_mut(), value.get("input")) {
             obj.insert("input".into(), input.clone());
+            obj.insert("mesh_report".into(), serde_json::to_value(&report)?);
         }
         println!("{}", serde_json::to_string_pretty(&merged)?);
     } else {
         print!("{}: {}", path.display(), summary.to_text());
+        println!(
+            "mesh report: {} self-intersecting triangle pairs, {} non-manifold edges",
+            report.self_intersections, report.non_manifold_edges
+        );
+        for w in &report.warnings {
+            println!("warning: {w}");
+        }
     }
     Ok(())
 }

@@ -4,30 +4,48 @@ use super::args::MeshArgs;
 use super::progress::Stage;
 use anyhow::{Context, Result};
 use mechatlas::core::StageTimings;
-use mechatlas::image::read_labels;
+use mechatlas::image::read_labels_with_unit;
 use mechatlas::io::{MeshData, write_mesh};
 use mechatlas::mesh::MeshCounts;
+use mechatlas::mesher::report::MeshReport;
 use mechatlas::mesher::{MeshedImage, mesh_image};
 use std::path::Path;
 use std::time::Instant;
 
-/// Reads a label image and meshes it; returns the image spacing, the mesh and the read time.
-pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<([f64; 3], MeshedImage, f64)> {
+/// A meshed label image: its spacing and the spacing's unit, the mesh (its warnings preceded by
+/// the reader's and followed by the mesh report's), the mesh report, and the read time.
+pub struct MeshedLabels {
+    pub spacing: [f64; 3],
+    pub unit: String,
+    pub meshed: MeshedImage,
+    pub report: MeshReport,
+    pub t_read: f64,
+}
+
+/// Reads a label image and meshes it.
+pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<MeshedLabels> {
     let stage = Stage::start("reading labels", quiet);
     let t = Instant::now();
-    let image = read_labels(path, args.spacing).with_context(|| format!("cannot read label image {}", path.display()))?;
+    let file = read_labels_with_unit(path, args.spacing, args.unit.as_deref())
+        .with_context(|| format!("cannot read label image {}", path.display()))?;
+    let image = file.image;
     let t_read = t.elapsed().as_secs_f64();
     stage.finish();
     let mesher = args.mesher(image.spacing)?;
     let stage = Stage::start(&format!("meshing ({})", mesher.name()), quiet);
-    let meshed = mesh_image(&image, &mesher).with_context(|| format!("cannot mesh {}", path.display()))?;
+    let mut meshed = mesh_image(&image, &mesher).with_context(|| format!("cannot mesh {}", path.display()))?;
     stage.finish();
-    Ok((image.spacing, meshed, t_read))
+    meshed.warnings.splice(0..0, file.warnings);
+    let clock = Instant::now();
+    let report = MeshReport::of(&meshed.mesh, Some(&image));
+    meshed.timings.push("report", clock.elapsed().as_secs_f64());
+    meshed.warnings.extend(report.warnings.iter().map(|w| format!("mesh report: {w}")));
+    Ok(MeshedLabels { spacing: image.spacing, unit: file.unit, meshed, report, t_read })
 }
 
 pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, quiet: bool) -> Result<()> {
     mechatlas::io::MeshFormat::from_path(output).with_context(|| format!("cannot write {}", output.display()))?;
-    let (spacing, meshed, t_read) = mesh_labels(labels, args, quiet)?;
+    let MeshedLabels { spacing, unit, meshed, report, t_read } = mesh_labels(labels, args, quiet)?;
     for w in &meshed.warnings {
         eprintln!("warning: {w}");
     }
@@ -46,8 +64,10 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
             "output": output.display().to_string(),
             "mesher": args.mesher.0.as_str(),
             "spacing": spacing,
+            "unit": unit,
             "mesh": counts_json(&MeshCounts::of(&data.mesh)),
             "timings_s": timings,
+            "mesh_report": report,
             "warnings": meshed.warnings,
         });
         std::fs::write(json, serde_json::to_string_pretty(&value)?).with_context(|| format!("cannot write {}", json.display()))?;

@@ -6,16 +6,19 @@
 //! `(i, j, k)` has its centre at physical `(x, y, z) = (k·sx, j·sy, i·sz)`. A 2D image has
 //! `shape[0] == 1` and `dims == 2`.
 //!
-//! Submodules: [`npy`] and [`tiff_io`] (file formats), [`boundary`] (which voxels lie on a label
+//! Submodules: [`npy`] and [`tiff_io`] (file formats), [`adjacency`] (voxel faces shared by each
+//! pair of labels), [`boundary`] (which voxels lie on a label
 //! boundary), [`edt`] (exact anisotropic Euclidean distance transform), [`control_points`]
-//! (SN §A.3.2 sampling), [`phantoms`] (analytic test scenes with their truth).
+//! (SN §A.3.2 sampling), [`pieces`] (the face-connected pieces of every label), [`phantoms`] (analytic test scenes with their truth).
 
+pub mod adjacency;
 pub mod boundary;
 pub mod control_points;
 pub mod edt;
 pub mod labels;
 pub mod npy;
 pub mod phantoms;
+pub mod pieces;
 pub mod tiff_io;
 
 use std::path::{Path, PathBuf};
@@ -73,6 +76,10 @@ pub enum ImageError {
     SingleLabel { label: Label },
     #[error("voxel spacing {spacing:?} (z, y, x) is invalid; every spacing must be a finite number > 0")]
     InvalidSpacing { spacing: [f64; 3] },
+    #[error(
+        "{path}: the metadata tag {tag} gives the voxel size {value}, which is not a finite number > 0; fix the file's metadata or give the spacing (--spacing Z,Y,X overrides it)"
+    )]
+    InvalidSpacingMetadata { path: PathBuf, tag: String, value: String },
     #[error("{len} labels do not fill shape {shape:?} ({expected} voxels)")]
     ShapeMismatch { len: usize, shape: [usize; 3], expected: usize },
     #[error(
@@ -209,8 +216,41 @@ pub fn validate_spacing(spacing: [f64; 3]) -> Result<(), ImageError> {
 /// Reads a label image from a `.tif`/`.tiff` stack or a `.npy` array, chosen by extension
 /// (case-insensitive). Spacing comes from the file's metadata when present (see
 /// [`tiff_io::read_tiff`]; `.npy` carries none and defaults to 1), and `spacing_override`
-/// `(sz, sy, sx)` replaces it when given. The result is validated by [`LabelImage::new`].
+/// `(sz, sy, sx)` replaces it when given. An invalid voxel size in the metadata is an error
+/// ([`ImageError::InvalidSpacingMetadata`]) unless overridden. The result is validated by
+/// [`LabelImage::new`]. [`read_labels_with_unit`] also returns the spacing's unit.
 pub fn read_labels(path: &Path, spacing_override: Option<[f64; 3]>) -> Result<LabelImage, ImageError> {
+    read_labels_with_unit(path, spacing_override, None).map(|file| file.image)
+}
+
+/// The unit of lengths measured in voxels: what outputs say when no physical unit is known and
+/// the spacing is 1 (no metadata, no override).
+pub const VOXEL_UNIT: &str = "voxel";
+
+/// The unit outputs say when a spacing was given without a unit (`--spacing` on a file whose
+/// metadata names none, and no `--unit`).
+pub const UNSPECIFIED_UNIT: &str = "unspecified";
+
+/// A label image with the unit of its spacing and what the reader noticed about them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabelFile {
+    pub image: LabelImage,
+    /// Length unit of the spacing and of every length derived from it: `unit_override`, else the
+    /// metadata's unit (normalised: `µm`, `nm`, …), else [`VOXEL_UNIT`] (spacing 1 from no
+    /// metadata) or [`UNSPECIFIED_UNIT`] (a spacing override without a unit).
+    pub unit: String,
+    /// Non-fatal findings: no voxel size in the metadata, axes it leaves out, a spacing without
+    /// a unit.
+    pub warnings: Vec<String>,
+}
+
+/// [`read_labels`] with the spacing's unit: `unit_override` names the unit of
+/// `spacing_override` (or of the metadata's spacing); see [`LabelFile::unit`] for the rules.
+pub fn read_labels_with_unit(
+    path: &Path,
+    spacing_override: Option<[f64; 3]>,
+    unit_override: Option<&str>,
+) -> Result<LabelFile, ImageError> {
     if let Some(s) = spacing_override {
         validate_spacing(s)?;
     }
@@ -220,8 +260,62 @@ pub fn read_labels(path: &Path, spacing_override: Option<[f64; 3]>) -> Result<La
         "npy" => npy::read_npy(path)?,
         _ => return Err(ImageError::UnsupportedExtension { path: path.to_path_buf() }),
     };
+    let meta = &raw.metadata;
+    if spacing_override.is_none()
+        && let Some((tag, value)) = &meta.invalid
+    {
+        return Err(ImageError::InvalidSpacingMetadata { path: path.to_path_buf(), tag: tag.clone(), value: value.clone() });
+    }
     let spacing = spacing_override.unwrap_or(raw.spacing);
-    LabelImage::new(raw.data, raw.shape, spacing)
+    let dims = if raw.shape[0] == 1 { 2 } else { 3 };
+    let mut warnings = Vec::new();
+    let unit = match (unit_override, &meta.unit, spacing_override) {
+        (Some(u), _, _) => u.to_string(),
+        (None, Some(u), _) => u.clone(),
+        (None, None, Some(_)) => {
+            warnings.push(format!(
+                "{}: the spacing given has no unit (the file's metadata names none): lengths are in an unspecified unit; give --unit",
+                path.display()
+            ));
+            UNSPECIFIED_UNIT.to_string()
+        }
+        (None, None, None) => VOXEL_UNIT.to_string(),
+    };
+    if spacing_override.is_none() {
+        let axes: &[(usize, &str)] = if dims == 2 { &[(1, "y"), (2, "x")] } else { &[(0, "z"), (1, "y"), (2, "x")] };
+        let missing: Vec<&str> = axes.iter().filter(|(a, _)| !meta.found[*a]).map(|(_, n)| *n).collect();
+        if missing.len() == axes.len() {
+            warnings.push(format!(
+                "{}: no voxel size in the file's metadata: spacing 1 and the unit \"{unit}\" are used (give --spacing Z,Y,X and --unit)",
+                path.display()
+            ));
+        } else if !missing.is_empty() {
+            warnings.push(format!(
+                "{}: the metadata gives no voxel size along {}: 1 {unit} is used there (give --spacing Z,Y,X)",
+                path.display(),
+                missing.join(", ")
+            ));
+        } else if meta.unit.is_none() && unit_override.is_none() {
+            warnings.push(format!(
+                "{}: the metadata gives a voxel size but no unit: lengths are in \"{unit}\" (give --unit)",
+                path.display()
+            ));
+        }
+    }
+    let image = LabelImage::new(raw.data, raw.shape, spacing)?;
+    Ok(LabelFile { image, unit, warnings })
+}
+
+/// What a file's metadata says about the voxel size (see [`tiff_io`] for the tags read).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SpacingMetadata {
+    /// The spacing's unit as the file names it, normalised (`µm`, `nm`, …); `None` when the file
+    /// names none (or "pixel").
+    pub unit: Option<String>,
+    /// Axes `(z, y, x)` whose voxel size the metadata gives.
+    pub found: [bool; 3],
+    /// A voxel size the metadata gives that is not a finite number > 0: `(tag, value as read)`.
+    pub invalid: Option<(String, String)>,
 }
 
 /// Labels read from a file before validation of their content (label count, spacing).
@@ -232,6 +326,8 @@ pub struct RawLabels {
     pub shape: [usize; 3],
     /// `(sz, sy, sx)` from metadata, 1 where absent.
     pub spacing: [f64; 3],
+    /// Where the spacing came from and its unit.
+    pub metadata: SpacingMetadata,
 }
 
 /// Writes `image` to `path`, the format chosen by extension: `.npy` (`<u4`, or `<u2` when

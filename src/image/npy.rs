@@ -11,7 +11,7 @@ use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::Path;
 
-use super::{ImageError, LabelImage, RawLabels};
+use super::{ImageError, LabelImage, RawLabels, SpacingMetadata};
 use crate::core::Label;
 
 const MAGIC: &[u8; 6] = b"\x93NUMPY";
@@ -253,7 +253,7 @@ pub fn read_npy(path: &Path) -> Result<RawLabels, ImageError> {
         remaining -= n;
     }
     let data = if header.fortran_order && ndim >= 2 { transpose_fortran(&values, shape, ndim) } else { values };
-    Ok(RawLabels { data, shape, spacing: [1.0; 3] })
+    Ok(RawLabels { data, shape, spacing: [1.0; 3], metadata: SpacingMetadata::default() })
 }
 
 /// The C-order index of the element stored at Fortran position `pos` of a `shape` array.

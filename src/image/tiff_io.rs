@@ -1,15 +1,22 @@
 //! Multipage TIFF stacks of integer labels: reading (u8/u16/u32 and signed greyscale pages, one
-//! page per z slice) with voxel spacing from the metadata, and writing u16/u32 stacks with ImageJ
-//! spacing metadata.
+//! page per z slice) with voxel spacing and its unit from the metadata, and writing u16/u32
+//! stacks with ImageJ spacing metadata.
 //!
-//! Spacing, first match wins per axis:
-//! - OME-XML `ImageDescription` (`<Pixels PhysicalSizeX=… PhysicalSizeY=… PhysicalSizeZ=…>`);
+//! Spacing and unit, the first kind of metadata present wins:
+//! - OME-XML `ImageDescription`, parsed as XML: `<Pixels PhysicalSizeX=… PhysicalSizeY=…
+//!   PhysicalSizeZ=…>` with `PhysicalSize*Unit` (default µm, as in the OME schema; axes in
+//!   different units are converted to the x axis's unit);
 //! - ImageJ `ImageDescription` (`ImageJ=…` header): `spacing=` gives sz, and X/YResolution
-//!   (pixels per `unit=`) give sx = 1/XResolution and sy = 1/YResolution;
+//!   (pixels per `unit=`) give sx = 1/XResolution and sy = 1/YResolution, in `unit=` (`micron`,
+//!   `\u00B5m`, `um` → µm; `pixel` means no unit);
 //! - without either, X/YResolution are used only with `ResolutionUnit` = centimetre (converted to
 //!   micrometres, sx = 10⁴/XResolution): inch or no unit is how ordinary image writers record a
 //!   display resolution (72 dpi), not a voxel size;
-//! - otherwise 1.
+//! - otherwise none: spacing 1 and no unit (the caller says "voxel" and warns).
+//!
+//! A voxel size that the metadata used gives and that is not a finite number > 0 (NaN, 0, −1,
+//! inf, a zero denominator) is recorded with its tag's name ([`SpacingMetadata::invalid`]):
+//! [`super::read_labels`] refuses it unless the spacing is overridden.
 //!
 //! A stack that declares several channels or time frames (ImageJ `channels=`/`frames=` > 1, OME
 //! `SizeC`/`SizeT` > 1) is 4D or more and rejected.
@@ -23,7 +30,7 @@ use tiff::decoder::{Decoder, DecodingResult, ifd::Value};
 use tiff::encoder::{Rational, TiffEncoder, colortype};
 use tiff::tags::{ResolutionUnit, Tag};
 
-use super::{ImageError, LabelImage, RawLabels};
+use super::{ImageError, LabelImage, RawLabels, SpacingMetadata};
 use crate::core::Label;
 
 fn tiff_err(path: &Path, e: impl std::fmt::Display) -> ImageError {
@@ -35,77 +42,181 @@ fn imagej_value<'a>(description: &'a str, key: &str) -> Option<&'a str> {
     description.lines().filter_map(|l| l.trim().split_once('=')).find(|(k, _)| k.trim() == key).map(|(_, v)| v.trim())
 }
 
-/// Value of XML attribute `name="…"` (first occurrence) in an OME-XML description.
-fn xml_attribute<'a>(xml: &'a str, name: &str) -> Option<&'a str> {
-    let mut from = 0;
-    while let Some(pos) = xml[from..].find(name) {
-        let start = from + pos;
-        let before_ok = start == 0 || xml.as_bytes()[start - 1].is_ascii_whitespace();
-        let rest = xml[start + name.len()..].trim_start();
-        if before_ok && let Some(rest) = rest.strip_prefix('=') {
-            let rest = rest.trim_start();
-            let quote = rest.chars().next()?;
-            if quote == '"' || quote == '\'' {
-                let body = &rest[1..];
-                return body.find(quote).map(|end| &body[..end]);
-            }
-        }
-        from = start + name.len();
-    }
-    None
+/// Length units and their size in metres: the OME `UnitsLength` names and the spellings ImageJ
+/// writes, so that the axes of one file can be brought to one unit.
+const LENGTH_UNITS: [(&str, f64); 8] =
+    [("m", 1.0), ("cm", 1e-2), ("mm", 1e-3), ("µm", 1e-6), ("nm", 1e-9), ("pm", 1e-12), ("Å", 1e-10), ("in", 0.0254)];
+
+/// The unit a file names, normalised: `micron`, `um`, `μm` (Greek mu), ImageJ's escaped
+/// `\u00B5m` → `µm`; `angstrom` → `Å`; `inch` → `in`. `pixel`, `pixels`, `voxel` or an empty name
+/// mean "no physical unit" (`None`). Any other name is kept as written.
+pub(crate) fn normalise_unit(unit: &str) -> Option<String> {
+    let u = unit.trim().trim_matches('"');
+    let lower = u.to_ascii_lowercase();
+    Some(match lower.as_str() {
+        "" | "pixel" | "pixels" | "voxel" | "voxels" => return None,
+        "micron" | "microns" | "um" | "µm" | "μm" | "\\u00b5m" | "micrometer" | "micrometre" => "µm".into(),
+        "nanometer" | "nanometre" => "nm".into(),
+        "millimeter" | "millimetre" => "mm".into(),
+        "angstrom" | "å" => "Å".into(),
+        "inch" | "inches" => "in".into(),
+        _ => u.to_string(),
+    })
+}
+
+/// Size of `unit` in metres, when it is one of [`LENGTH_UNITS`].
+fn metres(unit: &str) -> Option<f64> {
+    LENGTH_UNITS.iter().find(|(n, _)| *n == unit).map(|(_, m)| *m)
 }
 
 fn positive(v: Option<f64>) -> Option<f64> {
     v.filter(|x| x.is_finite() && *x > 0.0)
 }
 
-fn rational(value: Option<Value>) -> Option<f64> {
-    match value? {
-        Value::Rational(n, d) if n > 0 && d > 0 => Some(n as f64 / d as f64),
+/// A resolution tag's number as stored, invalid values included (a zero denominator gives NaN),
+/// so that the caller can refuse them by name.
+fn tag_number(value: Value) -> Option<f64> {
+    match value {
+        Value::Rational(n, d) => Some(n as f64 / d as f64),
+        Value::SRational(n, d) => Some(n as f64 / d as f64),
         Value::Float(f) => Some(f as f64),
         Value::Double(f) => Some(f),
-        Value::Unsigned(u) if u > 0 => Some(u as f64),
+        Value::Unsigned(u) => Some(u as f64),
+        Value::Signed(i) => Some(i as f64),
         _ => None,
     }
 }
 
-/// Metadata of the first page that determines spacing and dimensionality.
+/// Metadata of the first page that determines spacing, its unit and dimensionality.
 struct StackMetadata {
-    spacing: [f64; 3],
+    /// `(sz, sy, sx)` where the metadata gives them, in `unit`.
+    spacing: [Option<f64>; 3],
+    /// The spacing's unit (normalised), when the metadata names one.
+    unit: Option<String>,
+    /// A voxel size given by the metadata that is not a finite number > 0: (tag, value).
+    invalid: Option<(String, String)>,
     /// Number of channels × frames declared (> 1 means 4D or more).
     extra_dims: Vec<(&'static str, usize)>,
     /// ImageJ `images=`: the number of planes the file declares.
     imagej_images: Option<usize>,
 }
 
-fn read_metadata<R: std::io::Read + std::io::Seek>(decoder: &mut Decoder<R>) -> StackMetadata {
+/// The OME-XML `<Pixels>` element's voxel sizes, their unit and the channel and time counts, or
+/// `None` when the description is no OME-XML. Parsed as XML (namespaces and entities handled by
+/// `roxmltree`); each axis's `PhysicalSize*Unit` defaults to µm (the OME schema's default), and
+/// axes in different units are brought to the x axis's unit.
+fn ome_metadata(path: &Path, description: &str, meta: &mut StackMetadata) -> Result<bool, ImageError> {
+    let trimmed = description.trim_start();
+    if !trimmed.starts_with('<') {
+        return Ok(false);
+    }
+    let doc = match roxmltree::Document::parse(trimmed) {
+        Ok(doc) => doc,
+        // Only a description that claims to be OME is an error; other text that starts with '<' is
+        // not metadata this reader knows.
+        Err(e) if description.contains("<OME") || description.contains("PhysicalSize") => {
+            return Err(ImageError::Tiff {
+                path: path.to_path_buf(),
+                message: format!("the OME-XML ImageDescription is not well-formed XML ({e})"),
+            });
+        }
+        Err(_) => return Ok(false),
+    };
+    let Some(pixels) = doc.descendants().find(|n| n.is_element() && n.tag_name().name() == "Pixels") else {
+        return Ok(false);
+    };
+    let count = |name: &str| pixels.attribute(name).and_then(|v| v.trim().parse::<usize>().ok()).unwrap_or(1);
+    meta.extra_dims.push(("channels (OME SizeC)", count("SizeC")));
+    meta.extra_dims.push(("time points (OME SizeT)", count("SizeT")));
+    let mut sizes: [Option<(f64, String)>; 3] = [None, None, None];
+    for (axis, letter) in [(0, "Z"), (1, "Y"), (2, "X")] {
+        let tag = format!("PhysicalSize{letter}");
+        let Some(text) = pixels.attribute(tag.as_str()) else { continue };
+        let value = text.trim().parse::<f64>().ok();
+        if positive(value).is_none() {
+            meta.invalid.get_or_insert((format!("OME {tag}"), text.to_string()));
+            continue;
+        }
+        let unit = pixels.attribute(format!("{tag}Unit").as_str()).map_or(Some("µm".to_string()), normalise_unit);
+        sizes[axis] = value.map(|v| (v, unit.unwrap_or_else(|| "voxel".into())));
+    }
+    let common = sizes[2].as_ref().or(sizes[1].as_ref()).or(sizes[0].as_ref()).map(|(_, u)| u.clone());
+    for (axis, size) in sizes.into_iter().enumerate() {
+        let Some((value, unit)) = size else { continue };
+        let target = common.as_deref().unwrap_or(&unit);
+        meta.spacing[axis] = Some(if unit == target {
+            value
+        } else {
+            match (metres(&unit), metres(target)) {
+                (Some(a), Some(b)) => value * a / b,
+                _ => {
+                    return Err(ImageError::Tiff {
+                        path: path.to_path_buf(),
+                        message: format!(
+                            "the OME voxel sizes are in different units ({unit} and {target}) that cannot be converted; accepted units: m, cm, mm, µm, nm, pm, Å, in"
+                        ),
+                    });
+                }
+            }
+        });
+    }
+    meta.unit = common.filter(|u| u != "voxel");
+    Ok(true)
+}
+
+/// Reads the spacing, its unit and the declared dimensions (see the module documentation). A
+/// voxel size the metadata gives that is not a finite number > 0 is recorded in
+/// [`StackMetadata::invalid`] (an error unless the caller overrides the spacing).
+fn read_metadata<R: std::io::Read + std::io::Seek>(
+    path: &Path,
+    decoder: &mut Decoder<R>,
+) -> Result<StackMetadata, ImageError> {
     let description =
         decoder.find_tag(Tag::ImageDescription).ok().flatten().and_then(|v| v.into_string().ok()).unwrap_or_default();
-    let x_res = positive(rational(decoder.find_tag(Tag::XResolution).ok().flatten()));
-    let y_res = positive(rational(decoder.find_tag(Tag::YResolution).ok().flatten()));
-    let unit = decoder.find_tag_unsigned::<u16>(Tag::ResolutionUnit).ok().flatten();
-    let mut spacing = [None, None, None];
-    let mut extra_dims = Vec::new();
-    let mut imagej_images = None;
+    let x_res = decoder.find_tag(Tag::XResolution).ok().flatten().and_then(tag_number);
+    let y_res = decoder.find_tag(Tag::YResolution).ok().flatten().and_then(tag_number);
+    let resolution_unit = decoder.find_tag_unsigned::<u16>(Tag::ResolutionUnit).ok().flatten();
+    let mut meta =
+        StackMetadata { spacing: [None; 3], unit: None, invalid: None, extra_dims: Vec::new(), imagej_images: None };
+    // A voxel size from a resolution (pixels per unit), `factor` converting the unit; an invalid
+    // resolution is recorded under its tag's name.
+    let from_resolution = |meta: &mut StackMetadata, res: Option<f64>, tag: &str, factor: f64| -> Option<f64> {
+        let r = res?;
+        let size = factor / r;
+        if r.is_finite() && r > 0.0 && size.is_finite() && size > 0.0 {
+            Some(size)
+        } else {
+            meta.invalid.get_or_insert((tag.to_string(), r.to_string()));
+            None
+        }
+    };
     let count = |s: Option<&str>| s.and_then(|v| v.parse::<usize>().ok()).unwrap_or(1);
-    if description.contains("<OME") || description.contains("PhysicalSize") || description.contains("<Pixels") {
-        let size = |name| positive(xml_attribute(&description, name).and_then(|v| v.parse().ok()));
-        spacing = [size("PhysicalSizeZ"), size("PhysicalSizeY"), size("PhysicalSizeX")];
-        extra_dims.push(("channels (OME SizeC)", count(xml_attribute(&description, "SizeC"))));
-        extra_dims.push(("time points (OME SizeT)", count(xml_attribute(&description, "SizeT"))));
+    if ome_metadata(path, &description, &mut meta)? {
     } else if description.starts_with("ImageJ") {
-        spacing[0] = positive(imagej_value(&description, "spacing").and_then(|v| v.parse().ok()));
-        spacing[1] = y_res.map(|r| 1.0 / r);
-        spacing[2] = x_res.map(|r| 1.0 / r);
-        extra_dims.push(("channels (ImageJ channels=)", count(imagej_value(&description, "channels"))));
-        extra_dims.push(("time frames (ImageJ frames=)", count(imagej_value(&description, "frames"))));
-        imagej_images = imagej_value(&description, "images").and_then(|v| v.parse().ok());
+        if let Some(text) = imagej_value(&description, "spacing") {
+            let value = text.parse::<f64>().ok();
+            match positive(value) {
+                Some(v) => meta.spacing[0] = Some(v),
+                None => {
+                    meta.invalid.get_or_insert(("ImageJ spacing=".into(), text.to_string()));
+                }
+            }
+        }
+        meta.spacing[1] = from_resolution(&mut meta, y_res, "YResolution", 1.0);
+        meta.spacing[2] = from_resolution(&mut meta, x_res, "XResolution", 1.0);
+        meta.unit = imagej_value(&description, "unit").and_then(normalise_unit);
+        meta.extra_dims.push(("channels (ImageJ channels=)", count(imagej_value(&description, "channels"))));
+        meta.extra_dims.push(("time frames (ImageJ frames=)", count(imagej_value(&description, "frames"))));
+        meta.imagej_images = imagej_value(&description, "images").and_then(|v| v.parse().ok());
+    } else if resolution_unit == Some(ResolutionUnit::Centimeter.to_u16()) {
+        // Pixels per centimetre, converted to micrometres.
+        meta.spacing[1] = from_resolution(&mut meta, y_res, "YResolution", 1e4);
+        meta.spacing[2] = from_resolution(&mut meta, x_res, "XResolution", 1e4);
+        if meta.spacing[1].is_some() || meta.spacing[2].is_some() {
+            meta.unit = Some("µm".into());
+        }
     }
-    if unit == Some(ResolutionUnit::Centimeter.to_u16()) {
-        spacing[1] = spacing[1].or(y_res.map(|r| 1e4 / r));
-        spacing[2] = spacing[2].or(x_res.map(|r| 1e4 / r));
-    }
-    StackMetadata { spacing: spacing.map(|s| positive(s).unwrap_or(1.0)), extra_dims, imagej_images }
+    Ok(meta)
 }
 
 /// Appends a decoded page to `out`, range-checking signed and 64-bit values into `u32` labels.
@@ -172,7 +283,7 @@ fn append_page(path: &Path, page: DecodingResult, out: &mut Vec<Label>) -> Resul
 pub fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
     let file = File::open(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
     let mut decoder = Decoder::new(BufReader::new(file)).map_err(|e| tiff_err(path, e))?;
-    let meta = read_metadata(&mut decoder);
+    let meta = read_metadata(path, &mut decoder)?;
     if let Some(&(what, count)) = meta.extra_dims.iter().find(|(_, n)| *n > 1) {
         return Err(ImageError::ExtraDimensions { path: path.to_path_buf(), what, count });
     }
@@ -223,7 +334,8 @@ pub fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
             found: data.len() as u64,
         });
     }
-    Ok(RawLabels { data, shape, spacing: meta.spacing })
+    let metadata = SpacingMetadata { unit: meta.unit, found: meta.spacing.map(|s| s.is_some()), invalid: meta.invalid };
+    Ok(RawLabels { data, shape, spacing: meta.spacing.map(|s| s.unwrap_or(1.0)), metadata })
 }
 
 /// The rational `n/d` closest to `x > 0` with the largest power-of-two denominator that keeps
@@ -296,15 +408,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn imagej_and_ome_values() {
+    fn imagej_values_and_units() {
         let d = "ImageJ=1.53t\nimages=10\nslices=10\nunit=micron\nspacing=2.5\n";
         assert_eq!(imagej_value(d, "spacing"), Some("2.5"));
         assert_eq!(imagej_value(d, "frames"), None);
-        let x = r#"<OME><Image><Pixels SizeC="1" PhysicalSizeX="0.25" PhysicalSizeY='0.5' PhysicalSizeZ="2"/></Image></OME>"#;
-        assert_eq!(xml_attribute(x, "PhysicalSizeX"), Some("0.25"));
-        assert_eq!(xml_attribute(x, "PhysicalSizeY"), Some("0.5"));
-        assert_eq!(xml_attribute(x, "SizeC"), Some("1"));
-        assert_eq!(xml_attribute(x, "SizeZ"), None);
+        for (written, unit) in [("micron", Some("µm")), ("\\u00B5m", Some("µm")), ("um", Some("µm")), ("nm", Some("nm")), ("pixel", None), ("furlong", Some("furlong"))] {
+            assert_eq!(normalise_unit(written).as_deref(), unit, "{written}");
+        }
     }
 
     #[test]

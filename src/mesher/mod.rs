@@ -1,10 +1,13 @@
 //! Meshers: label image → [`MultiMaterialMesh`]. `dw` is the native Delaunay-watershed mesher;
 //! `cgal` (feature `cgal`, GPL) is the CGAL Mesh_3 baseline. Both return the same mesh type with
 //! the same conventions; [`mesh_image`] runs either and reports per-stage timings uniformly.
+//! [`report`] checks a mesh against its label image (volumes, contacts, self-intersections,
+//! non-manifold edges).
 
 #[cfg(feature = "cgal")]
 pub mod cgal;
 pub mod dw;
+pub mod report;
 
 use crate::core::StageTimings;
 use crate::image::LabelImage;

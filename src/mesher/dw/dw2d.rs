@@ -77,7 +77,7 @@ pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwEr
 /// [`mesh_2d`] on an image whose finest pixel spacing is 1.
 fn mesh_2d_in_voxel_units(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwError> {
     let mut timings = StageTimings::default();
-    let (edt, cp, maxima) = super::control_stage(image, options, &mut timings);
+    let (edt, cp, maxima, _piece_warnings) = super::control_stage(image, options, &mut timings);
 
     let clock = Instant::now();
     let sites: Vec<Site> =

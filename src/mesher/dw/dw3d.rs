@@ -15,8 +15,9 @@
 //! 4. `dual_graph` — nodes are tetrahedra, links the interior faces, each weighted by the mean
 //!    trilinear EDT at the 9 barycentric points of [`triangle_samples`] (centroids of the 9
 //!    sub-triangles of the face's regular 3-subdivision), in parallel, order kept.
-//! 5. `watershed` — one seed per label present (exterior 0 included) at the tetrahedron nearest to
-//!    the label's EDT maximum, without collisions ([`place_seeds`]); maximum-spanning-forest flood
+//! 5. `watershed` — one seed per face-connected piece of every label present (exterior 0 and its
+//!    cavities included; `pieces`, timed before) at the tetrahedron nearest to the piece's EDT
+//!    maximum, without collisions ([`place_seeds`]); maximum-spanning-forest flood
 //!    ([`seeded_msf`], ties by link index). Every tetrahedron gets a label.
 //! 6. `extraction` — every interior face between differently labelled tetrahedra, and every hull
 //!    face of a tetrahedron not labelled 0: **the outside of the convex hull (the box of voxel
@@ -99,9 +100,7 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
 /// [`mesh_3d`] on an image whose finest spacing is 1.
 fn mesh_3d_in_voxel_units(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwError> {
     let mut timings = StageTimings::default();
-    let mut warnings = Vec::new();
-
-    let (edt, cp, maxima) = super::control_stage(image, options, &mut timings);
+    let (edt, cp, maxima, mut warnings) = super::control_stage(image, options, &mut timings);
 
     let clock = Instant::now();
     let [sz, sy, sx] = image.spacing;

@@ -74,20 +74,27 @@ impl DwOptions {
 }
 
 /// The stages both dimensions share (SN §A.3.1–A.3.2): the distance transform to the label
-/// boundaries, the control points and each label's EDT maximum (its watershed seed), timed as
-/// `edt` and `control_points`.
+/// boundaries, the control points and the EDT maximum of every piece of every label (the
+/// watershed seeds: one per face-connected piece, so that a label in several parts and a cavity
+/// of the medium keep every part; [`crate::image::pieces`]), timed as `edt`, `control_points` and
+/// `pieces`; and one warning per label in several pieces.
 fn control_stage(
     image: &LabelImage,
     options: &DwOptions,
     timings: &mut StageTimings,
-) -> (Vec<f32>, crate::image::ControlPoints, Vec<crate::image::LabelMaximum>) {
+) -> (Vec<f32>, crate::image::ControlPoints, Vec<crate::image::LabelMaximum>, Vec<String>) {
     let clock = std::time::Instant::now();
     let edt = crate::image::distance_to_boundaries(image);
     timings.push("edt", clock.elapsed().as_secs_f64());
     let clock = std::time::Instant::now();
-    let (cp, maxima) = crate::image::control_points_and_maxima(image, &edt, options.min_distance);
+    let (cp, _) = crate::image::control_points_and_maxima(image, &edt, options.min_distance);
     timings.push("control_points", clock.elapsed().as_secs_f64());
-    (edt, cp, maxima)
+    let clock = std::time::Instant::now();
+    let pieces = crate::image::pieces::label_pieces(image, &edt);
+    let warnings = crate::image::pieces::piece_warnings(&pieces);
+    let maxima = pieces.into_iter().map(|p| p.maximum).collect();
+    timings.push("pieces", clock.elapsed().as_secs_f64());
+    (edt, cp, maxima, warnings)
 }
 
 /// The image in voxel units and the factor back to physical units: the spacing divided by the
