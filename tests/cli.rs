@@ -131,7 +131,7 @@ fn mesh_and_infer_on_a_label_image_with_both_meshers() {
         assert_eq!(j["mesh"]["cells"], 2, "{mesher}");
         // A .npy has no voxel size: spacing 1, the unit "voxel", and a warning saying so.
         assert_eq!(j["unit"], "voxel", "{mesher}");
-        assert!(j["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("no voxel size")), "{mesher}: {}", j["warnings"]);
+        assert!(j["warnings"]["all"].as_array().unwrap().iter().any(|w| w["kind"] == "no_voxel_size"), "{mesher}: {}", j["warnings"]);
         assert!(j["timings_s"]["mesh"].as_f64().unwrap() > 0.0);
         let o = mechatlas(&["infer", out.to_str().unwrap(), "--tension", "yd,variational", "--pressure", "laplace", "--stress"]);
         assert!(o.status.success(), "{mesher}: {}", String::from_utf8_lossy(&o.stderr));

@@ -377,9 +377,7 @@ fn any_spacing_gives_the_same_mesh_up_to_scale() {
     use mechatlas::inference::{InferenceRequest, TensionsReport, infer};
     let base = phantoms::symmetric_doublet([20, 28, 36], [2.0, 1.0, 1.0], 8.0, 9.0).unwrap().image;
     let at = |c: f64| {
-        let mut image = base.clone();
-        image.spacing = base.spacing.map(|s| s * c);
-        image
+        base.clone().with_spacing(base.spacing().map(|s| s * c)).expect("a finite spacing > 0")
     };
     let request = InferenceRequest { stress: true, ..InferenceRequest::default() };
     let run = |c: f64| {
@@ -481,8 +479,8 @@ fn every_piece_and_every_cavity_is_meshed() {
     roots.sort_unstable();
     roots.dedup();
     assert_eq!(roots.len(), 2, "cell 1 is two balls");
-    assert!(out.warnings.iter().any(|w| w.contains("label 1 is in 2 disconnected pieces")), "{:?}", out.warnings);
-    assert!(out.warnings.iter().any(|w| w.contains("medium (label 0) is in 2")), "{:?}", out.warnings);
+    assert!(out.warnings.iter().any(|w| w.message.contains("label 1 is in 2 disconnected pieces")), "{:?}", out.warnings);
+    assert!(out.warnings.iter().any(|w| w.message.contains("medium (label 0) is in 2")), "{:?}", out.warnings);
 }
 
 /// The mesh report of the default DW mesh of a doublet: every contact present and none
@@ -516,7 +514,7 @@ fn mesh_report_against_the_image() {
     let lattice = mesh_3d(&p.image, &DwOptions::lattice()).unwrap().mesh;
     assert_eq!(MeshReport::of(&lattice, None).self_intersections, 0);
 
-    let renamed = LabelImage::new(p.image.labels.iter().map(|l| if l == 2 { 3 } else { l }).collect(), p.image.shape, p.image.spacing).unwrap();
+    let renamed = LabelImage::new(p.image.labels().iter().map(|l| if l == 2 { 3 } else { l }).collect(), p.image.shape(), p.image.spacing()).unwrap();
     let faces = face_contacts(&renamed);
     let report = MeshReport::of(&mesh, Some(&renamed));
     let contacts = report.contacts.as_ref().unwrap();

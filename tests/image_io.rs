@@ -64,9 +64,9 @@ fn npy_dtypes_byte_orders_and_fortran_order() {
             let f = if fortran { "True" } else { "False" };
             write_raw_npy(&path, &format!("{{'descr': '{descr}', 'fortran_order': {f}, 'shape': (2, 3), }}"), &payload);
             let image = read_labels(&path, None).unwrap_or_else(|e| panic!("{descr} fortran={fortran}: {e}"));
-            assert_eq!(image.shape, [1, 2, 3]);
-            assert_eq!(image.dims, 2);
-            assert_eq!(image.labels.to_vec(), expected, "{descr} fortran={fortran}");
+            assert_eq!(image.shape(), [1, 2, 3]);
+            assert_eq!(image.dims(), 2);
+            assert_eq!(image.labels().to_vec(), expected, "{descr} fortran={fortran}");
         }
     }
     // u1 and u2 small types, 3D Fortran (2, 2, 2): element (i, j, k) = 4i + 2j + k stored i fastest.
@@ -81,9 +81,9 @@ fn npy_dtypes_byte_orders_and_fortran_order() {
     let path = tmp("u1-f.npy");
     write_raw_npy(&path, "{'descr': '|u1', 'fortran_order': True, 'shape': (2, 2, 2), }", &payload);
     let image = read_labels(&path, Some([2.0, 0.5, 0.5])).unwrap();
-    assert_eq!(image.labels.to_vec(), (0..8).collect::<Vec<u32>>());
-    assert_eq!(image.spacing, [2.0, 0.5, 0.5]);
-    assert_eq!(image.dims, 3);
+    assert_eq!(image.labels().to_vec(), (0..8).collect::<Vec<u32>>());
+    assert_eq!(image.spacing(), [2.0, 0.5, 0.5]);
+    assert_eq!(image.dims(), 3);
 }
 
 fn expect_err(path: &Path, spacing: Option<[f64; 3]>, check: impl Fn(&ImageError) -> bool) {
@@ -183,21 +183,21 @@ fn tiff_round_trip_with_anisotropic_spacing() {
         let path = tmp(&format!("rt-{narrow}-{}.tif", shape[0]));
         write_labels(&path, &image, narrow).unwrap();
         let back = read_labels(&path, None).unwrap();
-        assert_eq!(back.labels.to_vec(), image.labels.to_vec());
-        assert_eq!(back.shape, image.shape);
-        assert_eq!(back.dims, image.dims);
+        assert_eq!(back.labels().to_vec(), image.labels().to_vec());
+        assert_eq!(back.shape(), image.shape());
+        assert_eq!(back.dims(), image.dims());
         for a in 0..3 {
             if a == 0 && shape[0] == 1 {
                 continue;
             }
-            assert!((back.spacing[a] - spacing[a]).abs() < 1e-7 * spacing[a], "axis {a}: {:?}", back.spacing);
+            assert!((back.spacing()[a] - spacing[a]).abs() < 1e-7 * spacing[a], "axis {a}: {:?}", back.spacing());
         }
         let overridden = read_labels(&path, Some([1.0, 2.0, 3.0])).unwrap();
-        assert_eq!(overridden.spacing, [1.0, 2.0, 3.0]);
+        assert_eq!(overridden.spacing(), [1.0, 2.0, 3.0]);
     }
     // u16 cannot hold a label above 65535.
     let wide = sample_image([2, 2, 2], [1.0; 3], 70000);
-    let err = write_labels(&tmp("wide.tif"), &LabelImage { labels: mechatlas::image::LabelData::new(vec![0, 1, 2, 3, 4, 5, 6, 70000]), ..wide }, true);
+    let err = write_labels(&tmp("wide.tif"), &LabelImage::new(vec![0, 1, 2, 3, 4, 5, 6, 70000], wide.shape(), wide.spacing()).unwrap(), true);
     assert!(matches!(err, Err(ImageError::LabelsTooWideForFormat { max: 70000, .. })));
 }
 
@@ -231,15 +231,15 @@ fn tiff_metadata_and_bad_inputs() {
     let ome = r#"<?xml version="1.0"?><OME><Image ID="Image:0"><Pixels DimensionOrder="XYZCT" SizeX="3" SizeY="2" SizeZ="2" SizeC="1" SizeT="1" PhysicalSizeX="0.125" PhysicalSizeY="0.25" PhysicalSizeZ="1.5" Type="uint8"/></Image></OME>"#;
     write_pages::<Gray8>(&p, &[page(1), page(2)], 3, 2, Some(ome));
     let image = read_labels(&p, None).unwrap();
-    assert_eq!(image.shape, [2, 2, 3]);
-    assert_eq!(image.spacing, [1.5, 0.25, 0.125]);
-    assert_eq!(image.labels.to_vec()[..6], [0, 1, 1, 0, 0, 1]);
+    assert_eq!(image.shape(), [2, 2, 3]);
+    assert_eq!(image.spacing(), [1.5, 0.25, 0.125]);
+    assert_eq!(image.labels().to_vec()[..6], [0, 1, 1, 0, 0, 1]);
 
     // No metadata: spacing 1.
     let p = tmp("plain.tif");
     write_pages::<Gray8>(&p, &[page(1)], 3, 2, None);
     let image = read_labels(&p, None).unwrap();
-    assert_eq!((image.dims, image.spacing), (2, [1.0; 3]));
+    assert_eq!((image.dims(), image.spacing()), (2, [1.0; 3]));
 
     // ImageJ hyperstack with two channels: 4D.
     let p = tmp("channels.tif");
@@ -291,7 +291,7 @@ fn constructor_validates() {
         Err(ImageError::InvalidSpacing { .. })
     ));
     let ok = LabelImage::new(vec![1, 2, 1, u32::MAX], [1, 2, 2], [1.0; 3]).unwrap();
-    assert_eq!(ok.dims, 2);
+    assert_eq!(ok.dims(), 2);
     assert_eq!(ok.label_counts(), vec![(1, 2), (2, 1), (u32::MAX, 1)]);
 }
 
@@ -341,11 +341,11 @@ fn spacing_units_from_imagej_and_ome() {
     let ij = "ImageJ=1.53t\nimages=2\nslices=2\nunit=nm\nspacing=40\nloop=false\n";
     write_with_metadata(&p, Some(ij), Some((Resolution::Rational(1, 10), Resolution::Rational(1, 20))), false);
     let f = read_labels_with_unit(&p, None, None).unwrap();
-    assert_eq!((f.image.spacing, f.unit.as_str(), f.warnings.len()), ([40.0, 20.0, 10.0], "nm", 0));
+    assert_eq!((f.image.spacing(), f.unit.as_str(), f.warnings.len()), ([40.0, 20.0, 10.0], "nm", 0));
     let p = tmp("imagej-micro.tif");
     write_with_metadata(&p, Some("ImageJ=1.53t\nimages=2\nslices=2\nunit=\\u00B5m\nspacing=2\n"), Some((Resolution::Rational(4, 1), Resolution::Rational(4, 1))), false);
     let f = read_labels_with_unit(&p, None, None).unwrap();
-    assert_eq!((f.image.spacing, f.unit.as_str()), ([2.0, 0.25, 0.25], "µm"));
+    assert_eq!((f.image.spacing(), f.unit.as_str()), ([2.0, 0.25, 0.25], "µm"));
     // An explicit unit names the unit of the metadata's (or the override's) numbers.
     assert_eq!(read_labels_with_unit(&p, None, Some("mm")).unwrap().unit, "mm");
 
@@ -356,15 +356,15 @@ fn spacing_units_from_imagej_and_ome() {
     write_with_metadata(&p, Some(ome), None, false);
     let f = read_labels_with_unit(&p, None, None).unwrap();
     assert_eq!(f.unit, "nm");
-    assert!(f.image.spacing.iter().zip([500.0, 100.0, 50.0]).all(|(a, b)| (a - b).abs() < 1e-9 * b), "{:?}", f.image.spacing);
+    assert!(f.image.spacing().iter().zip([500.0, 100.0, 50.0]).all(|(a, b)| (a - b).abs() < 1e-9 * b), "{:?}", f.image.spacing());
     assert!(f.warnings.is_empty(), "{:?}", f.warnings);
     // OME sizes without a unit attribute are in µm (the schema's default); a missing z is 1
     // with a warning naming the axis.
     let p = tmp("ome-default.tif");
     write_with_metadata(&p, Some(r#"<OME><Image><Pixels SizeC="1" PhysicalSizeX="0.2" PhysicalSizeY="0.2"/></Image></OME>"#), None, false);
     let f = read_labels_with_unit(&p, None, None).unwrap();
-    assert_eq!((f.image.spacing, f.unit.as_str()), ([1.0, 0.2, 0.2], "µm"));
-    assert!(f.warnings.iter().any(|w| w.contains("along z")), "{:?}", f.warnings);
+    assert_eq!((f.image.spacing(), f.unit.as_str()), ([1.0, 0.2, 0.2], "µm"));
+    assert!(f.warnings.iter().any(|w| w.message.contains("along z")), "{:?}", f.warnings);
     // Not well-formed OME-XML: an error, not a silent spacing 1.
     let p = tmp("ome-broken.tif");
     write_with_metadata(&p, Some(r#"<OME><Image><Pixels PhysicalSizeX="0.2"></Image></OME>"#), None, false);
@@ -374,22 +374,22 @@ fn spacing_units_from_imagej_and_ome() {
     let p = tmp("cm.tif");
     write_with_metadata(&p, None, Some((Resolution::Rational(20_000, 1), Resolution::Rational(10_000, 1))), true);
     let f = read_labels_with_unit(&p, None, None).unwrap();
-    assert_eq!((f.image.spacing, f.unit.as_str()), ([1.0, 1.0, 0.5], "µm"));
+    assert_eq!((f.image.spacing(), f.unit.as_str()), ([1.0, 1.0, 0.5], "µm"));
 
     // No voxel size: spacing 1, unit "voxel", a warning; the same for .npy.
     let p = tmp("bare.tif");
     write_with_metadata(&p, None, None, false);
     let f = read_labels_with_unit(&p, None, None).unwrap();
-    assert_eq!((f.image.spacing, f.unit.as_str()), ([1.0; 3], "voxel"));
-    assert!(f.warnings.iter().any(|w| w.contains("no voxel size")), "{:?}", f.warnings);
+    assert_eq!((f.image.spacing(), f.unit.as_str()), ([1.0; 3], "voxel"));
+    assert!(f.warnings.iter().any(|w| w.message.contains("no voxel size")), "{:?}", f.warnings);
     let p = tmp("bare.npy");
     write_labels(&p, &sample_image([2, 3, 4], [1.0; 3], 3), false).unwrap();
     let f = read_labels_with_unit(&p, None, None).unwrap();
     assert_eq!(f.unit, "voxel");
-    assert!(f.warnings.iter().any(|w| w.contains("no voxel size")), "{:?}", f.warnings);
+    assert!(f.warnings.iter().any(|w| w.message.contains("no voxel size")), "{:?}", f.warnings);
     let f = read_labels_with_unit(&p, Some([2.0, 1.0, 1.0]), None).unwrap();
-    assert_eq!((f.image.spacing, f.unit.as_str()), ([2.0, 1.0, 1.0], "unspecified"));
-    assert!(f.warnings.iter().any(|w| w.contains("--unit")), "{:?}", f.warnings);
+    assert_eq!((f.image.spacing(), f.unit.as_str()), ([2.0, 1.0, 1.0], "unspecified"));
+    assert!(f.warnings.iter().any(|w| w.message.contains("--unit")), "{:?}", f.warnings);
 }
 
 /// A voxel size in the metadata that is NaN, 0, negative or infinite is an error naming the tag
@@ -421,6 +421,6 @@ fn invalid_metadata_spacing_is_an_error_naming_the_tag() {
             other => panic!("{name}: {other:?}"),
         }
         let image = read_labels(&p, Some([1.0, 2.0, 3.0])).unwrap_or_else(|e| panic!("{name} overridden: {e}"));
-        assert_eq!(image.spacing, [1.0, 2.0, 3.0]);
+        assert_eq!(image.spacing(), [1.0, 2.0, 3.0]);
     }
 }

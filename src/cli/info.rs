@@ -24,7 +24,7 @@ pub fn run(path: &Path, json: bool) -> Result<()> {
             report.self_intersections, report.non_manifold_edges
         );
         for w in &report.warnings {
-            println!("warning: {w}");
+            println!("{}: {w}", w.severity.name());
         }
     }
     Ok(())

@@ -31,24 +31,23 @@ pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<MeshedLa
     let image = file.image;
     let t_read = t.elapsed().as_secs_f64();
     stage.finish();
-    let mesher = args.mesher(image.spacing)?;
+    let mesher = args.mesher(image.spacing())?;
     let stage = Stage::start(&format!("meshing ({})", mesher.name()), quiet);
     let mut meshed = mesh_image(&image, &mesher).with_context(|| format!("cannot mesh {}", path.display()))?;
     stage.finish();
-    meshed.warnings.splice(0..0, file.warnings);
+    meshed.warnings.splice(0..0, file.warnings.into_iter().map(|w| w.in_stage("read")));
     let clock = Instant::now();
     let report = MeshReport::of(&meshed.mesh, Some(&image));
     meshed.timings.push("report", clock.elapsed().as_secs_f64());
-    meshed.warnings.extend(report.warnings.iter().map(|w| format!("mesh report: {w}")));
-    Ok(MeshedLabels { spacing: image.spacing, unit: file.unit, meshed, report, t_read })
+    meshed.warnings.extend(report.warnings.iter().map(|w| w.clone().in_stage("report")));
+    Ok(MeshedLabels { spacing: image.spacing(), unit: file.unit, meshed, report, t_read })
 }
 
 pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, quiet: bool) -> Result<()> {
     mechatlas::io::MeshFormat::from_path(output).with_context(|| format!("cannot write {}", output.display()))?;
     let MeshedLabels { spacing, unit, meshed, report, t_read } = mesh_labels(labels, args, quiet)?;
-    for w in &meshed.warnings {
-        eprintln!("warning: {w}");
-    }
+    let warnings: Vec<mechatlas::core::Warning> = meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")).collect();
+    super::warnings::print(&warnings, quiet);
     let t = Instant::now();
     let data = MeshData { mesh: meshed.mesh, point_fields: Vec::new(), triangle_fields: Vec::new() };
     write_mesh(output, &data).with_context(|| format!("cannot write mesh {}", output.display()))?;
@@ -68,18 +67,15 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
             "mesh": counts_json(&MeshCounts::of(&data.mesh)),
             "timings_s": timings,
             "mesh_report": report,
-            "warnings": meshed.warnings,
+            "warnings": mechatlas::core::WarningsReport::of(&warnings),
         });
         std::fs::write(json, serde_json::to_string_pretty(&value)?).with_context(|| format!("cannot write {}", json.display()))?;
     }
     Ok(())
 }
 
-/// The `mesh` object of the `mesh` and `infer` JSON: the counts of the command-line contract
-/// (vertices, triangles, cells, interfaces, triple lines).
+/// The `mesh` object of the `mesh` and `infer` JSON: every count of [`MeshCounts`], the same
+/// fields as in the truth files and the `info` summary.
 pub fn counts_json(counts: &MeshCounts) -> serde_json::Value {
-    serde_json::json!({
-        "vertices": counts.vertices, "triangles": counts.triangles, "cells": counts.cells,
-        "interfaces": counts.interfaces, "triple_lines": counts.triple_lines,
-    })
+    serde_json::to_value(counts).unwrap_or_default()
 }

@@ -9,11 +9,12 @@
 //! (z − 1). Memory O(runs), a few per row in a label image.
 
 use super::{LabelImage, LabelMaximum};
-use crate::core::{Label, UnionFind};
+use crate::core::{Label, UnionFind, Warning};
 
 /// One piece: its label, voxel count and the voxel of largest EDT in it (the seed target).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Piece {
+    /// The label of every voxel of the piece.
     pub label: Label,
     /// Number of voxels of the piece.
     pub voxels: usize,
@@ -114,7 +115,7 @@ pub fn label_pieces(image: &LabelImage, edt: &[f32]) -> Vec<Piece> {
 /// One warning per label with more than one piece, naming the voxel count of each piece
 /// (largest first): the medium's extra pieces are cavities, a cell's are disconnected parts;
 /// all are meshed.
-pub fn piece_warnings(pieces: &[Piece]) -> Vec<String> {
+pub fn piece_warnings(pieces: &[Piece]) -> Vec<Warning> {
     let mut out = Vec::new();
     let mut start = 0;
     while start < pieces.len() {
@@ -125,12 +126,20 @@ pub fn piece_warnings(pieces: &[Piece]) -> Vec<String> {
             sizes.sort_unstable_by(|a, b| b.cmp(a));
             let sizes = sizes.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(", ");
             out.push(if label == 0 {
-                format!(
-                    "the medium (label 0) is in {} disconnected pieces ({sizes} voxels): the enclosed ones are cavities, each meshed as medium",
-                    end - start
+                Warning::info(
+                    "medium_cavities",
+                    format!(
+                        "the medium (label 0) is in {} disconnected pieces ({sizes} voxels): the enclosed ones are cavities, each meshed as medium",
+                        end - start
+                    ),
                 )
+                .about("label 0")
             } else {
-                format!("label {label} is in {} disconnected pieces ({sizes} voxels): every piece is meshed", end - start)
+                Warning::warning(
+                    "label_in_pieces",
+                    format!("label {label} is in {} disconnected pieces ({sizes} voxels): every piece is meshed", end - start),
+                )
+                .about(format!("cell {label}"))
             });
         }
         start = end;

@@ -14,14 +14,15 @@ use crate::geometry::{AngleEstimator, MeshGeometry};
 use super::adapter;
 use super::pressures::{PressureMethod, laplace_pressures, variational_pressures};
 use super::report::InferenceReport;
-use crate::core::StageTimings;
+use crate::core::{StageTimings, Warning};
 use super::stress::cell_stresses;
 use super::tensions::{GramBlocks, TensionMethod, TensionOptions, TensionResult, infer_tensions, variational_tensions};
 use super::{InferenceError, JunctionData};
 
-/// What to infer. [`Default`] is the `mechatlas infer` command's default: Young–Dupré tensions
-/// (SN eq. 10) with junction-length weighting, first-ring angles, variational pressures (SN
-/// §B.3), no stress, lengths in µm.
+/// What to infer. [`Default`] is the `mechatlas infer` command's default on a mesh input:
+/// Young–Dupré tensions (SN eq. 10) with junction-length weighting, first-ring angles,
+/// variational pressures (SN §B.3), no stress, lengths in µm. On a label image the command's
+/// default is [`InferenceRequest::for_label_image`] (annulus angles at the voxel scale).
 #[derive(Debug, Clone, PartialEq)]
 pub struct InferenceRequest {
     /// Tension methods, in output order; pressures and stress use the first one that succeeds.
@@ -61,6 +62,18 @@ impl Default for InferenceRequest {
     }
 }
 
+impl InferenceRequest {
+    /// The `mechatlas infer` default for a mesh made from a label image with voxel spacing
+    /// `spacing` `(sz, sy, sx)`: [`Default`] with the junction angles of the angle methods read
+    /// from annulus fits ([`AnnulusSpec::default_for_voxel`]) scaled by the coarsest voxel side —
+    /// the distortion a segmentation leaves near a junction spans a few voxels of the axis with
+    /// the widest blur — and first-ring angles on the lines the annulus cannot fit.
+    pub fn for_label_image(spacing: [f64; 3]) -> Self {
+        let coarsest = spacing.into_iter().fold(0.0, f64::max);
+        Self { annulus: Some(AnnulusSpec::default_for_voxel(coarsest)), ..Self::default() }
+    }
+}
+
 /// Runs `request` on `geometry`. When several tension methods are requested, a method that
 /// refuses is left out and named in the warnings (pressures and stress then use the first method
 /// that succeeded); the error is returned only when every requested method refuses. Returns the report and the per-stage wall times in seconds,
@@ -87,7 +100,7 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
             }
             None => adapter::junction_data(geometry, request.angle_estimator),
         };
-        extra_warnings.extend(w.into_iter().map(|w| format!("geometry: {w}")));
+        extra_warnings.extend(w.into_iter().map(|w| w.in_stage("geometry")));
         data
     });
     if needs_angles {
@@ -126,7 +139,9 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
         match result {
             Ok(t) => tensions.push(t),
             Err(e) if several => {
-                extra_warnings.push(format!("tensions/{}: refused: {e}", method.name()));
+                extra_warnings.push(
+                    Warning::unreliable("method_refused", format!("refused: {e}")).in_stage(&format!("tensions/{}", method.name())),
+                );
                 first_error.get_or_insert(e);
             }
             Err(e) => return Err(e),
@@ -142,12 +157,13 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
     let pressures = match (request.pressure, tensions.first()) {
         (None, _) => None,
         (Some(_), None) => {
-            extra_warnings.push("pressures: no tension method requested, pressures skipped".into());
+            extra_warnings
+                .push(Warning::warning("stage_skipped", "no tension method requested, pressures skipped").in_stage("pressures"));
             None
         }
         (Some(PressureMethod::Laplace), Some(t)) => {
             let (input, w) = adapter::laplace_input(geometry, &request.length_unit, request.area_weighting);
-            extra_warnings.extend(w.into_iter().map(|w| format!("geometry: {w}")));
+            extra_warnings.extend(w.into_iter().map(|w| w.in_stage("geometry")));
             mark("geometry_curvature", &mut timings);
             let p = laplace_pressures(&input, &t.estimate)?;
             mark("pressure", &mut timings);
@@ -171,7 +187,7 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
             Some(s)
         }
         (true, _, _) => {
-            extra_warnings.push("stress: needs tensions and pressures; skipped".into());
+            extra_warnings.push(Warning::warning("stage_skipped", "needs tensions and pressures; skipped").in_stage("stress"));
             None
         }
     };

@@ -9,21 +9,26 @@ use serde::{Deserialize, Serialize};
 use super::pressures::PressureEstimate;
 use super::tensions::TensionEstimate;
 use super::InferenceError;
-use crate::core::{Label, LabelPair};
+use crate::core::{Label, LabelPair, Warning};
 
 /// `Σ_{t ∈ m} A_t (I − n_t n_tᵀ)` over the triangles of one interface `m` of the cell
 /// (symmetric 3×3, row-major). Independent of the normal's orientation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct InterfaceAreaTensor {
+    /// The interface `[a, b]`, `a < b`; one of them is the cell.
     pub pair: [Label; 2],
+    /// `Σ_{t ∈ m} A_t (I − n_t n_tᵀ)`, symmetric, row-major; units of area.
     pub tensor: [[f64; 3]; 3],
 }
 
 /// Stress inputs of one cell: its volume and the area tensor of each of its interfaces.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CellStressInput {
+    /// The cell's label (≠ 0).
     pub cell: Label,
+    /// The cell's volume `V_a`, physical units, > 0.
     pub volume: f64,
+    /// The area tensor of each interface of the cell.
     pub interfaces: Vec<InterfaceAreaTensor>,
 }
 
@@ -32,8 +37,12 @@ pub struct CellStressInput {
 /// fixed so its largest-magnitude component is positive (deterministic output).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CellStress {
+    /// Mean stress `σ_a` (SN eq. 53), symmetric, row-major; units of the pressures.
     pub tensor: [[f64; 3]; 3],
+    /// Principal stresses, ascending (most compressive first).
     pub eigenvalues: [f64; 3],
+    /// `eigenvectors[r]`: unit principal axis of `eigenvalues[r]`, largest-magnitude component
+    /// positive.
     pub eigenvectors: [[f64; 3]; 3],
 }
 
@@ -45,7 +54,7 @@ pub fn cell_stresses(
     cells: &[CellStressInput],
     tensions: &TensionEstimate,
     pressures: &PressureEstimate,
-) -> Result<(Vec<(Label, CellStress)>, Vec<String>), InferenceError> {
+) -> Result<(Vec<(Label, CellStress)>, Vec<Warning>), InferenceError> {
     let mut out = Vec::with_capacity(cells.len());
     let mut warnings = Vec::new();
     'cells: for input in cells {
@@ -56,7 +65,10 @@ pub fn cell_stresses(
             });
         }
         let Some(p) = pressures.get(cell) else {
-            warnings.push(format!("cell {cell}: pressure undetermined, no stress tensor"));
+            warnings.push(
+                Warning::warning("undetermined", format!("cell {cell}: pressure undetermined, no stress tensor"))
+                    .about(format!("cell {cell}")),
+            );
             continue;
         };
         let mut sigma = -p * Matrix3::identity();
@@ -75,10 +87,13 @@ pub fn cell_stresses(
                 });
             }
             let Some(g) = tensions.get(iface.pair) else {
-                warnings.push(format!(
-                    "cell {cell}: tension of interface {} undetermined, no stress tensor",
-                    LabelPair::key_of(iface.pair)
-                ));
+                warnings.push(
+                    Warning::warning(
+                        "undetermined",
+                        format!("cell {cell}: tension of interface {} undetermined, no stress tensor", LabelPair::key_of(iface.pair)),
+                    )
+                    .about(format!("cell {cell}")),
+                );
                 continue 'cells;
             };
             // Each of two cells sharing an interface carries half its tension (SN eq. 47).

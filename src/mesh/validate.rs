@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 
-use crate::core::Label;
+use crate::core::{Label, Severity, Warning};
 
 use super::MultiMaterialMesh;
 use crate::core::vector::{cross, dot, sub};
@@ -19,25 +19,87 @@ use serde::Serialize;
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Violation {
     /// Cell `label` uses `edges` edges an odd number of times (an open surface); `example` is one.
-    OpenCellSurface { label: Label, edges: usize, example: [u32; 2] },
+    OpenCellSurface {
+        /// The cell's label.
+        label: Label,
+        /// Number of such edges.
+        edges: usize,
+        /// One of them, as its two vertex indices.
+        example: [u32; 2],
+    },
     /// Cell `label` is closed but its outward triangles disagree in orientation along `edges` edges.
-    InconsistentOrientation { label: Label, edges: usize, example: [u32; 2] },
+    InconsistentOrientation {
+        /// The cell's label.
+        label: Label,
+        /// Number of such edges.
+        edges: usize,
+        /// One of them, as its two vertex indices.
+        example: [u32; 2],
+    },
     /// Cell `label` has volume ≤ 0 with outward orientation (it is inside out or flat).
-    NonPositiveVolume { label: Label, volume: f64 },
+    NonPositiveVolume {
+        /// The cell's label.
+        label: Label,
+        /// Its signed volume with outward orientation.
+        volume: f64,
+    },
     /// Triangle `triangle` has (near) zero area relative to its longest edge squared.
-    DegenerateTriangle { triangle: u32 },
+    DegenerateTriangle {
+        /// Index of the triangle.
+        triangle: u32,
+    },
     /// Triangles `first` and `second` use the same three vertices.
-    DuplicateTriangle { first: u32, second: u32 },
+    DuplicateTriangle {
+        /// Index of the first triangle.
+        first: u32,
+        /// Index of the later one with the same vertices.
+        second: u32,
+    },
     /// Warning: cell `label` uses `edges` edges four or more times (non-manifold but closed).
-    NonManifoldCellEdge { label: Label, edges: usize, example: [u32; 2] },
+    NonManifoldCellEdge {
+        /// The cell's label.
+        label: Label,
+        /// Number of such edges.
+        edges: usize,
+        /// One of them, as its two vertex indices.
+        example: [u32; 2],
+    },
     /// Warning: `edges` edges carry three or more triangles of a single interface.
-    PinchedInterfaceEdge { edges: usize, example: [u32; 2] },
+    PinchedInterfaceEdge {
+        /// Number of such edges.
+        edges: usize,
+        /// One of them, as its two vertex indices.
+        example: [u32; 2],
+    },
 }
 
 impl Violation {
     /// Warnings do not make a mesh invalid.
     pub fn is_warning(&self) -> bool {
         matches!(self, Violation::NonManifoldCellEdge { .. } | Violation::PinchedInterfaceEdge { .. })
+    }
+
+    /// The violation as a structured [`Warning`]: its kind is the JSON tag (e.g.
+    /// `"non_manifold_cell_edge"`); a warning-level violation has [`Severity::Warning`], an
+    /// invalidating one [`Severity::Unreliable`].
+    pub fn as_warning(&self) -> Warning {
+        let (kind, subject) = match self {
+            Violation::OpenCellSurface { label, .. } => ("open_cell_surface", Some(format!("cell {label}"))),
+            Violation::InconsistentOrientation { label, .. } => ("inconsistent_orientation", Some(format!("cell {label}"))),
+            Violation::NonPositiveVolume { label, .. } => ("non_positive_volume", Some(format!("cell {label}"))),
+            Violation::DegenerateTriangle { triangle } => ("degenerate_triangle", Some(format!("triangle {triangle}"))),
+            Violation::DuplicateTriangle { first, .. } => ("duplicate_triangle", Some(format!("triangle {first}"))),
+            Violation::NonManifoldCellEdge { label, .. } => ("non_manifold_cell_edge", Some(format!("cell {label}"))),
+            Violation::PinchedInterfaceEdge { .. } => ("pinched_interface_edge", None),
+        };
+        let severity = if self.is_warning() { Severity::Warning } else { Severity::Unreliable };
+        let text = self.to_string();
+        let message = text.strip_prefix("warning: ").unwrap_or(&text).to_string();
+        let w = Warning::new(severity, kind, message);
+        match subject {
+            Some(s) => w.about(s),
+            None => w,
+        }
     }
 }
 
@@ -67,22 +129,12 @@ impl std::fmt::Display for Violation {
     }
 }
 
-/// The outcome of [`MultiMaterialMesh::validate`].
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
-pub struct ValidationReport {
-    pub violations: Vec<Violation>,
-}
+/// The outcome of [`MultiMaterialMesh::validate`]: every violation found.
+pub type ValidationReport = crate::core::validation::ValidationReport<Violation>;
 
-impl ValidationReport {
-    /// True when no violation other than a warning was found.
-    pub fn is_valid(&self) -> bool {
-        self.violations.iter().all(Violation::is_warning)
-    }
-    pub fn errors(&self) -> impl Iterator<Item = &Violation> {
-        self.violations.iter().filter(|v| !v.is_warning())
-    }
-    pub fn warnings(&self) -> impl Iterator<Item = &Violation> {
-        self.violations.iter().filter(|v| v.is_warning())
+impl crate::core::validation::Finding for Violation {
+    fn is_warning(&self) -> bool {
+        Violation::is_warning(self)
     }
 }
 

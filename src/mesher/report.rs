@@ -26,7 +26,7 @@ use std::collections::{BTreeMap, HashMap};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::core::{Label, LabelPair};
+use crate::core::{Label, LabelPair, Warning};
 use crate::geometry::MeshGeometry;
 use crate::image::LabelImage;
 use crate::mesh::MultiMaterialMesh;
@@ -40,7 +40,9 @@ pub const VOLUME_TOLERANCE: f64 = 0.1;
 /// One cell's volume in the mesh and in the image.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CellVolumeCheck {
+    /// The cell.
     pub label: Label,
+    /// Its volume in the mesh (divergence theorem, SN eq. 6).
     pub mesh_volume: f64,
     /// Voxel count × voxel volume.
     pub voxel_volume: f64,
@@ -52,7 +54,9 @@ pub struct CellVolumeCheck {
 /// A contact of the image the mesh lacks: the pair `"a-b"` and its shared voxel faces.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MissedContact {
+    /// `"a-b"`, `a < b`.
     pub pair: String,
+    /// Voxel faces the two labels share in the image.
     pub faces: usize,
 }
 
@@ -75,8 +79,10 @@ pub struct ContactCheck {
 /// image.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MeshReport {
+    /// Per cell, mesh volume against voxel volume (with an image).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cells: Option<Vec<CellVolumeCheck>>,
+    /// The mesh's interfaces against the image's contacts (with an image).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub contacts: Option<ContactCheck>,
     /// Pairs of triangles that cross each other.
@@ -85,16 +91,21 @@ pub struct MeshReport {
     pub non_manifold_edges: usize,
     /// The thresholds above which a finding is a warning.
     pub thresholds: Thresholds,
-    /// One line per finding above its threshold.
-    pub warnings: Vec<String>,
+    /// One warning per finding above its threshold (kinds `cell_volume`, `missed_contacts`,
+    /// `spurious_contacts`, `self_intersections`, `non_manifold_edges`).
+    pub warnings: Vec<Warning>,
 }
 
 /// The report's thresholds, written into it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Thresholds {
+    /// [`VOLUME_TOLERANCE`].
     pub volume_relative_difference: f64,
+    /// [`MIN_CONTACT_FACES`].
     pub contact_min_faces: usize,
+    /// Self-intersections allowed without a warning (0).
     pub self_intersections: usize,
+    /// Non-manifold edges allowed without a warning (0).
     pub non_manifold_edges: usize,
 }
 
@@ -110,28 +121,40 @@ impl MeshReport {
                     if let Some(d) = c.relative_difference
                         && d.abs() > VOLUME_TOLERANCE
                     {
-                        warnings.push(format!(
-                            "cell {}: mesh volume {:.6e} differs from its voxel volume {:.6e} by {:+.1} % (more than {} %)",
-                            c.label, c.mesh_volume, c.voxel_volume, 100.0 * d, 100.0 * VOLUME_TOLERANCE
-                        ));
+                        warnings.push(
+                            Warning::warning(
+                                "cell_volume",
+                                format!(
+                                    "cell {}: mesh volume {:.6e} differs from its voxel volume {:.6e} by {:+.1} % (more than {} %)",
+                                    c.label, c.mesh_volume, c.voxel_volume, 100.0 * d, 100.0 * VOLUME_TOLERANCE
+                                ),
+                            )
+                            .about(format!("cell {}", c.label)),
+                        );
                     }
                 }
                 let contacts = contact_check(mesh, image);
                 if !contacts.missed.is_empty() {
                     let names: Vec<String> = contacts.missed.iter().map(|m| format!("{} ({} faces)", m.pair, m.faces)).collect();
-                    warnings.push(format!(
-                        "{} of {} image contacts (≥ {} voxel faces) are no interface of the mesh: {}",
-                        contacts.missed.len(),
-                        contacts.image_contacts,
-                        MIN_CONTACT_FACES,
-                        abbreviated(&names)
+                    warnings.push(Warning::warning(
+                        "missed_contacts",
+                        format!(
+                            "{} of {} image contacts (≥ {} voxel faces) are no interface of the mesh: {}",
+                            contacts.missed.len(),
+                            contacts.image_contacts,
+                            MIN_CONTACT_FACES,
+                            abbreviated(&names)
+                        ),
                     ));
                 }
                 if !contacts.spurious.is_empty() {
-                    warnings.push(format!(
-                        "{} interfaces of the mesh join labels that share no voxel face in the image: {}",
-                        contacts.spurious.len(),
-                        abbreviated(&contacts.spurious)
+                    warnings.push(Warning::warning(
+                        "spurious_contacts",
+                        format!(
+                            "{} interfaces of the mesh join labels that share no voxel face in the image: {}",
+                            contacts.spurious.len(),
+                            abbreviated(&contacts.spurious)
+                        ),
                     ));
                 }
                 (Some(cells), Some(contacts))
@@ -140,12 +163,16 @@ impl MeshReport {
         };
         let self_intersections = self_intersections(mesh);
         if self_intersections > 0 {
-            warnings.push(format!("{self_intersections} pairs of triangles of the mesh cross each other"));
+            warnings.push(Warning::warning(
+                "self_intersections",
+                format!("{self_intersections} pairs of triangles of the mesh cross each other"),
+            ));
         }
         let non_manifold_edges = non_manifold_edges(mesh);
         if non_manifold_edges > 0 {
-            warnings.push(format!(
-                "{non_manifold_edges} non-manifold edges (a material meets more than two triangles around them)"
+            warnings.push(Warning::warning(
+                "non_manifold_edges",
+                format!("{non_manifold_edges} non-manifold edges (a material meets more than two triangles around them)"),
             ));
         }
         let thresholds = Thresholds {

@@ -1,7 +1,7 @@
 //! Native Delaunay-watershed mesher (SN §A.3): label image → multimaterial mesh (3D) or
 //! multimaterial curves (2D).
 //!
-//! Shared pieces: [`graph`] (dual graph of a tessellation as plain arrays, facet sample
+//! Shared pieces: `graph` (dual graph of a tessellation as plain arrays, facet sample
 //! patterns for 2D edges and 3D triangles) and [`watershed`] (seed placement without
 //! collisions, maximum-spanning-forest flood), both dimension-agnostic (nodes are indices,
 //! centroids are `[f64; 3]`). [`dw2d`] is the 2D mesher over spade's triangulation and
@@ -11,7 +11,7 @@
 
 pub mod dw2d;
 pub mod dw3d;
-pub mod graph;
+pub(crate) mod graph;
 pub mod subvoxel2d;
 pub mod subvoxel3d;
 pub mod watershed;
@@ -31,7 +31,9 @@ use crate::mesh::MeshError;
 /// Output of [`mesh`]: curves for a 2D image, a surface mesh for a 3D one.
 #[derive(Debug, Clone)]
 pub enum DwOutput {
+    /// A 2D image's multimaterial curves.
     TwoD(Dw2dMesh),
+    /// A 3D image's multimaterial surface mesh.
     ThreeD(Dw3dMesh),
 }
 
@@ -82,7 +84,7 @@ fn control_stage(
     image: &LabelImage,
     options: &DwOptions,
     timings: &mut StageTimings,
-) -> (Vec<f32>, crate::image::ControlPoints, Vec<crate::image::LabelMaximum>, Vec<String>) {
+) -> (Vec<f32>, crate::image::ControlPoints, Vec<crate::image::LabelMaximum>, Vec<crate::core::Warning>) {
     let clock = std::time::Instant::now();
     let edt = crate::image::distance_to_boundaries(image);
     timings.push("edt", clock.elapsed().as_secs_f64());
@@ -125,28 +127,61 @@ pub(crate) fn in_voxel_units(image: &LabelImage) -> Result<(Cow<'_, LabelImage>,
 /// Errors of the Delaunay-watershed mesher.
 #[derive(Debug, thiserror::Error)]
 pub enum DwError {
+    /// A spacing the in-voxel-units conversion cannot represent: the finest spacing subnormal, or
+    /// a ratio to it not finite.
     #[error(
         "voxel spacing {spacing:?} (z, y, x) cannot be meshed: the finest spacing must be a normal (not subnormal) number and every spacing over the finest must be finite"
     )]
-    UnrepresentableSpacing { spacing: [f64; 3] },
+    UnrepresentableSpacing {
+        /// The spacing `(sz, sy, sx)` given.
+        spacing: [f64; 3],
+    },
+    /// [`mesh_2d`] was given a 3D image.
     #[error("the 2D mesher needs a 2D image (nz = 1), got shape {shape:?}")]
-    NotTwoDimensional { shape: [usize; 3] },
+    NotTwoDimensional {
+        /// The image's shape `(nz, ny, nx)`.
+        shape: [usize; 3],
+    },
+    /// [`mesh_3d`] was given a 2D image.
     #[error("the 3D mesher needs a 3D image (nz > 1), got shape {shape:?}")]
-    NotThreeDimensional { shape: [usize; 3] },
+    NotThreeDimensional {
+        /// The image's shape `(nz, ny, nx)`.
+        shape: [usize; 3],
+    },
+    /// The 3D Delaunay tessellation of the control points failed.
     #[error("the tetrahedralisation of the control points failed: {0}")]
     Tetrahedralization(DelaunayError),
+    /// The extracted triangles do not form a valid
+    /// [`MultiMaterialMesh`](crate::mesh::MultiMaterialMesh).
     #[error("the extracted mesh is inconsistent: {0}")]
     Mesh(MeshError),
+    /// The 2D Delaunay triangulation of the control points failed.
     #[error("the triangulation failed: {message}")]
-    Triangulation { message: String },
+    Triangulation {
+        /// The triangulator's error, as text.
+        message: String,
+    },
+    /// The 2D control points are collinear, so there is no triangle.
     #[error(
         "the {points} control points are collinear (image one voxel thick?); a 2D image needs at least 2 voxels along x and y"
     )]
-    Degenerate { points: usize },
+    Degenerate {
+        /// Number of control points.
+        points: usize,
+    },
+    /// The tessellation has fewer simplices than there are labels, so some label gets no watershed
+    /// seed.
     #[error(
         "{labels} labels (exterior included) but only {simplices} simplices: every label needs a simplex of its own; lower --min-distance, or the image is too small for this many labels"
     )]
-    TooFewSimplices { simplices: usize, labels: usize },
+    TooFewSimplices {
+        /// Number of simplices (dual-graph nodes).
+        simplices: usize,
+        /// Number of labels, exterior included.
+        labels: usize,
+    },
+    /// The extracted edges do not form valid
+    /// [`MultiMaterialCurves`](crate::curves::MultiMaterialCurves).
     #[error("the extracted curves are inconsistent: {0}")]
     Curves(CurvesError),
 }
