@@ -191,12 +191,13 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
         warnings.extend(report.warnings.iter().map(|w| w.clone().in_stage("mesh_report")));
         (data.mesh, serde_json::Value::Null, serde_json::Value::Null, report)
     } else {
-        let super::mesh::MeshedLabels { spacing, unit, meshed, report, t_read } =
+        let super::mesh::MeshedLabels { spacing, unit, meshed, report, t_read, t_report } =
             super::mesh::mesh_labels(input, mesh_args, quiet)?;
         if args.length_unit.is_none() {
             request.length_unit = unit;
         }
         timings.push("read", t_read);
+        timings.push("report", t_report);
         timings.push("mesh", meshed.timings.total());
         timings.extend_prefixed("mesh_", &meshed.timings);
         warnings.extend(meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")));

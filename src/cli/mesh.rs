@@ -20,6 +20,8 @@ pub struct MeshedLabels {
     pub meshed: MeshedImage,
     pub report: MeshReport,
     pub t_read: f64,
+    /// Seconds to compute the mesh report (not part of the meshing time).
+    pub t_report: f64,
 }
 
 /// Reads a label image and meshes it.
@@ -38,14 +40,14 @@ pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<MeshedLa
     meshed.warnings.splice(0..0, file.warnings.into_iter().map(|w| w.in_stage("read")));
     let clock = Instant::now();
     let report = MeshReport::of(&meshed.mesh, Some(&image));
-    meshed.timings.push("report", clock.elapsed().as_secs_f64());
+    let t_report = clock.elapsed().as_secs_f64();
     meshed.warnings.extend(report.warnings.iter().map(|w| w.clone().in_stage("report")));
-    Ok(MeshedLabels { spacing: image.spacing(), unit: file.unit, meshed, report, t_read })
+    Ok(MeshedLabels { spacing: image.spacing(), unit: file.unit, meshed, report, t_read, t_report })
 }
 
 pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, quiet: bool) -> Result<()> {
     mechatlas::io::MeshFormat::from_path(output).with_context(|| format!("cannot write {}", output.display()))?;
-    let MeshedLabels { spacing, unit, meshed, report, t_read } = mesh_labels(labels, args, quiet)?;
+    let MeshedLabels { spacing, unit, meshed, report, t_read, t_report } = mesh_labels(labels, args, quiet)?;
     let warnings: Vec<mechatlas::core::Warning> = meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")).collect();
     super::warnings::print(&warnings, quiet);
     let t = Instant::now();
@@ -57,6 +59,7 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
         timings.push("read", t_read);
         timings.extend_prefixed("mesh_", &meshed.timings);
         timings.push("mesh", meshed.timings.total());
+        timings.push("report", t_report);
         timings.push("write", t_write);
         let value = serde_json::json!({
             "input": labels.display().to_string(),
