@@ -7,7 +7,7 @@
 //! tensors, writes the atlas, its picture (`atlas.png`, interfaces coloured by tension), the JSON, one CSV per quantity, and prints the inferred tensions
 //! next to the truth.
 
-use super::args::{MeshArgs, MesherArg};
+use super::args::{BorderArg, MeshArgs, MesherArg};
 use super::infer::{AngleChoice, InferArgs, PressureChoice, infer_input, write_outputs};
 use anyhow::{Context, Result};
 use mechatlas::core::LabelPair;
@@ -20,13 +20,16 @@ use std::time::Instant;
 
 pub fn run(out: &Path, quiet: bool) -> Result<()> {
     let start = Instant::now();
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
+    super::outputs::OutputPlan::new()
+        .folder("--out", out, &["labels.tif", "atlas.vtp", "atlas_stress.vtp", "atlas.png", "result.json", "tensions.csv", "pressures.csv", "stress.csv"])
+        .check()?;
     let phantom = asymmetric_doublet_general([96, 96, 96], [1.0, 1.0, 1.0], 30.0, 22.0, 36.0, 55.0)
         .context("cannot build the bundled scene")?;
     let labels = out.join("labels.tif");
     mechatlas::image::write_labels(&labels, &phantom.image, true).with_context(|| format!("cannot write {}", labels.display()))?;
     let mesh_args = MeshArgs {
         mesher: MesherArg(MesherKind::Dw),
+        border: BorderArg(mechatlas::mesher::BorderMode::Crop),
         spacing: None,
         unit: Some("voxel".into()),
         min_distance: 3,

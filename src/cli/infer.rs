@@ -3,6 +3,7 @@
 //! `<atlas>_stress.vtp` with each cell's stress tensor and principal axes at its centroid).
 
 use super::args::{MeshArgs, is_mesh_path};
+use super::outputs::{OutputPlan, write_text};
 use super::progress::Stage;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
@@ -161,7 +162,7 @@ fn choose_angles(args: &InferArgs, voxel: Option<f64>) -> Result<(Option<Annulus
     }
     let voxel = args.voxel_size.or(voxel);
     let annulus_json = |h: f64, why: &str| {
-        serde_json::json!({"estimator": "annulus", "annulus_voxels": [inner, outer, slab], "voxel_size": h, "fallback": "first-ring", "chosen_because": why})
+        serde_json::json!({"estimator": "annulus", "annulus_voxels": [inner, outer, slab], "voxel_size": h, "min_cell_radius": AnnulusSpec::scaled(h, inner, outer, slab).min_cell_radius, "fallback": "first-ring", "chosen_because": why})
     };
     Ok(match (args.angles, voxel) {
         (AngleChoice::Annulus, None) => bail!("--angles annulus on a mesh input needs --voxel-size (the voxel size in mesh units) to scale the annulus"),
@@ -183,13 +184,14 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     let mut request = args.request()?;
     let mut timings = StageTimings::default();
     let mut warnings: Vec<Warning> = Vec::new();
-    let (mesh, mesher, spacing, mesh_report) = if is_mesh_path(input) {
+    // `border`: how the image border was treated; a mesh file carries its own crop faces.
+    let (mesh, mesher, spacing, border, mesh_report) = if is_mesh_path(input) {
         let t = Instant::now();
         let data = read_mesh(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
         timings.push("read", t.elapsed().as_secs_f64());
         let report = MeshReport::of(&data.mesh, None);
         warnings.extend(report.warnings.iter().map(|w| w.clone().in_stage("mesh_report")));
-        (data.mesh, serde_json::Value::Null, serde_json::Value::Null, report)
+        (data.mesh, serde_json::Value::Null, serde_json::Value::Null, serde_json::json!("from the mesh file"), report)
     } else {
         let super::mesh::MeshedLabels { spacing, unit, meshed, report, t_read, t_report } =
             super::mesh::mesh_labels(input, mesh_args, quiet)?;
@@ -201,7 +203,7 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
         timings.push("mesh", meshed.timings.total());
         timings.extend_prefixed("mesh_", &meshed.timings);
         warnings.extend(meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")));
-        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing), report)
+        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing), serde_json::json!(mesh_args.border.0.as_str()), report)
     };
     // The annulus scales with the coarsest voxel axis: the distortion near a junction spans a
     // few voxels of the axis with the widest blur.
@@ -227,6 +229,7 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     let mut value = serde_json::json!({
         "input": input.display().to_string(),
         "mesher": mesher,
+        "border": border,
         "spacing": spacing,
         "unit": request.length_unit,
         "mesh": super::mesh::counts_json(&MeshCounts::of(&mesh)),
@@ -245,10 +248,34 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     Ok(InferOutcome { mesh, report: inference, warnings, json: value })
 }
 
+/// The files `infer` reads and writes, for the checks made before any work.
+pub fn output_plan(input: &Path, args: &InferArgs) -> OutputPlan {
+    let mut plan = OutputPlan::new().input("the input", input).output_opt("--json", args.json.as_deref());
+    if let Some(atlas) = &args.atlas {
+        plan = plan.output("-o", atlas);
+        if args.stress {
+            plan = plan.output("the atlas's stress file", &mechatlas::atlas::stress_path(atlas));
+        }
+    }
+    if let Some(dir) = &args.csv {
+        let mut files = vec!["tensions.csv"];
+        if args.pressure != PressureChoice::None {
+            files.push("pressures.csv");
+        }
+        if args.stress {
+            files.push("stress.csv");
+        }
+        plan = plan.folder("--csv", dir, &files);
+    }
+    plan
+}
+
 pub fn run(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) -> Result<()> {
     if let Some(atlas) = &args.atlas {
         mechatlas::io::MeshFormat::from_path(atlas).with_context(|| format!("cannot write atlas {}", atlas.display()))?;
     }
+    args.request()?;
+    output_plan(input, args).check()?;
     let outcome = infer_input(input, mesh_args, args, quiet)?;
     super::warnings::print(&outcome.warnings, quiet);
     write_outputs(&outcome, args)?;
@@ -261,7 +288,7 @@ pub fn run(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) ->
 /// Writes the JSON, CSV and atlas outputs that `args` asks for.
 pub fn write_outputs(outcome: &InferOutcome, args: &InferArgs) -> Result<()> {
     if let Some(path) = &args.json {
-        std::fs::write(path, serde_json::to_string_pretty(&outcome.json)?).with_context(|| format!("cannot write {}", path.display()))?;
+        write_text(path, &serde_json::to_string_pretty(&outcome.json)?)?;
     }
     if let Some(dir) = &args.csv {
         write_csv(dir, &outcome.report)?;
@@ -288,7 +315,7 @@ fn write_csv(dir: &Path, report: &InferenceReport) -> Result<()> {
     }
     let write = |name: &str, body: &str| -> Result<()> {
         let p = dir.join(name);
-        std::fs::write(&p, body).with_context(|| format!("cannot write {}", p.display()))
+        write_text(&p, body)
     };
     write("tensions.csv", &t)?;
     if let Some(p) = &report.pressures {

@@ -7,6 +7,8 @@
 //!   [`MIN_CONTACT_FACES`] voxel faces, [`crate::image::adjacency::face_contacts`]) that are no
 //!   interface of the mesh (missed), and the mesh's interfaces whose labels share no voxel face
 //!   (spurious); pairs with 1 to `MIN_CONTACT_FACES − 1` faces are below the resolution, neither;
+//!   crop faces (a cell against `OUTSIDE_IMAGE`) count as the cell's contact with 0, as the
+//!   image adjacency counts the image box;
 //! - **self-intersections**: pairs of triangles with no common vertex where an edge of one
 //!   crosses the other's interior (exact `orient3d` signs from `robust`, candidates from a
 //!   uniform grid of the triangles' bounding boxes); touching without crossing is not counted;
@@ -26,7 +28,7 @@ use std::collections::{BTreeMap, HashMap};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::core::{Label, LabelPair, Warning};
+use crate::core::{EXTERIOR, Label, LabelPair, OUTSIDE_IMAGE, Warning};
 use crate::geometry::MeshGeometry;
 use crate::image::LabelImage;
 use crate::mesh::MultiMaterialMesh;
@@ -209,7 +211,16 @@ fn cell_volumes(mesh: &MultiMaterialMesh, image: &LabelImage) -> Vec<CellVolumeC
 
 fn contact_check(mesh: &MultiMaterialMesh, image: &LabelImage) -> ContactCheck {
     let faces: BTreeMap<[Label; 2], usize> = crate::image::adjacency::face_contacts(image).into_iter().collect();
-    let interfaces: Vec<[Label; 2]> = mesh.topology().interfaces.iter().map(|i| i.labels).collect();
+    // A crop face (a cell against `OUTSIDE_IMAGE`) is the cell's contact with the image box,
+    // which the image adjacency counts as a contact with the medium 0.
+    let mut interfaces: Vec<[Label; 2]> = mesh
+        .topology()
+        .interfaces
+        .iter()
+        .map(|i| if i.labels[1] == OUTSIDE_IMAGE { [EXTERIOR, i.labels[0]] } else { i.labels })
+        .collect();
+    interfaces.sort_unstable();
+    interfaces.dedup();
     let missed = faces
         .iter()
         .filter(|&(pair, &n)| n >= MIN_CONTACT_FACES && interfaces.binary_search(pair).is_err())
