@@ -31,6 +31,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
         mesher: MesherArg(MesherKind::Dw),
         border: BorderArg(mechatlas::mesher::BorderMode::Crop),
         spacing: None,
+        unit: Some("voxel".into()),
         min_distance: 3,
         no_subvoxel: false,
         facet_size: None,
@@ -48,7 +49,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
         angles: AngleChoice::Auto,
         annulus: super::infer::DEFAULT_ANNULUS_VOXELS.to_vec(),
         voxel_size: None,
-        length_unit: "voxel".into(),
+        length_unit: Some("voxel".into()),
         json: Some(out.join("result.json")),
         csv: Some(out.to_path_buf()),
         atlas: Some(out.join("atlas.vtp")),
@@ -57,7 +58,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
     write_outputs(&outcome, &args)?;
     let picture = out.join("atlas.png");
     let atlas = mechatlas::atlas::Atlas::from_report(&outcome.mesh, &outcome.report);
-    super::render::render_atlas(&atlas, &out.join("atlas.vtp"), &args.length_unit, &RenderOptions::default(), &picture)?;
+    super::render::render_atlas(&atlas, &out.join("atlas.vtp"), "voxel", &RenderOptions::default(), &picture)?;
     let summary = mechatlas::summary::summarise(&outcome.mesh);
     println!("bundled scene: asymmetric doublet at equilibrium, 96 × 96 × 100 voxels → {}", labels.display());
     println!(

@@ -15,6 +15,7 @@ use mechatlas::inference::report::TensionsReport;
 use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, TensionMethod, infer};
 use mechatlas::io::read_mesh;
 use mechatlas::mesh::{MeshCounts, MultiMaterialMesh};
+use mechatlas::mesher::report::MeshReport;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -73,9 +74,10 @@ pub struct InferArgs {
     /// Voxel size in mesh units, for `--angles annulus` on a mesh input.
     #[arg(long)]
     pub voxel_size: Option<f64>,
-    /// Length unit of the mesh coordinates (the image spacing's unit), carried into pressures.
-    #[arg(long, default_value_t = InferenceRequest::default().length_unit)]
-    pub length_unit: String,
+    /// Length unit of the mesh coordinates, carried into pressures [default: a label image's
+    /// unit (see --unit), µm for a mesh input].
+    #[arg(long)]
+    pub length_unit: Option<String>,
     /// Write the JSON result here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -132,7 +134,7 @@ impl InferArgs {
             },
             area_weighting: !self.no_area_weights,
             stress: self.stress,
-            length_unit: self.length_unit.clone(),
+            length_unit: self.length_unit.clone().unwrap_or(InferenceRequest::default().length_unit),
         })
     }
 }
@@ -183,18 +185,25 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     let mut timings = StageTimings::default();
     let mut warnings: Vec<Warning> = Vec::new();
     // `border`: how the image border was treated; a mesh file carries its own crop faces.
-    let (mesh, mesher, spacing, border) = if is_mesh_path(input) {
+    let (mesh, mesher, spacing, border, mesh_report) = if is_mesh_path(input) {
         let t = Instant::now();
         let data = read_mesh(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
         timings.push("read", t.elapsed().as_secs_f64());
-        (data.mesh, serde_json::Value::Null, serde_json::Value::Null, serde_json::json!("from the mesh file"))
+        let report = MeshReport::of(&data.mesh, None);
+        warnings.extend(report.warnings.iter().map(|w| w.clone().in_stage("mesh_report")));
+        (data.mesh, serde_json::Value::Null, serde_json::Value::Null, serde_json::json!("from the mesh file"), report)
     } else {
-        let (spacing, meshed, t_read) = super::mesh::mesh_labels(input, mesh_args, quiet)?;
+        let super::mesh::MeshedLabels { spacing, unit, meshed, report, t_read, t_report } =
+            super::mesh::mesh_labels(input, mesh_args, quiet)?;
+        if args.length_unit.is_none() {
+            request.length_unit = unit;
+        }
         timings.push("read", t_read);
+        timings.push("report", t_report);
         timings.push("mesh", meshed.timings.total());
         timings.extend_prefixed("mesh_", &meshed.timings);
         warnings.extend(meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")));
-        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing), serde_json::json!(mesh_args.border.0.as_str()))
+        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing), serde_json::json!(mesh_args.border.0.as_str()), report)
     };
     // The annulus scales with the coarsest voxel axis: the distortion near a junction spans a
     // few voxels of the axis with the widest blur.
@@ -222,9 +231,11 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
         "mesher": mesher,
         "border": border,
         "spacing": spacing,
+        "unit": request.length_unit,
         "mesh": super::mesh::counts_json(&MeshCounts::of(&mesh)),
         "timings_s": timings,
         "angles": angles_json,
+        "mesh_report": mesh_report,
     });
     let mut inference_json = serde_json::to_value(&inference)?;
     warnings.extend(inference.warnings.iter().cloned());
