@@ -5,7 +5,7 @@
 //! temporary folder and runs on that. The atlas defaults to `atlas.vtp` next to the labels.
 
 use mechatlas::{
-    DwOptions, Field, InferenceRequest, MeshData, MeshGeometry, Mesher, TensionsReport, infer, mesh_image, read_labels,
+    DwOptions, Field, InferenceRequest, MeshData, MeshGeometry, Mesher, infer, mesh_image, read_labels,
     write_labels, write_mesh,
 };
 use std::path::PathBuf;
@@ -32,7 +32,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let request = InferenceRequest::for_label_image(image.spacing());
     let (report, _stage_seconds) = infer(&geometry, &request)?;
 
-    let Some(TensionsReport::Single(tensions)) = &report.tensions else { return Err("no tensions".into()) };
+    let Some(tensions) = report.tensions.as_ref().and_then(|t| t.first()) else { return Err("no tensions".into()) };
     for (interface, tension) in tensions.values.iter() {
         println!("tension {interface} {tension:.4}");
     }

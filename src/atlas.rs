@@ -9,7 +9,6 @@
 use std::path::{Path, PathBuf};
 
 use crate::geometry::cell_centroid;
-use crate::inference::report::TensionsReport;
 use crate::inference::{InferenceReport, TensionResult};
 use crate::io::{Field, IoError, MeshData, read_mesh, write_mesh, write_points_vtp};
 use crate::core::Label;
@@ -27,7 +26,7 @@ pub const DETERMINED_SUFFIX: &str = "_determined";
 pub const STRESS_LABEL: &str = "label";
 /// Per-point 3×3 stress tensor (row-major) of the stress file (SN eq. 53).
 pub const STRESS_TENSOR: &str = "stress";
-/// Per-point principal stresses, ascending, of the stress file.
+/// Per-point principal stresses, descending (σ₁ ≥ σ₂ ≥ σ₃), of the stress file.
 pub const PRINCIPAL_STRESSES: &str = "principal_stresses";
 /// Per-point unit principal axis `k` (1-based) of the stress file: `principal_axis_k`.
 pub const PRINCIPAL_AXIS_PREFIX: &str = "principal_axis_";
@@ -49,10 +48,7 @@ pub struct Atlas {
 
 /// The first tension method's result (the one pressures and stress were computed from).
 pub fn first_tensions(report: &InferenceReport) -> Option<&TensionResult> {
-    match report.tensions.as_ref()? {
-        TensionsReport::Single(t) => Some(t),
-        TensionsReport::ByMethod(v) => v.first().map(|x| &x.1),
-    }
+    report.tensions.as_ref()?.first()
 }
 
 /// Where the companion stress file of the atlas `path` lives: `<stem>_stress.vtp` beside it.

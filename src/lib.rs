@@ -21,7 +21,7 @@
 //!
 //! ```
 //! use mechatlas::{
-//!     DwOptions, Field, InferenceRequest, MeshData, MeshGeometry, Mesher, TensionsReport, infer, mesh_image,
+//!     DwOptions, Field, InferenceRequest, MeshData, MeshGeometry, Mesher, infer, mesh_image,
 //!     read_labels, write_mesh,
 //! };
 //! # let dir = std::env::temp_dir().join(format!("mechatlas-doc-quickstart-{}", std::process::id()));
@@ -38,7 +38,7 @@
 //! let request = InferenceRequest::for_label_image(image.spacing());
 //! let (report, _stage_seconds) = infer(&geometry, &request)?;
 //!
-//! let Some(TensionsReport::Single(tensions)) = &report.tensions else { return Err("no tensions".into()) };
+//! let Some(tensions) = report.tensions.as_ref().and_then(|t| t.first()) else { return Err("no tensions".into()) };
 //! for (interface, tension) in tensions.values.iter() {
 //!     println!("tension {interface} {tension:.4}");
 //! }

@@ -55,7 +55,7 @@ fn demo_runs_the_pipeline_and_writes_every_output() {
             assert!(values[key].as_f64().is_some_and(f64::is_finite), "{method} {key}: {values}");
         }
     }
-    assert!(result["pressures"]["values"]["1"].is_number() && result["stress"]["1"]["eigenvalues"].is_array());
+    assert!(result["pressures"]["values"]["1"].is_number() && result["stress"]["cells"]["1"]["eigenvalues"].is_array());
 }
 
 #[test]
@@ -140,7 +140,7 @@ fn mesh_and_infer_on_a_label_image_with_both_meshers() {
                 assert!(v.is_some_and(|v| v.is_finite() && v > 0.0), "{mesher} {method} {key}: {v:?}");
             }
         }
-        assert!(r["stress"]["1"]["tensor"].is_array(), "{mesher}");
+        assert!(r["stress"]["cells"]["1"]["tensor"].is_array(), "{mesher}");
     }
     // Bad arguments: one clear error each.
     let o = mechatlas(&["infer", labels.to_str().unwrap(), "--tension", "nope"]);
@@ -250,4 +250,119 @@ fn outputs_never_replace_inputs_or_each_other_and_are_checked_before_the_work() 
             assert!(!name.ends_with(".tmp") && !name.contains("probe"), "left behind: {name}");
         }
     }
+}
+
+/// The test venv's Python when it has the `jsonschema` package (MECHATLAS_PYTHON or
+/// comparisons/.venv, as for pyvista).
+fn python_with_jsonschema() -> Option<PathBuf> {
+    let candidate = std::env::var_os("MECHATLAS_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("comparisons/.venv/bin/python"));
+    let ok = Command::new(&candidate).args(["-c", "import jsonschema"]).output().map(|o| o.status.success()).unwrap_or(false);
+    ok.then_some(candidate)
+}
+
+/// Validates each JSON file against docs/schema/infer.schema.json; returns the validator's
+/// verdict per file ("ok" or the first error).
+fn validate_against_schema(python: &Path, files: &[&Path]) -> Vec<String> {
+    let schema = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/schema/infer.schema.json");
+    let script = "import json, sys, jsonschema\n\
+        s = json.load(open(sys.argv[1]))\n\
+        jsonschema.Draft202012Validator.check_schema(s)\n\
+        v = jsonschema.Draft202012Validator(s)\n\
+        for f in sys.argv[2:]:\n\
+        \x20   e = next(iter(v.iter_errors(json.load(open(f)))), None)\n\
+        \x20   print('ok' if e is None else 'error: ' + e.message.replace('\\n', ' '))\n";
+    let mut args = vec!["-c".to_string(), script.to_string(), schema.display().to_string()];
+    args.extend(files.iter().map(|f| f.display().to_string()));
+    let o = Command::new(python).args(&args).output().expect("python runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).lines().map(String::from).collect()
+}
+
+#[test]
+fn infer_json_has_one_shape_with_provenance_and_the_tables_have_integer_labels() {
+    let dir = scratch("schema");
+    let p = |n: &str| dir.join(n).to_str().unwrap().to_string();
+    let phantom = mechatlas::image::phantoms::symmetric_doublet([24, 24, 32], [1.0; 3], 7.0, 8.0).unwrap();
+    mechatlas::image::write_labels(&dir.join("doublet.npy"), &phantom.image, true).unwrap();
+    let o = mechatlas(&["infer", &p("doublet.npy"), "--json", &p("one.json"), "--csv", &p("csv"), "--stress", "--pressure", "laplace"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let one: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("one.json")).unwrap()).unwrap();
+    // One method is still keyed by its name.
+    assert!(one["tensions"]["yd"]["values"]["1-2"].is_number(), "{}", one["tensions"]);
+    assert!(one["tensions"].get("values").is_none());
+    // Provenance: the version, the command line and the input's size and SHA-256.
+    let bytes = std::fs::read(dir.join("doublet.npy")).unwrap();
+    assert_eq!(one["provenance"]["version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(one["provenance"]["inputs"][0]["bytes"], bytes.len());
+    assert_eq!(one["provenance"]["inputs"][0]["sha256"].as_str().unwrap().len(), 64);
+    assert!(one["provenance"]["command_line"].as_array().unwrap().iter().any(|a| a == "--stress"));
+    assert_eq!(one["provenance"]["options"]["pressure"], "laplace");
+    // Stress: unit stated, eigenvalues descending.
+    assert_eq!(one["stress"]["unit"], one["pressures"]["unit"]);
+    let e: Vec<f64> = one["stress"]["cells"]["1"]["eigenvalues"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    assert!(e[0] >= e[1] && e[1] >= e[2], "{e:?}");
+    // CSV: integer label columns; every number is the shortest text of its f64 (the f64 it parses
+    // to prints back as the same text) and equals the JSON's value (within the 1 ulp that
+    // serde_json's default, not correctly rounded, float parser may lose).
+    let t = std::fs::read_to_string(dir.join("csv/tensions.csv")).unwrap();
+    let mut lines = t.lines();
+    assert_eq!(lines.next(), Some("method,label_1,label_2,tension,std_error"));
+    let mut rows = 0;
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let (a, b): (u32, u32) = (f[1].parse().unwrap(), f[2].parse().unwrap());
+        assert!(a < b, "{line}");
+        let json = one["tensions"]["yd"]["values"][format!("{a}-{b}")].as_f64().unwrap();
+        let csv: f64 = f[3].parse().unwrap();
+        assert!(csv.to_bits().abs_diff(json.to_bits()) <= 1, "{line} vs {json}");
+        for text in [f[3], f[4]] {
+            let x: f64 = text.parse().unwrap();
+            assert_eq!(mechatlas::inference::tables::shortest(x), text, "not the shortest round-trip form: {line}");
+        }
+        rows += 1;
+    }
+    assert_eq!(rows, 3);
+    let s = std::fs::read_to_string(dir.join("csv/stress.csv")).unwrap();
+    assert!(s.starts_with("label,s_xx,s_xy,s_xz,s_yy,s_yz,s_zz,sigma_1,sigma_2,sigma_3,axis1_x"), "{s}");
+    // Several methods: the same shape, one key each.
+    let o = mechatlas(&["infer", &p("doublet.npy"), "--tension", "yd,lami,variational", "--json", &p("three.json")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The schema accepts both documents, and refuses one of the old shape (tensions not keyed).
+    let Some(python) = python_with_jsonschema() else {
+        eprintln!("skipping the JSON Schema check: no Python with jsonschema (pip install -r comparisons/requirements.txt)");
+        return;
+    };
+    let mut old = one.clone();
+    old["tensions"] = one["tensions"]["yd"].clone();
+    std::fs::write(dir.join("old.json"), serde_json::to_string(&old).unwrap()).unwrap();
+    let verdicts = validate_against_schema(&python, &[&dir.join("one.json"), &dir.join("three.json"), &dir.join("old.json")]);
+    assert_eq!(verdicts[..2], ["ok", "ok"], "{verdicts:?}");
+    assert!(verdicts[2].starts_with("error"), "{verdicts:?}");
+}
+
+#[test]
+fn scripting_contracts_info_exit_code_rec_atlas_and_reproducible_truth() {
+    let dir = scratch("contracts");
+    let p = |n: &str| dir.join(n).to_str().unwrap().to_string();
+    // `info` on a mesh that fails validation (an open cell: one triangle) exits non-zero, after
+    // printing its report.
+    std::fs::write(dir.join("open.vtk"), "# vtk DataFile Version 3.0\nopen\nASCII\nDATASET POLYDATA\nPOINTS 3 double\n0 0 0 1 0 0 0 1 0\nPOLYGONS 1 4\n3 0 1 2\nCELL_DATA 1\nSCALARS label_a int 1\nLOOKUP_TABLE default\n1\nSCALARS label_b int 1\nLOOKUP_TABLE default\n0\n").unwrap();
+    let o = mechatlas(&["info", &p("open.vtk"), "--json"]);
+    assert!(!o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).expect("the report is still printed");
+    assert_eq!(report["valid"], false);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("fails validation"));
+    // An atlas in a format that cannot carry its fields is refused, naming those that can.
+    refused(&["infer", &p("open.vtk"), "-o", &p("atlas.rec")], ".vtp, .vtk or .ply");
+    // Same seed, same truth bytes (no wall seconds in the truth).
+    let run = |n: &str| {
+        let o = mechatlas(&["simulate", "--cells", "2", "--seed", "3", "--triangles", "600", "-o", &p(&format!("{n}.vtp")), "--truth", &p(&format!("{n}.json"))]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read(dir.join(format!("{n}.json"))).unwrap()
+    };
+    let (a, b) = (run("a"), run("b"));
+    assert!(!String::from_utf8_lossy(&a).contains("seconds"));
+    assert_eq!(a, b);
 }

@@ -374,7 +374,7 @@ fn eight_fold_axis_is_one_line() {
 /// A subnormal spacing is refused with a clear error, not meshed into NaN.
 #[test]
 fn any_spacing_gives_the_same_mesh_up_to_scale() {
-    use mechatlas::inference::{InferenceRequest, TensionsReport, infer};
+    use mechatlas::inference::{InferenceRequest, infer};
     let base = phantoms::symmetric_doublet([20, 28, 36], [2.0, 1.0, 1.0], 8.0, 9.0).unwrap().image;
     let at = |c: f64| {
         base.clone().with_spacing(base.spacing().map(|s| s * c)).expect("a finite spacing > 0")
@@ -383,7 +383,7 @@ fn any_spacing_gives_the_same_mesh_up_to_scale() {
     let run = |c: f64| {
         let m = mesh_3d(&at(c), &DwOptions::default()).unwrap().mesh;
         let (report, _) = infer(&MeshGeometry::new(&m), &request).unwrap();
-        let Some(TensionsReport::Single(t)) = &report.tensions else { panic!("one tension method") };
+        let Some(t) = report.tensions.as_ref().and_then(|t| t.first()) else { panic!("one tension method") };
         let tensions = t.values.0.clone();
         let pressures = report.pressures.as_ref().unwrap().values.0.clone();
         let stress: Vec<f64> = report.stress.as_ref().unwrap().iter().flat_map(|(_, s)| s.tensor.concat()).collect();

@@ -659,8 +659,9 @@ fn stress_of_sphere_and_box() {
     assert!((t[0][0] - expect_x).abs() < 1e-12);
     assert!((t[1][1] - expect_y).abs() < 1e-12);
     assert!((t[2][2] - expect_z).abs() < 1e-12);
+    // Descending: σ₁ the largest.
     let mut e = [expect_x, expect_y, expect_z];
-    e.sort_by(f64::total_cmp);
+    e.sort_by(|a, b| b.total_cmp(a));
     for r in 0..3 {
         assert!((s[0].1.eigenvalues[r] - e[r]).abs() < 1e-12);
         let vct = s[0].1.eigenvectors[r];
@@ -716,7 +717,10 @@ fn json_report_has_the_design_shape() {
     assert_eq!(v["pressures"]["method"], "laplace");
     assert_eq!(v["pressures"]["length_unit"], "µm");
     assert!(v["pressures"]["values"]["1"].is_number());
-    assert!(v["stress"]["1"]["tensor"].is_array() && v["stress"]["1"]["eigenvectors"][2].is_array());
+    assert!(v["stress"]["cells"]["1"]["tensor"].is_array() && v["stress"]["cells"]["1"]["eigenvectors"][2].is_array());
+    assert_eq!(v["stress"]["unit"], "tension / µm");
+    let e = v["stress"]["cells"]["1"]["eigenvalues"].as_array().unwrap();
+    assert!(e[0].as_f64() >= e[1].as_f64() && e[1].as_f64() >= e[2].as_f64(), "{e:?}");
     // pyd has 2 rows for 2 free unknowns: no redundancy → named in the aggregated warnings,
     // whose counts add up to the total.
     let groups = v["warnings"]["by_kind"].as_array().unwrap();

@@ -135,7 +135,7 @@ fn pipeline_computes_only_what_is_requested() {
         assert!(v["tensions"][m.name()]["values"]["1-2"].is_number(), "{}", m.name());
     }
     assert_eq!(v["pressures"]["length_unit"], "µm");
-    assert!(v["stress"]["2"]["eigenvalues"].is_array());
+    assert!(v["stress"]["cells"]["2"]["eigenvalues"].is_array());
 }
 
 /// Deterministic output regardless of the thread count: the whole request's JSON is identical

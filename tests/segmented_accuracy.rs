@@ -12,7 +12,6 @@
 use mechatlas::geometry::annulus_angles::{AnnulusSpec, annulus_line_angles};
 use mechatlas::geometry::{AngleEstimator, MeshGeometry};
 use mechatlas::image::LabelImage;
-use mechatlas::inference::report::TensionsReport;
 use mechatlas::inference::{InferenceRequest, PressureMethod, infer};
 use mechatlas::mesher::{Mesher, dw::DwOptions, mesh_image};
 use mechatlas::sim::{SceneSpec, simulate};
@@ -34,7 +33,7 @@ fn errors(labels: &LabelImage, truth: &SceneTruth, annulus: Option<AnnulusSpec>)
         ..InferenceRequest::default()
     };
     let (report, _) = infer(&geometry, &request).expect("infers");
-    let Some(TensionsReport::Single(t)) = &report.tensions else { panic!("one tension method") };
+    let Some(t) = report.tensions.as_ref().and_then(|t| t.first()) else { panic!("one tension method") };
     let pairs: Vec<([u32; 2], f64)> = t.values.iter().map(|(k, v)| (k.parse::<LabelPair>().unwrap().labels(), v)).collect();
     let te = tension_errors(&pairs, truth);
     let p = report.pressures.as_ref().expect("pressures");

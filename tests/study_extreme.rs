@@ -10,7 +10,7 @@ use std::sync::OnceLock;
 
 use mechatlas::geometry::MeshGeometry;
 use mechatlas::mesh::volume::cell_volume_at;
-use mechatlas::inference::{InferenceRequest, PressureMethod, TensionMethod, TensionsReport, infer};
+use mechatlas::inference::{InferenceRequest, PressureMethod, TensionMethod, infer};
 use mechatlas::mesh::builders::Doublet;
 use mechatlas::study::extreme::*;
 
@@ -246,8 +246,8 @@ fn infer_with_every_method_survives_a_refusing_method() {
         ..InferenceRequest::default()
     };
     let (report, _) = infer(&geometry, &request).expect("the other methods still run");
-    let Some(TensionsReport::ByMethod(results)) = &report.tensions else { panic!("expected results by method") };
-    let names: Vec<&str> = results.iter().map(|(n, _)| n.as_str()).collect();
+    let Some(results) = &report.tensions else { panic!("expected results by method") };
+    let names: Vec<&str> = results.iter().map(|r| r.method.name()).collect();
     assert_eq!(names, ["yd", "pyd", "ilami", "variational"]);
     for name in ["lami", "loglami"] {
         assert!(

@@ -339,8 +339,7 @@ fn tension_dicts<'py>(py: Python<'py>, t: &TensionResult) -> PyResult<(Bound<'py
 
 fn tension_results(report: &InferenceReport) -> Vec<&TensionResult> {
     match &report.tensions {
-        Some(TensionsReport::Single(t)) => vec![t.as_ref()],
-        Some(TensionsReport::ByMethod(v)) => v.iter().map(|x| &x.1).collect(),
+        Some(t) => t.iter().collect(),
         None => Vec::new(),
     }
 }

@@ -13,7 +13,6 @@ use anyhow::{Context, Result};
 use mechatlas::core::LabelPair;
 use mechatlas::mesher::MesherKind;
 use mechatlas::image::phantoms::asymmetric_doublet_general;
-use mechatlas::inference::report::TensionsReport;
 use mechatlas::render::RenderOptions;
 use std::path::Path;
 use std::time::Instant;
@@ -65,15 +64,16 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
     );
     println!("tensions (mean 1), truth from force balance at the junction:");
     let truth = &phantom.truth.tensions;
-    if let Some(TensionsReport::ByMethod(results)) = &outcome.report.tensions {
+    if let Some(report) = &outcome.report.tensions {
+        let results: Vec<(&str, &mechatlas::inference::TensionResult)> = report.iter().map(|r| (r.method.name(), r)).collect();
         print!("  {:<12}", "interface");
-        for (name, _) in results {
+        for (name, _) in &results {
             print!("{name:>12}");
         }
         println!("{:>12}", "truth");
         for (pair, gamma) in truth {
             print!("  {:<12}", LabelPair::key_of(*pair));
-            for (_, r) in results {
+            for (_, r) in &results {
                 print!("{:>12}", r.get(*pair).map_or("-".to_string(), |v| format!("{v:.4}")));
             }
             println!("{gamma:>12.4}");

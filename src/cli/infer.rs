@@ -8,14 +8,13 @@ use super::progress::Stage;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use mechatlas::atlas::Atlas;
+use mechatlas::core::provenance::{InputRecord, Provenance};
 use mechatlas::core::{StageTimings, Warning, WarningsReport};
 use mechatlas::geometry::{AngleEstimator, MeshGeometry};
 use mechatlas::geometry::annulus_angles::AnnulusSpec;
-use mechatlas::inference::report::TensionsReport;
 use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, TensionMethod, infer};
 use mechatlas::io::read_mesh;
 use mechatlas::mesh::{MeshCounts, MultiMaterialMesh};
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -137,6 +136,27 @@ impl InferArgs {
     }
 }
 
+/// The schema of the `infer` JSON (docs/schema/infer.schema.json), written as its `"schema"`.
+pub const SCHEMA_ID: &str = "mechatlas/infer/1";
+
+/// Every option of an `infer` run, defaults included, for the provenance (mesher options only
+/// for a label image).
+fn options_json(mesh_args: &MeshArgs, args: &InferArgs, mesh_input: bool) -> serde_json::Value {
+    let mesher = (!mesh_input).then(|| {
+        serde_json::json!({
+            "mesher": mesh_args.mesher.0.as_str(), "spacing": mesh_args.spacing, "min_distance": mesh_args.min_distance,
+            "subvoxel": !mesh_args.no_subvoxel, "facet_size": mesh_args.facet_size, "facet_distance": mesh_args.facet_distance,
+            "facet_angle": mesh_args.facet_angle, "features": !mesh_args.no_features, "seed": mesh_args.seed,
+        })
+    });
+    let name = |v: Option<clap::builder::PossibleValue>| v.map(|v| v.get_name().to_string());
+    serde_json::json!({
+        "tension": args.tension, "length_weighting": !args.no_weights, "pressure": name(args.pressure.to_possible_value()),
+        "area_weighting": !args.no_area_weights, "stress": args.stress, "angles": name(args.angles.to_possible_value()),
+        "annulus": args.annulus, "voxel_size": args.voxel_size, "length_unit": args.length_unit, "mesh": mesher,
+    })
+}
+
 /// Everything `infer` produces, for the CLI and the demo.
 pub struct InferOutcome {
     pub mesh: MultiMaterialMesh,
@@ -216,7 +236,11 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     timings.extend_prefixed("", &stages);
     timings.push("geometry", stages.total_of("geometry"));
     timings.push("inference_total", t_infer);
+    let record = InputRecord::of_file(input).with_context(|| format!("cannot read {} to hash it", input.display()))?;
+    let provenance = Provenance::of_run(options_json(mesh_args, args, is_mesh_path(input)), vec![record]);
     let mut value = serde_json::json!({
+        "schema": SCHEMA_ID,
+        "provenance": provenance,
         "input": input.display().to_string(),
         "mesher": mesher,
         "spacing": spacing,
@@ -259,7 +283,10 @@ pub fn output_plan(input: &Path, args: &InferArgs) -> OutputPlan {
 
 pub fn run(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) -> Result<()> {
     if let Some(atlas) = &args.atlas {
-        mechatlas::io::MeshFormat::from_path(atlas).with_context(|| format!("cannot write atlas {}", atlas.display()))?;
+        let format = mechatlas::io::MeshFormat::from_path(atlas).with_context(|| format!("cannot write atlas {}", atlas.display()))?;
+        if matches!(format, mechatlas::io::MeshFormat::RecBinary | mechatlas::io::MeshFormat::RecText) {
+            bail!("-o {}: a .rec mesh cannot carry the atlas fields (tension, pressures); write the atlas as .vtp, .vtk or .ply", atlas.display());
+        }
     }
     args.request()?;
     output_plan(input, args).check()?;
@@ -286,47 +313,20 @@ pub fn write_outputs(outcome: &InferOutcome, args: &InferArgs) -> Result<()> {
     Ok(())
 }
 
+/// `tensions.csv`, `pressures.csv` and `stress.csv` ([`mechatlas::inference::tables`]) in `dir`.
 fn write_csv(dir: &Path, report: &InferenceReport) -> Result<()> {
+    use mechatlas::inference::tables::{pressures_csv, stress_csv, tensions_csv};
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let mut t = String::from("method,interface,tension,std_error\n");
-    let results: Vec<&mechatlas::inference::TensionResult> = match &report.tensions {
-        Some(TensionsReport::Single(r)) => vec![r],
-        Some(TensionsReport::ByMethod(v)) => v.iter().map(|x| &x.1).collect(),
-        None => Vec::new(),
-    };
-    for r in results {
-        for (name, v) in r.values.iter() {
-            let se = r.std_errors.get(name).map_or(String::new(), |s| s.to_string());
-            let _ = writeln!(t, "{},{name},{v},{se}", r.method.name());
-        }
-    }
-    let write = |name: &str, body: &str| -> Result<()> {
+    let write = |name: &str, body: &[u8]| -> Result<()> {
         let p = dir.join(name);
-        write_text(&p, body)
+        mechatlas::core::atomic_file::write_bytes_atomically(&p, body).with_context(|| format!("cannot write {}", p.display()))
     };
-    write("tensions.csv", &t)?;
-    if let Some(p) = &report.pressures {
-        let mut s = String::from("cell,pressure,std_error\n");
-        for (name, v) in p.values.iter() {
-            let se = p.std_errors.get(name).map_or(String::new(), |s| s.to_string());
-            let _ = writeln!(s, "{name},{v},{se}");
-        }
-        write("pressures.csv", &s)?;
+    write("tensions.csv", &tensions_csv(report)?)?;
+    if let Some(body) = pressures_csv(report)? {
+        write("pressures.csv", &body)?;
     }
-    if let Some(stress) = &report.stress {
-        let mut s = String::from("cell,s_xx,s_xy,s_xz,s_yy,s_yz,s_zz,sigma_1,sigma_2,sigma_3,axis1_x,axis1_y,axis1_z,axis2_x,axis2_y,axis2_z,axis3_x,axis3_y,axis3_z\n");
-        for (cell, c) in stress {
-            let m = c.tensor;
-            let e = c.eigenvalues;
-            let v = c.eigenvectors;
-            let _ = writeln!(
-                s,
-                "{cell},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                m[0][0], m[0][1], m[0][2], m[1][1], m[1][2], m[2][2], e[0], e[1], e[2],
-                v[0][0], v[0][1], v[0][2], v[1][0], v[1][1], v[1][2], v[2][0], v[2][1], v[2][2]
-            );
-        }
-        write("stress.csv", &s)?;
+    if let Some(body) = stress_csv(report)? {
+        write("stress.csv", &body)?;
     }
     Ok(())
 }

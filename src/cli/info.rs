@@ -1,6 +1,6 @@
-//! `mechatlas info MESH [--json]`.
+//! `mechatlas info MESH [--json]`: the mesh summary; exits non-zero when validation fails.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use std::path::Path;
 
 pub fn run(path: &Path, json: bool) -> Result<()> {
@@ -15,6 +15,12 @@ pub fn run(path: &Path, json: bool) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&merged)?);
     } else {
         print!("{}: {}", path.display(), summary.to_text());
+    }
+    // The report is printed either way (it says what is wrong); the exit code says whether the
+    // mesh passed, so scripts need not parse it.
+    if !summary.valid {
+        let first = summary.validation.errors().next().map(|v| v.to_string()).unwrap_or_default();
+        bail!("{}: the mesh fails validation ({first})", path.display());
     }
     Ok(())
 }

@@ -30,6 +30,7 @@ pub mod pipeline;
 pub mod pressures;
 pub mod report;
 pub mod stress;
+pub mod tables;
 pub mod tensions;
 
 pub use pressures::{

@@ -1,6 +1,7 @@
-//! Serialisable results of force inference in the JSON shape of docs/design.md: `"tensions"` (one
-//! method, or an object keyed by method for `--tension all`), `"pressures"`, `"stress"` keyed by
-//! cell label, and one top-level `"warnings"` list gathering every stage's warnings.
+//! Serialisable results of force inference in the JSON shape of docs/design.md (and
+//! docs/schema/infer.schema.json): `"tensions"` keyed by method name (always, even for one
+//! method, so scripts read `tensions.yd.values` whatever was asked), `"pressures"`, `"stress"`
+//! keyed by cell label, and one top-level `"warnings"` object aggregating every stage's warnings.
 
 use serde::ser::SerializeMap;
 use serde::{Serialize, Serializer};
@@ -10,50 +11,92 @@ use super::stress::CellStress;
 use super::tensions::TensionResult;
 use crate::core::{Label, Warning, WarningsReport};
 
-/// `"tensions"`: a single method's result, or all requested methods keyed by name.
-#[derive(Debug, Clone, Serialize)]
-#[serde(untagged)]
-pub enum TensionsReport {
-    Single(Box<TensionResult>),
-    ByMethod(#[serde(serialize_with = "ordered_results")] Vec<(String, TensionResult)>),
-}
+/// `"tensions"`: every method's result in the order requested, serialised as an object keyed by
+/// method name (`{"yd": {...}, "lami": {...}}`); the first is the one pressures and stress use.
+#[derive(Debug, Clone, Default)]
+pub struct TensionsReport(pub Vec<TensionResult>);
 
-fn ordered_results<S: Serializer>(v: &[(String, TensionResult)], s: S) -> Result<S::Ok, S::Error> {
-    let mut map = s.serialize_map(Some(v.len()))?;
-    for (k, r) in v {
-        map.serialize_entry(k, r)?;
+impl TensionsReport {
+    /// The first method's result (the one pressures and stress were computed from).
+    pub fn first(&self) -> Option<&TensionResult> {
+        self.0.first()
     }
-    map.end()
-}
-
-fn ordered_stress<S: Serializer>(v: &Option<Vec<(Label, CellStress)>>, s: S) -> Result<S::Ok, S::Error> {
-    let v = v.as_deref().unwrap_or_default();
-    let mut map = s.serialize_map(Some(v.len()))?;
-    for (k, r) in v {
-        map.serialize_entry(&k.to_string(), r)?;
+    /// The result of `method`, if it was requested and ran.
+    pub fn get(&self, method: super::TensionMethod) -> Option<&TensionResult> {
+        self.0.iter().find(|t| t.method == method)
     }
-    map.end()
+    /// The results in the order requested.
+    pub fn iter(&self) -> impl Iterator<Item = &TensionResult> {
+        self.0.iter()
+    }
 }
 
-/// The inference part of the `infer` JSON (the CLI adds input, mesh and timings around it).
-#[derive(Debug, Clone, Serialize)]
+impl Serialize for TensionsReport {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(Some(self.0.len()))?;
+        for r in &self.0 {
+            map.serialize_entry(r.method.name(), r)?;
+        }
+        map.end()
+    }
+}
+
+/// `"cells"` of the stress object: each cell's [`CellStress`] keyed by its label, in label order.
+struct StressCells<'a>(&'a [(Label, CellStress)]);
+
+impl Serialize for StressCells<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(Some(self.0.len()))?;
+        for (k, r) in self.0 {
+            map.serialize_entry(&k.to_string(), r)?;
+        }
+        map.end()
+    }
+}
+
+/// The conventions written beside the stress tensors, so a reader needs no documentation.
+pub const STRESS_EIGENVALUE_ORDER: &str = "descending: sigma_1 >= sigma_2 >= sigma_3";
+/// See [`STRESS_EIGENVALUE_ORDER`].
+pub const STRESS_AXES_LAYOUT: &str = "rows: eigenvectors[i] is the unit principal axis (x, y, z) of eigenvalues[i]";
+
+/// The inference part of the `infer` JSON (the CLI adds input, mesh and timings around it):
+/// `"tensions"` ([`TensionsReport`]), `"pressures"`, `"stress"` as `{"unit", "eigenvalue_order",
+/// "eigenvectors", "cells": {label: CellStress}}` (the unit is the pressures'), `"warnings"`
+/// aggregated ([`WarningsReport`]).
+#[derive(Debug, Clone)]
 pub struct InferenceReport {
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub tensions: Option<TensionsReport>,
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub pressures: Option<PressureResult>,
-    #[serde(skip_serializing_if = "Option::is_none", serialize_with = "ordered_stress")]
     pub stress: Option<Vec<(Label, CellStress)>>,
     /// Every stage's warnings, each with its stage set (`"tensions/yd"`, `"pressures/laplace"`,
     /// `"stress"`, `"geometry"`); aggregate with [`crate::core::WarningsReport::of`] for output.
-    #[serde(serialize_with = "aggregated")]
     pub warnings: Vec<Warning>,
 }
 
-/// `"warnings"` as the aggregated [`WarningsReport`] (groups by stage and kind; the full list
-/// only when short).
-fn aggregated<S: Serializer>(w: &[Warning], s: S) -> Result<S::Ok, S::Error> {
-    WarningsReport::of(w).serialize(s)
+impl Serialize for InferenceReport {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(None)?;
+        if let Some(t) = &self.tensions {
+            map.serialize_entry("tensions", t)?;
+        }
+        if let Some(p) = &self.pressures {
+            map.serialize_entry("pressures", p)?;
+        }
+        if let Some(cells) = &self.stress {
+            let unit = self.pressures.as_ref().map_or("", |p| p.unit.as_str());
+            map.serialize_entry(
+                "stress",
+                &serde_json::json!({
+                    "unit": unit,
+                    "eigenvalue_order": STRESS_EIGENVALUE_ORDER,
+                    "eigenvectors": STRESS_AXES_LAYOUT,
+                    "cells": serde_json::to_value(StressCells(cells)).map_err(serde::ser::Error::custom)?,
+                }),
+            )?;
+        }
+        map.serialize_entry("warnings", &WarningsReport::of(&self.warnings))?;
+        map.end()
+    }
 }
 
 impl InferenceReport {
@@ -79,13 +122,7 @@ impl InferenceReport {
             warnings.extend(w.into_iter().map(|w| w.in_stage("stress")));
             s
         });
-        let tensions = match tensions.len() {
-            0 => None,
-            1 => tensions.into_iter().next().map(|t| TensionsReport::Single(Box::new(t))),
-            _ => Some(TensionsReport::ByMethod(
-                tensions.into_iter().map(|t| (t.method.name().to_string(), t)).collect(),
-            )),
-        };
+        let tensions = (!tensions.is_empty()).then_some(TensionsReport(tensions));
         Self { tensions, pressures, stress, warnings }
     }
 }

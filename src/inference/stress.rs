@@ -27,9 +27,10 @@ pub struct CellStressInput {
     pub interfaces: Vec<InterfaceAreaTensor>,
 }
 
-/// Mean stress of one cell with its eigen-decomposition. Eigenvalues ascending (most
-/// compressive first); `eigenvectors[r]` is the unit principal axis of `eigenvalues[r]`, sign
-/// fixed so its largest-magnitude component is positive (deterministic output).
+/// Mean stress of one cell with its eigen-decomposition, in the pressures' unit (tension /
+/// length). Eigenvalues descending, `σ₁ ≥ σ₂ ≥ σ₃` (σ₁ the most tensile); `eigenvectors[r]` (a
+/// row) is the unit principal axis `(x, y, z)` of `eigenvalues[r]`, sign fixed so its
+/// largest-magnitude component is positive (deterministic output).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CellStress {
     pub tensor: [[f64; 3]; 3],
@@ -96,7 +97,7 @@ pub fn cell_stresses(
         let sigma = 0.5 * (sigma + sigma.transpose());
         let eig = SymmetricEigen::new(sigma);
         let mut order = [0usize, 1, 2];
-        order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
+        order.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
         let mut eigenvalues = [0.0; 3];
         let mut eigenvectors = [[0.0; 3]; 3];
         for (r, &i) in order.iter().enumerate() {

@@ -66,6 +66,9 @@ pub struct Truth {
     pub residuals: Residuals,
     pub iterations: usize,
     pub remesh_passes: usize,
+    /// Wall seconds of the relaxation; not written to the truth JSON, which must be the same
+    /// bytes for the same seed on any machine.
+    #[serde(skip)]
     pub seconds: f64,
     pub mesh: MeshSummary,
     pub shell: Option<ShellSummary>,

@@ -55,7 +55,7 @@ use crate::image::phantoms::rasterise;
 use crate::inference::LabelledValues;
 use crate::inference::{
     InferenceReport, InferenceRequest, JunctionData, PressureMethod, TensionMethod, TensionOptions, TensionResult,
-    TensionsReport, TripleJunction, adapter, infer, infer_tensions,
+    TripleJunction, adapter, infer, infer_tensions,
 };
 use crate::mesh::builders::Doublet;
 use crate::core::Label;
@@ -433,10 +433,7 @@ fn normalised_on(values: &LabelledValues, keys: &[&str]) -> Option<Vec<f64>> {
 }
 
 fn tension_result(report: &InferenceReport) -> Option<&TensionResult> {
-    match report.tensions.as_ref()? {
-        TensionsReport::Single(t) => Some(t),
-        TensionsReport::ByMethod(v) => v.first().map(|(_, t)| t),
-    }
+    report.tensions.as_ref()?.first()
 }
 
 fn empty_outcome(method: TensionMethod) -> MethodOutcome {
