@@ -366,3 +366,50 @@ fn scripting_contracts_info_exit_code_rec_atlas_and_reproducible_truth() {
     assert!(!String::from_utf8_lossy(&a).contains("seconds"));
     assert_eq!(a, b);
 }
+
+#[test]
+fn readers_refuse_special_files_and_images_beyond_the_voxel_limit_before_reading() {
+    let dir = scratch("limits");
+    let p = |n: &str| dir.join(n).to_str().unwrap().to_string();
+    // A folder, /dev/zero and a FIFO named like meshes: refused at once (a FIFO would block
+    // forever, /dev/zero would be read until memory runs out).
+    std::fs::create_dir_all(dir.join("folder.vtp")).unwrap();
+    refused(&["info", &p("folder.vtp")], "folder");
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink("/dev/zero", dir.join("zero.vtp")).unwrap();
+        refused(&["info", &p("zero.vtp")], "not a regular file");
+        let made = Command::new("mkfifo").arg(dir.join("fifo.vtp")).status().is_ok_and(|s| s.success());
+        if made {
+            refused(&["info", &p("fifo.vtp")], "not a regular file");
+            refused(&["mesh", &p("fifo.vtp"), "-o", &p("x.vtp")], "");
+        }
+    }
+    // A sparse .npy whose header claims 2048³ u32 voxels (32 GiB): refused from the header,
+    // before any allocation.
+    let header = "{'descr': '<u4', 'fortran_order': False, 'shape': (2048, 2048, 2048), }";
+    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+    let padded = format!("{header:<width$}\n", width = 128 - 10 - 1);
+    bytes.extend((padded.len() as u16).to_le_bytes());
+    bytes.extend(padded.as_bytes());
+    std::fs::write(dir.join("huge.npy"), &bytes).unwrap();
+    let file = std::fs::OpenOptions::new().write(true).open(dir.join("huge.npy")).unwrap();
+    file.set_len(128 + 4 * 2048u64.pow(3)).unwrap();
+    drop(file);
+    refused(&["mesh", &p("huge.npy"), "-o", &p("huge.vtp")], "MECHATLAS_MAX_VOXELS");
+    // The limit comes from MECHATLAS_MAX_VOXELS: a real 24×24×32 TIFF and .npy (18 432 voxels)
+    // pass the default and are refused under a limit of 10 000.
+    let phantom = mechatlas::image::phantoms::symmetric_doublet([24, 24, 32], [1.0; 3], 7.0, 8.0).unwrap();
+    for name in ["small.npy", "small.tif"] {
+        mechatlas::image::write_labels(&dir.join(name), &phantom.image, true).unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_mechatlas"))
+            .args(["mesh", &p(name), "-o", &p("small.vtp")])
+            .env("MECHATLAS_MAX_VOXELS", "10000")
+            .output()
+            .unwrap();
+        let msg = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && msg.contains("18432 voxels") && msg.contains("10000"), "{name}: {msg}");
+        let o = mechatlas(&["mesh", &p(name), "-o", &p("small.vtp")]);
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+}

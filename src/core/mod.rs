@@ -2,9 +2,11 @@
 //! pairs naming interfaces, the grouping of elements by material pair, small `[f64; 3]` vector
 //! arithmetic, a union–find, the crate's deterministic random numbers, the stage timings
 //! every computation reports, the structured warnings every stage reports, the report of a
-//! validation, the atomic writing of output files and the provenance recorded beside them. It imports nothing else of the crate.
+//! validation, the reading of input files (regular files only) and the atomic writing of output
+//! files with the provenance recorded beside them. It imports nothing else of the crate.
 
 pub mod atomic_file;
+pub mod input_file;
 pub mod label;
 pub mod material_groups;
 pub mod provenance;

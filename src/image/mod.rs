@@ -46,6 +46,12 @@ pub enum ImageError {
     #[error("{path}: unknown file extension; .tif, .tiff and .npy are accepted")]
     UnsupportedExtension { path: PathBuf },
     #[error(
+        "{path}: the headers describe {voxels} voxels, more than the limit of {limit}; raise it with the environment variable MECHATLAS_MAX_VOXELS if the image is real and fits in memory"
+    )]
+    TooLarge { path: PathBuf, voxels: u64, limit: u64 },
+    #[error("{path}: cannot allocate memory for {voxels} voxels")]
+    OutOfMemory { path: PathBuf, voxels: u64 },
+    #[error(
         "{path}: pixels are floating point ({found}); label images must hold integers (u8, u16, u32, or signed/64-bit integers with values in 0..=4294967295)"
     )]
     FloatPixels { path: PathBuf, found: String },
@@ -234,6 +240,16 @@ impl LabelImage {
 /// Checks that every spacing is finite and > 0.
 pub fn validate_spacing(spacing: [f64; 3]) -> Result<(), ImageError> {
     if spacing.iter().all(|s| s.is_finite() && *s > 0.0) { Ok(()) } else { Err(ImageError::InvalidSpacing { spacing }) }
+}
+
+/// Default largest label image the readers decode: 2³⁰ voxels (4 GiB as u32 labels), checked
+/// against the sizes in the file's headers before any allocation.
+pub const DEFAULT_MAX_VOXELS: u64 = 1 << 30;
+
+/// The voxel limit of the readers: the environment variable `MECHATLAS_MAX_VOXELS` (a positive
+/// integer) when set, else [`DEFAULT_MAX_VOXELS`].
+pub fn max_voxels() -> u64 {
+    std::env::var("MECHATLAS_MAX_VOXELS").ok().and_then(|v| v.trim().parse().ok()).filter(|&v: &u64| v > 0).unwrap_or(DEFAULT_MAX_VOXELS)
 }
 
 /// Reads a label image from a `.tif`/`.tiff` stack or a `.npy` array, chosen by extension

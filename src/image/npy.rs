@@ -7,7 +7,6 @@
 //! before anything is allocated, so a corrupt count cannot trigger a huge allocation.
 //! Write: version 1.0, C order, `<u2` or `<u4`.
 
-use std::fs::File;
 use std::io::{BufReader, Read, Write};
 use std::path::Path;
 
@@ -176,8 +175,7 @@ fn decode_chunk(dtype: Dtype, bytes: &[u8], values: &mut Vec<Label>) -> Result<(
 /// `(1, 1, 1)`: the format carries none.
 pub fn read_npy(path: &Path) -> Result<RawLabels, ImageError> {
     let io_err = |source| ImageError::Io { path: path.to_path_buf(), source };
-    let file = File::open(path).map_err(io_err)?;
-    let file_len = file.metadata().map_err(io_err)?.len();
+    let (file, file_len) = crate::core::input_file::open_regular(path).map_err(io_err)?;
     let mut r = BufReader::with_capacity(1 << 20, file);
     let mut preamble = [0u8; 8];
     r.read_exact(&mut preamble).map_err(|_| npy_err(path, "file shorter than the .npy preamble"))?;
@@ -231,8 +229,14 @@ pub fn read_npy(path: &Path) -> Result<RawLabels, ImageError> {
             });
         }
     }
-    let count = count.unwrap_or(0) as usize;
-    let mut values: Vec<Label> = Vec::with_capacity(count);
+    let limit = super::max_voxels();
+    let voxels = count.unwrap_or(u64::MAX);
+    if voxels > limit {
+        return Err(ImageError::TooLarge { path: path.to_path_buf(), voxels, limit });
+    }
+    let count = voxels as usize;
+    let mut values: Vec<Label> = Vec::new();
+    values.try_reserve_exact(count).map_err(|_| ImageError::OutOfMemory { path: path.to_path_buf(), voxels })?;
     let item = header.dtype.width.bytes();
     let mut chunk = vec![0u8; item * 65536];
     let mut remaining = count;

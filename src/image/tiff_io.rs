@@ -14,7 +14,6 @@
 //! A stack that declares several channels or time frames (ImageJ `channels=`/`frames=` > 1, OME
 //! `SizeC`/`SizeT` > 1) is 4D or more and rejected.
 
-use std::fs::File;
 use std::io::BufReader;
 use std::path::Path;
 
@@ -26,6 +25,8 @@ use tiff::tags::{ResolutionUnit, Tag};
 use super::{ImageError, LabelImage, RawLabels};
 use crate::core::Label;
 use crate::core::atomic_file::write_atomically;
+use crate::core::input_file::open_regular;
+use super::max_voxels;
 
 fn tiff_err(path: &Path, e: impl std::fmt::Display) -> ImageError {
     ImageError::Tiff { path: path.to_path_buf(), message: e.to_string() }
@@ -171,8 +172,9 @@ fn append_page(path: &Path, page: DecodingResult, out: &mut Vec<Label>) -> Resul
 /// Reads a TIFF stack: one greyscale integer page per z slice (a single page is a 2D image).
 /// Spacing from the metadata as described in the module documentation.
 pub fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
-    let file = File::open(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
+    let (file, _) = open_regular(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
     let mut decoder = Decoder::new(BufReader::new(file)).map_err(|e| tiff_err(path, e))?;
+    let limit = max_voxels();
     let meta = read_metadata(&mut decoder);
     if let Some(&(what, count)) = meta.extra_dims.iter().find(|(_, n)| *n > 1) {
         return Err(ImageError::ExtraDimensions { path: path.to_path_buf(), what, count });
@@ -199,6 +201,16 @@ pub fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
                 });
             }
         }
+        // The decoded size is known from the headers before decoding: a deflate bomb or a
+        // stack beyond memory is refused here, not by an aborted allocation.
+        let page_voxels = width as u64 * height as u64;
+        let known_pages = meta.imagej_images.unwrap_or(0).max(pages + 1) as u64;
+        let voxels = known_pages.saturating_mul(page_voxels);
+        if voxels > limit {
+            return Err(ImageError::TooLarge { path: path.to_path_buf(), voxels, limit });
+        }
+        data.try_reserve(page_voxels as usize)
+            .map_err(|_| ImageError::OutOfMemory { path: path.to_path_buf(), voxels })?;
         let page = decoder.read_image().map_err(|e| tiff_err(path, e))?;
         append_page(path, page, &mut data)?;
         pages += 1;

@@ -167,7 +167,7 @@ impl IoError {
 /// content). Errors name the file.
 pub fn read_mesh(path: &Path) -> Result<MeshData, IoError> {
     let format = MeshFormat::from_path(path)?;
-    let bytes = std::fs::read(path).map_err(|source| IoError::Access { action: "read", path: path.to_path_buf(), source })?;
+    let bytes = crate::core::input_file::read_regular(path).map_err(|source| IoError::Access { action: "read", path: path.to_path_buf(), source })?;
     let result = match format {
         MeshFormat::VtkLegacy => vtk_legacy::parse(&bytes),
         MeshFormat::Vtp => vtp::parse(&bytes),
