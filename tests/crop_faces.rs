@@ -77,7 +77,7 @@ fn run_with(image: &LabelImage, border: BorderMode, annulus: bool) -> Run {
     let annulus = annulus.then(|| AnnulusSpec::default_for_voxel(image.spacing().iter().copied().fold(0.0, f64::max)));
     let request = InferenceRequest { stress: true, annulus, ..InferenceRequest::default() };
     let (report, _) = infer(&geometry, &request).expect("infers");
-    let Some(TensionsReport::Single(t)) = &report.tensions else { panic!("one tension method") };
+    let Some(t) = report.tensions.as_ref().and_then(TensionsReport::first) else { panic!("one tension method") };
     let tensions = t.values.iter().map(|(k, v)| (k.to_string(), v)).collect();
     let pressures = report.pressures.as_ref().expect("pressures").values.iter().map(|(k, v)| (k.to_string(), v)).collect();
     Run { mesh, report, tensions, pressures }

@@ -84,7 +84,9 @@ pub struct Truth {
     pub iterations: usize,
     /// Remeshing passes of the run.
     pub remesh_passes: usize,
-    /// Wall time of the relaxation, seconds.
+    /// Wall seconds of the relaxation; not written to the truth JSON, which must be the same
+    /// bytes for the same seed on any machine.
+    #[serde(skip)]
     pub seconds: f64,
     /// Size and quality of the relaxed mesh.
     pub mesh: MeshSummary,
