@@ -204,17 +204,17 @@ fn gram_blocks_equal_sums_of_gradient_products() {
     for l in 0..3 {
         for m in 0..3 {
             let want = dot_all(&dense(a, l), &dense(a, m));
-            assert!((gb.g_gamma[(l as usize, m as usize)] - want).abs() <= 1e-12 * want.abs().max(1.0));
+            assert!((gb.g_gamma.get(l as usize, m as usize).copied().unwrap_or(0.0) - want).abs() <= 1e-12 * want.abs().max(1.0));
         }
         for k in 0..2 {
             let want = dot_all(&dense(a, l), &dense(v, k));
-            assert!((gb.b_p[(l as usize, k as usize)] - want).abs() <= 1e-12 * want.abs().max(1.0));
+            assert!((gb.b_p.get(l as usize, k as usize).copied().unwrap_or(0.0) - want).abs() <= 1e-12 * want.abs().max(1.0));
         }
     }
     for k in 0..2 {
         for n in 0..2 {
             let want = dot_all(&dense(v, k), &dense(v, n));
-            assert!((gb.g_p[(k as usize, n as usize)] - want).abs() <= 1e-12 * want.abs().max(1.0));
+            assert!((gb.g_p.get(k as usize, n as usize).copied().unwrap_or(0.0) - want).abs() <= 1e-12 * want.abs().max(1.0));
         }
     }
 }
@@ -317,7 +317,7 @@ fn all_quantities_bits(mesh: &MultiMaterialMesh, threads: usize) -> Vec<u64> {
             out.extend([ic.mean.unwrap_or(-1.0), ic.area_weighted.unwrap_or(-1.0), ic.vertices as f64]);
         }
         let gb = g.gram_blocks();
-        for m in [&gb.g_gamma, &gb.b_p, &gb.g_p] {
+        for m in [gb.g_gamma.to_dense(), gb.b_p.to_dense(), gb.g_p.to_dense()] {
             for j in 0..m.ncols() {
                 for i in 0..m.nrows() {
                     out.push(m[(i, j)]);

@@ -547,13 +547,13 @@ fn balanced_vectors(gamma: [f64; 3], p: [f64; 2], dim: usize, offset: usize, see
 
 fn gram(interfaces: Vec<[u32; 2]>, cells: Vec<u32>, a: &[Vec<f64>], v: &[Vec<f64>]) -> GramBlocks {
     let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();
-    GramBlocks {
+    GramBlocks::from_dense(
         interfaces,
         cells,
-        g_gamma: Mat::from_fn(a.len(), a.len(), |l, m| dot(&a[l], &a[m])),
-        b_p: Mat::from_fn(a.len(), v.len(), |l, k| dot(&a[l], &v[k])),
-        g_p: Mat::from_fn(v.len(), v.len(), |n, k| dot(&v[n], &v[k])),
-    }
+        &Mat::from_fn(a.len(), a.len(), |l, m| dot(&a[l], &a[m])),
+        &Mat::from_fn(a.len(), v.len(), |l, k| dot(&a[l], &v[k])),
+        &Mat::from_fn(v.len(), v.len(), |n, k| dot(&v[n], &v[k])),
+    )
 }
 
 #[test]

@@ -163,13 +163,13 @@ fn bench_solves_on_aggregate_sized_plain_data() {
     let ad: Vec<Vec<f64>> = a.iter().map(|x| dense(x)).collect();
     let vd: Vec<Vec<f64>> = v.iter().map(|x| dense(x)).collect();
     let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();
-    let gram = GramBlocks {
-        interfaces: interfaces.clone(),
-        cells: (1..=n_cells).collect(),
-        g_gamma: Mat::from_fn(nm, nm, |l, m| dot(&ad[l], &ad[m])),
-        b_p: Mat::from_fn(nm, nc, |l, k| dot(&ad[l], &vd[k])),
-        g_p: Mat::from_fn(nc, nc, |n, k| dot(&vd[n], &vd[k]) + if n == k { 1.0 } else { 0.0 }),
-    };
+    let gram = GramBlocks::from_dense(
+        interfaces.clone(),
+        (1..=n_cells).collect(),
+        &Mat::from_fn(nm, nm, |l, m| dot(&ad[l], &ad[m])),
+        &Mat::from_fn(nm, nc, |l, k| dot(&ad[l], &vd[k])),
+        &Mat::from_fn(nc, nc, |n, k| dot(&vd[n], &vd[k]) + if n == k { 1.0 } else { 0.0 }),
+    );
     println!("plain data: {} interfaces, {} junctions, {} cells", nm, data.triple_junctions.len(), nc);
     let mut total = 0.0;
     let mut yd = None;

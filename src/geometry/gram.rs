@@ -4,71 +4,64 @@
 //! variational Laplace (eq. 33/44) equations.
 
 use super::gradients::VertexGradients;
+use crate::core::sparse::{sparse_matrix, summed_entries};
 use crate::core::vector::dot;
 use crate::mesh::MultiMaterialMesh;
-use faer::Mat;
+use faer::sparse::SparseColMat;
 use rayon::prelude::*;
 
-/// Dense Gram blocks; rows/columns follow the topology's interface and cell order.
+/// Sparse Gram blocks (each vertex couples only the few quantities whose gradients touch it);
+/// rows/columns follow the topology's interface and cell order.
 #[derive(Debug, Clone)]
 pub struct GramBlocks {
     /// `n_m × n_m`.
-    pub g_gamma: Mat<f64>,
+    pub g_gamma: SparseColMat<usize, f64>,
     /// `n_m × n_c`.
-    pub b_p: Mat<f64>,
+    pub b_p: SparseColMat<usize, f64>,
     /// `n_c × n_c`.
-    pub g_p: Mat<f64>,
+    pub g_p: SparseColMat<usize, f64>,
 }
 
-impl GramBlocks {
-    /// `B_Γ = B_Pᵀ` (`n_c × n_m`).
-    pub fn b_gamma(&self) -> Mat<f64> {
-        self.b_p.transpose().to_owned()
-    }
-}
+/// `(row, col, value)` entries of the three blocks.
+type Entries = (Vec<(usize, usize, f64)>, Vec<(usize, usize, f64)>, Vec<(usize, usize, f64)>);
 
-/// Assembles the blocks from sparse vertex-major gradients, in fixed vertex blocks summed in
-/// order (deterministic for any thread count).
+/// Assembles the blocks from sparse vertex-major gradients: each fixed block of vertices gives
+/// its entries summed (in a fixed order, see [`crate::core::sparse`]), the blocks' entries are
+/// summed again in the same way — deterministic for any thread count, memory linear in the
+/// number of non-zeros.
 pub fn gram_blocks(area: &VertexGradients, volume: &VertexGradients, mesh: &MultiMaterialMesh) -> GramBlocks {
     let topo = mesh.topology();
     let (nm, nc) = (topo.interfaces.len(), topo.cells.len());
     let n = area.num_vertices().min(volume.num_vertices());
     const BLOCK: usize = 16384;
-    let partials: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..n.div_ceil(BLOCK))
+    let partials: Vec<Entries> = (0..n.div_ceil(BLOCK))
         .into_par_iter()
         .map(|b| {
-            let mut gg = vec![0.0; nm * nm];
-            let mut bp = vec![0.0; nm * nc];
-            let mut gp = vec![0.0; nc * nc];
+            let (mut gg, mut bp, mut gp) = (Vec::new(), Vec::new(), Vec::new());
             for v in b * BLOCK..((b + 1) * BLOCK).min(n) {
                 for (l, gl) in area.of_vertex(v) {
                     for (m, gm) in area.of_vertex(v) {
-                        gg[l as usize * nm + m as usize] += dot(gl, gm);
+                        gg.push((l as usize, m as usize, dot(gl, gm)));
                     }
                     for (k, hk) in volume.of_vertex(v) {
-                        bp[l as usize * nc + k as usize] += dot(gl, hk);
+                        bp.push((l as usize, k as usize, dot(gl, hk)));
                     }
                 }
                 for (k, hk) in volume.of_vertex(v) {
                     for (q, hq) in volume.of_vertex(v) {
-                        gp[k as usize * nc + q as usize] += dot(hk, hq);
+                        gp.push((k as usize, q as usize, dot(hk, hq)));
                     }
                 }
             }
-            (gg, bp, gp)
+            (summed_entries(gg), summed_entries(bp), summed_entries(gp))
         })
         .collect();
-    let mut gg = vec![0.0; nm * nm];
-    let mut bp = vec![0.0; nm * nc];
-    let mut gp = vec![0.0; nc * nc];
+    let (mut gg, mut bp, mut gp) = (Vec::new(), Vec::new(), Vec::new());
     for (a, b, c) in partials {
-        gg.iter_mut().zip(a).for_each(|(x, y)| *x += y);
-        bp.iter_mut().zip(b).for_each(|(x, y)| *x += y);
-        gp.iter_mut().zip(c).for_each(|(x, y)| *x += y);
+        gg.extend(a);
+        bp.extend(b);
+        gp.extend(c);
     }
-    GramBlocks {
-        g_gamma: Mat::from_fn(nm, nm, |i, j| gg[i * nm + j]),
-        b_p: Mat::from_fn(nm, nc, |i, j| bp[i * nc + j]),
-        g_p: Mat::from_fn(nc, nc, |i, j| gp[i * nc + j]),
-    }
+    let assemble = |r: usize, c: usize, e| sparse_matrix(r, c, e).expect("gradient quantities index the topology");
+    GramBlocks { g_gamma: assemble(nm, nm, gg), b_p: assemble(nm, nc, bp), g_p: assemble(nc, nc, gp) }
 }

@@ -22,6 +22,9 @@
 //!    Both report the condition number *of the gauge-fixed problem*, the quantity that says how
 //!    well the data determine the answer.
 //!
+//! This is the solver of small systems; [`super::sparse_lstsq`] solves the large ones and falls
+//! back to this one when it cannot certify its answer.
+//!
 //! Why dense: after assembly these systems are small (≈ 3 rows per junction, a few hundred
 //! unknowns even for 50-cell aggregates). Sparse QR would only pay for far larger systems; a
 //! dense SVD is the most robust option for near-degenerate junctions and gives the rank, the
@@ -35,6 +38,7 @@ use faer::linalg::svd::{ComputeSvdVectors, svd, svd_scratch};
 use faer::{Accum, Mat, MatRef, Par};
 
 use super::InferenceError;
+use super::covariance::UnscaledCovariance;
 
 /// Relative threshold on a row of `Z·N` below which an unknown counts as fixed by the data.
 const DETERMINED_TOLERANCE: f64 = 1e-8;
@@ -57,12 +61,14 @@ pub struct LstsqSolution {
     /// When `rank < free_unknowns` the problem is rank-deficient (reported separately) and this
     /// is the condition number of the determined part.
     pub condition_number: Option<f64>,
-    /// Singular values of `W A Z`, non-increasing.
+    /// Singular values of `W A Z`, non-increasing (the sparse solver gives only the largest and
+    /// the smallest, estimated).
     pub singular_values: Vec<f64>,
     /// Whether each unknown is fixed by the equations and the constraint.
     pub determined: Vec<bool>,
-    /// `Z (Mᵀ M)⁺ Zᵀ` (`n × n`): the covariance of `x` for unit residual variance.
-    pub unscaled_covariance: Mat<f64>,
+    /// `Z (Mᵀ M)⁺ Zᵀ` (`n × n`, dense or factored): the covariance of `x` for unit residual
+    /// variance.
+    pub unscaled_covariance: UnscaledCovariance,
     /// `m − rank`: the redundancy available to estimate the residual variance.
     pub degrees_of_freedom: usize,
 }
@@ -75,12 +81,12 @@ impl LstsqSolution {
             .then(|| self.weighted_residual_norm[col].powi(2) / self.degrees_of_freedom as f64)
     }
 
-    /// Covariance `s² Z (MᵀM)⁺ Zᵀ` of the solution for right-hand side `col` (the classical
-    /// weighted-least-squares covariance, the weights being taken as inverse standard deviations
-    /// up to the common factor `s`), or `None` without redundancy.
-    pub fn covariance(&self, col: usize) -> Option<Mat<f64>> {
+    /// Variances `s² diag Z (MᵀM)⁺ Zᵀ` of the solution for right-hand side `col` (the diagonal
+    /// of the classical weighted-least-squares covariance, the weights being taken as inverse
+    /// standard deviations up to the common factor `s`), or `None` without redundancy.
+    pub fn variances(&self, col: usize) -> Option<Vec<f64>> {
         let s2 = self.variance_factor(col)?;
-        Some(Mat::from_fn(self.x.nrows(), self.x.nrows(), |i, j| s2 * self.unscaled_covariance[(i, j)]))
+        Some(self.unscaled_covariance.diagonal().into_iter().map(|d| s2 * d).collect())
     }
 }
 
@@ -433,7 +439,7 @@ pub fn solve_constrained_lstsq(
         condition_number,
         singular_values: s,
         determined,
-        unscaled_covariance,
+        unscaled_covariance: UnscaledCovariance::Dense(unscaled_covariance),
         degrees_of_freedom: m.saturating_sub(rank),
     })
 }
@@ -485,7 +491,8 @@ mod tests {
         // The top-left block of the KKT inverse is Z (ZᵀHZ)⁻¹ Zᵀ, the unscaled covariance.
         for i in 0..n {
             for j in 0..n {
-                assert!((sol.unscaled_covariance[(i, j)] - inv[(i, j)]).abs() < 1e-9);
+                let cov = sol.unscaled_covariance.as_dense().expect("dense solver");
+                assert!((cov[(i, j)] - inv[(i, j)]).abs() < 1e-9);
             }
         }
         assert_eq!(sol.rank, n - p);

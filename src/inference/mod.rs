@@ -23,12 +23,15 @@
 //!   (see [`TripleJunction::point`]), an interface curve's length plays the role of its area.
 
 pub mod adapter;
+pub mod covariance;
 pub mod curves2d;
 pub mod labelled_values;
 pub mod lstsq;
 pub mod pipeline;
 pub mod pressures;
 pub mod report;
+pub mod sparse_cholesky;
+pub mod sparse_lstsq;
 pub mod stress;
 pub mod tensions;
 

@@ -2,14 +2,17 @@
 //! the variational Laplace equations (SN eq. 33/44). The exterior medium (label 0) has pressure 0
 //! and is not an unknown. Units: (gauge tension) / (length unit of the mesh).
 
+use std::collections::HashMap;
+
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
-use super::lstsq::{mul, solve_constrained_lstsq};
+use super::sparse_cholesky::SparseCholesky;
+use super::sparse_lstsq::{SPARSE_MIN_UNKNOWNS, SparseRows, lanczos_largest, solve_gauged};
 use super::labelled_values::LabelledValues;
 use super::tensions::{GramBlocks, ILL_CONDITIONED, TensionEstimate};
 use super::{InferenceError, index_interfaces};
-use crate::core::{Label, LabelPair};
+use crate::core::{Label, LabelPair, UnionFind};
 
 /// Dimension of the scene: sets the Laplace factor (`2H` in 3D, `κ` in 2D).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -150,18 +153,6 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
     }
     let factor = input.dimension.laplace_factor();
     let n_eq = used.len();
-    let mut a = Mat::<f64>::zeros(n_eq, cells.len());
-    let mut b = Mat::<f64>::zeros(n_eq, 1);
-    for (r, &(m, g)) in used.iter().enumerate() {
-        let [pa, pb] = input.interfaces[m].pair;
-        if let Some(c) = col(pa) {
-            a[(r, c)] += 1.0;
-        }
-        if let Some(c) = col(pb) {
-            a[(r, c)] -= 1.0;
-        }
-        b[(r, 0)] = factor * g * input.interfaces[m].curvature;
-    }
     let weights = if input.area_weighting && n_eq > 0 {
         let rms = (used.iter().map(|&(m, _)| input.interfaces[m].area.powi(2)).sum::<f64>() / n_eq as f64).sqrt();
         if rms > 0.0 {
@@ -173,23 +164,55 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
     } else {
         None
     };
-    let sol = solve_constrained_lstsq(a.as_ref(), b.as_ref(), weights.as_deref(), None)?;
-    let cov = sol.covariance(0);
+    // A cell is determined iff a chain of used equations with non-zero weight links it to the
+    // exterior (node 0 here, cells 1..): found structurally, so the solve only sees cells it can
+    // fix (its normal matrix is then a grounded weighted graph Laplacian, positive definite).
+    let mut links = UnionFind::new(cells.len() + 1);
+    for (r, &(m, _)) in used.iter().enumerate() {
+        if weights.as_ref().is_none_or(|w| w[r] > 0.0) {
+            let node = |l: Label| col(l).map_or(0, |c| c + 1) as u32;
+            let [pa, pb] = input.interfaces[m].pair;
+            links.union_keep_smaller(node(pa), node(pb));
+        }
+    }
+    let exterior = links.find(0);
+    let linked: Vec<bool> = (0..cells.len()).map(|c| links.find(c as u32 + 1) == exterior).collect();
+    let mut unknown_of = vec![None; cells.len()];
+    let mut next = 0;
+    for (c, &l) in linked.iter().enumerate() {
+        if l {
+            unknown_of[c] = Some(next);
+            next += 1;
+        }
+    }
+    let mut a = SparseRows::new(next);
+    let mut b = Vec::with_capacity(n_eq);
+    for &(m, g) in &used {
+        let [pa, pb] = input.interfaces[m].pair;
+        let unknown = |l: Label| col(l).and_then(|c| unknown_of[c]);
+        a.push_row(unknown(pa).map(|u| (u, 1.0)).into_iter().chain(unknown(pb).map(|u| (u, -1.0))));
+        b.push(factor * g * input.interfaces[m].curvature);
+    }
+    let sol = solve_gauged(&a, &b, weights.as_deref(), None)?;
+    let variances = sol.variances(0);
     let mut undetermined = Vec::new();
     let mut values = vec![None; cells.len()];
     let mut std = vec![None; cells.len()];
     for (k, &cell) in cells.iter().enumerate() {
-        if sol.determined[k] {
-            values[k] = Some(sol.x[(k, 0)]);
-            std[k] = cov.as_ref().map(|c| c[(k, k)].max(0.0).sqrt());
-        } else {
-            warnings.push(format!(
-                "cell {cell}: no usable Laplace equation links it to the exterior; pressure undetermined"
-            ));
-            undetermined.push(cell.to_string());
+        match unknown_of[k].filter(|&u| sol.determined[u]) {
+            Some(u) => {
+                values[k] = Some(sol.x[(u, 0)]);
+                std[k] = variances.as_ref().map(|v| v[u].max(0.0).sqrt());
+            }
+            None => {
+                warnings.push(format!(
+                    "cell {cell}: no usable Laplace equation links it to the exterior; pressure undetermined"
+                ));
+                undetermined.push(cell.to_string());
+            }
         }
     }
-    if cov.is_none() && values.iter().any(Option::is_some) {
+    if variances.is_none() && values.iter().any(Option::is_some) {
         warnings.push("laplace: no redundant equation; pressure standard errors cannot be estimated".into());
     }
     if let Some(c) = sol.condition_number.filter(|&c| c > ILL_CONDITIONED) {
@@ -217,10 +240,14 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
 }
 
 /// Variational Laplace (SN eq. 33/44): `G_P P = B_Γ Γ`, solved as `P = J Γ` with
-/// `J = G_P⁺ B_Γ` (SVD; `G_P` is invertible, SN §B.4.4, else the singular directions are
-/// reported undetermined). A cell whose pressure depends (`J_km ≠ 0`) on an undetermined
-/// tension is undetermined. Standard errors propagate the tension covariance,
-/// `cov P = J cov Γ Jᵀ` — the system itself is square, so it has no residual scatter of its own.
+/// `J = G_P⁻¹ B_Γ`. `G_P` is invertible (SN §B.4.4); small systems use the dense SVD
+/// pseudo-inverse (singular directions reported undetermined), systems of at least
+/// [`SPARSE_MIN_UNKNOWNS`] cells a sparse Cholesky factorisation of `G_P` (falling back to the
+/// dense path when `G_P` is not numerically positive definite). A cell whose pressure depends
+/// (`|J_km| > 10⁻¹² max_m |J_km|`) on an undetermined tension is undetermined. Standard errors
+/// propagate the tension covariance, `var p_k = J_k cov Γ J_kᵀ` (`J_k` row `k` of `J`, obtained as
+/// `B_P G_P⁻¹ e_k` in blocks of cells) — the system itself is square, so it has no residual
+/// scatter of its own. The condition number is that of `G_P` (Lanczos estimate on the sparse path).
 pub fn variational_pressures(
     gram: &GramBlocks,
     tensions: &TensionEstimate,
@@ -228,53 +255,106 @@ pub fn variational_pressures(
 ) -> Result<PressureResult, InferenceError> {
     gram.validate()?;
     let (nm, nc) = (gram.interfaces.len(), gram.cells.len());
-    let op = gram.pressure_operator()?;
     let mut warnings = Vec::new();
-    let gammas: Vec<Option<f64>> = gram.interfaces.iter().map(|&p| tensions.get(p)).collect();
-    let gamma = Mat::from_fn(nm, 1, |m, _| gammas[m].unwrap_or(0.0));
-    let p = mul(op.x.as_ref(), gamma.as_ref());
+    let tension_index: HashMap<[Label; 2], usize> =
+        tensions.interfaces.iter().enumerate().map(|(i, &p)| (p, i)).collect();
+    let gram_to_tension: Vec<Option<usize>> = gram.interfaces.iter().map(|p| tension_index.get(p).copied()).collect();
+    let gammas: Vec<Option<f64>> = gram_to_tension.iter().map(|i| i.and_then(|i| tensions.values[i])).collect();
+    let gamma: Vec<f64> = gammas.iter().map(|g| g.unwrap_or(0.0)).collect();
+    // B_P by interface rows, its non-zeros only.
+    let mut b_lists: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nm];
+    for t in gram.b_p.triplet_iter() {
+        b_lists[t.row].push((t.col, *t.val));
+    }
+    let mut b_rows = SparseRows::new(nc);
+    for list in b_lists {
+        b_rows.push_row(list);
+    }
+    // G_P as rows (symmetric: its columns).
+    let mut g_rows = SparseRows::new(nc);
+    for k in 0..nc {
+        let col = gram.g_p.as_ref();
+        g_rows.push_row(col.row_idx_of_col(k).zip(col.val_of_col(k).iter().copied()));
+    }
+    let rhs = b_rows.mul_transpose(&gamma);
+    let sparse = if nc >= SPARSE_MIN_UNKNOWNS {
+        let upper: Vec<(usize, usize, f64)> =
+            gram.g_p.triplet_iter().filter(|t| t.row <= t.col).map(|t| (t.row, t.col, *t.val)).collect();
+        SparseCholesky::factor(nc, upper)?
+    } else {
+        None
+    };
+    // (p, determined, rank, condition, J rows as columns of Jᵀ for a block of cells)
+    let (p, determined, rank, condition_number, j_block): (Vec<f64>, Vec<bool>, usize, Option<f64>, Box<dyn Fn(usize, usize) -> Mat<f64>>) =
+        match sparse {
+            Some(chol) => {
+                let p = chol.solve(&rhs);
+                let start: Vec<f64> = (0..nc).map(|k| 1.0 + ((k * 7919) % 101) as f64 / 101.0).collect();
+                let gp_mul = |v: &[f64]| g_rows.mul(v);
+                let lambda_max = lanczos_largest(nc, &start, &|_| {}, &gp_mul)?;
+                let inverse_min = lanczos_largest(nc, &start, &|_| {}, &|v: &[f64]| chol.solve(v))?;
+                let b_rows = b_rows.clone();
+                let block = move |first: usize, count: usize| {
+                    let mut e = Mat::<f64>::zeros(nc, count);
+                    (0..count).for_each(|j| e[(first + j, j)] = 1.0);
+                    chol.solve_in_place(e.as_mut());
+                    Mat::from_fn(nm, count, |l, j| b_rows.row(l).map(|(k, v)| v * e[(k, j)]).sum())
+                };
+                (p, vec![true; nc], nc, Some(lambda_max * inverse_min), Box::new(block))
+            }
+            None => {
+                let op = gram.pressure_operator()?;
+                let p = (0..nc).map(|k| (0..nm).map(|m| op.x[(k, m)] * gamma[m]).sum()).collect();
+                let (rank, condition) = (op.rank, op.condition_number);
+                let determined = op.determined.clone();
+                let block = move |first: usize, count: usize| Mat::from_fn(nm, count, |m, j| op.x[(first + j, m)]);
+                (p, determined, rank, condition, Box::new(block))
+            }
+        };
     // Residual of G_P P = B_Γ Γ.
-    let gpp = mul(gram.g_p.as_ref(), p.as_ref());
-    let bg = mul(gram.b_p.transpose(), gamma.as_ref());
-    let res: Vec<f64> = (0..nc).map(|k| gpp[(k, 0)] - bg[(k, 0)]).collect();
-    // Tension covariance over the Gram interfaces, if available.
-    let cov_gamma = tensions.covariance.as_ref().map(|cov| {
-        let idx: Vec<Option<usize>> =
-            gram.interfaces.iter().map(|p| tensions.interfaces.iter().position(|q| q == p)).collect();
-        Mat::from_fn(nm, nm, |l, m| match (idx[l], idx[m]) {
-            (Some(a), Some(b)) => cov[(a, b)],
-            _ => 0.0,
-        })
-    });
-    let cov_p = cov_gamma.map(|cg| {
-        let jc = mul(op.x.as_ref(), cg.as_ref());
-        mul(jc.as_ref(), op.x.transpose())
-    });
-    if cov_p.is_none() {
+    let res: Vec<f64> = g_rows.mul(&p).iter().zip(&rhs).map(|(gp, r)| gp - r).collect();
+    if tensions.covariance.is_none() {
         warnings.push("variational pressures: tension covariance unavailable; no standard errors".into());
     }
     let mut values = vec![None; nc];
     let mut std = vec![None; nc];
     let mut undetermined = Vec::new();
-    for k in 0..nc {
-        let cell = gram.cells[k];
-        let row_max = (0..nm).map(|m| op.x[(k, m)].abs()).fold(0.0, f64::max);
-        let missing = (0..nm).find(|&m| gammas[m].is_none() && op.x[(k, m)].abs() > 1e-12 * row_max);
-        if !op.determined[k] {
-            warnings.push(format!("cell {cell}: G_P is singular in its direction; pressure undetermined"));
-            undetermined.push(cell.to_string());
-        } else if let Some(m) = missing {
-            warnings.push(format!(
-                "cell {cell}: its variational pressure depends on the undetermined tension of {}; pressure undetermined",
-                LabelPair::key_of(gram.interfaces[m])
-            ));
-            undetermined.push(cell.to_string());
-        } else {
-            values[k] = Some(p[(k, 0)]);
-            std[k] = cov_p.as_ref().map(|c| c[(k, k)].max(0.0).sqrt());
+    const BLOCK: usize = 64;
+    for first in (0..nc).step_by(BLOCK) {
+        let count = BLOCK.min(nc - first);
+        let jt = j_block(first, count);
+        let variances = tensions.covariance.as_ref().map(|cov| {
+            let mut v = Mat::<f64>::zeros(cov.len(), count);
+            for (m, t) in gram_to_tension.iter().enumerate() {
+                if let Some(t) = *t {
+                    for j in 0..count {
+                        v[(t, j)] = jt[(m, j)];
+                    }
+                }
+            }
+            cov.quadratic_forms(v.as_ref())
+        });
+        for j in 0..count {
+            let k = first + j;
+            let cell = gram.cells[k];
+            let row_max = (0..nm).map(|m| jt[(m, j)].abs()).fold(0.0, f64::max);
+            let missing = (0..nm).find(|&m| gammas[m].is_none() && jt[(m, j)].abs() > 1e-12 * row_max);
+            if !determined[k] {
+                warnings.push(format!("cell {cell}: G_P is singular in its direction; pressure undetermined"));
+                undetermined.push(cell.to_string());
+            } else if let Some(m) = missing {
+                warnings.push(format!(
+                    "cell {cell}: its variational pressure depends on the undetermined tension of {}; pressure undetermined",
+                    LabelPair::key_of(gram.interfaces[m])
+                ));
+                undetermined.push(cell.to_string());
+            } else {
+                values[k] = Some(p[k]);
+                std[k] = variances.as_ref().map(|v| v[j].max(0.0).sqrt());
+            }
         }
     }
-    if let Some(c) = op.condition_number.filter(|&c| c > ILL_CONDITIONED) {
+    if let Some(c) = condition_number.filter(|&c| c > ILL_CONDITIONED) {
         warnings.push(format!("variational pressures: G_P is ill-conditioned (condition number {c:.3e})"));
     }
     Ok(PressureResult {
@@ -284,8 +364,8 @@ pub fn variational_pressures(
         length_unit: length_unit.to_string(),
         unit: format!("tension / {length_unit}"),
         residual: res.iter().map(|r| r * r).sum::<f64>().sqrt(),
-        rank: op.rank,
-        condition_number: op.condition_number,
+        rank,
+        condition_number,
         equations: nc,
         degrees_of_freedom: 0,
         equation_residuals: LabelledValues(gram.cells.iter().zip(&res).map(|(c, r)| (c.to_string(), *r)).collect()),

@@ -20,11 +20,15 @@
 use std::collections::HashMap;
 
 use faer::Mat;
+use faer::sparse::SparseColMat;
 use serde::{Deserialize, Serialize};
 
+use super::covariance::MappedCovariance;
 use super::lstsq::{LstsqSolution, mul, solve_constrained_lstsq};
+use super::sparse_lstsq::{Gauge, SparseRows, solve_gauged};
 use super::labelled_values::LabelledValues;
 use super::{InferenceError, JunctionData, index_interfaces};
+use crate::core::sparse::sparse_matrix;
 use crate::core::{Label, LabelPair, UnionFind};
 
 /// Below this sine a junction is refused by Lami and Lami-log (angle within ~1e-9 rad of 0 or
@@ -115,15 +119,16 @@ impl Default for TensionOptions {
 pub struct TensionEstimate {
     pub interfaces: Vec<[Label; 2]>,
     pub values: Vec<Option<f64>>,
-    /// `n × n` covariance over `interfaces` (rows/columns of undetermined ones are zero).
-    pub covariance: Option<Mat<f64>>,
+    /// Covariance over `interfaces` (rows/columns of undetermined ones are zero), dense or
+    /// factored (large systems).
+    pub covariance: Option<MappedCovariance>,
 }
 
 impl TensionEstimate {
     /// Known tensions without uncertainty (e.g. a ground truth).
     pub fn exact(interfaces: Vec<[Label; 2]>, values: Vec<f64>) -> Self {
         let n = interfaces.len();
-        Self { interfaces, values: values.into_iter().map(Some).collect(), covariance: Some(Mat::zeros(n, n)) }
+        Self { interfaces, values: values.into_iter().map(Some).collect(), covariance: Some(MappedCovariance::zero(n)) }
     }
 
     /// Tension of interface `pair`, if determined.
@@ -414,22 +419,19 @@ pub fn infer_tensions(
         }
     }
 
-    let a = {
-        let mut a = Mat::<f64>::zeros(rows.len(), n);
-        for (r, row) in rows.iter().enumerate() {
-            for &(m, v) in &row.terms {
-                a[(r, unknown_of[m].expect("touched"))] += v;
-            }
-        }
-        a
-    };
-    let b = Mat::from_fn(rows.len(), 1, |r, _| rows[r].rhs);
+    let mut a = SparseRows::new(n);
+    for row in &rows {
+        a.push_row(row.terms.iter().map(|&(m, v)| (unknown_of[m].expect("touched"), v)));
+    }
+    let b: Vec<f64> = rows.iter().map(|r| r.rhs).collect();
     let log = method == TensionMethod::LamiLog;
-    let c = Mat::from_fn(n_comp, n, |q, u| if component[u] == q { 1.0 } else { 0.0 });
-    let d = Mat::from_fn(n_comp, 1, |q, _| {
-        if log { 0.0 } else { component.iter().filter(|&&cq| cq == q).count() as f64 }
-    });
-    let sol = solve_constrained_lstsq(a.as_ref(), b.as_ref(), weights.as_deref(), Some((c.as_ref(), d.as_ref())))?;
+    let mut sizes = vec![0usize; n_comp];
+    component.iter().for_each(|&q| sizes[q] += 1);
+    let gauge = Gauge {
+        component: component.clone(),
+        totals: sizes.iter().map(|&size| if log { 0.0 } else { size as f64 }).collect(),
+    };
+    let sol = solve_gauged(&a, &b, weights.as_deref(), Some(&gauge))?;
 
     // Per-junction residuals.
     let mut junction_residuals = Vec::with_capacity(used_junctions.len());
@@ -499,8 +501,8 @@ fn assemble_result(
     if let Some(cond) = sol.condition_number.filter(|&c| c > ILL_CONDITIONED) {
         warnings.push(format!("{}: the tension system is ill-conditioned (condition number {cond:.3e})", method.name()));
     }
-    let cov_u = sol.covariance(0);
-    if cov_u.is_none() {
+    let variances = sol.variances(0);
+    if variances.is_none() {
         warnings.push(format!(
             "{}: as many independent equations as unknowns; standard errors cannot be estimated",
             method.name()
@@ -526,23 +528,25 @@ fn assemble_result(
             ));
         }
         values[m] = Some(value);
-        if let Some(cov) = &cov_u {
-            let se = cov[(u, u)].max(0.0).sqrt();
+        if let Some(var) = &variances {
+            let se = var[u].max(0.0).sqrt();
             std[m] = Some(if log { value * se } else { se });
         }
     }
-    // Full covariance over all interfaces (delta method for Lami-log).
-    let covariance = cov_u.map(|cov| {
-        let mut full = Mat::<f64>::zeros(n_all, n_all);
-        let jac = |u: usize| if log { sol.x[(u, 0)].exp() } else { 1.0 };
-        for u in 0..n {
-            for v in 0..n {
-                if sol.determined[u] && sol.determined[v] {
-                    full[(unknowns[u], unknowns[v])] = jac(u) * cov[(u, v)] * jac(v);
-                }
-            }
+    // Covariance over all interfaces: s² J Σ₀ J with the delta-method Jacobian J = diag(γ) for
+    // Lami-log; undetermined unknowns get a zero scale (zero rows and columns).
+    let covariance = sol.variance_factor(0).map(|s2| {
+        let mut unknown_of = vec![None; n_all];
+        for (u, &m) in unknowns.iter().enumerate() {
+            unknown_of[m] = Some(u);
         }
-        full
+        let scale = (0..n)
+            .map(|u| {
+                let jac = if log { sol.x[(u, 0)].exp() } else { 1.0 };
+                if sol.determined[u] { s2.sqrt() * jac } else { 0.0 }
+            })
+            .collect();
+        MappedCovariance { unknown_of, scale, inner: sol.unscaled_covariance.clone() }
     });
     let labelled = |vals: &[Option<f64>]| {
         LabelledValues(
@@ -578,17 +582,33 @@ fn assemble_result(
 /// The Gram blocks of SN §B.4.3, over `interfaces` (rows/cols of `g_gamma`, rows of `b_p`) and
 /// `cells` (cols of `b_p`, rows/cols of `g_p`, non-zero labels):
 /// `G_Γ[l][m] = Σ_i ∇_i A_l · ∇_i A_m`, `B_P[l][k] = Σ_i ∇_i A_l · ∇_i V_k` (`B_Γ = B_Pᵀ`),
-/// `G_P[n][k] = Σ_i ∇_i V_n · ∇_i V_k`.
+/// `G_P[n][k] = Σ_i ∇_i V_n · ∇_i V_k`. Stored sparse: each vertex couples only the few
+/// quantities whose gradients touch it.
 #[derive(Debug, Clone)]
 pub struct GramBlocks {
     pub interfaces: Vec<[Label; 2]>,
     pub cells: Vec<Label>,
-    pub g_gamma: Mat<f64>,
-    pub b_p: Mat<f64>,
-    pub g_p: Mat<f64>,
+    pub g_gamma: SparseColMat<usize, f64>,
+    pub b_p: SparseColMat<usize, f64>,
+    pub g_p: SparseColMat<usize, f64>,
+}
+
+/// The non-zeros of a dense matrix as a sparse one.
+fn sparse_of_dense(m: &Mat<f64>) -> SparseColMat<usize, f64> {
+    let entries = (0..m.ncols())
+        .flat_map(|j| (0..m.nrows()).map(move |i| (i, j)))
+        .filter(|&(i, j)| m[(i, j)] != 0.0)
+        .map(|(i, j)| (i, j, m[(i, j)]))
+        .collect();
+    sparse_matrix(m.nrows(), m.ncols(), entries).expect("entries lie inside the matrix")
 }
 
 impl GramBlocks {
+    /// Blocks given as dense matrices (their non-zeros are kept).
+    pub fn from_dense(interfaces: Vec<[Label; 2]>, cells: Vec<Label>, g_gamma: &Mat<f64>, b_p: &Mat<f64>, g_p: &Mat<f64>) -> Self {
+        Self { interfaces, cells, g_gamma: sparse_of_dense(g_gamma), b_p: sparse_of_dense(b_p), g_p: sparse_of_dense(g_p) }
+    }
+
     /// Checks shapes, finiteness and labels.
     pub(crate) fn validate(&self) -> Result<(), InferenceError> {
         let (nm, nc) = (self.interfaces.len(), self.cells.len());
@@ -617,21 +637,17 @@ impl GramBlocks {
             }
         }
         for (name, m) in [("G_Γ", &self.g_gamma), ("B_P", &self.b_p), ("G_P", &self.g_p)] {
-            for j in 0..m.ncols() {
-                for i in 0..m.nrows() {
-                    if !m[(i, j)].is_finite() {
-                        return Err(InferenceError::NonFinite { what: format!("{name} entry ({i}, {j})") });
-                    }
-                }
+            if let Some(t) = m.triplet_iter().find(|t| !t.val.is_finite()) {
+                return Err(InferenceError::NonFinite { what: format!("{name} entry ({}, {})", t.row, t.col) });
             }
         }
         Ok(())
     }
 
-    /// `J = G_P⁺ B_Γ` (`n_c × n_m`): pressures as a linear function of tensions (SN eq. 33).
+    /// `J = G_P⁺ B_Γ` (`n_c × n_m`, dense): pressures as a linear function of tensions (SN eq. 33).
     pub(crate) fn pressure_operator(&self) -> Result<LstsqSolution, InferenceError> {
-        let b_gamma = self.b_p.transpose().to_owned();
-        solve_constrained_lstsq(self.g_p.as_ref(), b_gamma.as_ref(), None, None)
+        let b_gamma = self.b_p.to_dense().transpose().to_owned();
+        solve_constrained_lstsq(self.g_p.to_dense().as_ref(), b_gamma.as_ref(), None, None)
     }
 }
 
@@ -659,16 +675,18 @@ pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, Inferenc
             op.rank
         ));
     }
-    // K = G_Γ − B_P J, symmetrised against rounding.
-    let bj = mul(gram.b_p.as_ref(), op.x.as_ref());
+    // K = G_Γ − B_P J, symmetrised against rounding (dense: J couples every interface of a
+    // component through G_P⁻¹).
+    let g_gamma = gram.g_gamma.to_dense();
+    let bj = mul(gram.b_p.to_dense().as_ref(), op.x.as_ref());
     let k_full = Mat::from_fn(nm, nm, |l, m| {
-        0.5 * ((gram.g_gamma[(l, m)] - bj[(l, m)]) + (gram.g_gamma[(m, l)] - bj[(m, l)]))
+        0.5 * ((g_gamma[(l, m)] - bj[(l, m)]) + (g_gamma[(m, l)] - bj[(m, l)]))
     });
 
     let mut undetermined = Vec::new();
     let unknowns: Vec<usize> = (0..nm)
         .filter(|&m| {
-            let keep = gram.g_gamma[(m, m)] > 0.0;
+            let keep = g_gamma[(m, m)] > 0.0;
             if !keep {
                 let name = LabelPair::key_of(gram.interfaces[m]);
                 warnings.push(format!("interface {name} has no area gradient: tension undetermined"));
@@ -686,24 +704,14 @@ pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, Inferenc
     let n = unknowns.len();
     // Components over interfaces (0..nm) and cells (nm..nm+nc).
     let mut uf = UnionFind::new(nm + nc);
-    for l in 0..nm {
-        for m in 0..nm {
-            if gram.g_gamma[(l, m)] != 0.0 {
-                uf.union_keep_smaller(l as u32, m as u32);
-            }
-        }
-        for k in 0..nc {
-            if gram.b_p[(l, k)] != 0.0 {
-                uf.union_keep_smaller(l as u32, (nm + k) as u32);
-            }
-        }
+    for t in gram.g_gamma.triplet_iter().filter(|t| *t.val != 0.0) {
+        uf.union_keep_smaller(t.row as u32, t.col as u32);
     }
-    for a in 0..nc {
-        for b in 0..nc {
-            if gram.g_p[(a, b)] != 0.0 {
-                uf.union_keep_smaller((nm + a) as u32, (nm + b) as u32);
-            }
-        }
+    for t in gram.b_p.triplet_iter().filter(|t| *t.val != 0.0) {
+        uf.union_keep_smaller(t.row as u32, (nm + t.col) as u32);
+    }
+    for t in gram.g_p.triplet_iter().filter(|t| *t.val != 0.0) {
+        uf.union_keep_smaller((nm + t.row) as u32, (nm + t.col) as u32);
     }
     let (comp_all, _) = uf.components();
     // Renumber the components that contain unknowns.

@@ -420,7 +420,10 @@ fn is_flagging(w: &str) -> bool {
 /// residual.
 fn variational_operator_norm(geometry: &MeshGeometry<'_>) -> f64 {
     let g = adapter::gram_blocks(geometry);
-    let to_na = |m: &faer::Mat<f64>| nalgebra::DMatrix::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)]);
+    let to_na = |m: &faer::sparse::SparseColMat<usize, f64>| {
+        let m = m.to_dense();
+        nalgebra::DMatrix::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)])
+    };
     let (gg, bp, gp) = (to_na(&g.g_gamma), to_na(&g.b_p), to_na(&g.g_p));
     let pinv = gp.clone().pseudo_inverse(1e-12 * gp.norm().max(f64::MIN_POSITIVE)).unwrap_or_else(|_| gp.clone() * 0.0);
     (gg - &bp * pinv * bp.transpose()).norm()

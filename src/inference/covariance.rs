@@ -1,0 +1,132 @@
+//! The unscaled covariance `Σ₀ = Z (ZᵀAᵀW²AZ)⁺ Zᵀ` of a gauge-constrained least-squares
+//! solution (SN §C.4): held densely for small systems, or as the sparse factorisation it came
+//! from for large ones, where the `n × n` matrix would not fit in memory. Callers only need its
+//! diagonal (standard errors) and quadratic forms `vᵀ Σ₀ v` (errors propagated through a linear
+//! map, e.g. variational pressures), which both forms give exactly.
+
+use std::sync::Arc;
+
+use faer::{Mat, MatRef};
+
+use super::sparse_cholesky::SparseCholesky;
+
+/// `Σ₀` in one of two forms (see the module docs).
+#[derive(Debug, Clone)]
+pub enum UnscaledCovariance {
+    /// The `n × n` matrix.
+    Dense(Mat<f64>),
+    /// `Σ₀ = H⁻¹ − Σ_c y_c y_cᵀ / s_c` for `H = AᵀW²A` positive definite, the gauge
+    /// `Σ_{u∈c} x_u = d_c` per component `c`, `y_c = H⁻¹ 1_c` and `s_c = 1_cᵀ H⁻¹ 1_c` (the
+    /// top-left block of the inverse of the KKT matrix `[H Cᵀ; C 0]`).
+    Factored(Arc<FactoredCovariance>),
+}
+
+/// The factored form of [`UnscaledCovariance`].
+#[derive(Debug)]
+pub struct FactoredCovariance {
+    pub(crate) cholesky: SparseCholesky,
+    /// Component of each unknown (`None` without a gauge).
+    pub(crate) component: Option<Vec<usize>>,
+    /// `y = H⁻¹ 1` (all components at once: `H` is block diagonal over them).
+    pub(crate) y: Vec<f64>,
+    /// `s_c = Σ_{u∈c} y_u`.
+    pub(crate) s: Vec<f64>,
+    /// The diagonal of `Σ₀`, computed once.
+    pub(crate) diagonal: Vec<f64>,
+}
+
+impl UnscaledCovariance {
+    /// Number of unknowns.
+    pub fn dim(&self) -> usize {
+        match self {
+            Self::Dense(m) => m.nrows(),
+            Self::Factored(f) => f.diagonal.len(),
+        }
+    }
+
+    /// `diag Σ₀`.
+    pub fn diagonal(&self) -> Vec<f64> {
+        match self {
+            Self::Dense(m) => (0..m.nrows()).map(|i| m[(i, i)]).collect(),
+            Self::Factored(f) => f.diagonal.clone(),
+        }
+    }
+
+    /// `vᵀ Σ₀ v` for every column `v` of `vs` (`n × q`).
+    pub fn quadratic_forms(&self, vs: MatRef<'_, f64>) -> Vec<f64> {
+        match self {
+            Self::Dense(m) => {
+                let mv = super::lstsq::mul(m.as_ref(), vs);
+                (0..vs.ncols()).map(|j| (0..vs.nrows()).map(|i| vs[(i, j)] * mv[(i, j)]).sum()).collect()
+            }
+            Self::Factored(f) => {
+                let mut q = f.cholesky.inverse_quadratic_forms(vs);
+                if let Some(component) = &f.component {
+                    for (j, qj) in q.iter_mut().enumerate() {
+                        let mut dots = vec![0.0; f.s.len()];
+                        for (u, &c) in component.iter().enumerate() {
+                            dots[c] += f.y[u] * vs[(u, j)];
+                        }
+                        *qj -= dots.iter().zip(&f.s).map(|(d, s)| d * d / s).sum::<f64>();
+                    }
+                }
+                q
+            }
+        }
+    }
+
+    /// The dense matrix (tests and small systems); `None` for the factored form.
+    pub fn as_dense(&self) -> Option<&Mat<f64>> {
+        match self {
+            Self::Dense(m) => Some(m),
+            Self::Factored(_) => None,
+        }
+    }
+}
+
+/// A covariance over a list of items (e.g. all interfaces) from a solve over a subset of them:
+/// `Σ[l][m] = c_l c_m Σ₀[u(l)][u(m)]` for items with an unknown `u(l)` and scale `c_u` (the
+/// residual scale `s`, times a delta-method Jacobian for transformed unknowns), zero for items
+/// without one.
+#[derive(Debug, Clone)]
+pub struct MappedCovariance {
+    /// Unknown of each item, if any.
+    pub unknown_of: Vec<Option<usize>>,
+    /// `c_u` per unknown (0 for an undetermined one: its rows and columns are zero).
+    pub scale: Vec<f64>,
+    pub inner: UnscaledCovariance,
+}
+
+impl MappedCovariance {
+    /// The zero covariance over `items` items (exactly known values).
+    pub fn zero(items: usize) -> Self {
+        Self { unknown_of: vec![None; items], scale: Vec::new(), inner: UnscaledCovariance::Dense(Mat::zeros(0, 0)) }
+    }
+
+    /// Number of items.
+    pub fn len(&self) -> usize {
+        self.unknown_of.len()
+    }
+
+    /// Whether there are no items.
+    pub fn is_empty(&self) -> bool {
+        self.unknown_of.is_empty()
+    }
+
+    /// `vᵀ Σ v` for every column `v` of `vs` (`items × q`).
+    pub fn quadratic_forms(&self, vs: MatRef<'_, f64>) -> Vec<f64> {
+        let n = self.inner.dim();
+        if n == 0 {
+            return vec![0.0; vs.ncols()];
+        }
+        let mut mapped = Mat::<f64>::zeros(n, vs.ncols());
+        for (l, u) in self.unknown_of.iter().enumerate() {
+            if let Some(u) = *u {
+                for j in 0..vs.ncols() {
+                    mapped[(u, j)] += self.scale[u] * vs[(l, j)];
+                }
+            }
+        }
+        self.inner.quadratic_forms(mapped.as_ref())
+    }
+}
