@@ -17,6 +17,10 @@ use crate::core::{Label, UnionFind};
 /// (the nearest node of the label then wins; otherwise the nearest one already has the least
 /// key). Returns `(node, label)` pairs in target order, or `None` when there are fewer nodes than
 /// labels.
+///
+/// Cost: the nearest-node queries search rings of buckets of a uniform grid around the point
+/// ([`Buckets`]), so placing `L` seeds among `N` nodes is `O(N + L·k)` with `k` the nodes near each
+/// point, not `O(L·N)` (a full scan per label made this stage quadratic at thousands of cells).
 pub fn place_seeds(
     centroids: &[[f64; 3]],
     centroid_label: impl Fn(usize) -> Label + Sync,
@@ -24,44 +28,138 @@ pub fn place_seeds(
 ) -> Option<Vec<(u32, Label)>> {
     let mut taken = vec![false; centroids.len()];
     let mut seeds = Vec::with_capacity(targets.len());
-    let d2 = |c: &[f64; 3], p: [f64; 3]| (c[0] - p[0]).powi(2) + (c[1] - p[1]).powi(2) + (c[2] - p[2]).powi(2);
-    const CHUNK: usize = 8192;
+    let buckets = Buckets::new(centroids);
     for &(label, p) in targets {
         // The free node of least (squared distance, index).
-        let nearest = centroids
-            .par_chunks(CHUNK)
-            .enumerate()
-            .filter_map(|(chunk, cs)| {
-                let mut best: Option<(f64, usize)> = None;
-                for (o, c) in cs.iter().enumerate() {
-                    let n = chunk * CHUNK + o;
-                    if taken[n] {
-                        continue;
-                    }
-                    let d = d2(c, p);
-                    // Strictly less: the first (least index) of equal distances stays.
-                    if best.is_none_or(|(bd, _)| d.total_cmp(&bd).is_lt()) {
-                        best = Some((d, n));
-                    }
-                }
-                best
-            })
-            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))?;
-        let best = if centroid_label(nearest.1) == label {
-            nearest.1
+        let nearest = buckets.nearest(centroids, p, |n| !taken[n])?;
+        let best = if centroid_label(nearest) == label {
+            nearest
         } else {
-            centroids
-                .par_iter()
-                .enumerate()
-                .filter(|(n, _)| !taken[*n])
-                .map(|(n, c)| (centroid_label(n) != label, d2(c, p), n))
-                .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)))?
-                .2
+            // The nearest free node of the label, if the label has one; else the nearest free.
+            buckets.nearest(centroids, p, |n| !taken[n] && centroid_label(n) == label).unwrap_or(nearest)
         };
         taken[best] = true;
         seeds.push((best as u32, label));
     }
     Some(seeds)
+}
+
+/// A uniform grid of cubic buckets over the bounding box of the node centroids (about
+/// [`Buckets::NODES_PER_BUCKET`] nodes each), nodes listed per bucket in increasing index.
+struct Buckets {
+    lo: [f64; 3],
+    side: f64,
+    dims: [usize; 3],
+    /// Nodes of bucket `b`: `nodes[start[b]..start[b + 1]]`.
+    start: Vec<usize>,
+    nodes: Vec<u32>,
+}
+
+impl Buckets {
+    const NODES_PER_BUCKET: f64 = 8.0;
+
+    fn new(centroids: &[[f64; 3]]) -> Self {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for c in centroids {
+            for a in 0..3 {
+                lo[a] = lo[a].min(c[a]);
+                hi[a] = hi[a].max(c[a]);
+            }
+        }
+        if centroids.is_empty() {
+            (lo, hi) = ([0.0; 3], [0.0; 3]);
+        }
+        let extent: [f64; 3] = std::array::from_fn(|a| (hi[a] - lo[a]).max(0.0));
+        let volume = extent.iter().map(|e| e.max(1e-9)).product::<f64>();
+        let buckets = (centroids.len() as f64 / Self::NODES_PER_BUCKET).max(1.0);
+        let side = (volume / buckets).cbrt().max(extent.iter().fold(0.0f64, |m, e| m.max(*e)) / 1024.0).max(1e-9);
+        let dims: [usize; 3] = std::array::from_fn(|a| ((extent[a] / side) as usize + 1).min(1024));
+        let mut this = Self { lo, side, dims, start: Vec::new(), nodes: Vec::new() };
+        let count = dims[0] * dims[1] * dims[2];
+        let index: Vec<usize> = centroids.iter().map(|c| this.flat(this.cell(*c))).collect();
+        let mut start = vec![0usize; count + 1];
+        index.iter().for_each(|&b| start[b + 1] += 1);
+        for b in 0..count {
+            start[b + 1] += start[b];
+        }
+        let mut fill = start.clone();
+        let mut nodes = vec![0u32; centroids.len()];
+        for (n, &b) in index.iter().enumerate() {
+            nodes[fill[b]] = n as u32;
+            fill[b] += 1;
+        }
+        this.start = start;
+        this.nodes = nodes;
+        this
+    }
+
+    /// The bucket of point `p` (clamped into the grid).
+    fn cell(&self, p: [f64; 3]) -> [usize; 3] {
+        std::array::from_fn(|a| {
+            let t = ((p[a] - self.lo[a]) / self.side).floor();
+            if t.is_nan() || t < 0.0 { 0 } else { (t as usize).min(self.dims[a] - 1) }
+        })
+    }
+
+    fn flat(&self, c: [usize; 3]) -> usize {
+        (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
+    }
+
+    /// The node of least (squared distance to `p`, index) among those `accept`s, exactly: rings of
+    /// buckets (Chebyshev distance `r` from `p`'s bucket) are searched until every unsearched node
+    /// is farther than the best found.
+    fn nearest(&self, centroids: &[[f64; 3]], p: [f64; 3], accept: impl Fn(usize) -> bool) -> Option<usize> {
+        let c = self.cell(p);
+        let mut best: Option<(f64, usize)> = None;
+        let max_ring = self.dims.iter().copied().max().unwrap_or(1);
+        for r in 0..=max_ring {
+            let range = |a: usize| c[a].saturating_sub(r)..=(c[a] + r).min(self.dims[a] - 1);
+            for z in range(0) {
+                for y in range(1) {
+                    for x in range(2) {
+                        let on_shell = [z, y, x].iter().zip(&c).any(|(&i, &ci)| i.abs_diff(ci) == r);
+                        if !on_shell {
+                            continue;
+                        }
+                        let b = self.flat([z, y, x]);
+                        for &n in &self.nodes[self.start[b]..self.start[b + 1]] {
+                            let n = n as usize;
+                            if !accept(n) {
+                                continue;
+                            }
+                            let q = centroids[n];
+                            let d = (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2);
+                            if best.is_none_or(|(bd, bn)| d.total_cmp(&bd).then(n.cmp(&bn)).is_lt()) {
+                                best = Some((d, n));
+                            }
+                        }
+                    }
+                }
+            }
+            // Distance from p to the nearest bucket not yet searched (faces at the grid's border
+            // have nothing beyond them).
+            let mut bound = f64::INFINITY;
+            for a in 0..3 {
+                if c[a] >= r + 1 {
+                    bound = bound.min(p[a] - (self.lo[a] + (c[a] - r) as f64 * self.side));
+                }
+                if c[a] + r + 1 < self.dims[a] {
+                    bound = bound.min(self.lo[a] + (c[a] + r + 1) as f64 * self.side - p[a]);
+                }
+            }
+            if bound == f64::INFINITY {
+                break;
+            }
+            if let Some((d, _)) = best
+                && bound > 0.0
+                && d < bound * bound
+            {
+                break;
+            }
+        }
+        best.map(|(_, n)| n)
+    }
 }
 
 /// Link indices by decreasing weight, ties by increasing index — the order of
