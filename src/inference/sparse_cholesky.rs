@@ -127,41 +127,43 @@ impl SparseCholesky {
         (0..y.ncols()).map(|j| (0..y.nrows()).map(|i| y[(i, j)] * y[(i, j)]).sum()).collect()
     }
 
-    /// The diagonal of `H⁻¹` (original order) by selected inversion (module docs).
+    /// The diagonal of `H⁻¹` (original order) by selected inversion (module docs). For column
+    /// `j`, each pair `k < i` of `S_j` is visited once: `Z_ik` is read from column `k` by a merge
+    /// of the two sorted patterns (`S_j ∩ (k, n]` lies in column `k`'s pattern), and added to
+    /// both sums `Σ_k L_kj Z_ik` (row `i`) and `Σ_i L_ij Z_ki` (row `k`).
     pub fn inverse_diagonal(&self) -> Vec<f64> {
         let col_ptr = self.symbolic.col_ptr();
         let row_idx = self.symbolic.row_idx();
         let l = &self.values;
         let n = self.dim();
         let mut z = vec![0.0; l.len()];
-        // Position of entry (b, a), b > a, in column a's storage.
-        let position = |a: usize, b: usize| -> usize {
-            let (start, end) = (col_ptr[a] + 1, col_ptr[a + 1]);
-            start + row_idx[start..end].partition_point(|&r| r < b)
-        };
-        let mut column = Vec::new();
+        let mut sums = Vec::new();
         for j in (0..n).rev() {
             let (start, end) = (col_ptr[j], col_ptr[j + 1]);
             let ljj = l[start];
-            column.clear();
-            for p in start + 1..end {
-                let i = row_idx[p];
-                let mut s = 0.0;
-                for q in start + 1..end {
-                    let k = row_idx[q];
-                    let zik = if i == k {
-                        z[col_ptr[i]]
-                    } else {
-                        z[position(i.min(k), i.max(k))]
-                    };
-                    s += l[q] * zik;
+            let pattern = &row_idx[start + 1..end];
+            let lj = &l[start + 1..end];
+            sums.clear();
+            sums.resize(pattern.len(), 0.0);
+            for (a, &k) in pattern.iter().enumerate() {
+                sums[a] += lj[a] * z[col_ptr[k]];
+                // Walk column k's pattern alongside pattern[a + 1..].
+                let (mut q, q_end) = (col_ptr[k] + 1, col_ptr[k + 1]);
+                for (b, &i) in pattern.iter().enumerate().skip(a + 1) {
+                    while q < q_end && row_idx[q] < i {
+                        q += 1;
+                    }
+                    debug_assert!(q < q_end && row_idx[q] == i, "S_j is a clique of the filled graph");
+                    let zik = z[q];
+                    sums[b] += lj[a] * zik;
+                    sums[a] += lj[b] * zik;
                 }
-                column.push(-s / ljj);
             }
             let mut s = 0.0;
-            for (offset, &zij) in column.iter().enumerate() {
+            for (offset, sum) in sums.iter().enumerate() {
+                let zij = -sum / ljj;
                 z[start + 1 + offset] = zij;
-                s += l[start + 1 + offset] * zij;
+                s += lj[offset] * zij;
             }
             z[start] = (1.0 / ljj - s) / ljj;
         }

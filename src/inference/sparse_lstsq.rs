@@ -50,7 +50,7 @@ pub const DENSE_FALLBACK_MAX_UNKNOWNS: usize = 6000;
 pub const SPARSE_MAX_CONDITION: f64 = 1e6;
 
 /// Lanczos steps of the condition estimate (extreme eigenvalues converge first).
-pub const LANCZOS_STEPS: usize = 60;
+pub const LANCZOS_STEPS: usize = 40;
 
 /// Largest accepted `diag H⁻¹ / diag Σ₀`: the digits lost in the subtraction of the gauge term.
 const MAX_COVARIANCE_CANCELLATION: f64 = 1e6;
