@@ -174,7 +174,7 @@ fn decode_chunk(dtype: Dtype, bytes: &[u8], values: &mut Vec<Label>) -> Result<(
 
 /// Reads a `.npy` label array (see the module documentation for what is accepted). Spacing is
 /// `(1, 1, 1)`: the format carries none.
-pub fn read_npy(path: &Path) -> Result<RawLabels, ImageError> {
+pub(crate) fn read_npy(path: &Path) -> Result<RawLabels, ImageError> {
     let io_err = |source| ImageError::Io { path: path.to_path_buf(), source };
     let file = File::open(path).map_err(io_err)?;
     let file_len = file.metadata().map_err(io_err)?.len();
@@ -291,7 +291,7 @@ fn transpose_fortran(values: &[Label], shape: [usize; 3], ndim: usize) -> Vec<La
 
 /// Element type written by [`write_npy`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum NpyWriteType {
+pub(crate) enum NpyWriteType {
     /// `<u2`: every label must be ≤ 65535.
     U2,
     /// `<u4`.
@@ -300,7 +300,7 @@ pub enum NpyWriteType {
 
 /// Writes `image` as a version-1.0, C-order `.npy` array of shape `(ny, nx)` (2D) or
 /// `(nz, ny, nx)` (3D).
-pub fn write_npy(path: &Path, image: &LabelImage, dtype: NpyWriteType) -> Result<(), ImageError> {
+pub(crate) fn write_npy(path: &Path, image: &LabelImage, dtype: NpyWriteType) -> Result<(), ImageError> {
     let max = image.labels.max();
     if dtype == NpyWriteType::U2 && max > u16::MAX as Label {
         return Err(ImageError::LabelsTooWideForFormat { max, format: "npy <u2" });

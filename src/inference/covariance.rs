@@ -94,6 +94,7 @@ pub struct MappedCovariance {
     pub unknown_of: Vec<Option<usize>>,
     /// `c_u` per unknown (0 for an undetermined one: its rows and columns are zero).
     pub scale: Vec<f64>,
+    /// `Σ₀` over the unknowns.
     pub inner: UnscaledCovariance,
 }
 

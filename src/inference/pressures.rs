@@ -12,12 +12,14 @@ use super::sparse_lstsq::{SPARSE_MIN_UNKNOWNS, SparseRows, lanczos_largest, solv
 use super::labelled_values::LabelledValues;
 use super::tensions::{GramBlocks, ILL_CONDITIONED, TensionEstimate};
 use super::{InferenceError, index_interfaces};
-use crate::core::{Label, LabelPair, UnionFind};
+use crate::core::{Label, LabelPair, UnionFind, Warning};
 
 /// Dimension of the scene: sets the Laplace factor (`2H` in 3D, `κ` in 2D).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Dimension {
+    /// A 2D scene (curves): Laplace's law with the curve curvature κ.
     Two,
+    /// A 3D scene (surfaces): Laplace's law with twice the mean curvature, `2H`.
     Three,
 }
 
@@ -35,6 +37,7 @@ impl Dimension {
 /// One interface for Laplace's law.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct InterfaceCurvature {
+    /// The interface `[a, b]`, `a < b`.
     pub pair: [Label; 2],
     /// Area (3D) or length (2D): the weight of its equation (SN eq. 46).
     pub area: f64,
@@ -46,7 +49,9 @@ pub struct InterfaceCurvature {
 /// Inputs of [`laplace_pressures`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LaplaceInput {
+    /// One entry per interface: its area and mean curvature.
     pub interfaces: Vec<InterfaceCurvature>,
+    /// 2D or 3D: the Laplace factor ([`Dimension::laplace_factor`]).
     pub dimension: Dimension,
     /// Length unit of the mesh coordinates, e.g. "µm"; carried into the result's units.
     pub length_unit: String,
@@ -57,8 +62,11 @@ pub struct LaplaceInput {
 /// Pressure methods.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum PressureMethod {
+    /// Laplace's law per interface, `p_a − p_b = 2γ H` (3D) or `γ κ` (2D), solved in least squares
+    /// over the cells with the exterior at 0 (SN §C.5, eq. 46 for the area weights).
     #[serde(rename = "laplace")]
     Laplace,
+    /// Variational Laplace from the mesh's area and volume gradients, `G_P P = B_Γ Γ` (SN eq. 44).
     #[serde(rename = "variational")]
     Variational,
 }
@@ -66,7 +74,9 @@ pub enum PressureMethod {
 /// Pressures as numbers for downstream stages (stress): one optional value per cell.
 #[derive(Debug, Clone, Default)]
 pub struct PressureEstimate {
+    /// The cells (labels ≠ 0); the order of `values`.
     pub cells: Vec<Label>,
+    /// Pressure of each cell in `cells` order, exterior at 0; `None` when undetermined.
     pub values: Vec<Option<f64>>,
 }
 
@@ -83,26 +93,34 @@ impl PressureEstimate {
 /// One pressure solve (JSON shape of docs/design.md plus diagnostics).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PressureResult {
+    /// The method that produced these pressures.
     pub method: PressureMethod,
     /// Pressure per cell label; undetermined ones are absent.
     pub values: LabelledValues,
     /// Standard error per cell (see each method); absent when it cannot be estimated.
     pub std_errors: LabelledValues,
+    /// Length unit of the mesh coordinates, e.g. `"µm"` (empty when unknown).
     pub length_unit: String,
     /// e.g. "tension / µm": pressures scale with the gauge tension over the length unit.
     pub unit: String,
     /// Norm of the minimised (weighted) residual, in pressure units.
     pub residual: f64,
+    /// Numerical rank of the pressure system.
     pub rank: usize,
+    /// Condition number of the pressure system (`null` if nothing was solved).
     pub condition_number: Option<f64>,
+    /// Equations (rows) used.
     pub equations: usize,
+    /// `equations − rank`: the redundancy behind the standard errors.
     pub degrees_of_freedom: usize,
     /// Residual of each interface's equation (Laplace) or cell's equation (variational).
     pub equation_residuals: LabelledValues,
     /// Cells whose pressure is undetermined (also in `warnings`).
     pub undetermined: Vec<String>,
-    #[serde(skip_serializing, default)]
-    pub warnings: Vec<String>,
+    /// Non-fatal findings; collected into the report's top-level `"warnings"`.
+    #[serde(skip)]
+    pub warnings: Vec<Warning>,
+    /// The same pressures as numbers for the stress stage (not serialised).
     #[serde(skip)]
     pub estimate: PressureEstimate,
 }
@@ -145,10 +163,16 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
     for (m, i) in input.interfaces.iter().enumerate() {
         match tensions.get(i.pair) {
             Some(g) => used.push((m, g)),
-            None => warnings.push(format!(
-                "interface {} left out of Laplace's law: its tension is undetermined",
-                LabelPair::key_of(i.pair)
-            )),
+            None => {
+                let name = LabelPair::key_of(i.pair);
+                warnings.push(
+                    Warning::warning(
+                        "interface_left_out",
+                        format!("interface {name} left out of Laplace's law: its tension is undetermined"),
+                    )
+                    .about(format!("interface {name}")),
+                )
+            }
         }
     }
     let factor = input.dimension.laplace_factor();
@@ -158,7 +182,7 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
         if rms > 0.0 {
             Some(used.iter().map(|&(m, _)| input.interfaces[m].area / rms).collect::<Vec<f64>>())
         } else {
-            warnings.push("all interface areas are zero: area weighting skipped".into());
+            warnings.push(Warning::info("weighting_skipped", "all interface areas are zero: area weighting skipped"));
             None
         }
     } else {
@@ -205,18 +229,28 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
                 std[k] = variances.as_ref().map(|v| v[u].max(0.0).sqrt());
             }
             None => {
-                warnings.push(format!(
-                    "cell {cell}: no usable Laplace equation links it to the exterior; pressure undetermined"
-                ));
+                warnings.push(
+                    Warning::warning(
+                        "undetermined",
+                        format!("cell {cell}: no usable Laplace equation links it to the exterior; pressure undetermined"),
+                    )
+                    .about(format!("cell {cell}")),
+                );
                 undetermined.push(cell.to_string());
             }
         }
     }
     if variances.is_none() && values.iter().any(Option::is_some) {
-        warnings.push("laplace: no redundant equation; pressure standard errors cannot be estimated".into());
+        warnings.push(Warning::info(
+            "no_redundancy",
+            "laplace: no redundant equation; pressure standard errors cannot be estimated",
+        ));
     }
     if let Some(c) = sol.condition_number.filter(|&c| c > ILL_CONDITIONED) {
-        warnings.push(format!("laplace: the pressure system is ill-conditioned (condition number {c:.3e})"));
+        warnings.push(Warning::unreliable(
+            "ill_conditioned",
+            format!("laplace: the pressure system is ill-conditioned (condition number {c:.3e})"),
+        ));
     }
     let equation_residuals = LabelledValues(
         used.iter().enumerate().map(|(r, &(m, _))| (LabelPair::key_of(input.interfaces[m].pair), sol.residuals[(r, 0)])).collect(),
@@ -314,7 +348,10 @@ pub fn variational_pressures(
     // Residual of G_P P = B_Γ Γ.
     let res: Vec<f64> = g_rows.mul(&p).iter().zip(&rhs).map(|(gp, r)| gp - r).collect();
     if tensions.covariance.is_none() {
-        warnings.push("variational pressures: tension covariance unavailable; no standard errors".into());
+        warnings.push(Warning::info(
+            "no_redundancy",
+            "variational pressures: tension covariance unavailable; no standard errors",
+        ));
     }
     let mut values = vec![None; nc];
     let mut std = vec![None; nc];
@@ -340,13 +377,22 @@ pub fn variational_pressures(
             let row_max = (0..nm).map(|m| jt[(m, j)].abs()).fold(0.0, f64::max);
             let missing = (0..nm).find(|&m| gammas[m].is_none() && jt[(m, j)].abs() > 1e-12 * row_max);
             if !determined[k] {
-                warnings.push(format!("cell {cell}: G_P is singular in its direction; pressure undetermined"));
+                warnings.push(
+                    Warning::warning("undetermined", format!("cell {cell}: G_P is singular in its direction; pressure undetermined"))
+                        .about(format!("cell {cell}")),
+                );
                 undetermined.push(cell.to_string());
             } else if let Some(m) = missing {
-                warnings.push(format!(
-                    "cell {cell}: its variational pressure depends on the undetermined tension of {}; pressure undetermined",
-                    LabelPair::key_of(gram.interfaces[m])
-                ));
+                warnings.push(
+                    Warning::warning(
+                        "undetermined",
+                        format!(
+                            "cell {cell}: its variational pressure depends on the undetermined tension of {}; pressure undetermined",
+                            LabelPair::key_of(gram.interfaces[m])
+                        ),
+                    )
+                    .about(format!("cell {cell}")),
+                );
                 undetermined.push(cell.to_string());
             } else {
                 values[k] = Some(p[k]);
@@ -355,7 +401,10 @@ pub fn variational_pressures(
         }
     }
     if let Some(c) = condition_number.filter(|&c| c > ILL_CONDITIONED) {
-        warnings.push(format!("variational pressures: G_P is ill-conditioned (condition number {c:.3e})"));
+        warnings.push(Warning::unreliable(
+            "ill_conditioned",
+            format!("variational pressures: G_P is ill-conditioned (condition number {c:.3e})"),
+        ));
     }
     Ok(PressureResult {
         method: PressureMethod::Variational,

@@ -59,9 +59,13 @@ const MAX_COVARIANCE_CANCELLATION: f64 = 1e6;
 /// `p ∈ row_ptr[i]..row_ptr[i+1]`, columns increasing and distinct.
 #[derive(Debug, Clone, Default)]
 pub struct SparseRows {
+    /// Number of columns (unknowns).
     pub ncols: usize,
+    /// Start of each row in `cols`/`vals`, plus the end (`nrows + 1` entries).
     pub row_ptr: Vec<usize>,
+    /// Column of each non-zero.
     pub cols: Vec<usize>,
+    /// Value of each non-zero.
     pub vals: Vec<f64>,
 }
 
@@ -87,6 +91,7 @@ impl SparseRows {
         self.row_ptr.push(self.cols.len());
     }
 
+    /// Number of rows (equations).
     pub fn nrows(&self) -> usize {
         self.row_ptr.len() - 1
     }
@@ -128,7 +133,9 @@ impl SparseRows {
 /// The gauge `Σ_{u : component[u] = c} x_u = totals[c]` for every component `c`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Gauge {
+    /// Component of each unknown, `0..totals.len()`.
     pub component: Vec<usize>,
+    /// `d_c`, the required sum over component `c`.
     pub totals: Vec<f64>,
 }
 

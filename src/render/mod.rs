@@ -1,6 +1,6 @@
 //! Pictures of an atlas without a GUI or GPU: an orthographic camera ([`camera`]), a software
 //! rasteriser with a depth buffer and headlight shading ([`raster`]), colour maps ([`colour`]),
-//! a colour bar with round ticks and its unit ([`legend`]) and PNG output ([`picture`]).
+//! a colour bar with round ticks and its unit (`legend`) and PNG output ([`picture`]).
 //!
 //! Three pictures of one atlas ([`Quantity`]):
 //! - **tension**: every interface in the colour of its tension; cell–medium interfaces are
@@ -16,7 +16,7 @@
 
 pub mod camera;
 pub mod colour;
-pub mod legend;
+pub(crate) mod legend;
 pub mod picture;
 pub mod raster;
 
@@ -37,8 +37,11 @@ use raster::Canvas;
 /// Which result a picture shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Quantity {
+    /// Every interface in the colour of its tension.
     Tension,
+    /// Every cell in the colour of its pressure.
     Pressure,
+    /// Each cell's principal stress axes as coloured segments through its centroid.
     Stress,
 }
 
@@ -57,20 +60,26 @@ impl Quantity {
 /// One cell's principal stresses (ascending) and unit axes, at its centroid.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StressGlyph {
+    /// The cell's label.
     pub cell: Label,
+    /// The cell's centroid `(x, y, z)`, mesh coordinates.
     pub centre: [f64; 3],
+    /// Principal stresses `σ_k`, ascending, units of the pressures.
     pub principal: [f64; 3],
+    /// `axes[k]`: unit principal axis of `principal[k]`.
     pub axes: [[f64; 3]; 3],
 }
 
 /// What a picture is drawn from: the mesh and the results as plain per-triangle and per-cell data.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AtlasScene<'a> {
+    /// The atlas mesh.
     pub mesh: &'a MultiMaterialMesh,
     /// Tension of each triangle's interface, `None` where undetermined.
     pub tensions: Option<Vec<Option<f64>>>,
     /// Pressure of each cell whose pressure is determined.
     pub pressures: Option<Vec<(Label, f64)>>,
+    /// Stress glyph of each cell whose stress is known.
     pub stress: Option<Vec<StressGlyph>>,
     /// Length unit of the coordinates, for the pressure and stress unit "tension / unit".
     pub length_unit: String,
@@ -79,9 +88,13 @@ pub struct AtlasScene<'a> {
 /// Picture size and viewpoint.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RenderOptions {
+    /// Which result to draw. Default tension.
     pub quantity: Quantity,
+    /// Viewpoint. Default [`View::Iso`].
     pub view: View,
+    /// Picture width in pixels, within `MIN_SIZE[0]..=8192`. Default 1200.
     pub width: u32,
+    /// Picture height in pixels, within `MIN_SIZE[1]..=8192`. Default 800.
     pub height: u32,
 }
 
@@ -95,25 +108,53 @@ impl Default for RenderOptions {
 /// camera (so that a caller can find where a point of the scene is drawn).
 #[derive(Debug, Clone)]
 pub struct Rendering {
+    /// The picture.
     pub picture: Picture,
+    /// Where the scene is drawn, in pixels.
     pub plot: Rect,
+    /// Where the colour bar is drawn, in pixels.
     pub bar: Rect,
+    /// The colour map used.
     pub map: ColourMap,
+    /// The value range the colour bar spans.
     pub range: ValueRange,
+    /// The camera that maps scene points to pixels of `plot`.
     pub camera: Camera,
 }
 
 /// Errors of drawing an atlas.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum RenderError {
+    /// The requested picture is smaller than [`MIN_SIZE`] or larger than 8192 pixels on a side.
     #[error("picture size {width}×{height} is not accepted; width and height must be within {min_w}..=8192 and {min_h}..=8192 pixels", min_w = MIN_SIZE[0], min_h = MIN_SIZE[1])]
-    BadSize { width: u32, height: u32 },
+    BadSize {
+        /// Requested width, pixels.
+        width: u32,
+        /// Requested height, pixels.
+        height: u32,
+    },
+    /// The atlas lacks the field the requested quantity is drawn from.
     #[error("the atlas has no {what}, so its {quantity} cannot be drawn; write the atlas with `mechatlas infer … -o ATLAS.vtp`{hint}")]
-    MissingData { quantity: &'static str, what: String, hint: &'static str },
+    MissingData {
+        /// The quantity asked for: `"tension"`, `"pressure"` or `"stress"`.
+        quantity: &'static str,
+        /// The field or file that is missing.
+        what: String,
+        /// The `infer` option that writes it, appended to the message (may be empty).
+        hint: &'static str,
+    },
+    /// The atlas mesh has no triangle.
     #[error("the atlas mesh has no triangles; there is nothing to draw")]
     Empty,
+    /// A field of the companion stress file is missing or has the wrong size or number of
+    /// components.
     #[error("the stress file's field `{name}`: {problem}")]
-    BadStressField { name: String, problem: String },
+    BadStressField {
+        /// The field's name.
+        name: String,
+        /// What is wrong with it.
+        problem: String,
+    },
 }
 
 /// Smallest accepted picture, width × height.
@@ -277,7 +318,7 @@ pub fn render(scene: &AtlasScene<'_>, options: &RenderOptions) -> Result<Renderi
 /// (oriented from `a` into `b`) of the triangles of the same interface around that vertex, so
 /// that shading is smooth across an interface and breaks at junctions. A corner whose mean
 /// vanishes keeps its triangle's normal.
-pub fn corner_normals(mesh: &MultiMaterialMesh) -> Vec<[[f64; 3]; 3]> {
+pub(crate) fn corner_normals(mesh: &MultiMaterialMesh) -> Vec<[[f64; 3]; 3]> {
     use std::collections::HashMap;
     let verts = mesh.vertices();
     let face: Vec<[f64; 3]> = mesh
@@ -326,7 +367,7 @@ fn cell_radius(mesh: &MultiMaterialMesh, label: Label) -> Option<f64> {
 }
 
 /// Share of a cell's radius the half-length of its largest principal axis takes.
-pub const GLYPH_REACH: f64 = 0.85;
+pub(crate) const GLYPH_REACH: f64 = 0.85;
 
 fn draw_stress_glyphs(canvas: &mut Canvas, mesh: &MultiMaterialMesh, glyphs: &[StressGlyph], camera: &Camera, map: ColourMap, range: ValueRange, zoom: u32) {
     let mut segments = Vec::new();

@@ -11,9 +11,9 @@
 //!
 //! Descent: L-BFGS by default, Polak–Ribière+ conjugate gradient (the SN's choice) on request.
 //! L-BFGS is the default because on these ill-conditioned area functionals (condition number
-//! ∝ (R/h)²) it needs far fewer iterations for the same Armijo line search: on the symmetric
-//! doublet of `examples/bench_sim.rs` (3.2 k triangles) L-BFGS reaches a residual of 1e-6 in
-//! 507 iterations (2.7 s), PR+ CG stalls at 2e-6 after 20 000 (18 s). Memory: 8 vector pairs.
+//! ∝ (R/h)²) it needs far fewer iterations for the same Armijo line search, and PR+ CG stalls
+//! short of the default residual on the doublet of `examples/bench_sim.rs` (the measurement is
+//! in docs/benchmarks.md). Memory: 8 vector pairs.
 //!
 //! Degrees of freedom: see [`Motion`] — by default the descent moves interface vertices along
 //! their normals and junction-line vertices across their lines (the remesher places vertices
@@ -44,7 +44,10 @@ const BLOCK: usize = 2048;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Descent {
     /// Limited-memory BFGS keeping `memory` vector pairs (default 8).
-    Lbfgs { memory: usize },
+    Lbfgs {
+        /// Number of vector pairs kept (≥ 1).
+        memory: usize,
+    },
     /// Nonlinear conjugate gradient, Polak–Ribière+ with restarts (SN §B.2.1).
     ConjugateGradient,
 }
@@ -58,6 +61,7 @@ pub struct RelaxOptions {
     pub volume_tolerance: f64,
     /// Total descent iterations allowed (default 20 000).
     pub max_iterations: usize,
+    /// The descent method (default L-BFGS with memory 8).
     pub descent: Descent,
     /// Mesh maintenance during the motion; `None` keeps the input connectivity throughout.
     pub remesh: Option<RemeshOptions>,
@@ -87,7 +91,10 @@ pub struct RelaxOptions {
 /// (the plain eq. 14 on all components).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Motion {
+    /// Interface vertices along their normal, junction-line vertices orthogonal to their line,
+    /// junction points freely (the default).
     Normal,
+    /// Every vertex along all three components.
     Full,
 }
 
@@ -145,7 +152,7 @@ pub struct Relaxed {
 
 /// Checks the inputs of a relaxation: a valid mesh, a positive tension for every interface and a
 /// positive target volume for every cell.
-pub fn check_inputs(mesh: &MultiMaterialMesh, tensions: &Tensions, volumes: &Volumes) -> Result<(), SimError> {
+pub(crate) fn check_inputs(mesh: &MultiMaterialMesh, tensions: &Tensions, volumes: &Volumes) -> Result<(), SimError> {
     let report = mesh.validate();
     if !report.is_valid() {
         let first = report.violations.iter().find(|v| !v.is_warning()).map(|v| v.to_string()).unwrap_or_default();
@@ -215,10 +222,13 @@ pub struct LineCollapse {
     pub mesh: MultiMaterialMesh,
     /// The shortest line below the limit: an index into `mesh.topology().lines`.
     pub line: usize,
+    /// Length of that line, mesh units.
     pub length: f64,
+    /// The limit it fell below, mesh units.
     pub limit: f64,
     /// Descent iterations and remeshing passes spent until then.
     pub iterations: usize,
+    /// See `iterations`: remeshing passes.
     pub remesh_passes: usize,
 }
 

@@ -112,13 +112,17 @@ impl Default for SceneSpec {
 /// A simulated foam and its ground truth.
 #[derive(Debug, Clone)]
 pub struct SimulationResult {
+    /// The relaxed foam: mesh, pressures, volumes, residuals.
     pub relaxed: Relaxed,
+    /// The tension of each interface the scene drew.
     pub tensions: Tensions,
+    /// The target volume of each cell.
     pub target_volumes: Volumes,
     /// The attempt that succeeded (0 = first).
     pub attempt: usize,
     /// The T1 transitions of that attempt, in order.
     pub transitions: Vec<TransitionRecord>,
+    /// The ground truth as written to the truth file.
     pub truth: Truth,
 }
 
@@ -284,7 +288,7 @@ fn target_edge_length(mesh: &MultiMaterialMesh, triangles: usize) -> f64 {
 }
 
 /// Seeded random aggregation of `n` cell centres (module docs), centred on their centroid.
-pub fn place_centres(n: usize, r: f64, rng: &mut SplitMix64) -> Vec<[f64; 3]> {
+pub(crate) fn place_centres(n: usize, r: f64, rng: &mut SplitMix64) -> Vec<[f64; 3]> {
     let mut centres: Vec<[f64; 3]> = vec![[0.0; 3]];
     let mut strict = true;
     while centres.len() < n {
@@ -396,7 +400,7 @@ pub fn draw_tensions(
 /// transition) from the same distributions as [`draw_tensions`], repeated (deterministically)
 /// until every triple line of `mesh` satisfies the strict triangle inequality with the 5 %
 /// margin; the tensions already drawn are kept.
-pub fn draw_new_tensions(
+pub(crate) fn draw_new_tensions(
     mesh: &MultiMaterialMesh,
     tensions: &mut Tensions,
     cell_range: [f64; 2],

@@ -2,7 +2,7 @@
 //!
 //! Stages (SN §A.3): boundaries and EDT → control points → Delaunay triangulation (spade
 //! `bulk_load`) → dual graph of triangles weighted by the mean EDT on their shared edge
-//! ([`super::graph::edge_samples`]) → seeded watershed ([`super::watershed`]) → extraction of the
+//! (`graph::edge_samples`) → seeded watershed ([`super::watershed`]) → extraction of the
 //! edges between differently labelled triangles, plus the hull edges of non-exterior triangles
 //! (closing cells cut by the image box), oriented per the [`MultiMaterialCurves`] convention →
 //! optionally ([`DwOptions::subvoxel`], on by default) sub-pixel vertex placement
@@ -39,6 +39,7 @@ impl HasPosition for Site {
 /// Result of [`mesh_2d`]: the curves and what was built on the way.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dw2dMesh {
+    /// The multimaterial curves.
     pub curves: MultiMaterialCurves,
     /// Number of control points triangulated.
     pub control_points: usize,
@@ -48,6 +49,7 @@ pub struct Dw2dMesh {
     pub seeds: Vec<(Label, u32)>,
     /// What the sub-voxel pass did (`None` when it was off).
     pub subvoxel: Option<SubvoxelReport>,
+    /// Wall seconds per stage, in order.
     pub timings: StageTimings,
 }
 
@@ -55,10 +57,27 @@ pub struct Dw2dMesh {
 /// points (voxel centres, physical `(x, y)`, moved off the lattice by the sub-voxel pass when it
 /// is on); unused ones are dropped, the rest keep the control points' order (by voxel index).
 /// Deterministic regardless of the thread count.
+///
+/// Built in pixel units (spacing over the finest of `sy`, `sx`; [`super::in_voxel_units`]) and
+/// scaled at the end, as [`super::mesh_3d`].
 pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwError> {
     if image.dims != 2 {
         return Err(DwError::NotTwoDimensional { shape: image.shape });
     }
+    let (voxel_image, scale) = super::in_voxel_units(image)?;
+    let mut out = mesh_2d_in_voxel_units(&voxel_image, options)?;
+    if scale != 1.0 {
+        let scaled: Vec<[f64; 2]> = out.curves.vertices().iter().map(|p| p.map(|c| c * scale)).collect();
+        out.curves = out.curves.with_vertices(scaled).map_err(DwError::Curves)?;
+        if let Some(report) = &mut out.subvoxel {
+            report.max_displacement *= scale;
+        }
+    }
+    Ok(out)
+}
+
+/// [`mesh_2d`] on an image whose finest pixel spacing is 1.
+fn mesh_2d_in_voxel_units(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwError> {
     let mut timings = StageTimings::default();
     let (edt, cp, maxima) = super::control_stage(image, options, &mut timings);
 
