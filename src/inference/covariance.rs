@@ -56,7 +56,10 @@ impl UnscaledCovariance {
     pub fn quadratic_forms(&self, vs: MatRef<'_, f64>) -> Vec<f64> {
         match self {
             Self::Dense(m) => {
-                let mv = super::lstsq::mul(m.as_ref(), vs);
+                let mut mv = Mat::<f64>::zeros(m.nrows(), vs.ncols());
+                if m.ncols() > 0 {
+                    faer::linalg::matmul::matmul(mv.as_mut(), faer::Accum::Replace, m.as_ref(), vs, 1.0, faer::Par::Seq);
+                }
                 (0..vs.ncols()).map(|j| (0..vs.nrows()).map(|i| vs[(i, j)] * mv[(i, j)]).sum()).collect()
             }
             Self::Factored(f) => {
