@@ -153,6 +153,49 @@ fn mesh_and_infer_on_a_label_image_with_both_meshers() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("flat.npy"));
 }
 
+/// A doublet whose box cuts both cells (at x = 0 and x = 39): with the default `--border crop`
+/// every mesher marks crop faces and `infer` refuses (no cell is whole); `--border medium` meshes
+/// closed cells in the medium and infers their pressures. The JSON records the border.
+#[test]
+fn border_crop_and_medium() {
+    let dir = scratch("border");
+    let phantom = mechatlas::image::phantoms::symmetric_doublet([48, 48, 40], [1.0; 3], 14.0, 16.0);
+    let Ok(phantom) = phantom else { panic!("phantom: {phantom:?}") };
+    let labels = dir.join("cut.npy");
+    mechatlas::image::write_labels(&labels, &phantom.image, true).unwrap();
+    let meshers: &[&str] = if cfg!(feature = "cgal") { &["dw", "cgal"] } else { &["dw"] };
+    for mesher in meshers {
+        for border in ["crop", "medium"] {
+            let out = dir.join(format!("{mesher}-{border}.vtp"));
+            let json = dir.join(format!("{mesher}-{border}.json"));
+            let mut args = vec!["mesh", labels.to_str().unwrap(), "-o", out.to_str().unwrap(), "--mesher", mesher];
+            args.extend(["--json", json.to_str().unwrap()]);
+            if border == "medium" {
+                args.extend(["--border", "medium"]);
+            }
+            let o = mechatlas(&args);
+            assert!(o.status.success(), "{mesher} {border}: {}", String::from_utf8_lossy(&o.stderr));
+            let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+            assert_eq!(j["border"], border, "{mesher}");
+            let (crop_faces, cut_cells) = (j["mesh"]["crop_faces"].as_u64().unwrap(), j["mesh"]["cut_cells"].as_u64().unwrap());
+            if border == "crop" {
+                assert!(crop_faces > 0 && cut_cells == 2, "{mesher}: {}", j["mesh"]);
+                // The file keeps the crop faces: inference on it refuses, naming the way out.
+                let o = mechatlas(&["infer", out.to_str().unwrap()]);
+                let err = String::from_utf8_lossy(&o.stderr);
+                assert!(!o.status.success() && err.contains("cut by the image border") && err.contains("--border medium"), "{mesher}: {err}");
+            } else {
+                assert!(crop_faces == 0 && cut_cells == 0, "{mesher}: {}", j["mesh"]);
+            }
+        }
+        let o = mechatlas(&["infer", labels.to_str().unwrap(), "--mesher", mesher, "--border", "medium"]);
+        assert!(o.status.success(), "{mesher}: {}", String::from_utf8_lossy(&o.stderr));
+        let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(r["border"], "medium");
+        assert!(r["pressures"]["values"]["1"].is_number() && r["pressures"]["values"]["2"].is_number(), "{mesher}: {}", r["pressures"]);
+    }
+}
+
 #[test]
 fn simulate_synth_segment_infer_road() {
     let dir = scratch("road");
@@ -196,4 +239,58 @@ fn simulate_synth_segment_infer_road() {
     // Bad input: a PSF σ of 0 is refused with a clear error.
     let o = mechatlas(&["synth", &p("foam.vtp"), "-o", &p("x.tif"), "--labels", &p("y.tif"), "--psf-sigma", "0,1,1"]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("> 0"));
+}
+
+/// Runs `args` expecting a refusal whose message contains `expect`.
+fn refused(args: &[&str], expect: &str) {
+    let o = mechatlas(args);
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && msg.contains(expect), "{args:?}: {msg}");
+    assert!(!msg.contains("panicked"), "{msg}");
+}
+
+#[test]
+fn outputs_never_replace_inputs_or_each_other_and_are_checked_before_the_work() {
+    let dir = scratch("outputs");
+    let p = |n: &str| dir.join(n).to_str().unwrap().to_string();
+    // Inputs whose bytes must survive: the refusal comes before the input is even read.
+    for name in ["s.vtp", "m.tif", "foam.vtp"] {
+        std::fs::write(dir.join(name), format!("the original {name}")).unwrap();
+    }
+    refused(&["infer", &p("s.vtp"), "--json", &p("s.vtp")], "same file");
+    refused(&["segment", &p("m.tif"), "-o", &p("m.tif")], "same file");
+    refused(&["synth", &p("foam.vtp"), "-o", &p("a.tif"), "--labels", &p("a.tif")], "same file");
+    refused(&["infer", &p("s.vtp"), "--json", &p("p.vtp"), "-o", &p("p.vtp")], "same file");
+    refused(&["convert", &p("s.vtp"), &p("s.vtp")], "same file");
+    // The same file through another spelling, a symlink and a hard link.
+    std::fs::create_dir_all(dir.join("sub")).unwrap();
+    refused(&["infer", &p("s.vtp"), "--json", &format!("{}/sub/../s.vtp", dir.display())], "same file");
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink(dir.join("s.vtp"), dir.join("link.vtp")).unwrap();
+        refused(&["convert", &p("link.vtp"), &p("s.vtp")], "same file");
+        std::fs::hard_link(dir.join("m.tif"), dir.join("hard.tif")).unwrap();
+        refused(&["segment", &p("m.tif"), "-o", &p("hard.tif")], "same file");
+    }
+    for name in ["s.vtp", "m.tif", "foam.vtp"] {
+        assert_eq!(std::fs::read_to_string(dir.join(name)).unwrap(), format!("the original {name}"));
+    }
+    assert!(!dir.join("a.tif").exists() && !dir.join("p.vtp").exists());
+    // A destination folder that does not exist is found before the work: nothing is written,
+    // not even the outputs whose folder exists.
+    let phantom = mechatlas::image::phantoms::symmetric_doublet([24, 24, 32], [1.0; 3], 7.0, 8.0).unwrap();
+    mechatlas::image::write_labels(&dir.join("doublet.npy"), &phantom.image, true).unwrap();
+    refused(&["infer", &p("doublet.npy"), "--json", &p("a.json"), "-o", &p("nodir/x.vtp")], "does not exist");
+    refused(&["infer", &p("doublet.npy"), "--json", &p("sub"), "--pressure", "none"], "is a folder");
+    assert!(!dir.join("a.json").exists());
+    // The same run with a real folder writes all three outputs and no temporary file remains.
+    let o = mechatlas(&["infer", &p("doublet.npy"), "--json", &p("a.json"), "-o", &p("sub/x.vtp"), "--csv", &p("csv")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dir.join("a.json").is_file() && dir.join("sub/x.vtp").is_file() && dir.join("csv/tensions.csv").is_file());
+    for folder in [dir.clone(), dir.join("sub"), dir.join("csv")] {
+        for entry in std::fs::read_dir(&folder).unwrap() {
+            let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+            assert!(!name.ends_with(".tmp") && !name.contains("probe"), "left behind: {name}");
+        }
+    }
 }

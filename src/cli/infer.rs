@@ -3,6 +3,7 @@
 //! `<atlas>_stress.vtp` with each cell's stress tensor and principal axes at its centroid).
 
 use super::args::{MeshArgs, is_mesh_path};
+use super::outputs::{OutputPlan, write_text};
 use super::progress::Stage;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
@@ -159,7 +160,7 @@ fn choose_angles(args: &InferArgs, voxel: Option<f64>) -> Result<(Option<Annulus
     }
     let voxel = args.voxel_size.or(voxel);
     let annulus_json = |h: f64, why: &str| {
-        serde_json::json!({"estimator": "annulus", "annulus_voxels": [inner, outer, slab], "voxel_size": h, "fallback": "first-ring", "chosen_because": why})
+        serde_json::json!({"estimator": "annulus", "annulus_voxels": [inner, outer, slab], "voxel_size": h, "min_cell_radius": AnnulusSpec::scaled(h, inner, outer, slab).min_cell_radius, "fallback": "first-ring", "chosen_because": why})
     };
     Ok(match (args.angles, voxel) {
         (AngleChoice::Annulus, None) => bail!("--angles annulus on a mesh input needs --voxel-size (the voxel size in mesh units) to scale the annulus"),
@@ -181,18 +182,19 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     let mut request = args.request()?;
     let mut timings = StageTimings::default();
     let mut warnings: Vec<Warning> = Vec::new();
-    let (mesh, mesher, spacing) = if is_mesh_path(input) {
+    // `border`: how the image border was treated; a mesh file carries its own crop faces.
+    let (mesh, mesher, spacing, border) = if is_mesh_path(input) {
         let t = Instant::now();
         let data = read_mesh(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
         timings.push("read", t.elapsed().as_secs_f64());
-        (data.mesh, serde_json::Value::Null, serde_json::Value::Null)
+        (data.mesh, serde_json::Value::Null, serde_json::Value::Null, serde_json::json!("from the mesh file"))
     } else {
         let (spacing, meshed, t_read) = super::mesh::mesh_labels(input, mesh_args, quiet)?;
         timings.push("read", t_read);
         timings.push("mesh", meshed.timings.total());
         timings.extend_prefixed("mesh_", &meshed.timings);
         warnings.extend(meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")));
-        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing))
+        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing), serde_json::json!(mesh_args.border.0.as_str()))
     };
     // The annulus scales with the coarsest voxel axis: the distortion near a junction spans a
     // few voxels of the axis with the widest blur.
@@ -218,6 +220,7 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     let mut value = serde_json::json!({
         "input": input.display().to_string(),
         "mesher": mesher,
+        "border": border,
         "spacing": spacing,
         "mesh": super::mesh::counts_json(&MeshCounts::of(&mesh)),
         "timings_s": timings,
@@ -234,10 +237,34 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     Ok(InferOutcome { mesh, report: inference, warnings, json: value })
 }
 
+/// The files `infer` reads and writes, for the checks made before any work.
+pub fn output_plan(input: &Path, args: &InferArgs) -> OutputPlan {
+    let mut plan = OutputPlan::new().input("the input", input).output_opt("--json", args.json.as_deref());
+    if let Some(atlas) = &args.atlas {
+        plan = plan.output("-o", atlas);
+        if args.stress {
+            plan = plan.output("the atlas's stress file", &mechatlas::atlas::stress_path(atlas));
+        }
+    }
+    if let Some(dir) = &args.csv {
+        let mut files = vec!["tensions.csv"];
+        if args.pressure != PressureChoice::None {
+            files.push("pressures.csv");
+        }
+        if args.stress {
+            files.push("stress.csv");
+        }
+        plan = plan.folder("--csv", dir, &files);
+    }
+    plan
+}
+
 pub fn run(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) -> Result<()> {
     if let Some(atlas) = &args.atlas {
         mechatlas::io::MeshFormat::from_path(atlas).with_context(|| format!("cannot write atlas {}", atlas.display()))?;
     }
+    args.request()?;
+    output_plan(input, args).check()?;
     let outcome = infer_input(input, mesh_args, args, quiet)?;
     super::warnings::print(&outcome.warnings, quiet);
     write_outputs(&outcome, args)?;
@@ -250,7 +277,7 @@ pub fn run(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) ->
 /// Writes the JSON, CSV and atlas outputs that `args` asks for.
 pub fn write_outputs(outcome: &InferOutcome, args: &InferArgs) -> Result<()> {
     if let Some(path) = &args.json {
-        std::fs::write(path, serde_json::to_string_pretty(&outcome.json)?).with_context(|| format!("cannot write {}", path.display()))?;
+        write_text(path, &serde_json::to_string_pretty(&outcome.json)?)?;
     }
     if let Some(dir) = &args.csv {
         write_csv(dir, &outcome.report)?;
@@ -277,7 +304,7 @@ fn write_csv(dir: &Path, report: &InferenceReport) -> Result<()> {
     }
     let write = |name: &str, body: &str| -> Result<()> {
         let p = dir.join(name);
-        std::fs::write(&p, body).with_context(|| format!("cannot write {}", p.display()))
+        write_text(&p, body)
     };
     write("tensions.csv", &t)?;
     if let Some(p) = &report.pressures {

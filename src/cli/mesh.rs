@@ -1,13 +1,14 @@
 //! `mechatlas mesh LABELS -o OUT [--mesher dw|cgal] ...`: label image → multimaterial mesh.
 
 use super::args::MeshArgs;
+use super::outputs::{OutputPlan, write_text};
 use super::progress::Stage;
 use anyhow::{Context, Result};
 use mechatlas::core::StageTimings;
 use mechatlas::image::read_labels;
 use mechatlas::io::{MeshData, write_mesh};
 use mechatlas::mesh::MeshCounts;
-use mechatlas::mesher::{MeshedImage, mesh_image};
+use mechatlas::mesher::{MeshedImage, mesh_image_with_border};
 use std::path::Path;
 use std::time::Instant;
 
@@ -20,13 +21,14 @@ pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<([f64; 3
     stage.finish();
     let mesher = args.mesher(image.spacing())?;
     let stage = Stage::start(&format!("meshing ({})", mesher.name()), quiet);
-    let meshed = mesh_image(&image, &mesher).with_context(|| format!("cannot mesh {}", path.display()))?;
+    let meshed = mesh_image_with_border(&image, &mesher, args.border.0).with_context(|| format!("cannot mesh {}", path.display()))?;
     stage.finish();
     Ok((image.spacing(), meshed, t_read))
 }
 
 pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, quiet: bool) -> Result<()> {
     mechatlas::io::MeshFormat::from_path(output).with_context(|| format!("cannot write {}", output.display()))?;
+    OutputPlan::new().input("the label image", labels).output("-o", output).output_opt("--json", json).check()?;
     let (spacing, meshed, t_read) = mesh_labels(labels, args, quiet)?;
     let warnings: Vec<mechatlas::core::Warning> = meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")).collect();
     super::warnings::print(&warnings, quiet);
@@ -44,12 +46,13 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
             "input": labels.display().to_string(),
             "output": output.display().to_string(),
             "mesher": args.mesher.0.as_str(),
+            "border": args.border.0.as_str(),
             "spacing": spacing,
             "mesh": counts_json(&MeshCounts::of(&data.mesh)),
             "timings_s": timings,
             "warnings": mechatlas::core::WarningsReport::of(&warnings),
         });
-        std::fs::write(json, serde_json::to_string_pretty(&value)?).with_context(|| format!("cannot write {}", json.display()))?;
+        write_text(json, &serde_json::to_string_pretty(&value)?)?;
     }
     Ok(())
 }
