@@ -1,9 +1,9 @@
 //! The ground floor: the vocabulary every other module shares — region labels and the label
 //! pairs naming interfaces, the grouping of elements by material pair, small `[f64; 3]` vector
-//! arithmetic, a union–find, the crate's deterministic random numbers, the stage timings
-//! every computation reports, the structured warnings every stage reports, the report of a
-//! validation, the reading of input files (regular files only) and the atomic writing of output
-//! files with the provenance recorded beside them. It imports nothing else of the crate.
+//! arithmetic, sparse-matrix assembly, a union–find, the crate's deterministic random numbers,
+//! the stage timings every computation reports, the structured warnings every stage reports, the
+//! report of a validation, the reading of input files (regular files only) and the atomic writing
+//! of output files with the provenance recorded beside them. It imports nothing else of the crate.
 
 pub mod atomic_file;
 pub mod input_file;
@@ -11,6 +11,7 @@ pub mod label;
 pub(crate) mod material_groups;
 pub mod provenance;
 pub mod rng;
+pub mod sparse;
 pub mod timings;
 pub(crate) mod union_find;
 pub mod validation;

@@ -12,6 +12,7 @@ use super::pressures::{Dimension, InterfaceCurvature, LaplaceInput};
 use super::stress::{CellStressInput, InterfaceAreaTensor};
 use super::tensions::GramBlocks;
 use super::{HigherOrderJunction, JunctionData, TripleJunction};
+use crate::core::sparse::sparse_matrix;
 use crate::core::{LabelPair, OUTSIDE_IMAGE, Warning};
 
 /// True for an interface or junction that involves a crop face (the outside of the image): left
@@ -229,11 +230,21 @@ pub fn gram_blocks(geometry: &MeshGeometry<'_>) -> GramBlocks {
     let g = geometry.gram_blocks();
     let kept: Vec<usize> = (0..topo.interfaces.len()).filter(|&m| !on_crop(&topo.interfaces[m].labels)).collect();
     let nc = topo.cells.len();
+    // Row/column of each kept interface (crop interfaces have none).
+    let mut new_index = vec![None; topo.interfaces.len()];
+    kept.iter().enumerate().for_each(|(i, &m)| new_index[m] = Some(i));
+    let g_gamma = g
+        .g_gamma
+        .triplet_iter()
+        .filter_map(|t| Some((new_index[t.row]?, new_index[t.col]?, *t.val)))
+        .collect();
+    let b_p = g.b_p.triplet_iter().filter_map(|t| Some((new_index[t.row]?, t.col, *t.val))).collect();
+    let inside = "kept interfaces and cells index the blocks";
     GramBlocks {
         interfaces: kept.iter().map(|&m| topo.interfaces[m].labels).collect(),
         cells: topo.cells.iter().map(|c| c.label).collect(),
-        g_gamma: faer::Mat::from_fn(kept.len(), kept.len(), |i, j| g.g_gamma[(kept[i], kept[j])]),
-        b_p: faer::Mat::from_fn(kept.len(), nc, |i, k| g.b_p[(kept[i], k)]),
+        g_gamma: sparse_matrix(kept.len(), kept.len(), g_gamma).expect(inside),
+        b_p: sparse_matrix(kept.len(), nc, b_p).expect(inside),
         g_p: g.g_p.clone(),
     }
 }
