@@ -144,7 +144,7 @@ pub const SCHEMA_ID: &str = "mechatlas/infer/1";
 fn options_json(mesh_args: &MeshArgs, args: &InferArgs, mesh_input: bool) -> serde_json::Value {
     let mesher = (!mesh_input).then(|| {
         serde_json::json!({
-            "mesher": mesh_args.mesher.0.as_str(), "spacing": mesh_args.spacing, "min_distance": mesh_args.min_distance,
+            "mesher": mesh_args.mesher.0.as_str(), "border": mesh_args.border.0.as_str(), "spacing": mesh_args.spacing, "min_distance": mesh_args.min_distance,
             "subvoxel": !mesh_args.no_subvoxel, "facet_size": mesh_args.facet_size, "facet_distance": mesh_args.facet_distance,
             "facet_angle": mesh_args.facet_angle, "features": !mesh_args.no_features, "seed": mesh_args.seed,
         })
@@ -180,7 +180,7 @@ fn choose_angles(args: &InferArgs, voxel: Option<f64>) -> Result<(Option<Annulus
     }
     let voxel = args.voxel_size.or(voxel);
     let annulus_json = |h: f64, why: &str| {
-        serde_json::json!({"estimator": "annulus", "annulus_voxels": [inner, outer, slab], "voxel_size": h, "fallback": "first-ring", "chosen_because": why})
+        serde_json::json!({"estimator": "annulus", "annulus_voxels": [inner, outer, slab], "voxel_size": h, "min_cell_radius": AnnulusSpec::scaled(h, inner, outer, slab).min_cell_radius, "fallback": "first-ring", "chosen_because": why})
     };
     Ok(match (args.angles, voxel) {
         (AngleChoice::Annulus, None) => bail!("--angles annulus on a mesh input needs --voxel-size (the voxel size in mesh units) to scale the annulus"),
@@ -202,18 +202,19 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     let mut request = args.request()?;
     let mut timings = StageTimings::default();
     let mut warnings: Vec<Warning> = Vec::new();
-    let (mesh, mesher, spacing) = if is_mesh_path(input) {
+    // `border`: how the image border was treated; a mesh file carries its own crop faces.
+    let (mesh, mesher, spacing, border) = if is_mesh_path(input) {
         let t = Instant::now();
         let data = read_mesh(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
         timings.push("read", t.elapsed().as_secs_f64());
-        (data.mesh, serde_json::Value::Null, serde_json::Value::Null)
+        (data.mesh, serde_json::Value::Null, serde_json::Value::Null, serde_json::json!("from the mesh file"))
     } else {
         let (spacing, meshed, t_read) = super::mesh::mesh_labels(input, mesh_args, quiet)?;
         timings.push("read", t_read);
         timings.push("mesh", meshed.timings.total());
         timings.extend_prefixed("mesh_", &meshed.timings);
         warnings.extend(meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")));
-        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing))
+        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing), serde_json::json!(mesh_args.border.0.as_str()))
     };
     // The annulus scales with the coarsest voxel axis: the distortion near a junction spans a
     // few voxels of the axis with the widest blur.
@@ -243,6 +244,7 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
         "provenance": provenance,
         "input": input.display().to_string(),
         "mesher": mesher,
+        "border": border,
         "spacing": spacing,
         "mesh": super::mesh::counts_json(&MeshCounts::of(&mesh)),
         "timings_s": timings,

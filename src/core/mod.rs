@@ -8,16 +8,16 @@
 pub mod atomic_file;
 pub mod input_file;
 pub mod label;
-pub mod material_groups;
+pub(crate) mod material_groups;
 pub mod provenance;
 pub mod rng;
 pub mod timings;
-pub mod union_find;
+pub(crate) mod union_find;
 pub mod validation;
 pub mod vector;
 pub mod warning;
 
-pub use label::{EXTERIOR, Label, LabelPair, LabelPairError};
+pub use label::{EXTERIOR, Label, LabelPair, LabelPairError, OUTSIDE_IMAGE, is_cell};
 pub use rng::SplitMix64;
 pub use timings::StageTimings;
 pub use union_find::UnionFind;

@@ -11,8 +11,11 @@ use std::path::Path;
 /// (lower-case hex).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct InputRecord {
+    /// The path as given on the command line.
     pub path: String,
+    /// File size in bytes.
     pub bytes: u64,
+    /// SHA-256 of the contents, 64 lower-case hex digits.
     pub sha256: String,
 }
 
@@ -45,6 +48,7 @@ pub struct Provenance {
     pub command_line: Vec<String>,
     /// Every option in force, defaults included.
     pub options: serde_json::Value,
+    /// Every input file, in the order read.
     pub inputs: Vec<InputRecord>,
 }
 

@@ -42,11 +42,13 @@ pub struct Warning {
     pub stage: String,
     /// What kind of finding, e.g. `"negative_tension"`, `"rank_deficient"`.
     pub kind: String,
+    /// How much it matters.
     pub severity: Severity,
     /// What it is about, e.g. `"interface 1-2"`, `"junction 0-1-2"`, `"cell 3"`; `None` for the
     /// whole system.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub subject: Option<String>,
+    /// The complete sentence for a human; names the subject itself.
     pub message: String,
 }
 
@@ -97,7 +99,9 @@ pub const FULL_LIST_LIMIT: usize = 50;
 /// All warnings of one stage and kind.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct WarningGroup {
+    /// The stage of every warning in the group (may be empty).
     pub stage: String,
+    /// The kind of every warning in the group.
     pub kind: String,
     /// The highest severity in the group.
     pub severity: Severity,
@@ -151,7 +155,9 @@ pub fn aggregate(warnings: &[Warning]) -> Vec<WarningGroup> {
 /// full list only when `total ≤` [`FULL_LIST_LIMIT`].
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct WarningsReport {
+    /// Number of warnings, all groups together.
     pub total: usize,
+    /// One group per (stage, kind), in the order first seen.
     pub by_kind: Vec<WarningGroup>,
     /// Every warning, present only when `total ≤` [`FULL_LIST_LIMIT`].
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -19,20 +19,59 @@ use serde::Serialize;
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Violation {
     /// Cell `label` has `vertices` vertices carrying an odd number of its edges; `example` is one.
-    OpenCellBoundary { label: Label, vertices: usize, example: u32 },
+    OpenCellBoundary {
+        /// The cell's label.
+        label: Label,
+        /// Number of such vertices.
+        vertices: usize,
+        /// The index of one such vertex.
+        example: u32,
+    },
     /// Cell `label` is closed but at `vertices` vertices its counter-clockwise edges do not come
     /// in and go out equally often (some edge runs the wrong way); `example` is one.
-    InconsistentOrientation { label: Label, vertices: usize, example: u32 },
+    InconsistentOrientation {
+        /// The cell's label.
+        label: Label,
+        /// Number of such vertices.
+        vertices: usize,
+        /// The index of one such vertex.
+        example: u32,
+    },
     /// Cell `label` is closed and consistently oriented but its signed area is ≤ 0.
-    NonPositiveArea { label: Label, area: f64 },
+    NonPositiveArea {
+        /// The cell's label.
+        label: Label,
+        /// Its signed area with counter-clockwise orientation.
+        area: f64,
+    },
     /// Edge `edge` has (near) zero length relative to the extent of the curves.
-    DegenerateEdge { edge: u32 },
+    DegenerateEdge {
+        /// Index of the edge.
+        edge: u32,
+    },
     /// Edges `first` and `second` join the same two vertices.
-    DuplicateEdge { first: u32, second: u32 },
+    DuplicateEdge {
+        /// Index of the first edge.
+        first: u32,
+        /// Index of the later one with the same vertices.
+        second: u32,
+    },
     /// Warning: the boundary of cell `label` passes `vertices` vertices more than once.
-    NonManifoldCellVertex { label: Label, vertices: usize, example: u32 },
+    NonManifoldCellVertex {
+        /// The cell's label.
+        label: Label,
+        /// Number of such vertices.
+        vertices: usize,
+        /// The index of one such vertex.
+        example: u32,
+    },
     /// Warning: `vertices` vertices carry three or more edges but only two materials.
-    PinchedInterfaceVertex { vertices: usize, example: u32 },
+    PinchedInterfaceVertex {
+        /// Number of such vertices.
+        vertices: usize,
+        /// The index of one such vertex.
+        example: u32,
+    },
 }
 
 impl Violation {

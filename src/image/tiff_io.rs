@@ -171,7 +171,7 @@ fn append_page(path: &Path, page: DecodingResult, out: &mut Vec<Label>) -> Resul
 
 /// Reads a TIFF stack: one greyscale integer page per z slice (a single page is a 2D image).
 /// Spacing from the metadata as described in the module documentation.
-pub fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
+pub(crate) fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
     let (file, _) = open_regular(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
     let mut decoder = Decoder::new(BufReader::new(file)).map_err(|e| tiff_err(path, e))?;
     let limit = max_voxels();
@@ -305,7 +305,7 @@ where
 
 /// Writes a stack of u16 pages (every label must be ≤ 65535) with ImageJ spacing metadata
 /// (`spacing=sz`, X/YResolution = 1/sx, 1/sy pixels per unit).
-pub fn write_tiff_u16(path: &Path, image: &LabelImage) -> Result<(), ImageError> {
+pub(crate) fn write_tiff_u16(path: &Path, image: &LabelImage) -> Result<(), ImageError> {
     let max = image.labels.max();
     if max > u16::MAX as Label {
         return Err(ImageError::LabelsTooWideForFormat { max, format: "16-bit TIFF" });
@@ -314,7 +314,7 @@ pub fn write_tiff_u16(path: &Path, image: &LabelImage) -> Result<(), ImageError>
 }
 
 /// Writes a stack of u32 pages with ImageJ spacing metadata.
-pub fn write_tiff_u32(path: &Path, image: &LabelImage) -> Result<(), ImageError> {
+pub(crate) fn write_tiff_u32(path: &Path, image: &LabelImage) -> Result<(), ImageError> {
     write_stack::<colortype::Gray32>(path, image, |s| s.to_vec())
 }
 

@@ -11,10 +11,13 @@ use crate::core::LabelPair;
 /// Errors of building a table.
 #[derive(Debug, thiserror::Error)]
 pub enum TableError {
+    /// The CSV writer failed.
     #[error("cannot build the CSV table: {0}")]
     Csv(#[from] csv::Error),
+    /// A tension key of the report is not an interface `a-b`.
     #[error("interface key `{0}` is not of the form `a-b`")]
     BadInterfaceKey(String),
+    /// The table's buffer could not be taken back from the writer.
     #[error("cannot build the CSV table: {0}")]
     Buffer(String),
 }

@@ -9,7 +9,9 @@ use super::MultiMaterialMesh;
 /// `triple_lines + higher_order_lines` is the number of junction lines.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct MeshCounts {
+    /// Number of vertices.
     pub vertices: usize,
+    /// Number of triangles.
     pub triangles: usize,
     /// Cells (labels other than the exterior).
     pub cells: usize,
@@ -19,7 +21,13 @@ pub struct MeshCounts {
     pub triple_lines: usize,
     /// Junction lines of four or more materials.
     pub higher_order_lines: usize,
+    /// Junction points: vertices where junction lines meet or an open line ends.
     pub junction_points: usize,
+    /// Crop faces (faces made by the image border, [`super::crop`]); they are counted in
+    /// `triangles`, their interfaces in `interfaces` and the lines along them in the line counts.
+    pub crop_faces: usize,
+    /// Cells with at least one crop face.
+    pub cut_cells: usize,
 }
 
 impl MeshCounts {
@@ -35,6 +43,8 @@ impl MeshCounts {
             triple_lines,
             higher_order_lines: topo.lines.len() - triple_lines,
             junction_points: topo.points.len(),
+            crop_faces: mesh.num_crop_faces(),
+            cut_cells: mesh.cut_cells().len(),
         }
     }
 
@@ -64,6 +74,8 @@ mod tests {
                 triple_lines: 1,
                 higher_order_lines: 0,
                 junction_points: 0,
+                crop_faces: 0,
+                cut_cells: 0,
             }
         );
         assert_eq!(counts.junction_lines(), 1);

@@ -5,13 +5,16 @@
 //!   a (z, y, x) image: the vertex of voxel index (i, j, k) sits at (k·sx, j·sy, i·sz).
 //! - `triangles[t]` holds three vertex indices; `materials[t] = [a, b]` with **a < b**, wound so
 //!   that the right-hand normal `(x1 − x0) × (x2 − x0)` points **from a into b**.
-//! - Label `0` is the exterior medium; every other label is a cell. Labels are kept as given.
+//! - Label `0` is the exterior medium; every other label is a cell, except the reserved
+//!   [`OUTSIDE_IMAGE`](crate::core::OUTSIDE_IMAGE) on the far side of a crop face (a face made by
+//!   the image border, [`crop`]). Labels are kept as given.
 //!
 //! Connectivity (interfaces, cells, junction lines) lives in [`topology`] and never looks at
 //! coordinates; it is computed once on first request and cached inside the mesh.
 
 pub mod builders;
 pub mod counts;
+pub mod crop;
 pub mod topology;
 pub mod validate;
 pub mod volume;
@@ -28,18 +31,67 @@ pub use validate::{ValidationReport, Violation};
 /// Errors raised while building a mesh from raw arrays.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum MeshError {
+    /// The triangle and material lists given to [`MultiMaterialMesh::new`] differ in length.
     #[error("triangles ({triangles}) and material pairs ({materials}) differ in number; one pair per triangle is required")]
-    LengthMismatch { triangles: usize, materials: usize },
+    LengthMismatch {
+        /// Number of triangles given.
+        triangles: usize,
+        /// Number of material pairs given.
+        materials: usize,
+    },
+    /// A vertex coordinate is NaN or infinite.
     #[error("vertex {vertex} has a non-finite coordinate {coords:?}; coordinates must be finite numbers")]
-    NonFiniteVertex { vertex: usize, coords: [f64; 3] },
+    NonFiniteVertex {
+        /// Index of the vertex.
+        vertex: usize,
+        /// Its coordinates `(x, y, z)`.
+        coords: [f64; 3],
+    },
+    /// A triangle refers to a vertex index ≥ the vertex count.
     #[error("triangle {triangle} refers to vertex {index}, but the mesh has {vertices} vertices (indices 0..{vertices} are accepted)")]
-    IndexOutOfRange { triangle: usize, index: u64, vertices: usize },
+    IndexOutOfRange {
+        /// Index of the triangle.
+        triangle: usize,
+        /// The index it refers to (`u64` so that any input index fits).
+        index: u64,
+        /// Number of vertices.
+        vertices: usize,
+    },
+    /// A triangle uses one vertex twice.
     #[error("triangle {triangle} repeats a vertex ({indices:?}); a triangle needs three distinct vertices")]
-    RepeatedVertex { triangle: usize, indices: [u32; 3] },
+    RepeatedVertex {
+        /// Index of the triangle.
+        triangle: usize,
+        /// Its three vertex indices.
+        indices: [u32; 3],
+    },
+    /// A triangle has the same label on both sides.
     #[error("triangle {triangle} has the same material on both sides ({label}); an interface separates two different labels")]
-    SameMaterial { triangle: usize, label: Label },
+    SameMaterial {
+        /// Index of the triangle.
+        triangle: usize,
+        /// The label on both sides.
+        label: Label,
+    },
+    /// More vertices than `u32` indices address (the count given).
     #[error("the mesh has {0} vertices; at most 2^32 − 1 are supported")]
     TooManyVertices(usize),
+    /// [`MultiMaterialMesh::with_crop_faces`] got a flag list of the wrong length.
+    #[error("{flags} crop-face flags for {triangles} triangles; one flag per triangle is required")]
+    CropFlagCount {
+        /// Number of flags given.
+        flags: usize,
+        /// Number of triangles of the mesh.
+        triangles: usize,
+    },
+    /// A triangle flagged as a crop face does not separate the medium from a cell.
+    #[error("triangle {triangle} is flagged as a crop face but separates {labels:?}; a crop face separates the medium 0 from a cell")]
+    CropFaceNotExterior {
+        /// The triangle's index.
+        triangle: usize,
+        /// Its material pair.
+        labels: [Label; 2],
+    },
 }
 
 /// A multimaterial triangle surface mesh (3D). See the module documentation for conventions.
@@ -130,9 +182,11 @@ impl MultiMaterialMesh {
     pub fn materials(&self) -> &[[Label; 2]] {
         &self.materials
     }
+    /// Number of vertices.
     pub fn num_vertices(&self) -> usize {
         self.vertices.len()
     }
+    /// Number of triangles.
     pub fn num_triangles(&self) -> usize {
         self.triangles.len()
     }

@@ -1,6 +1,7 @@
 //! The sweep of the comparison study: every scene of a set × input (exact labels, segmented
 //! labels) × mesher setting, each mesh scored against its truth with every tension method
-//! (length-weighted and not, both angle estimators), the variational method and both pressure
+//! (length-weighted and not, both angle estimators and the annulus fits of `mechatlas infer`'s
+//! default), the variational method and both pressure
 //! methods; plus the Python peers' results (dw3d 0.7.0 + foambryo 0.7.0) when
 //! `comparisons/study/run_peers.py` has left them in the set folder.
 //!
@@ -22,11 +23,12 @@ use super::scene::SceneTruth;
 use super::set::{SceneRecord, SetRecord, read_json, read_truth, write_json};
 use crate::geometry::{AngleEstimator, MeshGeometry};
 use crate::image::{LabelImage, read_labels};
-use crate::inference::adapter::{gram_blocks, junction_data, laplace_input};
+use crate::geometry::annulus_angles::AnnulusSpec;
+use crate::inference::adapter::{gram_blocks, junction_data, junction_data_annulus, laplace_input};
 use crate::inference::{
     TensionMethod, TensionOptions, TensionResult, laplace_pressures, variational_pressures, variational_tensions,
 };
-use crate::inference::{PressureResult, infer_tensions};
+use crate::inference::{InferenceRequest, PressureResult, infer_tensions};
 use crate::io::{MeshData, write_mesh};
 use crate::core::{Label, LabelPair};
 use crate::mesh::MultiMaterialMesh;
@@ -41,9 +43,20 @@ use std::time::Instant;
 #[serde(tag = "mesher", rename_all = "kebab-case")]
 pub enum MesherSetting {
     /// The native Delaunay-watershed mesher with resolution knob `d`, sub-voxel placement on/off.
-    Dw { min_distance: usize, subvoxel: bool },
+    Dw {
+        /// The DW mesher's resolution knob `d`
+        /// ([`DwOptions::min_distance`](crate::DwOptions::min_distance)), voxels.
+        min_distance: usize,
+        /// Whether sub-voxel vertex placement is on (off: vertices on the voxel lattice).
+        subvoxel: bool,
+    },
     /// CGAL Mesh_3 with facet size (and facet distance = size / 4) in voxels, junction features on/off.
-    Cgal { facet_size_voxels: f64, features: bool },
+    Cgal {
+        /// CGAL facet size in voxels (facet distance is a quarter of it).
+        facet_size_voxels: f64,
+        /// Whether junction lines are protected as features.
+        features: bool,
+    },
 }
 
 impl MesherSetting {
@@ -101,6 +114,11 @@ pub struct SweepSpec {
     pub reference_settings: Vec<MesherSetting>,
     /// Angle estimators of the angle-based methods.
     pub estimators: Vec<AngleEstimator>,
+    /// Also read the junction angles from annulus fits at the voxel scale, as `mechatlas infer`
+    /// does by default on label images ([`crate::inference::InferenceRequest::for_label_image`];
+    /// first-ring angles where a line cannot be fitted), under the estimator key `annulus`.
+    #[serde(default)]
+    pub annulus: bool,
     /// Write every mesh as `meshes/<case>.vtp` with its `meshes/<case>.info.json` (for the
     /// pyvista read-back).
     pub export_meshes: bool,
@@ -133,18 +151,20 @@ impl SweepSpec {
             cluster_settings,
             reference_settings,
             estimators: vec![AngleEstimator::FirstRing, AngleEstimator::Extrapolated],
+            annulus: true,
             export_meshes: true,
             force: false,
         }
     }
 
-    /// The test command's version: one DW setting.
+    /// The test command's version: one DW setting, first-ring and annulus angles.
     pub fn quick() -> Self {
         let s = vec![MesherSetting::Dw { min_distance: 3, subvoxel: true }];
         Self {
             cluster_settings: s.clone(),
             reference_settings: s,
             estimators: vec![AngleEstimator::FirstRing],
+            annulus: true,
             export_meshes: true,
             force: false,
         }
@@ -154,27 +174,37 @@ impl SweepSpec {
 /// Size and validity of a case's mesh.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MeshStats {
+    /// Number of mesh vertices.
     pub vertices: usize,
+    /// Number of triangles.
     pub triangles: usize,
+    /// Number of cells (labels ≠ 0).
     pub cells: usize,
+    /// Number of interfaces (distinct material pairs).
     pub interfaces: usize,
+    /// Junction lines where exactly three materials meet.
     pub triple_lines: usize,
+    /// Whether `MultiMaterialMesh::validate` reports no error.
     pub valid: bool,
+    /// Number of validation errors (warnings not counted).
     pub violations: usize,
 }
 
 /// Geometric quality of a case's mesh against the truth mesh (lengths in voxels).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Quality {
+    /// Smallest triangle angle of the mesh, degrees.
     pub min_angle_deg: f64,
     /// Mean / max distance of the mesh's triple-line vertices to the truth's lines of the same
     /// materials, voxels.
     pub junction_position_mean: Option<f64>,
+    /// See `junction_position_mean`: the largest distance, voxels.
     pub junction_position_max: Option<f64>,
     /// Junction lines of the mesh whose materials the truth has no line for.
     pub unmatched_lines: usize,
     /// Symmetric vertex-to-surface Hausdorff distance, and the mean distance, voxels.
     pub hausdorff: f64,
+    /// See `hausdorff`: the mean vertex-to-surface distance, voxels.
     pub mean_distance: f64,
     /// Mean |θ − θ*| over the triple lines' regions, degrees, per angle estimator; θ* from the
     /// true tensions.
@@ -186,11 +216,17 @@ pub struct Quality {
 pub struct MethodOutcome {
     /// Errors against the truth, or `None` when the method failed (see `failure`).
     pub errors: Option<ValueErrors>,
+    /// The method's error when it refused or failed.
     pub failure: Option<String>,
+    /// Condition number of the method's system, when known.
     pub condition_number: Option<f64>,
+    /// Numerical rank of the method's system, when known.
     pub rank: Option<usize>,
+    /// Norm of the minimised residual, when known.
     pub residual: Option<f64>,
+    /// The method's warnings.
     pub warnings: Vec<String>,
+    /// Wall time of the method, seconds.
     pub seconds: f64,
 }
 
@@ -209,27 +245,36 @@ impl MethodOutcome {
 /// One case of the sweep.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CaseRecord {
+    /// Name of the scene ([`SceneRecord::name`](super::set::SceneRecord::name)).
     pub scene: String,
+    /// What kind of scene it is.
     pub kind: super::scene::SceneKind,
+    /// Number of cells of the scene.
     pub cells: usize,
+    /// Voxels along the longest axis of the scene's image.
     pub box_voxels: usize,
     /// `exact` or `segmented`.
     pub input: String,
     /// `dw`, `cgal` or `dw3d+foambryo`.
     pub mesher: String,
+    /// The mesher setting's label ([`MesherSetting::label`]).
     pub setting: String,
     /// The mesher's failure, if it failed (then no mesh, quality or methods).
     pub failure: Option<String>,
     /// Wall seconds: `mesh` (the whole mesher call), `mesh:<stage>`, `geometry:<what>`,
     /// `tension:<key>`, `pressure:<key>`.
     pub seconds: BTreeMap<String, f64>,
+    /// Counts and validity of the mesh, when meshing succeeded.
     pub mesh: Option<MeshStats>,
+    /// Geometric quality against the truth mesh, when meshing succeeded.
     pub quality: Option<Quality>,
     /// Keyed `<method>/<weighted|unweighted>/<estimator>` (`variational` alone).
     pub tensions: BTreeMap<String, MethodOutcome>,
     /// Keyed `<laplace|laplace-area|variational>/<estimator>`.
     pub pressures: BTreeMap<String, MethodOutcome>,
+    /// The exported mesh, relative to the set folder, when meshes are exported.
     pub mesh_file: Option<String>,
+    /// The mesher's and the geometry's warnings.
     pub warnings: Vec<String>,
 }
 
@@ -257,7 +302,7 @@ impl CaseRecord {
 }
 
 /// Name of an angle estimator in keys.
-pub fn estimator_name(e: AngleEstimator) -> &'static str {
+pub(crate) fn estimator_name(e: AngleEstimator) -> &'static str {
     match e {
         AngleEstimator::FirstRing => "first-ring",
         AngleEstimator::Extrapolated => "extrapolated",
@@ -424,7 +469,7 @@ fn score_mesh(
         record.tensions = peer.tensions.clone();
         record.pressures = peer.pressures.clone();
     } else {
-        infer_all(record, &geometry, truth, spec);
+        infer_all(record, &geometry, truth, spec, spacing);
     }
 
     if spec.export_meshes {
@@ -487,7 +532,10 @@ fn pressure_outcome(result: Result<PressureResult, crate::inference::InferenceEr
 }
 
 /// Every tension and pressure method on one mesh.
-fn infer_all(record: &mut CaseRecord, geometry: &MeshGeometry<'_>, truth: &SceneTruth, spec: &SweepSpec) {
+/// Name of the annulus angles in keys (next to [`estimator_name`]'s).
+pub const ANNULUS_KEY: &str = "annulus";
+
+fn infer_all(record: &mut CaseRecord, geometry: &MeshGeometry<'_>, truth: &SceneTruth, spec: &SweepSpec, spacing: [f64; 3]) {
     let t = Instant::now();
     let gram = gram_blocks(geometry);
     record.seconds.insert("geometry:gram".into(), t.elapsed().as_secs_f64());
@@ -502,10 +550,17 @@ fn infer_all(record: &mut CaseRecord, geometry: &MeshGeometry<'_>, truth: &Scene
         (weighted, unweighted)
     };
     record.seconds.insert("geometry:curvature".into(), t.elapsed().as_secs_f64());
-    for &estimator in &spec.estimators {
-        let en = estimator_name(estimator);
+    // Each source of junction angles: the estimators asked for, then the annulus fits.
+    let mut sources: Vec<(&str, Option<AnnulusSpec>, AngleEstimator)> = spec.estimators.iter().map(|&e| (estimator_name(e), None, e)).collect();
+    if spec.annulus {
+        sources.push((ANNULUS_KEY, InferenceRequest::for_label_image(spacing).annulus, AngleEstimator::FirstRing));
+    }
+    for (en, annulus, estimator) in sources {
         let t = Instant::now();
-        let (junctions, _) = junction_data(geometry, estimator);
+        let junctions = match &annulus {
+            Some(a) => junction_data_annulus(geometry, a, estimator).0,
+            None => junction_data(geometry, estimator).0,
+        };
         record.seconds.insert(format!("geometry:junctions/{en}"), t.elapsed().as_secs_f64());
         let mut yd: Option<(TensionResult, f64)> = None;
         for method in TensionMethod::ANGLE_BASED {
