@@ -11,7 +11,6 @@ use mechatlas::core::{LabelPair, OUTSIDE_IMAGE};
 use mechatlas::geometry::MeshGeometry;
 use mechatlas::geometry::annulus_angles::AnnulusSpec;
 use mechatlas::image::{LabelImage, phantoms};
-use mechatlas::inference::report::TensionsReport;
 use mechatlas::inference::{InferenceError, InferenceReport, InferenceRequest, infer};
 use mechatlas::io::{MeshData, MeshFormat, read_mesh, write_mesh_as};
 use mechatlas::mesh::MultiMaterialMesh;
@@ -77,7 +76,7 @@ fn run_with(image: &LabelImage, border: BorderMode, annulus: bool) -> Run {
     let annulus = annulus.then(|| AnnulusSpec::default_for_voxel(image.spacing().iter().copied().fold(0.0, f64::max)));
     let request = InferenceRequest { stress: true, annulus, ..InferenceRequest::default() };
     let (report, _) = infer(&geometry, &request).expect("infers");
-    let Some(t) = report.tensions.as_ref().and_then(TensionsReport::first) else { panic!("one tension method") };
+    let Some(t) = report.tensions.as_ref().and_then(|t| t.first()) else { panic!("one tension method") };
     let tensions = t.values.iter().map(|(k, v)| (k.to_string(), v)).collect();
     let pressures = report.pressures.as_ref().expect("pressures").values.iter().map(|(k, v)| (k.to_string(), v)).collect();
     Run { mesh, report, tensions, pressures }

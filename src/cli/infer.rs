@@ -146,7 +146,7 @@ pub const SCHEMA_ID: &str = "mechatlas/infer/1";
 fn options_json(mesh_args: &MeshArgs, args: &InferArgs, mesh_input: bool) -> serde_json::Value {
     let mesher = (!mesh_input).then(|| {
         serde_json::json!({
-            "mesher": mesh_args.mesher.0.as_str(), "spacing": mesh_args.spacing, "min_distance": mesh_args.min_distance,
+            "mesher": mesh_args.mesher.0.as_str(), "border": mesh_args.border.0.as_str(), "spacing": mesh_args.spacing, "min_distance": mesh_args.min_distance,
             "subvoxel": !mesh_args.no_subvoxel, "facet_size": mesh_args.facet_size, "facet_distance": mesh_args.facet_distance,
             "facet_angle": mesh_args.facet_angle, "features": !mesh_args.no_features, "seed": mesh_args.seed,
         })

@@ -13,9 +13,9 @@ use std::path::Path;
 pub struct InputRecord {
     /// The path as given on the command line.
     pub path: String,
-    /// Size of the file in bytes.
+    /// File size in bytes.
     pub bytes: u64,
-    /// SHA-256 of the contents, lower-case hex.
+    /// SHA-256 of the contents, 64 lower-case hex digits.
     pub sha256: String,
 }
 
@@ -48,7 +48,7 @@ pub struct Provenance {
     pub command_line: Vec<String>,
     /// Every option in force, defaults included.
     pub options: serde_json::Value,
-    /// Every input file read, in the order read.
+    /// Every input file, in the order read.
     pub inputs: Vec<InputRecord>,
 }
 

@@ -85,25 +85,24 @@ pub enum ImageError {
         /// The path with the unknown extension.
         path: PathBuf,
     },
-    /// The headers describe more voxels than the limit (`MECHATLAS_MAX_VOXELS`), checked before
-    /// any allocation.
+    /// The headers describe more voxels than [`max_voxels`] allows (checked before decoding).
     #[error(
         "{path}: the headers describe {voxels} voxels, more than the limit of {limit}; raise it with the environment variable MECHATLAS_MAX_VOXELS if the image is real and fits in memory"
     )]
     TooLarge {
         /// The label file being read.
         path: PathBuf,
-        /// Voxels the headers describe (product of the dimensions).
+        /// Voxels the headers describe.
         voxels: u64,
         /// The limit in force.
         limit: u64,
     },
-    /// The voxel buffer could not be reserved (`try_reserve` failed).
+    /// The voxels are within the limit but their memory could not be reserved.
     #[error("{path}: cannot allocate memory for {voxels} voxels")]
     OutOfMemory {
         /// The label file being read.
         path: PathBuf,
-        /// Voxels that were to be allocated.
+        /// Voxels the headers describe.
         voxels: u64,
     },
     /// The pixels are floating point (a probability map or raw intensities, not labels).

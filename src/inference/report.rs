@@ -65,12 +65,12 @@ pub const STRESS_AXES_LAYOUT: &str = "rows: eigenvectors[i] is the unit principa
 /// aggregated ([`WarningsReport`]).
 #[derive(Debug, Clone)]
 pub struct InferenceReport {
-    /// The tensions, when requested: every method's result in request order.
+    /// The tensions, when requested.
     pub tensions: Option<TensionsReport>,
     /// The pressures, when requested (solved from the first tension method that succeeded).
     pub pressures: Option<PressureResult>,
     /// The stress tensor of each cell whose pressure and tensions are all determined, when
-    /// requested, in label order.
+    /// requested; serialised under `"cells"` keyed by label.
     pub stress: Option<Vec<(Label, CellStress)>>,
     /// Every stage's warnings, each with its stage set (`"tensions/yd"`, `"pressures/laplace"`,
     /// `"stress"`, `"geometry"`); aggregate with [`crate::core::WarningsReport::of`] for output.
