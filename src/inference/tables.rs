@@ -14,10 +14,10 @@ pub enum TableError {
     /// The CSV writer failed.
     #[error("cannot build the CSV table: {0}")]
     Csv(#[from] csv::Error),
-    /// A tension key of the report is not an interface `a-b`.
+    /// A result keyed an interface by something other than `"a-b"` (a bug upstream).
     #[error("interface key `{0}` is not of the form `a-b`")]
     BadInterfaceKey(String),
-    /// The table's buffer could not be taken back from the writer.
+    /// The finished table could not be taken out of the writer's buffer.
     #[error("cannot build the CSV table: {0}")]
     Buffer(String),
 }

@@ -2,11 +2,14 @@
 //! `cgal` (feature `cgal`, GPL) is the CGAL Mesh_3 baseline. Both return the same mesh type with
 //! the same conventions; [`mesh_image`] runs either, marks the crop faces the image border made
 //! ([`border`]) and reports per-stage timings uniformly.
+//! [`report`] checks a mesh against its label image (volumes, contacts, self-intersections,
+//! non-manifold edges).
 
 pub mod border;
 #[cfg(feature = "cgal")]
 pub mod cgal;
 pub mod dw;
+pub mod report;
 
 pub use border::BorderMode;
 
