@@ -99,3 +99,86 @@ fn doublet_2d_tensions_converge_and_laplace_is_exact() {
         assert!((p.values.get(cell).unwrap() - 1.0 / R).abs() < 1e-4);
     }
 }
+
+/// Straight spokes of `k` edges each from the origin at the polar angles `dirs`; the region
+/// counter-clockwise of spoke `i` (up to the next spoke) is `regions[i]`.
+fn star(dirs: &[f64], regions: &[u32], k: usize) -> MultiMaterialCurves {
+    let n = dirs.len();
+    let mut v = vec![[0.0, 0.0]];
+    let (mut edges, mut mats) = (Vec::new(), Vec::new());
+    for (i, &t) in dirs.iter().enumerate() {
+        let mut prev = 0u32;
+        for s in 1..=k {
+            v.push([s as f64 * t.cos(), s as f64 * t.sin()]);
+            let here = v.len() as u32 - 1;
+            // The edge runs outward: its left is regions[i], its right the previous region.
+            edges.push([prev, here]);
+            mats.push([regions[i], regions[(i + n - 1) % n]]);
+            prev = here;
+        }
+    }
+    MultiMaterialCurves::new(v, edges, mats).unwrap()
+}
+
+#[test]
+fn symmetric_triple_point_gives_equal_tensions() {
+    use std::f64::consts::{FRAC_PI_2, TAU};
+    let dirs: Vec<f64> = (0..3).map(|i| FRAC_PI_2 + i as f64 * TAU / 3.0).collect();
+    let (data, w) = junction_data_2d(&star(&dirs, &[1, 2, 3], 4));
+    assert!(w.is_empty(), "{w:?}");
+    assert!(data.higher_order_junctions.is_empty());
+    let [j] = &data.triple_junctions[..] else { panic!("{:?}", data.triple_junctions) };
+    assert_eq!(j.materials, [1, 2, 3]);
+    assert_eq!(j.length, 1.0);
+    for t in j.angles {
+        assert!((t - TAU / 3.0).abs() < 1e-12, "{:?}", j.angles);
+    }
+    for &m in TensionMethod::ANGLE_BASED.iter() {
+        let r = infer_tensions(m, &data, &TensionOptions::default()).unwrap();
+        let g13 = r.get([1, 3]).unwrap();
+        for pair in [[1, 2], [2, 3]] {
+            assert!((r.get(pair).unwrap() / g13 - 1.0).abs() < 1e-9, "{}: {pair:?}", m.name());
+        }
+    }
+}
+
+#[test]
+fn four_fold_point_has_its_cycle_and_angles() {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    // Regions 4, 2, 3, 1 counter-clockwise from the east spoke, angles π/2, π/3, 2π/3, π/2.
+    let dirs = [0.0, FRAC_PI_2, FRAC_PI_2 + PI / 3.0, 1.5 * PI];
+    let (data, w) = junction_data_2d(&star(&dirs, &[4, 2, 3, 1], 3));
+    assert!(w.is_empty(), "{w:?}");
+    assert!(data.triple_junctions.is_empty());
+    let [h] = &data.higher_order_junctions[..] else { panic!("{:?}", data.higher_order_junctions) };
+    assert_eq!(h.materials, [1, 2, 3, 4]);
+    // From the smallest material towards its smaller neighbour: 1, 3, 2, 4 (clockwise here).
+    assert_eq!(h.cycle, [1, 3, 2, 4]);
+    let expected = [FRAC_PI_2, 2.0 * PI / 3.0, PI / 3.0, FRAC_PI_2];
+    for (t, e) in h.angles.iter().zip(expected) {
+        assert!((t - e).abs() < 1e-12, "{:?}", h.angles);
+    }
+}
+
+#[test]
+fn regular_polygon_cell_has_the_turning_angle_curvature() {
+    // A cell 1 in the medium, a regular n-gon of radius R counter-clockwise (cell on the left):
+    // κ = −(2π/n) / (2R sin(π/n)) on [0, 1] at every vertex, so also its mean.
+    let (n, radius) = (64usize, 2.5);
+    let v: Vec<[f64; 2]> = (0..n)
+        .map(|i| {
+            let t = std::f64::consts::TAU * i as f64 / n as f64;
+            [radius * t.cos(), radius * t.sin()]
+        })
+        .collect();
+    let edges: Vec<[u32; 2]> = (0..n as u32).map(|i| [i, (i + 1) % n as u32]).collect();
+    let curves = MultiMaterialCurves::new(v, edges, vec![[1, 0]; n]).unwrap();
+    let (input, w) = laplace_input_2d(&curves, "µm", false);
+    assert!(w.is_empty(), "{w:?}");
+    let [i] = &input.interfaces[..] else { panic!("{:?}", input.interfaces) };
+    assert_eq!(i.pair, [0, 1]);
+    let side = 2.0 * radius * (std::f64::consts::PI / n as f64).sin();
+    assert!((i.area - n as f64 * side).abs() < 1e-12);
+    let expected = -(std::f64::consts::TAU / n as f64) / side;
+    assert!((i.curvature - expected).abs() < 1e-12, "κ = {}, expected {expected}", i.curvature);
+}
