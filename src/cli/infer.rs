@@ -225,9 +225,9 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
         warnings.extend(meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")));
         (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing), serde_json::json!(mesh_args.border.0.as_str()), report)
     };
-    // The annulus scales with the coarsest voxel axis: the distortion near a junction spans a
-    // few voxels of the axis with the widest blur.
-    let voxel = spacing.as_array().and_then(|s| s.iter().filter_map(|v| v.as_f64()).reduce(f64::max));
+    // The annulus scales with the finest voxel side, as `InferenceRequest::for_label_image`
+    // explains.
+    let voxel = spacing.as_array().and_then(|s| s.iter().filter_map(|v| v.as_f64()).reduce(f64::min));
     let (annulus, angles_json) = choose_angles(args, voxel)?;
     request.annulus = annulus;
     let report = mesh.validate();

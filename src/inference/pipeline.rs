@@ -65,12 +65,15 @@ impl Default for InferenceRequest {
 impl InferenceRequest {
     /// The `mechatlas infer` default for a mesh made from a label image with voxel spacing
     /// `spacing` `(sz, sy, sx)`: [`Default`] with the junction angles of the angle methods read
-    /// from annulus fits ([`AnnulusSpec::default_for_voxel`]) scaled by the coarsest voxel side —
-    /// the distortion a segmentation leaves near a junction spans a few voxels of the axis with
-    /// the widest blur — and first-ring angles on the lines the annulus cannot fit.
+    /// from annulus fits ([`AnnulusSpec::default_for_voxel`]) scaled by the finest voxel side, and
+    /// first-ring angles on the lines the annulus cannot fit. The finest side, because on
+    /// z-anisotropic images an annulus scaled by the coarse z side reaches across the cells (and
+    /// the cell-size guard then leaves most lines to the first ring): on six segmented
+    /// equilibria at 128³ with z×2 voxels the median error is 8.1 % scaled by the finest side
+    /// against 13.0 % by the coarsest (docs/benchmarks.md); both are the same on isotropic voxels.
     pub fn for_label_image(spacing: [f64; 3]) -> Self {
-        let coarsest = spacing.into_iter().fold(0.0, f64::max);
-        Self { annulus: Some(AnnulusSpec::default_for_voxel(coarsest)), ..Self::default() }
+        let finest = spacing.into_iter().fold(f64::INFINITY, f64::min);
+        Self { annulus: Some(AnnulusSpec::default_for_voxel(finest)), ..Self::default() }
     }
 }
 
