@@ -266,16 +266,7 @@ fn higher_order_rows(
             not_for_method.push(name);
             continue;
         }
-        let sum: f64 = h.angles.iter().sum();
-        if (sum - std::f64::consts::TAU).abs() > ANGLE_SUM_TOLERANCE {
-            warnings.push(
-                Warning::unreliable(
-                    "angle_sum_not_2pi",
-                    format!("junction {name}: angles sum to {sum:.4} rad, not 2π; the angles are inconsistent"),
-                )
-                .about(format!("junction {name}")),
-            );
-        }
+        warnings.extend(angle_sum_warning(&name, &h.angles));
         let mut columns = Vec::with_capacity(directions.len());
         for (pair, _) in &directions {
             columns.push(*index.get(pair).ok_or_else(|| InferenceError::MissingInterface {
@@ -448,16 +439,7 @@ pub fn infer_tensions(
                 problem: format!("length {} must be finite and ≥ 0", junction.length),
             });
         }
-        let sum: f64 = junction.angles.iter().sum();
-        if (sum - std::f64::consts::TAU).abs() > ANGLE_SUM_TOLERANCE {
-            warnings.push(
-                Warning::unreliable(
-                    "angle_sum_not_2pi",
-                    format!("junction {name}: angles sum to {sum:.4} rad, not 2π; the angles are inconsistent"),
-                )
-                .about(format!("junction {name}")),
-            );
-        }
+        warnings.extend(angle_sum_warning(&name, &junction.angles));
         let lookup = |a: Label, b: Label| {
             let pair = [a.min(b), a.max(b)];
             index.get(&pair).copied().ok_or_else(|| InferenceError::MissingInterface {
@@ -921,4 +903,14 @@ pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, Inferenc
         Vec::new(),
         warnings,
     ))
+}
+
+/// The `angle_sum_not_2pi` warning of a junction whose region angles do not sum to 2π within
+/// [`ANGLE_SUM_TOLERANCE`] (the angles are inconsistent), or `None`.
+fn angle_sum_warning(name: &str, angles: &[f64]) -> Option<Warning> {
+    let sum: f64 = angles.iter().sum();
+    ((sum - std::f64::consts::TAU).abs() > ANGLE_SUM_TOLERANCE).then(|| {
+        Warning::unreliable("angle_sum_not_2pi", format!("junction {name}: angles sum to {sum:.4} rad, not 2π; the angles are inconsistent"))
+            .about(format!("junction {name}"))
+    })
 }
