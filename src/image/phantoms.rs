@@ -18,6 +18,7 @@
 use rayon::prelude::*;
 
 use super::{ImageError, LabelImage};
+use crate::core::rng::SplitMix64;
 use crate::core::Label;
 
 /// Angles of the materials meeting at one junction.
@@ -384,4 +385,71 @@ pub fn disks_2d(shape: [usize; 3], spacing: [f64; 3], disks: &[([f64; 2], f64)])
     })?;
     let volumes = disks.iter().enumerate().map(|(n, &(_, r))| ((n + 1) as Label, ball_measure(r, 2))).collect();
     Ok(Phantom { image, truth: PhantomTruth { volumes, junctions: vec![], tensions: vec![] } })
+}
+
+/// A Voronoi aggregate in a ball, the shape of a dense tissue: `cells` seeds uniform in the ball
+/// of radius `0.45 n` centred in an `n³` grid of unit voxels (the stream [`SplitMix64`] from
+/// `seed`, by rejection from the cube), every voxel whose centre `(k + ½, j + ½, i + ½)` lies
+/// inside the ball labelled with its nearest seed (seed index + 1; ties to the lower index), the
+/// rest the exterior 0. There is no analytic truth beyond the image itself: what a mesh of it must
+/// reproduce is its adjacency ([`crate::image::adjacency::face_contacts`]) and its voxel volumes.
+/// Cost ≈ `n³` × the seeds in a few buckets of side the mean seed spacing.
+pub fn voronoi_ball(cells: usize, n: usize, seed: u64) -> Result<LabelImage, ImageError> {
+    if cells == 0 || n < 4 {
+        return Err(invalid(format!("a Voronoi ball needs at least one cell and n ≥ 4 (got {cells} cells, n = {n})")));
+    }
+    let centre = 0.5 * n as f64;
+    let radius = 0.45 * n as f64;
+    let mut rng = SplitMix64::new(seed);
+    let mut seeds: Vec<[f64; 3]> = Vec::with_capacity(cells);
+    while seeds.len() < cells {
+        let p = [rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)];
+        if p.iter().map(|x| x * x).sum::<f64>() <= 1.0 {
+            seeds.push(p.map(|x| centre + radius * x));
+        }
+    }
+    // Buckets of side ≈ the mean seed spacing; a voxel's nearest seed is among the buckets within
+    // the searched ring, grown until the searched cube holds the ball through the best seed.
+    let spacing = (4.0 / 3.0 * std::f64::consts::PI * radius.powi(3) / cells as f64).cbrt();
+    let nb = ((n as f64 / spacing).ceil() as usize).max(1);
+    let side = n as f64 / nb as f64;
+    let bucket_of = |x: f64| ((x / side) as usize).min(nb - 1);
+    let mut buckets = vec![Vec::new(); nb * nb * nb];
+    for (s, p) in seeds.iter().enumerate() {
+        buckets[(bucket_of(p[0]) * nb + bucket_of(p[1])) * nb + bucket_of(p[2])].push(s);
+    }
+    let nearest = |p: [f64; 3]| -> usize {
+        let b = p.map(bucket_of);
+        let (mut best, mut best_d) = (0usize, f64::INFINITY);
+        let mut ring = 1usize;
+        loop {
+            for bz in b[0].saturating_sub(ring)..=(b[0] + ring).min(nb - 1) {
+                for by in b[1].saturating_sub(ring)..=(b[1] + ring).min(nb - 1) {
+                    for bx in b[2].saturating_sub(ring)..=(b[2] + ring).min(nb - 1) {
+                        for &s in &buckets[(bz * nb + by) * nb + bx] {
+                            let d: f64 = (0..3).map(|a| (p[a] - seeds[s][a]).powi(2)).sum();
+                            if d < best_d || (d == best_d && s < best) {
+                                best = s;
+                                best_d = d;
+                            }
+                        }
+                    }
+                }
+            }
+            if best_d.sqrt() <= ring as f64 * side || ring >= nb {
+                return best;
+            }
+            ring += 1;
+        }
+    };
+    let mut data = vec![0 as Label; n * n * n];
+    data.par_chunks_mut(n * n).enumerate().for_each(|(i, slice)| {
+        for (yx, label) in slice.iter_mut().enumerate() {
+            let p = [i as f64 + 0.5, (yx / n) as f64 + 0.5, (yx % n) as f64 + 0.5];
+            if p.iter().map(|x| (x - centre).powi(2)).sum::<f64>() <= radius * radius {
+                *label = nearest(p) as Label + 1;
+            }
+        }
+    });
+    LabelImage::new(data, [n; 3], [1.0; 3])
 }
