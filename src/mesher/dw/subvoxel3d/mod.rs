@@ -8,8 +8,8 @@
 //!   into a line neighbour, so the line runs along the junction instead of across it, and thin
 //!   strips of a cell–cell interface between two lines (a split 4-fold line) are collapsed. Each
 //!   merge is checked locally (closed, oriented, no duplicate or zero-area triangle, every cell
-//!   kept with positive volume), the result once globally (after all rounds; per round only
-//!   when that fails).
+//!   kept with positive volume, every contact of the image kept as an interface), the result
+//!   once globally (after all rounds; per round only when that fails).
 //! - **Line fragments** (connectivity, after the staircase): see `collapse_line_fragments` — a
 //!   junction line of one or two edges whose materials also run along a longer line (a piece cut
 //!   off by a tangle, e.g. where an 8-fold axis meets the ball surface) is collapsed onto one of
@@ -76,7 +76,7 @@ use crate::mesh::MultiMaterialMesh;
 pub(crate) use fits::InterfaceFits;
 use fits::LineFits;
 use placement::place;
-use rounds::{cell_labels, checked_connectivity_rounds, rounds_on_junctions};
+use rounds::{KeptContacts, cell_labels, checked_connectivity_rounds, rounds_on_junctions};
 
 pub(super) type V3 = [f64; 3];
 
@@ -115,12 +115,14 @@ pub(crate) fn refine_3d_with_fits(
     // valid or the checked rounds' result.
     // The rounds are sequential: the other threads meanwhile fit the junction lines. Both read
     // the lattice mesh's topology, built here once rather than by whichever side comes first.
+    // No round removes an interface the image has as a contact ([`KeptContacts`]).
     let _ = mesh.topology();
+    let kept = KeptContacts::of(image);
     let (fast, ahead_lines) = rayon::join(
-        || rounds_on_junctions(mesh).filter(|m| cell_labels(m) == cell_labels(mesh) && m.validate().is_valid()),
+        || rounds_on_junctions(mesh, &kept).filter(|m| cell_labels(m) == cell_labels(mesh) && m.validate().is_valid()),
         || LineFits::ahead(mesh, image, options),
     );
-    let current = fast.unwrap_or_else(|| checked_connectivity_rounds(mesh));
+    let current = fast.unwrap_or_else(|| checked_connectivity_rounds(mesh, &kept));
     place(&current, image, options, ahead, Some(&ahead_lines))
 }
 

@@ -1,6 +1,9 @@
 //! The connectivity rounds of the sub-voxel pass, before any vertex moves: the staircase of a
 //! digitised junction line dissolved by merging vertices into line neighbours, line fragments
 //! collapsed onto their ends, each merge checked locally on a [`MergeMesh`], the result globally.
+//! No merge removes the last triangle of an interface the image has ([`KeptContacts`]): a merge
+//! that would is refused like one that opens a cell, so the small contacts of a dense aggregate
+//! (a few voxel faces between cells that meet near a junction) stay in the mesh.
 
 use super::{V3, dist};
 use crate::core::Label;
@@ -20,7 +23,7 @@ use crate::mesh::MultiMaterialMesh;
 /// edge has `a` as one end and a neighbour of `a` as the other: adding `a`'s star after each
 /// merge keeps the invariant. The merge checks ([`MergeMesh::try_merge`]) see whole stars and the
 /// whole-mesh cell tallies. `None` when the merged mesh cannot be built.
-pub(super) fn rounds_on_junctions(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
+pub(super) fn rounds_on_junctions(mesh: &MultiMaterialMesh, kept: &KeptContacts) -> Option<MultiMaterialMesh> {
     let topo = mesh.topology();
     let mut near = vec![false; mesh.num_vertices()];
     for (e, &[u, v]) in topo.edges.iter().enumerate() {
@@ -29,7 +32,7 @@ pub(super) fn rounds_on_junctions(mesh: &MultiMaterialMesh) -> Option<MultiMater
             near[v as usize] = true;
         }
     }
-    let mut work = MergeMesh::new(mesh);
+    let mut work = MergeMesh::new(mesh, kept);
     let mut merged_any = false;
     let mut accepted: Vec<(u32, u32)> = Vec::new();
     for _ in 0..STAIRCASE_ROUNDS {
@@ -58,16 +61,16 @@ pub(super) fn rounds_on_junctions(mesh: &MultiMaterialMesh) -> Option<MultiMater
 /// The staircase rounds ([`dissolve_staircase`]), then the fragment rounds
 /// ([`collapse_line_fragments`]), each until nothing changes, each round's result checked by
 /// `validate()` (with its fallback): the slow path of [`refine_3d`].
-pub(super) fn checked_connectivity_rounds(mesh: &MultiMaterialMesh) -> MultiMaterialMesh {
+pub(super) fn checked_connectivity_rounds(mesh: &MultiMaterialMesh, kept: &KeptContacts) -> MultiMaterialMesh {
     let mut current = mesh.clone();
     for _ in 0..STAIRCASE_ROUNDS {
-        match dissolve_staircase(&current) {
+        match dissolve_staircase(&current, kept) {
             Some(cleaned) => current = cleaned,
             None => break,
         }
     }
     for _ in 0..FRAGMENT_ROUNDS {
-        match collapse_line_fragments(&current) {
+        match collapse_line_fragments(&current, kept) {
             Some(cleaned) => current = cleaned,
             None => break,
         }
@@ -80,9 +83,51 @@ pub(super) fn cell_labels(mesh: &MultiMaterialMesh) -> Vec<Label> {
     mesh.topology().cells.iter().map(|c| c.label).collect()
 }
 
-/// The round's result when it keeps every cell and passes `validate()`.
-fn accept_round(cleaned: Option<MultiMaterialMesh>, before: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
-    cleaned.filter(|m| cell_labels(m) == cell_labels(before) && m.validate().is_valid())
+/// The round's result when it keeps every cell and every kept contact of `before`, and passes
+/// `validate()`.
+fn accept_round(
+    cleaned: Option<MultiMaterialMesh>,
+    before: &MultiMaterialMesh,
+    kept: &KeptContacts,
+) -> Option<MultiMaterialMesh> {
+    cleaned.filter(|m| {
+        cell_labels(m) == cell_labels(before) && kept.kept_by(before, m) && m.validate().is_valid()
+    })
+}
+
+/// The interfaces the rounds must not remove: the pairs of labels sharing at least
+/// [`MIN_CONTACT_FACES`](crate::mesher::report::MIN_CONTACT_FACES) voxel faces in the image (the
+/// contacts the mesh report checks, [`crate::image::adjacency::face_contacts`]), sorted. A pair
+/// below that count, or absent from the image (a spurious interface of the lattice mesh), may go.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub(crate) struct KeptContacts(Vec<[Label; 2]>);
+
+impl KeptContacts {
+    /// The contacts of `image` (see the type's documentation).
+    pub(crate) fn of(image: &crate::image::LabelImage) -> Self {
+        Self(
+            crate::image::adjacency::face_contacts(image)
+                .into_iter()
+                .filter(|&(_, faces)| faces >= crate::mesher::report::MIN_CONTACT_FACES)
+                .map(|(pair, _)| pair)
+                .collect(),
+        )
+    }
+
+    fn contains(&self, pair: [Label; 2]) -> bool {
+        self.0.binary_search(&pair).is_ok()
+    }
+
+    /// Whether every kept contact that is an interface of `before` is one of `after` too.
+    fn kept_by(&self, before: &MultiMaterialMesh, after: &MultiMaterialMesh) -> bool {
+        let pairs = |m: &MultiMaterialMesh| {
+            let mut p: Vec<[Label; 2]> = m.materials().iter().copied().filter(|&p| self.contains(p)).collect();
+            p.sort_unstable();
+            p.dedup();
+            p
+        };
+        pairs(before) == pairs(after)
+    }
 }
 
 /// Rounds of [`collapse_line_fragments`] (a collapse can leave a shorter fragment next to it).
@@ -102,17 +147,17 @@ const FRAGMENT_MAX_EDGES: usize = 2;
 /// merge is checked locally as in [`dissolve_staircase`] (fragments sharing a vertex wait for
 /// the next round), the result globally (as there), with the same fallback.
 /// Returns `None` when nothing was collapsed.
-fn collapse_line_fragments(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
+fn collapse_line_fragments(mesh: &MultiMaterialMesh, kept: &KeptContacts) -> Option<MultiMaterialMesh> {
     let plans = fragment_plans(mesh);
     if plans.is_empty() {
         return None;
     }
-    let mut work = MergeMesh::new(mesh);
+    let mut work = MergeMesh::new(mesh, kept);
     let merges = merge_fragments(&mut work, &plans);
     if merges.is_empty() {
         return None;
     }
-    accept_round(work.into_mesh(), mesh).or_else(|| dissolve_staircase_by_halving(mesh, &merges))
+    accept_round(work.into_mesh(), mesh, kept).or_else(|| dissolve_staircase_by_halving(mesh, &merges, kept))
 }
 
 /// The fragments of one round of [`collapse_line_fragments`]: per fragment its vertices and its
@@ -200,29 +245,33 @@ const STAIRCASE_ROUNDS: usize = 3;
 /// once more globally (every cell present, and `validate()`: this is the slow path of
 /// [`refine_3d`]); should that ever fail, the round falls back to
 /// [`dissolve_staircase_by_halving`]. Returns `None` when no merge could be kept.
-fn dissolve_staircase(mesh: &MultiMaterialMesh) -> Option<MultiMaterialMesh> {
+fn dissolve_staircase(mesh: &MultiMaterialMesh, kept: &KeptContacts) -> Option<MultiMaterialMesh> {
     let merges = staircase_merges(mesh);
     if merges.is_empty() {
         return None;
     }
-    let mut work = MergeMesh::new(mesh);
+    let mut work = MergeMesh::new(mesh, kept);
     let accepted: Vec<(u32, u32)> = merges.iter().copied().filter(|&(b, into)| work.try_merge(b, into)).collect();
     if accepted.is_empty() {
         return None;
     }
-    accept_round(work.into_mesh(), mesh).or_else(|| dissolve_staircase_by_halving(mesh, &merges))
+    accept_round(work.into_mesh(), mesh, kept).or_else(|| dissolve_staircase_by_halving(mesh, &merges, kept))
 }
 
 /// The slow, global fallback of [`dissolve_staircase`]: the largest valid subsets of `merges`
 /// found by recursive halving, each subset checked by a full `validate()`.
-fn dissolve_staircase_by_halving(mesh: &MultiMaterialMesh, merges: &[(u32, u32)]) -> Option<MultiMaterialMesh> {
+fn dissolve_staircase_by_halving(
+    mesh: &MultiMaterialMesh,
+    merges: &[(u32, u32)],
+    kept: &KeptContacts,
+) -> Option<MultiMaterialMesh> {
     let mut accepted: Vec<(u32, u32)> = Vec::new();
     let mut result = None;
     let mut pending: Vec<&[(u32, u32)]> = vec![merges];
     while let Some(chunk) = pending.pop() {
         let mut trial = accepted.clone();
         trial.extend_from_slice(chunk);
-        if let Some(m) = apply_merges(mesh, &trial) {
+        if let Some(m) = apply_merges(mesh, &trial, kept) {
             accepted = trial;
             result = Some(m);
         } else if chunk.len() > 1 {
@@ -236,7 +285,8 @@ fn dissolve_staircase_by_halving(mesh: &MultiMaterialMesh, merges: &[(u32, u32)]
 }
 
 /// A triangle soup under vertex merges, with what the local validity check of a merge needs:
-/// the live triangles around each vertex, and per cell its triangle count and signed volume.
+/// the live triangles around each vertex, per cell its triangle count and signed volume, and per
+/// kept contact ([`KeptContacts`]) its triangle count.
 struct MergeMesh<'a> {
     x: &'a [V3],
     tris: Vec<[u32; 3]>,
@@ -250,10 +300,15 @@ struct MergeMesh<'a> {
     cell_volume6: Vec<f64>,
     /// Reference point of the volume sums (keeps the products small).
     origin: V3,
+    /// Per triangle, its slot in `contact_triangles` when its pair is a kept contact, else
+    /// `u32::MAX`.
+    contact_slot: Vec<u32>,
+    /// Live triangles of each kept contact that is an interface of the mesh.
+    contact_triangles: Vec<usize>,
 }
 
 impl<'a> MergeMesh<'a> {
-    fn new(mesh: &'a MultiMaterialMesh) -> Self {
+    fn new(mesh: &'a MultiMaterialMesh, kept: &KeptContacts) -> Self {
         let x = mesh.vertices();
         let tris = mesh.triangles().to_vec();
         let mats = mesh.materials().to_vec();
@@ -265,6 +320,22 @@ impl<'a> MergeMesh<'a> {
         }
         let cell_labels: Vec<Label> = mesh.topology().cells.iter().map(|c| c.label).collect();
         let origin = x.first().copied().unwrap_or([0.0; 3]);
+        let mut slot_of: std::collections::HashMap<[Label; 2], u32> = std::collections::HashMap::new();
+        let mut contact_triangles: Vec<usize> = Vec::new();
+        let contact_slot: Vec<u32> = mats
+            .iter()
+            .map(|&pair| {
+                if !kept.contains(pair) {
+                    return u32::MAX;
+                }
+                let slot = *slot_of.entry(pair).or_insert_with(|| {
+                    contact_triangles.push(0);
+                    (contact_triangles.len() - 1) as u32
+                });
+                contact_triangles[slot as usize] += 1;
+                slot
+            })
+            .collect();
         let mut work = Self {
             x,
             alive: vec![true; tris.len()],
@@ -275,6 +346,8 @@ impl<'a> MergeMesh<'a> {
             cell_volume6: vec![0.0; cell_labels.len()],
             cell_labels,
             origin,
+            contact_slot,
+            contact_triangles,
         };
         for t in 0..work.tris.len() {
             let (tri, mat) = (work.tris[t], work.mats[t]);
@@ -326,7 +399,7 @@ impl<'a> MergeMesh<'a> {
     /// vertices after the merge must be a fold (same materials, opposite windings; both go);
     /// around every edge at `a`, every cell has an even number of triangles whose directed edges
     /// cancel (closed and consistently oriented); no cell loses its last triangle or gets a
-    /// non-positive volume.
+    /// non-positive volume; no kept contact loses its last triangle.
     fn try_merge(&mut self, b: u32, a: u32) -> bool {
         let star_b = self.live_star(b);
         let star_a = self.live_star(a);
@@ -432,6 +505,15 @@ impl<'a> MergeMesh<'a> {
             .copied()
             .chain(around.iter().zip(&dropped).filter(|(_, d)| **d).map(|(t, _)| t.0))
             .collect();
+        let mut contacts_lost: Vec<u32> =
+            gone.iter().map(|&t| self.contact_slot[t as usize]).filter(|&s| s != u32::MAX).collect();
+        contacts_lost.sort_unstable();
+        if contacts_lost
+            .chunk_by(|a, b| a == b)
+            .any(|run| run.len() >= self.contact_triangles[run[0] as usize])
+        {
+            return false;
+        }
         for &t in &gone {
             let (tri, mat) = (self.tris[t as usize], self.mats[t as usize]);
             self.account(tri, mat, -1.0);
@@ -452,6 +534,9 @@ impl<'a> MergeMesh<'a> {
         // Commit. A changed triangle that is also dropped holds its old vertices (already gone).
         for &t in &gone {
             self.alive[t as usize] = false;
+        }
+        for &s in &contacts_lost {
+            self.contact_triangles[s as usize] -= 1;
         }
         for &(t, tri) in &changed {
             if !gone.contains(&t) {
@@ -582,7 +667,7 @@ pub(super) fn staircase_merges(mesh: &MultiMaterialMesh) -> Vec<(u32, u32)> {
 
 /// `mesh` with each merge `(b, into)` applied (vertex `b` replaced by `into`, collapsed
 /// triangles dropped), when the result is valid and keeps every cell.
-fn apply_merges(mesh: &MultiMaterialMesh, merges: &[(u32, u32)]) -> Option<MultiMaterialMesh> {
+fn apply_merges(mesh: &MultiMaterialMesh, merges: &[(u32, u32)], kept: &KeptContacts) -> Option<MultiMaterialMesh> {
     let tris = mesh.triangles();
     let x = mesh.vertices();
     let mut target: Vec<u32> = (0..x.len() as u32).collect();
@@ -614,7 +699,8 @@ fn apply_merges(mesh: &MultiMaterialMesh, merges: &[(u32, u32)]) -> Option<Multi
     let (triangles, materials): (Vec<[u32; 3]>, Vec<[Label; 2]>) =
         keep.into_iter().zip(drop_it).filter(|(_, d)| !d).map(|(k, _)| k).unzip();
     let cleaned = MultiMaterialMesh::new(x.to_vec(), triangles, materials).ok()?.without_unused_vertices();
-    // Every cell must survive (a tiny cell could otherwise fold away entirely); a sliver
-    // interface along a line may go.
-    (cell_labels(&cleaned) == cell_labels(mesh) && cleaned.validate().is_valid()).then_some(cleaned)
+    // Every cell must survive (a tiny cell could otherwise fold away entirely), and every kept
+    // contact; a sliver interface along a line whose labels are no contact of the image may go.
+    (cell_labels(&cleaned) == cell_labels(mesh) && kept.kept_by(mesh, &cleaned) && cleaned.validate().is_valid())
+        .then_some(cleaned)
 }

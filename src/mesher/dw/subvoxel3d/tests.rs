@@ -3,7 +3,7 @@
 
 use super::fits::{InterfaceFits, LineFits};
 use super::placement::place;
-use super::rounds::{checked_connectivity_rounds, rounds_on_junctions};
+use super::rounds::{KeptContacts, checked_connectivity_rounds, rounds_on_junctions};
 use super::sites::{Grid, MaterialWindow};
 use super::*;
 
@@ -41,8 +41,9 @@ fn junction_view_rounds_equal_the_checked_rounds() {
     let mut merged = 0;
     for (n, image) in images.iter().enumerate() {
         let lattice = mesh_3d(image, &DwOptions { min_distance: 2, ..DwOptions::lattice() }).expect("mesh").mesh;
-        let checked = checked_connectivity_rounds(&lattice);
-        let fast = rounds_on_junctions(&lattice).expect("merged mesh");
+        let kept = KeptContacts::of(image);
+        let checked = checked_connectivity_rounds(&lattice, &kept);
+        let fast = rounds_on_junctions(&lattice, &kept).expect("merged mesh");
         assert_eq!(fast.vertices(), checked.vertices(), "image {n}: vertices");
         assert_eq!(fast.triangles(), checked.triangles(), "image {n}: triangles");
         assert_eq!(fast.materials(), checked.materials(), "image {n}: materials");
@@ -87,7 +88,7 @@ fn fits_made_ahead_change_nothing() {
     assert!(found * 10 > interface * 9, "{found} of {interface} interface vertices fitted ahead");
 
     // Line fits made ahead on the lattice mesh, used on the mesh after the rounds.
-    let rounded = checked_connectivity_rounds(&lattice);
+    let rounded = checked_connectivity_rounds(&lattice, &KeptContacts::of(image));
     let lines = LineFits::ahead(&lattice, image, &options);
     let (with, _) = place(&rounded, image, &options, None, Some(&lines));
     let (without, _) = place(&rounded, image, &options, None, None);
