@@ -530,3 +530,81 @@ fn mesh_report_against_the_image() {
     assert!(report.cells.as_ref().unwrap().iter().any(|c| c.label == 2 && c.relative_difference.is_none()));
     assert_eq!(report.warnings.len(), expected_warnings + 2, "{:?}", report.warnings);
 }
+
+/// The mesh's interfaces as label pairs `a < b`, sorted.
+fn interface_pairs(m: &MultiMaterialMesh) -> Vec<[Label; 2]> {
+    let mut pairs: Vec<[Label; 2]> = m.materials().to_vec();
+    pairs.sort_unstable();
+    pairs.dedup();
+    pairs
+}
+
+/// Every contact of a dense aggregate is an interface, and (nearly) none is made up: 50 Voronoi
+/// cells in a ball at 128³, where small contacts (10–50 voxel faces between cells meeting near a
+/// junction) used to be flooded by a third cell or merged away by the sub-voxel rounds. Truth:
+/// the image's own voxel faces, counted here independently of the mesher (one pass over the
+/// voxels and their +x, +y, +z neighbours): a contact is one of ≥ 10 faces whose centres spread
+/// across their longest direction with a variance ≥ 0.2 voxel² (not a single row of faces); a
+/// made-up interface is one between labels sharing no face (three remain, see below). Both the default mesh and the
+/// lattice mesh; the lattice mesh has no crossing triangles, and the default one keeps every cell
+/// within 10 % of its voxel volume.
+#[test]
+fn every_image_contact_of_a_voronoi_ball_is_an_interface() {
+    use std::collections::BTreeMap;
+    let image = phantoms::voronoi_ball(50, 128, 20).expect("Voronoi ball");
+    let [nz, ny, nx] = image.shape();
+    let labels = image.labels();
+    let at = |i: usize, j: usize, k: usize| labels.get((i * ny + j) * nx + k);
+    let mut centres: BTreeMap<[Label; 2], Vec<[f64; 3]>> = BTreeMap::new();
+    for i in 0..nz {
+        for j in 0..ny {
+            for k in 0..nx {
+                let a = at(i, j, k);
+                let (x, y, z) = (k as f64, j as f64, i as f64);
+                for (b, c) in [
+                    ((k + 1 < nx).then(|| at(i, j, k + 1)), [x + 0.5, y, z]),
+                    ((j + 1 < ny).then(|| at(i, j + 1, k)), [x, y + 0.5, z]),
+                    ((i + 1 < nz).then(|| at(i + 1, j, k)), [x, y, z + 0.5]),
+                ] {
+                    if let Some(b) = b
+                        && a != b
+                    {
+                        centres.entry([a.min(b), a.max(b)]).or_default().push(c);
+                    }
+                }
+            }
+        }
+    }
+    let width_variance = |c: &[[f64; 3]]| {
+        let n = c.len() as f64;
+        let m: [f64; 3] = std::array::from_fn(|a| c.iter().map(|p| p[a]).sum::<f64>() / n);
+        let cov = nalgebra::Matrix3::from_fn(|a, b| c.iter().map(|p| (p[a] - m[a]) * (p[b] - m[b])).sum::<f64>() / n);
+        let mut e: Vec<f64> = cov.symmetric_eigenvalues().iter().copied().collect();
+        e.sort_by(f64::total_cmp);
+        e[1]
+    };
+    let contacts: Vec<[Label; 2]> =
+        centres.iter().filter(|(_, c)| c.len() >= 10 && width_variance(c) >= 0.2).map(|(p, _)| *p).collect();
+    let rows = centres.values().filter(|c| c.len() >= 10 && width_variance(c) < 0.2).count();
+    eprintln!("{} contacts of ≥ 10 faces, {rows} of them one row wide", contacts.len() + rows);
+    assert!(contacts.len() > 200, "{} contacts", contacts.len());
+    for (name, options) in [("default", DwOptions::default()), ("lattice", DwOptions::lattice())] {
+        let m = mesh_3d(&image, &options).expect("mesh").mesh;
+        check_valid(&m);
+        check_cells(&m, &image);
+        let pairs = interface_pairs(&m);
+        let missed: Vec<_> = contacts.iter().filter(|p| pairs.binary_search(p).is_err()).collect();
+        let made_up: Vec<_> = pairs.iter().filter(|p| !centres.contains_key(*p)).collect();
+        assert!(missed.is_empty(), "{name}: image contacts missed: {missed:?}");
+        // Not yet zero: the watershed joins three pairs of cells that touch only across a voxel
+        // edge or corner (13–27, 18–25, 23–34), in both meshes.
+        assert!(made_up.len() <= 3, "{name}: interfaces between labels sharing no voxel face: {made_up:?}");
+        let report = mechatlas::mesher::report::MeshReport::of(&m, Some(&image));
+        if name == "lattice" {
+            assert_eq!(report.self_intersections, 0, "lattice mesh: crossing triangles");
+        } else {
+            let worst = worst_volume_error(&m, &image);
+            assert!(worst < 0.1, "default mesh: a cell volume off by {worst}");
+        }
+    }
+}

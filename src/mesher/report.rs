@@ -4,9 +4,11 @@
 //! - **cells**: each cell's mesh volume against its voxel volume (voxel count × voxel volume),
 //!   as the relative difference `V_mesh / V_voxels − 1`;
 //! - **contacts**: the image's contacts (pairs of labels sharing at least
-//!   [`MIN_CONTACT_FACES`] voxel faces, [`crate::image::adjacency::face_contacts`]) that are no
-//!   interface of the mesh (missed), and the mesh's interfaces whose labels share no voxel face
-//!   (spurious); pairs with 1 to `MIN_CONTACT_FACES − 1` faces are below the resolution, neither;
+//!   [`MIN_CONTACT_FACES`] voxel faces in a patch at least two faces wide,
+//!   [`is_resolved_contact`]) that are no interface of the mesh (missed), and the mesh's
+//!   interfaces whose labels share no voxel face (spurious); pairs with 1 to
+//!   `MIN_CONTACT_FACES − 1` faces, or whose faces form one row (the digitisation's sliver between
+//!   non-adjacent cells along a multi-fold junction line), are below the resolution, neither;
 //!   crop faces (a cell against `OUTSIDE_IMAGE`) count as the cell's contact with 0, as the
 //!   image adjacency counts the image box;
 //! - **self-intersections**: pairs of triangles with no common vertex where an edge of one
@@ -31,10 +33,22 @@ use serde::Serialize;
 use crate::core::{EXTERIOR, Label, LabelPair, OUTSIDE_IMAGE, Warning};
 use crate::geometry::MeshGeometry;
 use crate::image::LabelImage;
+use crate::image::adjacency::ContactShape;
 use crate::mesh::MultiMaterialMesh;
 
 /// Fewest shared voxel faces for a pair of labels to be a contact the mesh must have.
 pub const MIN_CONTACT_FACES: usize = 10;
+
+/// Least [`ContactShape::width_variance`] (voxel²) of a contact the mesh must have: 0.2 admits a
+/// straight strip two faces wide (0.25) and leaves out a row of faces (0) and a row that
+/// zig-zags by a voxel along a diagonal line (≈ 0.06–0.1).
+pub const MIN_CONTACT_WIDTH_VARIANCE: f64 = 0.2;
+
+/// Whether a contact of the image is one the mesh must have as an interface: at least
+/// [`MIN_CONTACT_FACES`] shared voxel faces and [`MIN_CONTACT_WIDTH_VARIANCE`] of width.
+pub fn is_resolved_contact(shape: &ContactShape) -> bool {
+    shape.faces >= MIN_CONTACT_FACES && shape.width_variance >= MIN_CONTACT_WIDTH_VARIANCE
+}
 
 /// Largest relative difference of a cell's mesh volume from its voxel volume without a warning.
 pub const VOLUME_TOLERANCE: f64 = 0.1;
@@ -105,6 +119,8 @@ pub struct Thresholds {
     pub volume_relative_difference: f64,
     /// [`MIN_CONTACT_FACES`].
     pub contact_min_faces: usize,
+    /// [`MIN_CONTACT_WIDTH_VARIANCE`].
+    pub contact_min_width_variance: f64,
     /// Self-intersections allowed without a warning (0).
     pub self_intersections: usize,
     /// Non-manifold edges allowed without a warning (0).
@@ -180,6 +196,7 @@ impl MeshReport {
         let thresholds = Thresholds {
             volume_relative_difference: VOLUME_TOLERANCE,
             contact_min_faces: MIN_CONTACT_FACES,
+            contact_min_width_variance: MIN_CONTACT_WIDTH_VARIANCE,
             self_intersections: 0,
             non_manifold_edges: 0,
         };
@@ -210,7 +227,7 @@ fn cell_volumes(mesh: &MultiMaterialMesh, image: &LabelImage) -> Vec<CellVolumeC
 }
 
 fn contact_check(mesh: &MultiMaterialMesh, image: &LabelImage) -> ContactCheck {
-    let faces: BTreeMap<[Label; 2], usize> = crate::image::adjacency::face_contacts(image).into_iter().collect();
+    let shapes: BTreeMap<[Label; 2], ContactShape> = crate::image::adjacency::contact_shapes(image).into_iter().collect();
     // A crop face (a cell against `OUTSIDE_IMAGE`) is the cell's contact with the image box,
     // which the image adjacency counts as a contact with the medium 0.
     let mut interfaces: Vec<[Label; 2]> = mesh
@@ -221,15 +238,15 @@ fn contact_check(mesh: &MultiMaterialMesh, image: &LabelImage) -> ContactCheck {
         .collect();
     interfaces.sort_unstable();
     interfaces.dedup();
-    let missed = faces
+    let missed = shapes
         .iter()
-        .filter(|&(pair, &n)| n >= MIN_CONTACT_FACES && interfaces.binary_search(pair).is_err())
-        .map(|(&pair, &n)| MissedContact { pair: LabelPair::key_of(pair), faces: n })
+        .filter(|&(pair, shape)| is_resolved_contact(shape) && interfaces.binary_search(pair).is_err())
+        .map(|(&pair, shape)| MissedContact { pair: LabelPair::key_of(pair), faces: shape.faces })
         .collect();
-    let spurious = interfaces.iter().filter(|pair| !faces.contains_key(*pair)).map(|&p| LabelPair::key_of(p)).collect();
+    let spurious = interfaces.iter().filter(|pair| !shapes.contains_key(*pair)).map(|&p| LabelPair::key_of(p)).collect();
     ContactCheck {
         min_faces: MIN_CONTACT_FACES,
-        image_contacts: faces.values().filter(|&&n| n >= MIN_CONTACT_FACES).count(),
+        image_contacts: shapes.values().filter(|s| is_resolved_contact(s)).count(),
         mesh_interfaces: interfaces.len(),
         missed,
         spurious,

@@ -18,7 +18,12 @@
 //! 5. `watershed` — one seed per face-connected piece of every label present (exterior 0 and its
 //!    cavities included; `pieces`, timed before) at the tetrahedron nearest to the piece's EDT
 //!    maximum, without collisions ([`place_seeds`]); maximum-spanning-forest flood
-//!    ([`seeded_msf`], ties by link index). Every tetrahedron gets a label.
+//!    ([`seeded_msf`](super::watershed::seeded_msf), ties by link index). Every tetrahedron gets a
+//!    label. Then every contact of the image (≥ 10 shared voxel faces in a patch two faces wide,
+//!    [`crate::mesher::report::is_resolved_contact`]) that no link joins gets a seed pair on the
+//!    link whose tetrahedra's centroids lie in its two labels, and the flood runs again
+//!    ([`contact_seeds`]; up to three rounds, as a reflood can cover another contact); the
+//!    sub-voxel rounds then keep these contacts.
 //! 6. `extraction` — every interior face between differently labelled tetrahedra, and every hull
 //!    face of a tetrahedron not labelled 0: **the outside of the convex hull (the box of voxel
 //!    centres, spanned by the 8 corner points) counts as exterior 0**, so a cell cut by the image
@@ -43,8 +48,9 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::graph::{facet_weight, triangle_samples};
-use super::subvoxel3d::{InterfaceFits, refine_3d_with_fits};
-use super::watershed::{place_seeds, seeded_msf};
+use super::contacts::{contact_seeds, contacts_of};
+use super::subvoxel3d::{InterfaceFits, KeptContacts, refine_3d_with_fits};
+use super::watershed::{decreasing_weight_order, flood, place_seeds};
 use super::{DwError, DwOptions, SubvoxelReport};
 use crate::core::{StageTimings, Warning};
 use crate::delaunay3::delaunay3;
@@ -129,7 +135,9 @@ fn mesh_3d_in_voxel_units(image: &LabelImage, options: &DwOptions) -> Result<Dw3
             InterfaceFits::ahead(image, &cp.points, &cp.voxels, &boundary, sub)
         })
     };
-    let (tess, fits) = rayon::join(tessellate, fit_ahead);
+    // And the image's contacts, for the contact seeds and the sub-voxel rounds.
+    let (tess, (fits, contact_shapes)) =
+        rayon::join(tessellate, || rayon::join(fit_ahead, || crate::image::adjacency::contact_shapes(image)));
     let tess = tess.map_err(|e| DwError::Tetrahedralization(e))?;
     timings.push("tetrahedralization", clock.elapsed().as_secs_f64());
 
@@ -195,10 +203,24 @@ fn mesh_3d_in_voxel_units(image: &LabelImage, options: &DwOptions) -> Result<Dw3
             );
         }
     }
-    drop(centroids);
-    let node_labels = seeded_msf(num_nodes, &links, &weights, &seeds, 0);
-    drop(links);
-    drop(weights);
+    // A flood, then one more with a seed pair on each image contact the first one missed
+    // (`contact_seeds`): a third cell's flood can cover a small contact near a junction.
+    let order = decreasing_weight_order(&weights);
+    let mut node_labels = flood(num_nodes, &links, &order, &seeds, 0);
+    let hull_nodes: Vec<u32> = tess.hull_faces().map(|(t, _)| t).collect();
+    // A reflood can cover another small contact, so up to CONTACT_ROUNDS rounds, each adding to
+    // the seeds of the last.
+    let mut all = seeds.clone();
+    for _ in 0..CONTACT_ROUNDS {
+        let (extra, _) = contact_seeds(&links, &weights, &node_labels, &hull_nodes, &all, &contact_shapes, centroid_label);
+        if extra.is_empty() {
+            break;
+        }
+        all.extend_from_slice(&extra);
+        node_labels = flood(num_nodes, &links, &order, &all, 0);
+    }
+    drop(all);
+    drop((centroids, hull_nodes, order, links, weights));
     timings.push("watershed", clock.elapsed().as_secs_f64());
 
     // Extraction.
@@ -245,7 +267,8 @@ fn mesh_3d_in_voxel_units(image: &LabelImage, options: &DwOptions) -> Result<Dw3
     let (mesh, subvoxel) = match &options.subvoxel {
         Some(sub) => {
             let clock = Instant::now();
-            let (refined, report) = refine_3d_with_fits(&mesh, image, sub, fits.as_ref());
+            let kept = KeptContacts::new(contacts_of(&contact_shapes));
+            let (refined, report) = refine_3d_with_fits(&mesh, image, sub, fits.as_ref(), &kept);
             if report.reverted {
                 warnings.push(Warning::warning(
                     "subvoxel_reverted",
@@ -271,6 +294,9 @@ fn mesh_3d_in_voxel_units(image: &LabelImage, options: &DwOptions) -> Result<Dw3
         warnings,
     })
 }
+
+/// Most refloods with contact seeds ([`contact_seeds`]) after the first flood.
+const CONTACT_ROUNDS: usize = 3;
 
 /// Faces per batch of the dual-graph sampling (512 KiB of weights in block order).
 const WEIGHT_BATCH: usize = 1 << 16;

@@ -7,8 +7,10 @@
 //! centroids are `[f64; 3]`). [`dw2d`] is the 2D mesher over spade's triangulation and
 //! [`subvoxel2d`] its sub-voxel vertex placement (on by default); [`dw3d`] is the 3D mesher over
 //! the crate's own tetrahedralisation ([`crate::delaunay3`]) with the same graph and watershed,
-//! and [`subvoxel3d`] its sub-voxel vertex placement. [`mesh`] dispatches on the image dimension.
+//! and [`subvoxel3d`] its sub-voxel vertex placement; [`contacts`] gives the 3D watershed back the
+//! image contacts its first flood missed. [`mesh`] dispatches on the image dimension.
 
+pub mod contacts;
 pub mod dw2d;
 pub mod dw3d;
 pub(crate) mod graph;

@@ -167,7 +167,7 @@ impl Buckets {
 /// weight as an integer key is cache-friendly and needs no indirection in the comparisons; the
 /// key is `f64::total_cmp`'s order (sign-flipped bits), inverted so that ascending means
 /// decreasing.
-fn decreasing_weight_order(weights: &[f64]) -> Vec<u32> {
+pub(crate) fn decreasing_weight_order(weights: &[f64]) -> Vec<u32> {
     let total_order_key = |w: f64| {
         let bits = w.to_bits();
         if bits >> 63 == 1 { !bits } else { bits | 1 << 63 }
@@ -190,14 +190,25 @@ pub fn seeded_msf(
     seeds: &[(u32, Label)],
     unreached: Label,
 ) -> Vec<Label> {
-    let order = decreasing_weight_order(weights);
+    flood(num_nodes, links, &decreasing_weight_order(weights), seeds, unreached)
+}
+
+/// [`seeded_msf`] with the links' visiting order given (`order`, from
+/// [`decreasing_weight_order`]), so that a second flood with more seeds does not sort again.
+pub(crate) fn flood(
+    num_nodes: usize,
+    links: &[[u32; 2]],
+    order: &[u32],
+    seeds: &[(u32, Label)],
+    unreached: Label,
+) -> Vec<Label> {
     // The trees of the forest, and the seed label each root carries.
     let mut forest = UnionFind::new(num_nodes);
     let mut root_label: Vec<Option<Label>> = vec![None; num_nodes];
     for &(node, label) in seeds {
         root_label[node as usize] = Some(label);
     }
-    for e in order {
+    for &e in order {
         let [a, b] = links[e as usize];
         let (ra, rb) = (forest.find(a), forest.find(b));
         if ra == rb {

@@ -76,7 +76,8 @@ use crate::mesh::MultiMaterialMesh;
 pub(crate) use fits::InterfaceFits;
 use fits::LineFits;
 use placement::place;
-use rounds::{KeptContacts, cell_labels, checked_connectivity_rounds, rounds_on_junctions};
+pub(crate) use rounds::KeptContacts;
+use rounds::{cell_labels, checked_connectivity_rounds, rounds_on_junctions};
 
 pub(super) type V3 = [f64; 3];
 
@@ -97,16 +98,17 @@ pub fn refine_3d(
     image: &LabelImage,
     options: &SubvoxelOptions,
 ) -> (MultiMaterialMesh, SubvoxelReport) {
-    refine_3d_with_fits(mesh, image, options, None)
+    refine_3d_with_fits(mesh, image, options, None, &KeptContacts::of(image))
 }
 
-/// [`refine_3d`], reusing the interface fits made ahead (`ahead`, see [`InterfaceFits`]); the
-/// result is the same.
+/// [`refine_3d`], reusing the interface fits made ahead (`ahead`, see [`InterfaceFits`]) and the
+/// image's contacts (`kept`, [`KeptContacts::of`] the image); the result is the same.
 pub(crate) fn refine_3d_with_fits(
     mesh: &MultiMaterialMesh,
     image: &LabelImage,
     options: &SubvoxelOptions,
     ahead: Option<&InterfaceFits>,
+    kept: &KeptContacts,
 ) -> (MultiMaterialMesh, SubvoxelReport) {
     // The connectivity rounds on one merge structure, each round's plan read off the junction
     // neighbourhood only ([`rounds_on_junctions`]), the result checked once globally. Should that
@@ -117,12 +119,11 @@ pub(crate) fn refine_3d_with_fits(
     // the lattice mesh's topology, built here once rather than by whichever side comes first.
     // No round removes an interface the image has as a contact ([`KeptContacts`]).
     let _ = mesh.topology();
-    let kept = KeptContacts::of(image);
     let (fast, ahead_lines) = rayon::join(
-        || rounds_on_junctions(mesh, &kept).filter(|m| cell_labels(m) == cell_labels(mesh) && m.validate().is_valid()),
+        || rounds_on_junctions(mesh, kept).filter(|m| cell_labels(m) == cell_labels(mesh) && m.validate().is_valid()),
         || LineFits::ahead(mesh, image, options),
     );
-    let current = fast.unwrap_or_else(|| checked_connectivity_rounds(mesh, &kept));
+    let current = fast.unwrap_or_else(|| checked_connectivity_rounds(mesh, kept));
     place(&current, image, options, ahead, Some(&ahead_lines))
 }
 

@@ -95,23 +95,24 @@ fn accept_round(
     })
 }
 
-/// The interfaces the rounds must not remove: the pairs of labels sharing at least
-/// [`MIN_CONTACT_FACES`](crate::mesher::report::MIN_CONTACT_FACES) voxel faces in the image (the
-/// contacts the mesh report checks, [`crate::image::adjacency::face_contacts`]), sorted. A pair
-/// below that count, or absent from the image (a spurious interface of the lattice mesh), may go.
+/// The interfaces the rounds must not remove: the contacts of the image the mesh report checks
+/// ([`crate::mesher::report::is_resolved_contact`], [`crate::mesher::dw::contacts::image_contacts`]),
+/// sorted. A pair below that (few faces, or one row of faces), or absent from the image (a
+/// spurious interface of the lattice mesh), may go.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub(crate) struct KeptContacts(Vec<[Label; 2]>);
 
 impl KeptContacts {
     /// The contacts of `image` (see the type's documentation).
     pub(crate) fn of(image: &crate::image::LabelImage) -> Self {
-        Self(
-            crate::image::adjacency::face_contacts(image)
-                .into_iter()
-                .filter(|&(_, faces)| faces >= crate::mesher::report::MIN_CONTACT_FACES)
-                .map(|(pair, _)| pair)
-                .collect(),
-        )
+        Self(crate::mesher::dw::contacts::image_contacts(image))
+    }
+
+    /// The given contacts (pairs `a < b`, any order).
+    pub(crate) fn new(mut pairs: Vec<[Label; 2]>) -> Self {
+        pairs.sort_unstable();
+        pairs.dedup();
+        Self(pairs)
     }
 
     fn contains(&self, pair: [Label; 2]) -> bool {

@@ -72,7 +72,7 @@ fn fits_made_ahead_change_nothing() {
         .map(|q| image.index((q[2] / sz).round() as usize, (q[1] / sy).round() as usize, (q[0] / sx).round() as usize))
         .collect();
     let ahead = InterfaceFits::ahead(image, lattice.vertices(), &voxels, &vec![true; voxels.len()], &options);
-    let (with, _) = refine_3d_with_fits(&lattice, image, &options, Some(&ahead));
+    let (with, _) = refine_3d_with_fits(&lattice, image, &options, Some(&ahead), &KeptContacts::of(image));
     let (without, _) = refine_3d(&lattice, image, &options);
     assert_eq!(with.vertices(), without.vertices());
     assert_eq!(with.triangles(), without.triangles());
