@@ -6,10 +6,11 @@
 //!
 //! ```text
 //! cargo run --release --example bench_contacts -- [--cells 50,300] [--sizes 128,200]
-//!     [--seed 20] [--repeat 3] [--lattice] [--list]
+//!     [--seed 20] [--repeat 3] [--lattice] [--list] [--stages]
 //! ```
 //! `--cells` and `--sizes` are paired (the k-th scene has `cells[k]` cells in a `sizes[k]³`
-//! image). `--list` prints every missed contact with its face count. One line per scene and mode,
+//! image). `--list` prints every missed contact with its face count, `--stages` the mesher's
+//! stage times (of the last run). One line per scene and mode,
 //! `key=value` fields, so two builds run in the same script can be compared line by line.
 
 use std::time::Instant;
@@ -60,6 +61,10 @@ fn main() {
                 report.self_intersections,
                 report.non_manifold_edges,
             );
+            if args.iter().any(|a| a == "--stages") {
+                let stages: Vec<String> = out.timings.iter().map(|(name, t)| format!("{name}={t:.3}")).collect();
+                println!("  stages {}", stages.join(" "));
+            }
             if list_missed {
                 for m in &contacts.missed {
                     println!("  missed {} ({} faces)", m.pair, m.faces);

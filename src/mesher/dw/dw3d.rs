@@ -210,9 +210,12 @@ fn mesh_3d_in_voxel_units(image: &LabelImage, options: &DwOptions) -> Result<Dw3
     let hull_nodes: Vec<u32> = tess.hull_faces().map(|(t, _)| t).collect();
     // A reflood can cover another small contact, so up to CONTACT_ROUNDS rounds, each adding to
     // the seeds of the last.
+    // The centroids' labels, read once for every round (random access into the image).
+    let centroid_labels: Vec<Label> = (0..num_nodes).into_par_iter().map(centroid_label).collect();
     let mut all = seeds.clone();
     for _ in 0..CONTACT_ROUNDS {
-        let (extra, _) = contact_seeds(&links, &weights, &node_labels, &hull_nodes, &all, &contact_shapes, centroid_label);
+        let (extra, _) =
+            contact_seeds(&links, &weights, &node_labels, &hull_nodes, &all, &contact_shapes, |n| centroid_labels[n]);
         if extra.is_empty() {
             break;
         }
@@ -220,7 +223,7 @@ fn mesh_3d_in_voxel_units(image: &LabelImage, options: &DwOptions) -> Result<Dw3
         node_labels = flood(num_nodes, &links, &order, &all, 0);
     }
     drop(all);
-    drop((centroids, hull_nodes, order, links, weights));
+    drop((centroids, centroid_labels, hull_nodes, order, links, weights));
     timings.push("watershed", clock.elapsed().as_secs_f64());
 
     // Extraction.
