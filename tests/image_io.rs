@@ -424,3 +424,32 @@ fn invalid_metadata_spacing_is_an_error_naming_the_tag() {
         assert_eq!(image.spacing(), [1.0, 2.0, 3.0]);
     }
 }
+
+/// `read_header` reports what `read_labels_with_unit` would, without the pixels: shape, spacing
+/// and unit of TIFF stacks (anisotropic, 2D, overridden) and `.npy` files, and the same errors.
+#[test]
+fn headers_agree_with_the_full_readers() {
+    use mechatlas::image::{read_header, read_labels_with_unit};
+    let cases = [("h3.tif", [5, 6, 7], [2.5, 0.3, 0.7]), ("h2.tif", [1, 8, 5], [1.0, 0.5, 0.5]), ("h3.npy", [4, 3, 9], [1.0; 3])];
+    for (name, shape, spacing) in cases {
+        let path = tmp(name);
+        write_labels(&path, &sample_image(shape, spacing, 9), true).unwrap();
+        for (over, unit) in [(None, None), (Some([1.0, 2.0, 3.0]), Some("nm"))] {
+            let full = read_labels_with_unit(&path, over, unit).unwrap();
+            let head = read_header(&path, over, unit).unwrap();
+            assert_eq!(head.shape, full.image.shape(), "{name}");
+            assert_eq!(head.spacing, full.image.spacing(), "{name}");
+            assert_eq!(head.unit, full.unit, "{name}");
+            assert_eq!(head.voxels(), shape.iter().product::<usize>() as u64);
+        }
+    }
+    // A .npy whose data is shorter than its header says, and a file that is no TIFF.
+    let cut = tmp("hcut.npy");
+    let bytes = std::fs::read(tmp("h3.npy")).unwrap();
+    std::fs::write(&cut, &bytes[..bytes.len() - 10]).unwrap();
+    assert!(matches!(read_header(&cut, None, None), Err(ImageError::Truncated { .. })));
+    let junk = tmp("hjunk.tif");
+    std::fs::write(&junk, b"II*\0garbage").unwrap();
+    let (h, f) = (read_header(&junk, None, None).unwrap_err().to_string(), read_labels(&junk, None).unwrap_err().to_string());
+    assert!(h.contains("hjunk.tif") && h == f, "{h} / {f}");
+}

@@ -457,20 +457,73 @@ pub fn read_labels_with_unit(
     if let Some(s) = spacing_override {
         validate_spacing(s)?;
     }
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
-    let raw = match ext.as_str() {
+    let raw = match extension_of(path).as_str() {
         "tif" | "tiff" => tiff_io::read_tiff(path)?,
         "npy" => npy::read_npy(path)?,
         _ => return Err(ImageError::UnsupportedExtension { path: path.to_path_buf() }),
     };
-    let meta = &raw.metadata;
+    let (spacing, unit, warnings) = spacing_and_unit(path, raw.shape, raw.spacing, &raw.metadata, spacing_override, unit_override)?;
+    let image = LabelImage::new(raw.data, raw.shape, spacing)?;
+    Ok(LabelFile { image, unit, warnings })
+}
+
+/// What a label file's headers say, without its pixels: enough to plan work over many files
+/// (the memory a frame needs, whether frames share one voxel size) before reading any of them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImageHeader {
+    /// `(nz, ny, nx)`, `nz == 1` for 2D.
+    pub shape: [usize; 3],
+    /// The spacing [`read_labels_with_unit`] would use (same override and metadata rules).
+    pub spacing: [f64; 3],
+    /// The unit [`read_labels_with_unit`] would report.
+    pub unit: String,
+}
+
+impl ImageHeader {
+    /// `nz · ny · nx`.
+    pub fn voxels(&self) -> u64 {
+        self.shape.iter().map(|&n| n as u64).product()
+    }
+}
+
+/// Reads the headers of a `.tif`/`.tiff` stack (every page's directory, no pixel data) or a
+/// `.npy` array (the data size checked against the file size) and applies the spacing and unit
+/// rules of [`read_labels_with_unit`], with the same errors for a bad file or invalid metadata.
+pub fn read_header(path: &Path, spacing_override: Option<[f64; 3]>, unit_override: Option<&str>) -> Result<ImageHeader, ImageError> {
+    if let Some(s) = spacing_override {
+        validate_spacing(s)?;
+    }
+    let raw = match extension_of(path).as_str() {
+        "tif" | "tiff" => tiff_io::read_tiff_header(path)?,
+        "npy" => npy::read_npy_header(path)?,
+        _ => return Err(ImageError::UnsupportedExtension { path: path.to_path_buf() }),
+    };
+    let (spacing, unit, _) = spacing_and_unit(path, raw.shape, raw.spacing, &raw.metadata, spacing_override, unit_override)?;
+    Ok(ImageHeader { shape: raw.shape, spacing, unit })
+}
+
+/// The lower-case extension of `path` ("" when it has none).
+fn extension_of(path: &Path) -> String {
+    path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default()
+}
+
+/// The spacing and unit of a label file of `shape` whose metadata gave `metadata_spacing` (1 where
+/// absent) and `meta`, under the overrides, and the warnings about them (see [`LabelFile`]).
+fn spacing_and_unit(
+    path: &Path,
+    shape: [usize; 3],
+    metadata_spacing: [f64; 3],
+    meta: &SpacingMetadata,
+    spacing_override: Option<[f64; 3]>,
+    unit_override: Option<&str>,
+) -> Result<([f64; 3], String, Vec<Warning>), ImageError> {
     if spacing_override.is_none()
         && let Some((tag, value)) = &meta.invalid
     {
         return Err(ImageError::InvalidSpacingMetadata { path: path.to_path_buf(), tag: tag.clone(), value: value.clone() });
     }
-    let spacing = spacing_override.unwrap_or(raw.spacing);
-    let dims = if raw.shape[0] == 1 { 2 } else { 3 };
+    let spacing = spacing_override.unwrap_or(metadata_spacing);
+    let dims = if shape[0] == 1 { 2 } else { 3 };
     let mut warnings = Vec::new();
     let unit = match (unit_override, &meta.unit, spacing_override) {
         (Some(u), _, _) => u.to_string(),
@@ -505,8 +558,7 @@ pub fn read_labels_with_unit(
             )));
         }
     }
-    let image = LabelImage::new(raw.data, raw.shape, spacing)?;
-    Ok(LabelFile { image, unit, warnings })
+    Ok((spacing, unit, warnings))
 }
 
 /// What a file's metadata says about the voxel size (see [`tiff_io`] for the tags read).
@@ -519,6 +571,17 @@ pub struct SpacingMetadata {
     pub found: [bool; 3],
     /// A voxel size the metadata gives that is not a finite number > 0: `(tag, value as read)`.
     pub invalid: Option<(String, String)>,
+}
+
+/// The headers of a label file: [`RawLabels`] without the data.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct RawHeader {
+    /// `(nz, ny, nx)`, `nz == 1` for 2D.
+    pub shape: [usize; 3],
+    /// `(sz, sy, sx)` from metadata, 1 where absent.
+    pub spacing: [f64; 3],
+    /// Where the spacing came from and its unit.
+    pub metadata: SpacingMetadata,
 }
 
 /// Labels read from a file before validation of their content (label count, spacing).

@@ -10,7 +10,7 @@
 use std::io::{BufReader, Read, Write};
 use std::path::Path;
 
-use super::{ImageError, LabelImage, RawLabels, SpacingMetadata};
+use super::{ImageError, LabelImage, RawHeader, RawLabels, SpacingMetadata};
 use crate::core::Label;
 
 const MAGIC: &[u8; 6] = b"\x93NUMPY";
@@ -175,6 +175,52 @@ fn decode_chunk(dtype: Dtype, bytes: &[u8], values: &mut Vec<Label>) -> Result<(
 /// `(1, 1, 1)`: the format carries none.
 pub(crate) fn read_npy(path: &Path) -> Result<RawLabels, ImageError> {
     let io_err = |source| ImageError::Io { path: path.to_path_buf(), source };
+    let Opened { mut r, header, shape, count } = open_npy(path)?;
+    let ndim = header.shape.len();
+    let limit = super::max_voxels();
+    let voxels = count.unwrap_or(u64::MAX);
+    if voxels > limit {
+        return Err(ImageError::TooLarge { path: path.to_path_buf(), voxels, limit });
+    }
+    let count = voxels as usize;
+    let mut values: Vec<Label> = Vec::new();
+    values.try_reserve_exact(count).map_err(|_| ImageError::OutOfMemory { path: path.to_path_buf(), voxels })?;
+    let item = header.dtype.width.bytes();
+    let mut chunk = vec![0u8; item * 65536];
+    let mut remaining = count;
+    while remaining > 0 {
+        let n = remaining.min(65536);
+        let bytes = &mut chunk[..n * item];
+        r.read_exact(bytes).map_err(io_err)?;
+        if let Err(v) = decode_chunk(header.dtype, bytes, &mut values) {
+            // A Fortran-ordered file reports the file position; convert to the C index.
+            let index = values.len();
+            let index = if header.fortran_order { fortran_to_c(index, shape) } else { index };
+            return Err(if v < 0 {
+                ImageError::NegativeLabel { path: path.to_path_buf(), value: v as i64, index }
+            } else {
+                ImageError::LabelTooLarge { path: path.to_path_buf(), value: v as u64, index }
+            });
+        }
+        remaining -= n;
+    }
+    let data = if header.fortran_order && ndim >= 2 { transpose_fortran(&values, shape, ndim) } else { values };
+    Ok(RawLabels { data, shape, spacing: [1.0; 3], metadata: SpacingMetadata::default() })
+}
+
+/// An opened `.npy` file: the reader at the first data byte, the parsed header, the shape as
+/// `(z, y, x)` (`z = 1` for 2D) and the element count (`None` on overflow).
+struct Opened {
+    r: BufReader<std::fs::File>,
+    header: Header,
+    shape: [usize; 3],
+    count: Option<u64>,
+}
+
+/// Opens a `.npy` file and checks its preamble, header, dimensionality and that the file holds
+/// the pixel data the header declares, reading no pixel.
+fn open_npy(path: &Path) -> Result<Opened, ImageError> {
+    let io_err = |source| ImageError::Io { path: path.to_path_buf(), source };
     let (file, file_len) = crate::core::input_file::open_regular(path).map_err(io_err)?;
     let mut r = BufReader::with_capacity(1 << 20, file);
     let mut preamble = [0u8; 8];
@@ -229,35 +275,14 @@ pub(crate) fn read_npy(path: &Path) -> Result<RawLabels, ImageError> {
             });
         }
     }
-    let limit = super::max_voxels();
-    let voxels = count.unwrap_or(u64::MAX);
-    if voxels > limit {
-        return Err(ImageError::TooLarge { path: path.to_path_buf(), voxels, limit });
-    }
-    let count = voxels as usize;
-    let mut values: Vec<Label> = Vec::new();
-    values.try_reserve_exact(count).map_err(|_| ImageError::OutOfMemory { path: path.to_path_buf(), voxels })?;
-    let item = header.dtype.width.bytes();
-    let mut chunk = vec![0u8; item * 65536];
-    let mut remaining = count;
-    while remaining > 0 {
-        let n = remaining.min(65536);
-        let bytes = &mut chunk[..n * item];
-        r.read_exact(bytes).map_err(io_err)?;
-        if let Err(v) = decode_chunk(header.dtype, bytes, &mut values) {
-            // A Fortran-ordered file reports the file position; convert to the C index.
-            let index = values.len();
-            let index = if header.fortran_order { fortran_to_c(index, shape) } else { index };
-            return Err(if v < 0 {
-                ImageError::NegativeLabel { path: path.to_path_buf(), value: v as i64, index }
-            } else {
-                ImageError::LabelTooLarge { path: path.to_path_buf(), value: v as u64, index }
-            });
-        }
-        remaining -= n;
-    }
-    let data = if header.fortran_order && ndim >= 2 { transpose_fortran(&values, shape, ndim) } else { values };
-    Ok(RawLabels { data, shape, spacing: [1.0; 3], metadata: SpacingMetadata::default() })
+    Ok(Opened { r, header, shape, count })
+}
+
+/// The shape of a `.npy` file from its header (the data size checked against the file size, no
+/// pixel read); the spacing is `(1, 1, 1)` as in [`read_npy`].
+pub(crate) fn read_npy_header(path: &Path) -> Result<RawHeader, ImageError> {
+    let Opened { shape, .. } = open_npy(path)?;
+    Ok(RawHeader { shape, spacing: [1.0; 3], metadata: SpacingMetadata::default() })
 }
 
 /// The C-order index of the element stored at Fortran position `pos` of a `shape` array.

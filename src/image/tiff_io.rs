@@ -29,7 +29,7 @@ use tiff::decoder::{Decoder, DecodingResult, ifd::Value};
 use tiff::encoder::{Rational, TiffEncoder, colortype};
 use tiff::tags::{ResolutionUnit, Tag};
 
-use super::{ImageError, LabelImage, RawLabels, SpacingMetadata};
+use super::{ImageError, LabelImage, RawHeader, RawLabels, SpacingMetadata};
 use crate::core::Label;
 use crate::core::atomic_file::write_atomically;
 use crate::core::input_file::open_regular;
@@ -283,13 +283,8 @@ fn append_page(path: &Path, page: DecodingResult, out: &mut Vec<Label>) -> Resul
 /// Reads a TIFF stack: one greyscale integer page per z slice (a single page is a 2D image).
 /// Spacing from the metadata as described in the module documentation.
 pub(crate) fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
-    let (file, _) = open_regular(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
-    let mut decoder = Decoder::new(BufReader::new(file)).map_err(|e| tiff_err(path, e))?;
+    let (mut decoder, meta) = open_stack(path)?;
     let limit = max_voxels();
-    let meta = read_metadata(path, &mut decoder)?;
-    if let Some(&(what, count)) = meta.extra_dims.iter().find(|(_, n)| *n > 1) {
-        return Err(ImageError::ExtraDimensions { path: path.to_path_buf(), what, count });
-    }
     let (width, height) = decoder.dimensions().map_err(|e| tiff_err(path, e))?;
     let mut data: Vec<Label> = Vec::new();
     let mut pages = 0usize;
@@ -347,8 +342,46 @@ pub(crate) fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
             found: data.len() as u64,
         });
     }
-    let metadata = SpacingMetadata { unit: meta.unit, found: meta.spacing.map(|s| s.is_some()), invalid: meta.invalid };
-    Ok(RawLabels { data, shape, spacing: meta.spacing.map(|s| s.unwrap_or(1.0)), metadata })
+    let (spacing, metadata) = meta.into_spacing();
+    Ok(RawLabels { data, shape, spacing, metadata })
+}
+
+/// Opens a TIFF stack and reads its metadata, refusing a stack declared 4D or more.
+fn open_stack(path: &Path) -> Result<(Decoder<BufReader<std::fs::File>>, StackMetadata), ImageError> {
+    let (file, _) = open_regular(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
+    let mut decoder = Decoder::new(BufReader::new(file)).map_err(|e| tiff_err(path, e))?;
+    let meta = read_metadata(path, &mut decoder)?;
+    if let Some(&(what, count)) = meta.extra_dims.iter().find(|(_, n)| *n > 1) {
+        return Err(ImageError::ExtraDimensions { path: path.to_path_buf(), what, count });
+    }
+    Ok((decoder, meta))
+}
+
+impl StackMetadata {
+    /// The spacing (1 where the metadata gives none) and what the metadata said about it.
+    fn into_spacing(self) -> ([f64; 3], SpacingMetadata) {
+        let metadata = SpacingMetadata { unit: self.unit, found: self.spacing.map(|s| s.is_some()), invalid: self.invalid };
+        (self.spacing.map(|s| s.unwrap_or(1.0)), metadata)
+    }
+}
+
+/// The shape and spacing metadata of a TIFF stack without decoding a pixel: the first page's
+/// size and the number of pages (each page's directory is read, its strips are not), with the
+/// same metadata rules as [`read_tiff`].
+pub(crate) fn read_tiff_header(path: &Path) -> Result<RawHeader, ImageError> {
+    let (mut decoder, meta) = open_stack(path)?;
+    let (width, height) = decoder.dimensions().map_err(|e| tiff_err(path, e))?;
+    let mut pages = 1usize;
+    while decoder.more_images() {
+        decoder.next_image().map_err(|e| tiff_err(path, e))?;
+        pages += 1;
+    }
+    let shape = [pages, height as usize, width as usize];
+    if shape.contains(&0) {
+        return Err(ImageError::Empty { shape });
+    }
+    let (spacing, metadata) = meta.into_spacing();
+    Ok(RawHeader { shape, spacing, metadata })
 }
 
 /// The rational `n/d` closest to `x > 0` with the largest power-of-two denominator that keeps
