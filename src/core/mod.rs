@@ -2,13 +2,15 @@
 //! pairs naming interfaces, the grouping of elements by material pair, small `[f64; 3]` vector
 //! arithmetic, sparse-matrix assembly, a union–find, the crate's deterministic random numbers,
 //! the stage timings every computation reports, the structured warnings every stage reports, the
-//! report of a validation, the reading of input files (regular files only) and the atomic writing
-//! of output files with the provenance recorded beside them. It imports nothing else of the crate.
+//! report of a validation, the reading of input files (regular files only), the atomic writing
+//! of output files with the provenance recorded beside them, and the natural order of file names.
+//! It imports nothing else of the crate.
 
 pub mod atomic_file;
 pub mod input_file;
 pub mod label;
 pub(crate) mod material_groups;
+pub mod natural_order;
 pub mod provenance;
 pub mod rng;
 pub mod sparse;

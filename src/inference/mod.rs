@@ -25,6 +25,7 @@
 pub mod adapter;
 pub mod covariance;
 pub mod curves2d;
+pub mod frame_tables;
 pub(crate) mod labelled_values;
 pub mod lstsq;
 pub mod pipeline;

@@ -1,6 +1,6 @@
 //! Colours of the pictures: the sequential map of tensions and pressures, the diverging map of
-//! principal stresses, the fixed colours (background, "no data", text) and the shading and
-//! blending rules that turn a map colour into a pixel.
+//! principal stresses, the line colours of plots, the fixed colours (background, "no data",
+//! text) and the shading and blending rules that turn a map colour into a pixel.
 
 /// An sRGB colour, 8 bits per channel.
 pub type Rgb = [u8; 3];
@@ -20,6 +20,10 @@ const VIRIDIS: [Rgb; 17] = [
     [44, 114, 142], [38, 130, 142], [33, 145, 140], [31, 160, 136], [40, 174, 128], [63, 188, 115],
     [94, 201, 98], [132, 212, 75], [173, 220, 48], [216, 226, 25], [253, 231, 37],
 ];
+
+/// Colours of the lines of a plot, one per series in turn: Okabe & Ito's colour-blind-safe set
+/// without its yellow (too pale on white), black last.
+pub const CATEGORICAL: [Rgb; 7] = [[0, 114, 178], [213, 94, 0], [0, 158, 115], [204, 121, 167], [86, 180, 233], [230, 159, 0], [0, 0, 0]];
 
 /// A blue–white–red diverging map (ColorBrewer RdBu, reversed): 0 is deep blue (most
 /// compressive), 0.5 white, 1 deep red (most tensile).

@@ -1,6 +1,7 @@
 //! Pictures of an atlas without a GUI or GPU: an orthographic camera ([`camera`]), a software
 //! rasteriser with a depth buffer and headlight shading ([`raster`]), colour maps ([`colour`]),
-//! a colour bar with round ticks and its unit (`legend`) and PNG output ([`picture`]).
+//! a colour bar with round ticks and its unit (`legend`) and PNG output ([`picture`]); and line
+//! plots of values against the frame of a time series ([`plot`]).
 //!
 //! Three pictures of one atlas ([`Quantity`]):
 //! - **tension**: every interface in the colour of its tension; cell–medium interfaces are
@@ -18,6 +19,7 @@ pub mod camera;
 pub mod colour;
 pub(crate) mod legend;
 pub mod picture;
+pub mod plot;
 pub mod raster;
 
 pub use camera::{Camera, Rect, View};
