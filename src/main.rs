@@ -57,6 +57,18 @@ enum Command {
         mesh: cli::args::MeshArgs,
         #[command(flatten)]
         infer: cli::infer::InferArgs,
+        #[command(flatten)]
+        outputs: cli::infer::InferOutputs,
+    },
+    /// Infer every frame of a time series (frames in parallel, resumable, past failing frames)
+    /// and write tables and a plot over all frames.
+    #[command(after_long_help = cli::batch::BATCH_RULES)]
+    Batch(cli::batch::BatchArgs),
+    /// Build the tables over all frames and their plot from DIR/frames/ (what `batch` does last;
+    /// the Snakemake workflow's final job).
+    Gather {
+        /// The folder `batch --out` or the workflow wrote (DIR/frames/NAME/ per frame).
+        dir: PathBuf,
     },
     /// Draw an atlas as a PNG: interfaces by tension, cells by pressure, or stress axes.
     Render(cli::render::RenderArgs),
@@ -78,7 +90,9 @@ fn main() -> ExitCode {
         Command::Info { mesh, json } => cli::info::run(&mesh, json),
         Command::Convert { input, output } => cli::convert::run(&input, &output),
         Command::Mesh { labels, output, mesh, json } => cli::mesh::run(&labels, &output, &mesh, json.as_deref(), cli.quiet),
-        Command::Infer { input, mesh, infer } => cli::infer::run(&input, &mesh, &infer, cli.quiet),
+        Command::Infer { input, mesh, infer, outputs } => cli::infer::run(&input, &mesh, &infer, &outputs, cli.quiet),
+        Command::Batch(args) => cli::batch::run(&args, cli.quiet),
+        Command::Gather { dir } => cli::batch::run_gather(&dir, cli.quiet),
         Command::Render(args) => cli::render::run(&args),
         Command::Simulate(args) => cli::simulate::run(&args),
         Command::Synth(args) => cli::synth::run_synth(&args),

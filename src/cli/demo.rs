@@ -8,7 +8,7 @@
 //! next to the truth.
 
 use super::args::{BorderArg, MeshArgs, MesherArg};
-use super::infer::{AngleChoice, InferArgs, PressureChoice, infer_input, write_outputs};
+use super::infer::{AngleChoice, InferArgs, InferOutputs, PressureChoice, infer_input, write_outputs};
 use anyhow::{Context, Result};
 use mechatlas::core::LabelPair;
 use mechatlas::mesher::MesherKind;
@@ -49,12 +49,14 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
         annulus: super::infer::DEFAULT_ANNULUS_VOXELS.to_vec(),
         voxel_size: None,
         length_unit: Some("voxel".into()),
+    };
+    let outputs = InferOutputs {
         json: Some(out.join("result.json")),
         csv: Some(out.to_path_buf()),
         atlas: Some(out.join("atlas.vtp")),
     };
     let outcome = infer_input(&labels, &mesh_args, &args, quiet)?;
-    write_outputs(&outcome, &args)?;
+    write_outputs(&outcome, &outputs)?;
     let picture = out.join("atlas.png");
     let atlas = mechatlas::atlas::Atlas::from_report(&outcome.mesh, &outcome.report);
     super::render::render_atlas(&atlas, &out.join("atlas.vtp"), "voxel", &RenderOptions::default(), &picture)?;

@@ -77,6 +77,11 @@ pub struct InferArgs {
     /// unit (see --unit), µm for a mesh input].
     #[arg(long)]
     pub length_unit: Option<String>,
+}
+
+/// Where one `infer` run writes its results (`batch` names its own files per frame instead).
+#[derive(Args, Debug, Clone, Default)]
+pub struct InferOutputs {
     /// Write the JSON result here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -143,7 +148,7 @@ pub const SCHEMA_ID: &str = "mechatlas/infer/1";
 
 /// Every option of an `infer` run, defaults included, for the provenance (mesher options only
 /// for a label image).
-fn options_json(mesh_args: &MeshArgs, args: &InferArgs, mesh_input: bool) -> serde_json::Value {
+pub fn options_json(mesh_args: &MeshArgs, args: &InferArgs, mesh_input: bool) -> serde_json::Value {
     let mesher = (!mesh_input).then(|| {
         serde_json::json!({
             "mesher": mesh_args.mesher.0.as_str(), "border": mesh_args.border.0.as_str(), "spacing": mesh_args.spacing, "min_distance": mesh_args.min_distance,
@@ -273,15 +278,15 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
 }
 
 /// The files `infer` reads and writes, for the checks made before any work.
-pub fn output_plan(input: &Path, args: &InferArgs) -> OutputPlan {
-    let mut plan = OutputPlan::new().input("the input", input).output_opt("--json", args.json.as_deref());
-    if let Some(atlas) = &args.atlas {
+pub fn output_plan(input: &Path, args: &InferArgs, outputs: &InferOutputs) -> OutputPlan {
+    let mut plan = OutputPlan::new().input("the input", input).output_opt("--json", outputs.json.as_deref());
+    if let Some(atlas) = &outputs.atlas {
         plan = plan.output("-o", atlas);
         if args.stress {
             plan = plan.output("the atlas's stress file", &mechatlas::atlas::stress_path(atlas));
         }
     }
-    if let Some(dir) = &args.csv {
+    if let Some(dir) = &outputs.csv {
         let mut files = vec!["tensions.csv"];
         if args.pressure != PressureChoice::None {
             files.push("pressures.csv");
@@ -294,34 +299,36 @@ pub fn output_plan(input: &Path, args: &InferArgs) -> OutputPlan {
     plan
 }
 
-pub fn run(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) -> Result<()> {
-    if let Some(atlas) = &args.atlas {
+pub fn run(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, outputs: &InferOutputs, quiet: bool) -> Result<()> {
+    if let Some(atlas) = &outputs.atlas {
         let format = mechatlas::io::MeshFormat::from_path(atlas).with_context(|| format!("cannot write atlas {}", atlas.display()))?;
         if matches!(format, mechatlas::io::MeshFormat::RecBinary | mechatlas::io::MeshFormat::RecText) {
             bail!("-o {}: a .rec mesh cannot carry the atlas fields (tension, pressures); write the atlas as .vtp, .vtk or .ply", atlas.display());
         }
     }
     args.request()?;
-    output_plan(input, args).check()?;
+    output_plan(input, args, outputs).check()?;
     let outcome = infer_input(input, mesh_args, args, quiet)?;
     super::warnings::print(&outcome.warnings, quiet);
-    write_outputs(&outcome, args)?;
-    if args.json.is_none() {
+    write_outputs(&outcome, outputs)?;
+    if outputs.json.is_none() {
         println!("{}", serde_json::to_string_pretty(&outcome.json)?);
     }
     Ok(())
 }
 
-/// Writes the JSON, CSV and atlas outputs that `args` asks for.
-pub fn write_outputs(outcome: &InferOutcome, args: &InferArgs) -> Result<()> {
-    if let Some(path) = &args.json {
-        write_text(path, &serde_json::to_string_pretty(&outcome.json)?)?;
-    }
-    if let Some(dir) = &args.csv {
+/// Writes the JSON, CSV and atlas outputs that `outputs` asks for: the CSV tables and the atlas
+/// first and the JSON last, so that a complete JSON means the run's other files are complete
+/// (what `batch` checks to resume).
+pub fn write_outputs(outcome: &InferOutcome, outputs: &InferOutputs) -> Result<()> {
+    if let Some(dir) = &outputs.csv {
         write_csv(dir, &outcome.report)?;
     }
-    if let Some(atlas) = &args.atlas {
+    if let Some(atlas) = &outputs.atlas {
         write_atlas(atlas, &outcome.mesh, &outcome.report)?;
+    }
+    if let Some(path) = &outputs.json {
+        write_text(path, &serde_json::to_string_pretty(&outcome.json)?)?;
     }
     Ok(())
 }

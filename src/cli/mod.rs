@@ -1,10 +1,12 @@
 //! One module per subcommand of the binary, plus the options and progress display they share.
 
 pub mod args;
+pub mod batch;
 pub mod convert;
 pub mod demo;
 pub mod infer;
 pub mod info;
+pub mod memory;
 pub mod mesh;
 pub mod outputs;
 pub mod progress;
