@@ -5,8 +5,10 @@
 //!
 //! ```text
 //! cargo run --release --example bench_scale -- --cells 2000 --size 400 [--tension yd]
-//!     [--pressure variational|laplace|none] [--first-ring] [--compare-dense]
+//!     [--pressure variational|laplace|none] [--first-ring] [--compare-dense] [--write PATH]
 //! ```
+//! `--write PATH` writes the generated label image (.npy or .tif) and stops, to run the same
+//! image through `mechatlas infer` or `mechatlas batch`.
 //! `--compare-dense` also solves the Young–Dupré system (first-ring angles) with the dense and
 //! the sparse solver, best of 3 each, and prints both times and their largest differences (use it
 //! at a few hundred cells: the dense solve grows like n³).
@@ -17,6 +19,7 @@
 //! inside the ball takes the label of its nearest seed, outside is the exterior 0.
 
 use std::collections::HashMap;
+use std::path::Path;
 use std::time::Instant;
 
 use mechatlas::core::UnionFind;
@@ -189,6 +192,11 @@ fn main() {
     let t = Instant::now();
     let image = voronoi_ball(cells, size);
     let t_generate = t.elapsed().as_secs_f64();
+    if let Some(path) = get("--write") {
+        mechatlas::image::write_labels(Path::new(&path), &image, true).expect("--write PATH (.npy or .tif)");
+        println!("wrote {path}: {cells} cells, {size}³ voxels ({t_generate:.2} s)");
+        return;
+    }
     let t = Instant::now();
     let meshed = mesh_3d(&image, &DwOptions::default()).expect("the Voronoi ball meshes");
     let t_mesh = t.elapsed().as_secs_f64();

@@ -37,8 +37,8 @@ Voxel size: every label image must have the same spacing and unit (from its meta
 --spacing and --unit for all frames); frames that differ are refused before any work, naming two \
 of them.
 
-Frames at once: each frame's peak memory is estimated from its header as 256 MiB + 64 bytes per \
-voxel (a mesh input: 256 MiB + 32 times its file size); batch runs min(--jobs or the number of \
+Frames at once: each frame's peak memory is estimated from its header as 128 MiB + 32 bytes per \
+voxel (a mesh input: 128 MiB + 32 times its file size); batch runs min(--jobs or the number of \
 cores, 80 % of the available memory / the largest estimate, the number of frames) frames at once, \
 at least 1.
 
@@ -92,9 +92,11 @@ const SERIES_TABLES: [&str; 3] = ["tensions.csv", "pressures.csv", "stress.csv"]
 const STATUS_TABLE: &str = "frames.csv";
 const SERIES_PLOT: &str = "series.png";
 
-/// Bytes of the memory estimate every frame starts from, and per voxel of a label image.
-const FRAME_BASE_BYTES: u64 = 256 << 20;
-const FRAME_BYTES_PER_VOXEL: u64 = 64;
+/// Bytes of the memory estimate every frame starts from, and per voxel of a label image: about
+/// twice the peak of `infer` on Voronoi aggregates (docs/design.md), since a frame that runs out
+/// of memory takes the others with it.
+const FRAME_BASE_BYTES: u64 = 128 << 20;
+const FRAME_BYTES_PER_VOXEL: u64 = 32;
 /// Bytes of the estimate per byte of a mesh file.
 const FRAME_BYTES_PER_MESH_BYTE: u64 = 32;
 /// Share of the available memory that frames may take together.
