@@ -365,7 +365,7 @@ fn infer_json_has_one_shape_with_provenance_and_the_tables_have_integer_labels()
     // serde_json's default, not correctly rounded, float parser may lose).
     let t = std::fs::read_to_string(dir.join("csv/tensions.csv")).unwrap();
     let mut lines = t.lines();
-    assert_eq!(lines.next(), Some("method,label_1,label_2,tension,std_error"));
+    assert_eq!(lines.next(), Some("method,label_1,label_2,tension,std_error,std_error_method"));
     let mut rows = 0;
     for line in lines {
         let f: Vec<&str> = line.split(',').collect();
@@ -374,7 +374,11 @@ fn infer_json_has_one_shape_with_provenance_and_the_tables_have_integer_labels()
         let json = one["tensions"]["yd"]["values"][format!("{a}-{b}")].as_f64().unwrap();
         let csv: f64 = f[3].parse().unwrap();
         assert!(csv.to_bits().abs_diff(json.to_bits()) <= 1, "{line} vs {json}");
-        for text in [f[3], f[4]] {
+        // An empty std_error is the JSON's null ("not estimable").
+        let se_json = &one["tensions"]["yd"]["std_errors"][format!("{a}-{b}")];
+        assert_eq!(f[4].is_empty(), se_json.is_null(), "{line} vs {se_json}");
+        assert_eq!(f[5], "model");
+        for text in [f[3], f[4]].into_iter().filter(|t| !t.is_empty()) {
             let x: f64 = text.parse().unwrap();
             assert_eq!(mechatlas::inference::tables::shortest(x), text, "not the shortest round-trip form: {line}");
         }

@@ -45,7 +45,7 @@ fn young_dupre_with_foambryo_conventions_matches_its_tensions() {
     let geometry = MeshGeometry::new(&mesh);
     let (junctions, warnings) = junction_data(&geometry, AngleEstimator::FirstRing);
     assert!(warnings.is_empty(), "{warnings:?}");
-    let result = infer_tensions(TensionMethod::YoungDupre, &junctions, &TensionOptions { length_weighting: true }).unwrap();
+    let result = infer_tensions(TensionMethod::YoungDupre, &junctions, &TensionOptions { length_weighting: true, ..TensionOptions::default() }).unwrap();
     let reference = reference(dir, "reference_tensions.txt");
     assert_eq!(reference.len(), 18);
     let mut worst: f64 = 0.0;

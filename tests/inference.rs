@@ -68,7 +68,7 @@ fn gauged(method: TensionMethod, g: &[f64]) -> Vec<f64> {
 }
 
 fn assert_all_finite(r: &TensionResult) {
-    for (_, v) in r.values.iter().chain(r.std_errors.iter()) {
+    for (_, v) in r.values.iter().chain(r.std_errors.estimable()) {
         assert!(v.is_finite());
     }
     assert!(r.residual.is_finite());
@@ -188,7 +188,7 @@ fn lami_log_refuses_a_180_degree_junction() {
         assert!((r.get(pair).unwrap() - expect[m]).abs() < 1e-12);
     }
     let json = serde_json::to_string(&InferenceReport::new(vec![r], None, None)).unwrap();
-    assert!(!json.contains("NaN") && !json.contains("inf"), "{json}");
+    assert!(!json.contains("NaN") && !json.contains(":inf") && !json.contains("Infinity"), "{json}");
 }
 
 /// Two junctions of the same materials with inconsistent angles, lengths 10 and 1.
@@ -210,7 +210,7 @@ fn length_weighting_matches_eq_42_closed_form() {
         let s: Vec<f64> = (0..3).map(|r| (w1 * t1[r].sin().ln() + w2 * t2[r].sin().ln()) / (w1 + w2)).collect();
         let raw = [s[2], s[1], s[0]];
         let c = raw.iter().sum::<f64>() / 3.0;
-        let r = infer_tensions(TensionMethod::LamiLog, &data, &TensionOptions { length_weighting: weighted }).unwrap();
+        let r = infer_tensions(TensionMethod::LamiLog, &data, &TensionOptions { length_weighting: weighted, ..TensionOptions::default() }).unwrap();
         for (m, pair) in [[0, 1], [0, 2], [1, 2]].into_iter().enumerate() {
             let expect = (raw[m] - c).exp();
             assert!((r.get(pair).unwrap() - expect).abs() < 1e-12, "weighted={weighted} {pair:?}");
@@ -237,8 +237,8 @@ fn length_weighting_matches_eq_42_closed_form() {
         let x = k.lu().solve(&nalgebra::Vector4::new(0.0, 0.0, 0.0, 3.0)).unwrap();
         [x[0], x[1], x[2]]
     };
-    let yd_w = infer_tensions(TensionMethod::YoungDupre, &data, &TensionOptions { length_weighting: true }).unwrap();
-    let yd_u = infer_tensions(TensionMethod::YoungDupre, &data, &TensionOptions { length_weighting: false }).unwrap();
+    let yd_w = infer_tensions(TensionMethod::YoungDupre, &data, &TensionOptions { length_weighting: true, ..TensionOptions::default() }).unwrap();
+    let yd_u = infer_tensions(TensionMethod::YoungDupre, &data, &TensionOptions { length_weighting: false, ..TensionOptions::default() }).unwrap();
     let (ew, eu) = (kkt(l1 * l1, l2 * l2), kkt(1.0, 1.0));
     let mut diff = 0.0f64;
     for (m, pair) in [[0, 1], [0, 2], [1, 2]].into_iter().enumerate() {
@@ -360,7 +360,9 @@ fn standard_errors_from_residual_covariance() {
         k[(3, i)] = 1.0;
     }
     let kinv = k.try_inverse().unwrap();
-    let dof = 12 - 2;
+    // Each junction's three rows carry 2 independent conditions (its planar force balance):
+    // ν = 2 × 4 junctions − 2 free unknowns.
+    let dof = 2 * 4 - 2;
     assert_eq!(r.degrees_of_freedom, dof);
     let s2 = rss / dof as f64;
     assert!((r.residual.powi(2) - rss).abs() < 1e-12);
@@ -370,8 +372,93 @@ fn standard_errors_from_residual_covariance() {
         assert!((got - expect).abs() < 1e-10 * expect.max(1e-3), "{pair}: {got} vs {expect}");
         assert!(got > 1e-4, "noisy junctions give non-zero standard errors");
     }
+    // A single junction: 2 independent conditions for 2 free unknowns, no redundancy.
     let exact = infer_tensions(TensionMethod::YoungDupre, &single([1.0, 1.0, 0.7], 1.0), &TensionOptions::default()).unwrap();
-    assert!(exact.std_errors.iter().all(|(_, s)| s < 1e-12));
+    assert!(exact.std_errors.len() == 3 && exact.std_errors.iter().all(|(_, s)| s.is_none()));
+}
+
+/// A single junction has 2 independent conditions for 2 free unknowns: every method's standard
+/// errors are "not estimable" (none, with the reason), never a ~1e-17 number, under both
+/// estimates; and `none` withholds them.
+#[test]
+fn single_junction_standard_errors_are_not_estimable() {
+    let data = single([1.0, 0.9, 0.7], 1.0);
+    for method in TensionMethod::ANGLE_BASED {
+        for std_errors in [StdErrorMethod::Model, StdErrorMethod::Jackknife, StdErrorMethod::None] {
+            let r = infer_tensions(method, &data, &TensionOptions { std_errors, ..TensionOptions::default() }).unwrap();
+            assert_eq!(r.values.len(), 3, "{method:?}");
+            assert_eq!(r.std_errors.len(), 3, "{method:?}: one entry per determined interface");
+            assert!(r.std_errors.iter().all(|(_, s)| s.is_none()), "{method:?} {std_errors:?}: {:?}", r.std_errors);
+            assert!(r.std_error_note.as_deref().is_some_and(|n| n.contains("not")), "{method:?}: {:?}", r.std_error_note);
+            assert_eq!(r.std_error_method, std_errors);
+            assert_eq!(r.degrees_of_freedom, 0, "{method:?}");
+            assert!(r.estimate.covariance.is_none());
+        }
+    }
+}
+
+/// Monte Carlo check of both estimates on junction data with known angle noise: `J` junctions of
+/// the same three interfaces, each region angle perturbed by independent noise (the angle sum
+/// kept at 2π). Over many realisations, the mean reported standard error matches the empirical
+/// spread of the estimates, and the ±1.96·SE interval covers the truth (in the estimate's gauge)
+/// in about 95 % of the cases: for both estimates when the noise scales as 1/length, as the
+/// length weighting assumes; for the jackknife also when it does not (equal noise on every
+/// junction), where the model estimate, which trusts the weights, is not calibrated.
+#[test]
+fn standard_errors_match_the_spread_under_known_angle_noise() {
+    let truth = [1.0, 0.8, 0.6];
+    let theta = neumann_angles(truth[0], truth[1], truth[2]);
+    let mean = truth.iter().sum::<f64>() / 3.0;
+    let gauged: Vec<f64> = truth.iter().map(|g| g / mean).collect();
+    let (junctions, realisations, sigma) = (20, 300, 0.02);
+    let mut rng = mechatlas::core::SplitMix64::new(17);
+    let mut normal = move || {
+        let (u, v) = (rng.uniform().max(1e-300), rng.uniform());
+        (-2.0 * u.ln()).sqrt() * (TAU * v).cos()
+    };
+    let cases = [(StdErrorMethod::Model, true), (StdErrorMethod::Jackknife, true), (StdErrorMethod::Jackknife, false)];
+    for (std_errors, noise_as_weights) in cases {
+        let mut estimates = vec![Vec::new(); 3];
+        let mut reported = vec![0.0; 3];
+        let mut covered = 0;
+        for _ in 0..realisations {
+            let triple_junctions = (0..junctions)
+                .map(|j| {
+                    let length = 1.0 + (j % 3) as f64 * 0.5;
+                    let s = if noise_as_weights { sigma / length } else { sigma };
+                    let (e0, e1) = (s * normal(), s * normal());
+                    junction([0, 1, 2], [theta[0] + e0, theta[1] + e1, theta[2] - e0 - e1], length)
+                })
+                .collect();
+            let data = JunctionData { interfaces: vec![[0, 1], [0, 2], [1, 2]], triple_junctions, higher_order_junctions: vec![] };
+            let r = infer_tensions(TensionMethod::YoungDupre, &data, &TensionOptions { std_errors, ..TensionOptions::default() }).unwrap();
+            for (m, pair) in ["0-1", "0-2", "1-2"].into_iter().enumerate() {
+                let (g, se) = (r.values.get(pair).unwrap(), r.std_errors.get(pair).unwrap());
+                estimates[m].push(g);
+                reported[m] += se / realisations as f64;
+                covered += usize::from((g - gauged[m]).abs() <= 1.96 * se);
+            }
+        }
+        for m in 0..3 {
+            let n = estimates[m].len() as f64;
+            let mu = estimates[m].iter().sum::<f64>() / n;
+            let spread = (estimates[m].iter().map(|g| (g - mu).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+            println!("{std_errors:?} noise ∝ 1/length {noise_as_weights}: interface {m} mean SE {:.5}, spread {spread:.5}", reported[m]);
+            // The model takes the three rows of a junction as equal, independent errors; angle
+            // noise gives them neither (each row's error weighs the angles by the tensions'
+            // sines), so per interface it is off by up to ~25 %; the jackknife assumes nothing of
+            // the rows.
+            let tolerance = if std_errors == StdErrorMethod::Model { 0.3 } else { 0.2 };
+            assert!(
+                (reported[m] / spread - 1.0).abs() < tolerance,
+                "{std_errors:?} {noise_as_weights} interface {m}: mean SE {} vs spread {spread}",
+                reported[m]
+            );
+        }
+        let coverage = covered as f64 / (3 * realisations) as f64;
+        println!("{std_errors:?} noise ∝ 1/length {noise_as_weights}: coverage {coverage:.3}");
+        assert!((0.9..=0.99).contains(&coverage), "{std_errors:?} {noise_as_weights}: coverage {coverage}");
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -417,7 +504,8 @@ fn laplace_recovers_doublet_pressures() {
             assert_eq!(p.rank, 2);
             let cond = p.condition_number.unwrap();
             assert!(cond.is_finite() && cond >= 1.0);
-            assert!(p.std_errors.iter().all(|(_, s)| s.is_finite() && s < 1e-10));
+            // 3 equations, rank 2: 1 degree of freedom, below the 3 an estimate needs.
+            assert!(p.std_errors.len() == 2 && p.std_errors.iter().all(|(_, s)| s.is_none()));
             println!("R = ({r1}, {r2}) weighting {weighting}: Laplace condition number {cond}");
         }
     }
@@ -453,7 +541,7 @@ fn laplace_area_weighting_closed_form() {
     assert!((p.values.get("1").unwrap() - e1).abs() < 1e-12);
     assert!((p.values.get("2").unwrap() - e2).abs() < 1e-12);
     assert_eq!(p.degrees_of_freedom, 1);
-    assert!(p.std_errors.get("1").unwrap() > 0.0);
+    assert!(p.std_errors.is_not_estimable("1") && p.std_error_note.is_some());
 }
 
 /// A cell whose interfaces all have undetermined tensions has no usable Laplace equation: it is
@@ -574,7 +662,9 @@ fn variational_tensions_and_pressures_recover_the_kernel() {
     let pr = variational_pressures(&g, &t.estimate, "µm").unwrap();
     for (k, cell) in ["1", "2"].into_iter().enumerate() {
         assert!((pr.values.get(cell).unwrap() - p[k] * scale).abs() < 1e-10);
-        assert!(pr.std_errors.get(cell).unwrap() < 1e-8);
+        // The variational tensions of one component have ν = 1: not estimable, so nothing to
+        // propagate.
+        assert!(pr.std_errors.is_not_estimable(cell));
     }
     assert_eq!(pr.length_unit, "µm");
     assert!(pr.condition_number.unwrap().is_finite());
@@ -710,7 +800,10 @@ fn json_report_has_the_design_shape() {
     let v: serde_json::Value = serde_json::to_value(&report).unwrap();
     let yd = &v["tensions"]["yd"];
     assert_eq!(yd["method"], "yd");
-    assert!(yd["values"]["0-1"].is_number() && yd["std_errors"]["1-2"].is_number());
+    // One junction: its standard errors are not estimable (null), and the note says why.
+    assert!(yd["values"]["0-1"].is_number() && yd["std_errors"]["1-2"].is_null());
+    assert!(yd["std_error_note"].as_str().unwrap().contains("not estimable"));
+    assert_eq!(yd["std_error_method"], "model");
     assert!(yd["residual"].is_number() && yd["rank"].is_number() && yd["condition_number"].is_number());
     assert_eq!(v["tensions"]["loglami"]["method"], "loglami");
     assert!(v["tensions"]["loglami"]["gauge"].as_str().unwrap().contains("geometric"));
@@ -729,7 +822,8 @@ fn json_report_has_the_design_shape() {
     assert_eq!(counted, v["warnings"]["total"].as_u64().unwrap());
     assert_eq!(v["warnings"]["all"].as_array().unwrap().len() as u64, counted);
     let text = serde_json::to_string(&report).unwrap();
-    assert!(!text.contains("NaN") && !text.contains("null"), "{text}");
+    assert!(!text.contains("NaN"), "{text}");
+    assert!(yd["values"].as_object().unwrap().values().all(|v| v.is_number()));
     // Keys keep label order (2 before 10), not string order.
     let ordered = LabelledValues(vec![("2".into(), 1.0), ("10".into(), 2.0)]);
     assert_eq!(serde_json::to_string(&ordered).unwrap(), r#"{"2":1.0,"10":2.0}"#);

@@ -45,6 +45,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
         pressure: PressureChoice::Variational,
         no_area_weights: false,
         stress: true,
+        std_errors: super::infer::StdErrorsChoice::Model,
         angles: AngleChoice::Auto,
         annulus: super::infer::DEFAULT_ANNULUS_VOXELS.to_vec(),
         voxel_size: None,

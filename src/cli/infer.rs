@@ -12,7 +12,7 @@ use mechatlas::core::provenance::{InputRecord, Provenance};
 use mechatlas::core::{StageTimings, Warning, WarningsReport};
 use mechatlas::geometry::{AngleEstimator, MeshGeometry};
 use mechatlas::geometry::annulus_angles::AnnulusSpec;
-use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, TensionMethod, infer};
+use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, StdErrorMethod, TensionMethod, infer};
 use mechatlas::io::read_mesh;
 use mechatlas::mesh::{MeshCounts, MultiMaterialMesh};
 use mechatlas::mesher::report::MeshReport;
@@ -24,6 +24,35 @@ pub enum PressureChoice {
     Laplace,
     Variational,
     None,
+}
+
+/// `--std-errors`: how standard errors are estimated (docs/design.md, "Standard errors").
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum StdErrorsChoice {
+    /// The residual scatter of the equations (weighted least squares), where they carry at least
+    /// 3 degrees of freedom.
+    Model,
+    /// Delete-one-junction-line jackknife (angle methods; deterministic).
+    Jackknife,
+    /// No standard errors.
+    None,
+}
+
+impl StdErrorsChoice {
+    fn method(self) -> StdErrorMethod {
+        match self {
+            StdErrorsChoice::Model => StdErrorMethod::Model,
+            StdErrorsChoice::Jackknife => StdErrorMethod::Jackknife,
+            StdErrorsChoice::None => StdErrorMethod::None,
+        }
+    }
+    fn of(method: StdErrorMethod) -> Self {
+        match method {
+            StdErrorMethod::Model => StdErrorsChoice::Model,
+            StdErrorMethod::Jackknife => StdErrorsChoice::Jackknife,
+            StdErrorMethod::None => StdErrorsChoice::None,
+        }
+    }
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
@@ -61,6 +90,13 @@ pub struct InferArgs {
     /// Per-cell stress tensors (SN eq. 53); needs pressures.
     #[arg(long)]
     pub stress: bool,
+    /// Standard errors of tensions and pressures: model (residual scatter of the equations),
+    /// jackknife (delete one junction line at a time; angle methods) or none. Either estimate is
+    /// null ("not estimable", reason in std_error_note) with fewer than 3 degrees of freedom,
+    /// e.g. on a single junction. They cover junction-to-junction scatter, not a bias shared by
+    /// all junctions.
+    #[arg(long, value_enum, default_value_t = StdErrorsChoice::of(InferenceRequest::default().std_errors))]
+    pub std_errors: StdErrorsChoice,
     /// How junction angles are measured: auto (annulus on label images, first-ring on meshes),
     /// annulus (fits beyond the junction's segmentation distortion), first-ring (SN eq. 10) or
     /// extrapolated (second order; best on smooth meshes such as simulated foams).
@@ -133,6 +169,7 @@ impl InferArgs {
             },
             area_weighting: !self.no_area_weights,
             stress: self.stress,
+            std_errors: self.std_errors.method(),
             length_unit: self.length_unit.clone().unwrap_or(InferenceRequest::default().length_unit),
         })
     }
@@ -154,7 +191,8 @@ fn options_json(mesh_args: &MeshArgs, args: &InferArgs, mesh_input: bool) -> ser
     let name = |v: Option<clap::builder::PossibleValue>| v.map(|v| v.get_name().to_string());
     serde_json::json!({
         "tension": args.tension, "length_weighting": !args.no_weights, "pressure": name(args.pressure.to_possible_value()),
-        "area_weighting": !args.no_area_weights, "stress": args.stress, "angles": name(args.angles.to_possible_value()),
+        "area_weighting": !args.no_area_weights, "stress": args.stress,
+        "std_errors": name(args.std_errors.to_possible_value()), "angles": name(args.angles.to_possible_value()),
         "annulus": args.annulus, "voxel_size": args.voxel_size, "length_unit": args.length_unit, "mesh": mesher,
     })
 }

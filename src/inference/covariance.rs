@@ -1,8 +1,10 @@
 //! The unscaled covariance `Σ₀ = Z (ZᵀAᵀW²AZ)⁺ Zᵀ` of a gauge-constrained least-squares
 //! solution (SN §C.4): held densely for small systems, or as the sparse factorisation it came
-//! from for large ones, where the `n × n` matrix would not fit in memory. Callers only need its
-//! diagonal (standard errors) and quadratic forms `vᵀ Σ₀ v` (errors propagated through a linear
-//! map, e.g. variational pressures), which both forms give exactly.
+//! from for large ones, where the `n × n` matrix would not fit in memory; or a resampling
+//! covariance `D Dᵀ` held as its replicate columns `D` ([`super::uncertainty`]'s jackknife).
+//! Callers only need its diagonal (standard errors), products `Σ₀ v` (the jackknife's
+//! replicates) and quadratic forms `vᵀ Σ₀ v` (errors propagated through a linear map, e.g.
+//! variational pressures), which every form gives exactly.
 
 use std::sync::Arc;
 
@@ -19,6 +21,9 @@ pub enum UnscaledCovariance {
     /// `Σ_{u∈c} x_u = d_c` per component `c`, `y_c = H⁻¹ 1_c` and `s_c = 1_cᵀ H⁻¹ 1_c` (the
     /// top-left block of the inverse of the KKT matrix `[H Cᵀ; C 0]`).
     Factored(Arc<FactoredCovariance>),
+    /// `Σ = D Dᵀ` from the `n × q` matrix `D` of centred, scaled resampling replicates (one column
+    /// per replicate).
+    Replicates(Mat<f64>),
 }
 
 /// The factored form of [`UnscaledCovariance`].
@@ -41,6 +46,7 @@ impl UnscaledCovariance {
         match self {
             Self::Dense(m) => m.nrows(),
             Self::Factored(f) => f.diagonal.len(),
+            Self::Replicates(d) => d.nrows(),
         }
     }
 
@@ -49,6 +55,47 @@ impl UnscaledCovariance {
         match self {
             Self::Dense(m) => (0..m.nrows()).map(|i| m[(i, i)]).collect(),
             Self::Factored(f) => f.diagonal.clone(),
+            Self::Replicates(d) => (0..d.nrows()).map(|i| (0..d.ncols()).map(|j| d[(i, j)].powi(2)).sum()).collect(),
+        }
+    }
+
+    /// `Σ₀ v` for a vector `v` given by its non-zeros `(index, value)`: the columns of a dense
+    /// `Σ₀`, two triangular solves with the gauge correction `H⁻¹v − Σ_c y_c (y_cᵀ v)/s_c` for the
+    /// factored form, `D (Dᵀ v)` for replicates.
+    pub fn apply_sparse(&self, v: &[(usize, f64)]) -> Vec<f64> {
+        match self {
+            Self::Dense(m) => {
+                let mut out = vec![0.0; m.nrows()];
+                for &(j, vj) in v {
+                    for (i, o) in out.iter_mut().enumerate() {
+                        *o += m[(i, j)] * vj;
+                    }
+                }
+                out
+            }
+            Self::Factored(f) => {
+                let n = f.diagonal.len();
+                let mut dense = vec![0.0; n];
+                for &(j, vj) in v {
+                    dense[j] += vj;
+                }
+                let mut out = f.cholesky.solve(&dense);
+                if let Some(component) = &f.component {
+                    let mut dots = vec![0.0; f.s.len()];
+                    for &(j, vj) in v {
+                        dots[component[j]] += f.y[j] * vj;
+                    }
+                    for (u, o) in out.iter_mut().enumerate() {
+                        let c = component[u];
+                        *o -= f.y[u] * dots[c] / f.s[c];
+                    }
+                }
+                out
+            }
+            Self::Replicates(d) => {
+                let dtv: Vec<f64> = (0..d.ncols()).map(|q| v.iter().map(|&(j, vj)| d[(j, q)] * vj).sum()).collect();
+                (0..d.nrows()).map(|i| (0..d.ncols()).map(|q| d[(i, q)] * dtv[q]).sum()).collect()
+            }
         }
     }
 
@@ -75,6 +122,10 @@ impl UnscaledCovariance {
                 }
                 q
             }
+            Self::Replicates(d) => {
+                let dtv = super::lstsq::mul(d.as_ref().transpose(), vs);
+                (0..vs.ncols()).map(|j| (0..dtv.nrows()).map(|q| dtv[(q, j)].powi(2)).sum()).collect()
+            }
         }
     }
 
@@ -82,7 +133,7 @@ impl UnscaledCovariance {
     pub fn as_dense(&self) -> Option<&Mat<f64>> {
         match self {
             Self::Dense(m) => Some(m),
-            Self::Factored(_) => None,
+            Self::Factored(_) | Self::Replicates(_) => None,
         }
     }
 }

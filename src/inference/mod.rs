@@ -35,6 +35,7 @@ pub mod sparse_lstsq;
 pub mod stress;
 pub mod tables;
 pub mod tensions;
+pub mod uncertainty;
 
 pub use pressures::{
     Dimension, InterfaceCurvature, LaplaceInput, PressureEstimate, PressureMethod, PressureResult,
@@ -43,6 +44,7 @@ pub use pressures::{
 pub use pipeline::{InferenceRequest, infer};
 pub use labelled_values::LabelledValues;
 pub use report::{InferenceReport, TensionsReport};
+pub use uncertainty::StdErrorMethod;
 pub use stress::{CellStress, CellStressInput, InterfaceAreaTensor, cell_stresses};
 pub use tensions::{
     GramBlocks, TensionEstimate, TensionMethod, TensionOptions, TensionResult, infer_tensions,

@@ -17,6 +17,7 @@ use super::report::InferenceReport;
 use crate::core::{StageTimings, Warning};
 use super::stress::cell_stresses;
 use super::tensions::{GramBlocks, TensionMethod, TensionOptions, TensionResult, infer_tensions, variational_tensions};
+use super::uncertainty::StdErrorMethod;
 use super::{InferenceError, JunctionData};
 
 /// What to infer. [`Default`] is the `mechatlas infer` command's default on a mesh input:
@@ -43,6 +44,9 @@ pub struct InferenceRequest {
     pub area_weighting: bool,
     /// Per-cell stress tensors (SN eq. 53); needs pressures.
     pub stress: bool,
+    /// How tension standard errors are estimated ([`super::uncertainty`]); variational pressures
+    /// propagate them, Laplace pressures use their own residuals (`None` withholds both).
+    pub std_errors: StdErrorMethod,
     /// Length unit of the mesh coordinates (e.g. "µm"), carried into pressure units.
     pub length_unit: String,
 }
@@ -57,6 +61,7 @@ impl Default for InferenceRequest {
             pressure: Some(PressureMethod::Variational),
             area_weighting: true,
             stress: false,
+            std_errors: StdErrorMethod::Model,
             length_unit: "µm".into(),
         }
     }
@@ -133,7 +138,7 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
         mark("geometry_gram", &mut timings);
     }
 
-    let options = TensionOptions { length_weighting: request.length_weighting };
+    let options = TensionOptions { length_weighting: request.length_weighting, std_errors: request.std_errors };
     // The methods are independent: solved in parallel (each solve is sequential inside, so the
     // results do not depend on the thread count); each keeps its own wall time, and
     // `tensions_wall` is the time of the whole stage.
@@ -143,7 +148,14 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
         .map(|&method| {
             let t = Instant::now();
             let result = match (method, &junctions, &gram) {
-                (TensionMethod::Variational, _, Some(g)) => variational_tensions(g),
+                (TensionMethod::Variational, _, Some(g)) => variational_tensions(g).map(|t| match request.std_errors {
+                    StdErrorMethod::Model => t,
+                    StdErrorMethod::Jackknife => t.without_std_errors(
+                        StdErrorMethod::Jackknife,
+                        "not estimable by the jackknife: the variational method uses no junction lines to resample",
+                    ),
+                    StdErrorMethod::None => t.without_std_errors(StdErrorMethod::None, "not requested (--std-errors none)"),
+                }),
                 (_, Some(j), _) => infer_tensions(method, j, &options),
                 _ => unreachable!("inputs are built for every requested method"),
             };
@@ -212,6 +224,10 @@ pub fn infer(geometry: &MeshGeometry<'_>, request: &InferenceRequest) -> Result<
             extra_warnings.push(Warning::warning("stage_skipped", "needs tensions and pressures; skipped").in_stage("stress"));
             None
         }
+    };
+    let pressures = match request.std_errors {
+        StdErrorMethod::None => pressures.map(|p| p.without_std_errors("not requested (--std-errors none)")),
+        _ => pressures,
     };
     let mut report = InferenceReport::new(tensions, pressures, stress);
     report.warnings.extend(extra_warnings);

@@ -11,6 +11,7 @@ use super::sparse_cholesky::SparseCholesky;
 use super::sparse_lstsq::{SPARSE_MIN_UNKNOWNS, SparseRows, lanczos_largest, solve_gauged};
 use super::labelled_values::LabelledValues;
 use super::tensions::{GramBlocks, ILL_CONDITIONED, TensionEstimate};
+use super::uncertainty::model_errors;
 use super::{InferenceError, index_interfaces};
 use crate::core::{Label, LabelPair, UnionFind, Warning};
 
@@ -97,8 +98,15 @@ pub struct PressureResult {
     pub method: PressureMethod,
     /// Pressure per cell label; undetermined ones are absent.
     pub values: LabelledValues,
-    /// Standard error per cell (see each method); absent when it cannot be estimated.
-    pub std_errors: LabelledValues,
+    /// Standard error per determined cell (same keys as `values`); `None` (JSON `null`) where
+    /// not estimable, the reason in `std_error_note`.
+    pub std_errors: LabelledValues<Option<f64>>,
+    /// How `std_errors` were obtained: `"model"` (Laplace: the residual scatter of its equations,
+    /// [`super::uncertainty::model_errors`]), `"propagated"` (variational: the tension covariance
+    /// carried through `P = JΓ`), or `"none"`.
+    pub std_error_method: String,
+    /// Why some or all standard errors are not estimable; `None` when all are given.
+    pub std_error_note: Option<String>,
     /// Length unit of the mesh coordinates, e.g. `"µm"` (empty when unknown).
     pub length_unit: String,
     /// e.g. "tension / µm": pressures scale with the gauge tension over the length unit.
@@ -111,7 +119,8 @@ pub struct PressureResult {
     pub condition_number: Option<f64>,
     /// Equations (rows) used.
     pub equations: usize,
-    /// `equations − rank`: the redundancy behind the standard errors.
+    /// `equations − rank`: the redundancy behind Laplace's standard errors (0 for the square
+    /// variational system).
     pub degrees_of_freedom: usize,
     /// Residual of each interface's equation (Laplace) or cell's equation (variational).
     pub equation_residuals: LabelledValues,
@@ -146,8 +155,19 @@ impl PressureResult {
     }
 }
 
-fn labelled_cells(cells: &[Label], vals: &[Option<f64>]) -> LabelledValues {
+fn labelled_cells<T: Copy>(cells: &[Label], vals: &[Option<T>]) -> LabelledValues<T> {
     LabelledValues(cells.iter().zip(vals).filter_map(|(c, v)| v.map(|v| (c.to_string(), v))).collect())
+}
+
+impl PressureResult {
+    /// The same result with every standard error withheld (`null`) for `reason`
+    /// (`--std-errors none`).
+    pub fn without_std_errors(mut self, reason: impl Into<String>) -> Self {
+        self.std_errors.0.iter_mut().for_each(|(_, v)| *v = None);
+        self.std_error_method = "none".into();
+        self.std_error_note = Some(reason.into());
+        self
+    }
 }
 
 /// Laplace pressures (SN eq. 45): for every interface `[a, b]` with a determined tension,
@@ -159,7 +179,8 @@ fn labelled_cells(cells: &[Label], vals: &[Option<f64>]) -> LabelledValues {
 /// no chain of usable interfaces links it to the exterior. Interfaces whose tension is
 /// undetermined are left out with a warning. Standard errors: the weighted-least-squares
 /// residual covariance (as for tensions): the scatter of the Laplace equations about the fit
-/// measures the combined error of curvatures and tensions; absent without redundancy.
+/// measures the combined error of curvatures and tensions; `None` ("not estimable") below
+/// [`super::uncertainty::MIN_DEGREES_OF_FREEDOM`] degrees of freedom (`equations − rank`).
 pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Result<PressureResult, InferenceError> {
     let pairs: Vec<[Label; 2]> = input.interfaces.iter().map(|i| i.pair).collect();
     index_interfaces(&pairs)?;
@@ -239,7 +260,8 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
         b.push(factor * g * input.interfaces[m].curvature);
     }
     let sol = solve_gauged(&a, &b, weights.as_deref(), None)?;
-    let variances = sol.variances(0);
+    // Laplace's rows are independent equations, one per interface.
+    let (errors, nu) = model_errors(&sol, n_eq);
     let mut undetermined = Vec::new();
     let mut values = vec![None; cells.len()];
     let mut std = vec![None; cells.len()];
@@ -247,7 +269,7 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
         match unknown_of[k].filter(|&u| sol.determined[u]) {
             Some(u) => {
                 values[k] = Some(sol.x[(u, 0)]);
-                std[k] = variances.as_ref().map(|v| v[u].max(0.0).sqrt());
+                std[k] = Some(errors.variances[u].map(|v| v.max(0.0).sqrt()));
             }
             None => {
                 warnings.push(
@@ -261,11 +283,8 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
             }
         }
     }
-    if variances.is_none() && values.iter().any(Option::is_some) {
-        warnings.push(Warning::info(
-            "no_redundancy",
-            "laplace: no redundant equation; pressure standard errors cannot be estimated",
-        ));
+    if let (Some(note), true) = (&errors.note, values.iter().any(Option::is_some)) {
+        warnings.push(Warning::info("no_redundancy", format!("laplace: pressure standard errors {note}")));
     }
     if let Some(c) = sol.condition_number.filter(|&c| c > ILL_CONDITIONED) {
         warnings.push(Warning::unreliable(
@@ -280,13 +299,15 @@ pub fn laplace_pressures(input: &LaplaceInput, tensions: &TensionEstimate) -> Re
         method: PressureMethod::Laplace,
         values: labelled_cells(&cells, &values),
         std_errors: labelled_cells(&cells, &std),
+        std_error_method: "model".into(),
+        std_error_note: errors.note,
         length_unit: input.length_unit.clone(),
         unit: format!("tension / {}", input.length_unit),
         residual: sol.weighted_residual_norm[0],
         rank: sol.rank,
         condition_number: sol.condition_number,
         equations: n_eq,
-        degrees_of_freedom: sol.degrees_of_freedom,
+        degrees_of_freedom: nu,
         equation_residuals,
         undetermined,
         warnings,
@@ -368,11 +389,10 @@ pub fn variational_pressures(
         };
     // Residual of G_P P = B_Γ Γ.
     let res: Vec<f64> = g_rows.mul(&p).iter().zip(&rhs).map(|(gp, r)| gp - r).collect();
+    let no_covariance = "not estimable: the tensions' covariance is unavailable (their standard errors are not \
+                         estimable or withheld, or the jackknife had too many replicates to keep)";
     if tensions.covariance.is_none() {
-        warnings.push(Warning::info(
-            "no_redundancy",
-            "variational pressures: tension covariance unavailable; no standard errors",
-        ));
+        warnings.push(Warning::info("no_redundancy", format!("variational pressures: standard errors {no_covariance}")));
     }
     let mut values = vec![None; nc];
     let mut std = vec![None; nc];
@@ -417,7 +437,7 @@ pub fn variational_pressures(
                 undetermined.push(cell.to_string());
             } else {
                 values[k] = Some(p[k]);
-                std[k] = variances.as_ref().map(|v| v[j].max(0.0).sqrt());
+                std[k] = Some(variances.as_ref().map(|v| v[j].max(0.0).sqrt()));
             }
         }
     }
@@ -431,6 +451,8 @@ pub fn variational_pressures(
         method: PressureMethod::Variational,
         values: labelled_cells(&gram.cells, &values),
         std_errors: labelled_cells(&gram.cells, &std),
+        std_error_method: "propagated".into(),
+        std_error_note: tensions.covariance.is_none().then(|| no_covariance.to_string()),
         length_unit: length_unit.to_string(),
         unit: format!("tension / {length_unit}"),
         residual: res.iter().map(|r| r * r).sum::<f64>().sqrt(),

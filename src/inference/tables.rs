@@ -3,7 +3,8 @@
 //! (`label_1 < label_2`, `0` the exterior), `pressures.csv` and `stress.csv` with an integer
 //! `label` column. Numbers are the shortest text that parses back to the same f64 (`ryu`, as in
 //! the JSON: `0.696024934363872`, `3.5321509518806606e-17` — an exponent instead of a run of
-//! zeros); an empty `std_error` means "not estimable" (see the warnings).
+//! zeros); an empty `std_error` means "not estimable" (the reason is the JSON's
+//! `std_error_note`), and `std_error_method` says how the others were estimated.
 
 use super::report::InferenceReport;
 use crate::core::LabelPair;
@@ -35,30 +36,46 @@ fn number(x: Option<f64>) -> String {
     x.map_or(String::new(), shortest)
 }
 
-/// `method,label_1,label_2,tension,std_error`: one row per method and determined interface, in
-/// the order of the report (methods as requested, interfaces in label order).
+/// `method,label_1,label_2,tension,std_error,std_error_method`: one row per method and determined
+/// interface, in the order of the report (methods as requested, interfaces in label order);
+/// `std_error_method` is `model`, `jackknife` or `none`.
 pub fn tensions_csv(report: &InferenceReport) -> Result<Vec<u8>, TableError> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(["method", "label_1", "label_2", "tension", "std_error"])?;
+    w.write_record(["method", "label_1", "label_2", "tension", "std_error", "std_error_method"])?;
     for r in report.tensions.iter().flat_map(|t| t.iter()) {
         for (name, v) in r.values.iter() {
             let pair: LabelPair = name.parse().map_err(|_| TableError::BadInterfaceKey(name.to_string()))?;
             let [a, b] = pair.labels();
-            w.write_record([r.method.name().to_string(), a.to_string(), b.to_string(), shortest(v), number(r.std_errors.get(name))])?;
+            w.write_record([
+                r.method.name().to_string(),
+                a.to_string(),
+                b.to_string(),
+                shortest(v),
+                number(r.std_errors.get(name)),
+                r.std_error_method.name().to_string(),
+            ])?;
         }
     }
     finish(w)
 }
 
-/// `method,label,pressure,std_error,unit`: one row per cell with a determined pressure (the
-/// exterior, label 0, is the reference 0 and not listed); `None` without pressures.
+/// `method,label,pressure,std_error,unit,std_error_method`: one row per cell with a determined
+/// pressure (the exterior, label 0, is the reference 0 and not listed); `std_error_method` is
+/// `model` (Laplace), `propagated` (variational) or `none`; `None` without pressures.
 pub fn pressures_csv(report: &InferenceReport) -> Result<Option<Vec<u8>>, TableError> {
     let Some(p) = &report.pressures else { return Ok(None) };
     let method = serde_json::to_value(p.method).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default();
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(["method", "label", "pressure", "std_error", "unit"])?;
+    w.write_record(["method", "label", "pressure", "std_error", "unit", "std_error_method"])?;
     for (cell, v) in p.values.iter() {
-        w.write_record([method.clone(), cell.to_string(), shortest(v), number(p.std_errors.get(cell)), p.unit.clone()])?;
+        w.write_record([
+            method.clone(),
+            cell.to_string(),
+            shortest(v),
+            number(p.std_errors.get(cell)),
+            p.unit.clone(),
+            p.std_error_method.clone(),
+        ])?;
     }
     Ok(Some(finish(w)?))
 }

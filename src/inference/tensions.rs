@@ -27,6 +27,7 @@ use super::covariance::MappedCovariance;
 use super::lstsq::{LstsqSolution, mul, solve_constrained_lstsq};
 use super::sparse_lstsq::{Gauge, SparseRows, solve_gauged};
 use super::labelled_values::LabelledValues;
+use super::uncertainty::{StdErrorMethod, UnknownErrors, jackknife_errors, model_errors};
 use super::{InferenceError, JunctionData, index_interfaces};
 use crate::core::sparse::sparse_matrix;
 use crate::core::{Label, LabelPair, UnionFind, Warning};
@@ -114,11 +115,15 @@ impl TensionMethod {
 pub struct TensionOptions {
     /// Weight each junction's equations by its length (SN eq. 42). Default `true`.
     pub length_weighting: bool,
+    /// How the standard errors are estimated ([`super::uncertainty`]). Default
+    /// [`StdErrorMethod::Model`].
+    #[serde(default)]
+    pub std_errors: StdErrorMethod,
 }
 
 impl Default for TensionOptions {
     fn default() -> Self {
-        Self { length_weighting: true }
+        Self { length_weighting: true, std_errors: StdErrorMethod::Model }
     }
 }
 
@@ -170,9 +175,14 @@ pub struct TensionResult {
     pub weighting: String,
     /// Tension per interface `"a-b"`; undetermined ones are absent.
     pub values: LabelledValues,
-    /// Standard error per interface (see [`TensionResult`] docs of each method for the model);
-    /// absent when the system has no redundancy to estimate it.
-    pub std_errors: LabelledValues,
+    /// Standard error per determined interface (same keys as `values`), estimated by
+    /// `std_error_method` ([`super::uncertainty`]); `None` (JSON `null`) where not estimable, the
+    /// reason in `std_error_note`.
+    pub std_errors: LabelledValues<Option<f64>>,
+    /// How `std_errors` were estimated: `model`, `jackknife` or `none`.
+    pub std_error_method: StdErrorMethod,
+    /// Why some or all standard errors are not estimable; `None` when all are given.
+    pub std_error_note: Option<String>,
     /// Norm of the minimised (weighted) residual; weights normalised to unit RMS.
     pub residual: f64,
     /// Numerical rank of the gauge-fixed system.
@@ -185,7 +195,9 @@ pub struct TensionResult {
     pub equations: usize,
     /// Connected components of the interface graph (one gauge each).
     pub components: usize,
-    /// `equations − rank`: redundancy behind the standard errors.
+    /// `ν = q − rank`, `q` the independent equations (2 per junction for the angle methods, the
+    /// rows for the variational one): the redundancy behind the model standard errors
+    /// ([`super::uncertainty`]).
     pub degrees_of_freedom: usize,
     /// Residual of each junction's equations (angle methods; empty for the variational method).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -211,6 +223,17 @@ impl TensionResult {
     /// Tension of interface `pair`, if determined.
     pub fn get(&self, pair: [Label; 2]) -> Option<f64> {
         self.estimate.get(pair)
+    }
+
+    /// The same result with every standard error withheld (`null`) for `reason`, under
+    /// `method`: for `--std-errors none`, and for the jackknife of a method without junction
+    /// lines. The covariance goes too, so nothing downstream propagates an error.
+    pub fn without_std_errors(mut self, method: StdErrorMethod, reason: impl Into<String>) -> Self {
+        self.std_errors.0.iter_mut().for_each(|(_, v)| *v = None);
+        self.std_error_method = method;
+        self.std_error_note = Some(reason.into());
+        self.estimate.covariance = None;
+        self
     }
 }
 
@@ -387,12 +410,13 @@ fn junction_rows(method: TensionMethod, idx: [usize; 3], theta: [f64; 3]) -> Res
 /// (SN eq. 42) when `options.length_weighting`; weights are divided by their RMS, which leaves the
 /// solution unchanged and keeps the residual in tension units.
 ///
-/// Standard errors: the classical weighted-least-squares covariance
-/// `s² Z (ZᵀAᵀW²AZ)⁻¹ Zᵀ`, `s² = ‖W r‖²/(n_eq − rank)`, i.e. the scatter of the junction
-/// equations about the fit is taken as the measurement error of the angles (through the
-/// weights, error ∝ 1/length). It is closed-form, consistent with the estimator and needs no
-/// resampling (a bootstrap over junction lines is unusable with the handful of junctions of a
-/// small aggregate). Lami-log's errors are carried to γ by the delta method, `se(γ) = γ se(ln γ)`.
+/// Standard errors (`options.std_errors`, [`super::uncertainty`]): the model estimate
+/// `s² Z (ZᵀAᵀW²AZ)⁻¹ Zᵀ`, `s² = ‖W r‖²/ν`, `ν = 2 × (junctions used) − rank` (each junction's
+/// balance has 2 independent components), which takes the scatter of the junction equations
+/// about the fit as the measurement error of the angles (through the weights, error ∝
+/// 1/length); or the delete-one-junction jackknife; either is "not estimable" (`None`) below
+/// [`super::uncertainty::MIN_DEGREES_OF_FREEDOM`] degrees of freedom — a single junction has
+/// none. Lami-log's errors are carried to γ by the delta method, `se(γ) = γ se(ln γ)`.
 ///
 /// Interfaces that touch no used triple junction, and interfaces left free by a rank-deficient
 /// system, are absent from `values` and named in `undetermined` and `warnings`. Junctions of four
@@ -549,6 +573,27 @@ pub fn infer_tensions(
         totals: sizes.iter().map(|&size| if log { 0.0 } else { size as f64 }).collect(),
     };
     let sol = solve_gauged(&a, &b, weights.as_deref(), Some(&gauge))?;
+    // Each junction carries 2 independent conditions, whatever its rows (module docs of
+    // `uncertainty`).
+    let independent_equations = 2 * used.len();
+    let (errors, nu) = match options.std_errors {
+        StdErrorMethod::Model => model_errors(&sol, independent_equations),
+        StdErrorMethod::Jackknife => {
+            let mut groups = Vec::with_capacity(used.len());
+            let mut start = 0;
+            for u in 0..used.len() {
+                let end = start + row_junction[start..].iter().take_while(|&&j| j == u).count();
+                groups.push(start..end);
+                start = end;
+            }
+            let labels: Vec<String> = used.iter().map(|j| j.name.clone()).collect();
+            let nu = independent_equations.saturating_sub(sol.rank);
+            (jackknife_errors(&a, weights.as_deref(), &sol, &groups, &component, &labels), nu)
+        }
+        StdErrorMethod::None => {
+            (UnknownErrors::none(n, "not requested (--std-errors none)"), independent_equations.saturating_sub(sol.rank))
+        }
+    };
 
     // Per-junction residuals.
     let mut junction_residuals = Vec::with_capacity(used.len());
@@ -575,6 +620,7 @@ pub fn infer_tensions(
         &data.interfaces,
         &unknowns,
         &sol,
+        (options.std_errors, errors, nu),
         log,
         n_comp,
         rows.len(),
@@ -595,6 +641,7 @@ fn assemble_result(
     interfaces: &[[Label; 2]],
     unknowns: &[usize],
     sol: &LstsqSolution,
+    (std_error_method, errors, degrees_of_freedom): (StdErrorMethod, UnknownErrors, usize),
     log: bool,
     components: usize,
     equations: usize,
@@ -623,12 +670,11 @@ fn assemble_result(
             format!("{}: the tension system is ill-conditioned (condition number {cond:.3e})", method.name()),
         ));
     }
-    let variances = sol.variances(0);
-    if variances.is_none() {
-        warnings.push(Warning::info(
-            "no_redundancy",
-            format!("{}: as many independent equations as unknowns; standard errors cannot be estimated", method.name()),
-        ));
+    if let (StdErrorMethod::Model, Some(note)) = (std_error_method, &errors.note) {
+        warnings.push(Warning::info("no_redundancy", format!("{}: standard errors {note}", method.name())));
+    }
+    if let (StdErrorMethod::Jackknife, Some(note)) = (std_error_method, &errors.note) {
+        warnings.push(Warning::info("jackknife_not_estimable", format!("{}: standard errors {note}", method.name())));
     }
     let mut values = vec![None; n_all];
     let mut std = vec![None; n_all];
@@ -657,14 +703,14 @@ fn assemble_result(
             );
         }
         values[m] = Some(value);
-        if let Some(var) = &variances {
-            let se = var[u].max(0.0).sqrt();
-            std[m] = Some(if log { value * se } else { se });
-        }
+        std[m] = Some(errors.variances[u].map(|var| {
+            let se = var.max(0.0).sqrt();
+            if log { value * se } else { se }
+        }));
     }
     // Covariance over all interfaces: s² J Σ₀ J with the delta-method Jacobian J = diag(γ) for
     // Lami-log; undetermined unknowns get a zero scale (zero rows and columns).
-    let covariance = sol.variance_factor(0).map(|s2| {
+    let covariance = errors.covariance.map(|(scale, inner)| {
         let mut unknown_of = vec![None; n_all];
         for (u, &m) in unknowns.iter().enumerate() {
             unknown_of[m] = Some(u);
@@ -672,10 +718,10 @@ fn assemble_result(
         let scale = (0..n)
             .map(|u| {
                 let jac = if log { sol.x[(u, 0)].exp() } else { 1.0 };
-                if sol.determined[u] { s2.sqrt() * jac } else { 0.0 }
+                if sol.determined[u] { scale[u] * jac } else { 0.0 }
             })
             .collect();
-        MappedCovariance { unknown_of, scale, inner: sol.unscaled_covariance.clone() }
+        MappedCovariance { unknown_of, scale, inner }
     });
     let labelled = |vals: &[Option<f64>]| {
         LabelledValues(
@@ -686,19 +732,24 @@ fn assemble_result(
                 .collect(),
         )
     };
+    let labelled_errors = LabelledValues(
+        interfaces.iter().zip(&std).filter_map(|(&p, v)| v.map(|v| (LabelPair::key_of(p), v))).collect(),
+    );
     TensionResult {
         method,
         gauge,
         weighting,
         values: labelled(&values),
-        std_errors: labelled(&std),
+        std_errors: labelled_errors,
+        std_error_method,
+        std_error_note: errors.note,
         residual: sol.weighted_residual_norm[0],
         rank: sol.rank,
         condition_number: sol.condition_number,
         unknowns: n,
         equations,
         components,
-        degrees_of_freedom: sol.degrees_of_freedom,
+        degrees_of_freedom,
         junction_residuals,
         interface_residuals,
         undetermined,
@@ -793,9 +844,10 @@ impl GramBlocks {
 /// Components: interfaces are linked when their area gradients overlap (`G_Γ ≠ 0`) or when
 /// they touch cells coupled through `B_P`/`G_P`. Interfaces with a zero area gradient
 /// (`G_Γ[m][m] = 0`) carry no information and are reported undetermined.
-/// Standard errors use the same residual covariance as the angle methods; the rows of
-/// `R = QᵀQ` are not independent observations, so they are a scale of the inconsistency, not a
-/// calibrated confidence interval. A relative residual `‖KΓ‖/(‖K‖_F ‖Γ‖)` above
+/// Standard errors: the model estimate of the angle methods with `ν = n − rank`, the number of
+/// connected components (the `n` rows of `K Γ` against `n − components` free unknowns), so they
+/// are "not estimable" unless there are [`super::uncertainty::MIN_DEGREES_OF_FREEDOM`] separate
+/// components; the jackknife needs junction lines, which this method does not use. A relative residual `‖KΓ‖/(‖K‖_F ‖Γ‖)` above
 /// [`VARIATIONAL_RESIDUAL_WARNING`] is a warning: the mesh is then far from an equilibrium and
 /// the values unreliable.
 pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, InferenceError> {
@@ -887,6 +939,8 @@ pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, Inferenc
     let interface_residuals = LabelledValues(
         unknowns.iter().enumerate().map(|(u, &m)| (LabelPair::key_of(gram.interfaces[m]), sol.residuals[(u, 0)])).collect(),
     );
+    // The rows of K Γ are independent equations: ν = n − rank, the number of components.
+    let (errors, nu) = model_errors(&sol, n);
     Ok(assemble_result(
         TensionMethod::Variational,
         "arithmetic mean = 1 per connected component (SN eq. 36)".into(),
@@ -894,6 +948,7 @@ pub fn variational_tensions(gram: &GramBlocks) -> Result<TensionResult, Inferenc
         &gram.interfaces,
         &unknowns,
         &sol,
+        (StdErrorMethod::Model, errors, nu),
         false,
         n_comp,
         n,

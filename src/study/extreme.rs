@@ -222,8 +222,8 @@ pub struct MethodOutcome {
     pub method: String,
     /// Tensions as returned (the method's own gauge).
     pub values: LabelledValues,
-    /// Standard error of each tension, same keys as `values` (empty when the method gives none).
-    pub std_errors: LabelledValues,
+    /// Standard error of each tension, same keys as `values`; `null` where not estimable.
+    pub std_errors: LabelledValues<Option<f64>>,
     /// Largest `|γ̂ − γ|` after both are normalised to mean 1; `None` if refused or a truth
     /// interface is undetermined.
     pub error: Option<f64>,
@@ -526,7 +526,7 @@ fn fill_tensions(out: &mut MethodOutcome, t: &TensionResult, k_norm: Option<&dyn
 /// The finiteness check and the verdict (see the module documentation).
 fn finish(out: &mut MethodOutcome, method: TensionMethod, angle_error_rad: Option<f64>) {
     out.finite = all_finite(out.values.0.iter().map(|x| &x.1))
-        && all_finite(out.std_errors.0.iter().map(|x| &x.1))
+        && all_finite(out.std_errors.estimable().map(|x| x.1).collect::<Vec<_>>().iter())
         && out.error.is_none_or(f64::is_finite)
         && out.relative_residual.is_none_or(f64::is_finite)
         && out.condition_number.is_none_or(f64::is_finite)
@@ -650,7 +650,7 @@ fn run_method(
                     po.rank = Some(p.rank);
                     po.warnings = p.warnings.iter().map(ToString::to_string).collect();
                     po.finite = all_finite(p.values.0.iter().map(|x| &x.1))
-                        && all_finite(p.std_errors.0.iter().map(|x| &x.1))
+                        && all_finite(p.std_errors.estimable().map(|x| x.1).collect::<Vec<_>>().iter())
                         && p.residual.is_finite()
                         && p.condition_number.is_none_or(f64::is_finite);
                     if let Some(k) = gauge {

@@ -566,7 +566,7 @@ fn infer_all(record: &mut CaseRecord, geometry: &MeshGeometry<'_>, truth: &Scene
         for method in TensionMethod::ANGLE_BASED {
             for weighted in [true, false] {
                 let t = Instant::now();
-                let result = infer_tensions(method, &junctions, &TensionOptions { length_weighting: weighted });
+                let result = infer_tensions(method, &junctions, &TensionOptions { length_weighting: weighted, ..TensionOptions::default() });
                 let (outcome, r) = tension_outcome(result, truth, t.elapsed().as_secs_f64());
                 let key = format!("{}/{}/{en}", method.name(), if weighted { "weighted" } else { "unweighted" });
                 if method == TensionMethod::YoungDupre && weighted {
