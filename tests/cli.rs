@@ -390,6 +390,23 @@ fn infer_json_has_one_shape_with_provenance_and_the_tables_have_integer_labels()
     // Several methods: the same shape, one key each.
     let o = mechatlas(&["infer", &p("doublet.npy"), "--tension", "yd,lami,variational", "--json", &p("three.json")]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The doublet has one junction line: no estimate can give its errors; each says so in the
+    // JSON (null and a note) and the CSV (an empty cell and the estimate's name).
+    for (choice, file) in [("jackknife", "jackknife.json"), ("none", "none.json")] {
+        let csv = format!("csv_{choice}");
+        let o = mechatlas(&["infer", &p("doublet.npy"), "--std-errors", choice, "--json", &p(file), "--csv", &p(&csv)]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join(file)).unwrap()).unwrap();
+        let yd = &v["tensions"]["yd"];
+        assert_eq!(yd["std_error_method"], choice);
+        assert_eq!(v["provenance"]["options"]["std_errors"], choice);
+        assert!(yd["std_errors"].as_object().unwrap().values().all(|s| s.is_null()), "{yd}");
+        assert_eq!(yd["std_errors"].as_object().unwrap().len(), yd["values"].as_object().unwrap().len());
+        assert!(yd["std_error_note"].as_str().unwrap().contains(if choice == "none" { "not requested" } else { "not estimable" }));
+        assert!(v["pressures"]["std_errors"].as_object().unwrap().values().all(|s| s.is_null()));
+        let t = std::fs::read_to_string(dir.join(&csv).join("tensions.csv")).unwrap();
+        assert!(t.lines().skip(1).all(|l| l.ends_with(&format!(",,{choice}"))), "{t}");
+    }
     // The schema accepts both documents, and refuses one of the old shape (tensions not keyed).
     let Some(python) = python_with_jsonschema() else {
         eprintln!("skipping the JSON Schema check: no Python with jsonschema (pip install -r comparisons/requirements.txt)");
@@ -398,9 +415,10 @@ fn infer_json_has_one_shape_with_provenance_and_the_tables_have_integer_labels()
     let mut old = one.clone();
     old["tensions"] = one["tensions"]["yd"].clone();
     std::fs::write(dir.join("old.json"), serde_json::to_string(&old).unwrap()).unwrap();
-    let verdicts = validate_against_schema(&python, &[&dir.join("one.json"), &dir.join("three.json"), &dir.join("old.json")]);
-    assert_eq!(verdicts[..2], ["ok", "ok"], "{verdicts:?}");
-    assert!(verdicts[2].starts_with("error"), "{verdicts:?}");
+    let files = ["one.json", "three.json", "jackknife.json", "none.json", "old.json"].map(|f| dir.join(f));
+    let verdicts = validate_against_schema(&python, &files.iter().map(|f| f.as_path()).collect::<Vec<_>>());
+    assert_eq!(verdicts[..4], ["ok", "ok", "ok", "ok"], "{verdicts:?}");
+    assert!(verdicts[4].starts_with("error"), "{verdicts:?}");
 }
 
 #[test]
