@@ -6,6 +6,7 @@
 //! ```text
 //! cargo run --release --example bench_scale -- --cells 2000 --size 400 [--tension yd]
 //!     [--pressure variational|laplace|none] [--first-ring] [--compare-dense]
+//!     [--std-errors model|jackknife|none]
 //! ```
 //! `--compare-dense` also solves the Young–Dupré system (first-ring angles) with the dense and
 //! the sparse solver, best of 3 each, and prints both times and their largest differences (use it
@@ -29,7 +30,7 @@ use mechatlas::inference::adapter::junction_data;
 use mechatlas::inference::covariance::UnscaledCovariance;
 use mechatlas::inference::lstsq::LstsqSolution;
 use mechatlas::inference::sparse_lstsq::{Gauge, SparseRows, solve_dense, solve_gauged};
-use mechatlas::inference::{InferenceRequest, JunctionData, PressureMethod, TensionMethod, infer};
+use mechatlas::inference::{InferenceRequest, JunctionData, PressureMethod, StdErrorMethod, TensionMethod, infer};
 use mechatlas::mesher::dw::{DwOptions, mesh_3d};
 use rayon::prelude::*;
 
@@ -185,6 +186,9 @@ fn main() {
         Some("none") => None,
         Some(other) => panic!("--pressure variational|laplace|none, not {other}"),
     };
+    let std_errors = get("--std-errors").map_or(StdErrorMethod::Model, |v| {
+        StdErrorMethod::from_name(&v).expect("--std-errors model|jackknife|none")
+    });
     let total = Instant::now();
     let t = Instant::now();
     let image = voronoi_ball(cells, size);
@@ -210,7 +214,7 @@ fn main() {
     println!("mesh {t_mesh:.2} s");
     // `infer`'s default on a label image: annulus angles at the default radii (voxels).
     let annulus = (!args.iter().any(|a| a == "--first-ring")).then(|| AnnulusSpec::default_for_voxel(1.0));
-    let request = InferenceRequest { tensions: vec![tension], pressure, annulus, ..InferenceRequest::default() };
+    let request = InferenceRequest { tensions: vec![tension], pressure, annulus, std_errors, ..InferenceRequest::default() };
     if args.iter().any(|a| a == "--compare-dense") {
         let (data, _) = junction_data(&MeshGeometry::new(&meshed.mesh), AngleEstimator::FirstRing);
         compare_dense(&data);
