@@ -4,18 +4,20 @@
 //! exact label image (`exact`) and the segmentation of its synthetic microscopy image
 //! (`segmented`; PSF σ = (2, 1, 1) voxels, Poisson + read noise, as in `segmented_accuracy`).
 //! The inference is `mechatlas infer`'s default for each input (Young–Dupré, length-weighted;
-//! first-ring angles on the mesh, annulus angles on the images). The truth is brought to the
+//! first-ring angles on the mesh, annulus angles on the images); `mesh-extrapolated` is the
+//! simulated mesh with the second-order angles (`--angles extrapolated`), whose discretisation
+//! bias is far smaller than the first ring's. The truth is brought to the
 //! estimate's gauge (the same mean over the interfaces present in both) before the comparison.
 //!
 //! ```text
 //! cargo run --release --example std_error_coverage -- [--foams 12] [--cells 8] [--box 96]
-//!     [--inputs mesh,exact,segmented] [--jsonl FILE]
+//!     [--inputs mesh,mesh-extrapolated,exact,segmented] [--jsonl FILE]
 //! ```
 //! Prints one line per foam, input and estimate, then the pooled coverage and the median
 //! `|γ̂ − γ| / SE` per input and estimate (≈ 0.67 when the errors are calibrated).
 
 use mechatlas::core::vector::bounding_box;
-use mechatlas::geometry::MeshGeometry;
+use mechatlas::geometry::{AngleEstimator, MeshGeometry};
 use mechatlas::inference::{InferenceRequest, StdErrorMethod, TensionResult, infer};
 use mechatlas::mesh::MultiMaterialMesh;
 use mechatlas::mesher::{Mesher, dw::DwOptions, mesh_image};
@@ -65,10 +67,13 @@ fn main() -> anyhow::Result<()> {
         let h = extent / (box_size - 1 - 2 * margin) as f64;
         let spacing = [h; 3];
         let grid = Grid::fit(&mesh, &GridSpec { spacing, margin: margin as f64 * h, ..GridSpec::default() })?;
-        let exact = inputs.iter().any(|i| i != "mesh").then(|| rasterise_labels(&mesh, &grid)).transpose()?;
+        let exact = inputs.iter().any(|i| i == "exact" || i == "segmented").then(|| rasterise_labels(&mesh, &grid)).transpose()?;
         for input in &inputs {
             let (meshed, request): (MultiMaterialMesh, InferenceRequest) = match input.as_str() {
                 "mesh" => (mesh.clone(), InferenceRequest::default()),
+                "mesh-extrapolated" => {
+                    (mesh.clone(), InferenceRequest { angle_estimator: AngleEstimator::Extrapolated, ..InferenceRequest::default() })
+                }
                 "exact" | "segmented" => {
                     let exact = exact.as_ref().expect("rasterised for the image inputs");
                     let labels = if input == "exact" {
@@ -81,7 +86,7 @@ fn main() -> anyhow::Result<()> {
                     };
                     (mesh_image(&labels, &Mesher::Dw(DwOptions::default()))?.mesh, InferenceRequest::for_label_image(spacing))
                 }
-                other => anyhow::bail!("input `{other}`: accepted mesh, exact, segmented"),
+                other => anyhow::bail!("input `{other}`: accepted mesh, mesh-extrapolated, exact, segmented"),
             };
             let geometry = MeshGeometry::new(&meshed);
             for std_errors in [StdErrorMethod::Model, StdErrorMethod::Jackknife] {
