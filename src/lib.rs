@@ -76,6 +76,7 @@ pub mod io;
 pub mod mesh;
 pub mod mesher;
 pub mod render;
+pub mod run;
 pub mod sim;
 pub mod study;
 pub mod summary;

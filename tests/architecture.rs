@@ -16,7 +16,7 @@ const FLOORS: &[(&str, &[&str])] = &[
     ("data and exact primitives", &["image", "mesh", "curves", "delaunay3", "io"]),
     ("geometry", &["geometry"]),
     ("meshers and inference", &["mesher", "inference", "summary", "atlas"]),
-    ("simulator, synthetic imaging, pictures", &["sim", "synth", "render"]),
+    ("simulator, synthetic imaging, pictures, the infer run", &["sim", "synth", "render", "run"]),
     ("the study", &["study"]),
     ("the CLI and the bindings", &["cli", "python"]),
 ];

@@ -1,9 +1,9 @@
 //! Options shared by the subcommands that mesh a label image (`mesh`, `infer`).
 
-use anyhow::{Result, bail};
 use clap::builder::PossibleValue;
 use clap::{Args, ValueEnum};
-use mechatlas::mesher::{BorderMode, Mesher, MesherKind, dw::DwOptions};
+use mechatlas::mesher::{BorderMode, MesherKind};
+use mechatlas::run::MeshOptions;
 
 /// The command line's view of [`MesherKind`]: its names and help as clap's possible values.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -92,29 +92,21 @@ pub fn parse_triple(s: &str) -> Result<[f64; 3], String> {
 }
 
 impl MeshArgs {
-    /// The mesher with its options, lengths in voxel units scaled by `spacing`.
-    pub fn mesher(&self, spacing: [f64; 3]) -> Result<Mesher> {
-        Ok(match self.mesher.0 {
-            MesherKind::Dw => {
-                if self.min_distance == 0 {
-                    bail!("--min-distance must be at least 1 voxel");
-                }
-                Mesher::Dw(DwOptions::with_min_distance(self.min_distance, !self.no_subvoxel))
-            }
-            #[cfg(feature = "cgal")]
-            MesherKind::Cgal => {
-                use mechatlas::mesher::cgal::CgalParams;
-                let p = CgalParams {
-                    facet_angle: self.facet_angle,
-                    features: !self.no_features,
-                    seed: self.seed,
-                    ..CgalParams::default()
-                };
-                Mesher::Cgal(p.with_voxel_lengths(spacing, self.facet_size, self.facet_distance, None))
-            }
-            #[cfg(not(feature = "cgal"))]
-            MesherKind::Cgal => bail!("this binary was built without the `cgal` feature; use --mesher dw"),
-        })
+    /// The library's options of these flags.
+    pub fn options(&self) -> MeshOptions {
+        MeshOptions {
+            mesher: self.mesher.0,
+            border: self.border.0,
+            spacing: self.spacing,
+            unit: self.unit.clone(),
+            min_distance: self.min_distance,
+            subvoxel: !self.no_subvoxel,
+            facet_size: self.facet_size,
+            facet_distance: self.facet_distance,
+            facet_angle: self.facet_angle,
+            features: !self.no_features,
+            seed: self.seed,
+        }
     }
 }
 

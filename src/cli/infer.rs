@@ -8,14 +8,13 @@ use super::progress::Stage;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use mechatlas::atlas::Atlas;
-use mechatlas::core::provenance::{InputRecord, Provenance};
-use mechatlas::core::{StageTimings, Warning, WarningsReport};
-use mechatlas::geometry::{AngleEstimator, MeshGeometry};
+use mechatlas::core::provenance::InputRecord;
 use mechatlas::geometry::annulus_angles::AnnulusSpec;
-use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, TensionMethod, infer};
+use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod};
 use mechatlas::io::read_mesh;
-use mechatlas::mesh::{MeshCounts, MultiMaterialMesh};
-use mechatlas::mesher::report::MeshReport;
+use mechatlas::mesh::MultiMaterialMesh;
+use mechatlas::run::{self, InferOptions, Meshed};
+pub use mechatlas::run::InferOutcome;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -100,32 +99,23 @@ impl PressureChoice {
     }
 }
 
+impl AngleChoice {
+    fn choice(self) -> run::AngleChoice {
+        match self {
+            AngleChoice::Auto => run::AngleChoice::Auto,
+            AngleChoice::Annulus => run::AngleChoice::Annulus,
+            AngleChoice::Extrapolated => run::AngleChoice::Extrapolated,
+            AngleChoice::FirstRing => run::AngleChoice::FirstRing,
+        }
+    }
+}
+
 impl InferArgs {
-    pub fn request(&self) -> Result<InferenceRequest> {
-        let mut tensions = Vec::new();
-        for name in &self.tension {
-            if name == "all" {
-                tensions.extend(TensionMethod::ALL);
-            } else {
-                match TensionMethod::from_name(name) {
-                    Some(m) => tensions.push(m),
-                    None => bail!("unknown tension method `{name}`; accepted: yd, pyd, lami, ilami, loglami, variational, all"),
-                }
-            }
-        }
-        let mut seen = Vec::new();
-        tensions.retain(|m| if seen.contains(m) { false } else { seen.push(*m); true });
-        if self.stress && self.pressure == PressureChoice::None {
-            bail!("--stress needs pressures: choose --pressure laplace or variational");
-        }
-        Ok(InferenceRequest {
-            tensions,
+    /// The library's options of these flags.
+    pub fn options(&self) -> InferOptions {
+        InferOptions {
+            tension: self.tension.clone(),
             length_weighting: !self.no_weights,
-            angle_estimator: match self.angles {
-                AngleChoice::Extrapolated => AngleEstimator::Extrapolated,
-                AngleChoice::FirstRing | AngleChoice::Auto | AngleChoice::Annulus => AngleEstimator::FirstRing,
-            },
-            annulus: None,
             pressure: match self.pressure {
                 PressureChoice::Laplace => Some(PressureMethod::Laplace),
                 PressureChoice::Variational => Some(PressureMethod::Variational),
@@ -133,143 +123,36 @@ impl InferArgs {
             },
             area_weighting: !self.no_area_weights,
             stress: self.stress,
-            length_unit: self.length_unit.clone().unwrap_or(InferenceRequest::default().length_unit),
-        })
+            angles: self.angles.choice(),
+            annulus: self.annulus.clone(),
+            voxel_size: self.voxel_size,
+            length_unit: self.length_unit.clone(),
+        }
+    }
+
+    pub fn request(&self) -> Result<InferenceRequest> {
+        Ok(self.options().request()?)
     }
 }
 
-/// The schema of the `infer` JSON (docs/schema/infer.schema.json), written as its `"schema"`.
-pub const SCHEMA_ID: &str = "mechatlas/infer/1";
-
-/// Every option of an `infer` run, defaults included, for the provenance (mesher options only
-/// for a label image).
-fn options_json(mesh_args: &MeshArgs, args: &InferArgs, mesh_input: bool) -> serde_json::Value {
-    let mesher = (!mesh_input).then(|| {
-        serde_json::json!({
-            "mesher": mesh_args.mesher.0.as_str(), "border": mesh_args.border.0.as_str(), "spacing": mesh_args.spacing, "min_distance": mesh_args.min_distance,
-            "subvoxel": !mesh_args.no_subvoxel, "facet_size": mesh_args.facet_size, "facet_distance": mesh_args.facet_distance,
-            "facet_angle": mesh_args.facet_angle, "features": !mesh_args.no_features, "seed": mesh_args.seed,
-        })
-    });
-    let name = |v: Option<clap::builder::PossibleValue>| v.map(|v| v.get_name().to_string());
-    serde_json::json!({
-        "tension": args.tension, "length_weighting": !args.no_weights, "pressure": name(args.pressure.to_possible_value()),
-        "area_weighting": !args.no_area_weights, "stress": args.stress, "angles": name(args.angles.to_possible_value()),
-        "annulus": args.annulus, "voxel_size": args.voxel_size, "length_unit": args.length_unit, "mesh": mesher,
-    })
-}
-
-/// Everything `infer` produces, for the CLI and the demo.
-pub struct InferOutcome {
-    pub mesh: MultiMaterialMesh,
-    pub report: InferenceReport,
-    /// The mesher's warnings (stage `"mesh"`) followed by the inference's.
-    pub warnings: Vec<Warning>,
-    pub json: serde_json::Value,
-}
-
-/// The annulus of `args` for an input whose voxel size is `voxel` (None for meshes), and the
-/// JSON that reports the choice.
-fn choose_angles(args: &InferArgs, voxel: Option<f64>) -> Result<(Option<AnnulusSpec>, serde_json::Value)> {
-    let [inner, outer, slab] = match args.annulus[..] {
-        [a, b, c] if a > 0.0 && b > a && c > 0.0 && b.is_finite() && c.is_finite() => [a, b, c],
-        _ => bail!("--annulus {:?}: expected three numbers INNER,OUTER,SLAB with 0 < INNER < OUTER and SLAB > 0 (voxels)", args.annulus),
-    };
-    if let Some(h) = args.voxel_size
-        && !(h.is_finite() && h > 0.0)
-    {
-        bail!("--voxel-size {h}: expected a finite voxel size > 0 in mesh units");
-    }
-    let voxel = args.voxel_size.or(voxel);
-    let annulus_json = |h: f64, why: &str| {
-        serde_json::json!({"estimator": "annulus", "annulus_voxels": [inner, outer, slab], "voxel_size": h, "min_cell_radius": AnnulusSpec::scaled(h, inner, outer, slab).min_cell_radius, "fallback": "first-ring", "chosen_because": why})
-    };
-    Ok(match (args.angles, voxel) {
-        (AngleChoice::Annulus, None) => bail!("--angles annulus on a mesh input needs --voxel-size (the voxel size in mesh units) to scale the annulus"),
-        (AngleChoice::Annulus, Some(h)) => (Some(AnnulusSpec::scaled(h, inner, outer, slab)), annulus_json(h, "requested")),
-        (AngleChoice::Auto, Some(h)) => (
-            Some(AnnulusSpec::scaled(h, inner, outer, slab)),
-            annulus_json(h, "auto: a label image (or --voxel-size) gives the voxel scale; annulus fits read the angles beyond the junction's segmentation distortion"),
-        ),
-        (AngleChoice::Auto, None) => (
-            None,
-            serde_json::json!({"estimator": "first-ring", "chosen_because": "auto: a mesh input has no voxel size to scale an annulus (give --voxel-size to use one)"}),
-        ),
-        (AngleChoice::FirstRing, _) => (None, serde_json::json!({"estimator": "first-ring", "chosen_because": "requested"})),
-        (AngleChoice::Extrapolated, _) => (None, serde_json::json!({"estimator": "extrapolated", "chosen_because": "requested"})),
-    })
-}
-
+/// Reads (and meshes) `input` and infers the forces on it: the library's run
+/// ([`mechatlas::run::infer_meshed`]) with progress on stderr.
 pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: bool) -> Result<InferOutcome> {
-    let mut request = args.request()?;
-    let mut timings = StageTimings::default();
-    let mut warnings: Vec<Warning> = Vec::new();
-    // `border`: how the image border was treated; a mesh file carries its own crop faces.
-    let (mesh, mesher, spacing, border, mesh_report) = if is_mesh_path(input) {
+    let options = args.options();
+    options.request()?;
+    let mesh_options = mesh_args.options();
+    let meshed = if is_mesh_path(input) {
         let t = Instant::now();
         let data = read_mesh(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
-        timings.push("read", t.elapsed().as_secs_f64());
-        let report = MeshReport::of(&data.mesh, None);
-        warnings.extend(report.warnings.iter().map(|w| w.clone().in_stage("mesh_report")));
-        (data.mesh, serde_json::Value::Null, serde_json::Value::Null, serde_json::json!("from the mesh file"), report)
+        Meshed::Mesh { mesh: data.mesh, t_read: t.elapsed().as_secs_f64() }
     } else {
-        let super::mesh::MeshedLabels { spacing, unit, meshed, report, t_read, t_report } =
-            super::mesh::mesh_labels(input, mesh_args, quiet)?;
-        if args.length_unit.is_none() {
-            request.length_unit = unit;
-        }
-        timings.push("read", t_read);
-        timings.push("report", t_report);
-        timings.push("mesh", meshed.timings.total());
-        timings.extend_prefixed("mesh_", &meshed.timings);
-        warnings.extend(meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")));
-        (meshed.mesh, mesh_args.mesher.0.as_str().into(), serde_json::json!(spacing), serde_json::json!(mesh_args.border.0.as_str()), report)
+        Meshed::Labels(super::mesh::mesh_labels(input, mesh_args, quiet)?)
     };
-    // The annulus scales with the finest voxel side, as `InferenceRequest::for_label_image`
-    // explains.
-    let voxel = spacing.as_array().and_then(|s| s.iter().filter_map(|v| v.as_f64()).reduce(f64::min));
-    let (annulus, angles_json) = choose_angles(args, voxel)?;
-    request.annulus = annulus;
-    let report = mesh.validate();
-    if !report.is_valid() {
-        let first = report.errors().next().map(|v| v.to_string()).unwrap_or_default();
-        bail!("{}: the mesh is not a valid multimaterial mesh ({first}); inference needs closed, consistently oriented cells", input.display());
-    }
-    let stage = Stage::start("inferring forces", quiet);
-    let t = Instant::now();
-    let geometry = MeshGeometry::new(&mesh);
-    let (inference, stages) = infer(&geometry, &request).with_context(|| format!("cannot infer forces on {}", input.display()))?;
-    let t_infer = t.elapsed().as_secs_f64();
-    stage.finish();
-    // The inference's stages under their own names, then two totals: all geometry stages, and
-    // the whole inference.
-    timings.extend_prefixed("", &stages);
-    timings.push("geometry", stages.total_of("geometry"));
-    timings.push("inference_total", t_infer);
     let record = InputRecord::of_file(input).with_context(|| format!("cannot read {} to hash it", input.display()))?;
-    let provenance = Provenance::of_run(options_json(mesh_args, args, is_mesh_path(input)), vec![record]);
-    let mut value = serde_json::json!({
-        "schema": SCHEMA_ID,
-        "provenance": provenance,
-        "input": input.display().to_string(),
-        "mesher": mesher,
-        "border": border,
-        "spacing": spacing,
-        "unit": request.length_unit,
-        "mesh": super::mesh::counts_json(&MeshCounts::of(&mesh)),
-        "timings_s": timings,
-        "angles": angles_json,
-        "mesh_report": mesh_report,
-    });
-    let mut inference_json = serde_json::to_value(&inference)?;
-    warnings.extend(inference.warnings.iter().cloned());
-    if let (Some(obj), Some(inf)) = (value.as_object_mut(), inference_json.as_object_mut()) {
-        for (k, v) in std::mem::take(inf) {
-            obj.insert(k, v);
-        }
-        obj.insert("warnings".into(), serde_json::to_value(WarningsReport::of(&warnings))?);
-    }
-    Ok(InferOutcome { mesh, report: inference, warnings, json: value })
+    let stage = Stage::start("inferring forces", quiet);
+    let outcome = run::infer_meshed(&input.display().to_string(), vec![record], meshed, &mesh_options, &options)?;
+    stage.finish();
+    Ok(outcome)
 }
 
 /// The files `infer` reads and writes, for the checks made before any work.

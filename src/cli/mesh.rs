@@ -5,45 +5,23 @@ use super::outputs::{OutputPlan, write_text};
 use super::progress::Stage;
 use anyhow::{Context, Result};
 use mechatlas::core::StageTimings;
-use mechatlas::image::read_labels_with_unit;
 use mechatlas::io::{MeshData, write_mesh};
 use mechatlas::mesh::MeshCounts;
-use mechatlas::mesher::report::MeshReport;
-use mechatlas::mesher::{MeshedImage, mesh_image_with_border};
+use mechatlas::run::{MeshedLabels, read_label_file};
 use std::path::Path;
 use std::time::Instant;
 
-/// A meshed label image: its spacing and the spacing's unit, the mesh (its warnings preceded by
-/// the reader's and followed by the mesh report's), the mesh report, and the read time.
-pub struct MeshedLabels {
-    pub spacing: [f64; 3],
-    pub unit: String,
-    pub meshed: MeshedImage,
-    pub report: MeshReport,
-    pub t_read: f64,
-    /// Seconds to compute the mesh report (not part of the meshing time).
-    pub t_report: f64,
-}
-
-/// Reads a label image and meshes it.
+/// Reads a label image and meshes it ([`mechatlas::run::mesh_labels`]), with progress on
+/// stderr.
 pub fn mesh_labels(path: &Path, args: &MeshArgs, quiet: bool) -> Result<MeshedLabels> {
+    let options = args.options();
     let stage = Stage::start("reading labels", quiet);
-    let t = Instant::now();
-    let file = read_labels_with_unit(path, args.spacing, args.unit.as_deref())
-        .with_context(|| format!("cannot read label image {}", path.display()))?;
-    let image = file.image;
-    let t_read = t.elapsed().as_secs_f64();
+    let (file, t_read) = read_label_file(path, &options)?;
     stage.finish();
-    let mesher = args.mesher(image.spacing())?;
-    let stage = Stage::start(&format!("meshing ({})", mesher.name()), quiet);
-    let mut meshed = mesh_image_with_border(&image, &mesher, args.border.0).with_context(|| format!("cannot mesh {}", path.display()))?;
+    let stage = Stage::start(&format!("meshing ({})", options.mesher.as_str()), quiet);
+    let meshed = mechatlas::run::mesh_labels(file, t_read, &path.display().to_string(), &options)?;
     stage.finish();
-    meshed.warnings.splice(0..0, file.warnings.into_iter().map(|w| w.in_stage("read")));
-    let clock = Instant::now();
-    let report = MeshReport::of(&meshed.mesh, Some(&image));
-    let t_report = clock.elapsed().as_secs_f64();
-    meshed.warnings.extend(report.warnings.iter().map(|w| w.clone().in_stage("report")));
-    Ok(MeshedLabels { spacing: image.spacing(), unit: file.unit, meshed, report, t_read, t_report })
+    Ok(meshed)
 }
 
 pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, quiet: bool) -> Result<()> {
