@@ -84,23 +84,60 @@ impl AnnulusSpec {
     }
 }
 
+/// One edge of a junction line fitted over the annulus: the edge, its midpoint, the region
+/// angles there (ascending materials, `Σθ = 2π`) and the RMS distance of the interfaces'
+/// samples from their fitted cross-sections (the fit residual, in the mesh's length unit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeFit {
+    /// Index of the edge in `topology().edges`.
+    pub edge: u32,
+    /// Midpoint of the edge.
+    pub midpoint: [f64; 3],
+    /// Region angles at the edge, in the order of the line's materials.
+    pub angles: [f64; 3],
+    /// `sqrt(Σ d² / n)` over the `n` samples of the three interfaces, `d` a sample's offset
+    /// from its interface's fitted cross-section `b = c₀ + c₁ a + c₂ a²` (along `b`).
+    pub residual: f64,
+}
+
 /// Per-line mean region angles from the annulus fits, in the order of `topology().lines`:
 /// `Some(θ)` (ascending materials, as `JunctionLine::materials`, `Σθ = 2π`) for triple lines
 /// with at least one edge whose three interfaces could be fitted, `None` otherwise (and for
 /// every line when `spec` is not valid, for lines along crop faces, and for lines next to a cell
 /// of equivalent radius below [`AnnulusSpec::min_cell_radius`]; edges with a vertex on a crop
-/// face are not fitted).
+/// face are not fitted). The mean is the plain mean of [`annulus_edge_fits`]' angles.
 pub fn annulus_line_angles(mesh: &MultiMaterialMesh, spec: &AnnulusSpec) -> Vec<Option<[f64; 3]>> {
+    annulus_edge_fits(mesh, spec).iter().map(|fits| mean_angles(fits)).collect()
+}
+
+/// The plain mean of the edges' region angles (`None` for no edge); it keeps `Σθ = 2π`.
+pub fn mean_angles(fits: &[EdgeFit]) -> Option<[f64; 3]> {
+    if fits.is_empty() {
+        return None;
+    }
+    let mut sum = [0.0; 3];
+    for f in fits {
+        for r in 0..3 {
+            sum[r] += f.angles[r];
+        }
+    }
+    Some(sum.map(|v| v / fits.len() as f64))
+}
+
+/// The fitted edges of every line, in the order of `topology().lines` (empty where
+/// [`annulus_line_angles`] gives `None`). Edges closer than half a slab to one already fitted
+/// are skipped (they share most of its samples), so the fits are spaced along the line.
+pub fn annulus_edge_fits(mesh: &MultiMaterialMesh, spec: &AnnulusSpec) -> Vec<Vec<EdgeFit>> {
     let topo = mesh.topology();
     if !spec.is_valid() {
-        return vec![None; topo.lines.len()];
+        return vec![Vec::new(); topo.lines.len()];
     }
     let small = small_cells(mesh, spec.min_cell_radius);
     let on_junction = topo.junction_vertex_mask();
     let on_crop_face = mesh.crop_face_vertices();
     topo.lines
         .par_iter()
-        .map(|line| if line.materials.iter().any(|m| small.contains(m)) { None } else { line_angles(mesh, line, spec, &on_junction, &on_crop_face) })
+        .map(|line| if line.materials.iter().any(|m| small.contains(m)) { Vec::new() } else { line_fits(mesh, line, spec, &on_junction, &on_crop_face) })
         .collect()
 }
 
@@ -118,15 +155,15 @@ fn small_cells(mesh: &MultiMaterialMesh, radius: f64) -> Vec<Label> {
         .collect()
 }
 
-fn line_angles(
+fn line_fits(
     mesh: &MultiMaterialMesh,
     line: &crate::mesh::topology::JunctionLine,
     spec: &AnnulusSpec,
     on_junction: &[bool],
     on_crop_face: &[bool],
-) -> Option<[f64; 3]> {
+) -> Vec<EdgeFit> {
     if line.materials.len() != 3 || line.edges.is_empty() || line.materials.contains(&crate::core::OUTSIDE_IMAGE) {
-        return None;
+        return Vec::new();
     }
     let topo = mesh.topology();
     let x = mesh.vertices();
@@ -137,8 +174,7 @@ fn line_angles(
     points.dedup();
     let points: Vec<[f64; 3]> = points.iter().map(|&v| x[v as usize]).collect();
     let window = spec.outer.max(spec.slab);
-    let mut sum = [0.0; 3];
-    let mut used = 0usize;
+    let mut fits = Vec::new();
     // Neighbouring edges share most of their slab: edges closer than half a slab to one
     // already fitted add little but time.
     let mut fitted_at: Vec<[f64; 3]> = Vec::new();
@@ -153,14 +189,11 @@ fn line_angles(
         }
         fitted_at.push(mid);
         let Some(frame) = local_line(&points, x[u as usize], x[v as usize], window) else { continue };
-        if let Some(theta) = edge_angles(mesh, e, &frame, spec, on_junction, &line.materials) {
-            for r in 0..3 {
-                sum[r] += theta[r];
-            }
-            used += 1;
+        if let Some((angles, residual)) = edge_angles(mesh, e, &frame, spec, on_junction, &line.materials) {
+            fits.push(EdgeFit { edge: e, midpoint: mid, angles, residual });
         }
     }
-    (used > 0).then(|| sum.map(|v| v / used as f64))
+    fits
 }
 
 /// The fitted junction line near one edge: point `o`, unit tangent `t`, curvature vector `k`
@@ -223,7 +256,8 @@ fn local_line(points: &[[f64; 3]], a: [f64; 3], b: [f64; 3], window: f64) -> Opt
     Some(LineFrame { o: add(mid, coef[0]), t, k })
 }
 
-/// Region angles at edge `e` from the annulus fits of its three interfaces.
+/// Region angles at edge `e` from the annulus fits of its three interfaces, and the RMS fit
+/// residual over their samples.
 fn edge_angles(
     mesh: &MultiMaterialMesh,
     e: u32,
@@ -231,7 +265,7 @@ fn edge_angles(
     spec: &AnnulusSpec,
     on_junction: &[bool],
     materials: &[Label],
-) -> Option<[f64; 3]> {
+) -> Option<([f64; 3], f64)> {
     let topo = mesh.topology();
     let around = topo.edge_triangles(e);
     if around.len() != 3 {
@@ -243,11 +277,16 @@ fn edge_angles(
     let e2 = cross(frame.t, e1);
     let reach = (spec.outer * spec.outer + spec.slab * spec.slab).sqrt() * 1.2;
     let mut fits = Vec::with_capacity(3);
+    let (mut squares, mut count) = (0.0, 0usize);
     for &t0 in around {
         let interface = topo.triangle_interface[t0 as usize];
         let samples = interface_samples(mesh, t0, interface, frame, reach, spec, on_junction, e1, e2);
-        fits.push((fit_interface(&samples, spec.quadratic)?, t0));
+        let fit = fit_interface(&samples, spec.quadratic)?;
+        squares += fit.squared_residuals;
+        count += samples.len();
+        fits.push((fit, t0));
     }
+    let residual = (squares / count as f64).sqrt();
     // Junction point: fixed point of "intersect the tangents at the feet of the current point".
     let mut p = [0.0, 0.0];
     for _ in 0..8 {
@@ -284,7 +323,7 @@ fn edge_angles(
     if regions.len() != 3 || regions.iter().zip(materials).any(|(r, m)| r.0 != *m) {
         return None;
     }
-    Some([regions[0].1, regions[1].1, regions[2].1])
+    Some(([regions[0].1, regions[1].1, regions[2].1], residual))
 }
 
 /// In-plane samples `(x, y)` of one interface around the edge: vertices reached from triangle
@@ -349,6 +388,8 @@ struct CrossSection {
     u: [f64; 2],
     v: [f64; 2],
     c: [f64; 3],
+    /// `Σ (b − c₀ − c₁ a − c₂ a²)²` over the samples.
+    squared_residuals: f64,
 }
 
 impl CrossSection {
@@ -390,7 +431,8 @@ fn fit_interface(samples: &[[f64; 2]], quadratic: bool) -> Option<CrossSection> 
     // The quadratic term needs samples spread over the annulus; a narrow cloud gets a line.
     let degree = if quadratic && ab.len() >= 6 && spread > 0.3 * hi { 2 } else { 1 };
     let fit = polyfit(&ab, degree)?;
-    Some(CrossSection { u, v, c: fit })
+    let squared_residuals = ab.iter().map(|&(a, b)| (b - fit[0] - fit[1] * a - fit[2] * a * a).powi(2)).sum();
+    Some(CrossSection { u, v, c: fit, squared_residuals })
 }
 
 /// Least-squares polynomial `y = c₀ + c₁ x + c₂ x²` of degree 1 or 2 (c₂ = 0 for degree 1),
