@@ -14,7 +14,7 @@
 //! (linear fits) to measure how far from the junction the segmentation distorts the tangents.
 
 use mechatlas::core::vector::bounding_box;
-use mechatlas::geometry::annulus_angles::{AnnulusSpec, annulus_line_angles};
+use mechatlas::geometry::annulus_angles::{AnnulusSpec, EdgeFit, annulus_edge_fits, annulus_line_angles, mean_angles};
 use mechatlas::geometry::{AngleEstimator, MeshGeometry};
 use mechatlas::image::LabelImage;
 use mechatlas::inference::adapter::{gram_blocks, junction_data, laplace_input};
@@ -127,6 +127,9 @@ fn main() -> anyhow::Result<()> {
                     let meshed = mesh_image(labels, &Mesher::Dw(DwOptions::default()))?;
                     let mesh_s = t.elapsed().as_secs_f64();
                     let m = &meshed.mesh;
+                    if std::env::var_os("ACC_DEBUG").is_some() {
+                        debug_lines(&MeshGeometry::new(m), &truth, h, &format!("{tag} {input}"));
+                    }
                     let only = std::env::var("ACC_ONLY").ok();
                     for (name, approach) in approaches(bands) {
                         if only.as_ref().is_some_and(|o| !o.split(';').any(|o| name == o)) {
@@ -139,6 +142,10 @@ fn main() -> anyhow::Result<()> {
                             Ok(r) => {
                                 let pairs: Vec<([u32; 2], f64)> = r.estimate.interfaces.iter().zip(&r.estimate.values).filter_map(|(p, v)| v.map(|v| (*p, v))).collect();
                                 let te = tension_errors(&pairs, &truth);
+                                if std::env::var_os("ACC_DEBUG").is_some() {
+                                    let errs: Vec<String> = pairs.iter().filter_map(|([a, b], g)| truth.tension(*a, *b).map(|t| format!("{a}-{b} {:+.1}", 100.0 * (te.scale * g - t) / t))).collect();
+                                    eprintln!("  {tag} {input} {name}: tension errors % {}", errs.join(", "));
+                                }
                                 let p = variational_pressures(&gram_blocks(&geometry), &r.estimate, "truth")?;
                                 let pp: Vec<(u32, f64)> = p.estimate.cells.iter().zip(&p.estimate.values).filter_map(|(c, v)| v.map(|v| (*c, v))).collect();
                                 let pe = pressure_errors(&pp, &truth, te.scale);
@@ -193,11 +200,6 @@ fn angle_errors(j: &JunctionData, truth: &SceneTruth) -> f64 {
             e.push((tj.angles[r] - th[r]).abs().to_degrees());
         }
     }
-    if std::env::var_os("ACC_DEBUG").is_some() {
-        for (i, tj) in j.triple_junctions.iter().enumerate() {
-            eprintln!("  {:?} len {:.3} err {:?}", tj.materials, tj.length, &e[3 * i.min(e.len() / 3 - 1)..3 * i.min(e.len() / 3 - 1) + 3]);
-        }
-    }
     e.sort_by(f64::total_cmp);
     if e.is_empty() { f64::NAN } else { e[e.len() / 2] }
 }
@@ -214,6 +216,24 @@ fn approaches(bands: bool) -> Vec<Approach> {
                 let spec = AnnulusSpec::scaled(if by_max { h[1] } else { h[0] }, r1, r2, slab);
                 annulus_junctions(g, &spec)
             }),
+        ));
+    }
+    // Ways of combining the edge fits of an annulus into line angles and weights: the default
+    // annulus with each, and any `ACC_EXTRA="r1,r2,slab,combine;..."` (voxels).
+    let mut combos: Vec<(f64, f64, f64, String)> =
+        ["median", "no-ends", "median-no-ends", "trim", "w-residual", "w-fitted", "irls", "median-irls"].iter().map(|c| (3.0, 18.0, 8.0, c.to_string())).collect();
+    if let Ok(extra) = std::env::var("ACC_EXTRA") {
+        for item in extra.split(';').filter(|s| !s.is_empty()) {
+            let f: Vec<&str> = item.split(',').collect();
+            let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or_else(|| panic!("ACC_EXTRA item `{item}`: expected r1,r2,slab,combine"));
+            combos.push((num(0), num(1), num(2), f.get(3).unwrap_or(&"mean").to_string()));
+        }
+    }
+    for (r1, r2, slab, label) in combos {
+        let combine = Combine::from_name(&label).unwrap_or_else(|| panic!("unknown combine `{label}`"));
+        v.push((
+            format!("annulus[{r1},{r2}]s{slab}:{label}"),
+            Box::new(move |g: &MeshGeometry<'_>, h: [f64; 2]| combined_junctions(g, &AnnulusSpec::scaled(h[0], r1, r2, slab), combine, h[0])),
         ));
     }
     if bands {
@@ -242,6 +262,164 @@ fn annulus_junctions(g: &MeshGeometry<'_>, spec: &AnnulusSpec) -> JunctionData {
         }
     }
     data
+}
+
+/// How the edge fits of a line become its angles and its weight in the YD solve.
+#[derive(Clone, Copy, PartialEq)]
+enum Combine {
+    /// Plain mean over the edges (the library's).
+    Mean,
+    /// Median over the edges farther than r₂ from the line's ends (all edges if none is).
+    MedianNoEnds,
+    /// Mean over the half of the edges nearest the per-region median (in angle distance).
+    Trim,
+    /// Per-region median over the edges, renormalised to sum 2π.
+    Median,
+    /// Mean over the edges farther than r₂ from the line's ends (all edges if none is).
+    NoEnds,
+    /// Mean angles; weight = length / (1 + (residual / h)²), residual the line's median.
+    ResidualWeight,
+    /// Mean angles; weight = fitted edges × 2·slab (the span the fits cover), ≤ length.
+    FittedLength,
+    /// Mean angles; weights by Tukey's biweight on the YD residuals, iterated.
+    Irls,
+    /// Median angles and IRLS weights.
+    MedianIrls,
+}
+
+impl Combine {
+    fn from_name(name: &str) -> Option<Self> {
+        Some(match name {
+            "mean" => Self::Mean,
+            "median" => Self::Median,
+            "no-ends" => Self::NoEnds,
+            "median-no-ends" => Self::MedianNoEnds,
+            "trim" => Self::Trim,
+            "w-residual" => Self::ResidualWeight,
+            "w-fitted" => Self::FittedLength,
+            "irls" => Self::Irls,
+            "median-irls" => Self::MedianIrls,
+            _ => return None,
+        })
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+fn median_angles(fits: &[EdgeFit]) -> Option<[f64; 3]> {
+    if fits.is_empty() {
+        return None;
+    }
+    let m: [f64; 3] = std::array::from_fn(|r| median(fits.iter().map(|f| f.angles[r]).collect()));
+    let s: f64 = m.iter().sum();
+    Some(m.map(|v| v * std::f64::consts::TAU / s))
+}
+
+/// Vertices at the ends of a line (degree 1 in the line's edge graph).
+fn line_ends(mesh: &MultiMaterialMesh, line: &mechatlas::mesh::topology::JunctionLine) -> Vec<[f64; 3]> {
+    let topo = mesh.topology();
+    let mut degree: BTreeMap<u32, usize> = BTreeMap::new();
+    for &e in &line.edges {
+        for v in topo.edges[e as usize] {
+            *degree.entry(v).or_default() += 1;
+        }
+    }
+    degree.into_iter().filter(|&(_, d)| d == 1).map(|(v, _)| mesh.vertices()[v as usize]).collect()
+}
+
+fn combined_junctions(g: &MeshGeometry<'_>, spec: &AnnulusSpec, combine: Combine, h: f64) -> JunctionData {
+    let (mut data, _) = junction_data(g, AngleEstimator::FirstRing);
+    let mesh = g.mesh();
+    let topo = mesh.topology();
+    let fits = annulus_edge_fits(mesh, spec);
+    for tj in data.triple_junctions.iter_mut() {
+        let l = topo.lines.iter().position(|l| l.materials == tj.materials).expect("a junction of the topology");
+        let f = &fits[l];
+        let angles = match combine {
+            Combine::Median | Combine::MedianIrls => median_angles(f),
+            Combine::NoEnds | Combine::MedianNoEnds => {
+                let ends = line_ends(mesh, &topo.lines[l]);
+                let kept: Vec<EdgeFit> = f.iter().copied().filter(|e| ends.iter().all(|p| mechatlas::core::vector::norm(mechatlas::core::vector::sub(*p, e.midpoint)) > spec.outer)).collect();
+                let kept = if kept.is_empty() { f.clone() } else { kept };
+                if combine == Combine::NoEnds { mean_angles(&kept) } else { median_angles(&kept) }
+            }
+            Combine::Trim => median_angles(f).and_then(|m| {
+                let mut by: Vec<(f64, EdgeFit)> = f.iter().map(|e| ((0..3).map(|r| (e.angles[r] - m[r]).abs()).fold(0.0, f64::max), *e)).collect();
+                by.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let keep: Vec<EdgeFit> = by.iter().take(by.len().div_ceil(2)).map(|x| x.1).collect();
+                mean_angles(&keep)
+            }),
+            _ => mean_angles(f),
+        };
+        if let Some(a) = angles {
+            tj.angles = a;
+            match combine {
+                Combine::ResidualWeight => {
+                    let r = median(f.iter().map(|e| e.residual).collect());
+                    tj.length /= 1.0 + (r / h).powi(2);
+                }
+                Combine::FittedLength => tj.length = tj.length.min(f.len() as f64 * 2.0 * spec.slab),
+                _ => {}
+            }
+        }
+    }
+    if matches!(combine, Combine::Irls | Combine::MedianIrls) {
+        let base: Vec<f64> = data.triple_junctions.iter().map(|t| t.length).collect();
+        for _ in 0..5 {
+            let Ok(r) = infer_tensions(TensionMethod::YoungDupre, &data, &TensionOptions::default()) else { break };
+            let res: BTreeMap<&str, f64> = r.junction_residuals.iter().map(|j| (j.junction.as_str(), j.residual)).collect();
+            let names: Vec<String> = data.triple_junctions.iter().map(|t| t.name()).collect();
+            let rs: Vec<f64> = names.iter().filter_map(|n| res.get(n.as_str()).copied()).collect();
+            if rs.len() < 3 {
+                break;
+            }
+            let scale = 1.4826 * median(rs.clone()).max(1e-12);
+            for (k, tj) in data.triple_junctions.iter_mut().enumerate() {
+                let Some(&r) = res.get(names[k].as_str()) else { continue };
+                let u = r / (4.685 * scale);
+                let w = if u < 1.0 { (1.0 - u * u).powi(2) } else { 0.0 };
+                tj.length = base[k] * w.max(1e-3);
+            }
+        }
+    }
+    data
+}
+
+/// ACC_DEBUG: per line, the annulus and first-ring angle errors, length, fitted edges, fit
+/// residual and the smallest neighbouring cell's equivalent radius (voxels).
+fn debug_lines(g: &MeshGeometry<'_>, truth: &SceneTruth, h: f64, tag: &str) {
+    let mesh = g.mesh();
+    let topo = mesh.topology();
+    let spec = AnnulusSpec::default_for_voxel(h);
+    let fits = annulus_edge_fits(mesh, &spec);
+    let (first, _) = junction_data(g, AngleEstimator::FirstRing);
+    let radius: BTreeMap<u32, f64> = topo
+        .cells
+        .iter()
+        .map(|c| (c.label, (3.0 * mechatlas::mesh::volume::cell_volume_at(mesh.vertices(), mesh.triangles(), c).abs() / (4.0 * std::f64::consts::PI)).cbrt() / h))
+        .collect();
+    for tj in &first.triple_junctions {
+        let [a, b, c] = tj.materials;
+        let (Some(gab), Some(gac), Some(gbc)) = (truth.tension(a, b), truth.tension(a, c), truth.tension(b, c)) else { continue };
+        let Some(th) = equilibrium_angles(gab, gac, gbc) else { continue };
+        let l = topo.lines.iter().position(|l| l.materials == tj.materials).unwrap();
+        let f = &fits[l];
+        let ann = mean_angles(f);
+        let err = |x: [f64; 3]| -> String { (0..3).map(|r| format!("{:+6.2}", (x[r] - th[r]).to_degrees())).collect::<Vec<_>>().join(" ") };
+        let rmin = tj.materials.iter().filter_map(|m| radius.get(m)).copied().fold(f64::INFINITY, f64::min);
+        let spread = if f.len() > 1 {
+            (0..3).map(|r| { let m = f.iter().map(|e| e.angles[r]).sum::<f64>() / f.len() as f64; (f.iter().map(|e| (e.angles[r] - m).powi(2)).sum::<f64>() / (f.len() - 1) as f64).sqrt().to_degrees() }).fold(0.0, f64::max)
+        } else { 0.0 };
+        eprintln!(
+            "  {tag} line {:>12} len {:6.1} vox  fits {:>3}  res {:.2} vox  spread {:5.2}°  Rmin {:5.1}  truth {:6.1} {:6.1} {:6.1}  first-ring {}  annulus {}",
+            tj.name(), tj.length / h, f.len(), median(f.iter().map(|e| e.residual / h).chain([0.0]).collect()), spread, rmin,
+            th[0].to_degrees(), th[1].to_degrees(), th[2].to_degrees(), err(tj.angles), ann.map_or("-".into(), err)
+        );
+    }
 }
 
 fn load_scene(scene: &str) -> anyhow::Result<(MultiMaterialMesh, SceneTruth)> {
