@@ -9,8 +9,10 @@ PEERS_DIR/<tag>/foambryo.json is foambryo's result on dw3d's mesh of LABELS_DIR/
 (or, with `--input skimage`, of LABELS_DIR/<tag>_skimage_matched.tif)
 (comparisons/peers/run_dw3d.py, then run_foambryo.py); the truth is LABELS_DIR/<scene>_*_truth.json.
 Tension error: s = sum(truth) / sum(inferred) over the common interfaces, median of
-|s g - g*| / g*. Pressures: foambryo's are per voxel (dw3d meshes in voxel units), so p / h is
-compared, scaled by the same s; the exterior is not counted.
+|s g - g*| / g*. Pressures: on a mesh in voxel units (dw3d's default, cubic voxels) foambryo's are
+per voxel, so p / h is compared (h the voxel side); on a mesh in physical units (`run_dw3d.py
+--spacing` on anisotropic voxels, `"coordinates": "physical ..."` in dw3d.json) p itself; both
+scaled by the same s; the exterior is not counted.
 """
 from __future__ import annotations
 
@@ -21,12 +23,13 @@ import sys
 from pathlib import Path
 
 
-def score(truth: dict, spacing: list[float], result: dict) -> dict:
+def score(truth: dict, spacing: list[float], result: dict, physical: bool = False) -> dict:
     t_true = truth["tensions"]
     common = [(k, v, t_true[k]) for k, v in result["methods"]["YoungDupre"]["tensions"].items() if k in t_true and v is not None]
     s = sum(c[2] for c in common) / sum(c[1] for c in common)
     t_err = [abs(s * g - t) / t for _, g, t in common]
-    h = spacing[2]  # lateral voxel: dw3d's mesh is in voxel indices, isotropic here
+    # The mesh's length unit: the (cubic) voxel side for a voxel-unit mesh, else the physical unit.
+    h = 1.0 if physical else spacing[2]
     out = {"tension_median": statistics.median(t_err), "missing": sorted(set(t_true) - {c[0] for c in common})}
     for method, body in result.get("pressure_methods", {}).items():
         p_true = truth["pressures"]
@@ -63,7 +66,8 @@ def main(argv: list[str]) -> int:
             spacing = [v * ratio for v in spacing_source["spacing"]]
         result = json.loads((folder / "foambryo.json").read_text())
         dw3d = json.loads((folder / "dw3d.json").read_text())
-        row = {"scene": scene, "box": int(box), "input": args.input, "approach": "peers dw3d+foambryo", **score(truth, spacing, result),
+        row = {"scene": scene, "box": int(box), "input": args.input, "approach": "peers dw3d+foambryo", "zfactor": round(spacing[0] / spacing[2], 6),
+               **score(truth, spacing, result, str(dw3d.get("coordinates", "voxel")).startswith("physical")),
                "mesh_s": dw3d["timings_s"]["mesh_total"],
                "infer_s": result["timings_s"]["tension:YoungDupre"] + result["timings_s"]["pressure:Variational"]}
         rows.append(row)

@@ -13,6 +13,15 @@ point placement with seed 42 and junction relocation on), meshes the mask on its
 (`MeshReconstructionAlgorithm.save_to_rec_mesh`), binary by default. The `.rec` layouts are described
 in `comparisons/peers/README.md`.
 
+With `--spacing Z,Y,X` (or `--spacing tiff`: the TIFF's ImageJ metadata) and voxels longer along
+one axis, the mask is meshed by dw3d's own route for anisotropic stacks,
+`construct_mesh_in_physical_units`: shape-based resampling to cubic voxels of the shortest side
+(`dw3d.mask_preprocessing.resample_to_isotropic`), meshing of that grid with the same settings, and
+points scaled to physical units (`coordinate_frame = physical` in the file's appendix and in the
+JSON). dw3d's documentation measures this route as more accurate than meshing the native grid and
+scaling it, so it is the fair way to give dw3d a z-anisotropic image. Cubic voxels are meshed on
+their own grid in voxel units, as without `--spacing` (the JSON records the spacing either way).
+
 Stage timings are taken by wrapping, from the outside, the functions that
 `construct_mesh_from_segmentation_mask` calls one after the other (the algorithm's function
 attributes and the module-level names it looks up at call time); dw3d's code is not modified.
@@ -45,6 +54,45 @@ def cpu_seconds() -> float:
     """User + system CPU time of this process so far (robust to other load on the machine, unlike wall time)."""
     usage = resource.getrusage(resource.RUSAGE_SELF)
     return usage.ru_utime + usage.ru_stime
+
+
+def tiff_spacing(path: Path) -> list[float] | None:
+    """`(dz, dy, dx)` from a TIFF's resolution tags and ImageJ `spacing`, `None` when absent."""
+    import tifffile
+
+    with tifffile.TiffFile(path) as tif:
+        page = tif.pages[0]
+        try:
+            xres = page.tags["XResolution"].value
+            yres = page.tags["YResolution"].value
+            sx = xres[1] / xres[0]
+            sy = yres[1] / yres[0]
+        except (KeyError, ZeroDivisionError):
+            return None
+        sz = (tif.imagej_metadata or {}).get("spacing", sx)
+    return [float(sz), float(sy), float(sx)]
+
+
+def parse_spacing(value: str | None, labels_path: Path) -> list[float] | None:
+    """The `--spacing` argument: `Z,Y,X`, `tiff` (read from the label TIFF) or absent."""
+    if value is None:
+        return None
+    if value == "tiff":
+        spacing = tiff_spacing(labels_path)
+        if spacing is None:
+            sys.exit(f"run_dw3d: {labels_path}: --spacing tiff, but the file has no resolution metadata")
+    else:
+        try:
+            spacing = [float(v) for v in value.split(",")]
+        except ValueError:
+            spacing = []
+    if len(spacing) != 3 or not all(np.isfinite(v) and v > 0 for v in spacing):
+        sys.exit(f"run_dw3d: --spacing {value!r}: expected three positive numbers Z,Y,X or `tiff`")
+    return spacing
+
+
+def is_cubic(spacing: list[float]) -> bool:
+    return max(spacing) <= min(spacing) * (1 + 1e-6)
 
 
 def load_labels(path: Path) -> np.ndarray:
@@ -115,6 +163,11 @@ def main() -> int:
     parser.add_argument("--out", type=Path, help="write the mesh here (.rec)")
     parser.add_argument("--text", action="store_true", help="write the text .rec layout instead of binary")
     parser.add_argument("--json", type=Path, help="write timings, sizes and peak RSS here")
+    parser.add_argument(
+        "--spacing",
+        help="voxel size Z,Y,X, or `tiff` to read it from the label TIFF: anisotropic voxels are meshed by "
+        "dw3d's construct_mesh_in_physical_units (points in physical units)",
+    )
     parser.add_argument("--no-stages", action="store_true", help="do not wrap the stages (plain call, total only)")
     parser.add_argument(
         "--no-junction-relocation", action="store_true",
@@ -132,6 +185,8 @@ def main() -> int:
 
     t0 = time.perf_counter()
     labels = load_labels(args.labels)
+    spacing = parse_spacing(args.spacing, args.labels)
+    physical = spacing is not None and not is_cubic(spacing)
     t_load = time.perf_counter() - t0
     rss_after_load = peak_rss_mib()
 
@@ -145,7 +200,10 @@ def main() -> int:
     load_1min = os.getloadavg()[0]
     cpu0 = cpu_seconds()
     t0 = time.perf_counter()
-    points, triangles, tri_labels = algorithm.construct_mesh_from_segmentation_mask(labels)
+    if physical:
+        points, triangles, tri_labels = algorithm.construct_mesh_in_physical_units(labels, tuple(spacing))
+    else:
+        points, triangles, tri_labels = algorithm.construct_mesh_from_segmentation_mask(labels)
     t_mesh = time.perf_counter() - t0
     cpu_mesh = cpu_seconds() - cpu0
     rss_after_mesh = peak_rss_mib()
@@ -169,6 +227,8 @@ def main() -> int:
         "dtype": str(labels.dtype),
         "labels_in_image": [int(v) for v in np.unique(labels)],
         "min_distance": args.min_distance,
+        "spacing": spacing,
+        "coordinates": "physical (resampled to cubic voxels of the shortest side)" if physical else "voxel",
         "output": None if args.out is None else str(args.out),
         "rec_layout": None if args.out is None else ("text" if args.text else "binary"),
         "points": int(len(points)),
