@@ -61,8 +61,8 @@ fn modified(path: &Path) -> std::time::SystemTime {
 fn check_long_tables_against_single_runs(frames: &Path, out: &Path, single: &Path) {
     let tensions = rows(&out.join("tensions.csv"));
     let pressures = rows(&out.join("pressures.csv"));
-    assert_eq!(tensions[0], "frame,name,method,label_1,label_2,tension,std_error");
-    assert_eq!(pressures[0], "frame,name,method,label,pressure,std_error,unit");
+    assert_eq!(tensions[0], "frame,name,method,label_1,label_2,tension,std_error,std_error_method");
+    assert_eq!(pressures[0], "frame,name,method,label,pressure,std_error,unit,std_error_method");
     let (mut t, mut p) = (1, 1);
     for (index, (name, separation)) in FRAMES.iter().enumerate() {
         let folder = single.join(name);

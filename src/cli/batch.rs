@@ -6,7 +6,7 @@
 //! states every rule (it is the `--help` text).
 
 use super::args::{MeshArgs, is_mesh_path};
-use super::infer::{InferArgs, InferOutputs, SCHEMA_ID, infer_input, options_json, write_outputs};
+use super::infer::{InferArgs, InferOutputs, infer_input, write_outputs};
 use super::outputs::OutputPlan;
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
@@ -15,6 +15,7 @@ use mechatlas::core::natural_order::natural_cmp;
 use mechatlas::core::provenance::InputRecord;
 use mechatlas::inference::frame_tables::{FrameTable, series_in_every_frame, stack};
 use mechatlas::render::plot::{Line, Panel, line_plot};
+use mechatlas::run::{SCHEMA_ID, options_json};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -49,10 +50,9 @@ message in DIR/frames/NAME/error.txt) and the others go on; the exit code is non
 frame failed, and rerunning the same command redoes only the failed and missing frames.
 
 Outputs: per frame, DIR/frames/NAME/infer.json, tensions.csv, pressures.csv, stress.csv (as \
-`infer --json --csv` writes them) and atlas.vtp with --atlas; over all frames, DIR/tensions.csv \
-(frame,name,method,label_1,label_2,tension,std_error), DIR/pressures.csv \
-(frame,name,method,label,pressure,std_error,unit), DIR/stress.csv (frame,name,label,s_xx,...), \
-DIR/frames.csv (frame,name,input,status,seconds,message) and DIR/series.png (tension and pressure \
+`infer --json --csv` writes them) and atlas.vtp with --atlas; over all frames, DIR/tensions.csv, \
+DIR/pressures.csv and DIR/stress.csv, each `frame,name` followed by the columns and rows of the \
+frames' own tables (frame,name,method,label_1,label_2,tension,std_error,...), DIR/frames.csv (frame,name,input,status,seconds,message) and DIR/series.png (tension and pressure \
 against frame for the interfaces and cells present in every frame, first tension method).";
 
 /// Options of `mechatlas batch`.
@@ -416,8 +416,10 @@ pub fn run(args: &BatchArgs, quiet: bool) -> Result<()> {
     if !quiet {
         eprintln!("batch: {} frames into {}, {why}", frames.len(), args.out.display());
     }
-    let label_options = options_json(&args.mesh, &args.infer, false);
-    let mesh_options = options_json(&args.mesh, &args.infer, true);
+    // The provenance options `infer` records: mesher options only for a label image.
+    let infer_options = args.infer.options();
+    let label_options = options_json(Some(&args.mesh.options()), &infer_options);
+    let mesh_options = options_json(None, &infer_options);
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<FrameStatus>>> = Mutex::new(vec![None; frames.len()]);
     std::thread::scope(|scope| {

@@ -1,8 +1,8 @@
 //! Tables over the frames of a time series. [`stack`] puts the per-frame tables of
 //! [`super::tables`] one under the other in frame order, each row led by the frame's position
-//! and name: `frame,name,method,label_1,label_2,tension,std_error`,
-//! `frame,name,method,label,pressure,std_error,unit` and `frame,name,label,s_xx,…` (long format,
-//! one row per frame and interface or cell). Every other field is the frame's own text, so a value
+//! and name, then the columns of the frame's table: `frame,name,method,label_1,label_2,tension,…`,
+//! `frame,name,method,label,pressure,…` and `frame,name,label,s_xx,…` (long format, one row per
+//! frame and interface or cell). Every other field is the frame's own text, so a value
 //! in the stacked table is byte for byte the value of that frame's own `infer` table.
 //! [`series_in_every_frame`] reads a stacked table back as one series per interface or cell,
 //! keeping those present in every frame (label identity across frames is the segmentation's:
