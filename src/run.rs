@@ -11,7 +11,7 @@ use crate::core::{StageTimings, Warning, WarningsReport};
 use crate::geometry::annulus_angles::AnnulusSpec;
 use crate::geometry::{AngleEstimator, MeshGeometry};
 use crate::image::{ImageError, LabelFile, read_labels_with_unit};
-use crate::inference::{InferenceError, InferenceReport, InferenceRequest, PressureMethod, TensionMethod, infer};
+use crate::inference::{InferenceError, InferenceReport, InferenceRequest, PressureMethod, StdErrorMethod, TensionMethod, infer};
 use crate::mesh::{MeshCounts, MultiMaterialMesh};
 use crate::mesher::dw::DwOptions;
 use crate::mesher::report::MeshReport;
@@ -194,6 +194,8 @@ pub struct InferOptions {
     pub area_weighting: bool,
     /// Per-cell stress tensors (SN eq. 53); needs pressures.
     pub stress: bool,
+    /// How standard errors are estimated ([`crate::inference::uncertainty`]).
+    pub std_errors: StdErrorMethod,
     /// How junction angles are measured.
     pub angles: AngleChoice,
     /// The annulus `(inner, outer, slab)` in voxels.
@@ -213,6 +215,7 @@ impl Default for InferOptions {
             pressure: request.pressure,
             area_weighting: request.area_weighting,
             stress: request.stress,
+            std_errors: request.std_errors,
             angles: AngleChoice::Auto,
             annulus: AnnulusSpec::DEFAULT_VOXELS.to_vec(),
             voxel_size: None,
@@ -265,6 +268,7 @@ impl InferOptions {
             pressure: self.pressure,
             area_weighting: self.area_weighting,
             stress: self.stress,
+            std_errors: self.std_errors,
             length_unit: self.length_unit.clone().unwrap_or(InferenceRequest::default().length_unit),
         })
     }
@@ -316,7 +320,8 @@ impl InferOptions {
 pub fn options_json(mesh: Option<&MeshOptions>, options: &InferOptions) -> serde_json::Value {
     serde_json::json!({
         "tension": options.tension, "length_weighting": options.length_weighting, "pressure": pressure_name(options.pressure),
-        "area_weighting": options.area_weighting, "stress": options.stress, "angles": options.angles.as_str(),
+        "area_weighting": options.area_weighting, "stress": options.stress, "std_errors": options.std_errors.name(),
+        "angles": options.angles.as_str(),
         "annulus": options.annulus, "voxel_size": options.voxel_size, "length_unit": options.length_unit, "mesh": mesh.map(MeshOptions::to_json),
     })
 }

@@ -10,7 +10,7 @@ use clap::{Args, ValueEnum};
 use mechatlas::atlas::Atlas;
 use mechatlas::core::provenance::InputRecord;
 use mechatlas::geometry::annulus_angles::AnnulusSpec;
-use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod};
+use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, StdErrorMethod};
 use mechatlas::io::read_mesh;
 use mechatlas::mesh::MultiMaterialMesh;
 use mechatlas::run::{self, InferOptions, Meshed};
@@ -23,6 +23,35 @@ pub enum PressureChoice {
     Laplace,
     Variational,
     None,
+}
+
+/// `--std-errors`: how standard errors are estimated (docs/design.md, "Standard errors").
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum StdErrorsChoice {
+    /// The residual scatter of the equations (weighted least squares), where they carry at least
+    /// 3 degrees of freedom.
+    Model,
+    /// Delete-one-junction-line jackknife (angle methods; deterministic).
+    Jackknife,
+    /// No standard errors.
+    None,
+}
+
+impl StdErrorsChoice {
+    fn method(self) -> StdErrorMethod {
+        match self {
+            StdErrorsChoice::Model => StdErrorMethod::Model,
+            StdErrorsChoice::Jackknife => StdErrorMethod::Jackknife,
+            StdErrorsChoice::None => StdErrorMethod::None,
+        }
+    }
+    fn of(method: StdErrorMethod) -> Self {
+        match method {
+            StdErrorMethod::Model => StdErrorsChoice::Model,
+            StdErrorMethod::Jackknife => StdErrorsChoice::Jackknife,
+            StdErrorMethod::None => StdErrorsChoice::None,
+        }
+    }
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
@@ -60,6 +89,13 @@ pub struct InferArgs {
     /// Per-cell stress tensors (SN eq. 53); needs pressures.
     #[arg(long)]
     pub stress: bool,
+    /// Standard errors of tensions and pressures: model (residual scatter of the equations),
+    /// jackknife (delete one junction line at a time; angle methods) or none. Either estimate is
+    /// null ("not estimable", reason in std_error_note) with fewer than 3 degrees of freedom,
+    /// e.g. on a single junction. They cover junction-to-junction scatter, not a bias shared by
+    /// all junctions.
+    #[arg(long, value_enum, default_value_t = StdErrorsChoice::of(InferenceRequest::default().std_errors))]
+    pub std_errors: StdErrorsChoice,
     /// How junction angles are measured: auto (annulus on label images, first-ring on meshes),
     /// annulus (fits beyond the junction's segmentation distortion), first-ring (SN eq. 10) or
     /// extrapolated (second order; best on smooth meshes such as simulated foams).
@@ -123,6 +159,7 @@ impl InferArgs {
             },
             area_weighting: !self.no_area_weights,
             stress: self.stress,
+            std_errors: self.std_errors.method(),
             angles: self.angles.choice(),
             annulus: self.annulus.clone(),
             voxel_size: self.voxel_size,
