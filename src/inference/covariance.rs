@@ -40,6 +40,15 @@ pub struct FactoredCovariance {
     pub(crate) diagonal: Vec<f64>,
 }
 
+/// `a · b`, sequential; here rather than in `lstsq`, which imports this module.
+pub(crate) fn product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+    let mut out = Mat::<f64>::zeros(a.nrows(), b.ncols());
+    if a.ncols() > 0 {
+        faer::linalg::matmul::matmul(out.as_mut(), faer::Accum::Replace, a, b, 1.0, faer::Par::Seq);
+    }
+    out
+}
+
 impl UnscaledCovariance {
     /// Number of unknowns.
     pub fn dim(&self) -> usize {
@@ -103,10 +112,7 @@ impl UnscaledCovariance {
     pub fn quadratic_forms(&self, vs: MatRef<'_, f64>) -> Vec<f64> {
         match self {
             Self::Dense(m) => {
-                let mut mv = Mat::<f64>::zeros(m.nrows(), vs.ncols());
-                if m.ncols() > 0 {
-                    faer::linalg::matmul::matmul(mv.as_mut(), faer::Accum::Replace, m.as_ref(), vs, 1.0, faer::Par::Seq);
-                }
+                let mv = product(m.as_ref(), vs);
                 (0..vs.ncols()).map(|j| (0..vs.nrows()).map(|i| vs[(i, j)] * mv[(i, j)]).sum()).collect()
             }
             Self::Factored(f) => {
@@ -123,7 +129,7 @@ impl UnscaledCovariance {
                 q
             }
             Self::Replicates(d) => {
-                let dtv = super::lstsq::mul(d.as_ref().transpose(), vs);
+                let dtv = product(d.as_ref().transpose(), vs);
                 (0..vs.ncols()).map(|j| (0..dtv.nrows()).map(|q| dtv[(q, j)].powi(2)).sum()).collect()
             }
         }

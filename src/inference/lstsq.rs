@@ -35,7 +35,7 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::svd::{ComputeSvdVectors, svd, svd_scratch};
-use faer::{Accum, Mat, MatRef, Par};
+use faer::{Mat, MatRef, Par};
 
 use super::InferenceError;
 use super::covariance::UnscaledCovariance;
@@ -321,13 +321,7 @@ fn robust_svd(
 }
 
 /// Sequential dense product `a · b`.
-pub(crate) fn mul(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
-    let mut out = Mat::<f64>::zeros(a.nrows(), b.ncols());
-    if a.ncols() > 0 {
-        faer::linalg::matmul::matmul(out.as_mut(), Accum::Replace, a, b, 1.0, Par::Seq);
-    }
-    out
-}
+pub(crate) use super::covariance::product as mul;
 
 /// Numerical rank of singular values `s` of an `m × n` matrix (LAPACK/NumPy convention).
 fn numerical_rank(s: &[f64], m: usize, n: usize) -> usize {
