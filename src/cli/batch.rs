@@ -39,9 +39,9 @@ Voxel size: every label image must have the same spacing and unit (from its meta
 of them.
 
 Frames at once: each frame's peak memory is estimated from its header as 128 MiB + 32 bytes per \
-voxel (a mesh input: 128 MiB + 32 times its file size); batch runs min(--jobs or the number of \
-cores, 80 % of the available memory / the largest estimate, the number of frames) frames at once, \
-at least 1.
+voxel (a mesh input: 128 MiB + 32 times its file size); batch runs min(the number of cores, 80 % \
+of the available memory / the largest estimate, the number of frames) frames at once, at least 1, \
+or --jobs N (said on stderr when the estimate allows fewer).
 
 Resumable: a frame is skipped when DIR/frames/NAME/infer.json records the same mechatlas version, \
 options and input bytes (size and SHA-256) and its tables are present. Every file is written \
