@@ -15,6 +15,10 @@ For every mesh file this script, without any mechatlas code:
     triangles of each unordered pair) and per-cell volumes by the divergence theorem:
     a triangle contributes V_t = p0 . (p1 x p2) / 6, which counts +V_t for label_a (the
     normal is outward for it) and -V_t for label_b;
+  * crop faces (triangles flagged by the cell data `crop_face`, stored as (0, cell) with the
+    normal into the cell) are the interface (cell, 4294967295) of the JSON, where 4294967295
+    names the outside of the image (mechatlas's OUTSIDE_IMAGE, marked "crop": true); they
+    close the cell's surface, so they count in its volume like any face;
   * compares them with the `cells[].volume` and `interfaces[].area` of INFO.json and fails
     (exit status 1) if any relative difference exceeds rtol, or if the sets of cells or
     interfaces differ.
@@ -42,8 +46,22 @@ PLY_TYPES = {
 }
 
 
+# The label mechatlas's JSON gives the far side of a crop face (core::OUTSIDE_IMAGE = 2^32 - 1).
+OUTSIDE_IMAGE = 4294967295
+
+
 class CheckError(Exception):
     pass
+
+
+def crop_flags(values, n: int, path: Path) -> np.ndarray:
+    """The per-triangle crop-face flags (all False when the file has none)."""
+    if values is None:
+        return np.zeros(n, dtype=bool)
+    flags = np.asarray(values).reshape(-1)
+    if flags.size != n:
+        raise CheckError(f"{path}: `crop_face` has {flags.size} values for {n} triangles")
+    return flags != 0
 
 
 def triangles_of(mesh: pv.PolyData, path: Path) -> np.ndarray:
@@ -66,7 +84,8 @@ def read_vtk_like(path: Path):
         if name not in mesh.cell_data:
             raise CheckError(f"{path}: no cell data `{name}` (found {list(mesh.cell_data.keys())})")
     labels = np.stack([np.asarray(mesh.cell_data["label_a"]), np.asarray(mesh.cell_data["label_b"])], axis=1)
-    return points, tris, labels.astype(np.int64)
+    crop = crop_flags(mesh.cell_data["crop_face"] if "crop_face" in mesh.cell_data else None, len(tris), path)
+    return points, tris, labels.astype(np.int64), crop
 
 
 def parse_ply(path: Path):
@@ -114,7 +133,8 @@ def parse_ply(path: Path):
         fl = out.get("face", [])
         faces = np.array([r["vertex_indices"] for r in fl], dtype=np.int64).reshape(-1, 3)
         labels = np.array([[r["label_a"], r["label_b"]] for r in fl], dtype=np.int64).reshape(-1, 2)
-        return verts, faces, labels
+        crop = crop_flags([r["crop_face"] for r in fl] if fl and "crop_face" in fl[0] else None, len(faces), path)
+        return verts, faces, labels, crop
     order = "<" if fmt == "binary_little_endian" else ">"
     offset = body_start
     for name, count, props in elements:
@@ -138,11 +158,12 @@ def parse_ply(path: Path):
     key = "vertex_indices" if "vertex_indices" in f.dtype.names else "vertex_index"
     faces = np.asarray(f[key], dtype=np.int64).reshape(-1, 3)
     labels = np.stack([f["label_a"], f["label_b"]], axis=1).astype(np.int64)
-    return verts, faces, labels
+    crop = crop_flags(f["crop_face"] if "crop_face" in f.dtype.names else None, len(faces), path)
+    return verts, faces, labels, crop
 
 
 def read_ply(path: Path):
-    verts, faces, labels = parse_ply(path)
+    verts, faces, labels, crop = parse_ply(path)
     mesh = pv.read(path)
     pv_points = np.asarray(mesh.points, dtype=np.float64)
     pv_tris = triangles_of(mesh, path)
@@ -150,20 +171,22 @@ def read_ply(path: Path):
         raise CheckError(f"{path}: pyvista's reading and the numpy parse disagree on the connectivity")
     if not np.allclose(pv_points, verts, rtol=1e-6, atol=1e-6 * max(1.0, float(np.abs(verts).max(initial=0.0)))):
         raise CheckError(f"{path}: pyvista's (float32) points and the numpy (float64) parse disagree")
-    return verts, faces, labels
+    return verts, faces, labels, crop
 
 
-def measures(points: np.ndarray, tris: np.ndarray, labels: np.ndarray):
+def measures(points: np.ndarray, tris: np.ndarray, labels: np.ndarray, crop: np.ndarray):
     p0, p1, p2 = (points[tris[:, k]] for k in range(3))
     n = np.cross(p1 - p0, p2 - p0)
     area = 0.5 * np.linalg.norm(n, axis=1)
     signed = np.einsum("ij,ij->i", p0, np.cross(p1, p2)) / 6.0
     interfaces: dict[tuple[int, int], float] = {}
     volumes: dict[int, float] = {}
-    for (a, b), s, v in zip(labels.tolist(), area.tolist(), signed.tolist()):
+    for (a, b), s, v, c in zip(labels.tolist(), area.tolist(), signed.tolist(), crop.tolist()):
         if a == b:
             raise CheckError(f"a triangle has the same label {a} on both sides")
-        key = (min(a, b), max(a, b))
+        if c and 0 not in (a, b):
+            raise CheckError(f"a crop face has labels ({a}, {b}); crop faces are stored as (0, cell)")
+        key = (max(a, b), OUTSIDE_IMAGE) if c else (min(a, b), max(a, b))
         interfaces[key] = interfaces.get(key, 0.0) + s
         # the normal points from a into b: outward for a, inward for b
         if a != 0:
@@ -218,12 +241,12 @@ def main(argv: list[str]) -> int:
         try:
             suffix = path.suffix.lower()
             if suffix == ".ply":
-                points, tris, labels = read_ply(path)
+                points, tris, labels, crop = read_ply(path)
             elif suffix in (".vtp", ".vtk"):
-                points, tris, labels = read_vtk_like(path)
+                points, tris, labels, crop = read_vtk_like(path)
             else:
                 raise CheckError(f"{path}: unsupported extension (accepted: .vtp, .ply, .vtk)")
-            area, interfaces, volumes = measures(points, tris, labels)
+            area, interfaces, volumes = measures(points, tris, labels, crop)
             areas[path] = area
             problems += compare(path, interfaces, volumes, info, args.rtol)
         except CheckError as e:

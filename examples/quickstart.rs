@@ -44,8 +44,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // The atlas: the mesh with each triangle's interface tension (0 where undetermined).
     let tension = meshed.mesh.materials().iter().map(|&pair| tensions.get(pair).unwrap_or(0.0)).collect();
-    let field = Field { name: "tension".into(), components: 1, values: tension };
-    let data = MeshData { mesh: meshed.mesh.clone(), point_fields: Vec::new(), triangle_fields: vec![field] };
+    let field = Field::new("tension", 1, tension);
+    let data = MeshData { triangle_fields: vec![field], ..MeshData::from_mesh(meshed.mesh.clone()) };
     write_mesh(&atlas, &data)?;
     println!("atlas {}", atlas.display());
     Ok(())

@@ -1,9 +1,14 @@
 //! A summary of a multimaterial mesh — counts, cell volumes, interface areas and curvatures,
 //! junction lines with their lengths and mean contact angles, and the validation result — as
 //! plain serialisable data (the `info` command's JSON) and as text.
+//!
+//! Crop faces (docs/design.md, "Crop faces"): the JSON names the far side of a crop interface by
+//! the reserved label [`OUTSIDE_IMAGE`] (4294967295, in `labels` and in a junction line's
+//! `materials`) and marks the interface `"crop": true`; the text names it `crop`. Files store the
+//! same faces as `(0, cell)` with a `crop_face` flag (see `crate::io`).
 
 use crate::geometry::MeshGeometry;
-use crate::core::Label;
+use crate::core::{Label, OUTSIDE_IMAGE};
 use crate::mesh::{MeshCounts, MultiMaterialMesh, ValidationReport};
 use serde::Serialize;
 use std::fmt::Write;
@@ -28,6 +33,9 @@ pub struct InterfaceSummary {
     pub area: f64,
     /// Number of its triangles.
     pub triangles: usize,
+    /// True for a crop interface (`labels[1]` is [`OUTSIDE_IMAGE`]); absent otherwise.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub crop: bool,
     /// Mean curvature (SN §A.4.5; positive when bulging into `labels[1]`), absent when the
     /// interface has no vertex off the junctions.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -71,6 +79,11 @@ pub struct MeshSummary {
     pub validation: ValidationReport,
 }
 
+/// A label as the text report writes it: `crop` for [`OUTSIDE_IMAGE`], else the number.
+fn label_text(label: Label) -> String {
+    if label == OUTSIDE_IMAGE { "crop".into() } else { label.to_string() }
+}
+
 /// Summarises `mesh` (computes areas, volumes, lengths, angles and curvature).
 pub fn summarise(mesh: &MultiMaterialMesh) -> MeshSummary {
     let topo = mesh.topology();
@@ -94,6 +107,7 @@ pub fn summarise(mesh: &MultiMaterialMesh) -> MeshSummary {
                 labels: i.labels,
                 area,
                 triangles: i.triangles.len(),
+                crop: i.labels[1] == OUTSIDE_IMAGE,
                 mean_curvature: c.mean,
             })
             .collect(),
@@ -133,11 +147,11 @@ impl MeshSummary {
         let _ = writeln!(s, "interfaces (a-b: area, mean curvature):");
         for i in &self.interfaces {
             let h = i.mean_curvature.map_or("-".to_string(), |h| format!("{h:.6e}"));
-            let _ = writeln!(s, "  {}-{}: {:.6e}, {}", i.labels[0], i.labels[1], i.area, h);
+            let _ = writeln!(s, "  {}-{}: {:.6e}, {}", i.labels[0], label_text(i.labels[1]), i.area, h);
         }
         let _ = writeln!(s, "junction lines (materials: length, edges, mean angles in degrees: first ring | extrapolated):");
         for l in &self.lines {
-            let mats: Vec<String> = l.materials.iter().map(|m| m.to_string()).collect();
+            let mats: Vec<String> = l.materials.iter().map(|&m| label_text(m)).collect();
             let fmt = |v: &[f64]| v.iter().map(|a| format!("{a:.2}")).collect::<Vec<_>>().join(", ");
             let _ = writeln!(
                 s,

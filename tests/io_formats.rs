@@ -11,7 +11,7 @@ use common::vtk_written::{VTK_WRITTEN_51_ASCII_VTK, VTK_WRITTEN_APPENDED_B64_VTP
 use std::path::{Path, PathBuf};
 
 use mechatlas::core::vector::{cross, dot, sub};
-use mechatlas::io::{self, Field, IoError, MeshData, MeshFormat};
+use mechatlas::io::{self, Field, FieldType, IoError, MeshData, MeshFormat};
 use mechatlas::mesh::{MeshError, MultiMaterialMesh};
 
 
@@ -73,9 +73,14 @@ fn sample() -> MeshData {
     let (v, t, m, _) = two_tets();
     let mesh = MultiMaterialMesh::new(v, t, m).unwrap();
     let (nv, nt) = (mesh.num_vertices(), mesh.num_triangles());
+    // integer fields (a 0/1 flag, signed counts) and metadata records round-trip with their
+    // types in every format that carries fields
+    let flag = Field::flags("determined", (0..nt).map(|t| t % 3 != 0));
+    let count = Field::new("count", 1, (0..nt).map(|t| t as f64 * 1000.0 - 2500.0).collect()).stored_as(FieldType::Int32);
     MeshData {
         point_fields: vec![field("temperature", 1, nv, 1), field("displacement", 3, nv, 7)],
-        triangle_fields: vec![field("tension", 1, nt, 3), field("normal", 3, nt, 11), field("stress", 9, nt, 13), field("pair", 2, nt, 17)],
+        triangle_fields: vec![field("tension", 1, nt, 3), field("normal", 3, nt, 11), flag, count, field("stress", 9, nt, 13), field("pair", 2, nt, 17)],
+        metadata: vec![("tension_method".into(), "yd".into()), ("length_unit".into(), "µm".into()), ("pressure_unit".into(), "tension / µm".into())],
         mesh,
     }
 }
@@ -201,7 +206,7 @@ fn points_vtp_carries_tensor_and_vector_fields() {
     let pts = vec![[0.5, 1.0, -2.0], [3.0, 1e-9, 7.25], [1.0 / 3.0, 2.0, 0.0]];
     let fields = vec![field("stress", 9, 3, 2), field("axis", 3, 3, 5), field("pressure", 1, 3, 9)];
     let p = tmp("points.vtp");
-    io::write_points_vtp(&p, &pts, &fields).unwrap();
+    io::write_points_vtp(&p, &pts, &fields, &[]).unwrap();
     let back = io::read_mesh(&p).unwrap();
     assert_eq!(back.mesh.vertices(), pts.as_slice());
     assert_eq!(back.mesh.num_triangles(), 0);
@@ -210,7 +215,7 @@ fn points_vtp_carries_tensor_and_vector_fields() {
     assert!(text.contains("NumberOfVerts=\"3\""));
     // a field of the wrong length is refused
     let bad = vec![Field::new("short", 3, vec![1.0; 8])];
-    let e = io::write_points_vtp(&p, &pts, &bad).unwrap_err();
+    let e = io::write_points_vtp(&p, &pts, &bad, &[]).unwrap_err();
     assert!(matches!(e.kind(), IoError::InvalidField { .. }) && e.to_string().contains("points.vtp"), "{e}");
     // the refused write left the earlier file intact
     assert_eq!(io::read_mesh(&p).unwrap().point_fields, fields);
@@ -399,10 +404,24 @@ fn bad_input_in_every_format_is_a_clear_error() {
     // PLY negative label
     let p2 = ply.replace("3 0 1 7 0 1", "3 0 1 2 -1 1");
     assert!(io::ply::parse(p2.as_bytes()).unwrap_err().to_string().contains("label"));
-    // VTP: compressed
-    let vtp = r#"<?xml version="1.0"?><VTKFile type="PolyData" compressor="vtkZLibDataCompressor"><PolyData><Piece NumberOfPoints="1"><Points><DataArray type="Float32" NumberOfComponents="3" format="binary">AQAAAACAAAAMAAAAEQAAAA==eJxjYGCwZ2BgAAAACAAB</DataArray></Points></Piece></PolyData></VTKFile>"#;
-    let msg = io::vtp::parse(vtp.as_bytes()).unwrap_err().to_string();
-    assert!(msg.contains("vtkZLibDataCompressor"), "{msg}");
+    // VTP, zlib: the point (1, 2, 3) as one block (header: 1 block of 32768 bytes, last 12,
+    // compressed 18), made with Python's zlib
+    let vtp = r#"<?xml version="1.0"?><VTKFile type="PolyData" compressor="vtkZLibDataCompressor"><PolyData><Piece NumberOfPoints="1"><Points><DataArray type="Float32" NumberOfComponents="3" format="binary">AQAAAACAAAAMAAAAEgAAAA==eJxjYGiwZ2BgcAAiBwAJQwGA</DataArray></Points></Piece></PolyData></VTKFile>"#;
+    assert_eq!(io::vtp::parse(vtp.as_bytes()).unwrap().mesh.vertices(), &[[1.0, 2.0, 3.0]]);
+    // a compressed size beyond the data present, a corrupt block, another compressor
+    let short = vtp.replace("AQAAAACAAAAMAAAAEgAAAA==", "AQAAAACAAAAMAAAAEwAAAA==");
+    let msg = io::vtp::parse(short.as_bytes()).unwrap_err().to_string();
+    assert!(msg.contains("more bytes than the file holds"), "{msg}");
+    let corrupt = vtp.replace("eJxjYGiwZ2BgcAAiBwAJQwGA", "eJxjYGiwZ2BgcAAiBwAJQwGB");
+    let msg = io::vtp::parse(corrupt.as_bytes()).unwrap_err().to_string();
+    assert!(msg.contains("does not inflate"), "{msg}");
+    let lz4 = vtp.replace("vtkZLibDataCompressor", "vtkLZ4DataCompressor");
+    let msg = io::vtp::parse(lz4.as_bytes()).unwrap_err().to_string();
+    assert!(msg.contains("vtkLZ4DataCompressor") && msg.contains("zlib"), "{msg}");
+    // a header announcing more uncompressed bytes than the array holds: refused before inflating
+    let big = vtp.replace("AQAAAACAAAAMAAAAEgAAAA==", "AQAAAAAAAAEAAAABEgAAAA==");
+    let msg = io::vtp::parse(big.as_bytes()).unwrap_err().to_string();
+    assert!(msg.contains("more than the 12 it should hold"), "{msg}");
     // VTP: not PolyData
     let vtu = r#"<VTKFile type="UnstructuredGrid"></VTKFile>"#;
     assert!(matches!(io::vtp::parse(vtu.as_bytes()).unwrap_err(), IoError::Unsupported { .. }));
@@ -547,7 +566,7 @@ fn ply_ascii_and_big_endian_with_extra_properties() {
     let ascii = "ply\r\nformat ascii 1.0\r\ncomment hand-written\r\nelement vertex 4\r\nproperty float x\r\nproperty float y\r\nproperty float z\r\nproperty uchar red\r\nproperty list uchar int junk\r\nelement face 4\r\nproperty list ushort uint vertex_indices\r\nproperty int label2\r\nproperty float q\r\nproperty int label1\r\nelement edge 1\r\nproperty int vertex1\r\nproperty int vertex2\r\nend_header\r\n0 0 0 255 0\r\n1 0 0 1 2 7 8\r\n0 1 0 2 1 9\r\n0 0 1 3 0\r\n3 0 1 2 1 0.5 0\r\n3 0 3 1 1 1.5 0\r\n3 0 2 3 1 2.5 0\r\n3 1 3 2 1 3.5 0\r\n0 1\r\n";
     let d = io::ply::parse(ascii.as_bytes()).unwrap();
     assert_unit_tet(&d);
-    assert_eq!(d.point_fields, vec![Field::new("red", 1, vec![255.0, 1.0, 2.0, 3.0])]);
+    assert_eq!(d.point_fields, vec![Field::new("red", 1, vec![255.0, 1.0, 2.0, 3.0]).stored_as(FieldType::UInt8)]);
     assert_eq!(d.triangle_fields, vec![Field::new("q", 1, vec![0.5, 1.5, 2.5, 3.5])]);
 
     // binary big-endian: float vertices, uchar/int lists, labels as uint, a 3-component face run

@@ -21,6 +21,7 @@ fn sample() -> MeshData {
             Field::new("v", 3, (0..21).map(|i| -(i as f64)).collect()),
             Field::new("t", 9, (0..63).map(|i| i as f64 / 7.0).collect()),
         ],
+        metadata: Vec::new(),
         mesh,
     }
 }

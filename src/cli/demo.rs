@@ -56,8 +56,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
     let outcome = infer_input(&labels, &mesh_args, &args, quiet)?;
     write_outputs(&outcome, &args)?;
     let picture = out.join("atlas.png");
-    let atlas = mechatlas::atlas::Atlas::from_report(&outcome.mesh, &outcome.report);
-    super::render::render_atlas(&atlas, &out.join("atlas.vtp"), "voxel", &RenderOptions::default(), &picture)?;
+    super::render::render_atlas(&outcome.atlas(), &out.join("atlas.vtp"), None, &RenderOptions::default(), &picture)?;
     let summary = mechatlas::summary::summarise(&outcome.mesh);
     println!("bundled scene: asymmetric doublet at equilibrium, 96 × 96 × 100 voxels → {}", labels.display());
     println!(

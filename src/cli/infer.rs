@@ -166,6 +166,8 @@ pub struct InferOutcome {
     /// The mesher's warnings (stage `"mesh"`) followed by the inference's.
     pub warnings: Vec<Warning>,
     pub json: serde_json::Value,
+    /// Length unit of the mesh coordinates (the JSON's `unit`).
+    pub length_unit: String,
 }
 
 /// The annulus of `args` for an input whose voxel size is `voxel` (None for meshes), and the
@@ -269,7 +271,7 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
         }
         obj.insert("warnings".into(), serde_json::to_value(WarningsReport::of(&warnings))?);
     }
-    Ok(InferOutcome { mesh, report: inference, warnings, json: value })
+    Ok(InferOutcome { mesh, report: inference, warnings, json: value, length_unit: request.length_unit.clone() })
 }
 
 /// The files `infer` reads and writes, for the checks made before any work.
@@ -321,7 +323,7 @@ pub fn write_outputs(outcome: &InferOutcome, args: &InferArgs) -> Result<()> {
         write_csv(dir, &outcome.report)?;
     }
     if let Some(atlas) = &args.atlas {
-        write_atlas(atlas, &outcome.mesh, &outcome.report)?;
+        outcome.atlas().write(atlas).with_context(|| format!("cannot write atlas {}", atlas.display()))?;
     }
     Ok(())
 }
@@ -346,6 +348,9 @@ fn write_csv(dir: &Path, report: &InferenceReport) -> Result<()> {
 
 /// The atlas (per-triangle tension and pressures, and the companion `<stem>_stress.vtp`; see
 /// [`mechatlas::atlas`]).
-fn write_atlas(path: &Path, mesh: &MultiMaterialMesh, report: &InferenceReport) -> Result<()> {
-    Atlas::from_report(mesh, report).write(path).with_context(|| format!("cannot write atlas {}", path.display()))
+impl InferOutcome {
+    /// The atlas of this run, with its methods and units recorded.
+    pub fn atlas(&self) -> Atlas {
+        Atlas::from_report(&self.mesh, &self.report).with_length_unit(&self.length_unit)
+    }
 }

@@ -53,7 +53,7 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
     let warnings: Vec<mechatlas::core::Warning> = meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")).collect();
     super::warnings::print(&warnings, quiet);
     let t = Instant::now();
-    let data = MeshData { mesh: meshed.mesh, point_fields: Vec::new(), triangle_fields: Vec::new() };
+    let data = MeshData::from_mesh(meshed.mesh);
     write_mesh(output, &data).with_context(|| format!("cannot write mesh {}", output.display()))?;
     let t_write = t.elapsed().as_secs_f64();
     if let Some(json) = json {

@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use mechatlas::atlas::{Atlas, stress_path};
+use mechatlas::atlas::{Atlas, META_LENGTH_UNIT, stress_path};
 use mechatlas::render::{AtlasScene, Quantity, RenderOptions, View, render};
 use std::path::{Path, PathBuf};
 
@@ -41,9 +41,10 @@ pub struct RenderArgs {
     /// Picture size W,H in pixels.
     #[arg(long, value_parser = parse_size, default_value = "1200,800")]
     pub size: [u32; 2],
-    /// Length unit of the atlas coordinates, shown in the pressure and stress units.
-    #[arg(long, default_value = "µm")]
-    pub length_unit: String,
+    /// Length unit of the atlas coordinates, shown in the pressure and stress units [default:
+    /// the atlas's `length_unit` record (written by `infer`), else µm].
+    #[arg(long)]
+    pub length_unit: Option<String>,
 }
 
 fn parse_size(s: &str) -> Result<[u32; 2], String> {
@@ -77,9 +78,14 @@ impl RenderArgs {
     }
 }
 
-/// Draws `atlas` as `options` ask and writes the PNG to `output`.
-pub fn render_atlas(atlas: &Atlas, source: &Path, length_unit: &str, options: &RenderOptions, output: &Path) -> Result<()> {
-    let scene = AtlasScene::from_atlas(atlas, length_unit).with_context(|| format!("cannot draw {}", source.display()))?;
+/// The length unit used for an atlas without a `length_unit` record and no `--length-unit`.
+pub const FALLBACK_LENGTH_UNIT: &str = "µm";
+
+/// Draws `atlas` as `options` ask and writes the PNG to `output`; the legend's length unit is
+/// `length_unit`, else the atlas's record, else [`FALLBACK_LENGTH_UNIT`].
+pub fn render_atlas(atlas: &Atlas, source: &Path, length_unit: Option<&str>, options: &RenderOptions, output: &Path) -> Result<()> {
+    let unit = length_unit.or(atlas.record(META_LENGTH_UNIT)).unwrap_or(FALLBACK_LENGTH_UNIT);
+    let scene = AtlasScene::from_atlas(atlas, unit).with_context(|| format!("cannot draw {}", source.display()))?;
     let rendering = render(&scene, options).with_context(|| format!("cannot draw {}", source.display()))?;
     rendering.picture.write_png(output).with_context(|| format!("cannot write picture {}", output.display()))
 }
@@ -103,5 +109,5 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             args.atlas.display()
         );
     }
-    render_atlas(&atlas, &args.atlas, &args.length_unit, &args.options(), &args.output)
+    render_atlas(&atlas, &args.atlas, args.length_unit.as_deref(), &args.options(), &args.output)
 }

@@ -54,7 +54,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         ..SceneSpec::default()
     };
     let result = simulate(&spec).context("simulation failed")?;
-    let data = MeshData { mesh: result.relaxed.mesh.clone(), point_fields: Vec::new(), triangle_fields: Vec::new() };
+    let data = MeshData::from_mesh(result.relaxed.mesh.clone());
     write_mesh(&args.output, &data).with_context(|| format!("cannot write {}", args.output.display()))?;
     super::outputs::write_text(&args.truth, &result.truth.to_json())?;
     if !result.truth.residuals.converged {

@@ -33,12 +33,13 @@ pub(crate) fn file_form(data: &MeshData) -> Result<std::borrow::Cow<'_, MeshData
     }
     let (mesh, flags) = data.mesh.crop_faces_as_exterior();
     let mut triangle_fields = data.triangle_fields.clone();
-    triangle_fields.push(Field::new(CROP_FACE, 1, flags.iter().map(|&f| f64::from(u8::from(f))).collect()));
-    Ok(std::borrow::Cow::Owned(MeshData { mesh, point_fields: data.point_fields.clone(), triangle_fields }))
+    triangle_fields.push(Field::flags(CROP_FACE, flags));
+    Ok(std::borrow::Cow::Owned(MeshData { mesh, point_fields: data.point_fields.clone(), triangle_fields, metadata: data.metadata.clone() }))
 }
 
 /// Checks that every field has a non-empty unique name different from the label arrays, at least
-/// one component, and `count × components` values (`what` names the elements: "point", "triangle").
+/// one component, `count × components` values (`what` names the elements: "point", "triangle"),
+/// and, for an integer [`FieldType`](super::FieldType), only values that type holds.
 pub(crate) fn check_fields(fields: &[Field], count: usize, what: &str) -> Result<(), IoError> {
     for (i, f) in fields.iter().enumerate() {
         let bad = |message: String| Err(IoError::InvalidField { name: f.name.clone(), message });
@@ -62,8 +63,42 @@ pub(crate) fn check_fields(fields: &[Field], count: usize, what: &str) -> Result
                 count.saturating_mul(f.components)
             ));
         }
+        if let Some(x) = f.values.iter().find(|&&x| !f.value_type.holds(x)) {
+            return bad(format!("value {x} cannot be stored as {:?}", f.value_type));
+        }
     }
     Ok(())
+}
+
+/// Checks the metadata records before writing: unique non-empty keys of ASCII letters, digits
+/// and `_`; values of one line without `;` or control characters (so that every format, the
+/// VTK legacy title line included, stores them unambiguously).
+pub(crate) fn check_metadata(metadata: &[(String, String)]) -> Result<(), IoError> {
+    for (i, (key, value)) in metadata.iter().enumerate() {
+        let bad = |message: &str| Err(IoError::InvalidMetadata { key: key.clone(), message: message.into() });
+        if key.is_empty() || !key.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return bad("keys are non-empty words of ASCII letters, digits and `_`");
+        }
+        if metadata[..i].iter().any(|(k, _)| k == key) {
+            return bad("two records share this key");
+        }
+        if value.chars().any(|c| c.is_control() || c == ';') {
+            return bad("values are one line of text without `;` or control characters");
+        }
+    }
+    Ok(())
+}
+
+/// The `key=value` records of a text line written as `key=value; key=value` (VTK legacy title,
+/// PLY comments); items that are not `key=value` with a valid key are not records.
+pub(crate) fn parse_metadata_items(text: &str) -> Vec<(String, String)> {
+    text.split(';')
+        .filter_map(|item| {
+            let (k, v) = item.split_once('=')?;
+            let k = k.trim();
+            (!k.is_empty() && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')).then(|| (k.to_string(), v.trim().to_string()))
+        })
+        .collect()
 }
 
 /// Rejects names that a whitespace-separated header cannot hold (PLY).
@@ -181,6 +216,7 @@ pub(crate) fn assemble(
     materials: Vec<[Label; 2]>,
     point_fields: Vec<Field>,
     mut triangle_fields: Vec<Field>,
+    metadata: Vec<(String, String)>,
     format: &'static str,
 ) -> Result<MeshData, IoError> {
     let (nv, nt) = (vertices.len(), triangles.len());
@@ -208,5 +244,5 @@ pub(crate) fn assemble(
             mesh = mesh.with_crop_faces(&flags).map_err(|e| IoError::malformed(format, format!("`{CROP_FACE}`: {e}")))?;
         }
     }
-    Ok(MeshData { mesh, point_fields, triangle_fields })
+    Ok(MeshData { mesh, point_fields, triangle_fields, metadata })
 }

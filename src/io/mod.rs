@@ -10,7 +10,7 @@
 //! | format | write | read |
 //! |---|---|---|
 //! | `.vtk` ([`vtk_legacy`]) | POLYDATA, `BINARY` (big-endian), version 4.2 layout | POLYDATA / UNSTRUCTURED_GRID of triangles, ASCII or BINARY, layouts of versions 2–4 and 5.1 |
-//! | `.vtp` ([`vtp`]) | inline `format="binary"` base64 with a UInt64 header | ascii, inline binary (UInt32/UInt64 headers), appended raw or base64; no compression |
+//! | `.vtp` ([`vtp`]) | inline `format="binary"` base64 with a UInt64 header | ascii, inline binary (UInt32/UInt64 headers), appended raw or base64; uncompressed or zlib (`vtkZLibDataCompressor`, pyvista's default) |
 //! | `.ply` ([`ply`]) | `binary_little_endian`, double coordinates | ascii, binary little/big endian |
 //! | `.rec` / `.arec` ([`rec`]) | binary for `.rec`, text for `.arec` or `.txt.rec` | binary or text, told apart by content |
 //!
@@ -36,8 +36,46 @@ use std::path::{Path, PathBuf};
 
 use crate::mesh::{MeshError, MultiMaterialMesh};
 
+/// How a field's values are stored in a file. Values are held as `f64` in memory whatever the
+/// type; an integer type stores each value as that integer, so its values must be integers in
+/// the type's range (checked before writing).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FieldType {
+    /// 64-bit floats (`Float64`, `double`): every value, NaN included.
+    #[default]
+    Float64,
+    /// Signed 32-bit integers (`Int32`, `int`).
+    Int32,
+    /// Unsigned bytes (`UInt8`, `unsigned_char`, `uchar`): 0/1 flags.
+    UInt8,
+}
+
+impl FieldType {
+    /// The stored type of values read as `scalar`: `UInt8` for unsigned bytes, `Int32` for the
+    /// integer types whose every value fits it (8/16/32-bit signed, 16-bit unsigned), `Float64`
+    /// for the rest (floats, and 32/64-bit unsigned and 64-bit integers, exact below 2^53).
+    pub(crate) fn of_scalar(scalar: bytes::Scalar) -> Self {
+        use bytes::Scalar as S;
+        match scalar {
+            S::U8 => FieldType::UInt8,
+            S::I8 | S::I16 | S::U16 | S::I32 => FieldType::Int32,
+            _ => FieldType::Float64,
+        }
+    }
+
+    /// True when `x` is representable in this type.
+    pub fn holds(self, x: f64) -> bool {
+        match self {
+            FieldType::Float64 => true,
+            FieldType::Int32 => x.fract() == 0.0 && (i32::MIN as f64..=i32::MAX as f64).contains(&x),
+            FieldType::UInt8 => x.fract() == 0.0 && (0.0..=255.0).contains(&x),
+        }
+    }
+}
+
 /// Per-point or per-triangle data attached to a mesh file: `components` values per element,
-/// flat (element-major: the values of element `i` are `values[i*components..(i+1)*components]`).
+/// flat (element-major: the values of element `i` are `values[i*components..(i+1)*components]`),
+/// stored as `value_type`.
 ///
 /// A field attached to `n` elements has `values.len() == n * components` and `components ≥ 1`.
 /// A 9-component field is a 3×3 tensor stored row by row (VTK's `TENSORS` convention).
@@ -49,12 +87,25 @@ pub struct Field {
     pub components: usize,
     /// Flat values, element-major: `n · components` of them for `n` elements.
     pub values: Vec<f64>,
+    /// How the values are stored in files ([`FieldType::Float64`] unless made integer).
+    pub value_type: FieldType,
 }
 
 impl Field {
-    /// A field from its name, number of components and flat values.
+    /// A `Float64` field from its name, number of components and flat values.
     pub fn new(name: impl Into<String>, components: usize, values: Vec<f64>) -> Self {
-        Self { name: name.into(), components, values }
+        Self { name: name.into(), components, values, value_type: FieldType::Float64 }
+    }
+
+    /// A one-component `UInt8` field of 0/1 flags.
+    pub fn flags(name: impl Into<String>, flags: impl IntoIterator<Item = bool>) -> Self {
+        let values = flags.into_iter().map(|f| f64::from(u8::from(f))).collect();
+        Self { name: name.into(), components: 1, values, value_type: FieldType::UInt8 }
+    }
+
+    /// The same field stored as `value_type`.
+    pub fn stored_as(self, value_type: FieldType) -> Self {
+        Self { value_type, ..self }
     }
 }
 
@@ -62,6 +113,10 @@ impl Field {
 ///
 /// `point_fields` have one tuple per vertex, `triangle_fields` one tuple per triangle (in the
 /// mesh's triangle order). The labels are not fields: they are the mesh's material pairs.
+/// `metadata` are text records about the whole file, `(key, value)` in order (an atlas's method
+/// and units): VTK XML `FieldData` string arrays, `key=value` items of the VTK legacy title
+/// line, `comment mechatlas key=value` lines of PLY; `.rec` carries none. Keys are non-empty
+/// words of ASCII letters, digits and `_`; values are one line of text without `;`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeshData {
     /// The multimaterial mesh.
@@ -70,12 +125,19 @@ pub struct MeshData {
     pub point_fields: Vec<Field>,
     /// Fields with one entry per triangle.
     pub triangle_fields: Vec<Field>,
+    /// Text records about the whole mesh, `(key, value)`.
+    pub metadata: Vec<(String, String)>,
 }
 
 impl MeshData {
     /// A mesh without data fields.
     pub fn from_mesh(mesh: MultiMaterialMesh) -> Self {
-        Self { mesh, point_fields: Vec::new(), triangle_fields: Vec::new() }
+        Self { mesh, point_fields: Vec::new(), triangle_fields: Vec::new(), metadata: Vec::new() }
+    }
+
+    /// The value of metadata record `key`, if present.
+    pub fn metadata_value(&self, key: &str) -> Option<&str> {
+        self.metadata.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
     }
 }
 
@@ -161,6 +223,14 @@ pub enum IoError {
         /// What is wrong with it (size, components, name).
         message: String,
     },
+    /// A metadata record cannot be written in the format.
+    #[error("invalid metadata `{key}`: {message}")]
+    InvalidMetadata {
+        /// The record's key.
+        key: String,
+        /// What is wrong with it.
+        message: String,
+    },
     /// The extension names no supported format.
     #[error("cannot tell the mesh format of {path} from its extension; accepted: .vtk, .vtp, .ply, .rec (binary), .arec or .txt.rec (text)")]
     UnknownFormat {
@@ -240,9 +310,10 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
 
 /// Writes a point cloud with per-point data as VTK XML PolyData (one vertex cell per point, so
 /// viewers draw it), e.g. cell centroids carrying 9-component stress tensors and 3-component
-/// principal axes. Field lengths must be `points.len() * components`.
-pub fn write_points_vtp(path: &Path, points: &[[f64; 3]], point_fields: &[Field]) -> Result<(), IoError> {
+/// principal axes, with `metadata` records as in [`MeshData`]. Field lengths must be
+/// `points.len() * components`.
+pub fn write_points_vtp(path: &Path, points: &[[f64; 3]], point_fields: &[Field], metadata: &[(String, String)]) -> Result<(), IoError> {
     let mut buf = Vec::new();
-    vtp::write_points_vtp_to(&mut buf, points, point_fields).map_err(|e| e.in_file(path))?;
+    vtp::write_points_vtp_to(&mut buf, points, point_fields, metadata).map_err(|e| e.in_file(path))?;
     write_file(path, &buf)
 }

@@ -3,8 +3,9 @@
 //! **Writing**: `format binary_little_endian 1.0`; `element vertex N` with `double x, y, z`
 //! and one `double` property per point-field component; `element face M` with
 //! `list uchar int vertex_indices` (`uint` indices beyond 2^31 − 1 vertices), `int label_a`,
-//! `int label_b` (`uint` for labels beyond 2^31 − 1) and one `double` property per
-//! triangle-field component. A field with one component is the property of its name; a field
+//! `int label_b` (`uint` for labels beyond 2^31 − 1) and one property per triangle-field
+//! component, typed by the field's [`FieldType`] (`double`, `int`, `uchar`). Each metadata
+//! record is a header line `comment mechatlas key=value`. A field with one component is the property of its name; a field
 //! with `k ≥ 2` components is the properties `name_0 … name_{k−1}`, which the reader groups
 //! back (any run of properties `p_0, p_1, …` is one field `p`). Field names must not contain
 //! whitespace. The round trip is exact.
@@ -14,13 +15,18 @@
 //! `vertex_indices` (or `vertex_index`) with any integer count and index type; labels
 //! `label_a`/`label_b` or `label1`/`label2`; other scalar vertex and face properties become
 //! fields; list properties other than the face indices and elements other than `vertex` and
-//! `face` are skipped. Every face must be a triangle.
+//! `face` are skipped. Every face must be a triangle. A field keeps the [`FieldType`] of its
+//! properties' type when they all share it (else `Float64`); `comment mechatlas key=value` lines
+//! are metadata records.
 
 use std::io::{Read, Write};
 
 use super::bytes::{Cursor, Endian, Scalar, truncate};
-use super::fields::{LABEL_A, LABEL_B, MESHIO_LABELS, assemble, check_fields, check_token_names, index_from_i64, label_from_f64, labels_fit_i32};
-use super::{Field, IoError, MeshData};
+use super::fields::{LABEL_A, LABEL_B, MESHIO_LABELS, assemble, check_fields, check_metadata, check_token_names, index_from_i64, label_from_f64, labels_fit_i32, parse_metadata_items};
+use super::{Field, FieldType, IoError, MeshData};
+
+/// The word after `comment` that marks a metadata line.
+const METADATA_COMMENT: &str = "mechatlas";
 
 const FORMAT: &str = "PLY";
 
@@ -57,6 +63,13 @@ impl Property {
     fn name(&self) -> &str {
         match self {
             Property::Scalar { name, .. } | Property::List { name, .. } => name,
+        }
+    }
+    /// The value type of a scalar property (a list's items for a list).
+    fn scalar_type(&self) -> Scalar {
+        match self {
+            Property::Scalar { ty, .. } => *ty,
+            Property::List { item, .. } => *item,
         }
     }
     /// The fewest bytes one instance takes (binary: a list may be empty; ascii: a token of at
@@ -163,6 +176,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
     }
     let mut enc = None;
     let mut elements: Vec<ElementDef> = Vec::new();
+    let mut metadata = Vec::new();
     loop {
         if c.remaining() == 0 {
             return Err(c.error("truncated header: no `end_header` line"));
@@ -172,6 +186,10 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
         match words.as_slice() {
             [] => {}
             ["end_header"] => break,
+            ["comment", first, ..] if *first == METADATA_COMMENT => {
+                let text = line.trim_start().strip_prefix("comment").unwrap_or("").trim_start();
+                metadata.extend(parse_metadata_items(text.strip_prefix(METADATA_COMMENT).unwrap_or("")));
+            }
             ["comment", ..] | ["obj_info", ..] => {}
             ["format", f, _version] => {
                 enc = Some(match *f {
@@ -223,6 +241,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
                 };
                 let extra: Vec<usize> = (0..el.props.len()).filter(|&i| ![x, y, z].contains(&i) && matches!(el.props[i], Property::Scalar { .. })).collect();
                 let names: Vec<String> = extra.iter().map(|&i| el.props[i].name().to_string()).collect();
+                let types: Vec<Scalar> = extra.iter().map(|&i| el.props[i].scalar_type()).collect();
                 let mut columns = vec![Vec::with_capacity(count); extra.len()];
                 vertices.reserve(count);
                 let mut row = vec![0.0; el.props.len()];
@@ -238,7 +257,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
                         columns[k].push(row[i]);
                     }
                 }
-                point_fields = to_fields(&names, &columns, count);
+                point_fields = to_fields(&names, &types, &columns, count);
             }
             "face" => {
                 if !seen_vertex {
@@ -260,6 +279,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
                 };
                 let extra: Vec<usize> = (0..el.props.len()).filter(|&i| !label_cols.contains(&i) && matches!(el.props[i], Property::Scalar { .. })).collect();
                 let names: Vec<String> = extra.iter().map(|&i| el.props[i].name().to_string()).collect();
+                let types: Vec<Scalar> = extra.iter().map(|&i| el.props[i].scalar_type()).collect();
                 let mut columns = vec![Vec::with_capacity(count); extra.len()];
                 let mut row = vec![0.0; el.props.len()];
                 triangles.reserve(count);
@@ -288,7 +308,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
                         columns[k].push(row[i]);
                     }
                 }
-                triangle_fields = to_fields(&names, &columns, count);
+                triangle_fields = to_fields(&names, &types, &columns, count);
             }
             _ if el.props.is_empty() => {}
             _ => {
@@ -303,10 +323,11 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
     if !seen_vertex {
         return Err(body.c.error("no vertex element"));
     }
-    assemble(vertices, triangles, labels, point_fields, triangle_fields, FORMAT)
+    assemble(vertices, triangles, labels, point_fields, triangle_fields, metadata, FORMAT)
 }
 
-fn to_fields(names: &[String], columns: &[Vec<f64>], count: usize) -> Vec<Field> {
+/// The fields of grouped property columns; a field's type is its properties' when they share it.
+fn to_fields(names: &[String], types: &[Scalar], columns: &[Vec<f64>], count: usize) -> Vec<Field> {
     group_fields(names)
         .into_iter()
         .map(|(name, first, k)| {
@@ -316,9 +337,29 @@ fn to_fields(names: &[String], columns: &[Vec<f64>], count: usize) -> Vec<Field>
                     values.push(columns[first + j][e]);
                 }
             }
-            Field { name, components: k, values }
+            let shared = types[first..first + k].iter().all(|&t| t == types[first]);
+            let value_type = if shared { FieldType::of_scalar(types[first]) } else { FieldType::Float64 };
+            Field { name, components: k, values, value_type }
         })
         .collect()
+}
+
+/// The PLY type name of a field's storage.
+fn type_name(f: &Field) -> &'static str {
+    match f.value_type {
+        FieldType::Float64 => "double",
+        FieldType::Int32 => "int",
+        FieldType::UInt8 => "uchar",
+    }
+}
+
+/// Appends value `x` of field `f` in its storage type, little-endian.
+fn put_value(out: &mut Vec<u8>, f: &Field, x: f64) {
+    match f.value_type {
+        FieldType::Float64 => out.extend_from_slice(&x.to_le_bytes()),
+        FieldType::Int32 => out.extend_from_slice(&(x as i32).to_le_bytes()),
+        FieldType::UInt8 => out.push(x as u8),
+    }
 }
 
 fn property_names(f: &Field) -> Vec<String> {
@@ -335,11 +376,15 @@ pub fn write_ply(mut w: impl Write, data: &MeshData) -> Result<(), IoError> {
     check_fields(&data.triangle_fields, nt, "triangle")?;
     check_token_names(&data.point_fields, FORMAT)?;
     check_token_names(&data.triangle_fields, FORMAT)?;
+    check_metadata(&data.metadata)?;
     let mut h = String::from("ply\nformat binary_little_endian 1.0\ncomment mechatlas multimaterial mesh: normal (v1-v0)x(v2-v0) points from label_a into label_b\n");
+    for (key, value) in &data.metadata {
+        h.push_str(&format!("comment {METADATA_COMMENT} {key}={value}\n"));
+    }
     h.push_str(&format!("element vertex {nv}\nproperty double x\nproperty double y\nproperty double z\n"));
     for f in &data.point_fields {
         for n in property_names(f) {
-            h.push_str(&format!("property double {n}\n"));
+            h.push_str(&format!("property {} {n}\n", type_name(f)));
         }
     }
     let index_ty = if nv <= i32::MAX as usize { "int" } else { "uint" };
@@ -347,7 +392,7 @@ pub fn write_ply(mut w: impl Write, data: &MeshData) -> Result<(), IoError> {
     h.push_str(&format!("element face {nt}\nproperty list uchar {index_ty} vertex_indices\nproperty {label_ty} {LABEL_A}\nproperty {label_ty} {LABEL_B}\n"));
     for f in &data.triangle_fields {
         for n in property_names(f) {
-            h.push_str(&format!("property double {n}\n"));
+            h.push_str(&format!("property {} {n}\n", type_name(f)));
         }
     }
     h.push_str("end_header\n");
@@ -360,8 +405,8 @@ pub fn write_ply(mut w: impl Write, data: &MeshData) -> Result<(), IoError> {
             out.extend_from_slice(&x.to_le_bytes());
         }
         for f in &data.point_fields {
-            for x in &f.values[v * f.components..(v + 1) * f.components] {
-                out.extend_from_slice(&x.to_le_bytes());
+            for &x in &f.values[v * f.components..(v + 1) * f.components] {
+                put_value(&mut out, f, x);
             }
         }
     }
@@ -373,8 +418,8 @@ pub fn write_ply(mut w: impl Write, data: &MeshData) -> Result<(), IoError> {
         out.extend_from_slice(&m[0].to_le_bytes());
         out.extend_from_slice(&m[1].to_le_bytes());
         for f in &data.triangle_fields {
-            for x in &f.values[t * f.components..(t + 1) * f.components] {
-                out.extend_from_slice(&x.to_le_bytes());
+            for &x in &f.values[t * f.components..(t + 1) * f.components] {
+                put_value(&mut out, f, x);
             }
         }
     }

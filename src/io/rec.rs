@@ -147,7 +147,7 @@ fn parse_binary(bytes: &[u8]) -> Result<MeshData, IoError> {
         labels.push([label(l(0), t)?, label(l(1), t)?]);
     }
     let crop = read_trailer(&c, false, m)?;
-    assemble(vertices, triangles, labels, Vec::new(), crop.into_iter().collect(), "binary .rec")
+    assemble(vertices, triangles, labels, Vec::new(), crop.into_iter().collect(), Vec::new(), "binary .rec")
 }
 
 fn label(v: i64, t: usize) -> Result<Label, IoError> {
@@ -182,7 +182,7 @@ fn parse_text(bytes: &[u8]) -> Result<MeshData, IoError> {
         labels.push([label(c.int_token(what)?, t)?, label(c.int_token(what)?, t)?]);
     }
     let crop = read_trailer(&c, true, m)?;
-    assemble(vertices, triangles, labels, Vec::new(), crop.into_iter().collect(), "text .rec")
+    assemble(vertices, triangles, labels, Vec::new(), crop.into_iter().collect(), Vec::new(), "text .rec")
 }
 
 /// Writes the binary `.rec` layout (fields are not stored; crop faces last, with the appendix

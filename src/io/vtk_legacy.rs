@@ -4,9 +4,11 @@
 //! requires), `DATASET POLYDATA` with `POINTS n double`, `POLYGONS m 4m` (old cell layout, read
 //! by every VTK version including VTK 9), then `CELL_DATA m` holding `SCALARS label_a int` and
 //! `SCALARS label_b int` (`unsigned_int` if a label exceeds 2^31 − 1), then each triangle field:
-//! 1 component as `SCALARS … double`, 3 as `VECTORS … double`, and all other component counts
-//! together in one `FIELD FieldData k` block at the end; `POINT_DATA n` likewise for point
-//! fields. Binary data is exact, so the round trip is bit-identical. Array names are encoded
+//! 1 component as `SCALARS`, 3 as `VECTORS`, and all other component counts together in one
+//! `FIELD FieldData k` block at the end, each of its [`FieldType`] (`double`, `int` or
+//! `unsigned_char`); `POINT_DATA n` likewise for point fields. The metadata records follow the
+//! fixed text of the title line as `; key=value` items; the line must stay within the format's
+//! 256 bytes (else an error suggests `.vtp`). Binary data is exact, so the round trip is bit-identical. Array names are encoded
 //! as VTK does: bytes outside printable ASCII, spaces and `%` become `%XX`. Because of the
 //! `FIELD` block, fields of other component counts come back after the 1- and 3-component ones.
 //!
@@ -18,13 +20,14 @@
 //! `COLOR_SCALARS`, `LOOKUP_TABLE` (skipped), `FIELD` arrays and `METADATA` blocks (skipped).
 //! Labels come from the cell arrays named `label_a`/`label_b`, `label1`/`label2` (meshio) or one
 //! 2-component array (in that order of preference); all other cell and point arrays become
-//! fields.
+//! fields. The `key=value` items of the title line (separated by `;`) are read as metadata
+//! records, and arrays keep the [`FieldType`] that holds their type.
 
 use std::io::{Read, Write};
 
 use super::bytes::{Cursor, Endian, Scalar, truncate};
-use super::fields::{LABEL_A, LABEL_B, assemble, check_fields, index_from_i64, labels_fit_i32, split_labels};
-use super::{Field, IoError, MeshData};
+use super::fields::{LABEL_A, LABEL_B, assemble, check_fields, check_metadata, index_from_i64, labels_fit_i32, parse_metadata_items, split_labels};
+use super::{Field, FieldType, IoError, MeshData};
 
 const FORMAT: &str = "VTK legacy";
 
@@ -241,7 +244,7 @@ impl<'a> Reader<'a> {
             }
             let total = comps.checked_mul(tuples).ok_or_else(|| self.c.error("FIELD array size overflows"))?;
             let values = self.values(ty, total, &format!("FIELD array `{name}`"))?;
-            out.push(Field { name: decode_name(name), components: comps as usize, values });
+            out.push(Field { name: decode_name(name), components: comps as usize, values, value_type: FieldType::of_scalar(ty) });
             if self.c.peek_token().is_some_and(|t| t.eq_ignore_ascii_case("METADATA")) {
                 self.c.token()?;
                 self.skip_metadata()?;
@@ -265,7 +268,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
     if !first.trim_start().starts_with("# vtk DataFile") {
         return Err(c.error(format!("the first line must be `# vtk DataFile Version x.y`, found `{}`", truncate(first))));
     }
-    let _title = c.line()?;
+    let metadata = parse_metadata_items(c.line()?);
     let mode = c.line()?.trim().to_ascii_uppercase();
     let binary = match mode.as_str() {
         "ASCII" => false,
@@ -299,8 +302,8 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
             Section::Cell(n) | Section::Point(n) => Some(n),
             Section::None => None,
         };
-        let mut attribute = |r: &mut Reader, name: &str, comps: u64, values: Vec<f64>| -> Result<(), IoError> {
-            let field = Field { name: decode_name(name), components: comps as usize, values };
+        let mut attribute = |r: &mut Reader, name: &str, comps: u64, values: Vec<f64>, ty: Scalar| -> Result<(), IoError> {
+            let field = Field { name: decode_name(name), components: comps as usize, values, value_type: FieldType::of_scalar(ty) };
             match section {
                 Section::Cell(_) => cell_arrays.push(field),
                 Section::Point(_) => point_arrays.push(field),
@@ -369,7 +372,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
                 }
                 let n = need(&r, comps)?;
                 let v = r.values(ty, n, &format!("SCALARS `{name}`"))?;
-                attribute(&mut r, name, comps, v)?;
+                attribute(&mut r, name, comps, v, ty)?;
             }
             "VECTORS" | "NORMALS" | "TENSORS" | "TENSORS6" => {
                 let a = r.args(&kw, 2)?;
@@ -381,7 +384,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
                 };
                 let n = need(&r, comps)?;
                 let v = r.values(ty, n, &format!("{kw} `{name}`"))?;
-                attribute(&mut r, name, comps, v)?;
+                attribute(&mut r, name, comps, v, ty)?;
             }
             "TEXTURE_COORDINATES" => {
                 let a = r.args(&kw, 3)?;
@@ -389,7 +392,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
                 let ty = scalar_type(a[2])?;
                 let n = need(&r, comps)?;
                 let v = r.values(ty, n, "TEXTURE_COORDINATES")?;
-                attribute(&mut r, a[0], comps, v)?;
+                attribute(&mut r, a[0], comps, v, ty)?;
             }
             "COLOR_SCALARS" => {
                 let a = r.args(&kw, 2)?;
@@ -397,7 +400,8 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
                 let ty = if r.binary { Scalar::U8 } else { Scalar::F32 };
                 let n = need(&r, comps)?;
                 let v = r.values(ty, n, "COLOR_SCALARS")?;
-                attribute(&mut r, a[0], comps, v)?;
+                // colours are fractions in [0, 1] whatever their storage
+                attribute(&mut r, a[0], comps, v, Scalar::F64)?;
             }
             "LOOKUP_TABLE" => {
                 let a = r.args(&kw, 2)?;
@@ -450,7 +454,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, IoError> {
         ]);
     }
     let (labels, triangle_fields) = split_labels(cell_arrays, nt, FORMAT)?;
-    assemble(vertices, tris, labels, point_arrays, triangle_fields, FORMAT)
+    assemble(vertices, tris, labels, point_arrays, triangle_fields, metadata, FORMAT)
 }
 
 fn put_f64s(out: &mut Vec<u8>, values: &[f64]) {
@@ -460,29 +464,50 @@ fn put_f64s(out: &mut Vec<u8>, values: &[f64]) {
     out.push(b'\n');
 }
 
+/// The legacy type name of a field's storage, and its values in big-endian binary.
+fn typed_values(f: &Field) -> (&'static str, Vec<u8>) {
+    match f.value_type {
+        FieldType::Float64 => {
+            let mut out = Vec::with_capacity(8 * f.values.len() + 1);
+            put_f64s(&mut out, &f.values);
+            ("double", out)
+        }
+        FieldType::Int32 => ("int", f.values.iter().flat_map(|&v| (v as i32).to_be_bytes()).chain([b'\n']).collect()),
+        FieldType::UInt8 => ("unsigned_char", f.values.iter().map(|&v| v as u8).chain([b'\n']).collect()),
+    }
+}
+
 fn put_attributes(out: &mut Vec<u8>, fields: &[Field]) {
     let mut rest = Vec::new();
     for f in fields {
         let name = encode_name(&f.name);
+        let (ty, values) = typed_values(f);
         match f.components {
-            1 => out.extend_from_slice(format!("SCALARS {name} double 1\nLOOKUP_TABLE default\n").as_bytes()),
-            3 => out.extend_from_slice(format!("VECTORS {name} double\n").as_bytes()),
+            1 => out.extend_from_slice(format!("SCALARS {name} {ty} 1\nLOOKUP_TABLE default\n").as_bytes()),
+            3 => out.extend_from_slice(format!("VECTORS {name} {ty}\n").as_bytes()),
             _ => {
                 rest.push(f);
                 continue;
             }
         }
-        put_f64s(out, &f.values);
+        out.extend_from_slice(&values);
     }
     if !rest.is_empty() {
         out.extend_from_slice(format!("FIELD FieldData {}\n", rest.len()).as_bytes());
         for f in rest {
             let tuples = f.values.len() / f.components;
-            out.extend_from_slice(format!("{} {} {tuples} double\n", encode_name(&f.name), f.components).as_bytes());
-            put_f64s(out, &f.values);
+            let (ty, values) = typed_values(f);
+            out.extend_from_slice(format!("{} {} {tuples} {ty}\n", encode_name(&f.name), f.components).as_bytes());
+            out.extend_from_slice(&values);
         }
     }
 }
+
+/// The fixed text of the title line this writer puts before the metadata items.
+const TITLE: &str = "mechatlas multimaterial mesh (normal from label_a into label_b)";
+
+/// The title line's longest content: VTK's reader takes 256 bytes, the newline included.
+const MAX_TITLE: usize = 255;
 
 /// Writes a legacy `.vtk` POLYDATA file, BINARY (see the module documentation for the layout).
 pub fn write_vtk_legacy(mut w: impl Write, data: &MeshData) -> Result<(), IoError> {
@@ -492,11 +517,23 @@ pub fn write_vtk_legacy(mut w: impl Write, data: &MeshData) -> Result<(), IoErro
     let (nv, nt) = (mesh.num_vertices(), mesh.num_triangles());
     check_fields(&data.point_fields, nv, "point")?;
     check_fields(&data.triangle_fields, nt, "triangle")?;
+    check_metadata(&data.metadata)?;
+    let mut title = TITLE.to_string();
+    for (key, value) in &data.metadata {
+        title.push_str(&format!("; {key}={value}"));
+    }
+    if title.len() > MAX_TITLE {
+        let key = data.metadata.last().map(|(k, _)| k.clone()).unwrap_or_default();
+        return Err(IoError::InvalidMetadata {
+            key,
+            message: format!("the records make a title line of {} bytes; the VTK legacy format holds {MAX_TITLE} (write .vtp, which has no limit)", title.len()),
+        });
+    }
     if nv > i32::MAX as usize {
         return Err(IoError::unsupported(FORMAT, format!("{nv} vertices exceed the legacy format's int indices")));
     }
     let mut out = Vec::with_capacity(64 + 24 * nv + 24 * nt);
-    out.extend_from_slice(b"# vtk DataFile Version 4.2\nmechatlas multimaterial mesh (normal from label_a into label_b)\nBINARY\nDATASET POLYDATA\n");
+    out.extend_from_slice(format!("# vtk DataFile Version 4.2\n{title}\nBINARY\nDATASET POLYDATA\n").as_bytes());
     out.extend_from_slice(format!("POINTS {nv} double\n").as_bytes());
     let flat: Vec<f64> = mesh.vertices().iter().flatten().copied().collect();
     put_f64s(&mut out, &flat);
