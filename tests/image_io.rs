@@ -422,5 +422,28 @@ fn invalid_metadata_spacing_is_an_error_naming_the_tag() {
         }
         let image = read_labels(&p, Some([1.0, 2.0, 3.0])).unwrap_or_else(|e| panic!("{name} overridden: {e}"));
         assert_eq!(image.spacing(), [1.0, 2.0, 3.0]);
+        // the membrane reader of `segment` gives the same error (it used to take spacing 1)
+        let e = mechatlas::synth::read_membrane_file(&p, None).unwrap_err().to_string();
+        assert!(e.contains(tag) && e.contains("--spacing"), "{name} as a membrane image: {e}");
+        let membrane = mechatlas::synth::read_membrane_file(&p, Some([1.0, 2.0, 3.0])).unwrap_or_else(|e| panic!("{name} overridden: {e}"));
+        assert_eq!(membrane.image.spacing, [1.0, 2.0, 3.0]);
+    }
+}
+
+/// The TIFF writer writes the unit it is given (it wrote `micron` whatever the unit), and the
+/// reader reads it back: µm, nm and mm as themselves, lengths in voxels as no unit.
+#[test]
+fn tiff_labels_carry_the_unit_they_are_written_with() {
+    use mechatlas::image::{read_labels_with_unit, write_labels_with_unit};
+    let image = sample_image([3, 4, 5], [0.4, 0.2, 0.1], 7);
+    for (unit, back) in [("µm", "µm"), ("nm", "nm"), ("mm", "mm"), ("voxel", "voxel")] {
+        let p = tmp(&format!("unit-{unit}.tif"));
+        write_labels_with_unit(&p, &image, true, unit).unwrap();
+        let file = read_labels_with_unit(&p, None, None).unwrap();
+        assert_eq!(file.unit, back, "{unit}");
+        assert_eq!(file.image.spacing(), image.spacing(), "{unit}");
+        // and segment's reader sees the same unit (None: no physical unit)
+        let membrane = mechatlas::synth::read_membrane_file(&p, None).unwrap();
+        assert_eq!(membrane.unit.as_deref(), (unit != "voxel").then_some(back), "{unit}");
     }
 }

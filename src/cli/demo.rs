@@ -25,7 +25,9 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
     let phantom = asymmetric_doublet_general([96, 96, 100], [1.0, 1.0, 1.0], 30.0, 22.0, 36.0, 55.0)
         .context("cannot build the bundled scene")?;
     let labels = out.join("labels.tif");
-    mechatlas::image::write_labels(&labels, &phantom.image, true).with_context(|| format!("cannot write {}", labels.display()))?;
+    // the scene is in voxels: the TIFF says so (ImageJ `unit=pixel`), as the atlas does
+    mechatlas::image::write_labels_with_unit(&labels, &phantom.image, true, mechatlas::image::VOXEL_UNIT)
+        .with_context(|| format!("cannot write {}", labels.display()))?;
     let mesh_args = MeshArgs {
         mesher: MesherArg(MesherKind::Dw),
         border: BorderArg(mechatlas::mesher::BorderMode::Crop),

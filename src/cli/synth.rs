@@ -21,6 +21,10 @@ pub struct SynthArgs {
     /// Voxel size Z,Y,X in the mesh's units.
     #[arg(long, value_parser = parse_triple, default_value = "1,1,1")]
     pub spacing: [f64; 3],
+    /// Length unit of the mesh coordinates, written as the images' spacing unit (ImageJ
+    /// `unit=`; `voxel` writes `pixel`, i.e. no physical unit).
+    #[arg(long, default_value = "µm")]
+    pub unit: String,
     /// Empty space around the mesh, mesh units.
     #[arg(long, default_value_t = 10.0)]
     pub margin: f64,
@@ -51,6 +55,10 @@ pub struct SegmentArgs {
     /// Pre-smoothing σ in voxels (0 = none).
     #[arg(long, default_value_t = 1.0)]
     pub smoothing: f64,
+    /// Unit of the spacing, written with the labels [default: the membrane image's metadata
+    /// unit, else `voxel`].
+    #[arg(long)]
+    pub unit: Option<String>,
 }
 
 pub fn run_synth(args: &SynthArgs) -> Result<()> {
@@ -63,8 +71,8 @@ pub fn run_synth(args: &SynthArgs) -> Result<()> {
     let optics = OpticsSpec { psf_sigma: args.psf_sigma, photons: args.photons, read_noise: args.read_noise, seed: args.seed, ..OpticsSpec::default() };
     apply_optics(&mut image, &optics).context("cannot apply the optics")?;
     let stack = to_u16(&image);
-    write_u16_stack(&args.output, &stack).with_context(|| format!("cannot write {}", args.output.display()))?;
-    write_label_image(&args.labels, &truth).with_context(|| format!("cannot write {}", args.labels.display()))?;
+    write_u16_stack_with_unit(&args.output, &stack, &args.unit).with_context(|| format!("cannot write {}", args.output.display()))?;
+    write_label_image_with_unit(&args.labels, &truth, &args.unit).with_context(|| format!("cannot write {}", args.labels.display()))?;
     println!(
         "wrote {} and {} ({}×{}×{} voxels); voxel (0,0,0) is at mesh point {:?}",
         args.output.display(),
@@ -79,10 +87,12 @@ pub fn run_synth(args: &SynthArgs) -> Result<()> {
 
 pub fn run_segment(args: &SegmentArgs) -> Result<()> {
     OutputPlan::new().input("the membrane image", &args.image).output("-o", &args.output).check()?;
-    let image = read_membrane_stack(&args.image, args.spacing).with_context(|| format!("cannot read membrane image {}", args.image.display()))?;
+    let MembraneFile { image, unit } =
+        read_membrane_file(&args.image, args.spacing).with_context(|| format!("cannot read membrane image {}", args.image.display()))?;
+    let unit = args.unit.clone().or(unit).unwrap_or_else(|| mechatlas::image::VOXEL_UNIT.to_string());
     let labels = segment(&image, &SegmentSpec { smoothing: args.smoothing, ..SegmentSpec::default() })
         .with_context(|| format!("cannot segment {}", args.image.display()))?;
-    write_label_image(&args.output, &labels).with_context(|| format!("cannot write {}", args.output.display()))?;
+    write_label_image_with_unit(&args.output, &labels, &unit).with_context(|| format!("cannot write {}", args.output.display()))?;
     let cells = labels.label_counts().iter().filter(|c| c.0 != 0).count();
     println!("{} cells → {}", cells, args.output.display());
     Ok(())

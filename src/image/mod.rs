@@ -533,17 +533,23 @@ pub(crate) struct RawLabels {
     pub metadata: SpacingMetadata,
 }
 
-/// Writes `image` to `path`, the format chosen by extension: `.npy` (`<u4`, or `<u2` when
-/// `narrow` and every label ≤ 65535) or `.tif`/`.tiff` (u32 or, when `narrow`, u16 pages with
-/// ImageJ spacing metadata).
+/// Writes `image` to `path` with its spacing in µm: [`write_labels_with_unit`] with `"µm"`.
 pub fn write_labels(path: &Path, image: &LabelImage, narrow: bool) -> Result<(), ImageError> {
+    write_labels_with_unit(path, image, narrow, "µm")
+}
+
+/// Writes `image` to `path`, the format chosen by extension: `.npy` (`<u4`, or `<u2` when
+/// `narrow` and every label ≤ 65535; `.npy` has no spacing metadata) or `.tif`/`.tiff` (u32 or,
+/// when `narrow`, u16 pages with ImageJ spacing metadata whose `unit=` is `unit`: `micron` for
+/// µm, `pixel` for [`VOXEL_UNIT`] and [`UNSPECIFIED_UNIT`], which read back as no unit).
+pub fn write_labels_with_unit(path: &Path, image: &LabelImage, narrow: bool, unit: &str) -> Result<(), ImageError> {
     let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
     match ext.as_str() {
         "tif" | "tiff" => {
             if narrow {
-                tiff_io::write_tiff_u16(path, image)
+                tiff_io::write_tiff_u16(path, image, unit)
             } else {
-                tiff_io::write_tiff_u32(path, image)
+                tiff_io::write_tiff_u32(path, image, unit)
             }
         }
         "npy" => {

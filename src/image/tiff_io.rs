@@ -362,17 +362,28 @@ fn to_rational(x: f64) -> Rational {
     Rational { n, d: d as u32 }
 }
 
-fn imagej_description(image: &LabelImage) -> String {
+/// The ImageJ `unit=` spelling of a length unit: `micron` for µm, `pixel` for lengths in
+/// voxels (or of no stated unit), other units as written, with non-ASCII characters escaped
+/// `\uXXXX` as ImageJ does and control characters dropped.
+pub(crate) fn imagej_unit(unit: &str) -> String {
+    match normalise_unit(unit).as_deref() {
+        Some("µm") => "micron".into(),
+        None | Some(super::VOXEL_UNIT | super::UNSPECIFIED_UNIT) => "pixel".into(),
+        Some(u) => u.chars().filter(|c| !c.is_control()).map(|c| if c.is_ascii() { c.to_string() } else { format!("\\u{:04X}", c as u32) }).collect(),
+    }
+}
+
+fn imagej_description(image: &LabelImage, unit: &str) -> String {
     let nz = image.shape[0];
     let mut s = format!("ImageJ=1.11a\nimages={nz}\n");
     if nz > 1 {
         s.push_str(&format!("slices={nz}\n"));
     }
-    s.push_str(&format!("unit=micron\nspacing={}\nloop=false\n", image.spacing[0]));
+    s.push_str(&format!("unit={}\nspacing={}\nloop=false\n", imagej_unit(unit), image.spacing[0]));
     s
 }
 
-fn write_stack<C>(path: &Path, image: &LabelImage, pages: impl Fn(&[Label]) -> Vec<C::Inner>) -> Result<(), ImageError>
+fn write_stack<C>(path: &Path, image: &LabelImage, unit: &str, pages: impl Fn(&[Label]) -> Vec<C::Inner>) -> Result<(), ImageError>
 where
     C: colortype::ColorType,
     [C::Inner]: tiff::encoder::TiffValue,
@@ -384,7 +395,7 @@ where
         u32::try_from(nx).map_err(|_| ImageError::LabelsTooWideForFormat { max: 0, format: "TIFF width > u32" })?,
         u32::try_from(ny).map_err(|_| ImageError::LabelsTooWideForFormat { max: 0, format: "TIFF height > u32" })?,
     );
-    let description = imagej_description(image);
+    let description = imagej_description(image, unit);
     // The TIFF error of a failed page, carried through the io::Result of the atomic writer.
     let mut tiff_error = None;
     let written = write_atomically(path, |file| {
@@ -416,18 +427,18 @@ where
 }
 
 /// Writes a stack of u16 pages (every label must be ≤ 65535) with ImageJ spacing metadata
-/// (`spacing=sz`, X/YResolution = 1/sx, 1/sy pixels per unit).
-pub(crate) fn write_tiff_u16(path: &Path, image: &LabelImage) -> Result<(), ImageError> {
+/// (`spacing=sz`, X/YResolution = 1/sx, 1/sy pixels per unit, `unit=` from [`imagej_unit`]).
+pub(crate) fn write_tiff_u16(path: &Path, image: &LabelImage, unit: &str) -> Result<(), ImageError> {
     let max = image.labels.max();
     if max > u16::MAX as Label {
         return Err(ImageError::LabelsTooWideForFormat { max, format: "16-bit TIFF" });
     }
-    write_stack::<colortype::Gray16>(path, image, |s| s.iter().map(|&l| l as u16).collect())
+    write_stack::<colortype::Gray16>(path, image, unit, |s| s.iter().map(|&l| l as u16).collect())
 }
 
-/// Writes a stack of u32 pages with ImageJ spacing metadata.
-pub(crate) fn write_tiff_u32(path: &Path, image: &LabelImage) -> Result<(), ImageError> {
-    write_stack::<colortype::Gray32>(path, image, |s| s.to_vec())
+/// Writes a stack of u32 pages with ImageJ spacing metadata (as [`write_tiff_u16`]).
+pub(crate) fn write_tiff_u32(path: &Path, image: &LabelImage, unit: &str) -> Result<(), ImageError> {
+    write_stack::<colortype::Gray32>(path, image, unit, |s| s.to_vec())
 }
 
 #[cfg(test)]
@@ -442,6 +453,11 @@ mod tests {
         for (written, unit) in [("micron", Some("µm")), ("\\u00B5m", Some("µm")), ("um", Some("µm")), ("nm", Some("nm")), ("pixel", None), ("furlong", Some("furlong"))] {
             assert_eq!(normalise_unit(written).as_deref(), unit, "{written}");
         }
+        // what the writer puts in `unit=` reads back as the unit given
+        for (given, back) in [("µm", Some("µm")), ("nm", Some("nm")), ("voxel", None), ("unspecified", None), ("mm", Some("mm"))] {
+            assert_eq!(normalise_unit(&imagej_unit(given)).as_deref(), back, "{given}");
+        }
+        assert_eq!(imagej_unit("Å"), "\\u00C5");
     }
 
     #[test]

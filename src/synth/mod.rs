@@ -67,7 +67,7 @@ pub mod segment;
 
 use crate::mesh::MultiMaterialMesh;
 
-pub use io::{read_membrane_stack, write_label_image, write_u16_stack};
+pub use io::{MembraneFile, read_membrane_file, read_membrane_stack, write_label_image, write_label_image_with_unit, write_u16_stack, write_u16_stack_with_unit};
 pub use optics::{OpticsSpec, add_noise, apply_optics, gaussian_blur, to_u16};
 pub use rasterise::{MembraneSpec, RasterReport, membrane_image, rasterise_labels, rasterise_labels_with_report};
 pub use segment::{SeedRule, SegmentSpec, Threshold, segment, segment_profiled};
