@@ -50,8 +50,8 @@ pub const META_STRESS_UNIT: &str = "stress_unit";
 pub const META_LENGTH_UNIT: &str = "length_unit";
 /// Metadata key: how undetermined values are stored (the value of [`UNDETERMINED_AS`]).
 pub const META_UNDETERMINED: &str = "undetermined";
-/// The record of [`META_UNDETERMINED`].
-pub const UNDETERMINED_AS: &str = "NaN, with flag 0 in <field>_determined";
+/// The record of [`META_UNDETERMINED`]: undetermined values are NaN (their `_determined` flag is 0).
+pub const UNDETERMINED_AS: &str = "NaN";
 
 /// The cells' stress tensors as a point cloud: one point per cell, at its centroid, with the
 /// fields [`STRESS_LABEL`], [`STRESS_TENSOR`], [`PRINCIPAL_STRESSES`] and three principal axes.

@@ -237,6 +237,24 @@ fn writers_refuse_invalid_fields() {
     let mut out = Vec::new();
     io::write_vtk_legacy(&mut out, &d).unwrap();
     assert_eq!(io::read_vtk_legacy(out.as_slice()).unwrap().triangle_fields[0].name, "two words");
+    // metadata: keys are words, values one line without `;`; the VTK legacy title holds 255
+    // bytes, VTP has no limit
+    for (key, value) in [("two words", "x"), ("k", "a;b"), ("k", "line\nbreak")] {
+        let mut d = sample();
+        d.metadata = vec![(key.into(), value.into())];
+        assert!(matches!(io::write_vtp(&mut buf, &d), Err(IoError::InvalidMetadata { .. })), "{key:?} = {value:?}");
+    }
+    let mut d = sample();
+    d.metadata = vec![("long".into(), "x".repeat(200))];
+    let e = io::write_vtk_legacy(&mut buf, &d).unwrap_err();
+    assert!(matches!(e, IoError::InvalidMetadata { .. }) && e.to_string().contains(".vtp"), "{e}");
+    let mut vtp = Vec::new();
+    io::write_vtp(&mut vtp, &d).unwrap();
+    assert_eq!(io::vtp::parse(&vtp).unwrap().metadata, d.metadata);
+    // an integer field refuses a value its type cannot hold
+    let mut d = sample();
+    d.triangle_fields[2].values[0] = 0.5;
+    assert!(matches!(io::write_ply(&mut buf, &d), Err(IoError::InvalidField { .. })));
 }
 
 // ---------- .rec written by hand, labels reversed ----------
