@@ -470,3 +470,55 @@ fn readers_refuse_special_files_and_images_beyond_the_voxel_limit_before_reading
         assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
     }
 }
+
+/// Runs `args` expecting a refusal containing `expect` within `seconds` (the work is refused
+/// before it starts, not bounded by running out of time or memory).
+fn refused_fast(args: &[&str], expect: &str, seconds: f64) {
+    let start = std::time::Instant::now();
+    refused(args, expect);
+    let took = start.elapsed().as_secs_f64();
+    assert!(took < seconds, "{args:?} took {took:.1} s to be refused");
+}
+
+/// Parameters that imply unbounded work (issue 21, item 2) are refused with the reason before
+/// the work: a shell smaller than the cells, a PSF or a smoothing wider than the image, and CGAL
+/// runs whose estimated triangle count exceeds --max-triangles (a tiny facet size, label noise).
+#[test]
+fn parameters_implying_unbounded_work_are_refused_before_the_work() {
+    let dir = scratch("unbounded");
+    let p = |n: &str| dir.join(n).to_str().unwrap().to_string();
+    // 4 cells of radius 1 hold ~4 × 4.19 of volume; a unit sphere holds 4.19
+    refused_fast(&["simulate", "--cells", "4", "--shell", "1,1,1", "-o", &p("f.vtp"), "--truth", &p("t.json")], "cannot fit", 20.0);
+    // a small label image: a doublet, written as a mesh and as a membrane-like integer TIFF
+    let ph = mechatlas::image::phantoms::symmetric_doublet([24, 24, 32], [1.0; 3], 7.0, 8.0).unwrap();
+    mechatlas::image::write_labels(&dir.join("doublet.tif"), &ph.image, true).unwrap();
+    let o = mechatlas(&["mesh", &p("doublet.tif"), "-o", &p("doublet.vtp")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    refused_fast(&["synth", &p("doublet.vtp"), "-o", &p("i.tif"), "--labels", &p("l.tif"), "--psf-sigma", "1e9,1,1"], "wider than the image", 10.0);
+    assert!(!dir.join("l.tif").exists(), "refused before rasterising");
+    let o = mechatlas(&["synth", &p("doublet.vtp"), "-o", &p("membrane.tif"), "--labels", &p("exact.tif")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    refused_fast(&["segment", &p("membrane.tif"), "-o", &p("s.tif"), "--smoothing", "1e9"], "wider than the image", 10.0);
+    // a width within the image passes the check (this small scene's segmentation may still
+    // find too little; only the width refusal is tested here)
+    let o = mechatlas(&["segment", &p("membrane.tif"), "-o", &p("s.tif"), "--smoothing", "20"]);
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("wider than the image"), "{}", String::from_utf8_lossy(&o.stderr));
+    if cfg!(feature = "cgal") {
+        // the doublet's ~2 000 voxel faces at facet size 0.03 voxels: ~2·10⁶ triangles
+        refused_fast(&["mesh", &p("doublet.tif"), "-o", &p("c.vtp"), "--mesher", "cgal", "--facet-size", "0.03"], "--max-triangles", 10.0);
+        // 32³ random 4-label noise: ~18 000 corners where four labels meet
+        let mut state = 12345u64;
+        let noise: Vec<u32> = (0..32 * 32 * 32)
+            .map(|_| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (state >> 62) as u32
+            })
+            .collect();
+        let image = mechatlas::image::LabelImage::new(noise, [32, 32, 32], [1.0; 3]).unwrap();
+        mechatlas::image::write_labels(&dir.join("noise.tif"), &image, true).unwrap();
+        refused_fast(&["mesh", &p("noise.tif"), "-o", &p("n.vtp"), "--mesher", "cgal"], "four or more labels meet", 10.0);
+        // the default facet size on the doublet is far below the limit and meshes
+        let o = mechatlas(&["mesh", &p("doublet.tif"), "-o", &p("c.vtp"), "--mesher", "cgal"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+}

@@ -73,6 +73,13 @@ pub struct MeshArgs {
     /// CGAL: random seed (output is bit-identical for a seed).
     #[arg(long, default_value_t = 0)]
     pub seed: u32,
+    /// CGAL: largest number of triangles, estimated from the image before CGAL runs (interface
+    /// area over the squared facet size, plus the voxel corners where four or more labels
+    /// meet); a larger estimate is refused with the reason.
+    // = mechatlas::mesher::cgal::budget::DEFAULT_MAX_TRIANGLES, which builds without the
+    // `cgal` feature do not have
+    #[arg(long, default_value_t = 1_000_000)]
+    pub max_triangles: u64,
 }
 
 /// Parses `Z,Y,X` into three finite positive numbers.
@@ -108,6 +115,7 @@ impl MeshArgs {
                     facet_angle: self.facet_angle,
                     features: !self.no_features,
                     seed: self.seed,
+                    max_triangles: self.max_triangles,
                     ..CgalParams::default()
                 };
                 Mesher::Cgal(p.with_voxel_lengths(spacing, self.facet_size, self.facet_distance, None))

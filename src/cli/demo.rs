@@ -40,6 +40,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
         facet_angle: 30.0,
         no_features: false,
         seed: 0,
+        max_triangles: 1_000_000,
     };
     let args = InferArgs {
         tension: vec!["all".into()],

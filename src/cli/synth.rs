@@ -66,9 +66,11 @@ pub fn run_synth(args: &SynthArgs) -> Result<()> {
     let mesh = mechatlas::io::read_mesh(&args.mesh).with_context(|| format!("cannot read mesh {}", args.mesh.display()))?.mesh;
     let grid = Grid::fit(&mesh, &GridSpec { spacing: args.spacing, margin: args.margin, ..GridSpec::default() })
         .with_context(|| format!("cannot fit a grid to {}", args.mesh.display()))?;
+    let optics = OpticsSpec { psf_sigma: args.psf_sigma, photons: args.photons, read_noise: args.read_noise, seed: args.seed, ..OpticsSpec::default() };
+    // refused before the work, on the grid's shape
+    optics.validate_for(grid.shape, grid.spacing).context("cannot apply the optics")?;
     let truth = rasterise_labels(&mesh, &grid).with_context(|| format!("cannot rasterise {}", args.mesh.display()))?;
     let mut image = membrane_image(&mesh, &grid, &MembraneSpec::for_spacing(grid.spacing))?;
-    let optics = OpticsSpec { psf_sigma: args.psf_sigma, photons: args.photons, read_noise: args.read_noise, seed: args.seed, ..OpticsSpec::default() };
     apply_optics(&mut image, &optics).context("cannot apply the optics")?;
     let stack = to_u16(&image);
     write_u16_stack_with_unit(&args.output, &stack, &args.unit).with_context(|| format!("cannot write {}", args.output.display()))?;

@@ -161,6 +161,22 @@ impl SceneSpec {
     }
 }
 
+/// Refuses a shell whose volume is below the cells' total target volume: the cells keep their
+/// volumes, so they cannot all fit and the relaxation could never reach an equilibrium.
+fn check_shell_holds_cells(shell: &Shell, cells_volume: f64) -> Result<(), SimError> {
+    let volume = shell.ellipsoid.volume();
+    if volume < cells_volume {
+        let needed = cells_volume / (4.0 / 3.0 * std::f64::consts::PI);
+        return Err(SimError::Shell(format!(
+            "the shell with semi-axes {:?} holds a volume of {volume:.4}, less than the cells' total volume {cells_volume:.4}: \
+             the cells keep their volumes, so they cannot fit and the relaxation would never end; \
+             give semi-axes A,B,C with A·B·C ≥ {needed:.4} (cell radii)",
+            shell.ellipsoid.semi_axes
+        )));
+    }
+    Ok(())
+}
+
 /// Lattice spacing of a resampling transition ([`super::resample`]), relative to the initial
 /// cluster's: finer than the initial lattice, so the rebuild keeps small cells and thin
 /// contacts (measured on 10-cell clusters: at the initial spacing a rebuild lost a whole cell in
@@ -221,6 +237,9 @@ fn simulate_attempt(scene: &SceneSpec, attempt: usize) -> Result<SimulationResul
     let mut options = scene.options.clone();
     if scene.shell.is_some() {
         options.shell = scene.shell;
+    }
+    if let Some(shell) = &options.shell {
+        check_shell_holds_cells(shell, volumes.values().sum())?;
     }
     if let Some(r) = options.remesh.as_mut() {
         if r.target_edge_length.is_none() {

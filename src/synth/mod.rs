@@ -107,6 +107,23 @@ pub enum SynthError {
         /// The σ `(z, y, x)` given, physical units.
         sigma: [f64; 3],
     },
+    /// A Gaussian (the PSF, or segment's smoothing) is wider than the image along an axis: it
+    /// would blur the image to a constant, and its kernel grows with σ without bound.
+    #[error(
+        "{what} σ = {sigma_voxels} voxels along {axis} is wider than the image ({length} voxels along {axis}): it would blur the image to a constant and its kernel would take unbounded memory; give at most {length} voxels ({accepted})"
+    )]
+    WiderThanImage {
+        /// What the Gaussian is, e.g. `"the PSF"`.
+        what: &'static str,
+        /// The axis, `z`, `y` or `x`.
+        axis: &'static str,
+        /// σ in voxels along that axis.
+        sigma_voxels: f64,
+        /// The image's length along that axis, voxels.
+        length: usize,
+        /// How σ is given, e.g. "--psf-sigma is in mesh units".
+        accepted: &'static str,
+    },
     /// A scalar option is out of its range (a negative margin, photon count or noise level, a
     /// threshold fraction outside (0, 1), ...).
     #[error("{name} = {value} is invalid; {accepted}")]

@@ -104,11 +104,36 @@ fn check_sigma(sigma: [f64; 3]) -> Result<(), SynthError> {
     if sigma.iter().all(|s| s.is_finite() && *s > 0.0) { Ok(()) } else { Err(SynthError::InvalidPsfSigma { sigma }) }
 }
 
+/// Refuses a Gaussian of σ `sigma_voxels` (per axis `(z, y, x)`, in voxels) wider than an image
+/// of `shape`: along every axis longer than one voxel, `σ ≤ n` voxels. (A wider kernel blurs the
+/// image to a constant, and its truncated kernel of ~8σ taps grows without bound.)
+pub(crate) fn check_width(what: &'static str, sigma_voxels: [f64; 3], shape: [usize; 3], accepted: &'static str) -> Result<(), SynthError> {
+    for (axis, name) in [(0, "z"), (1, "y"), (2, "x")] {
+        let (s, n) = (sigma_voxels[axis], shape[axis]);
+        if n > 1 && !(s <= n as f64) {
+            return Err(SynthError::WiderThanImage { what, axis: name, sigma_voxels: s, length: n, accepted });
+        }
+    }
+    Ok(())
+}
+
+impl OpticsSpec {
+    /// [`OpticsSpec::validate`], and the PSF no wider than an image of `shape` and `spacing`
+    /// (`σ/spacing ≤ n` voxels along every axis longer than one voxel). [`apply_optics`] checks
+    /// this; callers check it before rasterising to refuse the work before it starts.
+    pub fn validate_for(&self, shape: [usize; 3], spacing: [f64; 3]) -> Result<(), SynthError> {
+        self.validate()?;
+        check_spacing(spacing)?;
+        let voxels = [0, 1, 2].map(|a| self.psf_sigma[a] / spacing[a]);
+        check_width("the PSF", voxels, shape, "--psf-sigma is in mesh units: σ/spacing voxels")
+    }
+}
+
 /// Blurs `image` by the PSF of `spec.psf_sigma`, then adds noise ([`add_noise`]). The values
 /// become camera units (float); [`to_u16`] makes the 16-bit stack. All parameters are checked
 /// first; on error the image is unchanged.
 pub fn apply_optics(image: &mut Image3<f32>, spec: &OpticsSpec) -> Result<(), SynthError> {
-    spec.validate()?;
+    spec.validate_for(image.shape, image.spacing)?;
     gaussian_blur(image, spec.psf_sigma, spec.memory_limit)?;
     add_noise(image, spec)
 }

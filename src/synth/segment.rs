@@ -162,6 +162,7 @@ where
             accepted: "the smoothing must be a finite number ≥ 0 (voxels; 0 = none)",
         });
     }
+    super::optics::check_width("the smoothing", [spec.smoothing; 3], shape, "--smoothing is in voxels")?;
     let max_spacing = image.spacing.iter().cloned().fold(0.0, f64::max);
     let (min_dynamic, min_radius) = match &spec.seeds {
         SeedRule::DistanceMaxima { min_dynamic, min_radius } => {

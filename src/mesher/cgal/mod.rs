@@ -19,6 +19,7 @@
 // the signatures against `cpp/bridge.h` at build time and exposes them as safe Rust functions.
 #[allow(unsafe_code)]
 mod ffi;
+pub mod budget;
 
 use crate::image::LabelImage;
 use crate::core::{Label, StageTimings, Warning};
@@ -54,6 +55,11 @@ pub struct CgalParams {
     /// bounding box (the padded image plus one physical unit each side). Default 1e-6;
     /// accepted (0, 0.01].
     pub relative_error_bound: f64,
+    /// Largest number of triangles CGAL may be asked to make, as estimated from the image
+    /// before it runs ([`budget::estimate_triangles`]); a larger estimate is refused with
+    /// [`CgalError::TooManyTriangles`]. Default [`budget::DEFAULT_MAX_TRIANGLES`]. CLI
+    /// `--max-triangles`.
+    pub max_triangles: u64,
 }
 
 impl Default for CgalParams {
@@ -66,6 +72,7 @@ impl Default for CgalParams {
             features: true,
             seed: 0,
             relative_error_bound: 1e-6,
+            max_triangles: budget::DEFAULT_MAX_TRIANGLES,
         }
     }
 }
@@ -177,6 +184,22 @@ pub enum CgalError {
     /// A label does not fit CGAL's `int` subdomain index (the label found).
     #[error("label {0} is too large; CGAL subdomain indices accept labels up to 2147483647")]
     LabelTooLarge(Label),
+    /// The image and the parameters imply more triangles than [`CgalParams::max_triangles`].
+    #[error(
+        "CGAL would make about {estimate:.0} triangles (more than the limit {limit}): {face_area:.4e} of interfaces (voxel faces) at facet size {facet_size:.4} and {corners} voxel corners where four or more labels meet (label noise makes these); give a larger --facet-size, or raise --max-triangles if the time (~0.15 ms) and memory (~1.4 KB) per triangle are acceptable"
+    )]
+    TooManyTriangles {
+        /// The estimated triangle count.
+        estimate: f64,
+        /// The limit.
+        limit: u64,
+        /// The interface area of the estimate, physical units squared.
+        face_area: f64,
+        /// The facet size, physical units.
+        facet_size: f64,
+        /// Voxel corners where four or more labels meet.
+        corners: u64,
+    },
     /// A field of [`CgalParams`] is out of its accepted range.
     #[error("parameter {name} = {value} is invalid; accepted: {accepted}")]
     BadParameter {
@@ -285,6 +308,16 @@ pub fn mesh_labels(image: &LabelImage, params: &CgalParams) -> Result<CgalMeshOu
     }
     if let Some(&big) = labels_present.iter().find(|&&l| l > i32::MAX as Label) {
         return Err(CgalError::LabelTooLarge(big));
+    }
+    let estimate = budget::estimate_triangles(image, criteria.facet_size);
+    if estimate.triangles > params.max_triangles as f64 {
+        return Err(CgalError::TooManyTriangles {
+            estimate: estimate.triangles,
+            limit: params.max_triangles,
+            face_area: estimate.face_area,
+            facet_size: criteria.facet_size,
+            corners: estimate.multi_label_corners,
+        });
     }
     let mut warnings = Vec::new();
     let available = feature_detection_available();
