@@ -129,6 +129,45 @@ impl UnscaledCovariance {
         }
     }
 
+    /// This covariance as the dense `n × n` matrix when that has at most `max_entries` entries
+    /// (the factored form by solves on blocks of unit vectors, `Σ₀ e_j = H⁻¹ e_j − y y_j / s_c`
+    /// on `j`'s component `c`); `None` when it would be larger. For the many products `Σ₀ v` of
+    /// the jackknife: `n` solves once instead of one per product.
+    pub fn densified(&self, max_entries: usize) -> Option<UnscaledCovariance> {
+        let n = self.dim();
+        if n.saturating_mul(n) > max_entries {
+            return None;
+        }
+        Some(match self {
+            Self::Dense(_) => self.clone(),
+            Self::Factored(f) => {
+                const BLOCK: usize = 64;
+                let mut out = Mat::<f64>::zeros(n, n);
+                for first in (0..n).step_by(BLOCK) {
+                    let count = BLOCK.min(n - first);
+                    let mut e = Mat::<f64>::zeros(n, count);
+                    (0..count).for_each(|j| e[(first + j, j)] = 1.0);
+                    f.cholesky.solve_in_place(e.as_mut());
+                    for j in 0..count {
+                        let col = first + j;
+                        for i in 0..n {
+                            let mut v = e[(i, j)];
+                            if let Some(component) = &f.component {
+                                let c = component[col];
+                                if component[i] == c {
+                                    v -= f.y[i] * f.y[col] / f.s[c];
+                                }
+                            }
+                            out[(i, col)] = v;
+                        }
+                    }
+                }
+                Self::Dense(out)
+            }
+            Self::Replicates(d) => Self::Dense(super::lstsq::mul(d.as_ref(), d.as_ref().transpose())),
+        })
+    }
+
     /// The dense matrix (tests and small systems); `None` for the factored form.
     pub fn as_dense(&self) -> Option<&Mat<f64>> {
         match self {

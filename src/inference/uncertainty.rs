@@ -45,6 +45,10 @@ pub const MIN_DEGREES_OF_FREEDOM: usize = 3;
 /// still given, the pressures' are not.
 pub const MAX_REPLICATE_ENTRIES: usize = 8 << 20;
 
+/// Largest `n²` for which the jackknife makes `Σ₀` dense (8 bytes each: 128 MB) rather than
+/// solving with its factorisation for every junction row.
+const MAX_DENSE_COVARIANCE_ENTRIES: usize = 16 << 20;
+
 /// Eigenvalues of `I − H_gg` below this count as zero: dropping the junction loses rank.
 const LEVERAGE_TOLERANCE: f64 = 1e-8;
 
@@ -137,6 +141,10 @@ pub fn jackknife_errors(
         return UnknownErrors::none(n, "not estimable by the jackknife: the system is rank-deficient");
     }
     let w = |i: usize| weights.map_or(1.0, |w| w[i]);
+    // Every replicate needs `Σ₀ Ãᵀ_g`: from a dense `Σ₀` these are column reads, from the factored
+    // form one solve per row; `n` solves once are far fewer than the ~3 per junction.
+    let dense = sol.unscaled_covariance.densified(MAX_DENSE_COVARIANCE_ENTRIES);
+    let covariance = dense.as_ref().unwrap_or(&sol.unscaled_covariance);
     let n_comp = component.iter().copied().max().map_or(0, |c| c + 1);
     let group_component: Vec<usize> =
         groups.iter().map(|g| a.row(g.start).next().map_or(0, |(u, _)| component[u])).collect();
@@ -152,7 +160,7 @@ pub fn jackknife_errors(
             rows.clone().map(|i| a.row(i).map(|(u, v)| (u, w(i) * v)).collect()).collect();
         let residual: Vec<f64> = rows.clone().map(|i| w(i) * sol.residuals[(i, 0)]).collect();
         let k = weighted.len();
-        let u_cols: Vec<Vec<f64>> = weighted.iter().map(|row| sol.unscaled_covariance.apply_sparse(row)).collect();
+        let u_cols: Vec<Vec<f64>> = weighted.iter().map(|row| covariance.apply_sparse(row)).collect();
         let s = nalgebra::DMatrix::from_fn(k, k, |i, j| {
             let h: f64 = weighted[i].iter().map(|&(u, v)| v * u_cols[j][u]).sum();
             if i == j { 1.0 - h } else { -h }
@@ -352,6 +360,17 @@ mod tests {
             let (s, d) = (js.variances[u].unwrap(), jd.variances[u].unwrap());
             assert!((s - d).abs() < 1e-6 * d, "unknown {u}: {s} vs {d}");
         }
+        // Σ₀ v from the factorisation, from its densified form and from the dense solver agree.
+        let v = [(3, 0.5), (17, -1.0), (250, 2.0)];
+        let from_factor = sparse.unscaled_covariance.apply_sparse(&v);
+        let from_densified = sparse.unscaled_covariance.densified(usize::MAX).unwrap().apply_sparse(&v);
+        let from_dense = dense.unscaled_covariance.apply_sparse(&v);
+        let scale = from_dense.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for u in 0..n {
+            assert!((from_factor[u] - from_dense[u]).abs() < 1e-8 * scale, "Σ₀v[{u}]");
+            assert!((from_densified[u] - from_dense[u]).abs() < 1e-8 * scale, "dense Σ₀v[{u}]");
+        }
+        assert!(sparse.unscaled_covariance.densified(n * n - 1).is_none());
     }
 
     /// Too little redundancy: the model needs ν ≥ 3; the jackknife names the group without which
