@@ -6,7 +6,10 @@
 //! ```text
 //! cargo run --release --example bench_scale -- --cells 2000 --size 400 [--tension yd]
 //!     [--pressure variational|laplace|none] [--first-ring] [--compare-dense]
+//!     [--std-errors model|jackknife|none] [--write PATH]
 //! ```
+//! `--write PATH` writes the generated label image (.npy or .tif) and stops, to run the same
+//! image through `mechatlas infer` or `mechatlas batch`.
 //! `--compare-dense` also solves the Young–Dupré system (first-ring angles) with the dense and
 //! the sparse solver, best of 3 each, and prints both times and their largest differences (use it
 //! at a few hundred cells: the dense solve grows like n³).
@@ -17,6 +20,7 @@
 //! inside the ball takes the label of its nearest seed, outside is the exterior 0.
 
 use std::collections::HashMap;
+use std::path::Path;
 use std::time::Instant;
 
 use mechatlas::core::UnionFind;
@@ -29,7 +33,7 @@ use mechatlas::inference::adapter::junction_data;
 use mechatlas::inference::covariance::UnscaledCovariance;
 use mechatlas::inference::lstsq::LstsqSolution;
 use mechatlas::inference::sparse_lstsq::{Gauge, SparseRows, solve_dense, solve_gauged};
-use mechatlas::inference::{InferenceRequest, JunctionData, PressureMethod, TensionMethod, infer};
+use mechatlas::inference::{InferenceRequest, JunctionData, PressureMethod, StdErrorMethod, TensionMethod, infer};
 use mechatlas::mesher::dw::{DwOptions, mesh_3d};
 use rayon::prelude::*;
 
@@ -185,10 +189,18 @@ fn main() {
         Some("none") => None,
         Some(other) => panic!("--pressure variational|laplace|none, not {other}"),
     };
+    let std_errors = get("--std-errors").map_or(StdErrorMethod::Model, |v| {
+        StdErrorMethod::from_name(&v).expect("--std-errors model|jackknife|none")
+    });
     let total = Instant::now();
     let t = Instant::now();
     let image = voronoi_ball(cells, size);
     let t_generate = t.elapsed().as_secs_f64();
+    if let Some(path) = get("--write") {
+        mechatlas::image::write_labels(Path::new(&path), &image, true).expect("--write PATH (.npy or .tif)");
+        println!("wrote {path}: {cells} cells, {size}³ voxels ({t_generate:.2} s)");
+        return;
+    }
     let t = Instant::now();
     let meshed = mesh_3d(&image, &DwOptions::default()).expect("the Voronoi ball meshes");
     let t_mesh = t.elapsed().as_secs_f64();
@@ -210,7 +222,7 @@ fn main() {
     println!("mesh {t_mesh:.2} s");
     // `infer`'s default on a label image: annulus angles at the default radii (voxels).
     let annulus = (!args.iter().any(|a| a == "--first-ring")).then(|| AnnulusSpec::default_for_voxel(1.0));
-    let request = InferenceRequest { tensions: vec![tension], pressure, annulus, ..InferenceRequest::default() };
+    let request = InferenceRequest { tensions: vec![tension], pressure, annulus, std_errors, ..InferenceRequest::default() };
     if args.iter().any(|a| a == "--compare-dense") {
         let (data, _) = junction_data(&MeshGeometry::new(&meshed.mesh), AngleEstimator::FirstRing);
         compare_dense(&data);

@@ -365,7 +365,7 @@ fn infer_json_has_one_shape_with_provenance_and_the_tables_have_integer_labels()
     // serde_json's default, not correctly rounded, float parser may lose).
     let t = std::fs::read_to_string(dir.join("csv/tensions.csv")).unwrap();
     let mut lines = t.lines();
-    assert_eq!(lines.next(), Some("method,label_1,label_2,tension,std_error"));
+    assert_eq!(lines.next(), Some("method,label_1,label_2,tension,std_error,std_error_method"));
     let mut rows = 0;
     for line in lines {
         let f: Vec<&str> = line.split(',').collect();
@@ -374,7 +374,11 @@ fn infer_json_has_one_shape_with_provenance_and_the_tables_have_integer_labels()
         let json = one["tensions"]["yd"]["values"][format!("{a}-{b}")].as_f64().unwrap();
         let csv: f64 = f[3].parse().unwrap();
         assert!(csv.to_bits().abs_diff(json.to_bits()) <= 1, "{line} vs {json}");
-        for text in [f[3], f[4]] {
+        // An empty std_error is the JSON's null ("not estimable").
+        let se_json = &one["tensions"]["yd"]["std_errors"][format!("{a}-{b}")];
+        assert_eq!(f[4].is_empty(), se_json.is_null(), "{line} vs {se_json}");
+        assert_eq!(f[5], "model");
+        for text in [f[3], f[4]].into_iter().filter(|t| !t.is_empty()) {
             let x: f64 = text.parse().unwrap();
             assert_eq!(mechatlas::inference::tables::shortest(x), text, "not the shortest round-trip form: {line}");
         }
@@ -386,6 +390,23 @@ fn infer_json_has_one_shape_with_provenance_and_the_tables_have_integer_labels()
     // Several methods: the same shape, one key each.
     let o = mechatlas(&["infer", &p("doublet.npy"), "--tension", "yd,lami,variational", "--json", &p("three.json")]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The doublet has one junction line: no estimate can give its errors; each says so in the
+    // JSON (null and a note) and the CSV (an empty cell and the estimate's name).
+    for (choice, file) in [("jackknife", "jackknife.json"), ("none", "none.json")] {
+        let csv = format!("csv_{choice}");
+        let o = mechatlas(&["infer", &p("doublet.npy"), "--std-errors", choice, "--json", &p(file), "--csv", &p(&csv)]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join(file)).unwrap()).unwrap();
+        let yd = &v["tensions"]["yd"];
+        assert_eq!(yd["std_error_method"], choice);
+        assert_eq!(v["provenance"]["options"]["std_errors"], choice);
+        assert!(yd["std_errors"].as_object().unwrap().values().all(|s| s.is_null()), "{yd}");
+        assert_eq!(yd["std_errors"].as_object().unwrap().len(), yd["values"].as_object().unwrap().len());
+        assert!(yd["std_error_note"].as_str().unwrap().contains(if choice == "none" { "not requested" } else { "not estimable" }));
+        assert!(v["pressures"]["std_errors"].as_object().unwrap().values().all(|s| s.is_null()));
+        let t = std::fs::read_to_string(dir.join(&csv).join("tensions.csv")).unwrap();
+        assert!(t.lines().skip(1).all(|l| l.ends_with(&format!(",,{choice}"))), "{t}");
+    }
     // The schema accepts both documents, and refuses one of the old shape (tensions not keyed).
     let Some(python) = python_with_jsonschema() else {
         eprintln!("skipping the JSON Schema check: no Python with jsonschema (pip install -r comparisons/requirements.txt)");
@@ -394,9 +415,10 @@ fn infer_json_has_one_shape_with_provenance_and_the_tables_have_integer_labels()
     let mut old = one.clone();
     old["tensions"] = one["tensions"]["yd"].clone();
     std::fs::write(dir.join("old.json"), serde_json::to_string(&old).unwrap()).unwrap();
-    let verdicts = validate_against_schema(&python, &[&dir.join("one.json"), &dir.join("three.json"), &dir.join("old.json")]);
-    assert_eq!(verdicts[..2], ["ok", "ok"], "{verdicts:?}");
-    assert!(verdicts[2].starts_with("error"), "{verdicts:?}");
+    let files = ["one.json", "three.json", "jackknife.json", "none.json", "old.json"].map(|f| dir.join(f));
+    let verdicts = validate_against_schema(&python, &files.iter().map(|f| f.as_path()).collect::<Vec<_>>());
+    assert_eq!(verdicts[..4], ["ok", "ok", "ok", "ok"], "{verdicts:?}");
+    assert!(verdicts[4].starts_with("error"), "{verdicts:?}");
 }
 
 #[test]
@@ -468,5 +490,57 @@ fn readers_refuse_special_files_and_images_beyond_the_voxel_limit_before_reading
         assert!(!o.status.success() && msg.contains("18432 voxels") && msg.contains("10000"), "{name}: {msg}");
         let o = mechatlas(&["mesh", &p(name), "-o", &p("small.vtp")]);
         assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+}
+
+/// Runs `args` expecting a refusal containing `expect` within `seconds` (the work is refused
+/// before it starts, not bounded by running out of time or memory).
+fn refused_fast(args: &[&str], expect: &str, seconds: f64) {
+    let start = std::time::Instant::now();
+    refused(args, expect);
+    let took = start.elapsed().as_secs_f64();
+    assert!(took < seconds, "{args:?} took {took:.1} s to be refused");
+}
+
+/// Parameters that imply unbounded work (issue 21, item 2) are refused with the reason before
+/// the work: a shell smaller than the cells, a PSF or a smoothing wider than the image, and CGAL
+/// runs whose estimated triangle count exceeds --max-triangles (a tiny facet size, label noise).
+#[test]
+fn parameters_implying_unbounded_work_are_refused_before_the_work() {
+    let dir = scratch("unbounded");
+    let p = |n: &str| dir.join(n).to_str().unwrap().to_string();
+    // 4 cells of radius 1 hold ~4 × 4.19 of volume; a unit sphere holds 4.19
+    refused_fast(&["simulate", "--cells", "4", "--shell", "1,1,1", "-o", &p("f.vtp"), "--truth", &p("t.json")], "cannot fit", 20.0);
+    // a small label image: a doublet, written as a mesh and as a membrane-like integer TIFF
+    let ph = mechatlas::image::phantoms::symmetric_doublet([24, 24, 32], [1.0; 3], 7.0, 8.0).unwrap();
+    mechatlas::image::write_labels(&dir.join("doublet.tif"), &ph.image, true).unwrap();
+    let o = mechatlas(&["mesh", &p("doublet.tif"), "-o", &p("doublet.vtp")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    refused_fast(&["synth", &p("doublet.vtp"), "-o", &p("i.tif"), "--labels", &p("l.tif"), "--psf-sigma", "1e9,1,1"], "wider than the image", 10.0);
+    assert!(!dir.join("l.tif").exists(), "refused before rasterising");
+    let o = mechatlas(&["synth", &p("doublet.vtp"), "-o", &p("membrane.tif"), "--labels", &p("exact.tif")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    refused_fast(&["segment", &p("membrane.tif"), "-o", &p("s.tif"), "--smoothing", "1e9"], "wider than the image", 10.0);
+    // a width within the image passes the check (this small scene's segmentation may still
+    // find too little; only the width refusal is tested here)
+    let o = mechatlas(&["segment", &p("membrane.tif"), "-o", &p("s.tif"), "--smoothing", "20"]);
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("wider than the image"), "{}", String::from_utf8_lossy(&o.stderr));
+    if cfg!(feature = "cgal") {
+        // the doublet's ~2 000 voxel faces at facet size 0.03 voxels: ~2·10⁶ triangles
+        refused_fast(&["mesh", &p("doublet.tif"), "-o", &p("c.vtp"), "--mesher", "cgal", "--facet-size", "0.03"], "--max-triangles", 10.0);
+        // 32³ random 4-label noise: ~18 000 corners where four labels meet
+        let mut state = 12345u64;
+        let noise: Vec<u32> = (0..32 * 32 * 32)
+            .map(|_| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (state >> 62) as u32
+            })
+            .collect();
+        let image = mechatlas::image::LabelImage::new(noise, [32, 32, 32], [1.0; 3]).unwrap();
+        mechatlas::image::write_labels(&dir.join("noise.tif"), &image, true).unwrap();
+        refused_fast(&["mesh", &p("noise.tif"), "-o", &p("n.vtp"), "--mesher", "cgal"], "four or more labels meet", 10.0);
+        // the default facet size on the doublet is far below the limit and meshes
+        let o = mechatlas(&["mesh", &p("doublet.tif"), "-o", &p("c.vtp"), "--mesher", "cgal"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
 }

@@ -8,7 +8,7 @@
 //! next to the truth.
 
 use super::args::{BorderArg, MeshArgs, MesherArg};
-use super::infer::{AngleChoice, InferArgs, PressureChoice, infer_input, write_outputs};
+use super::infer::{AngleChoice, InferArgs, InferOutputs, PressureChoice, infer_input, write_outputs};
 use anyhow::{Context, Result};
 use mechatlas::core::LabelPair;
 use mechatlas::mesher::MesherKind;
@@ -25,7 +25,9 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
     let phantom = asymmetric_doublet_general([96, 96, 100], [1.0, 1.0, 1.0], 30.0, 22.0, 36.0, 55.0)
         .context("cannot build the bundled scene")?;
     let labels = out.join("labels.tif");
-    mechatlas::image::write_labels(&labels, &phantom.image, true).with_context(|| format!("cannot write {}", labels.display()))?;
+    // the scene is in voxels: the TIFF says so (ImageJ `unit=pixel`), as the atlas does
+    mechatlas::image::write_labels_with_unit(&labels, &phantom.image, true, mechatlas::image::VOXEL_UNIT)
+        .with_context(|| format!("cannot write {}", labels.display()))?;
     let mesh_args = MeshArgs {
         mesher: MesherArg(MesherKind::Dw),
         border: BorderArg(mechatlas::mesher::BorderMode::Crop),
@@ -38,6 +40,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
         facet_angle: 30.0,
         no_features: false,
         seed: 0,
+        max_triangles: 1_000_000,
     };
     let args = InferArgs {
         tension: vec!["all".into()],
@@ -45,19 +48,21 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
         pressure: PressureChoice::Variational,
         no_area_weights: false,
         stress: true,
+        std_errors: super::infer::StdErrorsChoice::Model,
         angles: AngleChoice::Auto,
         annulus: super::infer::DEFAULT_ANNULUS_VOXELS.to_vec(),
         voxel_size: None,
         length_unit: Some("voxel".into()),
+    };
+    let outputs = InferOutputs {
         json: Some(out.join("result.json")),
         csv: Some(out.to_path_buf()),
         atlas: Some(out.join("atlas.vtp")),
     };
     let outcome = infer_input(&labels, &mesh_args, &args, quiet)?;
-    write_outputs(&outcome, &args)?;
+    write_outputs(&outcome, &outputs)?;
     let picture = out.join("atlas.png");
-    let atlas = mechatlas::atlas::Atlas::from_report(&outcome.mesh, &outcome.report);
-    super::render::render_atlas(&atlas, &out.join("atlas.vtp"), "voxel", &RenderOptions::default(), &picture)?;
+    super::render::render_atlas(&outcome.atlas(), &out.join("atlas.vtp"), None, &RenderOptions::default(), &picture)?;
     let summary = mechatlas::summary::summarise(&outcome.mesh);
     println!("bundled scene: asymmetric doublet at equilibrium, 96 × 96 × 100 voxels → {}", labels.display());
     println!(

@@ -1,8 +1,10 @@
 //! The unscaled covariance `Σ₀ = Z (ZᵀAᵀW²AZ)⁺ Zᵀ` of a gauge-constrained least-squares
 //! solution (SN §C.4): held densely for small systems, or as the sparse factorisation it came
-//! from for large ones, where the `n × n` matrix would not fit in memory. Callers only need its
-//! diagonal (standard errors) and quadratic forms `vᵀ Σ₀ v` (errors propagated through a linear
-//! map, e.g. variational pressures), which both forms give exactly.
+//! from for large ones, where the `n × n` matrix would not fit in memory; or a resampling
+//! covariance `D Dᵀ` held as its replicate columns `D` ([`super::uncertainty`]'s jackknife).
+//! Callers only need its diagonal (standard errors), products `Σ₀ v` (the jackknife's
+//! replicates) and quadratic forms `vᵀ Σ₀ v` (errors propagated through a linear map, e.g.
+//! variational pressures), which every form gives exactly.
 
 use std::sync::Arc;
 
@@ -19,6 +21,9 @@ pub enum UnscaledCovariance {
     /// `Σ_{u∈c} x_u = d_c` per component `c`, `y_c = H⁻¹ 1_c` and `s_c = 1_cᵀ H⁻¹ 1_c` (the
     /// top-left block of the inverse of the KKT matrix `[H Cᵀ; C 0]`).
     Factored(Arc<FactoredCovariance>),
+    /// `Σ = D Dᵀ` from the `n × q` matrix `D` of centred, scaled resampling replicates (one column
+    /// per replicate).
+    Replicates(Mat<f64>),
 }
 
 /// The factored form of [`UnscaledCovariance`].
@@ -35,12 +40,22 @@ pub struct FactoredCovariance {
     pub(crate) diagonal: Vec<f64>,
 }
 
+/// `a · b`, sequential; here rather than in `lstsq`, which imports this module.
+pub(crate) fn product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+    let mut out = Mat::<f64>::zeros(a.nrows(), b.ncols());
+    if a.ncols() > 0 {
+        faer::linalg::matmul::matmul(out.as_mut(), faer::Accum::Replace, a, b, 1.0, faer::Par::Seq);
+    }
+    out
+}
+
 impl UnscaledCovariance {
     /// Number of unknowns.
     pub fn dim(&self) -> usize {
         match self {
             Self::Dense(m) => m.nrows(),
             Self::Factored(f) => f.diagonal.len(),
+            Self::Replicates(d) => d.nrows(),
         }
     }
 
@@ -49,6 +64,47 @@ impl UnscaledCovariance {
         match self {
             Self::Dense(m) => (0..m.nrows()).map(|i| m[(i, i)]).collect(),
             Self::Factored(f) => f.diagonal.clone(),
+            Self::Replicates(d) => (0..d.nrows()).map(|i| (0..d.ncols()).map(|j| d[(i, j)].powi(2)).sum()).collect(),
+        }
+    }
+
+    /// `Σ₀ v` for a vector `v` given by its non-zeros `(index, value)`: the columns of a dense
+    /// `Σ₀`, two triangular solves with the gauge correction `H⁻¹v − Σ_c y_c (y_cᵀ v)/s_c` for the
+    /// factored form, `D (Dᵀ v)` for replicates.
+    pub fn apply_sparse(&self, v: &[(usize, f64)]) -> Vec<f64> {
+        match self {
+            Self::Dense(m) => {
+                let mut out = vec![0.0; m.nrows()];
+                for &(j, vj) in v {
+                    for (i, o) in out.iter_mut().enumerate() {
+                        *o += m[(i, j)] * vj;
+                    }
+                }
+                out
+            }
+            Self::Factored(f) => {
+                let n = f.diagonal.len();
+                let mut dense = vec![0.0; n];
+                for &(j, vj) in v {
+                    dense[j] += vj;
+                }
+                let mut out = f.cholesky.solve(&dense);
+                if let Some(component) = &f.component {
+                    let mut dots = vec![0.0; f.s.len()];
+                    for &(j, vj) in v {
+                        dots[component[j]] += f.y[j] * vj;
+                    }
+                    for (u, o) in out.iter_mut().enumerate() {
+                        let c = component[u];
+                        *o -= f.y[u] * dots[c] / f.s[c];
+                    }
+                }
+                out
+            }
+            Self::Replicates(d) => {
+                let dtv: Vec<f64> = (0..d.ncols()).map(|q| v.iter().map(|&(j, vj)| d[(j, q)] * vj).sum()).collect();
+                (0..d.nrows()).map(|i| (0..d.ncols()).map(|q| d[(i, q)] * dtv[q]).sum()).collect()
+            }
         }
     }
 
@@ -56,10 +112,7 @@ impl UnscaledCovariance {
     pub fn quadratic_forms(&self, vs: MatRef<'_, f64>) -> Vec<f64> {
         match self {
             Self::Dense(m) => {
-                let mut mv = Mat::<f64>::zeros(m.nrows(), vs.ncols());
-                if m.ncols() > 0 {
-                    faer::linalg::matmul::matmul(mv.as_mut(), faer::Accum::Replace, m.as_ref(), vs, 1.0, faer::Par::Seq);
-                }
+                let mv = product(m.as_ref(), vs);
                 (0..vs.ncols()).map(|j| (0..vs.nrows()).map(|i| vs[(i, j)] * mv[(i, j)]).sum()).collect()
             }
             Self::Factored(f) => {
@@ -75,14 +128,57 @@ impl UnscaledCovariance {
                 }
                 q
             }
+            Self::Replicates(d) => {
+                let dtv = product(d.as_ref().transpose(), vs);
+                (0..vs.ncols()).map(|j| (0..dtv.nrows()).map(|q| dtv[(q, j)].powi(2)).sum()).collect()
+            }
         }
+    }
+
+    /// This covariance as the dense `n × n` matrix when that has at most `max_entries` entries
+    /// (the factored form by solves on blocks of unit vectors, `Σ₀ e_j = H⁻¹ e_j − y y_j / s_c`
+    /// on `j`'s component `c`); `None` when it would be larger. For the many products `Σ₀ v` of
+    /// the jackknife: `n` solves once instead of one per product.
+    pub fn densified(&self, max_entries: usize) -> Option<UnscaledCovariance> {
+        let n = self.dim();
+        if n.saturating_mul(n) > max_entries {
+            return None;
+        }
+        Some(match self {
+            Self::Dense(_) => self.clone(),
+            Self::Factored(f) => {
+                const BLOCK: usize = 64;
+                let mut out = Mat::<f64>::zeros(n, n);
+                for first in (0..n).step_by(BLOCK) {
+                    let count = BLOCK.min(n - first);
+                    let mut e = Mat::<f64>::zeros(n, count);
+                    (0..count).for_each(|j| e[(first + j, j)] = 1.0);
+                    f.cholesky.solve_in_place(e.as_mut());
+                    for j in 0..count {
+                        let col = first + j;
+                        for i in 0..n {
+                            let mut v = e[(i, j)];
+                            if let Some(component) = &f.component {
+                                let c = component[col];
+                                if component[i] == c {
+                                    v -= f.y[i] * f.y[col] / f.s[c];
+                                }
+                            }
+                            out[(i, col)] = v;
+                        }
+                    }
+                }
+                Self::Dense(out)
+            }
+            Self::Replicates(d) => Self::Dense(super::lstsq::mul(d.as_ref(), d.as_ref().transpose())),
+        })
     }
 
     /// The dense matrix (tests and small systems); `None` for the factored form.
     pub fn as_dense(&self) -> Option<&Mat<f64>> {
         match self {
             Self::Dense(m) => Some(m),
-            Self::Factored(_) => None,
+            Self::Factored(_) | Self::Replicates(_) => None,
         }
     }
 }

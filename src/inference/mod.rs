@@ -25,6 +25,7 @@
 pub mod adapter;
 pub mod covariance;
 pub mod curves2d;
+pub mod frame_tables;
 pub(crate) mod labelled_values;
 pub mod lstsq;
 pub mod pipeline;
@@ -35,6 +36,7 @@ pub mod sparse_lstsq;
 pub mod stress;
 pub mod tables;
 pub mod tensions;
+pub mod uncertainty;
 
 pub use pressures::{
     Dimension, InterfaceCurvature, LaplaceInput, PressureEstimate, PressureMethod, PressureResult,
@@ -43,6 +45,7 @@ pub use pressures::{
 pub use pipeline::{InferenceRequest, infer};
 pub use labelled_values::LabelledValues;
 pub use report::{InferenceReport, TensionsReport};
+pub use uncertainty::StdErrorMethod;
 pub use stress::{CellStress, CellStressInput, InterfaceAreaTensor, cell_stresses};
 pub use tensions::{
     GramBlocks, TensionEstimate, TensionMethod, TensionOptions, TensionResult, infer_tensions,
