@@ -210,6 +210,38 @@ fn border_crop_and_medium() {
     }
 }
 
+/// A doublet whose image border cuts one cell: `infer` names the cut cell in exactly one
+/// `cut_cells` warning (the mesher's and the inference's findings are one), and gives it no
+/// pressure while the whole cell keeps its.
+#[test]
+fn a_cut_cell_is_named_once() {
+    let dir = scratch("cut_once");
+    // Cell 1 (r = 20) spans x ≈ 18.6…58.6, cell 2 (r = 14) x ≈ 42.4…70.4: x < 64 cuts cell 2.
+    let phantom = mechatlas::image::phantoms::asymmetric_doublet([64, 64, 96], [1.0; 3], 20.0, 14.0).unwrap();
+    let image = &phantom.image;
+    let [nz, ny, _] = image.shape();
+    let mut data = Vec::with_capacity(nz * ny * 64);
+    for i in 0..nz {
+        for j in 0..ny {
+            for k in 0..64 {
+                data.push(image.label(image.index(i, j, k)));
+            }
+        }
+    }
+    let cut = mechatlas::image::LabelImage::new(data, [nz, ny, 64], [1.0; 3]).unwrap();
+    let labels = dir.join("cut.npy");
+    mechatlas::image::write_labels(&labels, &cut, true).unwrap();
+    let o = mechatlas(&["infer", labels.to_str().unwrap(), "--tension", "yd"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let cut_warnings: Vec<_> = r["warnings"]["all"].as_array().unwrap().iter().filter(|w| w["kind"] == "cut_cells").collect();
+    assert_eq!(cut_warnings.len(), 1, "{:?}", r["warnings"]);
+    assert!(cut_warnings[0]["message"].as_str().unwrap().contains('2'), "{:?}", cut_warnings[0]);
+    assert!(r["pressures"]["values"]["1"].is_number() && r["pressures"]["values"].get("2").is_none(), "{}", r["pressures"]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(stderr.matches("cut by the image border").count(), 1, "{stderr}");
+}
+
 #[test]
 fn simulate_synth_segment_infer_road() {
     let dir = scratch("road");

@@ -67,7 +67,11 @@ fn run(image: &LabelImage, border: BorderMode) -> Run {
 }
 
 fn run_with(image: &LabelImage, border: BorderMode, annulus: bool) -> Run {
-    let meshed = mesh_image_with_border(image, &Mesher::Dw(DwOptions::default()), border).expect("meshes");
+    run_mesher(image, &Mesher::Dw(DwOptions::default()), border, annulus)
+}
+
+fn run_mesher(image: &LabelImage, mesher: &Mesher, border: BorderMode, annulus: bool) -> Run {
+    let meshed = mesh_image_with_border(image, mesher, border).expect("meshes");
     let mesh = meshed.mesh;
     assert!(mesh.validate().is_valid(), "{:?}", mesh.validate());
     let geometry = MeshGeometry::new(&mesh);
@@ -155,6 +159,29 @@ fn a_doublet_cut_by_a_plane_keeps_the_uncut_cell_and_the_tensions() {
         "doublet cut at x = 64: whole {:?} {:?}; crop {:?} {:?}; medium {:?} {:?}",
         whole.tensions, whole.pressures, cut.tensions, cut.pressures, medium.tensions, medium.pressures
     );
+}
+
+/// The same cut doublet meshed by CGAL: its closing faces on the box are crop faces too (the
+/// rule is the mesher's geometry, not its code), the cut cell has no pressure, and the uncut
+/// cell's pressure and the tensions stay within 5 % of CGAL's whole run (CGAL's surface is
+/// smooth, so first-ring angles suffice).
+#[cfg(feature = "cgal")]
+#[test]
+fn a_cgal_doublet_cut_by_a_plane_keeps_the_uncut_cell_and_the_tensions() {
+    use mechatlas::mesher::cgal::CgalParams;
+    let ph = phantoms::asymmetric_doublet([64, 64, 96], [1.0; 3], 20.0, 14.0).expect("a doublet");
+    let cut_image = crop(&ph.image, 2, 0, 64);
+    let cgal = Mesher::Cgal(CgalParams::default());
+    let whole = run_mesher(&ph.image, &cgal, BorderMode::Crop, false);
+    assert!(!whole.mesh.has_crop_faces());
+    let cut = run_mesher(&cut_image, &cgal, BorderMode::Crop, false);
+    assert_cut_cells_reported(&cut, &cut_image, &[2]);
+    let interfaces = ["0-1", "0-2", "1-2"].map(String::from);
+    let diffs = differences(&whole, &cut, &interfaces, &["1".into()]);
+    eprintln!("CGAL doublet cut at x = 64: {diffs:?}; whole {:?} {:?}; cut {:?} {:?}", whole.tensions, whole.pressures, cut.tensions, cut.pressures);
+    for (what, d) in diffs {
+        assert!(d < 0.05, "{what}: {:.2} % from CGAL's whole run", 100.0 * d);
+    }
 }
 
 /// The peers' 6-cell benchmark mesh rasterised (128 voxels along its longest side, as the

@@ -608,3 +608,46 @@ fn every_image_contact_of_a_voronoi_ball_is_an_interface() {
         }
     }
 }
+
+/// A structure one or two voxels thick between two cells: a slab of label 2 (thickness t along
+/// x) between cells 1 and 3 inside a box of medium. Its contacts 1-2 and 2-3 share 24 × 24 voxel
+/// faces each (counted from the construction), and 1 and 3 share none. The mesh keeps the slab as
+/// a cell with both interfaces and makes no 1-3 interface — or, when it cannot resolve it, the
+/// mesh report names each lost contact in a `missed_contacts` warning. At t = 2 it must keep it.
+#[test]
+fn a_slab_one_or_two_voxels_thick_keeps_its_interfaces_or_is_reported() {
+    for t in [1usize, 2] {
+        let (lo, hi) = (8.0, 31.0);
+        let wall = 20.0;
+        let image = image_of([40, 40, 40], |x, y, z| {
+            let inside = [x, y, z].iter().all(|&c| (lo..=hi).contains(&c));
+            if !inside {
+                0
+            } else if x < wall {
+                1
+            } else if x < wall + t as f64 {
+                2
+            } else {
+                3
+            }
+        });
+        let faces = mechatlas::image::adjacency::face_contacts(&image);
+        let count = |pair: [Label; 2]| faces.iter().find(|(p, _)| *p == pair).map_or(0, |(_, n)| *n);
+        assert_eq!((count([1, 2]), count([2, 3]), count([1, 3])), (24 * 24, 24 * 24, 0), "t = {t}");
+        let m = mesh_3d(&image, &DwOptions::default()).expect("mesh").mesh;
+        check_valid(&m);
+        let pairs = interface_pairs(&m);
+        let report = mechatlas::mesher::report::MeshReport::of(&m, Some(&image));
+        let kept = pairs.contains(&[1, 2]) && pairs.contains(&[2, 3]) && !pairs.contains(&[1, 3]);
+        eprintln!("slab {t} voxel(s) thick: interfaces {pairs:?}, report warnings {:?}", report.warnings);
+        if t == 2 {
+            assert!(kept, "t = 2: interfaces {pairs:?}");
+            check_cells(&m, &image);
+        } else if !kept {
+            let warning = report.warnings.iter().find(|w| w.kind == "missed_contacts").expect("a missed-contacts warning");
+            for pair in ["1-2", "2-3"].iter().filter(|p| !pairs.iter().any(|q| format!("{}-{}", q[0], q[1]) == **p)) {
+                assert!(warning.message.contains(pair), "{warning:?} does not name {pair}");
+            }
+        }
+    }
+}

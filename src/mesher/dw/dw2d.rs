@@ -64,16 +64,18 @@ pub fn mesh_2d(image: &LabelImage, options: &DwOptions) -> Result<Dw2dMesh, DwEr
     if image.dims != 2 {
         return Err(DwError::NotTwoDimensional { shape: image.shape });
     }
-    let (voxel_image, scale) = super::in_voxel_units(image)?;
-    let mut out = mesh_2d_in_voxel_units(&voxel_image, options)?;
-    if scale != 1.0 {
-        let scaled: Vec<[f64; 2]> = out.curves.vertices().iter().map(|p| p.map(|c| c * scale)).collect();
-        out.curves = out.curves.with_vertices(scaled).map_err(DwError::Curves)?;
-        if let Some(report) = &mut out.subvoxel {
+    super::meshed_in_voxel_units(image, options, mesh_2d_in_voxel_units)
+}
+
+impl super::ScaleBack for Dw2dMesh {
+    fn scale_back(mut self, scale: f64) -> Result<Self, DwError> {
+        let scaled: Vec<[f64; 2]> = self.curves.vertices().iter().map(|p| p.map(|c| c * scale)).collect();
+        self.curves = self.curves.with_vertices(scaled).map_err(DwError::Curves)?;
+        if let Some(report) = &mut self.subvoxel {
             report.max_displacement *= scale;
         }
+        Ok(self)
     }
-    Ok(out)
 }
 
 /// [`mesh_2d`] on an image whose finest pixel spacing is 1.

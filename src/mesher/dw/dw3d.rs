@@ -92,16 +92,18 @@ pub fn mesh_3d(image: &LabelImage, options: &DwOptions) -> Result<Dw3dMesh, DwEr
     if image.dims != 3 {
         return Err(DwError::NotThreeDimensional { shape: image.shape });
     }
-    let (voxel_image, scale) = super::in_voxel_units(image)?;
-    let mut out = mesh_3d_in_voxel_units(&voxel_image, options)?;
-    if scale != 1.0 {
-        let scaled: Vec<[f64; 3]> = out.mesh.vertices().iter().map(|p| p.map(|c| c * scale)).collect();
-        out.mesh = out.mesh.with_vertices(scaled).map_err(DwError::Mesh)?;
-        if let Some(report) = &mut out.subvoxel {
+    super::meshed_in_voxel_units(image, options, mesh_3d_in_voxel_units)
+}
+
+impl super::ScaleBack for Dw3dMesh {
+    fn scale_back(mut self, scale: f64) -> Result<Self, DwError> {
+        let scaled: Vec<[f64; 3]> = self.mesh.vertices().iter().map(|p| p.map(|c| c * scale)).collect();
+        self.mesh = self.mesh.with_vertices(scaled).map_err(DwError::Mesh)?;
+        if let Some(report) = &mut self.subvoxel {
             report.max_displacement *= scale;
         }
+        Ok(self)
     }
-    Ok(out)
 }
 
 /// [`mesh_3d`] on an image whose finest spacing is 1.

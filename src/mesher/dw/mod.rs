@@ -126,6 +126,24 @@ pub(crate) fn in_voxel_units(image: &LabelImage) -> Result<(Cow<'_, LabelImage>,
     Ok((Cow::Owned(scaled), s_min))
 }
 
+/// A mesher's output that can be scaled from voxel units back to physical units: vertices and
+/// every length it reports multiplied by `scale`.
+pub(crate) trait ScaleBack: Sized {
+    fn scale_back(self, scale: f64) -> Result<Self, DwError>;
+}
+
+/// Runs `mesh` on `image` in voxel units ([`in_voxel_units`]) and scales its output back by the
+/// finest spacing ([`ScaleBack`]): what makes [`mesh_2d`] and [`mesh_3d`] scale-invariant.
+pub(crate) fn meshed_in_voxel_units<T: ScaleBack>(
+    image: &LabelImage,
+    options: &DwOptions,
+    mesh: impl FnOnce(&LabelImage, &DwOptions) -> Result<T, DwError>,
+) -> Result<T, DwError> {
+    let (voxel_image, scale) = in_voxel_units(image)?;
+    let out = mesh(&voxel_image, options)?;
+    if scale == 1.0 { Ok(out) } else { out.scale_back(scale) }
+}
+
 /// Errors of the Delaunay-watershed mesher.
 #[derive(Debug, thiserror::Error)]
 pub enum DwError {
