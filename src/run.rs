@@ -453,7 +453,9 @@ pub fn infer_meshed(
             timings.push("report", t_report);
             timings.push("mesh", meshed.timings.total());
             timings.extend_prefixed("mesh_", &meshed.timings);
-            warnings.extend(meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")));
+            // The inference names the cut cells itself (stage `border`, with what it leaves out
+            // for them), so the mesher's copy of that warning is not repeated.
+            warnings.extend(meshed.warnings.iter().filter(|w| w.kind != "cut_cells").map(|w| w.clone().in_stage("mesh")));
             let mesher = serde_json::json!(mesh_options.mesher.as_str());
             (meshed.mesh, mesher, serde_json::json!(spacing), serde_json::json!(mesh_options.border.as_str()), report)
         }
