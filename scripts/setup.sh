@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Installs what mechatlas needs on a fresh Debian 12 machine and is a no-op when all is there.
 #   scripts/setup.sh            system packages (CGAL, GMP, MPFR, Boost) and CGAL ≥ 5.6 headers
-#   scripts/setup.sh --python   the same, plus the Python venv of comparisons/ (pyvista, numpy)
+#   scripts/setup.sh --python   the same, plus the Python venv of comparisons/ (pyvista, numpy,
+#                               pandas, maturin, pytest) and the mechatlas Python package (python/)
+#                               built and installed into it, rebuilt only when its sources changed
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -39,6 +41,25 @@ if [ "${1:-}" = "--python" ]; then
       [ "$(id -u)" -eq 0 ] && apt-get install -y -qq python3-venv >/dev/null && python3 -m venv $venv
     }
     $venv/bin/pip install -q --disable-pip-version-check -r comparisons/requirements.txt
+    echo "$want" > $stamp
+  fi
+
+  # The Python package: a wheel built by maturin (under $CARGO_TARGET_DIR, so the compiled library
+  # is shared with `cargo build --release`), installed without its dependencies (in the venv
+  # already) and kept in $venv/.mechatlas-wheels (`make test-napari` installs it too); skipped
+  # while the stamp matches the sources.
+  stamp=$venv/.mechatlas-package.sha
+  want=$( (find python src cpp -type f ! -path '*/__pycache__/*' ! -path 'python/target/*' ! -path '*/.pytest_cache/*' -print0; printf '%s\0' build.rs Cargo.toml Cargo.lock) \
+    | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
+  if [ "$(cat $stamp 2>/dev/null)" != "$want" ] || ! $venv/bin/python -c "import mechatlas._native" 2>/dev/null; then
+    echo "setup: building the mechatlas Python package (python/, maturin)" >&2
+    wheels=$venv/.mechatlas-wheels
+    rm -rf "$wheels"
+    # A wheel for this machine: linked against the system's GMP and MPFR (CGAL's), which
+    # setup.sh installs, so no manylinux repair (which would need patchelf) is attempted.
+    (cd python && "../$venv/bin/maturin" build --release --locked --strip --compatibility linux --auditwheel skip \
+      --interpreter "../$venv/bin/python" -o "../$wheels") >&2
+    $venv/bin/pip install -q --disable-pip-version-check --no-deps --force-reinstall "$wheels"/mechatlas-*.whl
     echo "$want" > $stamp
   fi
 fi

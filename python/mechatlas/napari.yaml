@@ -10,7 +10,7 @@ contributions:
       title: Read a mechatlas atlas
   readers:
     - command: mechatlas.get_reader
-      filename_patterns: ["*.vtp", "*.vtk", "*.ply", "*.rec"]
+      filename_patterns: ["*.vtp", "*.vtk", "*.ply"]
       accepts_directories: false
   widgets:
     - command: mechatlas.tension_surface

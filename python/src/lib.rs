@@ -1,47 +1,39 @@
 //! Python bindings of mechatlas (module `mechatlas._native`, re-exported by the `mechatlas`
-//! package): numpy label arrays in; meshes, inference results and pictures out. Every
-//! computation is the library's, called as the command line calls it, so the numbers and the
-//! error messages are the CLI's. Work runs with the GIL released.
+//! package): numpy label arrays or files in; meshes, inference results and pictures out. Every
+//! computation is the library's run ([`mechatlas::run`]), the one the command line makes, so the
+//! numbers, the JSON document and the error messages are the CLI's. Work runs with the GIL
+//! released.
 //!
-//! Arrays: labels `(z, y, x)` of any integer dtype (read without a copy when C-contiguous and
-//! 32-bit); vertices `(n, 3)` float64 `(x, y, z)`, triangles `(m, 3)` uint32, materials `(m, 2)`
-//! uint32 — read-only views of the mesh's own memory.
+//! Axes: label arrays and spacings are `(z, y, x)` (numpy's C order, x fastest, as the files
+//! store them); vertices are `(x, y, z)` in physical units (`x = i_x · s_x`, …), as in the mesh
+//! files. Label arrays are copied once into the library's storage (16-bit when every label fits),
+//! so the caller may change them while the work runs; the mesh arrays handed back are read-only
+//! views of the mesh's own memory (no copy).
 
-use mechatlas::{
-    AngleEstimator, Atlas, AtlasScene, DwOptions, Field, ImageError, InferenceReport, InferenceRequest, IoError, Label,
-    LabelData, LabelImage, TensionResult, MeshData, MeshGeometry, Mesher, MultiMaterialMesh, PressureMethod, Quantity, RenderOptions, TensionMethod,
-    TensionsReport, View, infer as infer_forces, LabelPair, mesh_image, read_labels as read_label_file, render,
-};
+use mechatlas::atlas::Atlas;
+use mechatlas::core::provenance::InputRecord;
+use mechatlas::core::{OUTSIDE_IMAGE, Warning};
+use mechatlas::image::{ImageError, LabelData, LabelFile, LabelImage, UNSPECIFIED_UNIT, VOXEL_UNIT, read_labels_with_unit};
+use mechatlas::inference::{PressureMethod, StdErrorMethod};
+use mechatlas::inference::tables::{pressures_csv, stress_csv, tensions_csv};
+use mechatlas::io::{Field, IoError, MeshData, MeshFormat};
+use mechatlas::mesher::{BorderMode, MesherKind};
+use mechatlas::render::{AtlasScene, Quantity, RenderOptions, View, render};
+use mechatlas::run::{self, AngleChoice, InferOptions, InferOutcome, MeshOptions, Meshed, MeshedLabels, RunError};
 use numpy::ndarray::{Array1, Array2, Array3, ArrayView2};
-use numpy::{IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyImportError, PyOSError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyList, PyTuple};
-use std::path::PathBuf;
+use pyo3::types::{PyBytes, PyDict, PyTuple};
+use std::path::{Path, PathBuf};
 
-/// What an array is called in messages, where the CLI names the file.
+/// What an array is called in messages and in the document's `"input"`, where the CLI names the
+/// file.
 const ARRAY_NAME: &str = "labels array";
 
-fn value_error(e: impl std::fmt::Display) -> PyErr {
-    PyValueError::new_err(e.to_string())
-}
-
-fn image_error(e: ImageError) -> PyErr {
-    match e {
-        ImageError::Io { .. } | ImageError::Write { .. } => PyOSError::new_err(e.to_string()),
-        e => value_error(e),
-    }
-}
-
-fn io_error(e: IoError) -> PyErr {
-    match e {
-        IoError::Access { .. } => PyOSError::new_err(e.to_string()),
-        e => value_error(e),
-    }
-}
-
-/// An error and its causes in one line, as the CLI prints them.
-fn chain(e: &dyn std::error::Error) -> String {
+/// The error and its causes on one line, leaving out a cause whose text the message already
+/// contains — as the command line prints them.
+fn one_line(e: &dyn std::error::Error) -> String {
     let mut out = e.to_string();
     let mut source = e.source();
     while let Some(s) = source {
@@ -55,169 +47,253 @@ fn chain(e: &dyn std::error::Error) -> String {
     out
 }
 
-/// Labels of a numpy array as `u32` in C order, with the CLI's checks and messages.
-fn labels_from_array(array: &Bound<'_, PyAny>) -> PyResult<(Vec<Label>, Vec<usize>)> {
-    macro_rules! try_dtype {
-        ($t:ty, $convert:expr) => {
+fn value_error(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+/// An I/O failure is an `OSError`; anything about the content or the options a `ValueError`.
+fn run_error(e: RunError) -> PyErr {
+    let os = matches!(&e, RunError::ReadLabels { source: ImageError::Io { .. } | ImageError::Write { .. }, .. });
+    if os { PyOSError::new_err(one_line(&e)) } else { PyValueError::new_err(one_line(&e)) }
+}
+
+fn io_error(context: String, e: IoError) -> PyErr {
+    let text = format!("{context}: {}", one_line(&e));
+    match e {
+        IoError::Access { .. } => PyOSError::new_err(text),
+        _ => PyValueError::new_err(text),
+    }
+}
+
+/// Labels of a numpy array, C order, with the readers' checks and messages: integers only
+/// (a float array is a `TypeError`), values in `0..=u32::MAX`.
+fn labels_from_array(array: &Bound<'_, PyAny>) -> PyResult<(Vec<u32>, Vec<usize>)> {
+    let negative = |value: i64, index: usize| value_error(ImageError::NegativeLabel { path: ARRAY_NAME.into(), value, index });
+    let too_large = |value: u64, index: usize| value_error(ImageError::LabelTooLarge { path: ARRAY_NAME.into(), value, index });
+    macro_rules! convert {
+        ($t:ty, $f:expr) => {
             if let Ok(a) = array.extract::<PyReadonlyArrayDyn<'_, $t>>() {
                 let shape = a.shape().to_vec();
                 let view = a.as_array();
                 let mut out = Vec::with_capacity(view.len());
                 for (index, &v) in view.iter().enumerate() {
-                    out.push($convert(v, index)?);
+                    out.push($f(v, index)?);
                 }
                 return Ok((out, shape));
             }
         };
     }
-    let negative = |value: i64, index: usize| value_error(ImageError::NegativeLabel { path: ARRAY_NAME.into(), value, index });
-    let too_large = |value: u64, index: usize| value_error(ImageError::LabelTooLarge { path: ARRAY_NAME.into(), value, index });
-    if let Ok(a) = array.extract::<PyReadonlyArrayDyn<'_, u32>>() {
-        let shape = a.shape().to_vec();
-        let data = match a.as_slice() {
-            Ok(s) => s.to_vec(),
-            Err(_) => a.as_array().iter().copied().collect(),
-        };
-        return Ok((data, shape));
-    }
-    try_dtype!(u8, |v: u8, _| Ok::<Label, PyErr>(v as Label));
-    try_dtype!(u16, |v: u16, _| Ok::<Label, PyErr>(v as Label));
-    try_dtype!(u64, |v: u64, i| if v > u32::MAX as u64 { Err(too_large(v, i)) } else { Ok(v as Label) });
-    try_dtype!(i8, |v: i8, i| if v < 0 { Err(negative(v as i64, i)) } else { Ok(v as Label) });
-    try_dtype!(i16, |v: i16, i| if v < 0 { Err(negative(v as i64, i)) } else { Ok(v as Label) });
-    try_dtype!(i32, |v: i32, i| if v < 0 { Err(negative(v as i64, i)) } else { Ok(v as Label) });
-    try_dtype!(i64, |v: i64, i| if v < 0 {
-        Err(negative(v, i))
-    } else if v > u32::MAX as i64 {
-        Err(too_large(v as u64, i))
-    } else {
-        Ok(v as Label)
-    });
+    convert!(u32, |v: u32, _| Ok::<u32, PyErr>(v));
+    convert!(u16, |v: u16, _| Ok::<u32, PyErr>(u32::from(v)));
+    convert!(u8, |v: u8, _| Ok::<u32, PyErr>(u32::from(v)));
+    convert!(u64, |v: u64, i| u32::try_from(v).map_err(|_| too_large(v, i)));
+    convert!(i8, |v: i8, i| u32::try_from(v).map_err(|_| negative(i64::from(v), i)));
+    convert!(i16, |v: i16, i| u32::try_from(v).map_err(|_| negative(i64::from(v), i)));
+    convert!(i32, |v: i32, i| u32::try_from(v).map_err(|_| negative(i64::from(v), i)));
+    convert!(i64, |v: i64, i| if v < 0 { Err(negative(v, i)) } else { u32::try_from(v).map_err(|_| too_large(v as u64, i)) });
     let dtype = array.getattr("dtype").and_then(|d| d.str().map(|s| s.to_string()));
-    match dtype {
-        Ok(d) if d.starts_with("float") || d.starts_with("complex") => {
-            Err(PyTypeError::new_err(ImageError::FloatPixels { path: ARRAY_NAME.into(), found: d }.to_string()))
-        }
-        Ok(d) => Err(PyTypeError::new_err(ImageError::UnsupportedPixelType { path: ARRAY_NAME.into(), found: d }.to_string())),
-        Err(_) => Err(PyTypeError::new_err(format!(
-            "expected a numpy array of integer labels with axes (z, y, x); got {}",
-            array.get_type().name().map(|n| n.to_string()).unwrap_or_default()
-        ))),
+    Err(match dtype {
+        Ok(d) if d.starts_with("float") => PyTypeError::new_err(ImageError::FloatPixels { path: ARRAY_NAME.into(), found: d }.to_string()),
+        Ok(d) => PyTypeError::new_err(ImageError::UnsupportedPixelType { path: ARRAY_NAME.into(), found: d }.to_string()),
+        Err(_) => PyTypeError::new_err(format!("expected a numpy array of integer labels with axes (z, y, x); got {}", type_name(array))),
+    })
+}
+
+fn type_name(object: &Bound<'_, PyAny>) -> String {
+    object.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+}
+
+/// `spacing` `(z, y, x)` as three numbers; a wrong length is a `ValueError`.
+fn spacing_of(spacing: Option<Vec<f64>>) -> PyResult<Option<[f64; 3]>> {
+    match spacing {
+        None => Ok(None),
+        Some(s) => match s[..] {
+            [z, y, x] => Ok(Some([z, y, x])),
+            _ => Err(value_error(format!("spacing must be three numbers (z, y, x); got {} number(s): {s:?}", s.len()))),
+        },
     }
 }
 
-/// The label image of an array and a spacing `(z, y, x)`.
-fn label_image(array: &Bound<'_, PyAny>, spacing: Option<Vec<f64>>) -> PyResult<LabelImage> {
-    let spacing = match spacing {
-        None => [1.0; 3],
-        Some(s) if s.len() == 3 => [s[0], s[1], s[2]],
-        Some(s) => return Err(value_error(format!("spacing must be three numbers (z, y, x); got {} ({s:?})", s.len()))),
-    };
+/// The label file of an array: spacing `(z, y, x)` as given (1 when not), and the unit by the
+/// readers' rules for a file without metadata — `unit` when given, else "voxel" with spacing 1
+/// and "unspecified" with a spacing, each with the reader's warning.
+fn label_file_of_array(array: &Bound<'_, PyAny>, options: &MeshOptions) -> PyResult<LabelFile> {
     let (data, shape) = labels_from_array(array)?;
-    let shape3 = match shape.as_slice() {
-        [y, x] => [1, *y, *x],
-        [z, y, x] => [*z, *y, *x],
+    let shape3 = match shape[..] {
+        [y, x] => [1, y, x],
+        [z, y, x] => [z, y, x],
         _ => return Err(value_error(ImageError::WrongDimensionality { path: ARRAY_NAME.into(), dims: shape.len(), shape })),
     };
-    LabelImage::new(data, shape3, spacing).map_err(image_error)
+    let image = LabelImage::new(data, shape3, options.spacing.unwrap_or([1.0; 3])).map_err(|e| value_error(format!("{ARRAY_NAME}: {e}")))?;
+    let mut warnings = Vec::new();
+    let unit = match (&options.unit, options.spacing) {
+        (Some(u), _) => u.clone(),
+        (None, Some(_)) => {
+            warnings.push(Warning::warning(
+                "spacing_without_unit",
+                format!("{ARRAY_NAME}: the spacing given has no unit: lengths are in an unspecified unit; give unit="),
+            ));
+            UNSPECIFIED_UNIT.to_string()
+        }
+        (None, None) => {
+            warnings.push(Warning::warning(
+                "no_voxel_size",
+                format!("{ARRAY_NAME}: no voxel size given: spacing 1 and the unit \"{VOXEL_UNIT}\" are used (give spacing=(z, y, x) and unit=)"),
+            ));
+            VOXEL_UNIT.to_string()
+        }
+    };
+    Ok(LabelFile { image, unit, warnings })
 }
 
-/// The mesher named `name` with the options of `options` (the CLI's flags without dashes; lengths
-/// in voxels). Unknown options are an error naming the accepted ones.
-fn mesher_from(name: &str, spacing: [f64; 3], options: &mut Vec<(String, Bound<'_, PyAny>)>) -> PyResult<Mesher> {
-    let mut take = |key: &str| options.iter().position(|(k, _)| k == key).map(|i| options.remove(i).1);
-    let mesher = match name {
-        "dw" => {
-            let subvoxel = take("subvoxel").map(|v| v.extract::<bool>()).transpose()?.unwrap_or(true);
-            let mut o = if subvoxel { DwOptions::default() } else { DwOptions::lattice() };
-            if let Some(d) = take("min_distance") {
-                let d: usize = d.extract()?;
-                if d == 0 {
-                    return Err(value_error("min_distance must be at least 1 voxel"));
-                }
-                o.min_distance = d;
+/// A path given as `str` or `os.PathLike`.
+fn path_of(object: &Bound<'_, PyAny>) -> Option<PathBuf> {
+    if object.hasattr("dtype").unwrap_or(false) {
+        return None;
+    }
+    object.extract::<PathBuf>().ok()
+}
+
+/// Keyword options, taken one by one; what is left is an error naming the accepted ones.
+struct Options<'py>(Vec<(String, Bound<'py, PyAny>)>);
+
+impl<'py> Options<'py> {
+    fn of(kwargs: Option<&Bound<'py, PyDict>>) -> PyResult<Self> {
+        let mut out = Vec::new();
+        if let Some(k) = kwargs {
+            for (key, value) in k.iter() {
+                out.push((key.extract::<String>()?, value));
             }
-            Mesher::Dw(o)
         }
-        "cgal" => cgal_mesher(spacing, &mut take)?,
-        other => return Err(value_error(format!("unknown mesher `{other}`; accepted: dw, cgal"))),
-    };
-    if let Some((k, _)) = options.first() {
-        let accepted = if name == "dw" { "min_distance, subvoxel" } else { "facet_size, facet_distance, facet_angle, features, seed" };
-        return Err(PyTypeError::new_err(format!("unknown option `{k}` for mesher {name}; accepted: {accepted}")));
+        Ok(Options(out))
     }
-    Ok(mesher)
-}
 
-#[cfg(feature = "cgal")]
-fn cgal_mesher(spacing: [f64; 3], take: &mut impl FnMut(&str) -> Option<Bound<'_, PyAny>>) -> PyResult<Mesher> {
-    use mechatlas::CgalParams;
-    let size = take("facet_size").map(|v| v.extract::<f64>()).transpose()?;
-    let distance = take("facet_distance").map(|v| v.extract::<f64>()).transpose()?;
-    let p = CgalParams {
-        facet_angle: take("facet_angle").map(|v| v.extract::<f64>()).transpose()?.unwrap_or(30.0),
-        features: take("features").map(|v| v.extract::<bool>()).transpose()?.unwrap_or(true),
-        seed: take("seed").map(|v| v.extract::<u32>()).transpose()?.unwrap_or(0),
-        ..CgalParams::default()
-    };
-    Ok(Mesher::Cgal(p.with_voxel_lengths(spacing, size, distance, None)))
-}
+    fn take<T: for<'a> FromPyObject<'a, 'py>>(&mut self, key: &str) -> PyResult<Option<T>> {
+        let Some(i) = self.0.iter().position(|(k, _)| k == key) else { return Ok(None) };
+        let (_, value) = self.0.remove(i);
+        if value.is_none() {
+            return Ok(None);
+        }
+        value.extract::<T>().map(Some).map_err(|_| PyTypeError::new_err(format!("option {key}={}: wrong type ({})", value, type_name(&value))))
+    }
 
-#[cfg(not(feature = "cgal"))]
-fn cgal_mesher(_: [f64; 3], _: &mut impl FnMut(&str) -> Option<Bound<'_, PyAny>>) -> PyResult<Mesher> {
-    Err(value_error("this build of mechatlas has no CGAL mesher (feature `cgal`); use mesher=\"dw\""))
-}
-
-fn kwargs_list<'py>(kwargs: Option<&Bound<'py, PyDict>>) -> PyResult<Vec<(String, Bound<'py, PyAny>)>> {
-    let mut out = Vec::new();
-    if let Some(k) = kwargs {
-        for (key, value) in k.iter() {
-            out.push((key.extract::<String>()?, value));
+    fn finish(self, what: &str, accepted: &str) -> PyResult<()> {
+        match self.0.first() {
+            None => Ok(()),
+            Some((k, _)) => Err(PyTypeError::new_err(format!("unknown option `{k}` for {what}; accepted: {accepted}"))),
         }
     }
-    Ok(out)
 }
 
-/// Meshes a label image with the GIL released; the mesh and the mesher's warnings.
-fn mesh_labels(py: Python<'_>, image: &LabelImage, mesher: &Mesher) -> PyResult<(MultiMaterialMesh, Vec<String>)> {
-    let meshed = py.detach(|| mesh_image(image, mesher)).map_err(|e| value_error(format!("cannot mesh {ARRAY_NAME}: {}", chain(&e))))?;
-    Ok((meshed.mesh, meshed.warnings))
+const MESH_OPTIONS: &str = "border, unit, min_distance, subvoxel, facet_size, facet_distance, facet_angle, features, seed";
+const INFER_OPTIONS: &str = "length_weighting, area_weighting, std_errors, angles, annulus, voxel_size, length_unit";
+
+/// The mesher options of `mesh` and `infer` (the CLI's flags without dashes, lengths in voxels).
+fn mesh_options(mesher: &str, spacing: Option<[f64; 3]>, options: &mut Options<'_>) -> PyResult<MeshOptions> {
+    let d = MeshOptions::default();
+    let kind: MesherKind = mesher.parse().map_err(value_error)?;
+    let border = match options.take::<String>("border")?.as_deref() {
+        None => d.border,
+        Some(name) => BorderMode::ALL.into_iter().find(|b| b.as_str() == name).ok_or_else(|| value_error(format!("unknown border `{name}`; accepted: crop, medium")))?,
+    };
+    Ok(MeshOptions {
+        mesher: kind,
+        border,
+        spacing,
+        unit: options.take("unit")?,
+        min_distance: options.take("min_distance")?.unwrap_or(d.min_distance),
+        subvoxel: options.take("subvoxel")?.unwrap_or(d.subvoxel),
+        facet_size: options.take("facet_size")?,
+        facet_distance: options.take("facet_distance")?,
+        facet_angle: options.take("facet_angle")?.unwrap_or(d.facet_angle),
+        features: options.take("features")?.unwrap_or(d.features),
+        seed: options.take("seed")?.unwrap_or(d.seed),
+    })
+}
+
+/// Reads or takes a label image and meshes it, the GIL released.
+fn mesh_input(py: Python<'_>, labels: &Bound<'_, PyAny>, options: &MeshOptions) -> PyResult<(MeshedLabels, String, Vec<InputRecord>)> {
+    match path_of(labels) {
+        Some(path) => {
+            let name = path.display().to_string();
+            let (meshed, record) = py
+                .detach(|| -> std::result::Result<_, RunError> {
+                    let (file, t_read) = run::read_label_file(&path, options)?;
+                    let meshed = run::mesh_labels(file, t_read, &name, options)?;
+                    Ok((meshed, InputRecord::of_file(&path)))
+                })
+                .map_err(run_error)?;
+            let record = record.map_err(|e| PyOSError::new_err(format!("cannot read {name} to hash it: {e}")))?;
+            Ok((meshed, name, vec![record]))
+        }
+        None => {
+            let file = label_file_of_array(labels, options)?;
+            let meshed = py.detach(|| run::mesh_labels(file, 0.0, ARRAY_NAME, options)).map_err(run_error)?;
+            Ok((meshed, ARRAY_NAME.to_string(), Vec::new()))
+        }
+    }
+}
+
+/// Where a mesh came from: a label image meshed with these options (so that `infer` on it is
+/// `infer` on the image), or a mesh file.
+#[derive(Clone)]
+struct MeshOrigin {
+    meshed: MeshedLabels,
+    options: MeshOptions,
+    input: String,
+    records: Vec<InputRecord>,
 }
 
 /// A multimaterial surface mesh, possibly with per-triangle result fields (an atlas).
 ///
-/// `vertices` (n, 3) float64 physical (x, y, z); `triangles` (m, 3) uint32, wound so the normal
-/// points from `materials[t, 0]` into `materials[t, 1]`; `materials` (m, 2) uint32, a < b, 0 the
-/// exterior. The arrays are read-only views of the mesh's memory.
+/// `vertices` (n, 3) float64, physical (x, y, z); `triangles` (m, 3) uint32, wound so that the
+/// normal points from `materials[t, 0]` into `materials[t, 1]`; `materials` (m, 2) uint32, the
+/// two labels each triangle separates, a < b, 0 the exterior medium, and `OUTSIDE_IMAGE`
+/// (4294967295) on the far side of a crop face (a cell cut by the image border; files store it
+/// as (0, cell) with a `crop_face` flag). The arrays are read-only views of the mesh's memory.
 #[pyclass(frozen, module = "mechatlas._native")]
 pub struct Mesh {
     atlas: Atlas,
+    origin: Option<MeshOrigin>,
+    warnings: Vec<Warning>,
 }
 
 fn borrowed_rows<'py, T: numpy::Element, const N: usize>(owner: &Bound<'py, Mesh>, rows: &[[T; N]]) -> PyResult<Bound<'py, PyArray2<T>>> {
     let view = ArrayView2::from_shape((rows.len(), N), rows.as_flattened()).map_err(value_error)?;
     // Safety: the view borrows memory owned by the frozen `Mesh`, which the array keeps alive as
-    // its base object; the mesh is never mutated, and the array is made read-only.
+    // its base object; a frozen class is never mutated, and the array is made read-only.
     let array = unsafe { PyArray2::borrow_from_array(&view, owner.clone().into_any()) };
     array.call_method1("setflags", (false,))?;
     Ok(array)
 }
 
+fn field_array<'py>(py: Python<'py>, f: &Field) -> PyResult<Bound<'py, PyAny>> {
+    if f.components <= 1 {
+        return Ok(Array1::from(f.values.clone()).into_pyarray(py).into_any());
+    }
+    let rows = f.values.len() / f.components;
+    Ok(Array2::from_shape_vec((rows, f.components), f.values.clone()).map_err(value_error)?.into_pyarray(py).into_any())
+}
+
 #[pymethods]
 impl Mesh {
+    /// (n, 3) float64 vertex positions (x, y, z) in physical units.
     #[getter]
     fn vertices<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         borrowed_rows(slf, slf.get().atlas.mesh.mesh.vertices())
     }
+    /// (m, 3) uint32 vertex indices of each triangle.
     #[getter]
     fn triangles<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray2<u32>>> {
         borrowed_rows(slf, slf.get().atlas.mesh.mesh.triangles())
     }
+    /// (m, 2) uint32 labels (a, b), a < b, on either side of each triangle.
     #[getter]
     fn materials<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray2<u32>>> {
         borrowed_rows(slf, slf.get().atlas.mesh.mesh.materials())
     }
-    /// Per-triangle data fields by name: (m,) arrays, or (m, k) for k components.
+    /// Per-triangle fields by name: (m,) float64 arrays, or (m, k) for k components
+    /// (an atlas's `tension`, `pressure_a`, `pressure_b`, and their `_determined` flags).
     #[getter]
     fn fields<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let out = PyDict::new(py);
@@ -226,32 +302,48 @@ impl Mesh {
         }
         Ok(out)
     }
-    /// Cell labels, ascending (the exterior 0 excluded).
+    /// Cell labels, ascending (the exterior 0 and OUTSIDE_IMAGE excluded).
     #[getter]
-    fn cells(&self) -> Vec<Label> {
+    fn cells(&self) -> Vec<u32> {
         self.atlas.mesh.mesh.topology().cells.iter().map(|c| c.label).collect()
     }
-    /// Writes the mesh with its fields (.vtp, .vtk, .ply, .rec by extension), and an atlas's
-    /// stress points to `<stem>_stress.vtp` beside it.
-    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
-        py.detach(|| self.atlas.write(&path)).map_err(io_error)
+    /// Voxel spacing (z, y, x) of the label image the mesh was made from; None for a mesh file.
+    #[getter]
+    fn spacing(&self) -> Option<(f64, f64, f64)> {
+        self.origin.as_ref().map(|o| (o.meshed.spacing[0], o.meshed.spacing[1], o.meshed.spacing[2]))
     }
-    /// A `pyvista.PolyData` with `label_a`, `label_b` and every field as cell data.
-    fn to_pyvista<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
-        let py = slf.py();
+    /// The reader's, mesher's and mesh report's warnings, one line each ("stage: message").
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.warnings.iter().map(|w| w.to_string()).collect()
+    }
+    /// Writes the mesh with its fields (.vtp, .vtk, .ply, or .rec without fields, by extension);
+    /// an atlas's stress points go to `<stem>_stress.vtp` beside it.
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        MeshFormat::from_path(&path).map_err(|e| io_error(format!("cannot write {}", path.display()), e))?;
+        py.detach(|| self.atlas.write(&path)).map_err(|e| io_error(format!("cannot write {}", path.display()), e))
+    }
+    /// A `pyvista.PolyData` as `pyvista.read` gives of the saved .vtp: cell data `label_a`,
+    /// `label_b`, every field, and `crop_face` (crop faces stored as (0, cell)) when there are
+    /// crop faces.
+    fn to_pyvista<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let pv = py.import("pyvista").map_err(|_| PyImportError::new_err("Mesh.to_pyvista needs pyvista: pip install pyvista"))?;
-        let mesh = &slf.get().atlas.mesh.mesh;
+        let (mesh, flags) = self.atlas.mesh.mesh.crop_faces_as_exterior();
         let mut faces = Vec::with_capacity(4 * mesh.num_triangles());
         for t in mesh.triangles() {
-            faces.extend([3i64, t[0] as i64, t[1] as i64, t[2] as i64]);
+            faces.extend([3i64, i64::from(t[0]), i64::from(t[1]), i64::from(t[2])]);
         }
-        let poly = pv.call_method1("PolyData", (Mesh::vertices(slf)?, Array1::from(faces).into_pyarray(py)))?;
+        let points = Array2::from_shape_vec((mesh.num_vertices(), 3), mesh.vertices().as_flattened().to_vec()).map_err(value_error)?;
+        let poly = pv.call_method1("PolyData", (points.into_pyarray(py), Array1::from(faces).into_pyarray(py)))?;
         let cell_data = poly.getattr("cell_data")?;
-        let mats = mesh.materials();
-        cell_data.set_item("label_a", Array1::from_iter(mats.iter().map(|m| m[0])).into_pyarray(py))?;
-        cell_data.set_item("label_b", Array1::from_iter(mats.iter().map(|m| m[1])).into_pyarray(py))?;
-        for f in &slf.get().atlas.mesh.triangle_fields {
+        let materials = mesh.materials();
+        cell_data.set_item("label_a", Array1::from_iter(materials.iter().map(|m| m[0])).into_pyarray(py))?;
+        cell_data.set_item("label_b", Array1::from_iter(materials.iter().map(|m| m[1])).into_pyarray(py))?;
+        for f in &self.atlas.mesh.triangle_fields {
             cell_data.set_item(&f.name, field_array(py, f)?)?;
+        }
+        if flags.iter().any(|&f| f) {
+            cell_data.set_item("crop_face", Array1::from_iter(flags.iter().map(|&f| f64::from(u8::from(f)))).into_pyarray(py))?;
         }
         Ok(poly)
     }
@@ -261,247 +353,294 @@ impl Mesh {
     }
 }
 
-fn field_array<'py>(py: Python<'py>, f: &Field) -> PyResult<Bound<'py, PyAny>> {
-    let n = f.values.len() / f.components.max(1);
-    if f.components == 1 {
-        Ok(Array1::from(f.values.clone()).into_pyarray(py).into_any())
-    } else {
-        Ok(Array2::from_shape_vec((n, f.components), f.values.clone()).map_err(value_error)?.into_pyarray(py).into_any())
-    }
-}
-
 /// Reads a label image (.tif/.tiff stack or .npy): `(labels, spacing)` with labels an array
-/// `(z, y, x)` (`(y, x)` for a 2D image) of uint16 or uint32, spacing `(sz, sy, sx)` from the
-/// file's metadata (1 where absent).
+/// `(z, y, x)` (`(y, x)` for a 2D image) of uint16 (every label ≤ 65535) or uint32, and spacing
+/// `(sz, sy, sx)` from the file's metadata (1 where absent).
 #[pyfunction]
 fn read_labels<'py>(py: Python<'py>, path: PathBuf) -> PyResult<(Bound<'py, PyAny>, (f64, f64, f64))> {
-    let image = py.detach(|| read_label_file(&path, None)).map_err(image_error)?;
-    let [nz, ny, nx] = image.shape;
-    let [sz, sy, sx] = image.spacing;
-    let dims = image.dims;
-    fn shaped<'py, T: numpy::Element>(py: Python<'py>, v: Vec<T>, dims: usize, s: [usize; 3]) -> PyResult<Bound<'py, PyAny>> {
-        let a = Array3::from_shape_vec(s, v).map_err(value_error)?;
-        Ok(if dims == 2 { a.index_axis_move(numpy::ndarray::Axis(0), 0).into_pyarray(py).into_any() } else { a.into_pyarray(py).into_any() })
-    }
-    let labels = match image.labels {
-        LabelData::Narrow(v) => shaped(py, v, dims, [nz, ny, nx])?,
-        LabelData::Wide(v) => shaped(py, v, dims, [nz, ny, nx])?,
+    let file = py
+        .detach(|| read_labels_with_unit(&path, None, None))
+        .map_err(|source| run_error(RunError::ReadLabels { path: path.clone(), source }))?;
+    let image = file.image;
+    let [nz, ny, nx] = image.shape();
+    let [sz, sy, sx] = image.spacing();
+    let shape: Vec<usize> = if image.dims() == 2 { vec![ny, nx] } else { vec![nz, ny, nx] };
+    let labels = match image.labels() {
+        LabelData::Narrow(v) => Array3::from_shape_vec([nz, ny, nx], v.clone()).map_err(value_error)?.into_pyarray(py).into_any(),
+        LabelData::Wide(v) => Array3::from_shape_vec([nz, ny, nx], v.clone()).map_err(value_error)?.into_pyarray(py).into_any(),
     };
-    Ok((labels, (sz, sy, sx)))
+    Ok((labels.call_method1("reshape", (PyTuple::new(py, shape)?,))?, (sz, sy, sx)))
 }
 
-/// Reads a mesh or an atlas file (.vtp, .vtk, .ply, .rec; its triangle fields, and an atlas's
-/// `<stem>_stress.vtp` when present beside it).
+/// Reads a mesh or an atlas (.vtp, .vtk, .ply, .rec) with its fields (and an atlas's stress
+/// points from `<stem>_stress.vtp` beside it).
 #[pyfunction]
 fn read_mesh(py: Python<'_>, path: PathBuf) -> PyResult<Mesh> {
-    let atlas = py.detach(|| Atlas::read(&path)).map_err(io_error)?;
-    Ok(Mesh { atlas })
+    let atlas = py.detach(|| Atlas::read(&path)).map_err(|e| io_error(format!("cannot read mesh {}", path.display()), e))?;
+    Ok(Mesh { atlas, origin: None, warnings: Vec::new() })
 }
 
-/// Meshes a label array `(z, y, x)` with spacing `(sz, sy, sx)`: `mesher="dw"` (options
-/// `min_distance=3`, `subvoxel=True`) or `"cgal"` (`facet_size`, `facet_distance` in voxels,
-/// `facet_angle=30`, `features=True`, `seed=0`) — the options of `mechatlas mesh`.
+/// Meshes a label image — a numpy array (z, y, x) or a .tif/.tiff/.npy path — with voxel
+/// spacing (sz, sy, sx) (default: the file's metadata, 1 for an array): `mechatlas mesh`.
+/// `mesher="dw"` (options `min_distance=3`, `subvoxel=True`) or `"cgal"` (`facet_size`,
+/// `facet_distance` in voxels, `facet_angle=30`, `features=True`, `seed=0`); `border="crop"` or
+/// `"medium"`; `unit` names the spacing's unit.
 #[pyfunction]
 #[pyo3(signature = (labels, spacing=None, mesher="dw", **options))]
 fn mesh(py: Python<'_>, labels: &Bound<'_, PyAny>, spacing: Option<Vec<f64>>, mesher: &str, options: Option<&Bound<'_, PyDict>>) -> PyResult<Mesh> {
-    let image = label_image(labels, spacing)?;
-    let mut options = kwargs_list(options)?;
-    let mesher = mesher_from(mesher, image.spacing, &mut options)?;
-    let (mesh, _) = mesh_labels(py, &image, &mesher)?;
-    Ok(Mesh { atlas: Atlas { mesh: MeshData::from_mesh(mesh), stress: None } })
+    let mut kwargs = Options::of(options)?;
+    let options = mesh_options(mesher, spacing_of(spacing)?, &mut kwargs)?;
+    kwargs.finish("mesh", MESH_OPTIONS)?;
+    let (meshed, input, records) = mesh_input(py, labels, &options)?;
+    let warnings = meshed.meshed.warnings.clone();
+    let data = MeshData { mesh: meshed.meshed.mesh.clone(), point_fields: Vec::new(), triangle_fields: Vec::new() };
+    Ok(Mesh { atlas: Atlas { mesh: data, stress: None }, origin: Some(MeshOrigin { meshed, options, input, records }), warnings })
 }
 
-/// The result of `infer`: tensions, pressures, stress, warnings, the atlas and its picture.
+fn pair_of(name: &str) -> PyResult<(u32, u32)> {
+    let bad = || value_error(format!("interface key `{name}` is not `a-b`"));
+    let (a, b) = name.split_once('-').ok_or_else(bad)?;
+    Ok((a.parse().map_err(|_| bad())?, b.parse().map_err(|_| bad())?))
+}
+
+fn label_of(name: &str) -> PyResult<u32> {
+    name.parse().map_err(|_| value_error(format!("cell key `{name}` is not a label")))
+}
+
+/// The result of `infer`: tensions, pressures, stress, warnings, the atlas, its JSON document,
+/// tables and picture.
 #[pyclass(frozen, module = "mechatlas._native")]
 pub struct Result {
-    report: InferenceReport,
-    json: serde_json::Value,
+    outcome: InferOutcome,
     atlas: Py<Mesh>,
-    length_unit: String,
 }
 
-fn pair_key(py: Python<'_>, pair: [Label; 2]) -> PyResult<Bound<'_, PyTuple>> {
-    PyTuple::new(py, pair)
-}
-
-fn tension_dicts<'py>(py: Python<'py>, t: &TensionResult) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
-    let (values, errors) = (PyDict::new(py), PyDict::new(py));
-    for (pair, v) in t.estimate.interfaces.iter().zip(&t.estimate.values) {
-        if let Some(v) = v {
-            values.set_item(pair_key(py, *pair)?, v)?;
+impl Result {
+    /// `{(a, b): tension}` of the first tension method, or `{(a, b): standard error or None}`.
+    fn interfaces<'py>(&self, py: Python<'py>, errors: bool) -> PyResult<Bound<'py, PyDict>> {
+        let out = PyDict::new(py);
+        if let Some(t) = self.outcome.report.tensions.as_ref().and_then(|t| t.first()) {
+            if errors {
+                for (name, v) in t.std_errors.iter() {
+                    out.set_item(pair_of(name)?, v)?;
+                }
+            } else {
+                for (name, v) in t.values.iter() {
+                    out.set_item(pair_of(name)?, v)?;
+                }
+            }
         }
-        if let Some(se) = t.std_errors.get(&LabelPair::key_of(*pair)) {
-            errors.set_item(pair_key(py, *pair)?, se)?;
-        }
+        Ok(out)
     }
-    Ok((values, errors))
-}
 
-fn tension_results(report: &InferenceReport) -> Vec<&TensionResult> {
-    match &report.tensions {
-        Some(t) => t.iter().collect(),
-        None => Vec::new(),
+    /// `{cell: pressure}`, or `{cell: standard error or None}`; None without pressures.
+    fn cells<'py>(&self, py: Python<'py>, errors: bool) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(p) = &self.outcome.report.pressures else { return Ok(None) };
+        let out = PyDict::new(py);
+        if errors {
+            for (name, v) in p.std_errors.iter() {
+                out.set_item(label_of(name)?, v)?;
+            }
+        } else {
+            for (name, v) in p.values.iter() {
+                out.set_item(label_of(name)?, v)?;
+            }
+        }
+        Ok(Some(out))
     }
 }
 
 #[pymethods]
 impl Result {
-    /// `{(a, b): tension}` of the first tension method (determined interfaces only).
+    /// `{(a, b): tension}` of the first tension method that succeeded (determined interfaces
+    /// only; the gauge and units as in the JSON's `tensions`).
     #[getter]
     fn tensions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        match tension_results(&self.report).first() {
-            Some(t) => Ok(tension_dicts(py, t)?.0),
-            None => Ok(PyDict::new(py)),
-        }
+        self.interfaces(py, false)
     }
-    /// `{(a, b): standard error}` of the first tension method, where estimable.
+    /// `{(a, b): standard error}` of those tensions, None where not estimable (the JSON's null;
+    /// `std_errors=` chooses the estimate: "model", "jackknife" or "none").
     #[getter]
     fn std_errors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        match tension_results(&self.report).first() {
-            Some(t) => Ok(tension_dicts(py, t)?.1),
-            None => Ok(PyDict::new(py)),
-        }
+        self.interfaces(py, true)
     }
-    /// `{method: {(a, b): tension}}` for every tension method that succeeded.
+    /// `{method: {(a, b): tension}}` for every tension method that succeeded, in request order.
     #[getter]
     fn tensions_by_method<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let out = PyDict::new(py);
-        for t in tension_results(&self.report) {
-            out.set_item(t.method.name(), tension_dicts(py, t)?.0)?;
+        for t in self.outcome.report.tensions.iter().flat_map(|t| t.iter()) {
+            let d = PyDict::new(py);
+            for (name, v) in t.values.iter() {
+                d.set_item(pair_of(name)?, v)?;
+            }
+            out.set_item(t.method.name(), d)?;
         }
         Ok(out)
     }
-    /// `{cell: pressure}` (exterior 0 excluded), or None when no pressure was asked for.
+    /// `{cell: pressure}` (exterior 0, cut cells absent), or None when no pressure was asked for.
     #[getter]
     fn pressures<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let Some(p) = &self.report.pressures else { return Ok(None) };
-        let out = PyDict::new(py);
-        for (cell, v) in p.estimate.cells.iter().zip(&p.estimate.values) {
-            if let Some(v) = v {
-                out.set_item(cell, v)?;
-            }
-        }
-        Ok(Some(out))
+        self.cells(py, false)
     }
-    /// `{cell: {"tensor": (3, 3), "principal": (3,) ascending, "axes": (3, 3) rows}}`, or None.
+    /// `{cell: standard error of its pressure, or None where not estimable}`, or None.
+    #[getter]
+    fn pressure_std_errors<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        self.cells(py, true)
+    }
+    /// `{cell: {"tensor": (3, 3), "eigenvalues": (3,) descending, "axes": (3, 3), row i the unit
+    /// principal axis (x, y, z) of eigenvalue i}}` (SN eq. 53), or None without `stress=True`.
     #[getter]
     fn stress<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let Some(s) = &self.report.stress else { return Ok(None) };
+        let Some(cells) = &self.outcome.report.stress else { return Ok(None) };
         let out = PyDict::new(py);
-        for (cell, c) in s {
+        let matrix = |rows: [[f64; 3]; 3]| Array2::from_shape_fn((3, 3), |(i, j)| rows[i][j]).into_pyarray(py);
+        for (cell, s) in cells {
             let d = PyDict::new(py);
-            let m = |rows: [[f64; 3]; 3]| Array2::from_shape_fn((3, 3), |(i, j)| rows[i][j]).into_pyarray(py);
-            d.set_item("tensor", m(c.tensor))?;
-            d.set_item("principal", Array1::from(c.eigenvalues.to_vec()).into_pyarray(py))?;
-            d.set_item("axes", m(c.eigenvectors))?;
+            d.set_item("tensor", matrix(s.tensor))?;
+            d.set_item("eigenvalues", Array1::from(s.eigenvalues.to_vec()).into_pyarray(py))?;
+            d.set_item("axes", matrix(s.eigenvectors))?;
             out.set_item(cell, d)?;
         }
         Ok(Some(out))
     }
+    /// Every warning of the run, one line each ("stage: message"), the mesher's first.
     #[getter]
-    fn warnings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        PyList::new(py, self.json["warnings"].as_array().into_iter().flatten().filter_map(|w| w.as_str()))
+    fn warnings(&self) -> Vec<String> {
+        self.outcome.warnings.iter().map(|w| w.to_string()).collect()
     }
-    /// The mesh with per-triangle `tension`, `pressure_a`, `pressure_b` (and `_determined` flags).
+    /// The mesh with per-triangle `tension`, `pressure_a`, `pressure_b` (and `_determined`
+    /// flags), and the cells' stress when asked for.
     #[getter]
     fn atlas(&self, py: Python<'_>) -> Py<Mesh> {
         self.atlas.clone_ref(py)
     }
-    /// The JSON of `mechatlas infer` (without the input path and timings).
+    /// The JSON document of `mechatlas infer` (schema mechatlas/infer/1), pretty-printed as the
+    /// CLI prints it; the same for the same input and options, but for the provenance's
+    /// command line and the timings.
     fn to_json(&self) -> PyResult<String> {
-        serde_json::to_string_pretty(&self.json).map_err(value_error)
+        serde_json::to_string_pretty(&self.outcome.json).map_err(value_error)
     }
-    /// A pandas DataFrame of the tensions: one row per method and interface.
-    fn to_pandas<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+    /// A pandas DataFrame of one of the CLI's CSV tables: "tensions" (default), "pressures" or
+    /// "stress" (the columns of `infer --csv`).
+    #[pyo3(signature = (table="tensions"))]
+    fn to_pandas<'py>(&self, py: Python<'py>, table: &str) -> PyResult<Bound<'py, PyAny>> {
         let pd = py.import("pandas").map_err(|_| PyImportError::new_err("Result.to_pandas needs pandas: pip install pandas"))?;
-        let (mut method, mut a, mut b, mut tension, mut se) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for t in tension_results(&self.report) {
-            for (pair, v) in t.estimate.interfaces.iter().zip(&t.estimate.values) {
-                method.push(t.method.name());
-                a.push(pair[0]);
-                b.push(pair[1]);
-                tension.push(v.unwrap_or(f64::NAN));
-                se.push(t.std_errors.get(&LabelPair::key_of(*pair)).unwrap_or(f64::NAN));
-            }
-        }
-        let columns = PyDict::new(py);
-        columns.set_item("method", method)?;
-        columns.set_item("a", a)?;
-        columns.set_item("b", b)?;
-        columns.set_item("tension", tension)?;
-        columns.set_item("std_error", se)?;
-        pd.call_method1("DataFrame", (columns,))
+        let report = &self.outcome.report;
+        let body = match table {
+            "tensions" => Some(tensions_csv(report).map_err(value_error)?),
+            "pressures" => pressures_csv(report).map_err(value_error)?,
+            "stress" => stress_csv(report).map_err(value_error)?,
+            other => return Err(value_error(format!("unknown table `{other}`; accepted: tensions, pressures, stress"))),
+        };
+        let Some(body) = body else {
+            return Err(value_error(format!("no {table} in this result (infer with pressure=… / stress=True)")));
+        };
+        let text = String::from_utf8(body).map_err(value_error)?;
+        let buffer = py.import("io")?.call_method1("StringIO", (text,))?;
+        pd.call_method1("read_csv", (buffer,))
     }
-    /// Draws the atlas with the Rust renderer (as `mechatlas render`): `field` tension,
-    /// pressure or stress; `view` iso, x, y or z; `size` (width, height). Writes a PNG to `path`
-    /// when given; returns the PNG bytes.
-    #[pyo3(signature = (path=None, field="tension", view="iso", size=(1200, 800)))]
-    fn plot<'py>(&self, py: Python<'py>, path: Option<PathBuf>, field: &str, view: &str, size: (u32, u32)) -> PyResult<Bound<'py, PyBytes>> {
+    /// Draws the atlas and returns the PNG bytes, writing them to `path` when given.
+    /// `backend="mechatlas"` (default): the Rust renderer, as `mechatlas render` draws an atlas —
+    /// `field` "tension" (interfaces coloured by tension, cell–medium interfaces translucent),
+    /// "pressure" (cells) or "stress" (principal axes); `view` "iso", "x", "y" or "z"; `size`
+    /// (width, height) in pixels. `backend="pyvista"`: the same views drawn off screen by
+    /// pyvista (tension or pressure).
+    #[pyo3(signature = (path=None, field="tension", view="iso", size=(1200, 800), backend="mechatlas"))]
+    fn plot<'py>(
+        &self,
+        py: Python<'py>,
+        path: Option<PathBuf>,
+        field: &str,
+        view: &str,
+        size: (u32, u32),
+        backend: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        match backend {
+            "mechatlas" => {}
+            "pyvista" => {
+                let module = py.import("mechatlas._pyvista")?;
+                return module.call_method1("png", (self.atlas.clone_ref(py), path, field, view, size));
+            }
+            other => return Err(value_error(format!("unknown backend `{other}`; accepted: mechatlas, pyvista"))),
+        }
         let quantity = Quantity::from_name(field).ok_or_else(|| value_error(format!("unknown field `{field}`; accepted: tension, pressure, stress")))?;
         let view = View::from_name(view).ok_or_else(|| value_error(format!("unknown view `{view}`; accepted: iso, x, y, z")))?;
         let options = RenderOptions { quantity, view, width: size.0, height: size.1 };
         let atlas = &self.atlas.get().atlas;
-        let bytes = py.detach(|| -> std::result::Result<Vec<u8>, String> {
-            let scene = AtlasScene::from_atlas(atlas, &self.length_unit).map_err(|e| e.to_string())?;
-            let picture = render(&scene, &options).map_err(|e| e.to_string())?.picture;
-            picture.to_png().map_err(|e| e.to_string())
+        let unit = self.outcome.json["unit"].as_str().unwrap_or("µm").to_string();
+        let png = py.detach(|| -> std::result::Result<Vec<u8>, String> {
+            let scene = AtlasScene::from_atlas(atlas, &unit).map_err(|e| one_line(&e))?;
+            let rendering = render(&scene, &options).map_err(|e| one_line(&e))?;
+            rendering.picture.to_png().map_err(|e| one_line(&e))
         });
-        let bytes = bytes.map_err(value_error)?;
+        let png = png.map_err(|e| value_error(format!("cannot draw the atlas: {e}")))?;
         if let Some(path) = path {
-            std::fs::write(&path, &bytes).map_err(|e| PyOSError::new_err(format!("cannot write {}: {e}", path.display())))?;
+            write_file(&path, &png)?;
         }
-        Ok(PyBytes::new(py, &bytes))
+        Ok(PyBytes::new(py, &png).into_any())
     }
     fn __repr__(&self) -> String {
-        format!("<mechatlas.Result: {} tension method(s), {} warning(s)>", tension_results(&self.report).len(), self.json["warnings"].as_array().map_or(0, |w| w.len()))
+        let methods = self.outcome.report.tensions.as_ref().map_or(0, |t| t.iter().count());
+        format!("<mechatlas.Result: {methods} tension method(s), {} warning(s)>", self.outcome.warnings.len())
     }
 }
 
-fn request_from(tension: Vec<String>, pressure: Option<&str>, stress: bool, options: &mut Vec<(String, Bound<'_, PyAny>)>) -> PyResult<InferenceRequest> {
-    let mut take = |key: &str| options.iter().position(|(k, _)| k == key).map(|i| options.remove(i).1);
-    let mut tensions = Vec::new();
-    for name in &tension {
-        if name == "all" {
-            tensions.extend(TensionMethod::ALL);
-        } else {
-            tensions.push(TensionMethod::from_name(name).ok_or_else(|| {
-                value_error(format!("unknown tension method `{name}`; accepted: yd, pyd, lami, ilami, loglami, variational, all"))
-            })?);
-        }
-    }
-    let mut seen = Vec::new();
-    tensions.retain(|m| if seen.contains(m) { false } else { seen.push(*m); true });
+fn write_file(path: &Path, bytes: &[u8]) -> PyResult<()> {
+    std::fs::write(path, bytes).map_err(|e| PyOSError::new_err(format!("cannot write {}: {e}", path.display())))
+}
+
+/// The inference options of `infer`'s arguments and keyword options.
+fn infer_options(tension: Option<&Bound<'_, PyAny>>, pressure: Option<&str>, stress: bool, options: &mut Options<'_>) -> PyResult<InferOptions> {
+    let d = InferOptions::default();
+    let tension = match tension {
+        None => d.tension,
+        Some(t) => match t.extract::<String>() {
+            Ok(s) => s.split(',').map(|x| x.trim().to_string()).collect(),
+            Err(_) => t.extract::<Vec<String>>().map_err(|_| PyTypeError::new_err("tension must be a method name or a list of names"))?,
+        },
+    };
     let pressure = match pressure {
         None | Some("none") => None,
         Some("laplace") => Some(PressureMethod::Laplace),
         Some("variational") => Some(PressureMethod::Variational),
-        Some(other) => return Err(value_error(format!("unknown pressure method `{other}`; accepted: laplace, variational, none"))),
+        Some(other) => return Err(value_error(format!("unknown pressure method `{other}`; accepted: variational, laplace, none (or None)"))),
     };
-    if stress && pressure.is_none() {
-        return Err(value_error("stress needs pressures: choose pressure=\"laplace\" or \"variational\""));
-    }
-    let angles = take("angles").map(|v| v.extract::<String>()).transpose()?;
-    let angle_estimator = match angles.as_deref() {
-        None | Some("first-ring") => AngleEstimator::FirstRing,
-        Some("extrapolated") => AngleEstimator::Extrapolated,
-        Some(other) => return Err(value_error(format!("unknown angle estimator `{other}`; accepted: first-ring, extrapolated"))),
+    let std_errors = match options.take::<String>("std_errors")?.as_deref() {
+        None => d.std_errors,
+        Some(name) => StdErrorMethod::ALL
+            .into_iter()
+            .find(|m| m.name() == name)
+            .ok_or_else(|| value_error(format!("unknown std_errors `{name}`; accepted: model, jackknife, none")))?,
     };
-    Ok(InferenceRequest {
-        tensions,
-        length_weighting: take("weights").map(|v| v.extract::<bool>()).transpose()?.unwrap_or(true),
-        angle_estimator,
+    let angles = match options.take::<String>("angles")?.as_deref() {
+        None => d.angles,
+        Some(name) => AngleChoice::from_name(name)
+            .ok_or_else(|| value_error(format!("unknown angles `{name}`; accepted: auto, annulus, extrapolated, first-ring")))?,
+    };
+    Ok(InferOptions {
+        tension,
+        length_weighting: options.take("length_weighting")?.unwrap_or(d.length_weighting),
         pressure,
-        area_weighting: take("area_weights").map(|v| v.extract::<bool>()).transpose()?.unwrap_or(true),
+        area_weighting: options.take("area_weighting")?.unwrap_or(d.area_weighting),
         stress,
-        length_unit: take("length_unit").map(|v| v.extract::<String>()).transpose()?.unwrap_or_else(|| "µm".into()),
+        std_errors,
+        angles,
+        annulus: options.take("annulus")?.unwrap_or(d.annulus),
+        voxel_size: options.take("voxel_size")?,
+        length_unit: options.take("length_unit")?,
     })
 }
 
-/// Tensions, pressures and stress of a label array (meshed first, with `mesher` and its
-/// options as in `mesh`) or of a `Mesh` — `mechatlas infer`. `tension`: a method name or a list
-/// (yd, pyd, lami, ilami, loglami, variational, all); `pressure`: "variational", "laplace" or
-/// None; options `weights=True`, `area_weights=True`, `angles="first-ring"|"extrapolated"`,
-/// `length_unit="µm"`.
+/// Tensions, pressures and stress — `mechatlas infer` — of a label image (a numpy array
+/// (z, y, x), or a .tif/.tiff/.npy path), meshed first with `mesher` and the options of `mesh`,
+/// or of a mesh (a `Mesh`, or a .vtp/.vtk/.ply/.rec path). A `Mesh` made by `mesh` is inferred
+/// on as its label image would be (annulus angles at its voxel scale). `tension`: a method name,
+/// a comma-separated list or a list (yd, pyd, lami, ilami, loglami, variational, all; default
+/// yd); `pressure`: "variational" (default), "laplace" or None; `stress`: per-cell stress
+/// tensors. Options: `std_errors` ("model", "jackknife", "none"), `angles` ("auto", "annulus",
+/// "extrapolated", "first-ring"),
+/// `annulus=(inner, outer, slab)` in voxels, `voxel_size`, `length_weighting=True`,
+/// `area_weighting=True`, `length_unit`.
 #[pyfunction]
 #[pyo3(signature = (labels_or_mesh, spacing=None, tension=None, pressure=Some("variational"), stress=false, mesher="dw", **options))]
 #[allow(clippy::too_many_arguments)]
@@ -515,90 +654,61 @@ fn infer<'py>(
     mesher: &str,
     options: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Result> {
-    let tension: Vec<String> = match tension {
-        None => vec!["yd".into()],
-        Some(t) => match t.extract::<String>() {
-            Ok(s) => s.split(',').map(|x| x.trim().to_string()).collect(),
-            Err(_) => t.extract::<Vec<String>>().map_err(|_| PyTypeError::new_err("tension must be a method name or a list of names"))?,
-        },
-    };
-    let mut options = kwargs_list(options)?;
-    let request = request_from(tension, pressure, stress, &mut options)?;
-    let mut mesh_warnings = Vec::new();
-    let (mesh, input, mesher_name, spacing_json) = if let Ok(m) = labels_or_mesh.cast::<Mesh>() {
-        if let Some((k, _)) = options.first() {
-            return Err(PyTypeError::new_err(format!("unknown option `{k}` for infer on a mesh; accepted: weights, area_weights, angles, length_unit")));
-        }
-        (m.get().atlas.mesh.mesh.clone(), "mesh", serde_json::Value::Null, serde_json::Value::Null)
-    } else if labels_or_mesh.hasattr("dtype")? && labels_or_mesh.hasattr("shape")? {
-        let image = label_image(labels_or_mesh, spacing)?;
-        let mesher = mesher_from(mesher, image.spacing, &mut options)?;
-        let (mesh, warnings) = mesh_labels(py, &image, &mesher)?;
-        mesh_warnings = warnings;
-        (mesh, ARRAY_NAME, mesher.name().into(), serde_json::json!(image.spacing))
-    } else {
-        let name = labels_or_mesh.get_type().name().map(|n| n.to_string()).unwrap_or_default();
-        return Err(PyTypeError::new_err(format!("infer takes a numpy label array (z, y, x) or a mechatlas.Mesh; got {name}")));
-    };
-    let length_unit = request.length_unit.clone();
-    let angles = if request.angle_estimator == AngleEstimator::FirstRing { "first-ring" } else { "extrapolated" };
-    let (report, atlas) = py.detach(|| -> std::result::Result<_, String> {
-        let validation = mesh.validate();
-        if !validation.is_valid() {
-            let first = validation.errors().next().map(|v| v.to_string()).unwrap_or_default();
-            return Err(format!("{input}: the mesh is not a valid multimaterial mesh ({first}); inference needs closed, consistently oriented cells"));
-        }
-        let geometry = MeshGeometry::new(&mesh);
-        let (report, _) = infer_forces(&geometry, &request).map_err(|e| format!("cannot infer forces on {input}: {e}"))?;
-        let atlas = Atlas::from_report(&mesh, &report);
-        Ok((report, atlas))
-    });
-    let (report, atlas) = report.map_err(value_error)?;
-    let json = result_json(&report, &mesh, mesh_warnings, mesher_name, spacing_json, angles)?;
-    Ok(Result { report, json, atlas: Py::new(py, Mesh { atlas })?, length_unit })
-}
-
-/// The JSON of `mechatlas infer` without its input path and timings: mesher, spacing, mesh
-/// counts, angle estimator, the report's fields, and one warnings list (mesher's first).
-fn result_json(
-    report: &InferenceReport,
-    mesh: &MultiMaterialMesh,
-    mesh_warnings: Vec<String>,
-    mesher: serde_json::Value,
-    spacing: serde_json::Value,
-    angles: &str,
-) -> PyResult<serde_json::Value> {
-    let topo = mesh.topology();
-    let mut value = serde_json::json!({
-        "mesher": mesher,
-        "spacing": spacing,
-        "mesh": {
-            "vertices": mesh.num_vertices(), "triangles": mesh.num_triangles(), "cells": topo.cells.len(),
-            "interfaces": topo.interfaces.len(), "triple_lines": topo.lines.iter().filter(|l| l.is_triple()).count(),
-        },
-        "angles": angles,
-    });
-    let mut inference = serde_json::to_value(report).map_err(value_error)?;
-    if let (Some(obj), Some(inf)) = (value.as_object_mut(), inference.as_object_mut()) {
-        let mut warnings: Vec<serde_json::Value> = mesh_warnings.into_iter().map(|w| format!("mesh: {w}").into()).collect();
-        if let Some(serde_json::Value::Array(w)) = inf.remove("warnings") {
-            warnings.extend(w);
-        }
-        for (k, v) in std::mem::take(inf) {
-            obj.insert(k, v);
-        }
-        obj.insert("warnings".into(), warnings.into());
+    let mut kwargs = Options::of(options)?;
+    let infer_opts = infer_options(tension, pressure, stress, &mut kwargs)?;
+    infer_opts.request().map_err(run_error)?;
+    let spacing = spacing_of(spacing)?;
+    let given_mesh = labels_or_mesh.cast::<Mesh>().ok();
+    let mesh_file = path_of(labels_or_mesh).filter(|p| MeshFormat::from_path(p).is_ok());
+    let is_mesh = given_mesh.is_some() || mesh_file.is_some();
+    let mesh_opts = if is_mesh { MeshOptions::default() } else { mesh_options(mesher, spacing, &mut kwargs)? };
+    let accepted = if is_mesh { INFER_OPTIONS.to_string() } else { format!("{MESH_OPTIONS}, {INFER_OPTIONS}") };
+    kwargs.finish("infer", &accepted)?;
+    if is_mesh && spacing.is_some() {
+        return Err(value_error("spacing applies to a label image; a mesh has its coordinates (give voxel_size= for annulus angles)"));
     }
-    Ok(value)
+    let (input, records, meshed, mesh_opts) = if let Some(m) = given_mesh {
+        let m = m.get();
+        match &m.origin {
+            Some(o) => (o.input.clone(), o.records.clone(), Meshed::Labels(o.meshed.clone()), o.options.clone()),
+            None => (String::from("mesh"), Vec::new(), Meshed::Mesh { mesh: m.atlas.mesh.mesh.clone(), t_read: 0.0 }, mesh_opts),
+        }
+    } else if let Some(path) = mesh_file {
+        let name = path.display().to_string();
+        let (data, t_read, record) = py
+            .detach(|| -> std::result::Result<_, IoError> {
+                let clock = std::time::Instant::now();
+                let data = mechatlas::io::read_mesh(&path)?;
+                Ok((data, clock.elapsed().as_secs_f64(), InputRecord::of_file(&path)))
+            })
+            .map_err(|e| io_error(format!("cannot read mesh {name}"), e))?;
+        let record = record.map_err(|e| PyOSError::new_err(format!("cannot read {name} to hash it: {e}")))?;
+        (name, vec![record], Meshed::Mesh { mesh: data.mesh, t_read }, mesh_opts)
+    } else if labels_or_mesh.hasattr("dtype")? || path_of(labels_or_mesh).is_some() {
+        let (meshed, input, records) = mesh_input(py, labels_or_mesh, &mesh_opts)?;
+        (input, records, Meshed::Labels(meshed), mesh_opts)
+    } else {
+        return Err(PyTypeError::new_err(format!(
+            "infer takes a numpy label array (z, y, x), a mechatlas.Mesh, or the path of a label image or mesh file; got {}",
+            type_name(labels_or_mesh)
+        )));
+    };
+    let outcome = py.detach(|| run::infer_meshed(&input, records, meshed, &mesh_opts, &infer_opts)).map_err(run_error)?;
+    let atlas = Atlas::from_report(&outcome.mesh, &outcome.report);
+    let atlas = Py::new(py, Mesh { atlas, origin: None, warnings: outcome.warnings.clone() })?;
+    Ok(Result { outcome, atlas })
 }
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_labels, m)?)?;
-    m.add_function(wrap_pyfunction!(mesh, m)?)?;
     m.add_function(wrap_pyfunction!(read_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(mesh, m)?)?;
     m.add_function(wrap_pyfunction!(infer, m)?)?;
     m.add_class::<Mesh>()?;
     m.add_class::<Result>()?;
+    m.add("OUTSIDE_IMAGE", OUTSIDE_IMAGE)?;
+    m.add("SCHEMA", run::SCHEMA_ID)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
