@@ -36,10 +36,13 @@ if [ "${1:-}" = "--python" ]; then
   stamp=$venv/.requirements.sha
   want=$(sha256sum comparisons/requirements.txt | cut -d' ' -f1)
   if [ ! -x $venv/bin/python ] || [ "$(cat $stamp 2>/dev/null)" != "$want" ]; then
-    echo "setup: creating $venv (pyvista, numpy)" >&2
-    python3 -m venv $venv 2>/dev/null || {
-      [ "$(id -u)" -eq 0 ] && apt-get install -y -qq python3-venv >/dev/null && python3 -m venv $venv
-    }
+    if [ ! -x $venv/bin/python ]; then
+      echo "setup: creating $venv" >&2
+      python3 -m venv $venv 2>/dev/null || {
+        [ "$(id -u)" -eq 0 ] && apt-get install -y -qq python3-venv >/dev/null && python3 -m venv $venv
+      }
+    fi
+    echo "setup: installing comparisons/requirements.txt into $venv (pyvista, numpy, pandas, maturin, pytest)" >&2
     $venv/bin/pip install -q --disable-pip-version-check -r comparisons/requirements.txt
     echo "$want" > $stamp
   fi
