@@ -185,7 +185,7 @@ impl<'py> Options<'py> {
     }
 }
 
-const MESH_OPTIONS: &str = "border, unit, min_distance, subvoxel, facet_size, facet_distance, facet_angle, features, seed";
+const MESH_OPTIONS: &str = "border, unit, min_distance, subvoxel, facet_size, facet_distance, facet_angle, features, seed, max_triangles";
 const INFER_OPTIONS: &str = "length_weighting, area_weighting, std_errors, angles, annulus, voxel_size, length_unit";
 
 /// The mesher options of `mesh` and `infer` (the CLI's flags without dashes, lengths in voxels).
@@ -208,6 +208,7 @@ fn mesh_options(mesher: &str, spacing: Option<[f64; 3]>, options: &mut Options<'
         facet_angle: options.take("facet_angle")?.unwrap_or(d.facet_angle),
         features: options.take("features")?.unwrap_or(d.features),
         seed: options.take("seed")?.unwrap_or(d.seed),
+        max_triangles: options.take("max_triangles")?.unwrap_or(d.max_triangles),
     })
 }
 
@@ -694,8 +695,7 @@ fn infer<'py>(
         )));
     };
     let outcome = py.detach(|| run::infer_meshed(&input, records, meshed, &mesh_opts, &infer_opts)).map_err(run_error)?;
-    let atlas = Atlas::from_report(&outcome.mesh, &outcome.report);
-    let atlas = Py::new(py, Mesh { atlas, origin: None, warnings: outcome.warnings.clone() })?;
+    let atlas = Py::new(py, Mesh { atlas: outcome.atlas(), origin: None, warnings: outcome.warnings.clone() })?;
     Ok(Result { outcome, atlas })
 }
 

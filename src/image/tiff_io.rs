@@ -29,7 +29,7 @@ use tiff::decoder::{Decoder, DecodingResult, ifd::Value};
 use tiff::encoder::{Rational, TiffEncoder, colortype};
 use tiff::tags::{ResolutionUnit, Tag};
 
-use super::{ImageError, LabelImage, RawLabels, SpacingMetadata};
+use super::{ImageError, LabelImage, RawHeader, RawLabels, SpacingMetadata};
 use crate::core::Label;
 use crate::core::atomic_file::write_atomically;
 use crate::core::input_file::open_regular;
@@ -283,13 +283,8 @@ fn append_page(path: &Path, page: DecodingResult, out: &mut Vec<Label>) -> Resul
 /// Reads a TIFF stack: one greyscale integer page per z slice (a single page is a 2D image).
 /// Spacing from the metadata as described in the module documentation.
 pub(crate) fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
-    let (file, _) = open_regular(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
-    let mut decoder = Decoder::new(BufReader::new(file)).map_err(|e| tiff_err(path, e))?;
+    let (mut decoder, meta) = open_stack(path)?;
     let limit = max_voxels();
-    let meta = read_metadata(path, &mut decoder)?;
-    if let Some(&(what, count)) = meta.extra_dims.iter().find(|(_, n)| *n > 1) {
-        return Err(ImageError::ExtraDimensions { path: path.to_path_buf(), what, count });
-    }
     let (width, height) = decoder.dimensions().map_err(|e| tiff_err(path, e))?;
     let mut data: Vec<Label> = Vec::new();
     let mut pages = 0usize;
@@ -347,8 +342,46 @@ pub(crate) fn read_tiff(path: &Path) -> Result<RawLabels, ImageError> {
             found: data.len() as u64,
         });
     }
-    let metadata = SpacingMetadata { unit: meta.unit, found: meta.spacing.map(|s| s.is_some()), invalid: meta.invalid };
-    Ok(RawLabels { data, shape, spacing: meta.spacing.map(|s| s.unwrap_or(1.0)), metadata })
+    let (spacing, metadata) = meta.into_spacing();
+    Ok(RawLabels { data, shape, spacing, metadata })
+}
+
+/// Opens a TIFF stack and reads its metadata, refusing a stack declared 4D or more.
+fn open_stack(path: &Path) -> Result<(Decoder<BufReader<std::fs::File>>, StackMetadata), ImageError> {
+    let (file, _) = open_regular(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
+    let mut decoder = Decoder::new(BufReader::new(file)).map_err(|e| tiff_err(path, e))?;
+    let meta = read_metadata(path, &mut decoder)?;
+    if let Some(&(what, count)) = meta.extra_dims.iter().find(|(_, n)| *n > 1) {
+        return Err(ImageError::ExtraDimensions { path: path.to_path_buf(), what, count });
+    }
+    Ok((decoder, meta))
+}
+
+impl StackMetadata {
+    /// The spacing (1 where the metadata gives none) and what the metadata said about it.
+    fn into_spacing(self) -> ([f64; 3], SpacingMetadata) {
+        let metadata = SpacingMetadata { unit: self.unit, found: self.spacing.map(|s| s.is_some()), invalid: self.invalid };
+        (self.spacing.map(|s| s.unwrap_or(1.0)), metadata)
+    }
+}
+
+/// The shape and spacing metadata of a TIFF stack without decoding a pixel: the first page's
+/// size and the number of pages (each page's directory is read, its strips are not), with the
+/// same metadata rules as [`read_tiff`].
+pub(crate) fn read_tiff_header(path: &Path) -> Result<RawHeader, ImageError> {
+    let (mut decoder, meta) = open_stack(path)?;
+    let (width, height) = decoder.dimensions().map_err(|e| tiff_err(path, e))?;
+    let mut pages = 1usize;
+    while decoder.more_images() {
+        decoder.next_image().map_err(|e| tiff_err(path, e))?;
+        pages += 1;
+    }
+    let shape = [pages, height as usize, width as usize];
+    if shape.contains(&0) {
+        return Err(ImageError::Empty { shape });
+    }
+    let (spacing, metadata) = meta.into_spacing();
+    Ok(RawHeader { shape, spacing, metadata })
 }
 
 /// The rational `n/d` closest to `x > 0` with the largest power-of-two denominator that keeps
@@ -362,17 +395,28 @@ fn to_rational(x: f64) -> Rational {
     Rational { n, d: d as u32 }
 }
 
-fn imagej_description(image: &LabelImage) -> String {
+/// The ImageJ `unit=` spelling of a length unit: `micron` for µm, `pixel` for lengths in
+/// voxels (or of no stated unit), other units as written, with non-ASCII characters escaped
+/// `\uXXXX` as ImageJ does and control characters dropped.
+pub(crate) fn imagej_unit(unit: &str) -> String {
+    match normalise_unit(unit).as_deref() {
+        Some("µm") => "micron".into(),
+        None | Some(super::VOXEL_UNIT | super::UNSPECIFIED_UNIT) => "pixel".into(),
+        Some(u) => u.chars().filter(|c| !c.is_control()).map(|c| if c.is_ascii() { c.to_string() } else { format!("\\u{:04X}", c as u32) }).collect(),
+    }
+}
+
+fn imagej_description(image: &LabelImage, unit: &str) -> String {
     let nz = image.shape[0];
     let mut s = format!("ImageJ=1.11a\nimages={nz}\n");
     if nz > 1 {
         s.push_str(&format!("slices={nz}\n"));
     }
-    s.push_str(&format!("unit=micron\nspacing={}\nloop=false\n", image.spacing[0]));
+    s.push_str(&format!("unit={}\nspacing={}\nloop=false\n", imagej_unit(unit), image.spacing[0]));
     s
 }
 
-fn write_stack<C>(path: &Path, image: &LabelImage, pages: impl Fn(&[Label]) -> Vec<C::Inner>) -> Result<(), ImageError>
+fn write_stack<C>(path: &Path, image: &LabelImage, unit: &str, pages: impl Fn(&[Label]) -> Vec<C::Inner>) -> Result<(), ImageError>
 where
     C: colortype::ColorType,
     [C::Inner]: tiff::encoder::TiffValue,
@@ -384,7 +428,7 @@ where
         u32::try_from(nx).map_err(|_| ImageError::LabelsTooWideForFormat { max: 0, format: "TIFF width > u32" })?,
         u32::try_from(ny).map_err(|_| ImageError::LabelsTooWideForFormat { max: 0, format: "TIFF height > u32" })?,
     );
-    let description = imagej_description(image);
+    let description = imagej_description(image, unit);
     // The TIFF error of a failed page, carried through the io::Result of the atomic writer.
     let mut tiff_error = None;
     let written = write_atomically(path, |file| {
@@ -416,18 +460,18 @@ where
 }
 
 /// Writes a stack of u16 pages (every label must be ≤ 65535) with ImageJ spacing metadata
-/// (`spacing=sz`, X/YResolution = 1/sx, 1/sy pixels per unit).
-pub(crate) fn write_tiff_u16(path: &Path, image: &LabelImage) -> Result<(), ImageError> {
+/// (`spacing=sz`, X/YResolution = 1/sx, 1/sy pixels per unit, `unit=` from [`imagej_unit`]).
+pub(crate) fn write_tiff_u16(path: &Path, image: &LabelImage, unit: &str) -> Result<(), ImageError> {
     let max = image.labels.max();
     if max > u16::MAX as Label {
         return Err(ImageError::LabelsTooWideForFormat { max, format: "16-bit TIFF" });
     }
-    write_stack::<colortype::Gray16>(path, image, |s| s.iter().map(|&l| l as u16).collect())
+    write_stack::<colortype::Gray16>(path, image, unit, |s| s.iter().map(|&l| l as u16).collect())
 }
 
-/// Writes a stack of u32 pages with ImageJ spacing metadata.
-pub(crate) fn write_tiff_u32(path: &Path, image: &LabelImage) -> Result<(), ImageError> {
-    write_stack::<colortype::Gray32>(path, image, |s| s.to_vec())
+/// Writes a stack of u32 pages with ImageJ spacing metadata (as [`write_tiff_u16`]).
+pub(crate) fn write_tiff_u32(path: &Path, image: &LabelImage, unit: &str) -> Result<(), ImageError> {
+    write_stack::<colortype::Gray32>(path, image, unit, |s| s.to_vec())
 }
 
 #[cfg(test)]
@@ -442,6 +486,11 @@ mod tests {
         for (written, unit) in [("micron", Some("µm")), ("\\u00B5m", Some("µm")), ("um", Some("µm")), ("nm", Some("nm")), ("pixel", None), ("furlong", Some("furlong"))] {
             assert_eq!(normalise_unit(written).as_deref(), unit, "{written}");
         }
+        // what the writer puts in `unit=` reads back as the unit given
+        for (given, back) in [("µm", Some("µm")), ("nm", Some("nm")), ("voxel", None), ("unspecified", None), ("mm", Some("mm"))] {
+            assert_eq!(normalise_unit(&imagej_unit(given)).as_deref(), back, "{given}");
+        }
+        assert_eq!(imagej_unit("Å"), "\\u00C5");
     }
 
     #[test]
