@@ -394,7 +394,7 @@ fn mesh(py: Python<'_>, labels: &Bound<'_, PyAny>, spacing: Option<Vec<f64>>, me
     kwargs.finish("mesh", MESH_OPTIONS)?;
     let (meshed, input, records) = mesh_input(py, labels, &options)?;
     let warnings = meshed.meshed.warnings.clone();
-    let data = MeshData { mesh: meshed.meshed.mesh.clone(), point_fields: Vec::new(), triangle_fields: Vec::new() };
+    let data = MeshData::from_mesh(meshed.meshed.mesh.clone());
     Ok(Mesh { atlas: Atlas { mesh: data, stress: None }, origin: Some(MeshOrigin { meshed, options, input, records }), warnings })
 }
 
