@@ -142,29 +142,46 @@ fn batch_tables_equal_single_runs_and_a_rerun_skips_complete_frames() {
     assert_eq!(String::from_utf8_lossy(&o.stdout).matches(" done ").count(), 3, "{}", text(&o));
 }
 
+/// One ball in the medium: a valid image with no junction, on which inference fails.
+fn write_ball(path: &Path) {
+    let n = 24usize;
+    let data = (0..n * n * n)
+        .map(|i| {
+            let [z, y, x] = [i / (n * n), (i / n) % n, i % n].map(|c| c as f64 - 11.5);
+            u32::from(z * z + y * y + x * x < 64.0)
+        })
+        .collect();
+    let image = mechatlas::image::LabelImage::new(data, [n, n, n], [1.0; 3]).unwrap();
+    mechatlas::image::write_labels(path, &image, true).unwrap();
+}
+
 #[test]
-fn a_corrupt_frame_fails_alone_and_a_rerun_redoes_only_it() {
+fn failing_frames_fail_alone_and_a_rerun_redoes_only_them() {
     let dir = scratch("corrupt");
     let (frames, out) = (dir.join("in"), dir.join("out"));
     std::fs::create_dir_all(&frames).unwrap();
     write_frames(&frames);
+    // t_2 cannot be read; t_5 reads and meshes but has no junction to infer from.
     std::fs::write(frames.join("t_2.npy"), b"\x93NUMPY\x01\x00garbage").unwrap();
+    write_ball(&frames.join("t_5.npy"));
     let o = batch(&frames, &out, &[]);
     assert!(!o.status.success(), "a failed frame makes the exit code non-zero");
     let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(stderr.contains("1 of 3 frames failed") && stderr.contains("t_2.npy") && !stderr.contains("panicked"), "{stderr}");
+    assert!(stderr.contains("2 of 4 frames failed") && stderr.contains("t_2.npy") && !stderr.contains("panicked"), "{stderr}");
     let tensions = rows(&out.join("tensions.csv"));
-    assert!(tensions[1..].iter().all(|r| r.starts_with("0,t_1,") || r.starts_with("2,t_10,")), "{tensions:?}");
-    assert!(tensions.iter().any(|r| r.starts_with("2,t_10,")), "the frame after the failed one is kept");
+    assert!(tensions[1..].iter().all(|r| r.starts_with("0,t_1,") || r.starts_with("3,t_10,")), "{tensions:?}");
+    assert!(tensions.iter().any(|r| r.starts_with("3,t_10,")), "the frames after the failed ones are kept");
     let status = rows(&out.join("frames.csv"));
     assert!(status[2].starts_with("1,t_2,") && status[2].contains(",failed,"), "{status:?}");
+    assert!(status[3].starts_with("2,t_5,") && status[3].contains(",failed,") && status[3].contains("triple junction"), "{status:?}");
     assert!(std::fs::read_to_string(out.join("frames/t_2/error.txt")).unwrap().contains("t_2.npy"));
     let json_t1 = out.join("frames/t_1/infer.json");
     let before = modified(&json_t1);
 
+    // Mended, t_2 is done on the rerun; t_1 and t_10 are skipped; t_5 fails again.
     write_doublet(&frames.join("t_2.npy"), 14.0, [1.0; 3]);
     let o = batch(&frames, &out, &[]);
-    assert!(o.status.success(), "{}", text(&o));
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("1 of 4 frames failed"), "{}", text(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert_eq!((stdout.matches(" skipped ").count(), stdout.matches(" done ").count()), (2, 1), "{stdout}");
     assert_eq!(modified(&json_t1), before);
