@@ -196,6 +196,7 @@ fn main() {
     let t = Instant::now();
     let image = voronoi_ball(cells, size);
     let t_generate = t.elapsed().as_secs_f64();
+    let peak_after_generate = peak_rss_gib();
     if let Some(path) = get("--write") {
         mechatlas::image::write_labels(Path::new(&path), &image, true).expect("--write PATH (.npy or .tif)");
         println!("wrote {path}: {cells} cells, {size}³ voxels ({t_generate:.2} s)");
@@ -204,6 +205,7 @@ fn main() {
     let t = Instant::now();
     let meshed = mesh_3d(&image, &DwOptions::default()).expect("the Voronoi ball meshes");
     let t_mesh = t.elapsed().as_secs_f64();
+    let peak_after_mesh = peak_rss_gib();
     drop(image);
     let topo = meshed.mesh.topology();
     println!(
@@ -235,6 +237,8 @@ fn main() {
         println!("  {stage} {seconds:.2} s");
     }
     println!("inference {t_infer:.2} s, {} warnings", report.warnings.len());
+    // The high-water mark after each stage: the stage that raised it holds the peak.
+    println!("peak RSS after generation {peak_after_generate:.2} GiB, after meshing {peak_after_mesh:.2} GiB, after inference {:.2} GiB", peak_rss_gib());
     let end_to_end = t_mesh + t_infer;
     let mvox = (size as f64).powi(3) / 1e6;
     println!(
