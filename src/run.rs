@@ -92,6 +92,9 @@ pub struct MeshOptions {
     pub features: bool,
     /// CGAL: random seed.
     pub seed: u32,
+    /// CGAL: largest number of triangles, estimated from the image before CGAL runs
+    /// (`mesher::cgal::CgalParams::max_triangles`).
+    pub max_triangles: u64,
 }
 
 impl Default for MeshOptions {
@@ -108,6 +111,8 @@ impl Default for MeshOptions {
             facet_angle: 30.0,
             features: true,
             seed: 0,
+            // = mesher::cgal::budget::DEFAULT_MAX_TRIANGLES (absent from builds without `cgal`)
+            max_triangles: 1_000_000,
         }
     }
 }
@@ -126,7 +131,13 @@ impl MeshOptions {
             #[cfg(feature = "cgal")]
             MesherKind::Cgal => {
                 use crate::mesher::cgal::CgalParams;
-                let p = CgalParams { facet_angle: self.facet_angle, features: self.features, seed: self.seed, ..CgalParams::default() };
+                let p = CgalParams {
+                    facet_angle: self.facet_angle,
+                    features: self.features,
+                    seed: self.seed,
+                    max_triangles: self.max_triangles,
+                    ..CgalParams::default()
+                };
                 Ok(Mesher::Cgal(p.with_voxel_lengths(spacing, self.facet_size, self.facet_distance, None)))
             }
             #[cfg(not(feature = "cgal"))]
@@ -139,7 +150,7 @@ impl MeshOptions {
         serde_json::json!({
             "mesher": self.mesher.as_str(), "border": self.border.as_str(), "spacing": self.spacing, "min_distance": self.min_distance,
             "subvoxel": self.subvoxel, "facet_size": self.facet_size, "facet_distance": self.facet_distance,
-            "facet_angle": self.facet_angle, "features": self.features, "seed": self.seed,
+            "facet_angle": self.facet_angle, "features": self.features, "seed": self.seed, "max_triangles": self.max_triangles,
         })
     }
 }
@@ -396,6 +407,18 @@ pub struct InferOutcome {
     pub warnings: Vec<Warning>,
     /// The document [`SCHEMA_ID`].
     pub json: serde_json::Value,
+}
+
+impl InferOutcome {
+    /// The atlas of this run ([`crate::atlas::Atlas::from_report`]) with the document's length
+    /// unit (`"unit"`) recorded, as `infer -o` writes it.
+    pub fn atlas(&self) -> crate::atlas::Atlas {
+        let atlas = crate::atlas::Atlas::from_report(&self.mesh, &self.report);
+        match self.json.get("unit").and_then(|u| u.as_str()) {
+            Some(unit) => atlas.with_length_unit(unit),
+            None => atlas,
+        }
+    }
 }
 
 /// Infers the forces on `meshed` as `options` say and builds the document: `input` names the

@@ -25,7 +25,9 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
     let phantom = asymmetric_doublet_general([96, 96, 100], [1.0, 1.0, 1.0], 30.0, 22.0, 36.0, 55.0)
         .context("cannot build the bundled scene")?;
     let labels = out.join("labels.tif");
-    mechatlas::image::write_labels(&labels, &phantom.image, true).with_context(|| format!("cannot write {}", labels.display()))?;
+    // the scene is in voxels: the TIFF says so (ImageJ `unit=pixel`), as the atlas does
+    mechatlas::image::write_labels_with_unit(&labels, &phantom.image, true, mechatlas::image::VOXEL_UNIT)
+        .with_context(|| format!("cannot write {}", labels.display()))?;
     let mesh_args = MeshArgs {
         mesher: MesherArg(MesherKind::Dw),
         border: BorderArg(mechatlas::mesher::BorderMode::Crop),
@@ -38,6 +40,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
         facet_angle: 30.0,
         no_features: false,
         seed: 0,
+        max_triangles: 1_000_000,
     };
     let args = InferArgs {
         tension: vec!["all".into()],
@@ -59,8 +62,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
     let outcome = infer_input(&labels, &mesh_args, &args, quiet)?;
     write_outputs(&outcome, &outputs)?;
     let picture = out.join("atlas.png");
-    let atlas = mechatlas::atlas::Atlas::from_report(&outcome.mesh, &outcome.report);
-    super::render::render_atlas(&atlas, &out.join("atlas.vtp"), "voxel", &RenderOptions::default(), &picture)?;
+    super::render::render_atlas(&outcome.atlas(), &out.join("atlas.vtp"), None, &RenderOptions::default(), &picture)?;
     let summary = mechatlas::summary::summarise(&outcome.mesh);
     println!("bundled scene: asymmetric doublet at equilibrium, 96 × 96 × 100 voxels → {}", labels.display());
     println!(

@@ -7,12 +7,10 @@ use super::outputs::{OutputPlan, write_text};
 use super::progress::Stage;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use mechatlas::atlas::Atlas;
 use mechatlas::core::provenance::InputRecord;
 use mechatlas::geometry::annulus_angles::AnnulusSpec;
 use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, StdErrorMethod};
 use mechatlas::io::read_mesh;
-use mechatlas::mesh::MultiMaterialMesh;
 use mechatlas::run::{self, InferOptions, Meshed};
 pub use mechatlas::run::InferOutcome;
 use std::path::{Path, PathBuf};
@@ -245,7 +243,7 @@ pub fn write_outputs(outcome: &InferOutcome, outputs: &InferOutputs) -> Result<(
         write_csv(dir, &outcome.report)?;
     }
     if let Some(atlas) = &outputs.atlas {
-        write_atlas(atlas, &outcome.mesh, &outcome.report)?;
+        outcome.atlas().write(atlas).with_context(|| format!("cannot write atlas {}", atlas.display()))?;
     }
     if let Some(path) = &outputs.json {
         write_text(path, &serde_json::to_string_pretty(&outcome.json)?)?;
@@ -271,8 +269,3 @@ fn write_csv(dir: &Path, report: &InferenceReport) -> Result<()> {
     Ok(())
 }
 
-/// The atlas (per-triangle tension and pressures, and the companion `<stem>_stress.vtp`; see
-/// [`mechatlas::atlas`]).
-fn write_atlas(path: &Path, mesh: &MultiMaterialMesh, report: &InferenceReport) -> Result<()> {
-    Atlas::from_report(mesh, report).write(path).with_context(|| format!("cannot write atlas {}", path.display()))
-}
