@@ -170,7 +170,7 @@ impl UnscaledCovariance {
                 }
                 Self::Dense(out)
             }
-            Self::Replicates(d) => Self::Dense(super::lstsq::mul(d.as_ref(), d.as_ref().transpose())),
+            Self::Replicates(d) => Self::Dense(product(d.as_ref(), d.as_ref().transpose())),
         })
     }
 
