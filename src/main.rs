@@ -14,6 +14,10 @@ struct Cli {
     /// Hide progress bars.
     #[arg(long, global = true)]
     quiet: bool,
+    /// Order of the coordinate columns of `.rec` files read and written: xyz (the coordinates as
+    /// they are) or zyx (dw3d's, whose points follow the mask's (z, y, x) axes).
+    #[arg(long, global = true, value_enum, default_value_t = cli::mesh_files::RecAxesArg::Xyz)]
+    rec_axes: cli::mesh_files::RecAxesArg,
     #[command(subcommand)]
     command: Command,
 }
@@ -73,6 +77,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    cli::mesh_files::set_rec_axes(cli.rec_axes);
     let result = match cli.command {
         Command::Demo { out } => cli::demo::run(&out, cli.quiet),
         Command::Info { mesh, json } => cli::info::run(&mesh, json),

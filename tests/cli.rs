@@ -544,3 +544,46 @@ fn parameters_implying_unbounded_work_are_refused_before_the_work() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
 }
+
+/// `--rec-axes zyx` reads dw3d's `.rec` order (points in the mask's (z, y, x) axes) and writes
+/// it: the first and third columns exchanged, windings reversed so the cells keep positive
+/// volumes; the default `xyz` takes the columns as they are.
+#[test]
+fn rec_axes_zyx_exchanges_x_and_z_and_keeps_the_orientation() {
+    let dir = scratch("rec_axes");
+    let p = |n: &str| dir.join(n).to_str().unwrap().to_string();
+    // a doublet elongated along x (the image's last axis): cells at x ≈ 16 ± 5 in a 20×20×32 box
+    let ph = mechatlas::image::phantoms::symmetric_doublet([20, 20, 32], [1.0; 3], 7.0, 8.0).unwrap();
+    mechatlas::image::write_labels(&dir.join("d.tif"), &ph.image, true).unwrap();
+    let o = mechatlas(&["mesh", &p("d.tif"), "-o", &p("d.vtp")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = mechatlas(&["convert", &p("d.vtp"), &p("zyx.rec"), "--rec-axes", "zyx"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ours = mechatlas::io::read_mesh(&dir.join("d.vtp")).unwrap().mesh;
+    // read as the columns are, the file holds (z, y, x): its first column spans the long axis
+    let raw = mechatlas::io::read_mesh(&dir.join("zyx.rec")).unwrap().mesh;
+    for (a, b) in ours.vertices().iter().zip(raw.vertices()) {
+        assert_eq!([a[2], a[1], a[0]], *b);
+    }
+    // read back with --rec-axes zyx: the same mesh, positive volumes, valid
+    let info = |args: &[&str]| -> serde_json::Value {
+        let o = mechatlas(args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let back = info(&["info", &p("zyx.rec"), "--json", "--rec-axes", "zyx"]);
+    let original = info(&["info", &p("d.vtp"), "--json"]);
+    assert_eq!(back["valid"], true);
+    for k in 0..2 {
+        let (v, w) = (back["cells"][k]["volume"].as_f64().unwrap(), original["cells"][k]["volume"].as_f64().unwrap());
+        assert!(v > 0.0 && (v - w).abs() <= 1e-9 * w, "cell {k}: {v} vs {w}");
+    }
+    let o = mechatlas(&["convert", &p("zyx.rec"), &p("back.vtp"), "--rec-axes", "zyx"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let round = mechatlas::io::read_mesh(&dir.join("back.vtp")).unwrap().mesh;
+    assert_eq!(round.vertices(), ours.vertices());
+    // read with the default order, the mirror image keeps its own consistent orientation too
+    // (volumes equal), but its long axis is the first column
+    let mirrored = info(&["info", &p("zyx.rec"), "--json"]);
+    assert_eq!(mirrored["valid"], true);
+}

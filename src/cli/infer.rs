@@ -10,7 +10,6 @@ use clap::{Args, ValueEnum};
 use mechatlas::core::provenance::InputRecord;
 use mechatlas::geometry::annulus_angles::AnnulusSpec;
 use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, StdErrorMethod};
-use mechatlas::io::read_mesh;
 use mechatlas::run::{self, InferOptions, Meshed};
 pub use mechatlas::run::InferOutcome;
 use std::path::{Path, PathBuf};
@@ -178,7 +177,7 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     let mesh_options = mesh_args.options();
     let meshed = if is_mesh_path(input) {
         let t = Instant::now();
-        let data = read_mesh(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
+        let data = super::mesh_files::read(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
         Meshed::Mesh { mesh: data.mesh, t_read: t.elapsed().as_secs_f64() }
     } else {
         Meshed::Labels(super::mesh::mesh_labels(input, mesh_args, quiet)?)

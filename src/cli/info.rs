@@ -4,7 +4,7 @@ use anyhow::{Context, Result, bail};
 use std::path::Path;
 
 pub fn run(path: &Path, json: bool) -> Result<()> {
-    let data = mechatlas::io::read_mesh(path).with_context(|| format!("cannot read mesh {}", path.display()))?;
+    let data = super::mesh_files::read(path).with_context(|| format!("cannot read mesh {}", path.display()))?;
     let summary = mechatlas::summary::summarise(&data.mesh);
     // A mesh file carries no label image: the report checks self-intersections and
     // non-manifold edges only.

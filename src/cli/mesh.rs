@@ -5,7 +5,7 @@ use super::outputs::{OutputPlan, write_text};
 use super::progress::Stage;
 use anyhow::{Context, Result};
 use mechatlas::core::StageTimings;
-use mechatlas::io::{MeshData, write_mesh};
+use mechatlas::io::MeshData;
 use mechatlas::mesh::MeshCounts;
 use mechatlas::run::{MeshedLabels, read_label_file};
 use std::path::Path;
@@ -32,7 +32,7 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
     super::warnings::print(&warnings, quiet);
     let t = Instant::now();
     let data = MeshData::from_mesh(meshed.mesh);
-    write_mesh(output, &data).with_context(|| format!("cannot write mesh {}", output.display()))?;
+    super::mesh_files::write(output, &data).with_context(|| format!("cannot write mesh {}", output.display()))?;
     let t_write = t.elapsed().as_secs_f64();
     if let Some(json) = json {
         let mut timings = StageTimings::default();

@@ -6,6 +6,7 @@ pub mod demo;
 pub mod infer;
 pub mod info;
 pub mod mesh;
+pub mod mesh_files;
 pub mod outputs;
 pub mod progress;
 pub mod render;

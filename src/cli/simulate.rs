@@ -3,7 +3,7 @@
 use super::args::parse_triple;
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use mechatlas::io::{MeshData, write_mesh};
+use mechatlas::io::MeshData;
 use mechatlas::sim::{DEFAULT_SHELL_STIFFNESS, Ellipsoid, SceneSpec, Shell, simulate};
 use std::path::PathBuf;
 
@@ -55,7 +55,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     };
     let result = simulate(&spec).context("simulation failed")?;
     let data = MeshData::from_mesh(result.relaxed.mesh.clone());
-    write_mesh(&args.output, &data).with_context(|| format!("cannot write {}", args.output.display()))?;
+    super::mesh_files::write(&args.output, &data).with_context(|| format!("cannot write {}", args.output.display()))?;
     super::outputs::write_text(&args.truth, &result.truth.to_json())?;
     if !result.truth.residuals.converged {
         bail!("the simulation did not converge to its tolerances (see the residuals in {}); the mesh was written but is not an equilibrium", args.truth.display());

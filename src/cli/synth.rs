@@ -63,7 +63,7 @@ pub struct SegmentArgs {
 
 pub fn run_synth(args: &SynthArgs) -> Result<()> {
     OutputPlan::new().input("the mesh", &args.mesh).output("-o", &args.output).output("--labels", &args.labels).check()?;
-    let mesh = mechatlas::io::read_mesh(&args.mesh).with_context(|| format!("cannot read mesh {}", args.mesh.display()))?.mesh;
+    let mesh = super::mesh_files::read(&args.mesh).with_context(|| format!("cannot read mesh {}", args.mesh.display()))?.mesh;
     let grid = Grid::fit(&mesh, &GridSpec { spacing: args.spacing, margin: args.margin, ..GridSpec::default() })
         .with_context(|| format!("cannot fit a grid to {}", args.mesh.display()))?;
     let optics = OpticsSpec { psf_sigma: args.psf_sigma, photons: args.photons, read_noise: args.read_noise, seed: args.seed, ..OpticsSpec::default() };

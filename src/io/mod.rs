@@ -28,7 +28,7 @@ pub mod vtp;
 pub(crate) mod xml;
 
 pub use ply::{read_ply, write_ply};
-pub use rec::{read_rec, write_rec_binary, write_rec_text};
+pub use rec::{RecAxes, read_rec, swap_x_and_z, write_rec_binary, write_rec_text};
 pub use vtk_legacy::{read_vtk_legacy, write_vtk_legacy};
 pub use vtp::{read_vtp, write_points_vtp_to, write_vtp};
 
@@ -281,6 +281,25 @@ pub fn read_mesh(path: &Path) -> Result<MeshData, IoError> {
         MeshFormat::RecBinary | MeshFormat::RecText => rec::parse(&bytes),
     };
     result.map_err(|e| e.in_file(path))
+}
+
+/// [`read_mesh`], a `.rec` file's coordinate columns taken in the order `rec_axes` (other
+/// formats have named axes and ignore it).
+pub fn read_mesh_with(path: &Path, rec_axes: RecAxes) -> Result<MeshData, IoError> {
+    let data = read_mesh(path)?;
+    match (MeshFormat::from_path(path)?, rec_axes) {
+        (MeshFormat::RecBinary | MeshFormat::RecText, RecAxes::Zyx) => swap_x_and_z(&data).map_err(|e| e.in_file(path)),
+        _ => Ok(data),
+    }
+}
+
+/// [`write_mesh`], a `.rec` file's coordinate columns written in the order `rec_axes` (other
+/// formats ignore it).
+pub fn write_mesh_with(path: &Path, data: &MeshData, rec_axes: RecAxes) -> Result<(), IoError> {
+    match (MeshFormat::from_path(path)?, rec_axes) {
+        (MeshFormat::RecBinary | MeshFormat::RecText, RecAxes::Zyx) => write_mesh(path, &swap_x_and_z(data).map_err(|e| e.in_file(path))?),
+        _ => write_mesh(path, data),
+    }
 }
 
 /// Writes a mesh file in the format named by its extension ([`MeshFormat::from_path`]).

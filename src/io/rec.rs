@@ -24,6 +24,12 @@
 //! [`MultiMaterialMesh::new`](crate::mesh::MultiMaterialMesh::new) normalises it, swapping the
 //! winding where `l1 > l2`. Fields are not stored in `.rec`; writing a mesh that has some
 //! drops them (the writers do not fail).
+//!
+//! **Axis order.** The three coordinate columns are read as `(x, y, z)` by default
+//! ([`RecAxes::Xyz`]: the files this crate writes, foambryo's meshes such as the 6-cell benchmark
+//! of the shared fixtures, a simulation with no image axes). dw3d writes its points in the label
+//! mask's array order, `(z, y, x)` for a `(z, y, x)` stack ([`RecAxes::Zyx`]); reading or writing
+//! in that order exchanges the first and third columns ([`swap_x_and_z`]).
 
 use std::io::{Read, Write};
 
@@ -33,6 +39,29 @@ use super::{Field, IoError, MeshData};
 use crate::core::Label;
 
 const FORMAT: &str = ".rec";
+
+/// The order of a `.rec` file's three coordinate columns (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RecAxes {
+    /// `x y z`, the default: the columns are the mesh's coordinates as they are.
+    #[default]
+    Xyz,
+    /// `z y x`, dw3d's order (the mask's array axes of a `(z, y, x)` stack).
+    Zyx,
+}
+
+/// `data` with the first and third coordinate of every vertex exchanged and every triangle's
+/// winding reversed (`[i, j, k] → [i, k, j]`): exchanging two axes is a reflection, so the
+/// reversal keeps each normal pointing from the triangle's first label into its second and the
+/// cell volumes positive. It converts between [`RecAxes::Xyz`] and [`RecAxes::Zyx`] either way
+/// (applying it twice gives `data` back). Fields are kept as they are (`.rec` carries none).
+pub fn swap_x_and_z(data: &MeshData) -> Result<MeshData, IoError> {
+    let (vertices, triangles, materials) = data.mesh.clone().into_parts();
+    let vertices = vertices.into_iter().map(|[x, y, z]| [z, y, x]).collect();
+    let triangles = triangles.into_iter().map(|[i, j, k]| [i, k, j]).collect();
+    let mesh = crate::mesh::MultiMaterialMesh::new(vertices, triangles, materials)?;
+    Ok(MeshData { mesh, ..data.clone() })
+}
 
 /// True when the content is a text `.rec`: the first (up to) 8 bytes are ASCII digits, signs,
 /// decimal points, exponents, whitespace or letters of `nan`/`inf`. See the module documentation.
