@@ -8,8 +8,8 @@
 //!   into a line neighbour, so the line runs along the junction instead of across it, and thin
 //!   strips of a cell–cell interface between two lines (a split 4-fold line) are collapsed. Each
 //!   merge is checked locally (closed, oriented, no duplicate or zero-area triangle, every cell
-//!   kept with positive volume), the result once globally (after all rounds; per round only
-//!   when that fails).
+//!   kept with positive volume, every contact of the image kept as an interface), the result
+//!   once globally (after all rounds; per round only when that fails).
 //! - **Line fragments** (connectivity, after the staircase): see `collapse_line_fragments` — a
 //!   junction line of one or two edges whose materials also run along a longer line (a piece cut
 //!   off by a tangle, e.g. where an 8-fold axis meets the ball surface) is collapsed onto one of
@@ -76,6 +76,7 @@ use crate::mesh::MultiMaterialMesh;
 pub(crate) use fits::InterfaceFits;
 use fits::LineFits;
 use placement::place;
+pub(crate) use rounds::KeptContacts;
 use rounds::{cell_labels, checked_connectivity_rounds, rounds_on_junctions};
 
 pub(super) type V3 = [f64; 3];
@@ -97,16 +98,17 @@ pub fn refine_3d(
     image: &LabelImage,
     options: &SubvoxelOptions,
 ) -> (MultiMaterialMesh, SubvoxelReport) {
-    refine_3d_with_fits(mesh, image, options, None)
+    refine_3d_with_fits(mesh, image, options, None, &KeptContacts::of(image))
 }
 
-/// [`refine_3d`], reusing the interface fits made ahead (`ahead`, see [`InterfaceFits`]); the
-/// result is the same.
+/// [`refine_3d`], reusing the interface fits made ahead (`ahead`, see [`InterfaceFits`]) and the
+/// image's contacts (`kept`, [`KeptContacts::of`] the image); the result is the same.
 pub(crate) fn refine_3d_with_fits(
     mesh: &MultiMaterialMesh,
     image: &LabelImage,
     options: &SubvoxelOptions,
     ahead: Option<&InterfaceFits>,
+    kept: &KeptContacts,
 ) -> (MultiMaterialMesh, SubvoxelReport) {
     // The connectivity rounds on one merge structure, each round's plan read off the junction
     // neighbourhood only ([`rounds_on_junctions`]), the result checked once globally. Should that
@@ -115,12 +117,13 @@ pub(crate) fn refine_3d_with_fits(
     // valid or the checked rounds' result.
     // The rounds are sequential: the other threads meanwhile fit the junction lines. Both read
     // the lattice mesh's topology, built here once rather than by whichever side comes first.
+    // No round removes an interface the image has as a contact ([`KeptContacts`]).
     let _ = mesh.topology();
     let (fast, ahead_lines) = rayon::join(
-        || rounds_on_junctions(mesh).filter(|m| cell_labels(m) == cell_labels(mesh) && m.validate().is_valid()),
+        || rounds_on_junctions(mesh, kept).filter(|m| cell_labels(m) == cell_labels(mesh) && m.validate().is_valid()),
         || LineFits::ahead(mesh, image, options),
     );
-    let current = fast.unwrap_or_else(|| checked_connectivity_rounds(mesh));
+    let current = fast.unwrap_or_else(|| checked_connectivity_rounds(mesh, kept));
     place(&current, image, options, ahead, Some(&ahead_lines))
 }
 
