@@ -43,7 +43,7 @@ pub struct EdgeAngles {
 pub enum AngleEstimator {
     /// Direction to each triangle's opposite vertex (SN eq. 10; first order in the mesh size).
     /// The default: on meshes of label images the second ring carries the digitisation noise,
-    /// which extrapolation amplifies (see the README's measurements).
+    /// which extrapolation amplifies (measured in docs/design.md, "Architecture as built").
     #[default]
     FirstRing,
     /// First- and second-ring vertices extrapolated to the edge (second order): far better on

@@ -230,6 +230,8 @@ impl TensionResult {
     /// lines. The covariance goes too, so nothing downstream propagates an error.
     pub fn without_std_errors(mut self, method: StdErrorMethod, reason: impl Into<String>) -> Self {
         self.std_errors.0.iter_mut().for_each(|(_, v)| *v = None);
+        // The model estimate's own finding no longer applies: the note says why they are null.
+        self.warnings.retain(|w| w.kind != "no_redundancy");
         self.std_error_method = method;
         self.std_error_note = Some(reason.into());
         self.estimate.covariance = None;
