@@ -7,12 +7,9 @@ use super::outputs::{OutputPlan, write_text};
 use super::progress::Stage;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use mechatlas::atlas::Atlas;
 use mechatlas::core::provenance::InputRecord;
 use mechatlas::geometry::annulus_angles::AnnulusSpec;
 use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, StdErrorMethod};
-use mechatlas::io::read_mesh;
-use mechatlas::mesh::MultiMaterialMesh;
 use mechatlas::run::{self, InferOptions, Meshed};
 pub use mechatlas::run::InferOutcome;
 use std::path::{Path, PathBuf};
@@ -185,7 +182,7 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     let mesh_options = mesh_args.options();
     let meshed = if is_mesh_path(input) {
         let t = Instant::now();
-        let data = read_mesh(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
+        let data = super::mesh_files::read(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
         Meshed::Mesh { mesh: data.mesh, t_read: t.elapsed().as_secs_f64() }
     } else {
         Meshed::Labels(super::mesh::mesh_labels(input, mesh_args, quiet)?)
@@ -245,7 +242,7 @@ pub fn write_outputs(outcome: &InferOutcome, outputs: &InferOutputs) -> Result<(
         write_csv(dir, &outcome.report)?;
     }
     if let Some(atlas) = &outputs.atlas {
-        write_atlas(atlas, &outcome.mesh, &outcome.report)?;
+        outcome.atlas().write(atlas).with_context(|| format!("cannot write atlas {}", atlas.display()))?;
     }
     if let Some(path) = &outputs.json {
         write_text(path, &serde_json::to_string_pretty(&outcome.json)?)?;
@@ -271,8 +268,3 @@ fn write_csv(dir: &Path, report: &InferenceReport) -> Result<()> {
     Ok(())
 }
 
-/// The atlas (per-triangle tension and pressures, and the companion `<stem>_stress.vtp`; see
-/// [`mechatlas::atlas`]).
-fn write_atlas(path: &Path, mesh: &MultiMaterialMesh, report: &InferenceReport) -> Result<()> {
-    Atlas::from_report(mesh, report).write(path).with_context(|| format!("cannot write atlas {}", path.display()))
-}

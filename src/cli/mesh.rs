@@ -5,7 +5,7 @@ use super::outputs::{OutputPlan, write_text};
 use super::progress::Stage;
 use anyhow::{Context, Result};
 use mechatlas::core::StageTimings;
-use mechatlas::io::{MeshData, write_mesh};
+use mechatlas::io::MeshData;
 use mechatlas::mesh::MeshCounts;
 use mechatlas::run::{MeshedLabels, read_label_file};
 use std::path::Path;
@@ -31,8 +31,8 @@ pub fn run(labels: &Path, output: &Path, args: &MeshArgs, json: Option<&Path>, q
     let warnings: Vec<mechatlas::core::Warning> = meshed.warnings.iter().map(|w| w.clone().in_stage("mesh")).collect();
     super::warnings::print(&warnings, quiet);
     let t = Instant::now();
-    let data = MeshData { mesh: meshed.mesh, point_fields: Vec::new(), triangle_fields: Vec::new() };
-    write_mesh(output, &data).with_context(|| format!("cannot write mesh {}", output.display()))?;
+    let data = MeshData::from_mesh(meshed.mesh);
+    super::mesh_files::write(output, &data).with_context(|| format!("cannot write mesh {}", output.display()))?;
     let t_write = t.elapsed().as_secs_f64();
     if let Some(json) = json {
         let mut timings = StageTimings::default();
