@@ -8,6 +8,7 @@ pub mod infer;
 pub mod info;
 pub mod memory;
 pub mod mesh;
+pub mod mesh_files;
 pub mod outputs;
 pub mod progress;
 pub mod render;
