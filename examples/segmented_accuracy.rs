@@ -273,6 +273,9 @@ enum Combine {
     MedianNoEnds,
     /// Mean over the half of the edges nearest the per-region median (in angle distance).
     Trim,
+    /// Mean over the edges whose distance to the per-region median is at most the median
+    /// distance (the library's trimmed mean).
+    Mad,
     /// Per-region median over the edges, renormalised to sum 2π.
     Median,
     /// Mean over the edges farther than r₂ from the line's ends (all edges if none is).
@@ -295,6 +298,7 @@ impl Combine {
             "no-ends" => Self::NoEnds,
             "median-no-ends" => Self::MedianNoEnds,
             "trim" => Self::Trim,
+            "mad" => Self::Mad,
             "w-residual" => Self::ResidualWeight,
             "w-fitted" => Self::FittedLength,
             "irls" => Self::Irls,
@@ -347,6 +351,7 @@ fn combined_junctions(g: &MeshGeometry<'_>, spec: &AnnulusSpec, combine: Combine
                 let kept = if kept.is_empty() { f.clone() } else { kept };
                 if combine == Combine::NoEnds { mean_angles(&kept) } else { median_angles(&kept) }
             }
+            Combine::Mad => mechatlas::geometry::annulus_angles::trimmed_mean_angles(f),
             Combine::Trim => median_angles(f).and_then(|m| {
                 let mut by: Vec<(f64, EdgeFit)> = f.iter().map(|e| ((0..3).map(|r| (e.angles[r] - m[r]).abs()).fold(0.0, f64::max), *e)).collect();
                 by.sort_by(|a, b| a.0.total_cmp(&b.0));

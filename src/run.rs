@@ -303,7 +303,7 @@ impl InferOptions {
         }
         let voxel = self.voxel_size.or(voxel);
         let annulus_json = |h: f64, why: &str| {
-            serde_json::json!({"estimator": "annulus", "annulus_voxels": [inner, outer, slab], "voxel_size": h, "min_cell_radius": AnnulusSpec::scaled(h, inner, outer, slab).min_cell_radius, "fallback": "first-ring", "chosen_because": why})
+            serde_json::json!({"estimator": "annulus", "annulus_voxels": [inner, outer, slab], "voxel_size": h, "min_cell_radius": AnnulusSpec::scaled(h, inner, outer, slab).min_cell_radius, "line_average": "trimmed mean (the fits within the median distance of the line's median)", "fallback": "first-ring", "chosen_because": why})
         };
         Ok(match (self.angles, voxel) {
             (AngleChoice::Annulus, None) => {

@@ -5,9 +5,10 @@
 //! within bounds on both the exact and the segmented labels, and beat the first-ring angles on
 //! the segmented ones by a wide margin. Also the annulus estimator alone on an analytic doublet.
 //!
-//! Bounds: measured (examples/segmented_accuracy.rs, same seeds) 1.2 % (exact) and 1.2 %
-//! (segmented) median tension error with the default annulus, 8.5 % with first-ring angles on
-//! the segmented labels; pressures 4.2–4.3 %. The bounds leave a margin of 1.5–2.5×.
+//! Bounds: measured (examples/segmented_accuracy.rs, same seeds, `annulus[3,18]s6:trim`) 0.9 %
+//! (exact) and 1.2 % (segmented) median tension error with the default annulus (trimmed mean
+//! over each line's fits), 8.5 % with first-ring angles on the segmented labels; pressures
+//! 3.0–4.6 %. The bounds leave a margin of about 2×.
 
 use mechatlas::geometry::annulus_angles::{AnnulusSpec, annulus_line_angles};
 use mechatlas::geometry::{AngleEstimator, MeshGeometry};
@@ -79,7 +80,7 @@ fn annulus_angles_recover_a_segmented_four_cell_equilibrium() {
     let (t_seg_first_ring, _) = errors(&segmented, &truth, None);
     eprintln!("annulus: exact {t_exact:.4} / {p_exact:.4}, segmented {t_seg:.4} / {p_seg:.4}; first-ring segmented {t_seg_first_ring:.4}");
     assert!(t_exact < 0.02, "exact labels: median tension error {t_exact}");
-    assert!(t_seg < 0.03, "segmented labels: median tension error {t_seg}");
+    assert!(t_seg < 0.025, "segmented labels: median tension error {t_seg}");
     assert!(t_seg < 0.5 * t_seg_first_ring, "annulus {t_seg} against first-ring {t_seg_first_ring}");
     assert!(p_exact < 0.06 && p_seg < 0.06, "pressures: exact {p_exact}, segmented {p_seg}");
 }

@@ -99,7 +99,8 @@ pub struct InferArgs {
     #[arg(long, value_enum, default_value_t = AngleChoice::Auto)]
     pub angles: AngleChoice,
     /// The annulus of `--angles annulus|auto`: inner radius, outer radius and slab half-width
-    /// along the line, in voxels (the image's largest spacing; `--voxel-size` for mesh inputs).
+    /// along the line, in voxels (the image's finest spacing; `--voxel-size` for mesh inputs).
+    /// A line's angles are the trimmed mean of its fits (those nearest the line's median).
     #[arg(long, value_delimiter = ',', default_values_t = DEFAULT_ANNULUS_VOXELS)]
     pub annulus: Vec<f64>,
     /// Voxel size in mesh units, for `--angles annulus` on a mesh input.

@@ -47,15 +47,21 @@ pub struct AnnulusSpec {
     /// line.
     #[serde(default)]
     pub min_cell_radius: f64,
+    /// A line's angles are the [`trimmed_mean_angles`] of its edge fits (true) or their plain
+    /// [`mean_angles`].
+    #[serde(default)]
+    pub trimmed: bool,
 }
 
 impl AnnulusSpec {
     /// Default `(inner, outer, slab)` in voxels, chosen on segmented and exact images of six
-    /// simulated equilibria at 128³–256³ (`examples/segmented_accuracy.rs`): beyond the 2–3
-    /// voxels a segmentation distorts near a junction, short enough for the curvature of cells
-    /// of 20 voxels and more, and the one of the measured annuli whose error falls with resolution
-    /// on both exact and segmented labels.
-    pub const DEFAULT_VOXELS: [f64; 3] = [3.0, 18.0, 8.0];
+    /// simulated equilibria at 128³–256³ (`examples/segmented_accuracy.rs`, two segmentations):
+    /// beyond the 2–3 voxels a segmentation distorts near a junction, short enough for the
+    /// curvature of cells of 20 voxels and more. With the trimmed mean over a line's edges
+    /// ([`trimmed_mean_angles`]), the slab of ±6 voxels (a fit every 3 voxels along the line)
+    /// gave the lowest or near-lowest median error of the measured annuli at every box on both
+    /// segmentations, falling with resolution (docs/benchmarks.md).
+    pub const DEFAULT_VOXELS: [f64; 3] = [3.0, 18.0, 6.0];
 
     /// The smallest equivalent cell radius, as a multiple of the outer radius `r₂`, next to
     /// which a line is fitted ([`Self::min_cell_radius`] of [`Self::scaled`]). On the six
@@ -73,10 +79,10 @@ impl AnnulusSpec {
 
     /// The annulus in multiples of a length `h` (a voxel size): `r₁ = inner·h`, `r₂ = outer·h`,
     /// slab half-width `slab·h`, quadratic fits, lines fitted only next to cells of equivalent
-    /// radius ≥ [`Self::MIN_CELL_RADIUS_PER_OUTER`]` · r₂`.
+    /// radius ≥ [`Self::MIN_CELL_RADIUS_PER_OUTER`]` · r₂`, trimmed means over each line's edges.
     pub fn scaled(h: f64, inner: f64, outer: f64, slab: f64) -> Self {
         let outer = outer * h;
-        Self { inner: inner * h, outer, slab: slab * h, quadratic: true, min_cell_radius: Self::MIN_CELL_RADIUS_PER_OUTER * outer }
+        Self { inner: inner * h, outer, slab: slab * h, quadratic: true, min_cell_radius: Self::MIN_CELL_RADIUS_PER_OUTER * outer, trimmed: true }
     }
 
     fn is_valid(&self) -> bool {
@@ -105,9 +111,11 @@ pub struct EdgeFit {
 /// with at least one edge whose three interfaces could be fitted, `None` otherwise (and for
 /// every line when `spec` is not valid, for lines along crop faces, and for lines next to a cell
 /// of equivalent radius below [`AnnulusSpec::min_cell_radius`]; edges with a vertex on a crop
-/// face are not fitted). The mean is the plain mean of [`annulus_edge_fits`]' angles.
+/// face are not fitted). The mean over [`annulus_edge_fits`]' angles is trimmed
+/// ([`trimmed_mean_angles`]) when [`AnnulusSpec::trimmed`], plain ([`mean_angles`]) otherwise.
 pub fn annulus_line_angles(mesh: &MultiMaterialMesh, spec: &AnnulusSpec) -> Vec<Option<[f64; 3]>> {
-    annulus_edge_fits(mesh, spec).iter().map(|fits| mean_angles(fits)).collect()
+    let average = if spec.trimmed { trimmed_mean_angles } else { mean_angles };
+    annulus_edge_fits(mesh, spec).iter().map(|fits| average(fits)).collect()
 }
 
 /// The plain mean of the edges' region angles (`None` for no edge); it keeps `Σθ = 2π`.
@@ -122,6 +130,31 @@ pub fn mean_angles(fits: &[EdgeFit]) -> Option<[f64; 3]> {
         }
     }
     Some(sum.map(|v| v / fits.len() as f64))
+}
+
+/// The mean of the edges' region angles over the edges nearest the line's per-region median:
+/// with `m_r` the median of region `r`'s angles over the edges and `d = max_r |θ_r − m_r|` an
+/// edge's distance from it, the edges with `d ≤ median(d)` (at least half of them; both of two,
+/// the one of one). `None` for no edge; keeps `Σθ = 2π`.
+///
+/// Why: along a line, some edge fits read a disturbance rather than the line's angles — the
+/// annulus near the line's ends reaching the neighbouring lines, a bend of the segmented
+/// boundary, a spur — and these are the fits farthest from the line's median; the mean of the
+/// rest keeps the averaging of the plain mean over the undisturbed part.
+pub fn trimmed_mean_angles(fits: &[EdgeFit]) -> Option<[f64; 3]> {
+    if fits.len() <= 2 {
+        return mean_angles(fits);
+    }
+    let median_of = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    };
+    let m: [f64; 3] = std::array::from_fn(|r| median_of(fits.iter().map(|f| f.angles[r]).collect()));
+    let distance = |f: &EdgeFit| (0..3).map(|r| (f.angles[r] - m[r]).abs()).fold(0.0, f64::max);
+    let cut = median_of(fits.iter().map(distance).collect());
+    let kept: Vec<EdgeFit> = fits.iter().copied().filter(|f| distance(f) <= cut).collect();
+    mean_angles(&kept)
 }
 
 /// The fitted edges of every line, in the order of `topology().lines` (empty where
@@ -502,5 +535,39 @@ mod tests {
         }).collect();
         let c = polyfit(&samples, 2).unwrap();
         assert!((c[0] - 0.5).abs() < 1e-9 && (c[1] + 0.2).abs() < 1e-9 && (c[2] - 0.03).abs() < 1e-9, "{c:?}");
+    }
+
+    fn fit(angles_deg: [f64; 2]) -> EdgeFit {
+        let [a, b] = angles_deg.map(f64::to_radians);
+        EdgeFit { edge: 0, midpoint: [0.0; 3], angles: [a, b, TAU - a - b], residual: 0.0 }
+    }
+
+    #[test]
+    fn trimmed_mean_leaves_out_the_fits_far_from_the_median() {
+        // Five fits near (100°, 120°, 140°) and two disturbed ones: the median distance is that
+        // of the fourth-nearest fit, so the two outliers and the farthest good one are left out.
+        let fits: Vec<EdgeFit> = [[100.0, 120.0], [101.0, 119.0], [99.0, 121.0], [100.5, 120.5], [98.0, 122.0], [130.0, 100.0], [70.0, 150.0]]
+            .into_iter()
+            .map(fit)
+            .collect();
+        let kept_by_hand = mean_angles(&[fits[0], fits[1], fits[2], fits[3]]).unwrap();
+        let trimmed = trimmed_mean_angles(&fits).unwrap();
+        for r in 0..3 {
+            assert!((trimmed[r] - kept_by_hand[r]).abs() < 1e-12, "{trimmed:?} against {kept_by_hand:?}");
+        }
+        assert!((trimmed.iter().sum::<f64>() - TAU).abs() < 1e-12);
+        // The plain mean is pulled by the outliers; the trimmed one stays within 0.5°.
+        let plain = mean_angles(&fits).unwrap();
+        assert!((plain[0].to_degrees() - 100.0).abs() > 0.6 || (plain[1].to_degrees() - 120.0).abs() > 0.6);
+        assert!((trimmed[0].to_degrees() - 100.125).abs() < 1e-9 && (trimmed[1].to_degrees() - 120.125).abs() < 1e-9);
+    }
+
+    #[test]
+    fn trimmed_mean_of_one_or_two_fits_is_their_mean() {
+        assert_eq!(trimmed_mean_angles(&[]), None);
+        let one = [fit([100.0, 120.0])];
+        assert_eq!(trimmed_mean_angles(&one), mean_angles(&one));
+        let two = [fit([100.0, 120.0]), fit([110.0, 115.0])];
+        assert_eq!(trimmed_mean_angles(&two), mean_angles(&two));
     }
 }
