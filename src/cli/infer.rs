@@ -10,7 +10,6 @@ use clap::{Args, ValueEnum};
 use mechatlas::core::provenance::InputRecord;
 use mechatlas::geometry::annulus_angles::AnnulusSpec;
 use mechatlas::inference::{InferenceReport, InferenceRequest, PressureMethod, StdErrorMethod};
-use mechatlas::io::read_mesh;
 use mechatlas::run::{self, InferOptions, Meshed};
 pub use mechatlas::run::InferOutcome;
 use std::path::{Path, PathBuf};
@@ -100,7 +99,8 @@ pub struct InferArgs {
     #[arg(long, value_enum, default_value_t = AngleChoice::Auto)]
     pub angles: AngleChoice,
     /// The annulus of `--angles annulus|auto`: inner radius, outer radius and slab half-width
-    /// along the line, in voxels (the image's largest spacing; `--voxel-size` for mesh inputs).
+    /// along the line, in voxels (the image's finest spacing; `--voxel-size` for mesh inputs).
+    /// A line's angles are the trimmed mean of its fits (those nearest the line's median).
     #[arg(long, value_delimiter = ',', default_values_t = DEFAULT_ANNULUS_VOXELS)]
     pub annulus: Vec<f64>,
     /// Voxel size in mesh units, for `--angles annulus` on a mesh input.
@@ -183,7 +183,7 @@ pub fn infer_input(input: &Path, mesh_args: &MeshArgs, args: &InferArgs, quiet: 
     let mesh_options = mesh_args.options();
     let meshed = if is_mesh_path(input) {
         let t = Instant::now();
-        let data = read_mesh(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
+        let data = super::mesh_files::read(input).with_context(|| format!("cannot read mesh {}", input.display()))?;
         Meshed::Mesh { mesh: data.mesh, t_read: t.elapsed().as_secs_f64() }
     } else {
         Meshed::Labels(super::mesh::mesh_labels(input, mesh_args, quiet)?)
