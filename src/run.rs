@@ -532,7 +532,8 @@ mod tests {
     fn auto_angles_scale_the_annulus_by_the_voxel() {
         let (annulus, json) = InferOptions::default().angles_for(Some(0.5)).unwrap();
         let a = annulus.expect("an annulus on a label image");
-        assert_eq!((a.inner, a.outer, a.slab), (1.5, 9.0, 4.0));
+        let [inner, outer, slab] = AnnulusSpec::DEFAULT_VOXELS;
+        assert_eq!((a.inner, a.outer, a.slab), (0.5 * inner, 0.5 * outer, 0.5 * slab));
         assert_eq!(json["voxel_size"], 0.5);
         let (none, json) = InferOptions::default().angles_for(None).unwrap();
         assert!(none.is_none());

@@ -35,8 +35,8 @@ def main(argv: list[str]) -> int:
         info_path = path.with_name(path.name[: -len(".vtp")] + ".info.json")
         try:
             info = json.loads(info_path.read_text())
-            points, tris, labels = ve.read_vtk_like(path)
-            _, interfaces, volumes = ve.measures(points, tris, labels)
+            points, tris, labels, crop = ve.read_vtk_like(path)
+            _, interfaces, volumes = ve.measures(points, tris, labels, crop)
             with redirect_stdout(io.StringIO()):
                 found = ve.compare(path, interfaces, volumes, info, args.rtol)
         except (OSError, ValueError, ve.CheckError) as e:

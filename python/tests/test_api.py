@@ -303,10 +303,11 @@ def test_errors_are_python_exceptions_with_the_clis_messages(tmp_path):
 def test_the_gil_is_released_while_meshing():
     """A Python thread keeps running in the middle of a `mesh` call: with the GIL held through the
     call it could run only before the call enters the library and after it returns."""
-    z, y, x = np.mgrid[0:48, 0:48, 0:64]
-    labels = np.zeros((48, 48, 64), dtype=np.uint16)
-    labels[(x - 22) ** 2 + (y - 24) ** 2 + (z - 24) ** 2 < 15**2] = 1
-    labels[((x - 42) ** 2 + (y - 24) ** 2 + (z - 24) ** 2 < 15**2) & (x >= 32)] = 2
+    # Large enough that the call lasts well over 0.05 s on an idle machine.
+    z, y, x = np.mgrid[0:96, 0:96, 0:128]
+    labels = np.zeros((96, 96, 128), dtype=np.uint16)
+    labels[(x - 44) ** 2 + (y - 48) ** 2 + (z - 48) ** 2 < 30**2] = 1
+    labels[((x - 84) ** 2 + (y - 48) ** 2 + (z - 48) ** 2 < 30**2) & (x >= 64)] = 2
     stamps, running, done = [], threading.Event(), threading.Event()
 
     def tick():
