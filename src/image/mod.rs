@@ -140,7 +140,7 @@ pub enum ImageError {
     /// The TIFF's OME or ImageJ metadata declares more than one channel or time point (a 4D or 5D
     /// hyperstack).
     #[error(
-        "{path} declares {count} {what}: the stack is 4D or more; only 2D (y, x) and 3D (z, y, x) label images are accepted (save a single channel and time point)"
+        "{path} declares {count} {what}: the stack is 4D or more; only 2D (y, x) and 3D (z, y, x) label images are accepted (save a single channel and time point; a 3D stack written by tifffile with imagej=True needs metadata={{'axes': 'ZYX'}}, without which its slices are stored as channels)"
     )]
     ExtraDimensions {
         /// The label file being read.
